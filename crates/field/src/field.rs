@@ -1,0 +1,44 @@
+//! A height field: a grid of heights plus the horizontal spacing of its samples.
+
+use crate::grid::Grid;
+
+/// `W x D` height samples `h[row][col]` spaced `cell` world units apart.
+///
+/// World coordinates (fixed by the design): `x = col * cell`, `z = row * cell`, `y = height`,
+/// right-handed with Y up; for north-up sources `x` points east and `z` south.
+#[derive(Clone, Debug)]
+pub struct HeightField {
+    grid: Grid,
+    cell: f64,
+}
+
+impl HeightField {
+    /// A field from its grid and cell size.
+    ///
+    /// # Panics
+    /// If `cell` is not finite and positive (importers validate it first).
+    pub fn new(grid: Grid, cell: f64) -> Self {
+        assert!(cell.is_finite() && cell > 0.0, "cell size must be positive, got {cell}");
+        HeightField { grid, cell }
+    }
+    /// The samples.
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+    /// Horizontal spacing of samples in world units.
+    pub fn cell(&self) -> f64 {
+        self.cell
+    }
+    /// Number of columns (`W`).
+    pub fn width(&self) -> u32 {
+        self.grid.width()
+    }
+    /// Number of rows (`D`).
+    pub fn depth(&self) -> u32 {
+        self.grid.depth()
+    }
+    /// Extent in world units along x and z: `((W - 1) * cell, (D - 1) * cell)`.
+    pub fn extent_xz(&self) -> (f64, f64) {
+        (f64::from(self.width() - 1) * self.cell, f64::from(self.depth() - 1) * self.cell)
+    }
+}

@@ -1,0 +1,79 @@
+//! SRTM `.hgt` tiles: big-endian i16, 1201 x 1201 (3 arc-seconds) or 3601 x 3601 (1 arc-second),
+//! row 0 at the north edge, voids -32768. The tile's latitude comes from its name (`N46W122`).
+
+use std::path::Path;
+
+use super::{Decoded, Spacing, Values, p};
+use crate::error::{FieldError, Result};
+
+const VOID: i16 = -32768;
+
+pub(crate) fn decode(path: &Path) -> Result<Decoded> {
+    let bytes = std::fs::read(path).map_err(|e| FieldError::io(path, "cannot read", e))?;
+    let side: u32 = match bytes.len() {
+        n if n == 1201 * 1201 * 2 => 1201,
+        n if n == 3601 * 3601 * 2 => 3601,
+        n => {
+            return Err(FieldError::malformed(
+                path,
+                format!(
+                    "{n} bytes is not an SRTM tile (1201x1201 needs {} bytes, 3601x3601 needs {})",
+                    1201 * 1201 * 2,
+                    3601 * 3601 * 2
+                ),
+            ));
+        }
+    };
+    let mut nodata = vec![false; (side * side) as usize];
+    let mut any_void = false;
+    let q: Vec<u16> = bytes
+        .chunks_exact(2)
+        .zip(nodata.iter_mut())
+        .map(|(b, m)| {
+            let v = i16::from_be_bytes([b[0], b[1]]);
+            if v == VOID {
+                *m = true;
+                any_void = true;
+            }
+            (v as u16) ^ 0x8000
+        })
+        .collect();
+    let arc = if side == 1201 { 3.0 } else { 1.0 } / 3600.0;
+    let spacing = match latitude_from_name(path) {
+        Some(lat) => Spacing::Degrees { dx_deg: arc, dz_deg: arc, lat_deg: lat + 0.5 },
+        None => Spacing::Unknown,
+    };
+    Ok(Decoded {
+        width: side,
+        depth: side,
+        values: Values::Int { q, base: -32768 },
+        nodata: any_void.then_some(nodata),
+        spacing,
+        source: format!("SRTM hgt {side}x{side} (big-endian i16, {} arc-second)", if side == 1201 { 3 } else { 1 }),
+    })
+}
+
+/// South edge latitude from an SRTM name such as `N46W122.hgt` or `s12e044.hgt`.
+fn latitude_from_name(path: &Path) -> Option<f64> {
+    let name = p(path).file_stem()?.to_str()?.to_ascii_uppercase();
+    let sign = match name.as_bytes().first()? {
+        b'N' => 1.0,
+        b'S' => -1.0,
+        _ => return None,
+    };
+    let digits: String = name[1..].chars().take_while(char::is_ascii_digit).collect();
+    let lat: f64 = digits.parse().ok()?;
+    (lat <= 90.0).then_some(sign * lat)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn latitude_from_srtm_names() {
+        assert_eq!(latitude_from_name(Path::new("/x/N46W122.hgt")), Some(46.0));
+        assert_eq!(latitude_from_name(Path::new("s12e044.hgt")), Some(-12.0));
+        assert_eq!(latitude_from_name(Path::new("tile.hgt")), None);
+    }
+}

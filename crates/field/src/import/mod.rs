@@ -1,0 +1,339 @@
+//! Importers for the DEM formats users have, behind one entry point, [`import_heights`].
+//!
+//! Every importer decodes into a row-major [`Decoded`] grid; the common steps that follow
+//! (NaN and no-data handling, vertical scale, square cells for geographic grids, the choice of
+//! 16-bit or f32 storage, tiling) live here so that every format gets the same treatment.
+
+mod asc;
+mod hgt;
+mod nodata;
+mod png16;
+mod raw;
+mod resample;
+mod tiff_dem;
+
+use std::path::{Path, PathBuf};
+
+use crate::error::{FieldError, Result};
+use crate::field::HeightField;
+use crate::grid::{Grid, Quant};
+use crate::layout::DEFAULT_TILE_SHIFT;
+
+pub use raw::{RawSpec, RawType};
+
+/// What to do with samples marked as no-data (voids) in the source.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum NoDataPolicy {
+    /// Fill each void from its valid neighbours (nearest ring first, averaging them).
+    #[default]
+    Fill,
+    /// Refuse the file.
+    Reject,
+}
+
+/// Options of [`import_heights`].
+#[derive(Clone, Debug)]
+pub struct ImportOptions {
+    /// Read the input as raw samples (`--raw WxH:TYPE[:HEADER]`) whatever its name.
+    pub raw: Option<RawSpec>,
+    /// What to do with no-data samples.
+    pub nodata: NoDataPolicy,
+    /// Treat NaN samples of float data as no-data (otherwise NaN is an error).
+    pub nan_is_nodata: bool,
+    /// Horizontal spacing in world units; overrides what the file says and disables the
+    /// resampling of geographic grids to square cells.
+    pub cell: Option<f64>,
+    /// Multiplier applied to every height (e.g. 0.1 for decimetre units).
+    pub z_scale: f64,
+    /// Tile shift of the resulting grid (see [`crate::TileLayout`]).
+    pub tile_shift: u32,
+}
+
+impl Default for ImportOptions {
+    fn default() -> Self {
+        ImportOptions {
+            raw: None,
+            nodata: NoDataPolicy::Fill,
+            nan_is_nodata: false,
+            cell: None,
+            z_scale: 1.0,
+            tile_shift: DEFAULT_TILE_SHIFT,
+        }
+    }
+}
+
+/// What an import found and did, for the tool to report.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ImportReport {
+    /// Source format and sample type, e.g. `"16-bit greyscale PNG"`.
+    pub source: String,
+    /// Columns and rows in the file.
+    pub source_size: (u32, u32),
+    /// Number of no-data samples found (voids, declared no-data values, NaN when allowed).
+    pub nodata_found: u64,
+    /// Number of them that were filled (all of them under [`NoDataPolicy::Fill`]).
+    pub nodata_filled: u64,
+    /// How the cell size was decided.
+    pub cell_origin: String,
+    /// Set when the grid was resampled to square cells: what was done.
+    pub resampled: Option<String>,
+    /// How the samples are stored, e.g. `"u16 (2 bytes/sample), exact"`.
+    pub storage: String,
+}
+
+/// A decoded field, row-major, before the common steps.
+pub(crate) struct Decoded {
+    pub width: u32,
+    pub depth: u32,
+    pub values: Values,
+    /// `true` where a sample is no-data; `None` when there is none.
+    pub nodata: Option<Vec<bool>>,
+    pub spacing: Spacing,
+    pub source: String,
+}
+
+/// Row-major sample values.
+pub(crate) enum Values {
+    /// Integers `base + q`.
+    Int { q: Vec<u16>, base: i32 },
+    /// Floats.
+    Float(Vec<f32>),
+}
+
+/// What the file says about horizontal spacing.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Spacing {
+    /// Nothing: cell size 1 unless given.
+    Unknown,
+    /// Projected, in metres along x (columns) and z (rows).
+    Metres { dx: f64, dz: f64 },
+    /// Geographic: spacing in degrees along x (longitude) and z (latitude) at a latitude.
+    Degrees { dx_deg: f64, dz_deg: f64, lat_deg: f64 },
+}
+
+/// Refuses dimensions that are zero or whose byte count would overflow.
+pub(crate) fn check_dims(path: &Path, width: u64, depth: u64, bytes_per_sample: u64) -> Result<(u32, u32)> {
+    let bad = |why| FieldError::BadDimensions { path: path.to_path_buf(), width, depth, why };
+    if width == 0 || depth == 0 {
+        return Err(bad("zero width or depth"));
+    }
+    if width > u64::from(u32::MAX / 2) || depth > u64::from(u32::MAX / 2) {
+        return Err(bad("a side exceeds 2^31 samples"));
+    }
+    match width.checked_mul(depth).and_then(|n| n.checked_mul(bytes_per_sample)) {
+        Some(n) if n <= isize::MAX as u64 / 4 => Ok((width as u32, depth as u32)),
+        _ => Err(bad("width x depth overflows the address space")),
+    }
+}
+
+/// Formats a sample position for messages.
+pub(crate) fn at(i: usize, width: u32) -> String {
+    format!("col {}, row {}", i % width as usize, i / width as usize)
+}
+
+/// Reads a DEM of any supported format, chosen by `opts.raw` or the file extension
+/// (`.png`, `.tif`/`.tiff`, `.hgt`, `.asc`, `.raw`/`.f32`/`.r16` with `--raw`).
+///
+/// ```no_run
+/// let opts = hc_field::ImportOptions { z_scale: 0.1, cell: Some(160.0), ..Default::default() };
+/// let (field, report) = hc_field::import_heights("data/ps_height_1k.png".as_ref(), &opts)?;
+/// assert_eq!((field.width(), field.depth()), (1025, 1025));
+/// println!("{}", report.storage);
+/// # Ok::<(), hc_field::FieldError>(())
+/// ```
+pub fn import_heights(path: &Path, opts: &ImportOptions) -> Result<(HeightField, ImportReport)> {
+    if !(opts.z_scale.is_finite() && opts.z_scale > 0.0) {
+        return Err(FieldError::unsupported(path, format!("--z-scale must be positive, got {}", opts.z_scale)));
+    }
+    if let Some(c) = opts.cell
+        && !(c.is_finite() && c > 0.0)
+    {
+        return Err(FieldError::unsupported(path, format!("--cell must be positive, got {c}")));
+    }
+    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    let decoded = match (&opts.raw, ext.as_deref()) {
+        (Some(spec), _) => raw::decode(path, spec)?,
+        (None, Some("png")) => png16::decode(path)?,
+        (None, Some("tif" | "tiff")) => tiff_dem::decode(path)?,
+        (None, Some("hgt")) => hgt::decode(path)?,
+        (None, Some("asc")) => asc::decode(path)?,
+        (None, Some("raw" | "f32" | "r16" | "r32" | "bin")) => {
+            return Err(FieldError::unsupported(
+                path,
+                "raw samples need their layout: --raw WIDTHxHEIGHT:f32|u16|i16[:HEADER_BYTES]",
+            ));
+        }
+        _ => {
+            return Err(FieldError::unsupported(
+                path,
+                "unknown height-map format (expected .png, .tif, .hgt, .asc, or --raw)",
+            ));
+        }
+    };
+    finish(path, decoded, opts)
+}
+
+/// The steps common to every format.
+fn finish(path: &Path, mut d: Decoded, opts: &ImportOptions) -> Result<(HeightField, ImportReport)> {
+    let source_size = (d.width, d.depth);
+    // NaN and infinities: infinities are never heights; NaN only when declared no-data.
+    if let Values::Float(v) = &d.values {
+        let mut inf = 0u64;
+        let mut first_inf = None;
+        let mut nan = 0u64;
+        let mut first_nan = None;
+        for (i, x) in v.iter().enumerate() {
+            if x.is_nan() {
+                nan += 1;
+                first_nan.get_or_insert(i);
+            } else if x.is_infinite() {
+                inf += 1;
+                first_inf.get_or_insert(i);
+            }
+        }
+        if let Some(i) = first_inf {
+            return Err(FieldError::BadHeights {
+                path: path.to_path_buf(),
+                detail: format!("{inf} samples are infinite (first at {})", at(i, d.width)),
+            });
+        }
+        if let Some(i) = first_nan {
+            if !opts.nan_is_nodata {
+                return Err(FieldError::BadHeights {
+                    path: path.to_path_buf(),
+                    detail: format!(
+                        "{nan} samples are NaN (first at {}); pass --nan-is-nodata to treat them as voids",
+                        at(i, d.width)
+                    ),
+                });
+            }
+            let mask = d.nodata.get_or_insert_with(|| vec![false; v.len()]);
+            for (m, x) in mask.iter_mut().zip(v) {
+                *m |= x.is_nan();
+            }
+        }
+    }
+    let mut nodata_found = 0u64;
+    let mut nodata_filled = 0u64;
+    if let Some(mask) = d.nodata.take() {
+        nodata_found = mask.iter().filter(|&&m| m).count() as u64;
+        if nodata_found == mask.len() as u64 {
+            return Err(FieldError::BadHeights {
+                path: path.to_path_buf(),
+                detail: format!("all {nodata_found} samples are no-data"),
+            });
+        }
+        if nodata_found > 0 {
+            if opts.nodata == NoDataPolicy::Reject {
+                let first = mask.iter().position(|&m| m).unwrap_or(0);
+                return Err(FieldError::BadHeights {
+                    path: path.to_path_buf(),
+                    detail: format!(
+                        "{nodata_found} no-data samples (first at {}) and --nodata reject was given",
+                        at(first, d.width)
+                    ),
+                });
+            }
+            nodata::fill(d.width, d.depth, &mut d.values, &mask);
+            nodata_filled = nodata_found;
+        }
+    }
+
+    // Horizontal spacing, and square cells for geographic grids.
+    let mut resampled = None;
+    let (cell, cell_origin) = match (opts.cell, d.spacing) {
+        (Some(c), _) => (c, "given (--cell)".to_string()),
+        (None, Spacing::Unknown) => (1.0, "not in the file: 1 unit (give --cell)".to_string()),
+        (None, spacing) => {
+            let (dx, dz, origin) = match spacing {
+                Spacing::Degrees { dx_deg, dz_deg, lat_deg } => {
+                    let (mx, mz) = resample::metres_per_degree(lat_deg);
+                    let (dx, dz) = (dx_deg * mx, dz_deg * mz);
+                    (dx, dz, format!("geographic grid at latitude {lat_deg:.3}: {dx:.2} m east-west x {dz:.2} m north-south"))
+                }
+                Spacing::Metres { dx, dz } => (dx, dz, format!("from the file: {dx} x {dz}")),
+                Spacing::Unknown => (1.0, 1.0, String::new()),
+            };
+            if !(dx > 0.0 && dz > 0.0 && dx.is_finite() && dz.is_finite()) {
+                return Err(FieldError::malformed(path, format!("cell size {dx} x {dz} is not positive")));
+            }
+            if (dx / dz - 1.0).abs() < 0.005 {
+                ((dx + dz) / 2.0, origin)
+            } else {
+                // The design has one horizontal spacing: make cells square by linear
+                // interpolation along the coarser axis (every source sample's detail is kept).
+                let (w0, d0) = (d.width, d.depth);
+                let (cell, v, w, dd) = resample::to_square(d.width, d.depth, &d.values, dx, dz);
+                resampled = Some(format!(
+                    "resampled {w0} x {d0} to {w} x {dd} samples (linear along the coarser axis) for square cells of {cell:.3}; --cell keeps the grid"
+                ));
+                d.values = Values::Float(v);
+                d.width = w;
+                d.depth = dd;
+                (cell, origin)
+            }
+        }
+    };
+    if !(cell.is_finite() && cell > 0.0) {
+        return Err(FieldError::malformed(path, format!("cell size {cell} is not positive")));
+    }
+
+    // Storage: 16 bits when the values are integers in a 16-bit range, f32 otherwise.
+    let z = opts.z_scale;
+    if let Values::Float(v) = &d.values
+        && let Some((q, base)) = integral_u16(v)
+    {
+        d.values = Values::Int { q, base };
+    }
+    let (grid, storage) = match &d.values {
+        Values::Int { q, base } => {
+            let lo = q.iter().copied().min().unwrap_or(0);
+            let quant = Quant { scale: z as f32, offset: ((f64::from(*base) + f64::from(lo)) * z) as f32 };
+            let g = Grid::from_fn_u16(d.width, d.depth, opts.tile_shift, quant, |c, r| {
+                q[r as usize * d.width as usize + c as usize] - lo
+            });
+            let exact = if z == 1.0 { ", exact" } else { "" };
+            (g, format!("u16 (2 bytes/sample), height = {} + {} * q{exact}", quant.offset, quant.scale))
+        }
+        Values::Float(v) => {
+            let zf = z as f32;
+            let g = Grid::from_fn_f32(d.width, d.depth, opts.tile_shift, |c, r| {
+                v[r as usize * d.width as usize + c as usize] * zf
+            });
+            (g, "f32 (4 bytes/sample)".to_string())
+        }
+    };
+    let report = ImportReport {
+        source: d.source,
+        source_size,
+        nodata_found,
+        nodata_filled,
+        cell_origin,
+        resampled,
+        storage,
+    };
+    Ok((HeightField::new(grid, cell), report))
+}
+
+/// If every value is an integer and their range fits 16 bits, the values as `base + q`.
+fn integral_u16(v: &[f32]) -> Option<(Vec<u16>, i32)> {
+    let mut lo = f32::INFINITY;
+    let mut hi = f32::NEG_INFINITY;
+    for &x in v {
+        if x.fract() != 0.0 || x.abs() > 16_777_216.0 {
+            return None;
+        }
+        lo = lo.min(x);
+        hi = hi.max(x);
+    }
+    if hi - lo > 65535.0 {
+        return None;
+    }
+    let base = lo as i32;
+    Some((v.iter().map(|&x| (x as i32 - base) as u16).collect(), base))
+}
+
+/// A path for messages (the file as the user named it).
+pub(crate) fn p(path: &Path) -> PathBuf {
+    path.to_path_buf()
+}

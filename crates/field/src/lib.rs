@@ -1,0 +1,46 @@
+//! Height fields for heightcast: sample storage and layout, DEM importers, colour textures,
+//! the max pyramid and cell mipmap types, and the memory-mapped pack file.
+//!
+//! ```
+//! use hc_field::{Grid, HeightField, Quant, MaxPyramid, CellMipmap, Pack, PackContents, write_pack};
+//!
+//! // A 3 x 2 field of 16-bit samples, 0.5 m steps above 100 m, cells 10 m apart.
+//! let q = [0u16, 1, 2, 3, 4, 5];
+//! let grid = Grid::from_row_major_u16(3, 2, &q, Quant { scale: 0.5, offset: 100.0 }, 3);
+//! let field = HeightField::new(grid, 10.0);
+//! assert_eq!(field.grid().get(2, 1), 102.5);
+//!
+//! let dir = tempfile::tempdir()?;
+//! let path = dir.path().join("tiny.hcf");
+//! let (pyramid, mipmap) = (MaxPyramid::default(), CellMipmap::default());
+//! let contents = PackContents { field: &field, pyramid: &pyramid, mipmap: &mipmap, texture: None, source: "doc".into() };
+//! write_pack(&path, &contents)?;
+//! let pack = Pack::open(&path)?; // maps the file; reads only the header
+//! assert_eq!(pack.field().grid().get(1, 0), 100.5);
+//! pack.verify()?;                // reads every section and checks its crc32
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
+//! Memory per sample: 2 bytes for integer sources (`u16` with scale and offset, exact), 4 for
+//! float sources that need it; plus, written by `prep`, the pyramid (about a third of a sample
+//! more) and the cell mipmap (about a third).
+
+mod error;
+mod field;
+mod grid;
+pub mod import;
+mod layout;
+pub mod pack;
+mod pyramid;
+mod texture;
+
+pub use error::{FieldError, Result};
+pub use field::HeightField;
+pub use grid::{Grid, GridView, Quant, Sample, SampleKind, TypedView};
+pub use import::{ImportOptions, ImportReport, NoDataPolicy, RawSpec, RawType, import_heights};
+pub use layout::{DEFAULT_TILE_SHIFT, MAX_TILE_SHIFT, TileLayout};
+pub use pack::{Pack, PackContents, write_pack};
+pub use pyramid::{
+    CellMipmap, MaxPyramid, PYRAMID_MIN_SIDE, mip_len, mipmap_sizes, pyramid_sizes, reduced_len,
+};
+pub use texture::{DEFAULT_MAX_TEXTURE_SIDE, MipLevel, Texture, TextureReport};

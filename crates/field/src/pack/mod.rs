@@ -1,0 +1,9 @@
+//! The pack file (`.hcf`): one versioned, little-endian, memory-mappable file holding a field,
+//! its max pyramid, its cell mipmap and its texture mips. See [`format`] for the layout.
+
+pub mod format;
+mod read;
+mod write;
+
+pub use read::Pack;
+pub use write::{PackContents, write_pack};

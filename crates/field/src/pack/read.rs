@@ -1,0 +1,250 @@
+//! Opening a pack: map the file, check the header, wrap the sections without reading them.
+
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use memmap2::Mmap;
+
+use super::format::{
+    FIXED_HEADER, MAGIC, MAX_SECTIONS, PackHeader, SAMPLE_F32, SAMPLE_RGBA8, SAMPLE_U16, SECTION_ALIGN,
+    SECTION_ENTRY, SOURCE_BYTES, SectionEntry, SectionKind, VERSION, f32_at, f64_at, u32_at,
+};
+use crate::error::{FieldError, Result};
+use crate::field::HeightField;
+use crate::grid::{Grid, Quant, SampleKind, Store};
+use crate::layout::{MAX_TILE_SHIFT, TileLayout};
+use crate::pyramid::{CellMipmap, MaxPyramid, mipmap_sizes, pyramid_sizes};
+use crate::texture::{MipLevel, Texture};
+
+#[cfg(not(target_endian = "little"))]
+compile_error!("pack sections are mapped as little-endian samples; big-endian hosts are not supported");
+
+/// An open pack: the header parsed and checked, every section mapped but not read.
+pub struct Pack {
+    path: PathBuf,
+    map: Arc<Mmap>,
+    header: PackHeader,
+    field: HeightField,
+    pyramid: MaxPyramid,
+    mipmap: CellMipmap,
+    texture: Option<Texture>,
+    unknown_sections: usize,
+}
+
+impl std::fmt::Debug for Pack {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Pack").field("path", &self.path).field("header", &self.header).finish()
+    }
+}
+
+impl Pack {
+    /// Maps `path` and checks its header and section table (magic, version, header checksum,
+    /// sizes, alignment, consistency of the levels). Section data is not read: checksums of the
+    /// data are checked by [`Pack::verify`].
+    pub fn open(path: &Path) -> Result<Pack> {
+        let file = File::open(path).map_err(|e| FieldError::io(path, "cannot open", e))?;
+        let file_len = file.metadata().map_err(|e| FieldError::io(path, "cannot open", e))?.len();
+        let trunc = |detail: String| FieldError::Truncated { path: path.to_path_buf(), detail };
+        if file_len < 8 {
+            return Err(trunc(format!("{file_len} bytes, shorter than the magic")));
+        }
+        // SAFETY: the map is read-only and private to this process. Another process truncating
+        // or rewriting the file while it is mapped would break this (SIGBUS or changed data),
+        // which is why packs are only ever replaced by rename, never rewritten in place.
+        let map = unsafe { Mmap::map(&file) }.map_err(|e| FieldError::io(path, "cannot map", e))?;
+        let map = Arc::new(map);
+        if map[0..8] != MAGIC {
+            return Err(FieldError::BadMagic { path: path.to_path_buf(), format: "heightcast pack" });
+        }
+        if file_len < FIXED_HEADER as u64 {
+            return Err(trunc(format!("{file_len} bytes, shorter than the {FIXED_HEADER}-byte header")));
+        }
+        let version = u32_at(&map, 8);
+        if version != VERSION {
+            return Err(FieldError::UnsupportedVersion { path: path.to_path_buf(), found: version, supported: VERSION });
+        }
+        let header_len = u32_at(&map, 12) as usize;
+        let count = u32_at(&map, 20);
+        if count > MAX_SECTIONS || header_len != FIXED_HEADER + SECTION_ENTRY * count as usize {
+            return Err(FieldError::malformed(path, format!("header length {header_len} does not fit {count} sections")));
+        }
+        if (header_len as u64) > file_len {
+            return Err(trunc(format!("{file_len} bytes, shorter than the {header_len}-byte header")));
+        }
+        let mut head = map[..header_len].to_vec();
+        let crc_stored = u32_at(&head, 16);
+        head[16..20].fill(0);
+        let crc = crc32fast::hash(&head);
+        if crc != crc_stored {
+            return Err(FieldError::Checksum { path: path.to_path_buf(), section: "header".into(), found: crc, expected: crc_stored });
+        }
+        let width = u32_at(&head, 24);
+        let depth = u32_at(&head, 28);
+        let cell = f64_at(&head, 32);
+        if width == 0 || depth == 0 || u64::from(width) * u64::from(depth) > (1u64 << 40) {
+            return Err(FieldError::BadDimensions { path: path.to_path_buf(), width: width.into(), depth: depth.into(), why: "not a usable field size" });
+        }
+        if !(cell.is_finite() && cell > 0.0) {
+            return Err(FieldError::malformed(path, format!("cell size {cell} is not positive")));
+        }
+        let src = &head[48..48 + SOURCE_BYTES];
+        let src_end = src.iter().position(|&b| b == 0).unwrap_or(SOURCE_BYTES);
+        let source = String::from_utf8_lossy(&src[..src_end]).into_owned();
+
+        let mut sections = Vec::with_capacity(count as usize);
+        let mut unknown_sections = 0;
+        for i in 0..count as usize {
+            match SectionEntry::decode(&head[FIXED_HEADER + i * SECTION_ENTRY..]) {
+                Ok(e) => sections.push(e),
+                // Sections of kinds added by later builds are skipped, not refused.
+                Err(_) => unknown_sections += 1,
+            }
+        }
+        let header = PackHeader { version, width, depth, cell, h_min: f32_at(&head, 40), h_max: f32_at(&head, 44), source, sections };
+
+        for e in &header.sections {
+            let bad = |why: String| FieldError::malformed(path, format!("section {}: {why}", e.label()));
+            if e.offset % SECTION_ALIGN != 0 {
+                return Err(bad(format!("offset {} is not {SECTION_ALIGN}-aligned", e.offset)));
+            }
+            if e.offset.checked_add(e.length).is_none_or(|end| end > file_len) {
+                return Err(trunc(format!(
+                    "section {} needs bytes {}..{} but the file has {file_len}",
+                    e.label(),
+                    e.offset,
+                    e.offset.saturating_add(e.length)
+                )));
+            }
+            if e.width == 0 || e.depth == 0 {
+                return Err(bad("zero width or depth".into()));
+            }
+            let expected = match e.sample {
+                SAMPLE_U16 | SAMPLE_F32 => {
+                    if u32::from(e.tile_shift) > MAX_TILE_SHIFT {
+                        return Err(bad(format!("tile shift {} is out of range", e.tile_shift)));
+                    }
+                    let per = if e.sample == SAMPLE_U16 { 2 } else { 4 };
+                    TileLayout::new(e.width, e.depth, e.tile_shift.into()).storage_len() as u64 * per
+                }
+                SAMPLE_RGBA8 => 4 * u64::from(e.width) * u64::from(e.depth),
+                s => return Err(bad(format!("unknown sample encoding {s}"))),
+            };
+            if e.length != expected {
+                return Err(bad(format!("{} bytes, its size needs {expected}", e.length)));
+            }
+            if e.sample == SAMPLE_U16 && !(e.quant_scale.is_finite() && e.quant_scale > 0.0 && e.quant_offset.is_finite()) {
+                return Err(bad(format!("bad quantization {} / {}", e.quant_scale, e.quant_offset)));
+            }
+            if (e.kind == SectionKind::Texture) != (e.sample == SAMPLE_RGBA8) {
+                return Err(bad("sample encoding does not fit the section kind".into()));
+            }
+        }
+
+        let grid_of = |e: &SectionEntry| -> Grid {
+            let kind = if e.sample == SAMPLE_U16 { SampleKind::U16 } else { SampleKind::F32 };
+            let layout = TileLayout::new(e.width, e.depth, e.tile_shift.into());
+            let quant = Quant { scale: e.quant_scale, offset: e.quant_offset };
+            let range = e.offset as usize..(e.offset + e.length) as usize;
+            Grid::from_mapped(e.width, e.depth, layout, kind, quant, Arc::clone(&map), range)
+        };
+        let of_kind = |k: SectionKind| -> Vec<&SectionEntry> {
+            let mut v: Vec<_> = header.sections.iter().filter(|e| e.kind == k).collect();
+            v.sort_by_key(|e| e.level);
+            v
+        };
+        let heights = of_kind(SectionKind::Heights);
+        let [h] = heights.as_slice() else {
+            return Err(FieldError::malformed(path, format!("{} heights sections, expected 1", heights.len())));
+        };
+        if (h.width, h.depth) != (width, depth) {
+            return Err(FieldError::malformed(path, "heights section size differs from the header".to_string()));
+        }
+        let field = HeightField::new(grid_of(h), cell);
+
+        let check_levels = |k: SectionKind, entries: &[&SectionEntry], sizes: &[(u32, u32)], first: u16| -> Result<()> {
+            for (i, e) in entries.iter().enumerate() {
+                let level = first + i as u16;
+                if e.level != level || sizes.get(i) != Some(&(e.width, e.depth)) {
+                    return Err(FieldError::malformed(
+                        path,
+                        format!("{} level {} is {} x {}, which does not fit a {width} x {depth} field", k.name(), e.level, e.width, e.depth),
+                    ));
+                }
+            }
+            Ok(())
+        };
+        let pyr = of_kind(SectionKind::Pyramid);
+        check_levels(SectionKind::Pyramid, &pyr, &pyramid_sizes(width, depth), 1)?;
+        let mip = of_kind(SectionKind::CellMip);
+        check_levels(SectionKind::CellMip, &mip, &mipmap_sizes(width, depth), 0)?;
+        let tex = of_kind(SectionKind::Texture);
+        let texture = if tex.is_empty() {
+            None
+        } else {
+            let mut sizes = vec![(tex[0].width, tex[0].depth)];
+            while let Some(&(w, d)) = sizes.last().filter(|&&(w, d)| w > 1 || d > 1) {
+                sizes.push((w.div_ceil(2), d.div_ceil(2)));
+            }
+            check_levels(SectionKind::Texture, &tex, &sizes, 0)?;
+            Some(Texture::from_levels(
+                tex.iter()
+                    .map(|e| {
+                        let range = e.offset as usize..(e.offset + e.length) as usize;
+                        MipLevel::new(e.width, e.depth, Store::Mapped { map: Arc::clone(&map), bytes: range })
+                    })
+                    .collect(),
+            ))
+        };
+        let pyramid = MaxPyramid::new(pyr.iter().map(|e| grid_of(e)).collect());
+        let mipmap = CellMipmap::new(mip.iter().map(|e| grid_of(e)).collect());
+        Ok(Pack { path: path.to_path_buf(), map, header, field, pyramid, mipmap, texture, unknown_sections })
+    }
+
+    /// Reads every section and checks its crc32 against the header.
+    pub fn verify(&self) -> Result<()> {
+        use rayon::prelude::{IntoParallelRefIterator, ParallelIterator};
+        self.header.sections.par_iter().try_for_each(|e| {
+            let data = &self.map[e.offset as usize..(e.offset + e.length) as usize];
+            let found = crc32fast::hash(data);
+            if found == e.crc32 {
+                Ok(())
+            } else {
+                Err(FieldError::Checksum { path: self.path.clone(), section: e.label(), found, expected: e.crc32 })
+            }
+        })
+    }
+
+    /// The file this pack was opened from.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+    /// The parsed header and section table.
+    pub fn header(&self) -> &PackHeader {
+        &self.header
+    }
+    /// The full-resolution field (mapped).
+    pub fn field(&self) -> &HeightField {
+        &self.field
+    }
+    /// The max pyramid (mapped).
+    pub fn pyramid(&self) -> &MaxPyramid {
+        &self.pyramid
+    }
+    /// The per-cell max mipmap (mapped).
+    pub fn mipmap(&self) -> &CellMipmap {
+        &self.mipmap
+    }
+    /// The texture, if the pack has one (mapped).
+    pub fn texture(&self) -> Option<&Texture> {
+        self.texture.as_ref()
+    }
+    /// Sections of kinds this build does not know (written by a later build), skipped.
+    pub fn unknown_sections(&self) -> usize {
+        self.unknown_sections
+    }
+    /// Size of the file in bytes.
+    pub fn file_len(&self) -> u64 {
+        self.map.len() as u64
+    }
+}

@@ -1,0 +1,157 @@
+//! Writing a pack: to a temporary file beside the target, renamed into place when complete.
+
+use std::fs::File;
+use std::io::{BufWriter, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+
+use super::format::{
+    PackHeader, SAMPLE_F32, SAMPLE_RGBA8, SAMPLE_U16, SECTION_ALIGN, SectionEntry, SectionKind, VERSION,
+};
+use crate::error::{FieldError, Result};
+use crate::field::HeightField;
+use crate::grid::{Grid, SampleKind};
+use crate::pyramid::{CellMipmap, MaxPyramid};
+use crate::texture::Texture;
+
+/// Everything that goes into a pack.
+pub struct PackContents<'a> {
+    /// The full-resolution field.
+    pub field: &'a HeightField,
+    /// Its max pyramid (levels 1..).
+    pub pyramid: &'a MaxPyramid,
+    /// Its per-cell max mipmap.
+    pub mipmap: &'a CellMipmap,
+    /// The colour texture with its mips, if any.
+    pub texture: Option<&'a Texture>,
+    /// What the pack was made from (file name, format, options), shown by `info`.
+    pub source: String,
+}
+
+/// Deletes the temporary file unless the write completed.
+struct TempGuard {
+    path: PathBuf,
+    done: bool,
+}
+
+impl Drop for TempGuard {
+    fn drop(&mut self) {
+        if !self.done {
+            let _ = std::fs::remove_file(&self.path);
+        }
+    }
+}
+
+fn grid_entry(kind: SectionKind, level: u16, g: &Grid) -> (SectionEntry, &[u8]) {
+    let q = g.quant();
+    let bytes = g.as_bytes();
+    let entry = SectionEntry {
+        kind,
+        level,
+        sample: match g.kind() {
+            SampleKind::U16 => SAMPLE_U16,
+            SampleKind::F32 => SAMPLE_F32,
+        },
+        tile_shift: g.layout().shift() as u8,
+        width: g.width(),
+        depth: g.depth(),
+        quant_scale: q.scale,
+        quant_offset: q.offset,
+        offset: 0,
+        length: bytes.len() as u64,
+        crc32: 0,
+    };
+    (entry, bytes)
+}
+
+/// Writes `contents` to `path` atomically: the data goes to a temporary file in the same
+/// directory, which is synced and renamed over `path` only when everything is written. On any
+/// error the temporary file is removed and an existing `path` is left as it was.
+///
+/// Returns the size of the pack in bytes.
+pub fn write_pack(path: &Path, contents: &PackContents<'_>) -> Result<u64> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    if !dir.is_dir() {
+        return Err(FieldError::io(
+            path,
+            "cannot write: output directory does not exist",
+            std::io::Error::from(std::io::ErrorKind::NotFound),
+        ));
+    }
+    let mut parts: Vec<(SectionEntry, &[u8])> = Vec::new();
+    parts.push(grid_entry(SectionKind::Heights, 0, contents.field.grid()));
+    for (i, g) in contents.pyramid.levels().iter().enumerate() {
+        parts.push(grid_entry(SectionKind::Pyramid, (i + 1) as u16, g));
+    }
+    for (i, g) in contents.mipmap.levels().iter().enumerate() {
+        parts.push(grid_entry(SectionKind::CellMip, i as u16, g));
+    }
+    if let Some(t) = contents.texture {
+        for (i, l) in t.levels().iter().enumerate() {
+            let bytes = l.as_bytes();
+            let entry = SectionEntry {
+                kind: SectionKind::Texture,
+                level: i as u16,
+                sample: SAMPLE_RGBA8,
+                tile_shift: 0,
+                width: l.width(),
+                depth: l.height(),
+                quant_scale: 1.0,
+                quant_offset: 0.0,
+                offset: 0,
+                length: bytes.len() as u64,
+                crc32: 0,
+            };
+            parts.push((entry, bytes));
+        }
+    }
+    let (h_min, h_max) = contents.field.grid().min_max();
+    let mut header = PackHeader {
+        version: VERSION,
+        width: contents.field.width(),
+        depth: contents.field.depth(),
+        cell: contents.field.cell(),
+        h_min,
+        h_max,
+        source: contents.source.clone(),
+        sections: Vec::new(),
+    };
+    let mut offset = (super::format::FIXED_HEADER + super::format::SECTION_ENTRY * parts.len()) as u64;
+    for (e, _) in &mut parts {
+        offset = offset.div_ceil(SECTION_ALIGN) * SECTION_ALIGN;
+        e.offset = offset;
+        offset += e.length;
+    }
+    // Checksums in parallel: they are the one pass over all data besides the write itself.
+    {
+        use rayon::prelude::{IntoParallelRefMutIterator, ParallelIterator};
+        parts.par_iter_mut().for_each(|(e, b)| e.crc32 = crc32fast::hash(b));
+    }
+    header.sections = parts.iter().map(|(e, _)| e.clone()).collect();
+
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "pack".into());
+    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    let mut guard = TempGuard { path: tmp.clone(), done: false };
+    let file = File::create(&tmp).map_err(|e| FieldError::io(path, "cannot create temporary file", e))?;
+    let werr = |e| FieldError::io(path, "cannot write", e);
+    let mut w = BufWriter::with_capacity(1 << 20, file);
+    let head = header.encode();
+    w.write_all(&head).map_err(werr)?;
+    let mut pos = head.len() as u64;
+    let zeros = vec![0u8; SECTION_ALIGN as usize];
+    for (e, bytes) in &parts {
+        let pad = (e.offset - pos) as usize;
+        w.write_all(&zeros[..pad]).map_err(werr)?;
+        w.write_all(bytes).map_err(werr)?;
+        pos = e.offset + e.length;
+    }
+    let mut file = w.into_inner().map_err(|e| werr(e.into_error()))?;
+    file.seek(SeekFrom::Start(0)).map_err(werr)?;
+    file.sync_all().map_err(werr)?;
+    drop(file);
+    std::fs::rename(&tmp, path).map_err(|e| FieldError::io(path, "cannot rename temporary file into place", e))?;
+    guard.done = true;
+    Ok(pos)
+}

@@ -1,0 +1,58 @@
+//! `heightcast`: GPU-assisted ray casting of height fields far larger than GPU memory.
+//!
+//! Subcommands so far: `prep` (offline preprocessing into a pack), `gen` (synthetic terrains),
+//! `info` (what a pack holds).
+
+mod gen_cmd;
+mod info;
+mod prep;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(name = "heightcast", version, about = "Render height fields far larger than GPU memory")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Preprocess a DEM (and a colour texture) into a pack: heights, max pyramid, cell mipmap,
+    /// texture mips.
+    Prep(prep::PrepArgs),
+    /// Generate a deterministic synthetic terrain (16-bit PNG, raw f32, or a pack).
+    Gen(gen_cmd::GenArgs),
+    /// Show what a pack holds, with sizes.
+    Info(info::InfoArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Prep(a) => prep::run(&a),
+        Command::Gen(a) => gen_cmd::run(&a),
+        Command::Info(a) => info::run(&a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("heightcast: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// `1536` -> `"1.5 KiB"`.
+pub(crate) fn bytes(n: u64) -> String {
+    const UNITS: [&str; 5] = ["B", "KiB", "MiB", "GiB", "TiB"];
+    let mut v = n as f64;
+    let mut u = 0;
+    while v >= 1024.0 && u + 1 < UNITS.len() {
+        v /= 1024.0;
+        u += 1;
+    }
+    if u == 0 { format!("{n} B") } else { format!("{v:.1} {}", UNITS[u]) }
+}

@@ -1,0 +1,103 @@
+//! `heightcast prep`.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Result;
+use clap::{Args, ValueEnum};
+use hc_field::{ImportOptions, NoDataPolicy, RawSpec};
+use hc_prep::{PrepOptions, prepare};
+
+#[derive(Clone, Copy, ValueEnum)]
+pub(crate) enum NoData {
+    /// Fill voids from valid neighbours.
+    Fill,
+    /// Refuse inputs with voids.
+    Reject,
+}
+
+#[derive(Args)]
+pub(crate) struct PrepArgs {
+    /// The DEM: .png (8/16-bit greyscale), .tif (u8/u16/i16/f32), .hgt (SRTM), .asc (ESRI
+    /// ASCII grid), or any file with --raw.
+    input: PathBuf,
+    /// The pack to write.
+    #[arg(short, long)]
+    output: PathBuf,
+    /// A colour texture covering the same area (PNG, JPEG or TIFF).
+    #[arg(long)]
+    texture: Option<PathBuf>,
+    /// Horizontal sample spacing in metres (overrides the file; keeps geographic grids as they are).
+    #[arg(long)]
+    cell: Option<f64>,
+    /// Multiply every height by this (e.g. 0.1 for decimetre units).
+    #[arg(long, default_value_t = 1.0)]
+    z_scale: f64,
+    /// Read raw little-endian samples: WIDTHxHEIGHT:f32|u16|i16[:HEADER_BYTES].
+    #[arg(long)]
+    raw: Option<RawSpec>,
+    /// What to do with no-data samples (voids).
+    #[arg(long, value_enum, default_value_t = NoData::Fill)]
+    nodata: NoData,
+    /// Treat NaN samples in float data as no-data (otherwise they are an error).
+    #[arg(long)]
+    nan_is_nodata: bool,
+    /// Largest texture side kept; larger textures are reduced by whole mip levels.
+    #[arg(long, default_value_t = hc_field::DEFAULT_MAX_TEXTURE_SIDE)]
+    max_texture_side: u32,
+    /// Sample tiles of 2^N x 2^N (0 = row-major); the default was chosen by benchmark.
+    #[arg(long, default_value_t = hc_field::DEFAULT_TILE_SHIFT, value_parser = clap::value_parser!(u32).range(0..=i64::from(hc_field::MAX_TILE_SHIFT)))]
+    tile_shift: u32,
+    /// Print nothing but errors.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+pub(crate) fn run(a: &PrepArgs) -> Result<()> {
+    let t = Instant::now();
+    let opts = PrepOptions {
+        import: ImportOptions {
+            raw: a.raw,
+            nodata: match a.nodata {
+                NoData::Fill => NoDataPolicy::Fill,
+                NoData::Reject => NoDataPolicy::Reject,
+            },
+            nan_is_nodata: a.nan_is_nodata,
+            cell: a.cell,
+            z_scale: a.z_scale,
+            tile_shift: a.tile_shift,
+        },
+        texture: a.texture.clone(),
+        max_texture_side: Some(a.max_texture_side),
+        progress: !a.quiet,
+    };
+    let r = prepare(&a.input, &a.output, &opts)?;
+    if a.quiet {
+        return Ok(());
+    }
+    if let Some(i) = &r.import {
+        println!("read     {}: {}, {} x {}", a.input.display(), i.source, i.source_size.0, i.source_size.1);
+        match (i.nodata_found, i.nodata_filled) {
+            (0, _) => println!("no-data  none"),
+            (n, f) => println!("no-data  {n} samples found, {f} filled from valid neighbours"),
+        }
+        println!("cells    {}", i.cell_origin);
+        if let Some(s) = &i.resampled {
+            println!("resample {s}");
+        }
+        println!("storage  {}", i.storage);
+    }
+    if let Some(tx) = &r.texture {
+        println!("texture  {}", tx.action);
+    }
+    println!("levels   max pyramid {} levels, cell mipmap {} levels", r.pyramid_levels, r.mipmap_levels);
+    let stages: Vec<String> = r.stages.iter().map(|(n, d)| format!("{n} {:.2} s", d.as_secs_f64())).collect();
+    println!(
+        "wrote    {}: {} in {:.2} s ({})",
+        a.output.display(),
+        crate::bytes(r.pack_bytes),
+        t.elapsed().as_secs_f64(),
+        stages.join(", ")
+    );
+    Ok(())
+}

@@ -1,0 +1,138 @@
+//! Offline preprocessing for heightcast — the design card's "mesh-reduction tool that builds
+//! max-filtered pyramids offline". `heightcast prep` runs exactly this code.
+//!
+//! It imports a DEM (and optionally a colour texture), builds the max pyramid of bounding
+//! surfaces (paper section 5, made conservative for the bilinear surface: see [`pyramid`]) and
+//! the per-cell max mipmap, and writes everything into one pack.
+//!
+//! ```
+//! use hc_field::{Grid, HeightField, Quant};
+//! use indicatif::ProgressBar;
+//!
+//! let q: Vec<u16> = (0..25).map(|i| (i * 7 % 11) as u16).collect();
+//! let field = HeightField::new(Grid::from_row_major_u16(5, 5, &q, Quant::IDENTITY, 0), 1.0);
+//! let pyramid = hc_prep::build_max_pyramid(&field, &ProgressBar::hidden());
+//! assert_eq!(pyramid.len(), 2); // 5x5 -> 3x3 -> 2x2
+//! let top = pyramid.level(2).unwrap();
+//! assert!(top.get(0, 0) >= 10.0);
+//! ```
+
+pub mod mipmap;
+pub mod pyramid;
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use hc_field::{
+    CellMipmap, FieldError, HeightField, ImportOptions, ImportReport, MaxPyramid, PackContents, Texture,
+    TextureReport, import_heights, write_pack,
+};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+pub use mipmap::build_cell_mipmap;
+pub use pyramid::build_max_pyramid;
+
+/// Fields with more samples than this get a progress bar (when stderr is a terminal).
+const PROGRESS_MIN_SAMPLES: u64 = 4 << 20;
+
+/// Options of [`prepare`].
+#[derive(Clone, Debug, Default)]
+pub struct PrepOptions {
+    /// How to read the DEM.
+    pub import: ImportOptions,
+    /// A colour texture to drape over it.
+    pub texture: Option<PathBuf>,
+    /// Largest texture side kept (larger textures lose their top mip levels).
+    pub max_texture_side: Option<u32>,
+    /// Show a progress bar for large inputs.
+    pub progress: bool,
+}
+
+/// What [`prepare`] did, with timings.
+#[derive(Clone, Debug)]
+pub struct PrepReport {
+    /// What the import found.
+    pub import: Option<ImportReport>,
+    /// What texture import did.
+    pub texture: Option<TextureReport>,
+    /// Levels of the max pyramid.
+    pub pyramid_levels: usize,
+    /// Levels of the cell mipmap.
+    pub mipmap_levels: usize,
+    /// Size of the written pack.
+    pub pack_bytes: u64,
+    /// Wall time of each stage.
+    pub stages: Vec<(&'static str, Duration)>,
+}
+
+/// Imports `input`, builds everything and writes the pack to `output` (atomically).
+/// Nothing is written unless every input is valid.
+pub fn prepare(input: &Path, output: &Path, opts: &PrepOptions) -> Result<PrepReport, FieldError> {
+    let t = Instant::now();
+    let (field, import) = import_heights(input, &opts.import)?;
+    let mut stages = vec![("import", t.elapsed())];
+    let (texture, tex_report) = match &opts.texture {
+        Some(p) => {
+            let t = Instant::now();
+            let max = opts.max_texture_side.unwrap_or(hc_field::DEFAULT_MAX_TEXTURE_SIDE);
+            let (tex, rep) = Texture::load(p, (field.width(), field.depth()), max)?;
+            stages.push(("texture", t.elapsed()));
+            (Some(tex), Some(rep))
+        }
+        None => (None, None),
+    };
+    let name = input.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let source = format!("{name} ({}); cell {}; z-scale {}", import.source, field.cell(), opts.import.z_scale);
+    let mut report = build_and_write(&field, texture.as_ref(), source, output, opts.progress)?;
+    report.import = Some(import);
+    report.texture = tex_report;
+    stages.append(&mut report.stages);
+    report.stages = stages;
+    Ok(report)
+}
+
+/// Builds pyramid and mipmap for an in-memory field and writes the pack (used by `prepare`
+/// and by `heightcast gen -o FILE.hcf`).
+pub fn build_and_write(
+    field: &HeightField,
+    texture: Option<&Texture>,
+    source: String,
+    output: &Path,
+    progress: bool,
+) -> Result<PrepReport, FieldError> {
+    let (w, d) = (field.width(), field.depth());
+    let bar = if progress && u64::from(w) * u64::from(d) >= PROGRESS_MIN_SAMPLES {
+        let bar = ProgressBar::with_draw_target(
+            Some(pyramid::pyramid_work(w, d) + mipmap::mipmap_work(w, d)),
+            ProgressDrawTarget::stderr(),
+        );
+        if let Ok(style) = ProgressStyle::with_template("{msg:>10} [{bar:40}] {percent:>3}% {elapsed}") {
+            bar.set_style(style.progress_chars("=> "));
+        }
+        bar
+    } else {
+        ProgressBar::hidden()
+    };
+    let mut stages = Vec::new();
+    let t = Instant::now();
+    bar.set_message("pyramid");
+    let pyramid: MaxPyramid = build_max_pyramid(field, &bar);
+    stages.push(("pyramid", t.elapsed()));
+    let t = Instant::now();
+    bar.set_message("mipmap");
+    let mipmap: CellMipmap = build_cell_mipmap(field, &bar);
+    stages.push(("mipmap", t.elapsed()));
+    bar.finish_and_clear();
+    let t = Instant::now();
+    let contents = PackContents { field, pyramid: &pyramid, mipmap: &mipmap, texture, source };
+    let pack_bytes = write_pack(output, &contents)?;
+    stages.push(("write", t.elapsed()));
+    Ok(PrepReport {
+        import: None,
+        texture: None,
+        pyramid_levels: pyramid.len(),
+        mipmap_levels: mipmap.len(),
+        pack_bytes,
+        stages,
+    })
+}
