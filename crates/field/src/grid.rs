@@ -134,6 +134,14 @@ enum Data {
     F32 { store: Store<f32> },
 }
 
+/// Capacity to give a row-major `width x depth` buffer so that [`Grid::from_row_major_vec`]
+/// can pad it for any tile shift without reallocating. Capacity beyond the length is never
+/// touched, so it costs address space, not memory.
+pub fn padded_capacity(width: u32, depth: u32) -> usize {
+    let tile = 1usize << crate::layout::MAX_TILE_SHIFT;
+    (width as usize).div_ceil(tile) * tile * (depth as usize).div_ceil(tile) * tile
+}
+
 /// A `width x depth` grid of heights (`h[row][col]`), stored as [`SampleKind`] in a
 /// [`TileLayout`]. Cheap to clone (the samples are shared).
 #[derive(Clone)]
@@ -170,12 +178,15 @@ where
     let mut out = vec![T::zeroed(); len];
     let m = (1u32 << s) - 1;
     out.par_chunks_mut(tile_row_len).enumerate().for_each(|(tz, chunk)| {
-        for (i, v) in chunk.iter_mut().enumerate() {
-            let tx = (i / per_tile) as u32;
-            let within = (i % per_tile) as u32;
-            let col = ((tx << s) | (within & m)).min(width - 1);
-            let row = (((tz as u32) << s) | (within >> s)).min(depth - 1);
-            *v = f(col, row);
+        let row0 = (tz as u32) << s;
+        for (tx, tile) in chunk.chunks_exact_mut(per_tile).enumerate() {
+            let col0 = (tx as u32) << s;
+            for (within, v) in tile.iter_mut().enumerate() {
+                let within = within as u32;
+                let col = (col0 | (within & m)).min(width - 1);
+                let row = (row0 | (within >> s)).min(depth - 1);
+                *v = f(col, row);
+            }
         }
     });
     out
@@ -195,6 +206,49 @@ impl Grid {
         let data = match S::KIND {
             SampleKind::U16 => Data::U16 { store: Store::Owned(Arc::new(bytemuck::allocation::cast_vec(v))), quant },
             SampleKind::F32 => Data::F32 { store: Store::Owned(Arc::new(bytemuck::allocation::cast_vec(v))) },
+        };
+        Grid { width, depth, layout, data }
+    }
+
+    /// A grid from row-major samples (`data[row * width + col]`), rearranged into tiles in
+    /// place: no second full-size buffer, only `2^shift` rows of scratch. Give `data` a
+    /// capacity of [`padded_capacity`] to avoid a reallocation when padding is added.
+    ///
+    /// # Panics
+    /// If `data.len() != width * depth`.
+    pub fn from_row_major_vec<S: Sample>(width: u32, depth: u32, mut data: Vec<S>, quant: Quant, shift: u32) -> Grid {
+        let (w, d) = (width as usize, depth as usize);
+        assert_eq!(data.len(), w * d);
+        let layout = TileLayout::new(width, depth, shift);
+        let t = 1usize << shift;
+        let w_pad = layout.tiles_x() as usize * t;
+        data.resize(layout.storage_len(), S::zeroed());
+        if shift > 0 {
+            let mut scratch: Vec<S> = Vec::with_capacity(t * w);
+            // Tile row `tz` is written to [tz t w_pad, (tz+1) t w_pad), at or after where its
+            // rows lie in row-major order; going backwards never overwrites rows not yet moved.
+            for tz in (0..layout.tiles_z() as usize).rev() {
+                let r0 = tz * t;
+                let rows = t.min(d - r0);
+                scratch.clear();
+                scratch.extend_from_slice(&data[r0 * w..(r0 + rows) * w]);
+                let block = &mut data[tz * t * w_pad..(tz + 1) * t * w_pad];
+                for (tx, tile) in block.chunks_exact_mut(t * t).enumerate() {
+                    let c0 = tx * t;
+                    let full = (w - c0).min(t);
+                    for (rr, out) in tile.chunks_exact_mut(t).enumerate() {
+                        let src = &scratch[rr.min(rows - 1) * w + c0..][..full];
+                        out[..full].copy_from_slice(src);
+                        // Padding columns repeat the last sample of the row.
+                        let last = src[full - 1];
+                        out[full..].fill(last);
+                    }
+                }
+            }
+        }
+        let data = match S::KIND {
+            SampleKind::U16 => Data::U16 { store: Store::Owned(Arc::new(bytemuck::allocation::cast_vec(data))), quant },
+            SampleKind::F32 => Data::F32 { store: Store::Owned(Arc::new(bytemuck::allocation::cast_vec(data))) },
         };
         Grid { width, depth, layout, data }
     }
@@ -409,9 +463,54 @@ impl<'a, S: Sample> TypedView<'a, S> {
     pub fn get(&self, col: u32, row: u32) -> f32 {
         self.raw(col, row).decode(self.quant)
     }
+    /// Heights of row `row` into `out` (`out.len() == width`), a tile's run at a time.
+    ///
+    /// # Panics
+    /// If `row` is outside the grid or `out` has the wrong length.
+    pub fn read_row(&self, row: u32, out: &mut [f32]) {
+        assert!(row < self.depth && out.len() == self.width as usize);
+        let t = 1usize << self.layout.shift();
+        for (k, chunk) in out.chunks_mut(t).enumerate() {
+            let start = self.layout.index((k * t) as u32, row);
+            let n = chunk.len();
+            for (o, s) in chunk.iter_mut().zip(&self.data[start..start + n]) {
+                *o = s.decode(self.quant);
+            }
+        }
+    }
+
     /// Heights at the corners of cell `(col, row)`: `[h(c,r), h(c+1,r), h(c,r+1), h(c+1,r+1)]`.
     #[inline(always)]
     pub fn cell_corners(&self, col: u32, row: u32) -> [f32; 4] {
         [self.get(col, row), self.get(col + 1, row), self.get(col, row + 1), self.get(col + 1, row + 1)]
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn in_place_tiling_matches_the_parallel_fill() {
+        for &(w, d) in &[(1, 1), (1, 9), (9, 1), (16, 16), (17, 33), (40, 7), (100, 64)] {
+            let v: Vec<u16> = (0..w * d).map(|i| (i * 37 % 65521) as u16).collect();
+            for shift in 0..6 {
+                let a = Grid::from_row_major_u16(w, d, &v, Quant::IDENTITY, shift);
+                let b = Grid::from_row_major_vec(w, d, v.clone(), Quant::IDENTITY, shift);
+                assert_eq!(a.as_bytes(), b.as_bytes(), "{w}x{d} shift {shift}");
+            }
+        }
+    }
+
+    #[test]
+    fn encode_up_never_rounds_down() {
+        let q = Quant { scale: 0.1, offset: -12.3 };
+        for h in [-12.3f32, -12.25, 0.0, 0.05, 100.0, 6541.2] {
+            let x = q.encode_up(h).unwrap();
+            assert!(q.decode(x) >= h && (x == 0 || q.decode(x - 1) < h), "{h}");
+        }
+        assert_eq!(q.encode_up(1e6), None);
+        assert_eq!(q.encode_up(-1e6), Some(0));
+    }
+}
+

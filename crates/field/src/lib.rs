@@ -23,7 +23,8 @@
 //!
 //! Memory per sample: 2 bytes for integer sources (`u16` with scale and offset, exact), 4 for
 //! float sources that need it; plus, written by `prep`, the pyramid (about a third of a sample
-//! more) and the cell mipmap (about a third).
+//! more) and the cell mipmap's stored levels (a third of a sample: its finest level is
+//! read from the heights).
 
 mod error;
 mod field;
@@ -36,11 +37,11 @@ mod texture;
 
 pub use error::{FieldError, Result};
 pub use field::HeightField;
-pub use grid::{Grid, GridView, Quant, Sample, SampleKind, TypedView};
+pub use grid::{Grid, GridView, Quant, Sample, SampleKind, TypedView, padded_capacity};
 pub use import::{ImportOptions, ImportReport, NoDataPolicy, RawSpec, RawType, import_heights};
 pub use layout::{DEFAULT_TILE_SHIFT, MAX_TILE_SHIFT, TileLayout};
 pub use pack::{Pack, PackContents, write_pack};
 pub use pyramid::{
-    CellMipmap, MaxPyramid, PYRAMID_MIN_SIDE, mip_len, mipmap_sizes, pyramid_sizes, reduced_len,
+    CellMipmap, MaxPyramid, PYRAMID_MIN_SIDE, cell_max, mip_len, mipmap_sizes, pyramid_sizes, reduced_len,
 };
 pub use texture::{DEFAULT_MAX_TEXTURE_SIDE, MipLevel, Texture, TextureReport};

@@ -36,58 +36,91 @@ fn f32_up(v: f64) -> f32 {
     if f64::from(x) < v { x.next_up() } else { x }
 }
 
-/// Level-0 samples lifted by their cells' twist excess, for level-0 rows `rows`, row-major.
-fn lifted_rows<S: Sample>(v: &TypedView<'_, S>, rows: std::ops::Range<u32>, out: &mut Vec<f32>) {
-    let (w, d) = (v.width(), v.depth());
-    out.clear();
-    for r in rows {
-        for c in 0..w {
-            let mut lift = 0.0f64;
-            // Cells (c-1..c, r-1..r) that have this sample as a corner.
-            for cr in r.saturating_sub(1)..(r + 1).min(d.saturating_sub(1)) {
-                for cc in c.saturating_sub(1)..(c + 1).min(w.saturating_sub(1)) {
-                    lift = lift.max(twist_excess(v.cell_corners(cc, cr)));
-                }
+/// Level-1 rows `j0..j1` as f32: the 3x3 max of the lifted level 0. Works row-wise on a
+/// private window of the field (decoded heights, per-cell excess with a zero border, lifted
+/// rows), so each sample and cell is decoded and evaluated a small, constant number of times.
+fn level_one_rows<S: Sample>(v: &TypedView<'_, S>, j0: u32, j1: u32, w1: u32) -> Vec<f32> {
+    let (w0, d0) = (v.width(), v.depth());
+    let (wu, w1u, last_row) = (w0 as usize, w1 as usize, d0 - 1);
+    // Lifted rows needed (ra..=rb) and the sample rows around them (sa..=sb).
+    let (ra, rb) = ((2 * j0).saturating_sub(1).min(last_row), (2 * (j1 - 1) + 1).min(last_row));
+    let (sa, sb) = (ra.saturating_sub(1), (rb + 1).min(last_row));
+    let nrows = (sb - sa + 1) as usize;
+    let mut heights = vec![0f32; nrows * wu];
+    for (k, row) in heights.chunks_exact_mut(wu).enumerate() {
+        v.read_row(sa + k as u32, row);
+    }
+    // excess[y][x] = twist excess of cell (x - 1, sa + y - 1); zero where there is no cell.
+    let ew = wu + 1;
+    let mut excess = vec![0f64; (nrows + 1) * ew];
+    if w0 >= 2 && d0 >= 2 {
+        for cr in sa..sb {
+            let (top, bot) = ((cr - sa) as usize * wu, (cr - sa + 1) as usize * wu);
+            let y = (cr - sa + 1) as usize * ew;
+            for c in 0..wu - 1 {
+                let h = [heights[top + c], heights[top + c + 1], heights[bot + c], heights[bot + c + 1]];
+                excess[y + c + 1] = twist_excess(h);
             }
-            out.push(f32_up(f64::from(v.get(c, r)) + lift));
         }
     }
+    // Lifted rows, each max-reduced along x at stride 2 to w1 values.
+    let mut lifted = vec![0f32; wu];
+    let mut reduced = vec![0f32; (rb - ra + 1) as usize * w1u];
+    for (k, r) in (ra..=rb).enumerate() {
+        let hrow = &heights[(r - sa) as usize * wu..][..wu];
+        let (ea, eb) = (&excess[(r - sa) as usize * ew..][..ew], &excess[(r - sa + 1) as usize * ew..][..ew]);
+        for c in 0..wu {
+            let lift = ea[c].max(ea[c + 1]).max(eb[c].max(eb[c + 1]));
+            lifted[c] = if lift > 0.0 { f32_up(f64::from(hrow[c]) + lift) } else { hrow[c] };
+        }
+        let out = &mut reduced[k * w1u..][..w1u];
+        for (i, o) in out.iter_mut().enumerate() {
+            let (ca, cb) = ((2 * i).saturating_sub(1).min(wu - 1), (2 * i + 1).min(wu - 1));
+            let mut m = lifted[ca];
+            for &x in &lifted[ca + 1..=cb] {
+                m = m.max(x);
+            }
+            *o = m;
+        }
+    }
+    let mut out = Vec::with_capacity(((j1 - j0) * w1) as usize);
+    for j in j0..j1 {
+        let (ya, yb) = ((2 * j).saturating_sub(1).min(last_row), (2 * j + 1).min(last_row));
+        let first = &reduced[(ya - ra) as usize * w1u..][..w1u];
+        let start = out.len();
+        out.extend_from_slice(first);
+        for y in ya + 1..=yb {
+            let row = &reduced[(y - ra) as usize * w1u..][..w1u];
+            for (o, &x) in out[start..].iter_mut().zip(row) {
+                *o = o.max(x);
+            }
+        }
+    }
+    out
 }
 
-/// Level 1 (3x3 max of the lifted level 0), row-major f32.
-fn level_one<S: Sample>(v: &TypedView<'_, S>, size: (u32, u32), bar: &ProgressBar) -> Vec<f32> {
+/// Level-1 rows stored as `u16` (rounded up) when they fit, else as f32.
+enum Rows {
+    U16(Vec<u16>),
+    F32(Vec<f32>),
+}
+
+/// Level 1 (3x3 max of the lifted level 0) in chunks of rows, in parallel.
+fn level_one<S: Sample>(v: &TypedView<'_, S>, size: (u32, u32), quant: Option<Quant>, bar: &ProgressBar) -> Vec<Rows> {
     const CHUNK: u32 = 16;
-    let (w0, d0) = (v.width(), v.depth());
     let (w1, d1) = size;
-    let chunks: Vec<Vec<f32>> = (0..d1.div_ceil(CHUNK))
+    (0..d1.div_ceil(CHUNK))
         .into_par_iter()
         .map(|ci| {
-            let j0 = ci * CHUNK;
-            let j1 = ((ci + 1) * CHUNK).min(d1);
-            let r_lo = (2 * j0).saturating_sub(1).min(d0 - 1);
-            let r_hi = (2 * (j1 - 1) + 1).min(d0 - 1);
-            let mut lifted = Vec::new();
-            lifted_rows(v, r_lo..r_hi + 1, &mut lifted);
-            let at = |c: u32, r: u32| lifted[(r - r_lo) as usize * w0 as usize + c as usize];
-            let mut out = Vec::with_capacity(((j1 - j0) * w1) as usize);
-            for j in j0..j1 {
-                let (ra, rb) = ((2 * j).saturating_sub(1).min(d0 - 1), (2 * j + 1).min(d0 - 1));
-                for i in 0..w1 {
-                    let (ca, cb) = ((2 * i).saturating_sub(1).min(w0 - 1), (2 * i + 1).min(w0 - 1));
-                    let mut m = f32::NEG_INFINITY;
-                    for r in ra..=rb {
-                        for c in ca..=cb {
-                            m = m.max(at(c, r));
-                        }
-                    }
-                    out.push(m);
-                }
-            }
+            let (j0, j1) = (ci * CHUNK, ((ci + 1) * CHUNK).min(d1));
+            let rows = level_one_rows(v, j0, j1, w1);
             bar.inc(u64::from(j1 - j0));
-            out
+            match quant.and_then(|q| rows.iter().map(|&h| q.encode_up(h)).collect::<Option<Vec<u16>>>()) {
+                Some(q) => Rows::U16(q),
+                None => Rows::F32(rows),
+            }
         })
-        .collect();
-    chunks.concat()
+        .collect()
 }
 
 /// The next level by the paper's 3x3 max, in the storage type of `v` (max of stored values
@@ -123,20 +156,31 @@ pub fn build_max_pyramid(field: &HeightField, bar: &ProgressBar) -> MaxPyramid {
         return MaxPyramid::default();
     };
     let shift = grid.layout().shift();
-    let one = match grid.view() {
-        GridView::U16(v) => level_one(&v, first, bar),
-        GridView::F32(v) => level_one(&v, first, bar),
-    };
     let quant = grid.quant();
-    let as_u16: Option<Vec<u16>> = match grid.kind() {
-        hc_field::SampleKind::U16 => one.iter().map(|&h| quant.encode_up(h)).collect(),
-        hc_field::SampleKind::F32 => None,
+    let q16 = (grid.kind() == hc_field::SampleKind::U16).then_some(quant);
+    let chunks = match grid.view() {
+        GridView::U16(v) => level_one(&v, first, q16, bar),
+        GridView::F32(v) => level_one(&v, first, q16, bar),
     };
-    let mut levels = vec![match as_u16 {
-        Some(q) => Grid::from_row_major_u16(first.0, first.1, &q, quant, shift),
-        None => Grid::from_row_major_f32(first.0, first.1, &one, shift),
-    }];
-    drop(one);
+    let cap = hc_field::padded_capacity(first.0, first.1);
+    let first_level = if chunks.iter().all(|c| matches!(c, Rows::U16(_))) {
+        let mut q = Vec::with_capacity(cap);
+        chunks.iter().for_each(|c| if let Rows::U16(v) = c { q.extend_from_slice(v) });
+        Grid::from_row_major_vec(first.0, first.1, q, quant, shift)
+    } else {
+        // Some lifted value does not fit 16 bits: f32 for the level (decoding a rounded-up
+        // u16 chunk keeps it a bound).
+        let mut h = Vec::with_capacity(cap);
+        for c in &chunks {
+            match c {
+                Rows::U16(v) => h.extend(v.iter().map(|&x| quant.decode(x))),
+                Rows::F32(v) => h.extend_from_slice(v),
+            }
+        }
+        Grid::from_row_major_vec(first.0, first.1, h, Quant::IDENTITY, shift)
+    };
+    drop(chunks);
+    let mut levels = vec![first_level];
     for &size in &sizes[1..] {
         let prev = levels.last().unwrap_or_else(|| unreachable!("level 1 exists"));
         let next = match prev.view() {

@@ -70,7 +70,7 @@ pub(crate) fn decode(path: &Path) -> Result<Decoded> {
     }
 
     let n = width as usize * depth as usize;
-    let mut values = Vec::with_capacity(n);
+    let mut values = Vec::with_capacity(crate::grid::padded_capacity(width, depth));
     let mut mask: Option<Vec<bool>> = None;
     let mut row = 0u32;
     for (lineno, line) in lines {

@@ -285,21 +285,24 @@ fn finish(path: &Path, mut d: Decoded, opts: &ImportOptions) -> Result<(HeightFi
     {
         d.values = Values::Int { q, base };
     }
-    let (grid, storage) = match &d.values {
-        Values::Int { q, base } => {
+    let (w, dd) = (d.width, d.depth);
+    let (grid, storage) = match d.values {
+        Values::Int { mut q, base } => {
             let lo = q.iter().copied().min().unwrap_or(0);
-            let quant = Quant { scale: z as f32, offset: ((f64::from(*base) + f64::from(lo)) * z) as f32 };
-            let g = Grid::from_fn_u16(d.width, d.depth, opts.tile_shift, quant, |c, r| {
-                q[r as usize * d.width as usize + c as usize] - lo
-            });
+            let quant = Quant { scale: z as f32, offset: ((f64::from(base) + f64::from(lo)) * z) as f32 };
+            if lo > 0 {
+                q.iter_mut().for_each(|x| *x -= lo);
+            }
+            let g = Grid::from_row_major_vec(w, dd, q, quant, opts.tile_shift);
             let exact = if z == 1.0 { ", exact" } else { "" };
             (g, format!("u16 (2 bytes/sample), height = {} + {} * q{exact}", quant.offset, quant.scale))
         }
-        Values::Float(v) => {
-            let zf = z as f32;
-            let g = Grid::from_fn_f32(d.width, d.depth, opts.tile_shift, |c, r| {
-                v[r as usize * d.width as usize + c as usize] * zf
-            });
+        Values::Float(mut v) => {
+            if z != 1.0 {
+                let zf = z as f32;
+                v.iter_mut().for_each(|x| *x *= zf);
+            }
+            let g = Grid::from_row_major_vec(w, dd, v, Quant::IDENTITY, opts.tile_shift);
             (g, "f32 (4 bytes/sample)".to_string())
         }
     };

@@ -41,7 +41,7 @@ pub(crate) fn decode(path: &Path) -> Result<Decoded> {
         }
     };
     let (width, depth) = check_dims(path, u64::from(w), u64::from(d), 2)?;
-    let mut q = Vec::with_capacity(width as usize * depth as usize);
+    let mut q = Vec::with_capacity(crate::grid::padded_capacity(width, depth));
     while let Some(row) = reader.next_row().map_err(|e| decode_err(path, e))? {
         let data = row.data();
         if bits == 16 {

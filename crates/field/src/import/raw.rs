@@ -85,18 +85,31 @@ pub(crate) fn decode(path: &Path, spec: &RawSpec) -> Result<Decoded> {
             FieldError::malformed(path, format!("size mismatch: {detail}"))
         });
     }
-    let bytes = std::fs::read(path).map_err(|e| FieldError::io(path, "cannot read", e))?;
-    let body = &bytes[spec.header as usize..];
+    // Read straight into the sample vector (no second copy of a possibly huge file).
+    let mut file = std::fs::File::open(path).map_err(|e| FieldError::io(path, "cannot open", e))?;
+    let rerr = |e| FieldError::io(path, "cannot read", e);
+    std::io::Seek::seek(&mut file, std::io::SeekFrom::Start(spec.header)).map_err(rerr)?;
+    let cap = crate::grid::padded_capacity(width, depth);
     let values = match spec.ty {
-        RawType::F32 => Values::Float(
-            body.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect(),
-        ),
-        RawType::U16 => Values::Int { q: body.chunks_exact(2).map(|b| u16::from_le_bytes([b[0], b[1]])).collect(), base: 0 },
-        RawType::I16 => Values::Int {
-            // i16 -> u16 by flipping the sign bit: q = v + 32768.
-            q: body.chunks_exact(2).map(|b| u16::from_le_bytes([b[0], b[1]]) ^ 0x8000).collect(),
-            base: -32768,
-        },
+        RawType::F32 => {
+            let mut v = Vec::<f32>::with_capacity(cap);
+            v.resize(n, 0.0);
+            std::io::Read::read_exact(&mut file, bytemuck::cast_slice_mut(&mut v)).map_err(rerr)?;
+            // Samples are little-endian, like every host this crate builds for (see pack::read).
+            Values::Float(v)
+        }
+        RawType::U16 | RawType::I16 => {
+            let mut q = Vec::<u16>::with_capacity(cap);
+            q.resize(n, 0);
+            std::io::Read::read_exact(&mut file, bytemuck::cast_slice_mut(&mut q)).map_err(rerr)?;
+            if spec.ty == RawType::I16 {
+                // i16 -> u16 by flipping the sign bit: q = v + 32768.
+                q.iter_mut().for_each(|x| *x ^= 0x8000);
+                Values::Int { q, base: -32768 }
+            } else {
+                Values::Int { q, base: 0 }
+            }
+        }
     };
     Ok(Decoded {
         width,

@@ -43,7 +43,7 @@ pub enum SectionKind {
     Heights,
     /// A max-pyramid level (`level >= 1`).
     Pyramid,
-    /// A per-cell max mipmap level (`level >= 0`).
+    /// A per-cell max mipmap level (`level >= 1`; level 0 is read from the heights).
     CellMip,
     /// A texture mip level, RGBA8.
     Texture,

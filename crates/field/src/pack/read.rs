@@ -177,7 +177,7 @@ impl Pack {
         let pyr = of_kind(SectionKind::Pyramid);
         check_levels(SectionKind::Pyramid, &pyr, &pyramid_sizes(width, depth), 1)?;
         let mip = of_kind(SectionKind::CellMip);
-        check_levels(SectionKind::CellMip, &mip, &mipmap_sizes(width, depth), 0)?;
+        check_levels(SectionKind::CellMip, &mip, &mipmap_sizes(width, depth), 1)?;
         let tex = of_kind(SectionKind::Texture);
         let texture = if tex.is_empty() {
             None

@@ -19,7 +19,7 @@ pub struct PackContents<'a> {
     pub field: &'a HeightField,
     /// Its max pyramid (levels 1..).
     pub pyramid: &'a MaxPyramid,
-    /// Its per-cell max mipmap.
+    /// Its per-cell max mipmap (stored levels 1..).
     pub mipmap: &'a CellMipmap,
     /// The colour texture with its mips, if any.
     pub texture: Option<&'a Texture>,
@@ -86,7 +86,7 @@ pub fn write_pack(path: &Path, contents: &PackContents<'_>) -> Result<u64> {
         parts.push(grid_entry(SectionKind::Pyramid, (i + 1) as u16, g));
     }
     for (i, g) in contents.mipmap.levels().iter().enumerate() {
-        parts.push(grid_entry(SectionKind::CellMip, i as u16, g));
+        parts.push(grid_entry(SectionKind::CellMip, (i + 1) as u16, g));
     }
     if let Some(t) = contents.texture {
         for (i, l) in t.levels().iter().enumerate() {

@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# The main job on a fresh machine: set up, build in release, preprocess the bundled Puget
+# Sound DEM into a pack and show what is in it. (Rendering arrives with the caster.)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+. tools/setup.sh
+hc_need_cargo
+hc_need_apt_packages
+cargo build --release --locked -p heightcast
+mkdir -p out
+bin=target/release/heightcast
+# Puget Sound: 16-bit heights in decimetres, 160 m between samples (see data/README.md).
+"$bin" prep data/ps_height_1k.png --cell 160 --z-scale 0.1 -o out/puget_sound.hcf
+"$bin" info out/puget_sound.hcf --verify

@@ -1,0 +1,44 @@
+#!/usr/bin/env bash
+# Shared set-up for the README's two commands: checks for what the build needs and installs
+# what is missing, saying what it installs. Sourced, not run.
+set -euo pipefail
+
+# System packages the project needs at build, test or run time (Debian names). None yet: the
+# foundation is pure Rust. Later stages add Vulkan (mesa-vulkan-drivers, libvulkan1,
+# vulkan-validationlayers) and a virtual display (xvfb) here.
+HEIGHTCAST_APT_PACKAGES=()
+
+hc_need_cargo() {
+  if ! command -v cargo >/dev/null 2>&1 && [ -x "$HOME/.cargo/bin/cargo" ]; then
+    export PATH="$HOME/.cargo/bin:$PATH"
+  fi
+  if ! command -v cargo >/dev/null 2>&1; then
+    echo "setup: cargo not found. Install Rust 1.85 or newer (https://rustup.rs), then run this again." >&2
+    exit 1
+  fi
+  local v
+  v=$(rustc --version | awk '{print $2}')
+  local major minor
+  major=${v%%.*}; minor=${v#*.}; minor=${minor%%.*}
+  if [ "$major" -lt 1 ] || { [ "$major" -eq 1 ] && [ "$minor" -lt 85 ]; }; then
+    echo "setup: rustc $v is too old (edition 2024 needs 1.85 or newer)." >&2
+    exit 1
+  fi
+  echo "setup: using $(cargo --version)"
+}
+
+hc_need_apt_packages() {
+  local missing=()
+  for p in "${HEIGHTCAST_APT_PACKAGES[@]}"; do
+    dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")
+  done
+  if [ ${#missing[@]} -eq 0 ]; then
+    echo "setup: system packages present (${HEIGHTCAST_APT_PACKAGES[*]:-none needed})"
+    return
+  fi
+  echo "setup: installing missing system packages: ${missing[*]}"
+  local sudo=""
+  [ "$(id -u)" -eq 0 ] || sudo="sudo"
+  $sudo apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq "${missing[@]}"
+}
