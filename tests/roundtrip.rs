@@ -181,3 +181,34 @@ fn generated_terrains_round_trip_through_png() {
         }
     }
 }
+
+#[test]
+fn textures_round_trip_with_their_mips() {
+    let dir = tempfile::tempdir().unwrap();
+    let (fw, fd) = (65u32, 33u32);
+    let dem = dir.path().join("dem.png");
+    write_png(&dem, fw, fd, &vec![100u16; (fw * fd) as usize], true);
+    // A JPEG of the field's aspect (2:1), odd-sized to exercise clamped mips.
+    let (tw, th) = (129u32, 65u32);
+    let img = image::RgbImage::from_fn(tw, th, |x, y| image::Rgb([(x * 2) as u8, (y * 3) as u8, 128]));
+    let tex = dir.path().join("tex.jpg");
+    img.save(&tex).unwrap();
+    let out = dir.path().join("t.hcf");
+    let opts = hc_prep::PrepOptions { texture: Some(tex.clone()), ..Default::default() };
+    let report = hc_prep::prepare(&dem, &out, &opts).unwrap();
+    assert_eq!(report.texture.as_ref().unwrap().action, "kept at 129 x 65");
+    let pack = Pack::open(&out).unwrap();
+    pack.verify().unwrap();
+    let t = pack.texture().unwrap();
+    let dims: Vec<_> = t.levels().iter().map(|l| (l.width(), l.height())).collect();
+    assert_eq!(dims, vec![(129, 65), (65, 33), (33, 17), (17, 9), (9, 5), (5, 3), (3, 2), (2, 1), (1, 1)]);
+    // Level 0 is the decoded image, texel for texel.
+    let decoded = image::open(&tex).unwrap().into_rgba8();
+    assert_eq!(t.levels()[0].as_bytes(), decoded.as_raw().as_slice());
+
+    // A side over the limit drops whole mip levels, and says so.
+    let opts = hc_prep::PrepOptions { texture: Some(tex), max_texture_side: Some(65), ..Default::default() };
+    let report = hc_prep::prepare(&dem, &out, &opts).unwrap();
+    assert_eq!(report.texture.unwrap().stored_size, (65, 33));
+    assert_eq!(Pack::open(&out).unwrap().texture().unwrap().levels()[0].width(), 65);
+}

@@ -258,9 +258,7 @@ impl Grid {
     where
         F: Fn(u32, u32) -> u16 + Sync,
     {
-        let layout = TileLayout::new(width, depth, shift);
-        let v = fill_tiled(width, depth, &layout, f);
-        Grid { width, depth, layout, data: Data::U16 { store: Store::Owned(Arc::new(v)), quant } }
+        Self::from_fn(width, depth, shift, quant, f)
     }
 
     /// A grid of `f32` samples, `h = f(col, row)`, built in parallel.
@@ -268,9 +266,7 @@ impl Grid {
     where
         F: Fn(u32, u32) -> f32 + Sync,
     {
-        let layout = TileLayout::new(width, depth, shift);
-        let v = fill_tiled(width, depth, &layout, f);
-        Grid { width, depth, layout, data: Data::F32 { store: Store::Owned(Arc::new(v)) } }
+        Self::from_fn(width, depth, shift, Quant::IDENTITY, f)
     }
 
     /// A grid from row-major `u16` values (`data[row * width + col]`).

@@ -70,8 +70,7 @@ pub(crate) fn run(a: &GenArgs) -> Result<()> {
         }
         _ => {
             let quant = Quant { scale: Z_SCALE as f32, offset: 0.0 };
-            let grid = Grid::from_row_major_u16(w, d, &terrain.decimetres, quant, DEFAULT_TILE_SHIFT);
-            drop(terrain);
+            let grid = Grid::from_row_major_vec(w, d, terrain.decimetres, quant, DEFAULT_TILE_SHIFT);
             let field = HeightField::new(grid, CELL_METRES);
             let source = format!("heightcast gen --kind {} --size {} --seed {}", a.kind, a.size, a.seed);
             hc_prep::build_and_write(&field, None, source, &a.output, true)?;
