@@ -1,0 +1,3 @@
+//! The traversal methods, one module each, all on the same surface tests.
+
+pub mod naive;

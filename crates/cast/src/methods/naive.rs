@@ -1,0 +1,42 @@
+//! `naive`: a cell-by-cell 2D DDA (Amanatides & Woo 1987) over the whole grid from where the
+//! ray enters the field's bounding box, with an exact surface test in every cell whose corner
+//! maximum the ray segment does not clear. Also the inner loop of `raster`, which starts it
+//! at the distance buffer's `t_start` instead (paper section 6.4, Eq. 2).
+
+use hc_field::Sample;
+
+use crate::surface::{SurfaceKind, hit_cell};
+use crate::traverse::{CastField, Dda, GridRay, Hit, RayStats, clip_box, y_slack};
+
+/// Walks cells from `t_from` (clamped into the field's box) to the far side; first hit.
+#[inline]
+pub fn cast_dda<S: Sample>(
+    f: &CastField<'_, S>,
+    kind: SurfaceKind,
+    g: &GridRay<f32>,
+    t_from: f32,
+    stats: &mut RayStats,
+) -> Option<Hit> {
+    let (w, d) = (f.h.width(), f.h.depth());
+    if w < 2 || d < 2 {
+        return None;
+    }
+    let slack = y_slack(f.h_min, f.h_max);
+    let lo = [0.0, f.h_min - slack, 0.0];
+    let hi = [(w - 1) as f32, f.h_max + slack, (d - 1) as f32];
+    let (t0, t1) = clip_box(g, lo, hi, t_from.max(0.0))?;
+    for (c, r, ta, tb) in Dda::new(g, t0, t1, w - 1, d - 1) {
+        stats.cells += 1;
+        let h = f.h.cell_corners(c, r);
+        let top = h[0].max(h[1]).max(h[2].max(h[3]));
+        let (ya, yb) = (g.o[1] + g.d[1] * ta, g.o[1] + g.d[1] * tb);
+        if ya.min(yb) > top {
+            continue;
+        }
+        stats.tests += 1;
+        if let Some(s) = hit_cell(kind, h, &g.in_cell(c, r, ta, tb)) {
+            return Some(Hit { t: ta + s, c, r });
+        }
+    }
+    None
+}

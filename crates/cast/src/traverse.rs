@@ -1,0 +1,228 @@
+//! The field as casters see it, rays in grid units, box clipping and the cell DDA.
+//!
+//! Casters work in *grid units*: `x / cell` and `z / cell` horizontally (one cell = 1), `y` in
+//! world units, and `t` still the distance along the unit world ray, so distances never need
+//! converting. Cell `(c, r)` covers `[c, c+1] x [r, r+1]`.
+
+use glam::Vec3;
+use hc_field::{CellMipmap, GridView, HeightField, Sample, TypedView};
+
+use crate::camera::{Ray, RayD};
+use crate::surface::{CellRay, Real};
+
+/// A height field and its cell mipmap, typed, for casting.
+pub struct CastField<'a, S: Sample> {
+    /// Heights.
+    pub h: TypedView<'a, S>,
+    /// Stored cell-mipmap levels 1.. (`mips[0]` is level 1); level 0 is the heights' cell max.
+    pub mips: Vec<TypedView<'a, S>>,
+    /// Horizontal spacing of samples.
+    pub cell: f32,
+    /// Lowest height.
+    pub h_min: f32,
+    /// Highest height.
+    pub h_max: f32,
+}
+
+/// A [`CastField`] of either sample type; match once per frame or tile, not per ray.
+pub enum AnyField<'a> {
+    /// 16-bit samples.
+    U16(CastField<'a, u16>),
+    /// f32 samples.
+    F32(CastField<'a, f32>),
+}
+
+impl<'a> AnyField<'a> {
+    /// Wraps a field and its mipmap (which is stored as the field is).
+    pub fn new(field: &'a HeightField, mipmap: &'a CellMipmap) -> AnyField<'a> {
+        let (h_min, h_max) = field.grid().min_max();
+        let cell = field.cell() as f32;
+        match field.grid().view() {
+            GridView::U16(h) => AnyField::U16(CastField {
+                h,
+                mips: mipmap.levels().iter().filter_map(|g| if let GridView::U16(v) = g.view() { Some(v) } else { None }).collect(),
+                cell,
+                h_min,
+                h_max,
+            }),
+            GridView::F32(h) => AnyField::F32(CastField {
+                h,
+                mips: mipmap.levels().iter().filter_map(|g| if let GridView::F32(v) = g.view() { Some(v) } else { None }).collect(),
+                cell,
+                h_min,
+                h_max,
+            }),
+        }
+    }
+}
+
+/// Runs `$body` with `$f` bound to the typed [`CastField`] inside an [`AnyField`].
+#[macro_export]
+macro_rules! with_field {
+    ($any:expr, $f:ident => $body:expr) => {
+        match $any {
+            $crate::AnyField::U16($f) => $body,
+            $crate::AnyField::F32($f) => $body,
+        }
+    };
+}
+
+/// A ray in grid units (see the module docs).
+#[derive(Clone, Copy, Debug)]
+pub struct GridRay<R: Real> {
+    /// Origin.
+    pub o: [R; 3],
+    /// Direction: per unit of `t`.
+    pub d: [R; 3],
+}
+
+impl GridRay<f32> {
+    /// From a world ray.
+    pub fn new(ray: &Ray, cell: f32) -> Self {
+        let inv = 1.0 / cell;
+        let (o, d): (Vec3, Vec3) = (ray.o, ray.d);
+        GridRay { o: [o.x * inv, o.y, o.z * inv], d: [d.x * inv, d.y, d.z * inv] }
+    }
+}
+
+impl GridRay<f64> {
+    /// From an f64 world ray.
+    pub fn new_f64(ray: &RayD, cell: f64) -> Self {
+        let (o, d) = (ray.o, ray.d);
+        GridRay { o: [o.x / cell, o.y, o.z / cell], d: [d.x / cell, d.y, d.z / cell] }
+    }
+}
+
+impl<R: Real> GridRay<R> {
+    /// Point at `t`.
+    #[inline(always)]
+    pub fn at(&self, t: R) -> [R; 3] {
+        [self.o[0] + self.d[0] * t, self.o[1] + self.d[1] * t, self.o[2] + self.d[2] * t]
+    }
+
+    /// The ray over `[ta, tb]` in the frame of cell `(c, r)`.
+    #[inline(always)]
+    pub fn in_cell(&self, c: u32, r: u32, ta: R, tb: R) -> CellRay<R> {
+        let p = self.at(ta);
+        CellRay {
+            u0: p[0] - R::from_i64(i64::from(c)),
+            v0: p[2] - R::from_i64(i64::from(r)),
+            y0: p[1],
+            du: self.d[0],
+            dv: self.d[2],
+            dy: self.d[1],
+            s_max: tb - ta,
+        }
+    }
+}
+
+/// Vertical slack of the field's bounding box. A ray that meets the surface exactly at the
+/// lowest height would otherwise do so exactly where the clipped segment ends, and rounding
+/// decides whether it is found; a little room below makes the crossing interior.
+#[inline(always)]
+pub fn y_slack<R: Real>(h_min: R, h_max: R) -> R {
+    (R::ONE + h_min.abs().max(h_max.abs())) * R::c(1e-5)
+}
+
+/// `[t0, t1]` (with `t0 >= t_min`) where the ray is inside the box `lo..hi` (closed), or `None`.
+#[inline]
+pub fn clip_box<R: Real>(ray: &GridRay<R>, lo: [R; 3], hi: [R; 3], t_min: R) -> Option<(R, R)> {
+    let mut t0 = t_min;
+    let mut t1 = R::inf();
+    for k in 0..3 {
+        let (o, d) = (ray.o[k], ray.d[k]);
+        if d == R::ZERO {
+            if o < lo[k] || o > hi[k] {
+                return None;
+            }
+            continue;
+        }
+        let (a, b) = ((lo[k] - o) / d, (hi[k] - o) / d);
+        let (a, b) = if a < b { (a, b) } else { (b, a) };
+        t0 = t0.max(a);
+        t1 = t1.min(b);
+    }
+    (t0 <= t1).then_some((t0, t1))
+}
+
+/// Cell-by-cell walk of a ray's footprint over the `(W-1) x (D-1)` cells, from `t0` to `t1`
+/// (Amanatides & Woo), yielding `(c, r, ta, tb)` segments in order of `t`.
+pub struct Dda<R: Real> {
+    c: i64,
+    r: i64,
+    step: [i64; 2],
+    t_max: [R; 2],
+    t_delta: [R; 2],
+    t: R,
+    t_end: R,
+    cells: [i64; 2],
+}
+
+impl<R: Real> Dda<R> {
+    /// A walk over `cells_x x cells_z` cells from `t0` (inside or on the box) to `t1`.
+    pub fn new(ray: &GridRay<R>, t0: R, t1: R, cells_x: u32, cells_z: u32) -> Self {
+        let p = ray.at(t0);
+        let clamp = |v: R, n: u32| v.floor().to_i64().clamp(0, i64::from(n) - 1);
+        let (c, r) = (clamp(p[0], cells_x), clamp(p[2], cells_z));
+        let axis = |o: R, d: R, cell: i64| -> (i64, R, R) {
+            if d > R::ZERO {
+                (1, (R::from_i64(cell + 1) - o) / d, R::ONE / d)
+            } else if d < R::ZERO {
+                (-1, (R::from_i64(cell) - o) / d, -R::ONE / d)
+            } else {
+                (0, R::inf(), R::inf())
+            }
+        };
+        let (sx, tx, dx) = axis(ray.o[0], ray.d[0], c);
+        let (sz, tz, dz) = axis(ray.o[2], ray.d[2], r);
+        Dda { c, r, step: [sx, sz], t_max: [tx, tz], t_delta: [dx, dz], t: t0, t_end: t1, cells: [i64::from(cells_x), i64::from(cells_z)] }
+    }
+}
+
+impl<R: Real> Iterator for Dda<R> {
+    type Item = (u32, u32, R, R);
+    #[inline]
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.c < 0 || self.r < 0 || self.c >= self.cells[0] || self.r >= self.cells[1] || self.t > self.t_end {
+            return None;
+        }
+        let tb = self.t_max[0].min(self.t_max[1]).min(self.t_end);
+        let item = (self.c as u32, self.r as u32, self.t, tb.max(self.t));
+        if self.t_max[0] < self.t_max[1] {
+            self.c += self.step[0];
+            self.t = self.t_max[0];
+            self.t_max[0] = self.t_max[0] + self.t_delta[0];
+        } else if self.t_max[1] < R::inf() {
+            self.r += self.step[1];
+            self.t = self.t_max[1];
+            self.t_max[1] = self.t_max[1] + self.t_delta[1];
+        } else {
+            // Vertical ray: one cell, done after it.
+            self.t = R::inf();
+        }
+        if tb >= self.t_end {
+            self.t = R::inf();
+        }
+        Some(item)
+    }
+}
+
+/// Per-ray work counters, summed per tile for the profiler.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RayStats {
+    /// Cells (or hierarchy nodes) visited.
+    pub cells: u64,
+    /// Exact surface tests run.
+    pub tests: u64,
+}
+
+/// A hit: distance along the ray and the cell it lies in.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hit {
+    /// Distance along the unit ray.
+    pub t: f32,
+    /// Cell column.
+    pub c: u32,
+    /// Cell row.
+    pub r: u32,
+}
