@@ -21,13 +21,15 @@
 //! ```
 
 mod camera;
+pub mod distance;
 pub mod methods;
 mod reference;
 pub mod surface;
 mod traverse;
 
 pub use camera::{Camera, Ray, RayD};
-pub use methods::naive;
+pub use distance::{BYPASS, BoundLevel, DistanceBuffer, INSIDE, fill_cpu};
+pub use methods::{naive, quadtree, raster};
 pub use reference::cast_reference;
 pub use surface::SurfaceKind;
 pub use traverse::{AnyField, CastField, Dda, GridRay, Hit, RayStats, clip_box};

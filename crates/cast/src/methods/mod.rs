@@ -1,3 +1,5 @@
 //! The traversal methods, one module each, all on the same surface tests.
 
 pub mod naive;
+pub mod quadtree;
+pub mod raster;
