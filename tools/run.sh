@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The main job on a fresh machine: set up, build in release, preprocess the bundled Puget
-# Sound DEM into a pack and show what is in it. (Rendering arrives with the caster.)
+# Sound DEM into a pack, show what is in it and render a first image with the CPU caster.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . tools/setup.sh
@@ -12,3 +12,6 @@ bin=target/release/heightcast
 # Puget Sound: 16-bit heights in decimetres, 160 m between samples (see data/README.md).
 "$bin" prep data/ps_height_1k.png --cell 160 --z-scale 0.1 -o out/puget_sound.hcf
 "$bin" info out/puget_sound.hcf --verify
+# 800x600 from the south, the paper's method (raster: start at the cpu distance buffer).
+"$bin" render out/puget_sound.hcf --method raster -o out/puget_sound.png --stats-json out/puget_sound.json
+echo "image: out/puget_sound.png, timings: out/puget_sound.json"

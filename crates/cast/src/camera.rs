@@ -69,20 +69,63 @@ impl Camera {
 
     /// Unit direction through the centre of pixel `(px, py)`, row 0 at the top.
     pub fn dir_f64(&self, px: f64, py: f64) -> DVec3 {
-        let (f, r, u) = self.basis();
-        let t = (self.fov_y * 0.5).tan();
-        let aspect = f64::from(self.width) / f64::from(self.height);
-        let x = (2.0 * (px + 0.5) / f64::from(self.width) - 1.0) * t * aspect;
-        let y = (1.0 - 2.0 * (py + 0.5) / f64::from(self.height)) * t;
-        (f + r * x + u * y).normalize()
+        self.rays().dir_f64(px, py)
     }
 
     /// The f64 ray through pixel `(px, py)`.
+    pub fn ray_f64(&self, px: u32, py: u32) -> RayD {
+        self.rays().ray_f64(px, py)
+    }
+
+    /// The f32 ray through pixel `(px, py)` (the f64 ray rounded, direction renormalised).
+    pub fn ray(&self, px: u32, py: u32) -> Ray {
+        self.rays().ray(px, py)
+    }
+
+    /// The camera's basis and pixel scales, computed once for a frame of rays.
+    pub fn rays(&self) -> RayGen {
+        let (forward, right, up) = self.basis();
+        let t = (self.fov_y * 0.5).tan();
+        let aspect = f64::from(self.width) / f64::from(self.height);
+        RayGen {
+            eye: self.eye,
+            forward,
+            right: right * (t * aspect),
+            up: up * t,
+            inv_w: 1.0 / f64::from(self.width),
+            inv_h: 1.0 / f64::from(self.height),
+        }
+    }
+}
+
+/// Primary rays of one camera: the basis, scaled by the field of view, precomputed.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RayGen {
+    eye: DVec3,
+    forward: DVec3,
+    right: DVec3,
+    up: DVec3,
+    inv_w: f64,
+    inv_h: f64,
+}
+
+impl RayGen {
+    /// Unit direction through image point `(px, py)` (pixel centres are at `+0.5`).
+    #[inline]
+    pub fn dir_f64(&self, px: f64, py: f64) -> DVec3 {
+        let x = 2.0 * (px + 0.5) * self.inv_w - 1.0;
+        let y = 1.0 - 2.0 * (py + 0.5) * self.inv_h;
+        (self.forward + self.right * x + self.up * y).normalize()
+    }
+
+    /// The f64 ray through pixel `(px, py)`.
+    #[inline]
     pub fn ray_f64(&self, px: u32, py: u32) -> RayD {
         RayD { o: self.eye, d: self.dir_f64(f64::from(px), f64::from(py)) }
     }
 
     /// The f32 ray through pixel `(px, py)` (the f64 ray rounded, direction renormalised).
+    #[inline]
     pub fn ray(&self, px: u32, py: u32) -> Ray {
         let r = self.ray_f64(px, py);
         Ray { o: r.o.as_vec3(), d: r.d.as_vec3().normalize() }

@@ -105,9 +105,10 @@ impl<'a> BoundLevel<'a> {
 /// Fills `out` for `cam` from `bound`: the `cpu` distance source.
 pub fn fill_cpu(out: &mut DistanceBuffer, cam: &Camera, bound: &BoundLevel<'_>) {
     debug_assert_eq!((out.width, out.height), (cam.width, cam.height));
+    let rays = cam.rays();
     for py in 0..cam.height {
         for px in 0..cam.width {
-            let ray = cam.ray(px, py);
+            let ray = rays.ray(px, py);
             let v = match bound.entry(ray.o, ray.d) {
                 None => BYPASS,
                 Some(t) if t <= 0.0 => INSIDE,

@@ -24,12 +24,16 @@ mod camera;
 pub mod distance;
 pub mod methods;
 mod reference;
+mod render;
+pub mod shade;
 pub mod surface;
 mod traverse;
 
-pub use camera::{Camera, Ray, RayD};
+pub use camera::{Camera, Ray, RayD, RayGen};
 pub use distance::{BYPASS, BoundLevel, DistanceBuffer, INSIDE, fill_cpu};
 pub use methods::{naive, quadtree, raster};
 pub use reference::cast_reference;
+pub use render::{Frame, Method, Tile, TileStats, tiles};
+pub use shade::Shading;
 pub use surface::SurfaceKind;
 pub use traverse::{AnyField, CastField, Dda, GridRay, Hit, RayStats, clip_box};

@@ -1,11 +1,12 @@
 //! `heightcast`: GPU-assisted ray casting of height fields far larger than GPU memory.
 //!
 //! Subcommands so far: `prep` (offline preprocessing into a pack), `gen` (synthetic terrains),
-//! `info` (what a pack holds).
+//! `info` (what a pack holds), `render` (headless CPU rendering to PNG).
 
 mod gen_cmd;
 mod info;
 mod prep;
+mod render;
 
 use std::process::ExitCode;
 
@@ -27,6 +28,8 @@ enum Command {
     Gen(gen_cmd::GenArgs),
     /// Show what a pack holds, with sizes.
     Info(info::InfoArgs),
+    /// Render a pack headless to a PNG (CPU caster; single thread for now).
+    Render(Box<render::RenderArgs>),
 }
 
 fn main() -> ExitCode {
@@ -35,6 +38,7 @@ fn main() -> ExitCode {
         Command::Prep(a) => prep::run(&a),
         Command::Gen(a) => gen_cmd::run(&a),
         Command::Info(a) => info::run(&a),
+        Command::Render(a) => render::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,167 @@
+//! A frame, tile by tile: each tile is a pure function of the camera, the field, the distance
+//! buffer and the method, writes only its own pixels and records its own statistics.
+
+use hc_field::Sample;
+
+use crate::camera::Camera;
+use crate::distance::DistanceBuffer;
+use crate::methods::{naive, quadtree, raster};
+use crate::reference::cast_reference;
+use crate::shade::{Shading, shade_hit, sky, to_srgb8};
+use crate::surface::SurfaceKind;
+use crate::traverse::{CastField, GridRay, Hit, RayStats};
+
+/// Traversal methods selectable by name.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    /// Cell DDA over the whole grid.
+    Naive,
+    /// Max-mipmap traversal from the camera.
+    Quadtree,
+    /// The paper: DDA from the distance buffer's `t_start`.
+    Raster,
+    /// Max-mipmap traversal from `t_start`.
+    Hybrid,
+    /// The f64 exhaustive oracle.
+    Reference,
+    /// Starts at the exact hit of a previous exact pass (the distance buffer holds it): the
+    /// floor — shading plus one intersection — no traversal can beat. Benchmark only.
+    Oracle,
+}
+
+impl Method {
+    /// All methods, in the order benchmarks list them.
+    pub const ALL: [Method; 6] =
+        [Method::Naive, Method::Quadtree, Method::Raster, Method::Hybrid, Method::Oracle, Method::Reference];
+    /// Parses a method name.
+    pub fn from_name(s: &str) -> Option<Method> {
+        Self::ALL.into_iter().find(|m| m.name() == s)
+    }
+    /// The method's name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Naive => "naive",
+            Method::Quadtree => "quadtree",
+            Method::Raster => "raster",
+            Method::Hybrid => "hybrid",
+            Method::Reference => "reference",
+            Method::Oracle => "oracle",
+        }
+    }
+    /// Whether the method reads a distance buffer.
+    pub fn needs_distance(self) -> bool {
+        matches!(self, Method::Raster | Method::Hybrid | Method::Oracle)
+    }
+}
+
+/// A rectangle of pixels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Tile {
+    /// Left column.
+    pub x0: u32,
+    /// Top row.
+    pub y0: u32,
+    /// Width.
+    pub w: u32,
+    /// Height.
+    pub h: u32,
+}
+
+/// What casting one tile cost.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TileStats {
+    /// Rays cast (BYPASS pixels are not).
+    pub rays: u64,
+    /// Rays that hit.
+    pub hits: u64,
+    /// Cells or nodes visited, tests run.
+    pub work: RayStats,
+}
+
+/// Everything a tile needs to know about the frame.
+pub struct Frame<'a, S: Sample> {
+    /// The field.
+    pub field: &'a CastField<'a, S>,
+    /// The camera.
+    pub cam: &'a Camera,
+    /// The method.
+    pub method: Method,
+    /// The surface.
+    pub surface: SurfaceKind,
+    /// The distance buffer (read by `raster` and `hybrid`).
+    pub dist: Option<&'a DistanceBuffer>,
+    /// Colours.
+    pub shading: Shading,
+    /// The camera's rays (`cam.rays()`), computed once per frame.
+    pub rays: crate::camera::RayGen,
+}
+
+impl<S: Sample> Frame<'_, S> {
+    /// First hit of pixel `(px, py)`'s ray.
+    #[inline]
+    pub fn cast(&self, px: u32, py: u32, work: &mut RayStats) -> (Option<Hit>, GridRay<f32>, bool) {
+        let ray = self.rays.ray(px, py);
+        let g = GridRay::new(&ray, self.field.cell);
+        let f = self.field;
+        let k = self.surface;
+        let dist = || self.dist.map_or(0.0, |d| d.get(px, py));
+        let hit = match self.method {
+            Method::Naive => naive::cast_dda(f, k, &g, 0.0, work),
+            Method::Quadtree => quadtree::cast_quadtree(f, k, &g, 0.0, work),
+            Method::Raster | Method::Oracle => match raster::start_of(dist()) {
+                None => return (None, g, false),
+                Some(_) => raster::cast_raster(f, k, &g, dist(), work),
+            },
+            Method::Hybrid => match raster::start_of(dist()) {
+                None => return (None, g, false),
+                Some(_) => raster::cast_hybrid(f, k, &g, dist(), work),
+            },
+            Method::Reference => cast_reference(f, k, &self.rays.ray_f64(px, py)).map(|t| {
+                let p = g.at(t as f32);
+                let c = (p[0].floor().max(0.0) as u32).min(f.h.width() - 2);
+                let r = (p[2].floor().max(0.0) as u32).min(f.h.depth() - 2);
+                Hit { t: t as f32, c, r }
+            }),
+        };
+        (hit, g, true)
+    }
+
+    /// Casts and shades one tile into `rgba` (the whole frame's RGBA8 buffer) and `t_hit` (the
+    /// whole frame's hit distances, -1 for a miss).
+    pub fn render_tile(&self, tile: Tile, rgba: &mut [u8], t_hit: &mut [f32]) -> TileStats {
+        let mut st = TileStats::default();
+        let width = self.cam.width as usize;
+        for py in tile.y0..tile.y0 + tile.h {
+            for px in tile.x0..tile.x0 + tile.w {
+                let (hit, g, cast) = self.cast(px, py, &mut st.work);
+                st.rays += u64::from(cast);
+                let i = py as usize * width + px as usize;
+                let colour = match &hit {
+                    Some(h) => {
+                        st.hits += 1;
+                        t_hit[i] = h.t;
+                        shade_hit(self.field, &self.shading, &g, h)
+                    }
+                    None => {
+                        t_hit[i] = -1.0;
+                        sky(glam::Vec3::new(g.d[0] * self.field.cell, g.d[1], g.d[2] * self.field.cell))
+                    }
+                };
+                rgba[4 * i..4 * i + 4].copy_from_slice(&[to_srgb8(colour.x), to_srgb8(colour.y), to_srgb8(colour.z), 255]);
+            }
+        }
+        st
+    }
+}
+
+/// Splits a `width x height` image into tiles of `size x size` (edge tiles smaller), in rows.
+pub fn tiles(width: u32, height: u32, size: u32) -> Vec<Tile> {
+    let size = size.max(1);
+    let mut v = Vec::new();
+    for y0 in (0..height).step_by(size as usize) {
+        for x0 in (0..width).step_by(size as usize) {
+            v.push(Tile { x0, y0, w: size.min(width - x0), h: size.min(height - y0) });
+        }
+    }
+    v
+}

@@ -1,0 +1,259 @@
+//! `heightcast render`: headless rendering of a pack to a PNG.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, ValueEnum};
+use glam::DVec3;
+use hc_cast::{AnyField, BoundLevel, Camera, DistanceBuffer, Frame, Method, Shading, SurfaceKind, fill_cpu, tiles, with_field};
+use hc_field::Pack;
+
+#[derive(Clone, Copy, ValueEnum)]
+pub(crate) enum Surface {
+    /// Bilinear patch per cell.
+    Bilinear,
+    /// Two triangles per cell.
+    Triangles,
+}
+
+#[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub(crate) enum DistanceSource {
+    /// Exact entry into the level-L bounding volume, on the CPU.
+    Cpu,
+}
+
+#[derive(Args)]
+pub(crate) struct RenderArgs {
+    /// The pack to render.
+    pack: PathBuf,
+    /// Output PNG.
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Eye position X,Y,Z (world units); with --target.
+    #[arg(long, value_parser = parse_vec3, requires = "target")]
+    eye: Option<DVec3>,
+    /// Point looked at X,Y,Z; with --eye.
+    #[arg(long, value_parser = parse_vec3, requires = "eye")]
+    target: Option<DVec3>,
+    /// Eye position X,Y,Z for --yaw/--pitch.
+    #[arg(long, value_parser = parse_vec3, conflicts_with = "eye")]
+    pos: Option<DVec3>,
+    /// Heading in degrees (0 looks along +z, 90 along +x).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    yaw: f64,
+    /// Elevation in degrees (negative looks down).
+    #[arg(long, default_value_t = -20.0, allow_negative_numbers = true)]
+    pitch: f64,
+    /// Vertical field of view in degrees.
+    #[arg(long, default_value_t = 45.0)]
+    fov: f64,
+    /// Image size WIDTHxHEIGHT.
+    #[arg(long, default_value = "800x600", value_parser = parse_size)]
+    size: (u32, u32),
+    /// Traversal method.
+    #[arg(long, default_value = "hybrid", value_parser = ["naive", "quadtree", "raster", "hybrid", "oracle", "reference"])]
+    method: String,
+    /// Where t_start comes from (raster, hybrid).
+    #[arg(long, value_enum, default_value_t = DistanceSource::Cpu)]
+    distance: DistanceSource,
+    /// Pyramid level of the bounding volume (default: the level nearest 256 vertices a side).
+    #[arg(long)]
+    level: Option<usize>,
+    /// Surface between samples.
+    #[arg(long, value_enum, default_value_t = Surface::Bilinear)]
+    surface: Surface,
+    /// Render this many frames (timings are over all of them).
+    #[arg(long, default_value_t = 1)]
+    frames: u32,
+    /// Tile size in pixels.
+    #[arg(long, default_value_t = 16)]
+    tile: u32,
+    /// Write the hit distance per pixel (raw little-endian f32, row 0 at the top, -1 for a miss).
+    #[arg(long)]
+    dist_out: Option<PathBuf>,
+    /// Write timings and statistics as one JSON object.
+    #[arg(long)]
+    stats_json: Option<PathBuf>,
+}
+
+fn parse_vec3(s: &str) -> Result<DVec3, String> {
+    let v: Vec<f64> = s.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| format!("'{s}' is not X,Y,Z"))?;
+    match v.as_slice() {
+        [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok(DVec3::new(*x, *y, *z)),
+        _ => Err(format!("'{s}' is not X,Y,Z")),
+    }
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("'{s}' is not WIDTHxHEIGHT"))?;
+    let (w, h): (u32, u32) = (w.parse().map_err(|_| format!("bad width in '{s}'"))?, h.parse().map_err(|_| format!("bad height in '{s}'"))?);
+    if w == 0 || h == 0 || w > 16384 || h > 16384 {
+        return Err(format!("image size '{s}' must be 1..16384 a side"));
+    }
+    Ok((w, h))
+}
+
+/// min / median / max of a list of milliseconds.
+fn summary(v: &mut [f64]) -> serde_json::Value {
+    v.sort_by(f64::total_cmp);
+    let med = if v.is_empty() { 0.0 } else { v[v.len() / 2] };
+    serde_json::json!({ "min": v.first().copied().unwrap_or(0.0), "median": med, "max": v.last().copied().unwrap_or(0.0) })
+}
+
+pub(crate) fn run(a: &RenderArgs) -> Result<()> {
+    let method = Method::from_name(&a.method).with_context(|| format!("unknown --method '{}'", a.method))?;
+    if let Some(dir) = a.output.parent().filter(|p| !p.as_os_str().is_empty())
+        && !dir.is_dir()
+    {
+        bail!("{}: cannot write: output directory does not exist", a.output.display());
+    }
+    let pack = Pack::open(&a.pack)?;
+    let field = pack.field();
+    let (w, h) = a.size;
+    let (ex, ez) = field.extent_xz();
+    let hdr = pack.header();
+    let (h_min, h_max) = (f64::from(hdr.h_min), f64::from(hdr.h_max));
+    let cam = match (a.eye, a.target, a.pos) {
+        (Some(eye), Some(target), _) => Camera::look_at(eye, target, a.fov, w, h).context("--eye and --target are the same point")?,
+        (_, _, Some(pos)) => Camera { eye: pos, yaw: a.yaw.to_radians(), pitch: a.pitch.to_radians(), fov_y: a.fov.to_radians(), width: w, height: h },
+        _ => {
+            // Default view: from beyond the south edge looking north (east to the right), high
+            // enough that the field fills most of the frame.
+            let centre = DVec3::new(ex / 2.0, (h_min + h_max) / 2.0, ez * 0.45);
+            let span = ex.max(ez);
+            let eye = DVec3::new(ex * 0.5, h_max + 0.5 * span, ez / 2.0 + 0.8 * span);
+            Camera::look_at(eye, centre, a.fov, w, h).context("degenerate default camera")?
+        }
+    };
+    if !(a.fov > 0.0 && a.fov < 180.0) {
+        bail!("--fov must be between 0 and 180 degrees");
+    }
+    let level = a.level.unwrap_or_else(|| {
+        let side = f64::from(field.width().max(field.depth()));
+        ((side / 256.0).log2().round().max(1.0) as usize).min(pack.pyramid().len().max(1))
+    });
+    let bound = if method.needs_distance() {
+        Some(BoundLevel::new(pack.pyramid(), level, field.cell() as f32, hdr.h_min).with_context(|| {
+            format!("{}: no pyramid level {level} (the pack has {})", a.pack.display(), pack.pyramid().len())
+        })?)
+    } else {
+        None
+    };
+    let any = AnyField::new(field, pack.mipmap());
+    let shading = Shading::for_range(hdr.h_min, hdr.h_max);
+    let surface = match a.surface {
+        Surface::Bilinear => SurfaceKind::Bilinear,
+        Surface::Triangles => SurfaceKind::Triangles,
+    };
+    let n = w as usize * h as usize;
+    let mut rgba = vec![0u8; 4 * n];
+    let mut t_hit = vec![-1.0f32; n];
+    let mut dist = DistanceBuffer::new(w, h);
+    let (mut t_dist, mut t_cast, mut t_total) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut rays, mut hits, mut cells) = (0u64, 0u64, 0u64);
+    let tile_list = tiles(w, h, a.tile);
+    if method == Method::Oracle {
+        // The exact hits, from an untimed hybrid pass, become the distance buffer: each ray
+        // starts just before its hit (the margin of the cpu source), misses are bypassed.
+        if let Some(b) = &bound {
+            fill_cpu(&mut dist, &cam, b);
+        }
+        with_field!(&any, f => {
+            let frame = Frame { field: f, cam: &cam, method: Method::Hybrid, surface, dist: Some(&dist), shading, rays: cam.rays() };
+            for tile in &tile_list {
+                frame.render_tile(*tile, &mut rgba, &mut t_hit);
+            }
+        });
+        let cell = field.cell() as f32;
+        for (d, &t) in dist.t.iter_mut().zip(&t_hit) {
+            *d = if t < 0.0 { hc_cast::BYPASS } else { (t - hc_cast::distance::margin(t, cell)).max(0.0) };
+        }
+    }
+    for _ in 0..a.frames.max(1) {
+        let t0 = Instant::now();
+        if let (Some(b), false) = (&bound, method == Method::Oracle) {
+            fill_cpu(&mut dist, &cam, b);
+        }
+        let t1 = Instant::now();
+        let (r, hh, c) = with_field!(&any, f => {
+            let frame = Frame { field: f, cam: &cam, method, surface, dist: bound.as_ref().map(|_| &dist), shading, rays: cam.rays() };
+            let mut acc = (0u64, 0u64, 0u64);
+            for tile in &tile_list {
+                let s = frame.render_tile(*tile, &mut rgba, &mut t_hit);
+                acc.0 += s.rays;
+                acc.1 += s.hits;
+                acc.2 += s.work.cells;
+            }
+            acc
+        });
+        (rays, hits, cells) = (r, hh, c);
+        let t2 = Instant::now();
+        t_dist.push((t1 - t0).as_secs_f64() * 1e3);
+        t_cast.push((t2 - t1).as_secs_f64() * 1e3);
+        t_total.push((t2 - t0).as_secs_f64() * 1e3);
+    }
+    let t = Instant::now();
+    write_png(&a.output, w, h, &rgba).with_context(|| format!("{}: cannot write", a.output.display()))?;
+    let t_display = t.elapsed().as_secs_f64() * 1e3;
+    if let Some(p) = &a.dist_out {
+        let bytes: Vec<u8> = t_hit.iter().flat_map(|v| v.to_le_bytes()).collect();
+        std::fs::write(p, bytes).with_context(|| format!("{}: cannot write", p.display()))?;
+    }
+    let resident = field.grid().storage_bytes() + pack.mipmap().bytes() + bound.as_ref().map_or(0, |_| pack.pyramid().bytes());
+    if let Some(p) = &a.stats_json {
+        let json = serde_json::json!({
+            "method": method.name(),
+            "size": [w, h],
+            "frames": a.frames.max(1),
+            "threads": 1,
+            "distance_source": match (method, bound.is_some()) {
+                (Method::Oracle, _) => "exact (oracle)",
+                (_, true) => "cpu",
+                _ => "none",
+            },
+            "device": "none",
+            "level": level,
+            "stages": {
+                "distance": summary(&mut t_dist),
+                "cast": summary(&mut t_cast),
+                "display": summary(&mut [t_display]),
+                "total": summary(&mut t_total),
+            },
+            "hit_pixels": hits,
+            "cells_per_ray": if rays > 0 { cells as f64 / rays as f64 } else { 0.0 },
+            "resident_bytes": resident,
+        });
+        std::fs::write(p, serde_json::to_string_pretty(&json)? + "\n").with_context(|| format!("{}: cannot write", p.display()))?;
+    }
+    let mut tc = t_cast.clone();
+    let med = summary(&mut tc)["median"].as_f64().unwrap_or(0.0);
+    println!(
+        "rendered {} {w}x{h} with {} (level {level}): cast {med:.1} ms median over {} frames, {hits} hit pixels, {:.1} cells/ray",
+        a.output.display(),
+        method.name(),
+        a.frames.max(1),
+        if rays > 0 { cells as f64 / rays as f64 } else { 0.0 }
+    );
+    Ok(())
+}
+
+fn write_png(path: &std::path::Path, w: u32, h: u32, rgba: &[u8]) -> std::io::Result<()> {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
+    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    let result = (|| {
+        let file = std::fs::File::create(&tmp)?;
+        let mut enc = png::Encoder::new(std::io::BufWriter::new(file), w, h);
+        enc.set_color(png::ColorType::Rgba);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut wr = enc.write_header().map_err(std::io::Error::other)?;
+        wr.write_image_data(rgba).map_err(std::io::Error::other)?;
+        wr.finish().map_err(std::io::Error::other)?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
