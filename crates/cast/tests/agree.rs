@@ -2,124 +2,12 @@
 //! terrains: the same hit or miss, and hit distances within a stated tolerance.
 #![allow(clippy::unwrap_used)] // test code
 
+mod common;
+
+use common::{Seen, compare, terrain};
 use glam::DVec3;
-use hc_cast::{
-    AnyField, BoundLevel, Camera, DistanceBuffer, GridRay, RayStats, SurfaceKind, cast_reference, fill_cpu, naive, quadtree,
-    raster, with_field,
-};
-use hc_field::{CellMipmap, Grid, HeightField, Quant};
+use hc_cast::{Camera, SurfaceKind};
 use proptest::prelude::*;
-
-/// Hit distances of fast methods (f32) may differ from the f64 reference by this much,
-/// relative to the distance (coordinates and heights are f32: ~1e-7 relative each, amplified
-/// by grazing angles).
-const T_TOL_REL: f64 = 2e-4;
-
-struct Terrain {
-    field: HeightField,
-    mipmap: CellMipmap,
-    pyramid: hc_field::MaxPyramid,
-}
-
-fn terrain(kind: hc_gen::Kind, w: u32, d: u32, seed: u64, shift: u32) -> Terrain {
-    let t = hc_gen::generate(kind, w, d, seed);
-    let quant = Quant { scale: hc_gen::Z_SCALE as f32, offset: 0.0 };
-    let grid = Grid::from_row_major_u16(w, d, &t.decimetres, quant, shift);
-    let field = HeightField::new(grid, hc_gen::CELL_METRES);
-    let mipmap = hc_prep::build_cell_mipmap(&field, &indicatif::ProgressBar::hidden());
-    let pyramid = hc_prep::build_max_pyramid(&field, &indicatif::ProgressBar::hidden());
-    Terrain { field, mipmap, pyramid }
-}
-
-/// `true` when a fast method's result counts as equal to the reference's.
-fn same(want: Option<f64>, got: Option<f64>) -> bool {
-    match (want, got) {
-        (None, None) => true,
-        (Some(a), Some(b)) => (a - b).abs() <= T_TOL_REL * a.max(1.0),
-        _ => false,
-    }
-}
-
-/// Relative size of the ray perturbation within which an f32 result may match the exact one.
-const AMBIGUITY_REL: f64 = 1e-6;
-
-/// Whether `got` is the exact answer for a ray within [`AMBIGUITY_REL`] of `ray`: the fast
-/// methods compute in f32, so a ray passing within rounding distance of a decision boundary
-/// (a field edge, a tangent) may legitimately come out either way. Such pixels are counted
-/// and reported, never silently passed.
-fn ambiguous<S: hc_field::Sample>(
-    f: &hc_cast::CastField<'_, S>,
-    kind: SurfaceKind,
-    ray: &hc_cast::RayD,
-    got: Option<f64>,
-) -> bool {
-    let scale = AMBIGUITY_REL * (ray.o.length() + got.unwrap_or(0.0) + f64::from(f.cell) * 100.0);
-    let axes = [DVec3::X, DVec3::Y, DVec3::Z, -DVec3::X, -DVec3::Y, -DVec3::Z];
-    axes.iter().any(|&a| {
-        let moved = hc_cast::RayD { o: ray.o + a * scale, d: ray.d };
-        same(cast_reference(f, kind, &moved), got)
-    })
-}
-
-/// What one comparison saw.
-#[derive(Default)]
-struct Seen {
-    pixels: u64,
-    hits: u64,
-    ambiguous: u64,
-}
-
-/// Compares every exact method with `reference` on every pixel; returns what it saw or the
-/// first disagreement.
-fn compare(t: &Terrain, cam: &Camera, kind: SurfaceKind, level: usize, seen: &mut Seen) -> Result<(), String> {
-    let any = AnyField::new(&t.field, &t.mipmap);
-    // The cpu distance source at `level` (or none when the field is too small for it).
-    let mut dist = DistanceBuffer::new(cam.width, cam.height);
-    let (h_min, _) = t.field.grid().min_max();
-    let bound = BoundLevel::new(&t.pyramid, level, t.field.cell() as f32, h_min);
-    if let Some(b) = &bound {
-        fill_cpu(&mut dist, cam, b);
-    } else {
-        dist.t.fill(0.0);
-    }
-    with_field!(&any, f => {
-        for py in 0..cam.height {
-            for px in 0..cam.width {
-                let want = cast_reference(f, kind, &cam.ray_f64(px, py));
-                let g = GridRay::new(&cam.ray(px, py), f.cell);
-                let t_start = dist.get(px, py);
-                if let (Some(th), Some(ts)) = (want, raster::start_of(t_start)) {
-                    if f64::from(ts) > th {
-                        return Err(format!("pixel ({px}, {py}) of {cam:?}: t_start {ts} past the hit {th} (level {level})"));
-                    }
-                } else if want.is_some() {
-                    return Err(format!("pixel ({px}, {py}) of {cam:?}: bypassed but hits at {want:?} (level {level})"));
-                }
-                let mut st = RayStats::default();
-                let methods = [
-                    ("naive", naive::cast_dda(f, kind, &g, 0.0, &mut st)),
-                    ("quadtree", quadtree::cast_quadtree(f, kind, &g, 0.0, &mut st)),
-                    ("raster", raster::cast_raster(f, kind, &g, t_start, &mut st)),
-                    ("hybrid", raster::cast_hybrid(f, kind, &g, t_start, &mut st)),
-                ];
-                seen.pixels += 1;
-                seen.hits += u64::from(want.is_some());
-                for (name, got) in methods {
-                    let got = got.map(|h| f64::from(h.t));
-                    if same(want, got) {
-                        continue;
-                    }
-                    if ambiguous(f, kind, &cam.ray_f64(px, py), got) {
-                        seen.ambiguous += 1;
-                        continue;
-                    }
-                    return Err(format!("pixel ({px}, {py}) of {cam:?}: reference {want:?}, {name} {got:?}"));
-                }
-            }
-        }
-        Ok(())
-    })
-}
 
 fn kinds() -> impl Strategy<Value = hc_gen::Kind> {
     prop::sample::select(hc_gen::Kind::ALL.to_vec())
