@@ -16,6 +16,8 @@ use crate::traverse::{CastField, GridRay, Hit, RayStats};
 pub enum Method {
     /// Cell DDA over the whole grid.
     Naive,
+    /// Vertical ray coherence up image columns (approximate when the camera is pitched).
+    Coherence,
     /// Max-mipmap traversal from the camera.
     Quadtree,
     /// The paper: DDA from the distance buffer's `t_start`.
@@ -31,8 +33,15 @@ pub enum Method {
 
 impl Method {
     /// All methods, in the order benchmarks list them.
-    pub const ALL: [Method; 6] =
-        [Method::Naive, Method::Quadtree, Method::Raster, Method::Hybrid, Method::Oracle, Method::Reference];
+    pub const ALL: [Method; 7] = [
+        Method::Naive,
+        Method::Coherence,
+        Method::Quadtree,
+        Method::Raster,
+        Method::Hybrid,
+        Method::Oracle,
+        Method::Reference,
+    ];
     /// Parses a method name.
     pub fn from_name(s: &str) -> Option<Method> {
         Self::ALL.into_iter().find(|m| m.name() == s)
@@ -41,6 +50,7 @@ impl Method {
     pub fn name(self) -> &'static str {
         match self {
             Method::Naive => "naive",
+            Method::Coherence => "coherence",
             Method::Quadtree => "quadtree",
             Method::Raster => "raster",
             Method::Hybrid => "hybrid",
@@ -106,7 +116,8 @@ impl<S: Sample> Frame<'_, S> {
         let k = self.surface;
         let dist = || self.dist.map_or(0.0, |d| d.get(px, py));
         let hit = match self.method {
-            Method::Naive => naive::cast_dda(f, k, &g, 0.0, work),
+            // Without the column state a coherent ray is a naive one; `render_tile` carries it.
+            Method::Naive | Method::Coherence => naive::cast_dda(f, k, &g, 0.0, work),
             Method::Quadtree => quadtree::cast_quadtree(f, k, &g, 0.0, work),
             Method::Raster | Method::Oracle => match raster::start_of(dist()) {
                 None => return (None, g, false),
@@ -131,9 +142,18 @@ impl<S: Sample> Frame<'_, S> {
     pub fn render_tile(&self, tile: Tile, rgba: &mut [u8], t_hit: &mut [f32]) -> TileStats {
         let mut st = TileStats::default();
         let width = self.cam.width as usize;
-        for py in tile.y0..tile.y0 + tile.h {
-            for px in tile.x0..tile.x0 + tile.w {
-                let (hit, g, cast) = self.cast(px, py, &mut st.work);
+        // Coherence walks each column of the tile bottom to top, carrying its state.
+        let coherent = self.method == Method::Coherence;
+        for px in tile.x0..tile.x0 + tile.w {
+            let mut column = crate::methods::coherence::Column::default();
+            for k in 0..tile.h {
+                let py = if coherent { tile.y0 + tile.h - 1 - k } else { tile.y0 + k };
+                let (hit, g, cast) = if coherent {
+                    let g = GridRay::new(&self.rays.ray(px, py), self.field.cell);
+                    (crate::methods::coherence::cast_coherent(self.field, self.surface, &g, &mut column, &mut st.work), g, true)
+                } else {
+                    self.cast(px, py, &mut st.work)
+                };
                 st.rays += u64::from(cast);
                 let i = py as usize * width + px as usize;
                 let colour = match &hit {

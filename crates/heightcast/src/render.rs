@@ -52,7 +52,7 @@ pub(crate) struct RenderArgs {
     #[arg(long, default_value = "800x600", value_parser = parse_size)]
     size: (u32, u32),
     /// Traversal method.
-    #[arg(long, default_value = "hybrid", value_parser = ["naive", "quadtree", "raster", "hybrid", "oracle", "reference"])]
+    #[arg(long, default_value = "hybrid", value_parser = ["naive", "coherence", "quadtree", "raster", "hybrid", "oracle", "reference"])]
     method: String,
     /// Where t_start comes from (raster, hybrid).
     #[arg(long, value_enum, default_value_t = DistanceSource::Cpu)]
@@ -152,7 +152,8 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
     let mut dist = DistanceBuffer::new(w, h);
     let (mut t_dist, mut t_cast, mut t_total) = (Vec::new(), Vec::new(), Vec::new());
     let (mut rays, mut hits, mut cells) = (0u64, 0u64, 0u64);
-    let tile_list = tiles(w, h, a.tile);
+    // Coherence carries state up whole image columns: its tiles are full-height strips.
+    let tile_list = if method == Method::Coherence { tiles(w, h, a.tile).into_iter().filter(|t| t.y0 == 0).map(|t| hc_cast::Tile { h, ..t }).collect() } else { tiles(w, h, a.tile) };
     if method == Method::Oracle {
         // The exact hits, from an untimed hybrid pass, become the distance buffer: each ray
         // starts just before its hit (the margin of the cpu source), misses are bypassed.
