@@ -11,7 +11,7 @@ bin=target/release/heightcast
 mkdir -p out/bench
 pack=out/bench/fbm_$size.hcf
 [ -f "$pack" ] || "$bin" gen --size "$size" --kind fbm --seed 1 -o "$pack" >/dev/null
-methods="naive quadtree raster hybrid oracle"
+methods="naive coherence quadtree raster hybrid oracle"
 level=${LEVEL:-3}
 for r in $(seq "$rounds"); do
   for m in $methods; do

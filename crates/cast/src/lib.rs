@@ -23,6 +23,7 @@
 mod camera;
 pub mod distance;
 pub mod methods;
+mod params;
 mod reference;
 mod render;
 pub mod shade;
@@ -32,6 +33,7 @@ mod traverse;
 pub use camera::{Camera, Ray, RayD, RayGen};
 pub use distance::{BYPASS, BoundLevel, DistanceBuffer, INSIDE, fill_cpu};
 pub use methods::{naive, quadtree, raster};
+pub use params::{Recon, RenderParams};
 pub use reference::cast_reference;
 pub use render::{Frame, Method, Tile, TileStats, tiles};
 pub use shade::Shading;

@@ -8,7 +8,7 @@ use crate::distance::DistanceBuffer;
 use crate::methods::{naive, quadtree, raster};
 use crate::reference::cast_reference;
 use crate::shade::{Shading, shade_hit, sky, to_srgb8};
-use crate::surface::SurfaceKind;
+use crate::params::Recon;
 use crate::traverse::{CastField, GridRay, Hit, RayStats};
 
 /// Traversal methods selectable by name.
@@ -96,8 +96,8 @@ pub struct Frame<'a, S: Sample> {
     pub cam: &'a Camera,
     /// The method.
     pub method: Method,
-    /// The surface.
-    pub surface: SurfaceKind,
+    /// The surface, and where the height-plane test takes over.
+    pub surface: Recon,
     /// The distance buffer (read by `raster` and `hybrid`).
     pub dist: Option<&'a DistanceBuffer>,
     /// Colours.
@@ -127,7 +127,7 @@ impl<S: Sample> Frame<'_, S> {
                 None => return (None, g, false),
                 Some(_) => raster::cast_hybrid(f, k, &g, dist(), work),
             },
-            Method::Reference => cast_reference(f, k, &self.rays.ray_f64(px, py)).map(|t| {
+            Method::Reference => cast_reference(f, k.kind, &self.rays.ray_f64(px, py)).map(|t| {
                 let p = g.at(t as f32);
                 let c = (p[0].floor().max(0.0) as u32).min(f.h.width() - 2);
                 let r = (p[2].floor().max(0.0) as u32).min(f.h.depth() - 2);

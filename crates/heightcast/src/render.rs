@@ -6,7 +6,9 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use glam::DVec3;
-use hc_cast::{AnyField, BoundLevel, Camera, DistanceBuffer, Frame, Method, Shading, SurfaceKind, fill_cpu, tiles, with_field};
+use hc_cast::{
+    AnyField, BoundLevel, Camera, DistanceBuffer, Frame, Method, RenderParams, Shading, SurfaceKind, fill_cpu, tiles, with_field,
+};
 use hc_field::Pack;
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -57,7 +59,10 @@ pub(crate) struct RenderArgs {
     /// Where t_start comes from (raster, hybrid).
     #[arg(long, value_enum, default_value_t = DistanceSource::Cpu)]
     distance: DistanceSource,
-    /// Pyramid level of the bounding volume (default: the level nearest 256 vertices a side).
+    /// Render profile: a preset (exact, balanced, fast) or a TOML file like profiles/*.toml.
+    #[arg(long, default_value = "exact")]
+    profile: String,
+    /// Pyramid level of the bounding volume (overrides the profile).
     #[arg(long)]
     level: Option<usize>,
     /// Surface between samples.
@@ -66,15 +71,25 @@ pub(crate) struct RenderArgs {
     /// Render this many frames (timings are over all of them).
     #[arg(long, default_value_t = 1)]
     frames: u32,
-    /// Tile size in pixels.
-    #[arg(long, default_value_t = 16)]
-    tile: u32,
+    /// Tile size in pixels (overrides the profile).
+    #[arg(long)]
+    tile: Option<u32>,
     /// Write the hit distance per pixel (raw little-endian f32, row 0 at the top, -1 for a miss).
     #[arg(long)]
     dist_out: Option<PathBuf>,
     /// Write timings and statistics as one JSON object.
     #[arg(long)]
     stats_json: Option<PathBuf>,
+}
+
+/// A preset by name, or a profile file.
+fn load_profile(spec: &str) -> Result<RenderParams> {
+    if let Some(p) = RenderParams::preset(spec) {
+        return Ok(p);
+    }
+    let text = std::fs::read_to_string(spec)
+        .with_context(|| format!("{spec}: not a preset (exact, balanced, fast) and cannot be read as a profile file"))?;
+    toml::from_str(&text).map_err(|e| anyhow::anyhow!("{spec}: bad profile: {}", e.message()))
 }
 
 fn parse_vec3(s: &str) -> Result<DVec3, String> {
@@ -129,10 +144,15 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
     if !(a.fov > 0.0 && a.fov < 180.0) {
         bail!("--fov must be between 0 and 180 degrees");
     }
-    let level = a.level.unwrap_or_else(|| {
-        let side = f64::from(field.width().max(field.depth()));
-        ((side / 256.0).log2().round().max(1.0) as usize).min(pack.pyramid().len().max(1))
-    });
+    let mut params = load_profile(&a.profile)?;
+    if let Some(l) = a.level {
+        params.level = l;
+    }
+    if let Some(t) = a.tile {
+        params.tile = t;
+    }
+    params.validate().map_err(|e| anyhow::anyhow!("profile {}: {e}", a.profile))?;
+    let level = params.level_for(field.width().max(field.depth()), pack.pyramid().len());
     let bound = if method.needs_distance() {
         Some(BoundLevel::new(pack.pyramid(), level, field.cell() as f32, hdr.h_min).with_context(|| {
             format!("{}: no pyramid level {level} (the pack has {})", a.pack.display(), pack.pyramid().len())
@@ -142,10 +162,11 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
     };
     let any = AnyField::new(field, pack.mipmap());
     let shading = Shading::for_range(hdr.h_min, hdr.h_max);
-    let surface = match a.surface {
+    let kind = match a.surface {
         Surface::Bilinear => SurfaceKind::Bilinear,
         Surface::Triangles => SurfaceKind::Triangles,
     };
+    let surface = params.recon(kind, cam.fov_y, h, field.cell() as f32);
     let n = w as usize * h as usize;
     let mut rgba = vec![0u8; 4 * n];
     let mut t_hit = vec![-1.0f32; n];
@@ -153,7 +174,7 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
     let (mut t_dist, mut t_cast, mut t_total) = (Vec::new(), Vec::new(), Vec::new());
     let (mut rays, mut hits, mut cells) = (0u64, 0u64, 0u64);
     // Coherence carries state up whole image columns: its tiles are full-height strips.
-    let tile_list = if method == Method::Coherence { tiles(w, h, a.tile).into_iter().filter(|t| t.y0 == 0).map(|t| hc_cast::Tile { h, ..t }).collect() } else { tiles(w, h, a.tile) };
+    let tile_list = if method == Method::Coherence { tiles(w, h, params.tile).into_iter().filter(|t| t.y0 == 0).map(|t| hc_cast::Tile { h, ..t }).collect() } else { tiles(w, h, params.tile) };
     if method == Method::Oracle {
         // The exact hits, from an untimed hybrid pass, become the distance buffer: each ray
         // starts just before its hit (the margin of the cpu source), misses are bypassed.
@@ -215,6 +236,7 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
             },
             "device": "none",
             "level": level,
+            "profile": params.name,
             "stages": {
                 "distance": summary(&mut t_dist),
                 "cast": summary(&mut t_cast),

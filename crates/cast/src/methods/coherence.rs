@@ -12,7 +12,7 @@
 use hc_field::Sample;
 
 use crate::methods::naive::cast_dda;
-use crate::surface::SurfaceKind;
+use crate::params::Recon;
 use crate::traverse::{CastField, GridRay, Hit, RayStats};
 
 /// State carried up one image column.
@@ -28,7 +28,7 @@ pub struct Column {
 #[inline]
 pub fn cast_coherent<S: Sample>(
     f: &CastField<'_, S>,
-    kind: SurfaceKind,
+    recon: impl Into<Recon>,
     g: &GridRay<f32>,
     col: &mut Column,
     stats: &mut RayStats,
@@ -42,7 +42,7 @@ pub fn cast_coherent<S: Sample>(
         Some(fp) if horiz > 0.0 => fp / horiz,
         _ => 0.0,
     };
-    let hit = cast_dda(f, kind, g, t_from, stats);
+    let hit = cast_dda(f, recon, g, t_from, stats);
     match &hit {
         Some(h) => col.footprint = Some(h.t * horiz),
         None => col.gave_up = true,

@@ -5,18 +5,20 @@
 
 use hc_field::Sample;
 
-use crate::surface::{SurfaceKind, hit_cell};
+use crate::params::Recon;
+use crate::surface::{hit_cell, hit_plane};
 use crate::traverse::{CastField, Dda, GridRay, Hit, RayStats, clip_box, y_slack};
 
 /// Walks cells from `t_from` (clamped into the field's box) to the far side; first hit.
 #[inline]
 pub fn cast_dda<S: Sample>(
     f: &CastField<'_, S>,
-    kind: SurfaceKind,
+    recon: impl Into<Recon>,
     g: &GridRay<f32>,
     t_from: f32,
     stats: &mut RayStats,
 ) -> Option<Hit> {
+    let recon: Recon = recon.into();
     let (w, d) = (f.h.width(), f.h.depth());
     if w < 2 || d < 2 {
         return None;
@@ -34,7 +36,9 @@ pub fn cast_dda<S: Sample>(
             continue;
         }
         stats.tests += 1;
-        if let Some(s) = hit_cell(kind, h, &g.in_cell(c, r, ta, tb)) {
+        let seg = g.in_cell(c, r, ta, tb);
+        let s = if ta >= recon.plane_beyond { hit_plane(h, &seg) } else { hit_cell(recon.kind, h, &seg) };
+        if let Some(s) = s {
             return Some(Hit { t: ta + s, c, r });
         }
     }

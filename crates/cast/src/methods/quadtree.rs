@@ -11,18 +11,20 @@
 
 use hc_field::{Sample, cell_max};
 
-use crate::surface::{SurfaceKind, hit_cell};
+use crate::params::Recon;
+use crate::surface::{hit_cell, hit_plane};
 use crate::traverse::{CastField, GridRay, Hit, RayStats, clip_box, y_slack};
 
 /// First hit of `g` from `t_from`, by max-mipmap traversal.
 #[inline]
 pub fn cast_quadtree<S: Sample>(
     f: &CastField<'_, S>,
-    kind: SurfaceKind,
+    recon: impl Into<Recon>,
     g: &GridRay<f32>,
     t_from: f32,
     stats: &mut RayStats,
 ) -> Option<Hit> {
+    let recon: Recon = recon.into();
     let (w, d) = (f.h.width(), f.h.depth());
     if w < 2 || d < 2 {
         return None;
@@ -71,7 +73,9 @@ pub fn cast_quadtree<S: Sample>(
             }
             stats.tests += 1;
             let (cu, ru) = (c as u32, r as u32);
-            if let Some(s) = hit_cell(kind, f.h.cell_corners(cu, ru), &g.in_cell(cu, ru, t, t_exit)) {
+            let (h, seg) = (f.h.cell_corners(cu, ru), g.in_cell(cu, ru, t, t_exit));
+            let s = if t >= recon.plane_beyond { hit_plane(h, &seg) } else { hit_cell(recon.kind, h, &seg) };
+            if let Some(s) = s {
                 return Some(Hit { t: t + s, c: cu, r: ru });
             }
         }

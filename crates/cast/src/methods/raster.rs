@@ -7,7 +7,7 @@ use hc_field::Sample;
 
 use crate::distance::{BYPASS, INSIDE};
 use crate::methods::{naive::cast_dda, quadtree::cast_quadtree};
-use crate::surface::SurfaceKind;
+use crate::params::Recon;
 use crate::traverse::{CastField, GridRay, Hit, RayStats};
 
 /// `t` to start from for a distance-buffer value, or `None` for BYPASS.
@@ -24,12 +24,12 @@ pub fn start_of(v: f32) -> Option<f32> {
 
 /// `raster`: DDA from `t_start`.
 #[inline]
-pub fn cast_raster<S: Sample>(f: &CastField<'_, S>, kind: SurfaceKind, g: &GridRay<f32>, dist: f32, stats: &mut RayStats) -> Option<Hit> {
-    cast_dda(f, kind, g, start_of(dist)?, stats)
+pub fn cast_raster<S: Sample>(f: &CastField<'_, S>, recon: impl Into<Recon>, g: &GridRay<f32>, dist: f32, stats: &mut RayStats) -> Option<Hit> {
+    cast_dda(f, recon, g, start_of(dist)?, stats)
 }
 
 /// `hybrid`: max-mipmap traversal from `t_start`.
 #[inline]
-pub fn cast_hybrid<S: Sample>(f: &CastField<'_, S>, kind: SurfaceKind, g: &GridRay<f32>, dist: f32, stats: &mut RayStats) -> Option<Hit> {
-    cast_quadtree(f, kind, g, start_of(dist)?, stats)
+pub fn cast_hybrid<S: Sample>(f: &CastField<'_, S>, recon: impl Into<Recon>, g: &GridRay<f32>, dist: f32, stats: &mut RayStats) -> Option<Hit> {
+    cast_quadtree(f, recon, g, start_of(dist)?, stats)
 }

@@ -1,0 +1,89 @@
+//! Render profiles: how to trade accuracy for time, as named presets from `exact` to `fast`
+//! (mirrored by `profiles/*.toml`, which a test keeps equal to these).
+
+use serde::{Deserialize, Serialize};
+
+use crate::surface::SurfaceKind;
+
+/// Parameters of a render that change its cost and, for some, its accuracy.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RenderParams {
+    /// Name of the preset.
+    pub name: String,
+    /// Pyramid level of the bounding volume (`0` = choose from the field size: the level
+    /// nearest 512 vertices a side). Finer levels start rays closer to their hits but cost the
+    /// distance stage more; never changes the image.
+    pub level: usize,
+    /// Reconstruction level of detail (paper section 6.4): cells farther than this many times
+    /// the distance at which one cell covers one pixel are intersected as flat height planes
+    /// instead of bilinear patches. Infinite = always exact. Changes the image (measured, see
+    /// `crates/cast/tests/lod_error.rs`); below 1 the error becomes visible.
+    pub plane_beyond_px: f32,
+    /// Tile size in pixels (the unit of work and of statistics). Never changes the image.
+    pub tile: u32,
+}
+
+impl RenderParams {
+    /// Every pixel exact: bilinear patches at any distance.
+    pub fn exact() -> Self {
+        RenderParams { name: "exact".into(), level: 0, plane_beyond_px: f32::INFINITY, tile: 16 }
+    }
+    /// Height planes where a cell is a quarter of a pixel or smaller.
+    pub fn balanced() -> Self {
+        RenderParams { name: "balanced".into(), level: 0, plane_beyond_px: 4.0, tile: 16 }
+    }
+    /// Height planes from where a cell is a pixel; a coarser bounding level.
+    pub fn fast() -> Self {
+        RenderParams { name: "fast".into(), level: 0, plane_beyond_px: 1.0, tile: 32 }
+    }
+    /// The presets, exact first.
+    pub fn presets() -> [RenderParams; 3] {
+        [Self::exact(), Self::balanced(), Self::fast()]
+    }
+    /// A preset by name.
+    pub fn preset(name: &str) -> Option<Self> {
+        Self::presets().into_iter().find(|p| p.name == name)
+    }
+    /// Checks values a file may get wrong.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.plane_beyond_px.is_nan() || self.plane_beyond_px <= 0.0 {
+            return Err(format!("plane_beyond_px must be positive (or inf), got {}", self.plane_beyond_px));
+        }
+        if self.tile == 0 || self.tile > 1024 {
+            return Err(format!("tile must be 1..1024, got {}", self.tile));
+        }
+        Ok(())
+    }
+    /// The bounding level for a field of `side` samples along its longer side, with
+    /// `levels` pyramid levels.
+    pub fn level_for(&self, side: u32, levels: usize) -> usize {
+        if self.level > 0 {
+            return self.level.min(levels.max(1));
+        }
+        ((f64::from(side) / 512.0).log2().round().max(1.0) as usize).min(levels.max(1))
+    }
+    /// The reconstruction for a frame: world distance beyond which planes are used, from the
+    /// camera's vertical field of view, image height and the field's cell size.
+    pub fn recon(&self, kind: SurfaceKind, fov_y: f64, height: u32, cell: f32) -> Recon {
+        // One cell covers one pixel at t = cell / (2 tan(fov/2) / height).
+        let one_px = f64::from(cell) * f64::from(height) / (2.0 * (fov_y * 0.5).tan());
+        Recon { kind, plane_beyond: (f64::from(self.plane_beyond_px) * one_px) as f32 }
+    }
+}
+
+/// How cells are intersected along a ray: the surface, and the distance beyond which the
+/// height-plane test replaces it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Recon {
+    /// The surface near the camera.
+    pub kind: SurfaceKind,
+    /// Distance along the ray from which cells are flat planes (infinite: never).
+    pub plane_beyond: f32,
+}
+
+impl From<SurfaceKind> for Recon {
+    fn from(kind: SurfaceKind) -> Self {
+        Recon { kind, plane_beyond: f32::INFINITY }
+    }
+}
