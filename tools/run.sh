@@ -12,6 +12,7 @@ bin=target/release/heightcast
 # Puget Sound: 16-bit heights in decimetres, 160 m between samples (see data/README.md).
 "$bin" prep data/ps_height_1k.png --cell 160 --z-scale 0.1 -o out/puget_sound.hcf
 "$bin" info out/puget_sound.hcf --verify
-# 800x600 from the south, the paper's method (raster: start at the cpu distance buffer).
-"$bin" render out/puget_sound.hcf --method raster -o out/puget_sound.png --stats-json out/puget_sound.json
+# The scene (configs/puget_sound.toml: fog, traced shadows), 800x600, the paper's method
+# (raster: each ray starts at the cpu distance buffer).
+"$bin" render configs/puget_sound.toml --method raster -o out/puget_sound.png --stats-json out/puget_sound.json
 echo "image: out/puget_sound.png, timings: out/puget_sound.json"

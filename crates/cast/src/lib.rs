@@ -36,6 +36,6 @@ pub use methods::{naive, quadtree, raster};
 pub use params::{Recon, RenderParams};
 pub use reference::cast_reference;
 pub use render::{Frame, Method, Tile, TileStats, tiles};
-pub use shade::Shading;
+pub use shade::{Drape, EffectStats, Effects, Shading};
 pub use surface::SurfaceKind;
 pub use traverse::{AnyField, CastField, Dda, GridRay, Hit, RayStats, clip_box};

@@ -7,7 +7,7 @@ use crate::camera::Camera;
 use crate::distance::DistanceBuffer;
 use crate::methods::{naive, quadtree, raster};
 use crate::reference::cast_reference;
-use crate::shade::{Shading, shade_hit, sky, to_srgb8};
+use crate::shade::{Drape, EffectStats, Effects, Shading, shade_hit, sky, to_srgb8};
 use crate::params::Recon;
 use crate::traverse::{CastField, GridRay, Hit, RayStats};
 
@@ -84,8 +84,12 @@ pub struct TileStats {
     pub rays: u64,
     /// Rays that hit.
     pub hits: u64,
-    /// Cells or nodes visited, tests run.
+    /// Cells or nodes visited, tests run (primary and shadow rays).
     pub work: RayStats,
+    /// What the effects did.
+    pub effects: EffectStats,
+    /// Wall time of the tile in nanoseconds.
+    pub nanos: u64,
 }
 
 /// Everything a tile needs to know about the frame.
@@ -104,6 +108,10 @@ pub struct Frame<'a, S: Sample> {
     pub shading: Shading,
     /// The camera's rays (`cam.rays()`), computed once per frame.
     pub rays: crate::camera::RayGen,
+    /// What to compute beyond the hit.
+    pub effects: Effects,
+    /// The texture, present only when the `texture` effect is on.
+    pub drape: Option<Drape<'a>>,
 }
 
 impl<S: Sample> Frame<'_, S> {
@@ -140,6 +148,7 @@ impl<S: Sample> Frame<'_, S> {
     /// Casts and shades one tile into `rgba` (the whole frame's RGBA8 buffer) and `t_hit` (the
     /// whole frame's hit distances, -1 for a miss).
     pub fn render_tile(&self, tile: Tile, rgba: &mut [u8], t_hit: &mut [f32]) -> TileStats {
+        let start = std::time::Instant::now();
         let mut st = TileStats::default();
         let width = self.cam.width as usize;
         // Coherence walks each column of the tile bottom to top, carrying its state.
@@ -160,17 +169,36 @@ impl<S: Sample> Frame<'_, S> {
                     Some(h) => {
                         st.hits += 1;
                         t_hit[i] = h.t;
-                        shade_hit(self.field, &self.shading, &g, h)
+                        let work = &mut st.work;
+                        let shadowed = |n: glam::Vec3| self.in_shadow(&g, h, n, work);
+                        shade_hit(self.field, &self.shading, &self.effects, self.drape.as_ref(), &g, h, &mut st.effects, shadowed)
                     }
                     None => {
                         t_hit[i] = -1.0;
-                        sky(glam::Vec3::new(g.d[0] * self.field.cell, g.d[1], g.d[2] * self.field.cell))
+                        if self.effects.sky {
+                            sky(glam::Vec3::new(g.d[0] * self.field.cell, g.d[1], g.d[2] * self.field.cell))
+                        } else {
+                            glam::Vec3::ZERO
+                        }
                     }
                 };
                 rgba[4 * i..4 * i + 4].copy_from_slice(&[to_srgb8(colour.x), to_srgb8(colour.y), to_srgb8(colour.z), 255]);
             }
         }
+        st.nanos = start.elapsed().as_nanos() as u64;
         st
+    }
+
+    /// Whether the sun is hidden from hit `h`: a secondary ray from just above the surface
+    /// (along the normal `n`) towards the sun, by max-mipmap traversal.
+    fn in_shadow(&self, g: &GridRay<f32>, h: &Hit, n: glam::Vec3, work: &mut RayStats) -> bool {
+        let p = g.at(h.t);
+        let cell = self.field.cell;
+        let lift = 1e-3 * cell + 1e-5 * p[1].abs();
+        let o = glam::Vec3::new(p[0] * cell, p[1], p[2] * cell) + n * lift;
+        let ray = crate::camera::Ray { o, d: self.shading.sun };
+        let sg = GridRay::new(&ray, cell);
+        quadtree::cast_quadtree(self.field, self.surface, &sg, 0.0, work).is_some()
     }
 }
 

@@ -69,15 +69,151 @@ pub fn normal<S: Sample>(f: &CastField<'_, S>, g: &GridRay<f32>, hit: &Hit) -> V
     Vec3::new(-dx, 1.0, -dz).normalize()
 }
 
-/// Colour of a hit (linear light).
-pub fn shade_hit<S: Sample>(f: &CastField<'_, S>, s: &Shading, g: &GridRay<f32>, hit: &Hit) -> Vec3 {
-    let n = normal(f, g, hit);
-    let y = g.o[1] + g.d[1] * hit.t;
-    if s.sea_level.is_some_and(|sea| y <= sea + 0.05) {
-        return Vec3::new(0.03, 0.09, 0.16) * (0.6 + 0.4 * s.sun.y);
+/// The effects a frame computes ("simulate only the effects a scene calls for"): anything off
+/// here is neither computed nor read — the texture is not even handed to the frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Effects {
+    /// Shade from surface normals and the sun (otherwise flat albedo).
+    pub normals: bool,
+    /// Colour from the pack's texture (otherwise the elevation ramp).
+    pub texture: bool,
+    /// Choose the texture's mip level from the pixel's footprint (otherwise level 0).
+    pub mip: bool,
+    /// A shadow ray towards the sun from every lit hit.
+    pub traced_shadows: bool,
+    /// Exponential fog: distance at which 63% of the colour is fog; `None` = no fog.
+    pub fog: Option<f32>,
+    /// Sky gradient behind the terrain (otherwise black).
+    pub sky: bool,
+}
+
+impl Effects {
+    /// What plain data supports: normals and sky.
+    pub const BASIC: Effects = Effects { normals: true, texture: false, mip: false, traced_shadows: false, fog: None, sky: true };
+
+    /// Effects from a scene's list of names (`normals`, `texture`, `mip`, `traced-shadows`,
+    /// `fog`, `sky`); `fog_distance` is used when `fog` is listed.
+    pub fn from_names<'a>(names: impl IntoIterator<Item = &'a str>, fog_distance: f32) -> Result<Effects, String> {
+        let mut e = Effects { normals: false, texture: false, mip: false, traced_shadows: false, fog: None, sky: false };
+        for n in names {
+            match n {
+                "normals" => e.normals = true,
+                "texture" => e.texture = true,
+                "mip" => e.mip = true,
+                "traced-shadows" => e.traced_shadows = true,
+                "fog" => e.fog = Some(fog_distance),
+                "sky" => e.sky = true,
+                other => return Err(format!("unknown effect '{other}' (normals, texture, mip, traced-shadows, fog, sky)")),
+            }
+        }
+        if e.mip && !e.texture {
+            return Err("effect 'mip' needs 'texture'".into());
+        }
+        Ok(e)
     }
-    let albedo = ramp((y - s.ramp.0) / (s.ramp.1 - s.ramp.0));
-    albedo * (s.ambient + (1.0 - s.ambient) * n.dot(s.sun).max(0.0))
+}
+
+/// Counts of the work effects did in a tile.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct EffectStats {
+    /// Texels read.
+    pub texels: u64,
+    /// Shadow rays cast.
+    pub shadow_rays: u64,
+}
+
+/// A texture draped over the field's extent, for sampling.
+pub struct Drape<'a> {
+    /// The texture and its mips.
+    pub texture: &'a hc_field::Texture,
+    /// Field extent in grid units (W - 1, D - 1): texture coordinates are position / extent.
+    pub extent: [f32; 2],
+    /// World size of one pixel per unit of distance along the ray (2 tan(fov/2) / height).
+    pub pixel_angle: f32,
+    /// Field cell size.
+    pub cell: f32,
+}
+
+fn srgb_to_linear(c: u8) -> f32 {
+    static LUT: std::sync::OnceLock<[f32; 256]> = std::sync::OnceLock::new();
+    LUT.get_or_init(|| {
+        let mut l = [0f32; 256];
+        for (i, v) in l.iter_mut().enumerate() {
+            let c = i as f32 / 255.0;
+            *v = if c <= 0.04045 { c / 12.92 } else { ((c + 0.055) / 1.055).powf(2.4) };
+        }
+        l
+    })[c as usize]
+}
+
+impl Drape<'_> {
+    /// Bilinear sample (linear light) at grid position `(x, z)`, on the mip level that fits a
+    /// footprint `t * pixel_angle` wide (or level 0).
+    pub fn sample(&self, x: f32, z: f32, t: f32, mip: bool, stats: &mut EffectStats) -> Vec3 {
+        let levels = self.texture.levels();
+        let top = &levels[0];
+        let level = if mip {
+            let texel_world = self.extent[0].max(1e-6) * self.cell / top.width() as f32;
+            let footprint = t * self.pixel_angle;
+            ((footprint / texel_world).max(1.0).log2().round() as usize).min(levels.len() - 1)
+        } else {
+            0
+        };
+        let l = &levels[level];
+        let (w, h) = (l.width(), l.height());
+        let u = (x / self.extent[0].max(1e-6)).clamp(0.0, 1.0) * w as f32 - 0.5;
+        let v = (z / self.extent[1].max(1e-6)).clamp(0.0, 1.0) * h as f32 - 0.5;
+        let (u0, v0) = (u.floor(), v.floor());
+        let (fu, fv) = (u - u0, v - v0);
+        let at = |i: f32, j: f32| {
+            let t = l.texel((i.max(0.0) as u32).min(w - 1), (j.max(0.0) as u32).min(h - 1));
+            Vec3::new(srgb_to_linear(t[0]), srgb_to_linear(t[1]), srgb_to_linear(t[2]))
+        };
+        stats.texels += 4;
+        let top_row = at(u0, v0).lerp(at(u0 + 1.0, v0), fu);
+        let bottom_row = at(u0, v0 + 1.0).lerp(at(u0 + 1.0, v0 + 1.0), fu);
+        top_row.lerp(bottom_row, fv)
+    }
+}
+
+/// Colour of a hit (linear light), with the frame's effects. `shadowed` is asked only when
+/// traced shadows are on and the surface faces the sun.
+#[allow(clippy::too_many_arguments)]
+pub fn shade_hit<S: Sample>(
+    f: &CastField<'_, S>,
+    s: &Shading,
+    fx: &Effects,
+    drape: Option<&Drape<'_>>,
+    g: &GridRay<f32>,
+    hit: &Hit,
+    stats: &mut EffectStats,
+    shadowed: impl FnOnce(Vec3) -> bool,
+) -> Vec3 {
+    let p = g.at(hit.t);
+    let y = p[1];
+    let albedo = match drape.filter(|_| fx.texture) {
+        Some(d) => d.sample(p[0], p[2], hit.t, fx.mip, stats),
+        None if s.sea_level.is_some_and(|sea| y <= sea + 0.05) => Vec3::new(0.03, 0.09, 0.16),
+        None => ramp((y - s.ramp.0) / (s.ramp.1 - s.ramp.0)),
+    };
+    let mut colour = if fx.normals {
+        let n = normal(f, g, hit);
+        let mut diffuse = n.dot(s.sun).max(0.0);
+        if fx.traced_shadows && diffuse > 0.0 {
+            stats.shadow_rays += 1;
+            if shadowed(n) {
+                diffuse = 0.0;
+            }
+        }
+        albedo * (s.ambient + (1.0 - s.ambient) * diffuse)
+    } else {
+        albedo
+    };
+    if let Some(fog) = fx.fog {
+        let k = 1.0 - (-hit.t / fog).exp();
+        colour = colour.lerp(Vec3::new(0.60, 0.72, 0.85), k);
+    }
+    colour
 }
 
 /// Linear light to an 8-bit sRGB channel, exactly (slow: `powf`).

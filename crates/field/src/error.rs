@@ -9,14 +9,15 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum FieldError {
     /// The operating system refused to open, read, write or rename a file.
-    #[error("{}: {what}: {source}", path.display())]
+    #[error("{}: {what}: {cause}", path.display())]
     Io {
         /// The file concerned.
         path: PathBuf,
         /// What was being done (`"cannot open"`, `"cannot write"`, ...).
         what: &'static str,
-        /// The underlying error.
-        source: std::io::Error,
+        /// The underlying error (part of the message, so not also reported as a source: the
+        /// tools print one line).
+        cause: std::io::Error,
     },
     /// The file ends before the data its header promises.
     #[error("{}: truncated: {detail}", path.display())]
@@ -106,7 +107,7 @@ pub enum FieldError {
 
 impl FieldError {
     pub(crate) fn io(path: impl Into<PathBuf>, what: &'static str, source: std::io::Error) -> Self {
-        FieldError::Io { path: path.into(), what, source }
+        FieldError::Io { path: path.into(), what, cause: source }
     }
     pub(crate) fn malformed(path: impl Into<PathBuf>, detail: impl Into<String>) -> Self {
         FieldError::Malformed { path: path.into(), detail: detail.into() }

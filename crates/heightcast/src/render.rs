@@ -25,9 +25,41 @@ pub(crate) enum DistanceSource {
     Cpu,
 }
 
+/// A scene file (`configs/*.toml`): which pack, what effects, where the camera is.
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Scene {
+    /// The pack, relative to the scene file.
+    pack: PathBuf,
+    /// Effects to compute; anything not listed is neither computed nor loaded.
+    effects: Vec<String>,
+    /// Fog distance (world units) when `fog` is listed.
+    #[serde(default = "default_fog")]
+    fog_distance: f32,
+    /// Camera.
+    camera: Option<SceneCamera>,
+}
+
+fn default_fog() -> f32 {
+    1e5
+}
+
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SceneCamera {
+    eye: [f64; 3],
+    target: [f64; 3],
+    #[serde(default = "default_fov")]
+    fov: f64,
+}
+
+fn default_fov() -> f64 {
+    45.0
+}
+
 #[derive(Args)]
 pub(crate) struct RenderArgs {
-    /// The pack to render.
+    /// The pack to render, or a scene file (.toml) naming one.
     pack: PathBuf,
     /// Output PNG.
     #[arg(short, long)]
@@ -80,6 +112,13 @@ pub(crate) struct RenderArgs {
     /// Write timings and statistics as one JSON object.
     #[arg(long)]
     stats_json: Option<PathBuf>,
+    /// Effects, comma-separated (normals, texture, mip, traced-shadows, fog, sky); overrides the
+    /// scene's list. Default for a pack: normals and sky, plus texture and mip if it has one.
+    #[arg(long, value_delimiter = ',')]
+    effects: Option<Vec<String>>,
+    /// Anti-aliasing: cast N x N rays per pixel (the distance buffer N times larger each way).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=4))]
+    supersample: u32,
 }
 
 /// A preset by name, or a profile file.
@@ -123,15 +162,40 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
     {
         bail!("{}: cannot write: output directory does not exist", a.output.display());
     }
-    let pack = Pack::open(&a.pack)?;
+    let (pack_path, scene) = if a.pack.extension().is_some_and(|e| e == "toml") {
+        let text = std::fs::read_to_string(&a.pack).with_context(|| format!("{}: cannot read", a.pack.display()))?;
+        let scene: Scene = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: bad scene: {}", a.pack.display(), e.message()))?;
+        let base = a.pack.parent().unwrap_or(std::path::Path::new("."));
+        (base.join(&scene.pack), Some(scene))
+    } else {
+        (a.pack.clone(), None)
+    };
+    let pack = Pack::open(&pack_path)?;
     let field = pack.field();
-    let (w, h) = a.size;
+    let ss = a.supersample;
+    let (w, h) = (a.size.0 * ss, a.size.1 * ss);
+    let fog_distance = scene.as_ref().map_or(1e5, |s| s.fog_distance);
+    let effect_names: Vec<String> = match (&a.effects, &scene) {
+        (Some(list), _) => list.clone(),
+        (None, Some(s)) => s.effects.clone(),
+        (None, None) if pack.texture().is_some() => ["normals", "sky", "texture", "mip"].map(String::from).to_vec(),
+        (None, None) => ["normals", "sky"].map(String::from).to_vec(),
+    };
+    let effects = hc_cast::Effects::from_names(effect_names.iter().map(String::as_str), fog_distance).map_err(|e| anyhow::anyhow!("{e}"))?;
+    // The texture is touched only when listed; otherwise its mapped pages are never read.
+    let texture = if effects.texture {
+        Some(pack.texture().with_context(|| format!("{}: effect 'texture' listed but the pack has no texture", pack_path.display()))?)
+    } else {
+        None
+    };
     let (ex, ez) = field.extent_xz();
     let hdr = pack.header();
     let (h_min, h_max) = (f64::from(hdr.h_min), f64::from(hdr.h_max));
-    let cam = match (a.eye, a.target, a.pos) {
-        (Some(eye), Some(target), _) => Camera::look_at(eye, target, a.fov, w, h).context("--eye and --target are the same point")?,
-        (_, _, Some(pos)) => Camera { eye: pos, yaw: a.yaw.to_radians(), pitch: a.pitch.to_radians(), fov_y: a.fov.to_radians(), width: w, height: h },
+    let scene_cam = scene.as_ref().and_then(|s| s.camera.as_ref());
+    let cam = match (a.eye, a.target, a.pos, scene_cam) {
+        (Some(eye), Some(target), _, _) => Camera::look_at(eye, target, a.fov, w, h).context("--eye and --target are the same point")?,
+        (None, None, None, Some(c)) => Camera::look_at(DVec3::from(c.eye), DVec3::from(c.target), c.fov, w, h).context("scene camera: eye and target are the same point")?,
+        (_, _, Some(pos), _) => Camera { eye: pos, yaw: a.yaw.to_radians(), pitch: a.pitch.to_radians(), fov_y: a.fov.to_radians(), width: w, height: h },
         _ => {
             // Default view: from beyond the south edge looking north (east to the right), high
             // enough that the field fills most of the frame.
@@ -155,12 +219,18 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
     let level = params.level_for(field.width().max(field.depth()), pack.pyramid().len());
     let bound = if method.needs_distance() {
         Some(BoundLevel::new(pack.pyramid(), level, field.cell() as f32, hdr.h_min).with_context(|| {
-            format!("{}: no pyramid level {level} (the pack has {})", a.pack.display(), pack.pyramid().len())
+            format!("{}: no pyramid level {level} (the pack has {})", pack_path.display(), pack.pyramid().len())
         })?)
     } else {
         None
     };
     let any = AnyField::new(field, pack.mipmap());
+    let drape = texture.map(|t| hc_cast::Drape {
+        texture: t,
+        extent: [(field.width().max(2) - 1) as f32, (field.depth().max(2) - 1) as f32],
+        pixel_angle: (2.0 * (cam.fov_y * 0.5).tan() / f64::from(h)) as f32,
+        cell: field.cell() as f32,
+    });
     let shading = Shading::for_range(hdr.h_min, hdr.h_max);
     let kind = match a.surface {
         Surface::Bilinear => SurfaceKind::Bilinear,
@@ -182,7 +252,7 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
             fill_cpu(&mut dist, &cam, b);
         }
         with_field!(&any, f => {
-            let frame = Frame { field: f, cam: &cam, method: Method::Hybrid, surface, dist: Some(&dist), shading, rays: cam.rays() };
+            let frame = Frame { field: f, cam: &cam, method: Method::Hybrid, surface, dist: Some(&dist), shading, rays: cam.rays(), effects, drape: None };
             for tile in &tile_list {
                 frame.render_tile(*tile, &mut rgba, &mut t_hit);
             }
@@ -199,7 +269,7 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
         }
         let t1 = Instant::now();
         let (r, hh, c) = with_field!(&any, f => {
-            let frame = Frame { field: f, cam: &cam, method, surface, dist: bound.as_ref().map(|_| &dist), shading, rays: cam.rays() };
+            let frame = Frame { field: f, cam: &cam, method, surface, dist: bound.as_ref().map(|_| &dist), shading, rays: cam.rays(), effects, drape: drape.as_ref().map(|d| hc_cast::Drape { ..*d }) };
             let mut acc = (0u64, 0u64, 0u64);
             for tile in &tile_list {
                 let s = frame.render_tile(*tile, &mut rgba, &mut t_hit);
@@ -216,7 +286,9 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
         t_total.push((t2 - t0).as_secs_f64() * 1e3);
     }
     let t = Instant::now();
-    write_png(&a.output, w, h, &rgba).with_context(|| format!("{}: cannot write", a.output.display()))?;
+    let (ow, oh) = a.size;
+    let rgba = if ss > 1 { downsample(&rgba, w, ss) } else { rgba };
+    write_png(&a.output, ow, oh, &rgba).with_context(|| format!("{}: cannot write", a.output.display()))?;
     let t_display = t.elapsed().as_secs_f64() * 1e3;
     if let Some(p) = &a.dist_out {
         let bytes: Vec<u8> = t_hit.iter().flat_map(|v| v.to_le_bytes()).collect();
@@ -226,7 +298,9 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
     if let Some(p) = &a.stats_json {
         let json = serde_json::json!({
             "method": method.name(),
-            "size": [w, h],
+            "size": [ow, oh],
+            "supersample": ss,
+            "effects": effect_names,
             "frames": a.frames.max(1),
             "threads": 1,
             "distance_source": match (method, bound.is_some()) {
@@ -252,13 +326,43 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
     let mut tc = t_cast.clone();
     let med = summary(&mut tc)["median"].as_f64().unwrap_or(0.0);
     println!(
-        "rendered {} {w}x{h} with {} (level {level}): cast {med:.1} ms median over {} frames, {hits} hit pixels, {:.1} cells/ray",
+        "rendered {} {ow}x{oh}{} with {} (level {level}): cast {med:.1} ms median over {} frames, {hits} hit rays, {:.1} cells/ray",
         a.output.display(),
+        if ss > 1 { format!(" ({ss}x{ss} rays a pixel)") } else { String::new() },
         method.name(),
         a.frames.max(1),
         if rays > 0 { cells as f64 / rays as f64 } else { 0.0 }
     );
     Ok(())
+}
+
+/// Box filter of `n x n` blocks of an RGBA8 image `w` pixels wide, averaged in linear light.
+fn downsample(rgba: &[u8], w: u32, n: u32) -> Vec<u8> {
+    let to_lin = |c: u8| {
+        let c = f32::from(c) / 255.0;
+        if c <= 0.04045 { c / 12.92 } else { ((c + 0.055) / 1.055).powf(2.4) }
+    };
+    let (w, n) = (w as usize, n as usize);
+    let h = rgba.len() / 4 / w;
+    let (ow, oh) = (w / n, h / n);
+    let mut out = vec![255u8; 4 * ow * oh];
+    for y in 0..oh {
+        for x in 0..ow {
+            let mut acc = [0f32; 3];
+            for dy in 0..n {
+                for dx in 0..n {
+                    let i = 4 * ((y * n + dy) * w + x * n + dx);
+                    for k in 0..3 {
+                        acc[k] += to_lin(rgba[i + k]);
+                    }
+                }
+            }
+            for k in 0..3 {
+                out[4 * (y * ow + x) + k] = hc_cast::shade::to_srgb8(acc[k] / (n * n) as f32);
+            }
+        }
+    }
+    out
 }
 
 fn write_png(path: &std::path::Path, w: u32, h: u32, rgba: &[u8]) -> std::io::Result<()> {

@@ -1,0 +1,63 @@
+//! "Simulate only the effects a scene calls for": an effect that is not listed does no work —
+//! the counters of texels read and shadow rays cast stay at zero, and the frame is not even
+//! handed the texture — while a listed one does.
+#![allow(clippy::unwrap_used)] // test code
+
+mod common;
+
+use common::terrain;
+use glam::DVec3;
+use hc_cast::{AnyField, Camera, Drape, Effects, Frame, Method, Shading, SurfaceKind, Tile, TileStats, with_field};
+
+fn render(t: &common::Terrain, effects: Effects, texture: Option<&hc_field::Texture>, sun: glam::Vec3) -> (TileStats, Vec<u8>) {
+    let any = AnyField::new(&t.field, &t.mipmap);
+    let (_, top) = t.field.grid().min_max();
+    let cam = Camera::look_at(DVec3::new(-100.0, f64::from(top) * 2.0, -100.0), DVec3::new(400.0, 0.0, 400.0), 50.0, 48, 32).unwrap();
+    let n = (cam.width * cam.height) as usize;
+    let (mut rgba, mut t_hit) = (vec![0u8; 4 * n], vec![0f32; n]);
+    let st = with_field!(&any, f => {
+        let drape = texture.map(|texture| Drape {
+            texture,
+            extent: [(t.field.width() - 1) as f32, (t.field.depth() - 1) as f32],
+            pixel_angle: (2.0 * (cam.fov_y * 0.5).tan() / f64::from(cam.height)) as f32,
+            cell: f.cell,
+        });
+        let shading = Shading { sun, ..Shading::for_range(f.h_min, f.h_max) };
+        let frame = Frame { field: f, cam: &cam, method: Method::Quadtree, surface: SurfaceKind::Bilinear.into(), dist: None, shading, rays: cam.rays(), effects, drape };
+        frame.render_tile(Tile { x0: 0, y0: 0, w: cam.width, h: cam.height }, &mut rgba, &mut t_hit)
+    });
+    (st, rgba)
+}
+
+#[test]
+fn unlisted_effects_do_no_work() {
+    let t = terrain(hc_gen::Kind::Ridged, 81, 81, 2, 4);
+    let texels: Vec<u8> = (0..64 * 64).flat_map(|i| [(i % 64 * 4) as u8, (i / 64 * 4) as u8, 90, 255]).collect();
+    let texture = hc_field::Texture::from_rgba8(64, 64, texels, 1 << 14);
+    let low_sun = glam::Vec3::new(1.0, 0.15, 0.2).normalize();
+
+    let (basic, img_basic) = render(&t, Effects::BASIC, None, low_sun);
+    assert!(basic.hits > 0);
+    assert_eq!((basic.effects.texels, basic.effects.shadow_rays), (0, 0));
+
+    let textured = Effects { texture: true, mip: true, ..Effects::BASIC };
+    let (tx, img_tx) = render(&t, textured, Some(&texture), low_sun);
+    assert!(tx.effects.texels >= 4 * tx.hits && tx.effects.shadow_rays == 0);
+    assert_ne!(img_basic, img_tx);
+
+    let shadows = Effects { traced_shadows: true, ..Effects::BASIC };
+    let (sh, img_sh) = render(&t, shadows, None, low_sun);
+    assert!(sh.effects.shadow_rays > 0 && sh.effects.texels == 0);
+    // A low sun over ridged terrain puts some lit faces in shadow: darker, never brighter.
+    let (mut darker, mut brighter) = (0, 0);
+    for (a, b) in img_basic.chunks_exact(4).zip(img_sh.chunks_exact(4)) {
+        darker += usize::from(b[0] < a[0]);
+        brighter += usize::from(b[0] > a[0]);
+    }
+    assert!(darker > 0 && brighter == 0, "{darker} darker, {brighter} brighter");
+
+    // Names parse, and nonsense is refused.
+    assert_eq!(Effects::from_names(["normals", "sky"], 1.0).unwrap(), Effects::BASIC);
+    assert!(Effects::from_names(["sparkles"], 1.0).is_err());
+    assert!(Effects::from_names(["mip"], 1.0).is_err());
+}
