@@ -12,7 +12,7 @@ use hc_tests::{TiffSamples, write_asc, write_hgt, write_png, write_tiff};
 fn round_trip(path: &Path, opts: &ImportOptions) -> HeightField {
     let (field, _report) = import_heights(path, opts).unwrap();
     let out = path.with_extension("hcf");
-    hc_prep::build_and_write(&field, None, "test".into(), &out, false).unwrap();
+    hc_prep::build_and_write(&field, None, None, "test".into(), &out, false).unwrap();
     let pack = Pack::open(&out).unwrap();
     pack.verify().unwrap();
     let f2 = pack.field();
@@ -211,4 +211,23 @@ fn textures_round_trip_with_their_mips() {
     let report = hc_prep::prepare(&dem, &out, &opts).unwrap();
     assert_eq!(report.texture.unwrap().stored_size, (65, 33));
     assert_eq!(Pack::open(&out).unwrap().texture().unwrap().levels()[0].width(), 65);
+}
+
+#[test]
+fn baked_shadows_round_trip() {
+    let dir = tempfile::tempdir().unwrap();
+    let t = hc_gen::generate(hc_gen::Kind::Ridged, 70, 50, 3);
+    let p = dir.path().join("r.png");
+    hc_gen::write_png16(&p, t.width, t.depth, &t.decimetres).unwrap();
+    let out = dir.path().join("r.hcf");
+    let sun = hc_field::Sun { azimuth_deg: 135.0, elevation_deg: 20.0 };
+    let opts = hc_prep::PrepOptions { bake_shadows: Some(sun), ..Default::default() };
+    hc_prep::prepare(&p, &out, &opts).unwrap();
+    let pack = Pack::open(&out).unwrap();
+    pack.verify().unwrap();
+    let m = pack.shadows().unwrap();
+    assert_eq!(m.sun(), sun);
+    let again = hc_prep::bake_shadows(pack.field(), sun);
+    assert_eq!(m.as_bytes(), again.as_bytes());
+    assert!(m.as_bytes().contains(&0) && m.as_bytes().contains(&255));
 }

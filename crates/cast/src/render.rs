@@ -112,6 +112,8 @@ pub struct Frame<'a, S: Sample> {
     pub effects: Effects,
     /// The texture, present only when the `texture` effect is on.
     pub drape: Option<Drape<'a>>,
+    /// The baked shadow mask, present only when the `baked-shadows` effect is on.
+    pub shadow_mask: Option<&'a hc_field::ShadowMask>,
 }
 
 impl<S: Sample> Frame<'_, S> {
@@ -171,7 +173,7 @@ impl<S: Sample> Frame<'_, S> {
                         t_hit[i] = h.t;
                         let work = &mut st.work;
                         let shadowed = |n: glam::Vec3| self.in_shadow(&g, h, n, work);
-                        shade_hit(self.field, &self.shading, &self.effects, self.drape.as_ref(), &g, h, &mut st.effects, shadowed)
+                        shade_hit(self.field, &self.shading, &self.effects, self.drape.as_ref(), self.shadow_mask, &g, h, &mut st.effects, shadowed)
                     }
                     None => {
                         t_hit[i] = -1.0;

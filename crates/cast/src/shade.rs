@@ -81,6 +81,8 @@ pub struct Effects {
     pub mip: bool,
     /// A shadow ray towards the sun from every lit hit.
     pub traced_shadows: bool,
+    /// Shadows baked in preprocessing (the pack's shadow mask), for the sun they were baked for.
+    pub baked_shadows: bool,
     /// Exponential fog: distance at which 63% of the colour is fog; `None` = no fog.
     pub fog: Option<f32>,
     /// Sky gradient behind the terrain (otherwise black).
@@ -89,25 +91,35 @@ pub struct Effects {
 
 impl Effects {
     /// What plain data supports: normals and sky.
-    pub const BASIC: Effects = Effects { normals: true, texture: false, mip: false, traced_shadows: false, fog: None, sky: true };
+    pub const BASIC: Effects =
+        Effects { normals: true, texture: false, mip: false, traced_shadows: false, baked_shadows: false, fog: None, sky: true };
 
     /// Effects from a scene's list of names (`normals`, `texture`, `mip`, `traced-shadows`,
     /// `fog`, `sky`); `fog_distance` is used when `fog` is listed.
     pub fn from_names<'a>(names: impl IntoIterator<Item = &'a str>, fog_distance: f32) -> Result<Effects, String> {
-        let mut e = Effects { normals: false, texture: false, mip: false, traced_shadows: false, fog: None, sky: false };
+        let mut e =
+            Effects { normals: false, texture: false, mip: false, traced_shadows: false, baked_shadows: false, fog: None, sky: false };
         for n in names {
             match n {
                 "normals" => e.normals = true,
                 "texture" => e.texture = true,
                 "mip" => e.mip = true,
                 "traced-shadows" => e.traced_shadows = true,
+                "baked-shadows" => e.baked_shadows = true,
                 "fog" => e.fog = Some(fog_distance),
                 "sky" => e.sky = true,
-                other => return Err(format!("unknown effect '{other}' (normals, texture, mip, traced-shadows, fog, sky)")),
+                other => {
+                    return Err(format!(
+                        "unknown effect '{other}' (normals, texture, mip, traced-shadows, baked-shadows, fog, sky)"
+                    ));
+                }
             }
         }
         if e.mip && !e.texture {
             return Err("effect 'mip' needs 'texture'".into());
+        }
+        if (e.traced_shadows || e.baked_shadows) && !e.normals {
+            return Err("shadow effects need 'normals'".into());
         }
         Ok(e)
     }
@@ -120,6 +132,8 @@ pub struct EffectStats {
     pub texels: u64,
     /// Shadow rays cast.
     pub shadow_rays: u64,
+    /// Baked shadow-mask lookups.
+    pub mask_reads: u64,
 }
 
 /// A texture draped over the field's extent, for sampling.
@@ -184,6 +198,7 @@ pub fn shade_hit<S: Sample>(
     s: &Shading,
     fx: &Effects,
     drape: Option<&Drape<'_>>,
+    mask: Option<&hc_field::ShadowMask>,
     g: &GridRay<f32>,
     hit: &Hit,
     stats: &mut EffectStats,
@@ -204,6 +219,12 @@ pub fn shade_hit<S: Sample>(
             if shadowed(n) {
                 diffuse = 0.0;
             }
+        }
+        if let (true, Some(m)) = (fx.baked_shadows, mask)
+            && diffuse > 0.0
+        {
+            stats.mask_reads += 1;
+            diffuse *= m.sample(p[0], p[2]);
         }
         albedo * (s.ambient + (1.0 - s.ambient) * diffuse)
     } else {

@@ -9,7 +9,13 @@ use common::terrain;
 use glam::DVec3;
 use hc_cast::{AnyField, Camera, Drape, Effects, Frame, Method, Shading, SurfaceKind, Tile, TileStats, with_field};
 
-fn render(t: &common::Terrain, effects: Effects, texture: Option<&hc_field::Texture>, sun: glam::Vec3) -> (TileStats, Vec<u8>) {
+fn render(
+    t: &common::Terrain,
+    effects: Effects,
+    texture: Option<&hc_field::Texture>,
+    mask: Option<&hc_field::ShadowMask>,
+    sun: glam::Vec3,
+) -> (TileStats, Vec<u8>) {
     let any = AnyField::new(&t.field, &t.mipmap);
     let (_, top) = t.field.grid().min_max();
     let cam = Camera::look_at(DVec3::new(-100.0, f64::from(top) * 2.0, -100.0), DVec3::new(400.0, 0.0, 400.0), 50.0, 48, 32).unwrap();
@@ -23,7 +29,7 @@ fn render(t: &common::Terrain, effects: Effects, texture: Option<&hc_field::Text
             cell: f.cell,
         });
         let shading = Shading { sun, ..Shading::for_range(f.h_min, f.h_max) };
-        let frame = Frame { field: f, cam: &cam, method: Method::Quadtree, surface: SurfaceKind::Bilinear.into(), dist: None, shading, rays: cam.rays(), effects, drape };
+        let frame = Frame { field: f, cam: &cam, method: Method::Quadtree, surface: SurfaceKind::Bilinear.into(), dist: None, shading, rays: cam.rays(), effects, drape, shadow_mask: mask };
         frame.render_tile(Tile { x0: 0, y0: 0, w: cam.width, h: cam.height }, &mut rgba, &mut t_hit)
     });
     (st, rgba)
@@ -36,17 +42,17 @@ fn unlisted_effects_do_no_work() {
     let texture = hc_field::Texture::from_rgba8(64, 64, texels, 1 << 14);
     let low_sun = glam::Vec3::new(1.0, 0.15, 0.2).normalize();
 
-    let (basic, img_basic) = render(&t, Effects::BASIC, None, low_sun);
+    let (basic, img_basic) = render(&t, Effects::BASIC, None, None, low_sun);
     assert!(basic.hits > 0);
     assert_eq!((basic.effects.texels, basic.effects.shadow_rays), (0, 0));
 
     let textured = Effects { texture: true, mip: true, ..Effects::BASIC };
-    let (tx, img_tx) = render(&t, textured, Some(&texture), low_sun);
+    let (tx, img_tx) = render(&t, textured, Some(&texture), None, low_sun);
     assert!(tx.effects.texels >= 4 * tx.hits && tx.effects.shadow_rays == 0);
     assert_ne!(img_basic, img_tx);
 
     let shadows = Effects { traced_shadows: true, ..Effects::BASIC };
-    let (sh, img_sh) = render(&t, shadows, None, low_sun);
+    let (sh, img_sh) = render(&t, shadows, None, None, low_sun);
     assert!(sh.effects.shadow_rays > 0 && sh.effects.texels == 0);
     // A low sun over ridged terrain puts some lit faces in shadow: darker, never brighter.
     let (mut darker, mut brighter) = (0, 0);
@@ -56,8 +62,21 @@ fn unlisted_effects_do_no_work() {
     }
     assert!(darker > 0 && brighter == 0, "{darker} darker, {brighter} brighter");
 
+    // Baked shadows for the same low sun: the mask is read only when listed, and darkens.
+    let sun = hc_field::Sun { azimuth_deg: 90.0 - 11.3, elevation_deg: 8.4 };
+    let mask = hc_prep::bake_shadows(&t.field, sun);
+    let sun_dir = glam::Vec3::from(sun.dir());
+    let (plain, img_plain) = render(&t, Effects::BASIC, None, Some(&mask), sun_dir);
+    assert_eq!(plain.effects.mask_reads, 0);
+    let (baked, img_baked) = render(&t, Effects { baked_shadows: true, ..Effects::BASIC }, None, Some(&mask), sun_dir);
+    assert!(baked.effects.mask_reads > 0 && baked.effects.shadow_rays == 0);
+    let darker = img_plain.chunks_exact(4).zip(img_baked.chunks_exact(4)).filter(|(a, b)| b[0] < a[0]).count();
+    let brighter = img_plain.chunks_exact(4).zip(img_baked.chunks_exact(4)).filter(|(a, b)| b[0] > a[0]).count();
+    assert!(darker > 0 && brighter == 0, "{darker} darker, {brighter} brighter");
+
     // Names parse, and nonsense is refused.
     assert_eq!(Effects::from_names(["normals", "sky"], 1.0).unwrap(), Effects::BASIC);
     assert!(Effects::from_names(["sparkles"], 1.0).is_err());
     assert!(Effects::from_names(["mip"], 1.0).is_err());
+    assert!(Effects::from_names(["baked-shadows"], 1.0).is_err());
 }

@@ -13,7 +13,7 @@
 //! let dir = tempfile::tempdir()?;
 //! let path = dir.path().join("tiny.hcf");
 //! let (pyramid, mipmap) = (MaxPyramid::default(), CellMipmap::default());
-//! let contents = PackContents { field: &field, pyramid: &pyramid, mipmap: &mipmap, texture: None, source: "doc".into() };
+//! let contents = PackContents { field: &field, pyramid: &pyramid, mipmap: &mipmap, texture: None, shadows: None, source: "doc".into() };
 //! write_pack(&path, &contents)?;
 //! let pack = Pack::open(&path)?; // maps the file; reads only the header
 //! assert_eq!(pack.field().grid().get(1, 0), 100.5);
@@ -33,6 +33,7 @@ pub mod import;
 mod layout;
 pub mod pack;
 mod pyramid;
+mod shadow;
 mod texture;
 
 pub use error::{FieldError, Result};
@@ -44,4 +45,5 @@ pub use pack::{Pack, PackContents, write_pack};
 pub use pyramid::{
     CellMipmap, MaxPyramid, PYRAMID_MIN_SIDE, cell_max, mip_len, mipmap_sizes, pyramid_sizes, reduced_len,
 };
+pub use shadow::{ShadowMask, Sun};
 pub use texture::{DEFAULT_MAX_TEXTURE_SIDE, MipLevel, Texture, TextureReport};

@@ -73,7 +73,7 @@ pub(crate) fn run(a: &GenArgs) -> Result<()> {
             let grid = Grid::from_row_major_vec(w, d, terrain.decimetres, quant, DEFAULT_TILE_SHIFT);
             let field = HeightField::new(grid, CELL_METRES);
             let source = format!("heightcast gen --kind {} --size {} --seed {}", a.kind, a.size, a.seed);
-            hc_prep::build_and_write(&field, None, source, &a.output, true)?;
+            hc_prep::build_and_write(&field, None, None, source, &a.output, true)?;
             "a ready pack".to_string()
         }
     };

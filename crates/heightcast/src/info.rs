@@ -35,12 +35,13 @@ pub(crate) fn run(a: &InfoArgs) -> Result<()> {
     };
     println!("storage   {storage}, tiles of {0}x{0} samples", 1u32 << g.layout().shift());
     println!("sections  {:<14} {:>13} {:>6} {:>12}", "name", "size", "type", "bytes");
-    let mut totals = [0u64; 4];
+    let mut totals = [0u64; 5];
     for e in &h.sections {
         let ty = match e.sample {
             0 => "u16",
             1 => "f32",
-            _ => "rgba8",
+            2 => "rgba8",
+            _ => "u8",
         };
         println!("          {:<14} {:>13} {:>6} {:>12}", e.label(), format!("{}x{}", e.width, e.depth), ty, bytes(e.length));
         let i = match e.kind {
@@ -48,15 +49,20 @@ pub(crate) fn run(a: &InfoArgs) -> Result<()> {
             SectionKind::Pyramid => 1,
             SectionKind::CellMip => 2,
             SectionKind::Texture => 3,
+            SectionKind::ShadowMask => 4,
         };
         totals[i] += e.length;
     }
     let n = f64::from(f.width()) * f64::from(f.depth());
-    let names = ["heights", "max pyramid", "cell mipmap", "texture"];
+    let names = ["heights", "max pyramid", "cell mipmap", "texture", "shadow mask"];
     for (name, t) in names.iter().zip(totals) {
         if t > 0 {
             println!("total     {:<14} {:>12}  ({:.2} bytes/sample)", name, bytes(t), t as f64 / n);
         }
+    }
+    if let Some(m) = pack.shadows() {
+        let sun = m.sun();
+        println!("shadows   baked for the sun at azimuth {} deg, elevation {} deg", sun.azimuth_deg, sun.elevation_deg);
     }
     if pack.unknown_sections() > 0 {
         println!("skipped   {} sections of kinds this build does not know", pack.unknown_sections());

@@ -48,9 +48,22 @@ pub(crate) struct PrepArgs {
     /// Sample tiles of 2^N x 2^N (0 = row-major); the default was chosen by benchmark.
     #[arg(long, default_value_t = hc_field::DEFAULT_TILE_SHIFT, value_parser = clap::value_parser!(u32).range(0..=i64::from(hc_field::MAX_TILE_SHIFT)))]
     tile_shift: u32,
+    /// Bake shadows for a sun at AZIMUTH,ELEVATION degrees (compass azimuth: 0 north, 90 east).
+    #[arg(long, value_parser = parse_sun)]
+    bake_shadows: Option<hc_field::Sun>,
     /// Print nothing but errors.
     #[arg(short, long)]
     quiet: bool,
+}
+
+fn parse_sun(s: &str) -> Result<hc_field::Sun, String> {
+    let bad = || format!("bad --bake-shadows '{s}': expected AZIMUTH,ELEVATION in degrees, elevation in (0, 90]");
+    let (a, e) = s.split_once(',').ok_or_else(bad)?;
+    let (azimuth_deg, elevation_deg): (f32, f32) = (a.trim().parse().map_err(|_| bad())?, e.trim().parse().map_err(|_| bad())?);
+    if !(azimuth_deg.is_finite() && elevation_deg > 0.0 && elevation_deg <= 90.0) {
+        return Err(bad());
+    }
+    Ok(hc_field::Sun { azimuth_deg, elevation_deg })
 }
 
 pub(crate) fn run(a: &PrepArgs) -> Result<()> {
@@ -70,6 +83,7 @@ pub(crate) fn run(a: &PrepArgs) -> Result<()> {
         texture: a.texture.clone(),
         max_texture_side: Some(a.max_texture_side),
         progress: !a.quiet,
+        bake_shadows: a.bake_shadows,
     };
     let r = prepare(&a.input, &a.output, &opts)?;
     if a.quiet {

@@ -182,7 +182,15 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
         (None, None) => ["normals", "sky"].map(String::from).to_vec(),
     };
     let effects = hc_cast::Effects::from_names(effect_names.iter().map(String::as_str), fog_distance).map_err(|e| anyhow::anyhow!("{e}"))?;
-    // The texture is touched only when listed; otherwise its mapped pages are never read.
+    // The texture and the shadow mask are touched only when listed; otherwise their mapped
+    // pages are never read.
+    let shadow_mask = if effects.baked_shadows {
+        Some(pack.shadows().with_context(|| {
+            format!("{}: effect 'baked-shadows' listed but the pack has none (prep --bake-shadows)", pack_path.display())
+        })?)
+    } else {
+        None
+    };
     let texture = if effects.texture {
         Some(pack.texture().with_context(|| format!("{}: effect 'texture' listed but the pack has no texture", pack_path.display()))?)
     } else {
@@ -231,7 +239,11 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
         pixel_angle: (2.0 * (cam.fov_y * 0.5).tan() / f64::from(h)) as f32,
         cell: field.cell() as f32,
     });
-    let shading = Shading::for_range(hdr.h_min, hdr.h_max);
+    let mut shading = Shading::for_range(hdr.h_min, hdr.h_max);
+    if let Some(m) = shadow_mask {
+        // Baked shadows hold for the sun they were baked for: shade with that sun.
+        shading.sun = glam::Vec3::from(m.sun().dir());
+    }
     let kind = match a.surface {
         Surface::Bilinear => SurfaceKind::Bilinear,
         Surface::Triangles => SurfaceKind::Triangles,
@@ -252,7 +264,7 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
             fill_cpu(&mut dist, &cam, b);
         }
         with_field!(&any, f => {
-            let frame = Frame { field: f, cam: &cam, method: Method::Hybrid, surface, dist: Some(&dist), shading, rays: cam.rays(), effects, drape: None };
+            let frame = Frame { field: f, cam: &cam, method: Method::Hybrid, surface, dist: Some(&dist), shading, rays: cam.rays(), effects, drape: None, shadow_mask: None };
             for tile in &tile_list {
                 frame.render_tile(*tile, &mut rgba, &mut t_hit);
             }
@@ -269,7 +281,7 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
         }
         let t1 = Instant::now();
         let (r, hh, c) = with_field!(&any, f => {
-            let frame = Frame { field: f, cam: &cam, method, surface, dist: bound.as_ref().map(|_| &dist), shading, rays: cam.rays(), effects, drape: drape.as_ref().map(|d| hc_cast::Drape { ..*d }) };
+            let frame = Frame { field: f, cam: &cam, method, surface, dist: bound.as_ref().map(|_| &dist), shading, rays: cam.rays(), effects, drape: drape.as_ref().map(|d| hc_cast::Drape { ..*d }), shadow_mask };
             let mut acc = (0u64, 0u64, 0u64);
             for tile in &tile_list {
                 let s = frame.render_tile(*tile, &mut rgba, &mut t_hit);

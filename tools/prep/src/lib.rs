@@ -19,6 +19,7 @@
 
 pub mod mipmap;
 pub mod pyramid;
+pub mod shadows;
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -31,6 +32,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 pub use mipmap::build_cell_mipmap;
 pub use pyramid::build_max_pyramid;
+pub use shadows::bake_shadows;
 
 /// Fields with more samples than this get a progress bar (when stderr is a terminal).
 const PROGRESS_MIN_SAMPLES: u64 = 4 << 20;
@@ -46,6 +48,8 @@ pub struct PrepOptions {
     pub max_texture_side: Option<u32>,
     /// Show a progress bar for large inputs.
     pub progress: bool,
+    /// Bake shadows for this sun into the pack.
+    pub bake_shadows: Option<hc_field::Sun>,
 }
 
 /// What [`prepare`] did, with timings.
@@ -83,7 +87,7 @@ pub fn prepare(input: &Path, output: &Path, opts: &PrepOptions) -> Result<PrepRe
     };
     let name = input.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let source = format!("{name} ({}); cell {}; z-scale {}", import.source, field.cell(), opts.import.z_scale);
-    let mut report = build_and_write(&field, texture.as_ref(), source, output, opts.progress)?;
+    let mut report = build_and_write(&field, texture.as_ref(), opts.bake_shadows, source, output, opts.progress)?;
     report.import = Some(import);
     report.texture = tex_report;
     stages.append(&mut report.stages);
@@ -96,6 +100,7 @@ pub fn prepare(input: &Path, output: &Path, opts: &PrepOptions) -> Result<PrepRe
 pub fn build_and_write(
     field: &HeightField,
     texture: Option<&Texture>,
+    sun: Option<hc_field::Sun>,
     source: String,
     output: &Path,
     progress: bool,
@@ -123,8 +128,14 @@ pub fn build_and_write(
     let mipmap: CellMipmap = build_cell_mipmap(field, &bar);
     stages.push(("mipmap", t.elapsed()));
     bar.finish_and_clear();
+    let shadows = sun.map(|sun| {
+        let t = Instant::now();
+        let m = bake_shadows(field, sun);
+        stages.push(("shadows", t.elapsed()));
+        m
+    });
     let t = Instant::now();
-    let contents = PackContents { field, pyramid: &pyramid, mipmap: &mipmap, texture, source };
+    let contents = PackContents { field, pyramid: &pyramid, mipmap: &mipmap, texture, shadows: shadows.as_ref(), source };
     let pack_bytes = write_pack(output, &contents)?;
     stages.push(("write", t.elapsed()));
     Ok(PrepReport {

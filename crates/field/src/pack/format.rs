@@ -19,7 +19,7 @@
 //! A section entry: `kind u16, level u16, sample u8, tile_shift u8, reserved u16, width u32,
 //! depth u32, quant_scale f32, quant_offset f32, offset u64, length u64, crc32 u32,
 //! reserved 20 bytes`. Grids are stored in their tile layout with padding; the texture's
-//! levels row-major RGBA8.
+//! levels row-major RGBA8; a shadow mask one byte per sample, row-major.
 
 /// First bytes of every pack.
 pub const MAGIC: [u8; 8] = *b"HCFPACK\x1a";
@@ -47,6 +47,9 @@ pub enum SectionKind {
     CellMip,
     /// A texture mip level, RGBA8.
     Texture,
+    /// Baked shadows: one byte per sample, row-major; the entry's `quant_scale` and
+    /// `quant_offset` hold the sun's azimuth and elevation in degrees.
+    ShadowMask,
 }
 
 impl SectionKind {
@@ -56,6 +59,7 @@ impl SectionKind {
             SectionKind::Pyramid => 2,
             SectionKind::CellMip => 3,
             SectionKind::Texture => 4,
+            SectionKind::ShadowMask => 5,
         }
     }
     pub(crate) fn from_code(c: u16) -> Option<Self> {
@@ -64,6 +68,7 @@ impl SectionKind {
             2 => SectionKind::Pyramid,
             3 => SectionKind::CellMip,
             4 => SectionKind::Texture,
+            5 => SectionKind::ShadowMask,
             _ => return None,
         })
     }
@@ -74,6 +79,7 @@ impl SectionKind {
             SectionKind::Pyramid => "pyramid",
             SectionKind::CellMip => "cell-mipmap",
             SectionKind::Texture => "texture",
+            SectionKind::ShadowMask => "shadow-mask",
         }
     }
 }
@@ -82,6 +88,7 @@ impl SectionKind {
 pub(crate) const SAMPLE_U16: u8 = 0;
 pub(crate) const SAMPLE_F32: u8 = 1;
 pub(crate) const SAMPLE_RGBA8: u8 = 2;
+pub(crate) const SAMPLE_U8: u8 = 3;
 
 /// One entry of the section table.
 #[derive(Clone, Debug, PartialEq)]

@@ -7,7 +7,7 @@ use std::sync::Arc;
 use memmap2::Mmap;
 
 use super::format::{
-    FIXED_HEADER, MAGIC, MAX_SECTIONS, PackHeader, SAMPLE_F32, SAMPLE_RGBA8, SAMPLE_U16, SECTION_ALIGN,
+    FIXED_HEADER, MAGIC, MAX_SECTIONS, PackHeader, SAMPLE_F32, SAMPLE_RGBA8, SAMPLE_U8, SAMPLE_U16, SECTION_ALIGN,
     SECTION_ENTRY, SOURCE_BYTES, SectionEntry, SectionKind, VERSION, f32_at, f64_at, u32_at,
 };
 use crate::error::{FieldError, Result};
@@ -15,6 +15,7 @@ use crate::field::HeightField;
 use crate::grid::{Grid, Quant, SampleKind, Store};
 use crate::layout::{MAX_TILE_SHIFT, TileLayout};
 use crate::pyramid::{CellMipmap, MaxPyramid, mipmap_sizes, pyramid_sizes};
+use crate::shadow::{ShadowMask, Sun};
 use crate::texture::{MipLevel, Texture};
 
 #[cfg(not(target_endian = "little"))]
@@ -29,6 +30,7 @@ pub struct Pack {
     pyramid: MaxPyramid,
     mipmap: CellMipmap,
     texture: Option<Texture>,
+    shadows: Option<ShadowMask>,
     unknown_sections: usize,
 }
 
@@ -128,6 +130,7 @@ impl Pack {
                     TileLayout::new(e.width, e.depth, e.tile_shift.into()).storage_len() as u64 * per
                 }
                 SAMPLE_RGBA8 => 4 * u64::from(e.width) * u64::from(e.depth),
+                SAMPLE_U8 => u64::from(e.width) * u64::from(e.depth),
                 s => return Err(bad(format!("unknown sample encoding {s}"))),
             };
             if e.length != expected {
@@ -136,7 +139,9 @@ impl Pack {
             if e.sample == SAMPLE_U16 && !(e.quant_scale.is_finite() && e.quant_scale > 0.0 && e.quant_offset.is_finite()) {
                 return Err(bad(format!("bad quantization {} / {}", e.quant_scale, e.quant_offset)));
             }
-            if (e.kind == SectionKind::Texture) != (e.sample == SAMPLE_RGBA8) {
+            if (e.kind == SectionKind::Texture) != (e.sample == SAMPLE_RGBA8)
+                || (e.kind == SectionKind::ShadowMask) != (e.sample == SAMPLE_U8)
+            {
                 return Err(bad("sample encoding does not fit the section kind".into()));
             }
         }
@@ -196,9 +201,25 @@ impl Pack {
                     .collect(),
             ))
         };
+        let shadow_entries = of_kind(SectionKind::ShadowMask);
+        let shadows = match shadow_entries.as_slice() {
+            [] => None,
+            [e] => {
+                if (e.width, e.depth) != (width, depth) {
+                    return Err(FieldError::malformed(path, "shadow mask size differs from the field".to_string()));
+                }
+                let sun = Sun { azimuth_deg: e.quant_scale, elevation_deg: e.quant_offset };
+                if !(sun.azimuth_deg.is_finite() && sun.elevation_deg > 0.0 && sun.elevation_deg <= 90.0) {
+                    return Err(FieldError::malformed(path, format!("shadow mask sun {sun:?} is not a sun above the horizon")));
+                }
+                let range = e.offset as usize..(e.offset + e.length) as usize;
+                Some(ShadowMask::from_store(width, depth, sun, Store::Mapped { map: Arc::clone(&map), bytes: range }))
+            }
+            _ => return Err(FieldError::malformed(path, "more than one shadow mask")),
+        };
         let pyramid = MaxPyramid::new(pyr.iter().map(|e| grid_of(e)).collect());
         let mipmap = CellMipmap::new(mip.iter().map(|e| grid_of(e)).collect());
-        Ok(Pack { path: path.to_path_buf(), map, header, field, pyramid, mipmap, texture, unknown_sections })
+        Ok(Pack { path: path.to_path_buf(), map, header, field, pyramid, mipmap, texture, shadows, unknown_sections })
     }
 
     /// Reads every section and checks its crc32 against the header.
@@ -238,6 +259,10 @@ impl Pack {
     /// The texture, if the pack has one (mapped).
     pub fn texture(&self) -> Option<&Texture> {
         self.texture.as_ref()
+    }
+    /// The baked shadow mask, if the pack has one (mapped).
+    pub fn shadows(&self) -> Option<&ShadowMask> {
+        self.shadows.as_ref()
     }
     /// Sections of kinds this build does not know (written by a later build), skipped.
     pub fn unknown_sections(&self) -> usize {

@@ -5,12 +5,13 @@ use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 use super::format::{
-    PackHeader, SAMPLE_F32, SAMPLE_RGBA8, SAMPLE_U16, SECTION_ALIGN, SectionEntry, SectionKind, VERSION,
+    PackHeader, SAMPLE_F32, SAMPLE_RGBA8, SAMPLE_U8, SAMPLE_U16, SECTION_ALIGN, SectionEntry, SectionKind, VERSION,
 };
 use crate::error::{FieldError, Result};
 use crate::field::HeightField;
 use crate::grid::{Grid, SampleKind};
 use crate::pyramid::{CellMipmap, MaxPyramid};
+use crate::shadow::ShadowMask;
 use crate::texture::Texture;
 
 /// Everything that goes into a pack.
@@ -23,6 +24,8 @@ pub struct PackContents<'a> {
     pub mipmap: &'a CellMipmap,
     /// The colour texture with its mips, if any.
     pub texture: Option<&'a Texture>,
+    /// Baked shadows, if any.
+    pub shadows: Option<&'a ShadowMask>,
     /// What the pack was made from (file name, format, options), shown by `info`.
     pub source: String,
 }
@@ -106,6 +109,25 @@ pub fn write_pack(path: &Path, contents: &PackContents<'_>) -> Result<u64> {
             };
             parts.push((entry, bytes));
         }
+    }
+    if let Some(m) = contents.shadows {
+        let sun = m.sun();
+        parts.push((
+            SectionEntry {
+                kind: SectionKind::ShadowMask,
+                level: 0,
+                sample: SAMPLE_U8,
+                tile_shift: 0,
+                width: m.width(),
+                depth: m.depth(),
+                quant_scale: sun.azimuth_deg,
+                quant_offset: sun.elevation_deg,
+                offset: 0,
+                length: m.as_bytes().len() as u64,
+                crc32: 0,
+            },
+            m.as_bytes(),
+        ));
     }
     let (h_min, h_max) = contents.field.grid().min_max();
     let mut header = PackHeader {
