@@ -24,6 +24,22 @@ pub struct CastField<'a, S: Sample> {
     pub h_max: f32,
 }
 
+impl<S: Sample> CastField<'_, S> {
+    /// `[t0, t1]` of the ray inside the field's box (from `t_from`, with the vertical slack of
+    /// [`y_slack`]), or `None` when it misses the box or the field has no cell.
+    #[inline]
+    pub fn clip(&self, g: &GridRay<f32>, t_from: f32) -> Option<(f32, f32)> {
+        let (w, d) = (self.h.width(), self.h.depth());
+        if w < 2 || d < 2 {
+            return None;
+        }
+        let slack = y_slack(self.h_min, self.h_max);
+        let lo = [0.0, self.h_min - slack, 0.0];
+        let hi = [(w - 1) as f32, self.h_max + slack, (d - 1) as f32];
+        clip_box(g, lo, hi, t_from.max(0.0))
+    }
+}
+
 /// A [`CastField`] of either sample type; match once per frame or tile, not per ray.
 pub enum AnyField<'a> {
     /// 16-bit samples.

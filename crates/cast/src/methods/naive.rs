@@ -7,7 +7,7 @@ use hc_field::Sample;
 
 use crate::params::Recon;
 use crate::surface::{hit_cell, hit_plane};
-use crate::traverse::{CastField, Dda, GridRay, Hit, RayStats, clip_box, y_slack};
+use crate::traverse::{CastField, Dda, GridRay, Hit, RayStats};
 
 /// Walks cells from `t_from` (clamped into the field's box) to the far side; first hit.
 #[inline]
@@ -19,14 +19,8 @@ pub fn cast_dda<S: Sample>(
     stats: &mut RayStats,
 ) -> Option<Hit> {
     let recon: Recon = recon.into();
+    let (t0, t1) = f.clip(g, t_from)?;
     let (w, d) = (f.h.width(), f.h.depth());
-    if w < 2 || d < 2 {
-        return None;
-    }
-    let slack = y_slack(f.h_min, f.h_max);
-    let lo = [0.0, f.h_min - slack, 0.0];
-    let hi = [(w - 1) as f32, f.h_max + slack, (d - 1) as f32];
-    let (t0, t1) = clip_box(g, lo, hi, t_from.max(0.0))?;
     for (c, r, ta, tb) in Dda::new(g, t0, t1, w - 1, d - 1) {
         stats.cells += 1;
         let h = f.h.cell_corners(c, r);

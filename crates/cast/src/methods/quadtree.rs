@@ -13,7 +13,7 @@ use hc_field::{Sample, cell_max};
 
 use crate::params::Recon;
 use crate::surface::{hit_cell, hit_plane};
-use crate::traverse::{CastField, GridRay, Hit, RayStats, clip_box, y_slack};
+use crate::traverse::{CastField, GridRay, Hit, RayStats};
 
 /// First hit of `g` from `t_from`, by max-mipmap traversal.
 #[inline]
@@ -25,14 +25,8 @@ pub fn cast_quadtree<S: Sample>(
     stats: &mut RayStats,
 ) -> Option<Hit> {
     let recon: Recon = recon.into();
+    let (t0, t_end) = f.clip(g, t_from)?;
     let (w, d) = (f.h.width(), f.h.depth());
-    if w < 2 || d < 2 {
-        return None;
-    }
-    let slack = y_slack(f.h_min, f.h_max);
-    let lo = [0.0, f.h_min - slack, 0.0];
-    let hi = [(w - 1) as f32, f.h_max + slack, (d - 1) as f32];
-    let (t0, t_end) = clip_box(g, lo, hi, t_from.max(0.0))?;
     let (cells_x, cells_z) = (i64::from(w - 1), i64::from(d - 1));
     let p = g.at(t0);
     let mut c = (p[0].floor() as i64).clamp(0, cells_x - 1);
