@@ -6,7 +6,10 @@ use std::path::{Path, PathBuf};
 
 /// Path of a bundled real data set under the repository's `data/`.
 pub fn data(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join("data").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join("data")
+        .join(name)
 }
 
 /// Writes a greyscale PNG of 8 or 16 bits.
@@ -14,10 +17,17 @@ pub fn write_png(path: &Path, w: u32, h: u32, samples: &[u16], bits16: bool) {
     let file = std::fs::File::create(path).unwrap();
     let mut enc = png::Encoder::new(std::io::BufWriter::new(file), w, h);
     enc.set_color(png::ColorType::Grayscale);
-    enc.set_depth(if bits16 { png::BitDepth::Sixteen } else { png::BitDepth::Eight });
+    enc.set_depth(if bits16 {
+        png::BitDepth::Sixteen
+    } else {
+        png::BitDepth::Eight
+    });
     let mut wr = enc.write_header().unwrap();
-    let data: Vec<u8> =
-        if bits16 { samples.iter().flat_map(|v| v.to_be_bytes()).collect() } else { samples.iter().map(|&v| v as u8).collect() };
+    let data: Vec<u8> = if bits16 {
+        samples.iter().flat_map(|v| v.to_be_bytes()).collect()
+    } else {
+        samples.iter().map(|&v| v as u8).collect()
+    };
     wr.write_image_data(&data).unwrap();
 }
 

@@ -6,7 +6,11 @@ use hc_tests::data;
 
 #[test]
 fn puget_sound_is_a_1025_square_of_decimetres() {
-    let opts = ImportOptions { cell: Some(160.0), z_scale: 0.1, ..Default::default() };
+    let opts = ImportOptions {
+        cell: Some(160.0),
+        z_scale: 0.1,
+        ..Default::default()
+    };
     let (f, rep) = import_heights(&data("ps_height_1k.png"), &opts).unwrap();
     assert_eq!((f.width(), f.depth()), (1025, 1025));
     assert_eq!(rep.nodata_found, 0);
@@ -25,7 +29,10 @@ fn half_dome_is_geographic_and_resampled_to_square_cells() {
     assert!((f.cell() - 24.48).abs() < 0.05, "{}", f.cell());
     let (lo, hi) = f.grid().min_max();
     // Yosemite Valley floor (~1200 m) to above Half Dome (2695 m) and the rim peaks.
-    assert!((1100.0..1300.0).contains(&lo) && (2690.0..3700.0).contains(&hi), "{lo} {hi}");
+    assert!(
+        (1100.0..1300.0).contains(&lo) && (2690.0..3700.0).contains(&hi),
+        "{lo} {hi}"
+    );
     // A hard case: steps of over 500 m between neighbouring samples.
     let g = f.grid();
     let mut steepest = 0.0f32;

@@ -45,7 +45,13 @@ pub struct RayD {
 
 impl Camera {
     /// A camera at `eye` looking at `target` (up = +y). `None` when they coincide.
-    pub fn look_at(eye: DVec3, target: DVec3, fov_y_deg: f64, width: u32, height: u32) -> Option<Camera> {
+    pub fn look_at(
+        eye: DVec3,
+        target: DVec3,
+        fov_y_deg: f64,
+        width: u32,
+        height: u32,
+    ) -> Option<Camera> {
         let v = target - eye;
         let len = v.length();
         if !(len > 0.0 && len.is_finite()) {
@@ -53,7 +59,14 @@ impl Camera {
         }
         let yaw = v.x.atan2(v.z);
         let pitch = (v.y / len).clamp(-1.0, 1.0).asin();
-        Some(Camera { eye, yaw, pitch, fov_y: fov_y_deg.to_radians(), width, height })
+        Some(Camera {
+            eye,
+            yaw,
+            pitch,
+            fov_y: fov_y_deg.to_radians(),
+            width,
+            height,
+        })
     }
 
     /// `(forward, right, up)`, orthonormal, in world space (`world_from_view` columns).
@@ -121,14 +134,20 @@ impl RayGen {
     /// The f64 ray through pixel `(px, py)`.
     #[inline]
     pub fn ray_f64(&self, px: u32, py: u32) -> RayD {
-        RayD { o: self.eye, d: self.dir_f64(f64::from(px), f64::from(py)) }
+        RayD {
+            o: self.eye,
+            d: self.dir_f64(f64::from(px), f64::from(py)),
+        }
     }
 
     /// The f32 ray through pixel `(px, py)` (the f64 ray rounded, direction renormalised).
     #[inline]
     pub fn ray(&self, px: u32, py: u32) -> Ray {
         let r = self.ray_f64(px, py);
-        Ray { o: r.o.as_vec3(), d: r.d.as_vec3().normalize() }
+        Ray {
+            o: r.o.as_vec3(),
+            d: r.d.as_vec3().normalize(),
+        }
     }
 }
 
@@ -138,8 +157,21 @@ mod tests {
 
     #[test]
     fn basis_is_orthonormal_everywhere_including_straight_down() {
-        for &(yaw, pitch) in &[(0.0, 0.0), (1.0, -0.3), (-2.0, 1.2), (0.7, -std::f64::consts::FRAC_PI_2), (3.0, std::f64::consts::FRAC_PI_2)] {
-            let c = Camera { eye: DVec3::ZERO, yaw, pitch, fov_y: 1.0, width: 4, height: 3 };
+        for &(yaw, pitch) in &[
+            (0.0, 0.0),
+            (1.0, -0.3),
+            (-2.0, 1.2),
+            (0.7, -std::f64::consts::FRAC_PI_2),
+            (3.0, std::f64::consts::FRAC_PI_2),
+        ] {
+            let c = Camera {
+                eye: DVec3::ZERO,
+                yaw,
+                pitch,
+                fov_y: 1.0,
+                width: 4,
+                height: 3,
+            };
             let (f, r, u) = c.basis();
             for v in [f, r, u] {
                 assert!((v.length() - 1.0).abs() < 1e-12);

@@ -44,7 +44,11 @@ pub struct DistanceBuffer {
 impl DistanceBuffer {
     /// A buffer of BYPASS for `width x height` pixels.
     pub fn new(width: u32, height: u32) -> Self {
-        DistanceBuffer { width, height, t: vec![BYPASS; width as usize * height as usize] }
+        DistanceBuffer {
+            width,
+            height,
+            t: vec![BYPASS; width as usize * height as usize],
+        }
     }
     /// The value for pixel `(px, py)`.
     #[inline(always)]
@@ -69,7 +73,13 @@ impl<'a> BoundLevel<'a> {
     pub fn new(pyramid: &'a MaxPyramid, level: usize, cell: f32, h_min: f32) -> Option<Self> {
         let grid = pyramid.level(level)?;
         let (_, top) = grid.min_max();
-        Some(BoundLevel { grid, spacing: 1 << level, cell, h_min, top })
+        Some(BoundLevel {
+            grid,
+            spacing: 1 << level,
+            cell,
+            h_min,
+            top,
+        })
     }
 
     /// Entry distance of one ray (world origin and unit direction), before the margin.
@@ -80,9 +90,17 @@ impl<'a> BoundLevel<'a> {
         }
     }
 
-    fn entry_typed<S: Sample>(&self, v: &TypedView<'_, S>, o: glam::Vec3, d: glam::Vec3) -> Option<f32> {
+    fn entry_typed<S: Sample>(
+        &self,
+        v: &TypedView<'_, S>,
+        o: glam::Vec3,
+        d: glam::Vec3,
+    ) -> Option<f32> {
         let (w, dd) = (v.width(), v.depth());
-        let g = GridRay::new(&crate::camera::Ray { o, d }, self.cell * self.spacing as f32);
+        let g = GridRay::new(
+            &crate::camera::Ray { o, d },
+            self.cell * self.spacing as f32,
+        );
         // The volume: the level's footprint, from below the field's lowest point up to the
         // level's highest vertex.
         let top = self.top;

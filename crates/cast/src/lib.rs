@@ -35,7 +35,7 @@ pub use distance::{BYPASS, BoundLevel, DistanceBuffer, INSIDE, fill_cpu};
 pub use methods::{naive, quadtree, raster};
 pub use params::{Recon, RenderParams};
 pub use reference::cast_reference;
-pub use render::{Frame, Method, Tile, TileStats, tiles};
+pub use render::{Frame, Method, Tile, TileStats, tiles, tiles_for};
 pub use shade::{Drape, EffectStats, Effects, Shading};
 pub use surface::SurfaceKind;
 pub use traverse::{AnyField, CastField, Dda, GridRay, Hit, RayStats, clip_box};

@@ -27,15 +27,30 @@ pub struct RenderParams {
 impl RenderParams {
     /// Every pixel exact: bilinear patches at any distance.
     pub fn exact() -> Self {
-        RenderParams { name: "exact".into(), level: 0, plane_beyond_px: f32::INFINITY, tile: 16 }
+        RenderParams {
+            name: "exact".into(),
+            level: 0,
+            plane_beyond_px: f32::INFINITY,
+            tile: 16,
+        }
     }
     /// Height planes where a cell is a quarter of a pixel or smaller.
     pub fn balanced() -> Self {
-        RenderParams { name: "balanced".into(), level: 0, plane_beyond_px: 4.0, tile: 16 }
+        RenderParams {
+            name: "balanced".into(),
+            level: 0,
+            plane_beyond_px: 4.0,
+            tile: 16,
+        }
     }
     /// Height planes from where a cell is a pixel; a coarser bounding level.
     pub fn fast() -> Self {
-        RenderParams { name: "fast".into(), level: 0, plane_beyond_px: 1.0, tile: 32 }
+        RenderParams {
+            name: "fast".into(),
+            level: 0,
+            plane_beyond_px: 1.0,
+            tile: 32,
+        }
     }
     /// The presets, exact first.
     pub fn presets() -> [RenderParams; 3] {
@@ -48,7 +63,10 @@ impl RenderParams {
     /// Checks values a file may get wrong.
     pub fn validate(&self) -> Result<(), String> {
         if self.plane_beyond_px.is_nan() || self.plane_beyond_px <= 0.0 {
-            return Err(format!("plane_beyond_px must be positive (or inf), got {}", self.plane_beyond_px));
+            return Err(format!(
+                "plane_beyond_px must be positive (or inf), got {}",
+                self.plane_beyond_px
+            ));
         }
         if self.tile == 0 || self.tile > 1024 {
             return Err(format!("tile must be 1..1024, got {}", self.tile));
@@ -68,7 +86,10 @@ impl RenderParams {
     pub fn recon(&self, kind: SurfaceKind, fov_y: f64, height: u32, cell: f32) -> Recon {
         // One cell covers one pixel at t = cell / (2 tan(fov/2) / height).
         let one_px = f64::from(cell) * f64::from(height) / (2.0 * (fov_y * 0.5).tan());
-        Recon { kind, plane_beyond: (f64::from(self.plane_beyond_px) * one_px) as f32 }
+        Recon {
+            kind,
+            plane_beyond: (f64::from(self.plane_beyond_px) * one_px) as f32,
+        }
     }
 }
 
@@ -84,6 +105,9 @@ pub struct Recon {
 
 impl From<SurfaceKind> for Recon {
     fn from(kind: SurfaceKind) -> Self {
-        Recon { kind, plane_beyond: f32::INFINITY }
+        Recon {
+            kind,
+            plane_beyond: f32::INFINITY,
+        }
     }
 }

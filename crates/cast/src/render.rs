@@ -6,9 +6,9 @@ use hc_field::Sample;
 use crate::camera::Camera;
 use crate::distance::DistanceBuffer;
 use crate::methods::{naive, quadtree, raster};
+use crate::params::Recon;
 use crate::reference::cast_reference;
 use crate::shade::{Drape, EffectStats, Effects, Shading, shade_hit, sky, to_srgb8};
-use crate::params::Recon;
 use crate::traverse::{CastField, GridRay, Hit, RayStats};
 
 /// Traversal methods selectable by name.
@@ -158,10 +158,24 @@ impl<S: Sample> Frame<'_, S> {
         for px in tile.x0..tile.x0 + tile.w {
             let mut column = crate::methods::coherence::Column::default();
             for k in 0..tile.h {
-                let py = if coherent { tile.y0 + tile.h - 1 - k } else { tile.y0 + k };
+                let py = if coherent {
+                    tile.y0 + tile.h - 1 - k
+                } else {
+                    tile.y0 + k
+                };
                 let (hit, g, cast) = if coherent {
                     let g = GridRay::new(&self.rays.ray(px, py), self.field.cell);
-                    (crate::methods::coherence::cast_coherent(self.field, self.surface, &g, &mut column, &mut st.work), g, true)
+                    (
+                        crate::methods::coherence::cast_coherent(
+                            self.field,
+                            self.surface,
+                            &g,
+                            &mut column,
+                            &mut st.work,
+                        ),
+                        g,
+                        true,
+                    )
                 } else {
                     self.cast(px, py, &mut st.work)
                 };
@@ -173,18 +187,37 @@ impl<S: Sample> Frame<'_, S> {
                         t_hit[i] = h.t;
                         let work = &mut st.work;
                         let shadowed = |n: glam::Vec3| self.in_shadow(&g, h, n, work);
-                        shade_hit(self.field, &self.shading, &self.effects, self.drape.as_ref(), self.shadow_mask, &g, h, &mut st.effects, shadowed)
+                        shade_hit(
+                            self.field,
+                            &self.shading,
+                            &self.effects,
+                            self.drape.as_ref(),
+                            self.shadow_mask,
+                            &g,
+                            h,
+                            &mut st.effects,
+                            shadowed,
+                        )
                     }
                     None => {
                         t_hit[i] = -1.0;
                         if self.effects.sky {
-                            sky(glam::Vec3::new(g.d[0] * self.field.cell, g.d[1], g.d[2] * self.field.cell))
+                            sky(glam::Vec3::new(
+                                g.d[0] * self.field.cell,
+                                g.d[1],
+                                g.d[2] * self.field.cell,
+                            ))
                         } else {
                             glam::Vec3::ZERO
                         }
                     }
                 };
-                rgba[4 * i..4 * i + 4].copy_from_slice(&[to_srgb8(colour.x), to_srgb8(colour.y), to_srgb8(colour.z), 255]);
+                rgba[4 * i..4 * i + 4].copy_from_slice(&[
+                    to_srgb8(colour.x),
+                    to_srgb8(colour.y),
+                    to_srgb8(colour.z),
+                    255,
+                ]);
             }
         }
         st.nanos = start.elapsed().as_nanos() as u64;
@@ -198,9 +231,26 @@ impl<S: Sample> Frame<'_, S> {
         let cell = self.field.cell;
         let lift = 1e-3 * cell + 1e-5 * p[1].abs();
         let o = glam::Vec3::new(p[0] * cell, p[1], p[2] * cell) + n * lift;
-        let ray = crate::camera::Ray { o, d: self.shading.sun };
+        let ray = crate::camera::Ray {
+            o,
+            d: self.shading.sun,
+        };
         let sg = GridRay::new(&ray, cell);
         quadtree::cast_quadtree(self.field, self.surface, &sg, 0.0, work).is_some()
+    }
+}
+
+/// The tiles a method casts a frame in: `size x size` squares, except `coherence`, which
+/// carries state up whole image columns and so takes full-height strips `size` wide.
+pub fn tiles_for(method: Method, width: u32, height: u32, size: u32) -> Vec<Tile> {
+    if method == Method::Coherence {
+        tiles(width, height, size)
+            .into_iter()
+            .filter(|t| t.y0 == 0)
+            .map(|t| Tile { h: height, ..t })
+            .collect()
+    } else {
+        tiles(width, height, size)
     }
 }
 
@@ -210,7 +260,12 @@ pub fn tiles(width: u32, height: u32, size: u32) -> Vec<Tile> {
     let mut v = Vec::new();
     for y0 in (0..height).step_by(size as usize) {
         for x0 in (0..width).step_by(size as usize) {
-            v.push(Tile { x0, y0, w: size.min(width - x0), h: size.min(height - y0) });
+            v.push(Tile {
+                x0,
+                y0,
+                w: size.min(width - x0),
+                h: size.min(height - y0),
+            });
         }
     }
     v

@@ -62,7 +62,10 @@ pub fn sky(d: Vec3) -> Vec3 {
 pub fn normal<S: Sample>(f: &CastField<'_, S>, g: &GridRay<f32>, hit: &Hit) -> Vec3 {
     let h = f.h.cell_corners(hit.c, hit.r);
     let p = g.at(hit.t);
-    let (u, v) = ((p[0] - hit.c as f32).clamp(0.0, 1.0), (p[2] - hit.r as f32).clamp(0.0, 1.0));
+    let (u, v) = (
+        (p[0] - hit.c as f32).clamp(0.0, 1.0),
+        (p[2] - hit.r as f32).clamp(0.0, 1.0),
+    );
     let (b, c, e) = (h[1] - h[0], h[2] - h[0], h[0] - h[1] - h[2] + h[3]);
     // dy/dx and dy/dz in world units (grid units are cells).
     let (dx, dz) = ((b + e * v) / f.cell, (c + e * u) / f.cell);
@@ -91,14 +94,31 @@ pub struct Effects {
 
 impl Effects {
     /// What plain data supports: normals and sky.
-    pub const BASIC: Effects =
-        Effects { normals: true, texture: false, mip: false, traced_shadows: false, baked_shadows: false, fog: None, sky: true };
+    pub const BASIC: Effects = Effects {
+        normals: true,
+        texture: false,
+        mip: false,
+        traced_shadows: false,
+        baked_shadows: false,
+        fog: None,
+        sky: true,
+    };
 
     /// Effects from a scene's list of names (`normals`, `texture`, `mip`, `traced-shadows`,
     /// `fog`, `sky`); `fog_distance` is used when `fog` is listed.
-    pub fn from_names<'a>(names: impl IntoIterator<Item = &'a str>, fog_distance: f32) -> Result<Effects, String> {
-        let mut e =
-            Effects { normals: false, texture: false, mip: false, traced_shadows: false, baked_shadows: false, fog: None, sky: false };
+    pub fn from_names<'a>(
+        names: impl IntoIterator<Item = &'a str>,
+        fog_distance: f32,
+    ) -> Result<Effects, String> {
+        let mut e = Effects {
+            normals: false,
+            texture: false,
+            mip: false,
+            traced_shadows: false,
+            baked_shadows: false,
+            fog: None,
+            sky: false,
+        };
         for n in names {
             match n {
                 "normals" => e.normals = true,
@@ -154,7 +174,11 @@ fn srgb_to_linear(c: u8) -> f32 {
         let mut l = [0f32; 256];
         for (i, v) in l.iter_mut().enumerate() {
             let c = i as f32 / 255.0;
-            *v = if c <= 0.04045 { c / 12.92 } else { ((c + 0.055) / 1.055).powf(2.4) };
+            *v = if c <= 0.04045 {
+                c / 12.92
+            } else {
+                ((c + 0.055) / 1.055).powf(2.4)
+            };
         }
         l
     })[c as usize]
@@ -180,8 +204,15 @@ impl Drape<'_> {
         let (u0, v0) = (u.floor(), v.floor());
         let (fu, fv) = (u - u0, v - v0);
         let at = |i: f32, j: f32| {
-            let t = l.texel((i.max(0.0) as u32).min(w - 1), (j.max(0.0) as u32).min(h - 1));
-            Vec3::new(srgb_to_linear(t[0]), srgb_to_linear(t[1]), srgb_to_linear(t[2]))
+            let t = l.texel(
+                (i.max(0.0) as u32).min(w - 1),
+                (j.max(0.0) as u32).min(h - 1),
+            );
+            Vec3::new(
+                srgb_to_linear(t[0]),
+                srgb_to_linear(t[1]),
+                srgb_to_linear(t[2]),
+            )
         };
         stats.texels += 4;
         let top_row = at(u0, v0).lerp(at(u0 + 1.0, v0), fu);
@@ -240,7 +271,11 @@ pub fn shade_hit<S: Sample>(
 /// Linear light to an 8-bit sRGB channel, exactly (slow: `powf`).
 pub fn to_srgb8_exact(x: f32) -> u8 {
     let x = x.clamp(0.0, 1.0);
-    let c = if x <= 0.003_130_8 { x * 12.92 } else { 1.055 * x.powf(1.0 / 2.4) - 0.055 };
+    let c = if x <= 0.003_130_8 {
+        x * 12.92
+    } else {
+        1.055 * x.powf(1.0 / 2.4) - 0.055
+    };
     (c * 255.0 + 0.5) as u8
 }
 
@@ -253,7 +288,9 @@ pub fn to_srgb8(x: f32) -> u8 {
     static LUT: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
     let lut = LUT.get_or_init(|| {
         let n = 1usize << SRGB_LUT_BITS;
-        (0..n).map(|i| to_srgb8_exact((i as f32 + 0.5) / n as f32)).collect()
+        (0..n)
+            .map(|i| to_srgb8_exact((i as f32 + 0.5) / n as f32))
+            .collect()
     });
     let i = (x.clamp(0.0, 1.0) * ((1u32 << SRGB_LUT_BITS) as f32 - 1.0)) as usize;
     lut[i]

@@ -184,7 +184,10 @@ pub fn hit_triangles<R: Real>(h: [R; 4], r: &CellRay<R>) -> Option<R> {
     // Lower-right triangle (u >= v): a + (h10 - h00) u + (h11 - h10) v; other: a + (h11 - h01) u + (h01 - h00) v.
     let plane = |pu: R, pv: R| -> (R, R) {
         // f(s) = y - (h00 + pu u + pv v) = f0 + g s.
-        (r.y0 - (h[0] + pu * r.u0 + pv * r.v0), r.dy - pu * r.du - pv * r.dv)
+        (
+            r.y0 - (h[0] + pu * r.u0 + pv * r.v0),
+            r.dy - pu * r.du - pv * r.dv,
+        )
     };
     let lower = plane(h[1] - h[0], h[3] - h[1]);
     let upper = plane(h[3] - h[2], h[2] - h[0]);
@@ -192,11 +195,21 @@ pub fn hit_triangles<R: Real>(h: [R; 4], r: &CellRay<R>) -> Option<R> {
     let w0 = r.u0 - r.v0;
     let dw = r.du - r.dv;
     let s_cross = if dw != R::ZERO { -w0 / dw } else { R::inf() };
-    let first_is_lower = if w0 != R::ZERO { w0 > R::ZERO } else { dw >= R::ZERO };
-    let mut pieces = [(R::ZERO, r.s_max, first_is_lower), (R::ZERO, R::ZERO, false)];
+    let first_is_lower = if w0 != R::ZERO {
+        w0 > R::ZERO
+    } else {
+        dw >= R::ZERO
+    };
+    let mut pieces = [
+        (R::ZERO, r.s_max, first_is_lower),
+        (R::ZERO, R::ZERO, false),
+    ];
     let mut n = 1;
     if s_cross > R::ZERO && s_cross < r.s_max {
-        pieces = [(R::ZERO, s_cross, first_is_lower), (s_cross, r.s_max, !first_is_lower)];
+        pieces = [
+            (R::ZERO, s_cross, first_is_lower),
+            (s_cross, r.s_max, !first_is_lower),
+        ];
         n = 2;
     }
     for &(sa, sb, is_lower) in &pieces[..n] {
@@ -223,7 +236,9 @@ pub fn hit_plane<R: Real>(h: [R; 4], r: &CellRay<R>) -> Option<R> {
     if f0 <= R::ZERO {
         return Some(R::ZERO);
     }
-    (r.dy < R::ZERO).then(|| -f0 / r.dy).filter(|&s| s <= r.s_max)
+    (r.dy < R::ZERO)
+        .then(|| -f0 / r.dy)
+        .filter(|&s| s <= r.s_max)
 }
 
 /// The test for a surface kind.
@@ -240,7 +255,15 @@ mod tests {
     use super::*;
 
     fn ray(u0: f32, v0: f32, y0: f32, du: f32, dv: f32, dy: f32) -> CellRay<f32> {
-        CellRay { u0, v0, y0, du, dv, dy, s_max: 10.0 }
+        CellRay {
+            u0,
+            v0,
+            y0,
+            du,
+            dv,
+            dy,
+            s_max: 10.0,
+        }
     }
 
     #[test]
@@ -252,14 +275,25 @@ mod tests {
         assert_eq!(hit_plane(h, &r), Some(3.0));
         // Horizontal ray above: no hit; at the height: hit at once.
         assert_eq!(hit_bilinear(h, &ray(0.1, 0.1, 2.5, 0.05, 0.0, 0.0)), None);
-        assert_eq!(hit_bilinear(h, &ray(0.1, 0.1, 2.0, 0.05, 0.0, 0.0)), Some(0.0));
+        assert_eq!(
+            hit_bilinear(h, &ray(0.1, 0.1, 2.0, 0.05, 0.0, 0.0)),
+            Some(0.0)
+        );
     }
 
     #[test]
     fn saddle_is_hit_where_the_quadratic_says() {
         // h = u v (a saddle): a ray along the diagonal at height 0.2 descending slowly.
         let h = [0.0, 0.0, 0.0, 1.0];
-        let r = CellRay { u0: 0.0, v0: 0.0, y0: 0.2, du: 0.1, dv: 0.1, dy: 0.0, s_max: 10.0 };
+        let r = CellRay {
+            u0: 0.0,
+            v0: 0.0,
+            y0: 0.2,
+            du: 0.1,
+            dv: 0.1,
+            dy: 0.0,
+            s_max: 10.0,
+        };
         // u v = 0.01 s^2 = 0.2 -> s = sqrt(20).
         let s = hit_bilinear(h, &r).unwrap();
         assert!((s - 20f32.sqrt()).abs() < 1e-4, "{s}");

@@ -56,14 +56,34 @@ impl<'a> AnyField<'a> {
         match field.grid().view() {
             GridView::U16(h) => AnyField::U16(CastField {
                 h,
-                mips: mipmap.levels().iter().filter_map(|g| if let GridView::U16(v) = g.view() { Some(v) } else { None }).collect(),
+                mips: mipmap
+                    .levels()
+                    .iter()
+                    .filter_map(|g| {
+                        if let GridView::U16(v) = g.view() {
+                            Some(v)
+                        } else {
+                            None
+                        }
+                    })
+                    .collect(),
                 cell,
                 h_min,
                 h_max,
             }),
             GridView::F32(h) => AnyField::F32(CastField {
                 h,
-                mips: mipmap.levels().iter().filter_map(|g| if let GridView::F32(v) = g.view() { Some(v) } else { None }).collect(),
+                mips: mipmap
+                    .levels()
+                    .iter()
+                    .filter_map(|g| {
+                        if let GridView::F32(v) = g.view() {
+                            Some(v)
+                        } else {
+                            None
+                        }
+                    })
+                    .collect(),
                 cell,
                 h_min,
                 h_max,
@@ -97,7 +117,10 @@ impl GridRay<f32> {
     pub fn new(ray: &Ray, cell: f32) -> Self {
         let inv = 1.0 / cell;
         let (o, d): (Vec3, Vec3) = (ray.o, ray.d);
-        GridRay { o: [o.x * inv, o.y, o.z * inv], d: [d.x * inv, d.y, d.z * inv] }
+        GridRay {
+            o: [o.x * inv, o.y, o.z * inv],
+            d: [d.x * inv, d.y, d.z * inv],
+        }
     }
 }
 
@@ -105,7 +128,10 @@ impl GridRay<f64> {
     /// From an f64 world ray.
     pub fn new_f64(ray: &RayD, cell: f64) -> Self {
         let (o, d) = (ray.o, ray.d);
-        GridRay { o: [o.x / cell, o.y, o.z / cell], d: [d.x / cell, d.y, d.z / cell] }
+        GridRay {
+            o: [o.x / cell, o.y, o.z / cell],
+            d: [d.x / cell, d.y, d.z / cell],
+        }
     }
 }
 
@@ -113,7 +139,11 @@ impl<R: Real> GridRay<R> {
     /// Point at `t`.
     #[inline(always)]
     pub fn at(&self, t: R) -> [R; 3] {
-        [self.o[0] + self.d[0] * t, self.o[1] + self.d[1] * t, self.o[2] + self.d[2] * t]
+        [
+            self.o[0] + self.d[0] * t,
+            self.o[1] + self.d[1] * t,
+            self.o[2] + self.d[2] * t,
+        ]
     }
 
     /// The ray over `[ta, tb]` in the frame of cell `(c, r)`.
@@ -191,7 +221,16 @@ impl<R: Real> Dda<R> {
         };
         let (sx, tx, dx) = axis(ray.o[0], ray.d[0], c);
         let (sz, tz, dz) = axis(ray.o[2], ray.d[2], r);
-        Dda { c, r, step: [sx, sz], t_max: [tx, tz], t_delta: [dx, dz], t: t0, t_end: t1, cells: [i64::from(cells_x), i64::from(cells_z)] }
+        Dda {
+            c,
+            r,
+            step: [sx, sz],
+            t_max: [tx, tz],
+            t_delta: [dx, dz],
+            t: t0,
+            t_end: t1,
+            cells: [i64::from(cells_x), i64::from(cells_z)],
+        }
     }
 }
 
@@ -199,7 +238,12 @@ impl<R: Real> Iterator for Dda<R> {
     type Item = (u32, u32, R, R);
     #[inline]
     fn next(&mut self) -> Option<Self::Item> {
-        if self.c < 0 || self.r < 0 || self.c >= self.cells[0] || self.r >= self.cells[1] || self.t > self.t_end {
+        if self.c < 0
+            || self.r < 0
+            || self.c >= self.cells[0]
+            || self.r >= self.cells[1]
+            || self.t > self.t_end
+        {
             return None;
         }
         let tb = self.t_max[0].min(self.t_max[1]).min(self.t_end);

@@ -18,7 +18,11 @@ fn kinds() -> impl Strategy<Value = hc_gen::Kind> {
 type CamParams = ((f64, f64, f64), (f64, f64, f64), f64);
 
 fn cam_params() -> impl Strategy<Value = CamParams> {
-    ((-0.5f64..1.5, -0.5f64..1.5, -0.2f64..3.0), (0.0f64..1.0, 0.0f64..1.0, 0.0f64..1.0), 20.0f64..90.0)
+    (
+        (-0.5f64..1.5, -0.5f64..1.5, -0.2f64..3.0),
+        (0.0f64..1.0, 0.0f64..1.0, 0.0f64..1.0),
+        20.0f64..90.0,
+    )
 }
 
 fn camera(p: CamParams, extent: f64, top: f64) -> Option<Camera> {
@@ -28,7 +32,11 @@ fn camera(p: CamParams, extent: f64, top: f64) -> Option<Camera> {
     Camera::look_at(eye, target, fov, 24, 16)
 }
 
-static SEEN: std::sync::Mutex<Seen> = std::sync::Mutex::new(Seen { pixels: 0, hits: 0, ambiguous: 0 });
+static SEEN: std::sync::Mutex<Seen> = std::sync::Mutex::new(Seen {
+    pixels: 0,
+    hits: 0,
+    ambiguous: 0,
+});
 
 proptest! {
     #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]

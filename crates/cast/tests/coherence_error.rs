@@ -6,7 +6,9 @@ mod common;
 
 use common::{Terrain, ambiguous, same, terrain};
 use glam::DVec3;
-use hc_cast::{AnyField, Camera, Frame, Method, Shading, SurfaceKind, Tile, cast_reference, with_field};
+use hc_cast::{
+    AnyField, Camera, Frame, Method, Shading, SurfaceKind, Tile, cast_reference, with_field,
+};
 
 /// (pixels, wrong hit/miss, hits with a distance error, f32-ambiguous) for one camera.
 fn errors(t: &Terrain, cam: &Camera) -> (u32, u32, u32, u32) {
@@ -47,13 +49,27 @@ fn exact_for_a_level_camera_and_measured_when_pitched() {
     let t = terrain(hc_gen::Kind::Fbm, 200, 200, 4, 4);
     let (_, top) = t.field.grid().min_max();
     let eye = DVec3::new(300.0, f64::from(top) + 30.0, 200.0);
-    let level = Camera { eye, yaw: 0.6, pitch: 0.0, fov_y: 50f64.to_radians(), width: 64, height: 48 };
+    let level = Camera {
+        eye,
+        yaw: 0.6,
+        pitch: 0.0,
+        fov_y: 50f64.to_radians(),
+        width: 64,
+        height: 48,
+    };
     let (n, wrong, off, amb) = errors(&t, &level);
-    assert_eq!((wrong, off), (0, 0), "level camera: {wrong} wrong hit/miss, {off} wrong distances ({amb} ambiguous) of {n}");
+    assert_eq!(
+        (wrong, off),
+        (0, 0),
+        "level camera: {wrong} wrong hit/miss, {off} wrong distances ({amb} ambiguous) of {n}"
+    );
     for kind in [hc_gen::Kind::Fbm, hc_gen::Kind::Cliffs] {
         let t = terrain(kind, 200, 200, 4, 4);
         for pitch_deg in [-10.0f64, -30.0, -60.0] {
-            let cam = Camera { pitch: pitch_deg.to_radians(), ..level };
+            let cam = Camera {
+                pitch: pitch_deg.to_radians(),
+                ..level
+            };
             let (n, wrong, off, amb) = errors(&t, &cam);
             println!(
                 "coherence, {} pitch {pitch_deg} deg: {wrong} wrong hit/miss and {off} wrong distances of {n} pixels ({:.2}%), {amb} f32-ambiguous",

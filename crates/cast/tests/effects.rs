@@ -7,7 +7,10 @@ mod common;
 
 use common::terrain;
 use glam::DVec3;
-use hc_cast::{AnyField, Camera, Drape, Effects, Frame, Method, Shading, SurfaceKind, Tile, TileStats, with_field};
+use hc_cast::{
+    AnyField, Camera, Drape, Effects, Frame, Method, Shading, SurfaceKind, Tile, TileStats,
+    with_field,
+};
 
 fn render(
     t: &common::Terrain,
@@ -18,7 +21,14 @@ fn render(
 ) -> (TileStats, Vec<u8>) {
     let any = AnyField::new(&t.field, &t.mipmap);
     let (_, top) = t.field.grid().min_max();
-    let cam = Camera::look_at(DVec3::new(-100.0, f64::from(top) * 2.0, -100.0), DVec3::new(400.0, 0.0, 400.0), 50.0, 48, 32).unwrap();
+    let cam = Camera::look_at(
+        DVec3::new(-100.0, f64::from(top) * 2.0, -100.0),
+        DVec3::new(400.0, 0.0, 400.0),
+        50.0,
+        48,
+        32,
+    )
+    .unwrap();
     let n = (cam.width * cam.height) as usize;
     let (mut rgba, mut t_hit) = (vec![0u8; 4 * n], vec![0f32; n]);
     let st = with_field!(&any, f => {
@@ -38,7 +48,9 @@ fn render(
 #[test]
 fn unlisted_effects_do_no_work() {
     let t = terrain(hc_gen::Kind::Ridged, 81, 81, 2, 4);
-    let texels: Vec<u8> = (0..64 * 64).flat_map(|i| [(i % 64 * 4) as u8, (i / 64 * 4) as u8, 90, 255]).collect();
+    let texels: Vec<u8> = (0..64 * 64)
+        .flat_map(|i| [(i % 64 * 4) as u8, (i / 64 * 4) as u8, 90, 255])
+        .collect();
     let texture = hc_field::Texture::from_rgba8(64, 64, texels, 1 << 14);
     let low_sun = glam::Vec3::new(1.0, 0.15, 0.2).normalize();
 
@@ -46,12 +58,19 @@ fn unlisted_effects_do_no_work() {
     assert!(basic.hits > 0);
     assert_eq!((basic.effects.texels, basic.effects.shadow_rays), (0, 0));
 
-    let textured = Effects { texture: true, mip: true, ..Effects::BASIC };
+    let textured = Effects {
+        texture: true,
+        mip: true,
+        ..Effects::BASIC
+    };
     let (tx, img_tx) = render(&t, textured, Some(&texture), None, low_sun);
     assert!(tx.effects.texels >= 4 * tx.hits && tx.effects.shadow_rays == 0);
     assert_ne!(img_basic, img_tx);
 
-    let shadows = Effects { traced_shadows: true, ..Effects::BASIC };
+    let shadows = Effects {
+        traced_shadows: true,
+        ..Effects::BASIC
+    };
     let (sh, img_sh) = render(&t, shadows, None, None, low_sun);
     assert!(sh.effects.shadow_rays > 0 && sh.effects.texels == 0);
     // A low sun over ridged terrain puts some lit faces in shadow: darker, never brighter.
@@ -60,22 +79,51 @@ fn unlisted_effects_do_no_work() {
         darker += usize::from(b[0] < a[0]);
         brighter += usize::from(b[0] > a[0]);
     }
-    assert!(darker > 0 && brighter == 0, "{darker} darker, {brighter} brighter");
+    assert!(
+        darker > 0 && brighter == 0,
+        "{darker} darker, {brighter} brighter"
+    );
 
     // Baked shadows for the same low sun: the mask is read only when listed, and darkens.
-    let sun = hc_field::Sun { azimuth_deg: 90.0 - 11.3, elevation_deg: 8.4 };
+    let sun = hc_field::Sun {
+        azimuth_deg: 90.0 - 11.3,
+        elevation_deg: 8.4,
+    };
     let mask = hc_prep::bake_shadows(&t.field, sun);
     let sun_dir = glam::Vec3::from(sun.dir());
     let (plain, img_plain) = render(&t, Effects::BASIC, None, Some(&mask), sun_dir);
     assert_eq!(plain.effects.mask_reads, 0);
-    let (baked, img_baked) = render(&t, Effects { baked_shadows: true, ..Effects::BASIC }, None, Some(&mask), sun_dir);
+    let (baked, img_baked) = render(
+        &t,
+        Effects {
+            baked_shadows: true,
+            ..Effects::BASIC
+        },
+        None,
+        Some(&mask),
+        sun_dir,
+    );
     assert!(baked.effects.mask_reads > 0 && baked.effects.shadow_rays == 0);
-    let darker = img_plain.chunks_exact(4).zip(img_baked.chunks_exact(4)).filter(|(a, b)| b[0] < a[0]).count();
-    let brighter = img_plain.chunks_exact(4).zip(img_baked.chunks_exact(4)).filter(|(a, b)| b[0] > a[0]).count();
-    assert!(darker > 0 && brighter == 0, "{darker} darker, {brighter} brighter");
+    let darker = img_plain
+        .chunks_exact(4)
+        .zip(img_baked.chunks_exact(4))
+        .filter(|(a, b)| b[0] < a[0])
+        .count();
+    let brighter = img_plain
+        .chunks_exact(4)
+        .zip(img_baked.chunks_exact(4))
+        .filter(|(a, b)| b[0] > a[0])
+        .count();
+    assert!(
+        darker > 0 && brighter == 0,
+        "{darker} darker, {brighter} brighter"
+    );
 
     // Names parse, and nonsense is refused.
-    assert_eq!(Effects::from_names(["normals", "sky"], 1.0).unwrap(), Effects::BASIC);
+    assert_eq!(
+        Effects::from_names(["normals", "sky"], 1.0).unwrap(),
+        Effects::BASIC
+    );
     assert!(Effects::from_names(["sparkles"], 1.0).is_err());
     assert!(Effects::from_names(["mip"], 1.0).is_err());
     assert!(Effects::from_names(["baked-shadows"], 1.0).is_err());

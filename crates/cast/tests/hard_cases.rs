@@ -6,7 +6,9 @@ mod common;
 
 use common::{Terrain, check_all, from_field, from_heights, terrain};
 use glam::DVec3;
-use hc_cast::{AnyField, Camera, GridRay, RayStats, SurfaceKind, cast_reference, naive, with_field};
+use hc_cast::{
+    AnyField, Camera, GridRay, RayStats, SurfaceKind, cast_reference, naive, with_field,
+};
 use hc_field::{Grid, HeightField, Quant};
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
 
@@ -14,7 +16,14 @@ const W: u32 = 31; // odd, so the centre column's rays have no sideways componen
 const H: u32 = 21;
 
 fn cam(eye: DVec3, yaw: f64, pitch: f64) -> Camera {
-    Camera { eye, yaw, pitch, fov_y: 40f64.to_radians(), width: W, height: H }
+    Camera {
+        eye,
+        yaw,
+        pitch,
+        fov_y: 40f64.to_radians(),
+        width: W,
+        height: H,
+    }
 }
 
 fn fbm(w: u32, d: u32) -> Terrain {
@@ -28,12 +37,24 @@ fn grazing_rays_at_the_horizon() {
     let t = from_heights(64, 64, &[100.0; 64 * 64], 10.0);
     for dy in [0.001, 0.5, 5.0] {
         let s = check_all(&t, &cam(DVec3::new(300.0, 100.0 + dy, 10.0), 0.3, 0.0));
-        assert!(s.hits > 0 && s.hits < s.pixels, "{dy}: {} hits of {}", s.hits, s.pixels);
+        assert!(
+            s.hits > 0 && s.hits < s.pixels,
+            "{dy}: {} hits of {}",
+            s.hits,
+            s.pixels
+        );
     }
     // Rolling terrain seen level from its highest point.
     let t = fbm(96, 96);
     let (_, top) = t.field.grid().min_max();
-    check_all(&t, &cam(DVec3::new(10.0, f64::from(top) + 0.01, 10.0), FRAC_PI_4, 0.0));
+    check_all(
+        &t,
+        &cam(
+            DVec3::new(10.0, f64::from(top) + 0.01, 10.0),
+            FRAC_PI_4,
+            0.0,
+        ),
+    );
 }
 
 #[test]
@@ -43,7 +64,12 @@ fn rays_along_grid_axes_and_through_vertices() {
     let y = f64::from(top) + 20.0;
     // Eye exactly over a grid line, looking exactly along +z and -z (zero x component in the
     // centre column), and along the diagonal through vertices.
-    for (yaw, pitch) in [(0.0, -0.3), (std::f64::consts::PI, -0.2), (FRAC_PI_4, -0.25), (-3.0 * FRAC_PI_4, -0.1)] {
+    for (yaw, pitch) in [
+        (0.0, -0.3),
+        (std::f64::consts::PI, -0.2),
+        (FRAC_PI_4, -0.25),
+        (-3.0 * FRAC_PI_4, -0.1),
+    ] {
         check_all(&t, &cam(DVec3::new(400.0, y, 400.0), yaw, pitch));
     }
     check_all(&t, &cam(DVec3::new(0.0, y, 0.0), FRAC_PI_4, -0.3)); // from the corner vertex
@@ -98,19 +124,40 @@ fn outside_the_footprint_looking_in_through_the_side() {
 
 #[test]
 fn spikes_cliffs_terraces_and_half_dome() {
-    for kind in [hc_gen::Kind::Spikes, hc_gen::Kind::Cliffs, hc_gen::Kind::Terraces] {
+    for kind in [
+        hc_gen::Kind::Spikes,
+        hc_gen::Kind::Cliffs,
+        hc_gen::Kind::Terraces,
+    ] {
         let t = terrain(kind, 129, 97, 7, 3);
         let (_, top) = t.field.grid().min_max();
-        check_all(&t, &cam(DVec3::new(-50.0, f64::from(top) * 1.2, -50.0), FRAC_PI_4, -0.35));
-        check_all(&t, &cam(DVec3::new(640.0, f64::from(top) * 0.6, 480.0), 2.5, -0.05));
+        check_all(
+            &t,
+            &cam(
+                DVec3::new(-50.0, f64::from(top) * 1.2, -50.0),
+                FRAC_PI_4,
+                -0.35,
+            ),
+        );
+        check_all(
+            &t,
+            &cam(DVec3::new(640.0, f64::from(top) * 0.6, 480.0), 2.5, -0.05),
+        );
     }
     // The bundled Half Dome DEM: 500 m walls between neighbouring samples.
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/half_dome_ned.asc");
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/half_dome_ned.asc");
     let (field, _) = hc_field::import_heights(&path, &Default::default()).unwrap();
     let t = from_field(field);
     for (eye, target) in [
-        (DVec3::new(6500.0, 2300.0, 11500.0), DVec3::new(12100.0, 2000.0, 13040.0)),
-        (DVec3::new(12100.0, 4000.0, 9000.0), DVec3::new(12100.0, 1500.0, 13040.0)),
+        (
+            DVec3::new(6500.0, 2300.0, 11500.0),
+            DVec3::new(12100.0, 2000.0, 13040.0),
+        ),
+        (
+            DVec3::new(12100.0, 4000.0, 9000.0),
+            DVec3::new(12100.0, 1500.0, 13040.0),
+        ),
     ] {
         let c = Camera::look_at(eye, target, 30.0, 21, 15).unwrap();
         let s = check_all(&t, &c);
@@ -122,12 +169,32 @@ fn spikes_cliffs_terraces_and_half_dome() {
 fn large_heights_and_coordinates() {
     // Heights around 1e5 and coordinates up to 1e5: 101 x 101 samples 1000 apart.
     let t = hc_gen::generate(hc_gen::Kind::Fbm, 101, 101, 5);
-    let quant = Quant { scale: 0.1, offset: 100_000.0 };
-    let field = HeightField::new(Grid::from_row_major_u16(101, 101, &t.decimetres, quant, 4), 1000.0);
+    let quant = Quant {
+        scale: 0.1,
+        offset: 100_000.0,
+    };
+    let field = HeightField::new(
+        Grid::from_row_major_u16(101, 101, &t.decimetres, quant, 4),
+        1000.0,
+    );
     let t = from_field(field);
     let (_, top) = t.field.grid().min_max();
-    check_all(&t, &cam(DVec3::new(95_000.0, f64::from(top) + 2000.0, 99_000.0), -2.4, -0.3));
-    check_all(&t, &cam(DVec3::new(50_000.0, f64::from(top) + 100.0, -5_000.0), 0.1, -0.05));
+    check_all(
+        &t,
+        &cam(
+            DVec3::new(95_000.0, f64::from(top) + 2000.0, 99_000.0),
+            -2.4,
+            -0.3,
+        ),
+    );
+    check_all(
+        &t,
+        &cam(
+            DVec3::new(50_000.0, f64::from(top) + 100.0, -5_000.0),
+            0.1,
+            -0.05,
+        ),
+    );
 }
 
 #[test]
@@ -154,6 +221,12 @@ fn tiny_fields() {
     assert!(s.hits > 0);
     check_all(&t, &cam_at(DVec3::new(-2.0, 0.6, 0.5)));
     // 3 x 2 and 2 x 3.
-    check_all(&from_heights(3, 2, &[0.0, 1.0, 0.0, 2.0, 0.0, 1.0], 1.0), &cam_at(DVec3::new(1.0, 4.0, -2.0)));
-    check_all(&from_heights(2, 3, &[0.0, 1.0, 0.0, 2.0, 0.0, 1.0], 1.0), &cam_at(DVec3::new(1.0, 4.0, -2.0)));
+    check_all(
+        &from_heights(3, 2, &[0.0, 1.0, 0.0, 2.0, 0.0, 1.0], 1.0),
+        &cam_at(DVec3::new(1.0, 4.0, -2.0)),
+    );
+    check_all(
+        &from_heights(2, 3, &[0.0, 1.0, 0.0, 2.0, 0.0, 1.0], 1.0),
+        &cam_at(DVec3::new(1.0, 4.0, -2.0)),
+    );
 }

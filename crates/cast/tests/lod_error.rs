@@ -7,17 +7,32 @@ mod common;
 
 use common::{ambiguous, same, terrain};
 use glam::DVec3;
-use hc_cast::{AnyField, Camera, GridRay, RayStats, RenderParams, SurfaceKind, cast_reference, quadtree, with_field};
+use hc_cast::{
+    AnyField, Camera, GridRay, RayStats, RenderParams, SurfaceKind, cast_reference, quadtree,
+    with_field,
+};
 
 #[test]
 fn plane_lod_error_by_profile() {
     let t = terrain(hc_gen::Kind::Fbm, 400, 400, 9, 4);
     let (_, top) = t.field.grid().min_max();
     // Low over one edge looking across: distances from near to the far side.
-    let cam = Camera { eye: DVec3::new(2000.0, f64::from(top) + 60.0, -50.0), yaw: 0.1, pitch: -0.12, fov_y: 50f64.to_radians(), width: 80, height: 60 };
+    let cam = Camera {
+        eye: DVec3::new(2000.0, f64::from(top) + 60.0, -50.0),
+        yaw: 0.1,
+        pitch: -0.12,
+        fov_y: 50f64.to_radians(),
+        width: 80,
+        height: 60,
+    };
     let any = AnyField::new(&t.field, &t.mipmap);
     for params in RenderParams::presets() {
-        let recon = params.recon(SurfaceKind::Bilinear, cam.fov_y, cam.height, t.field.cell() as f32);
+        let recon = params.recon(
+            SurfaceKind::Bilinear,
+            cam.fov_y,
+            cam.height,
+            t.field.cell() as f32,
+        );
         let (mut wrong, mut off, mut max_rel) = (0u32, 0u32, 0f64);
         with_field!(&any, f => {
             for py in 0..cam.height {

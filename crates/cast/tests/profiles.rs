@@ -14,7 +14,15 @@ fn profile_files_equal_the_presets() {
         assert_eq!(parsed, preset, "{}", path.display());
         parsed.validate().unwrap();
     }
-    assert!(toml::from_str::<RenderParams>("name = 'x'\nlevel = 0\nplane_beyond_px = 1.0\ntile = 8\nbogus = 1").is_err());
-    let bad = RenderParams { plane_beyond_px: -1.0, ..RenderParams::exact() };
+    assert!(
+        toml::from_str::<RenderParams>(
+            "name = 'x'\nlevel = 0\nplane_beyond_px = 1.0\ntile = 8\nbogus = 1"
+        )
+        .is_err()
+    );
+    let bad = RenderParams {
+        plane_beyond_px: -1.0,
+        ..RenderParams::exact()
+    };
     assert!(bad.validate().is_err());
 }

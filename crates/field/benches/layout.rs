@@ -25,8 +25,15 @@ fn frame_rays(w: u32, h_top: f32) -> Vec<Ray> {
         for px in 0..iw {
             let yaw = (px as f32 / (iw - 1) as f32 - 0.5) * std::f32::consts::FRAC_PI_2;
             let pitch = -(1.0 + 19.0 * py as f32 / (ih - 1) as f32).to_radians();
-            let d = [yaw.sin() * pitch.cos(), pitch.sin(), yaw.cos() * pitch.cos()];
-            rays.push(Ray { o: [w as f32 * 0.5, h_top * 1.05, 0.5], d });
+            let d = [
+                yaw.sin() * pitch.cos(),
+                pitch.sin(),
+                yaw.cos() * pitch.cos(),
+            ];
+            rays.push(Ray {
+                o: [w as f32 * 0.5, h_top * 1.05, 0.5],
+                d,
+            });
         }
     }
     rays
@@ -43,10 +50,26 @@ fn walk<S: Sample>(v: &TypedView<'_, S>, rays: &[Ray]) -> u64 {
         let (mut c, mut r) = (ox as i32, oz as i32);
         let step_c = if dx >= 0.0 { 1 } else { -1 };
         let step_r = if dz >= 0.0 { 1 } else { -1 };
-        let inv_x = if dx != 0.0 { 1.0 / dx.abs() } else { f32::INFINITY };
-        let inv_z = if dz != 0.0 { 1.0 / dz.abs() } else { f32::INFINITY };
-        let frac_x = if dx >= 0.0 { (c + 1) as f32 - ox } else { ox - c as f32 };
-        let frac_z = if dz >= 0.0 { (r + 1) as f32 - oz } else { oz - r as f32 };
+        let inv_x = if dx != 0.0 {
+            1.0 / dx.abs()
+        } else {
+            f32::INFINITY
+        };
+        let inv_z = if dz != 0.0 {
+            1.0 / dz.abs()
+        } else {
+            f32::INFINITY
+        };
+        let frac_x = if dx >= 0.0 {
+            (c + 1) as f32 - ox
+        } else {
+            ox - c as f32
+        };
+        let frac_z = if dz >= 0.0 {
+            (r + 1) as f32 - oz
+        } else {
+            oz - r as f32
+        };
         let (mut t_x, mut t_z) = (frac_x * inv_x, frac_z * inv_z);
         let mut t = 0.0f32;
         while c >= 0 && r >= 0 && c < w && r < d {
@@ -83,10 +106,14 @@ fn run(v: &GridView<'_>, rays: &[Ray]) -> u64 {
 fn interleaved() {
     for size in [1024u32, 4096, 8192] {
         let t = hc_gen::generate(hc_gen::Kind::Fbm, size, size, 1);
-        let quant = Quant { scale: 0.01, offset: 0.0 };
+        let quant = Quant {
+            scale: 0.01,
+            offset: 0.0,
+        };
         let top = t.decimetres.iter().copied().max().unwrap_or(0);
         let rays = frame_rays(size, quant.decode(top));
-        let grids = [0u32, 4].map(|s| Grid::from_row_major_u16(size, size, &t.decimetres, quant, s));
+        let grids =
+            [0u32, 4].map(|s| Grid::from_row_major_u16(size, size, &t.decimetres, quant, s));
         let mut times = [Vec::new(), Vec::new()];
         for _ in 0..7 {
             for (g, ts) in grids.iter().zip(times.iter_mut()) {
@@ -100,7 +127,10 @@ fn interleaved() {
             v[v.len() / 2]
         };
         let (a, b) = (med(&mut times[0]), med(&mut times[1]));
-        println!("layout A/B {size}^2 u16: row-major {a:.0} ms, tiles16 {b:.0} ms, row-major/tiled = {:.2}", a / b);
+        println!(
+            "layout A/B {size}^2 u16: row-major {a:.0} ms, tiles16 {b:.0} ms, row-major/tiled = {:.2}",
+            a / b
+        );
     }
 }
 
@@ -112,7 +142,10 @@ fn layouts(c: &mut Criterion) {
     for size in [1024u32, 4096, 8192] {
         let t = hc_gen::generate(hc_gen::Kind::Fbm, size, size, 1);
         // Heights in cell units: 0.1 m units over 10 m cells.
-        let quant = Quant { scale: 0.01, offset: 0.0 };
+        let quant = Quant {
+            scale: 0.01,
+            offset: 0.0,
+        };
         let top = t.decimetres.iter().copied().max().unwrap_or(0);
         let rays = frame_rays(size, quant.decode(top));
         let mut group = c.benchmark_group(format!("layout/{size}"));
@@ -123,17 +156,19 @@ fn layouts(c: &mut Criterion) {
             let g16 = Grid::from_row_major_u16(size, size, &t.decimetres, quant, shift);
             let cells = run(&g16.view(), &rays);
             group.throughput(Throughput::Elements(cells));
-            group.bench_function(BenchmarkId::new("u16", format!("tiles{}", 1 << shift)), |b| {
-                b.iter(|| run(&g16.view(), &rays))
-            });
+            group.bench_function(
+                BenchmarkId::new("u16", format!("tiles{}", 1 << shift)),
+                |b| b.iter(|| run(&g16.view(), &rays)),
+            );
             drop(g16);
             if size == 8192 {
                 let h: Vec<f32> = t.decimetres.iter().map(|&q| quant.decode(q)).collect();
                 let g32 = Grid::from_row_major_f32(size, size, &h, shift);
                 drop(h);
-                group.bench_function(BenchmarkId::new("f32", format!("tiles{}", 1 << shift)), |b| {
-                    b.iter(|| run(&g32.view(), &rays))
-                });
+                group.bench_function(
+                    BenchmarkId::new("f32", format!("tiles{}", 1 << shift)),
+                    |b| b.iter(|| run(&g32.view(), &rays)),
+                );
             }
         }
         group.finish();

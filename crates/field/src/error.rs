@@ -107,13 +107,23 @@ pub enum FieldError {
 
 impl FieldError {
     pub(crate) fn io(path: impl Into<PathBuf>, what: &'static str, source: std::io::Error) -> Self {
-        FieldError::Io { path: path.into(), what, cause: source }
+        FieldError::Io {
+            path: path.into(),
+            what,
+            cause: source,
+        }
     }
     pub(crate) fn malformed(path: impl Into<PathBuf>, detail: impl Into<String>) -> Self {
-        FieldError::Malformed { path: path.into(), detail: detail.into() }
+        FieldError::Malformed {
+            path: path.into(),
+            detail: detail.into(),
+        }
     }
     pub(crate) fn unsupported(path: impl Into<PathBuf>, detail: impl Into<String>) -> Self {
-        FieldError::Unsupported { path: path.into(), detail: detail.into() }
+        FieldError::Unsupported {
+            path: path.into(),
+            detail: detail.into(),
+        }
     }
 }
 

@@ -18,7 +18,10 @@ impl HeightField {
     /// # Panics
     /// If `cell` is not finite and positive (importers validate it first).
     pub fn new(grid: Grid, cell: f64) -> Self {
-        assert!(cell.is_finite() && cell > 0.0, "cell size must be positive, got {cell}");
+        assert!(
+            cell.is_finite() && cell > 0.0,
+            "cell size must be positive, got {cell}"
+        );
         HeightField { grid, cell }
     }
     /// The samples.
@@ -39,6 +42,9 @@ impl HeightField {
     }
     /// Extent in world units along x and z: `((W - 1) * cell, (D - 1) * cell)`.
     pub fn extent_xz(&self) -> (f64, f64) {
-        (f64::from(self.width() - 1) * self.cell, f64::from(self.depth() - 1) * self.cell)
+        (
+            f64::from(self.width() - 1) * self.cell,
+            f64::from(self.depth() - 1) * self.cell,
+        )
     }
 }

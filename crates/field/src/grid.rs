@@ -49,7 +49,10 @@ pub struct Quant {
 
 impl Quant {
     /// The identity map (`q` is the height).
-    pub const IDENTITY: Quant = Quant { scale: 1.0, offset: 0.0 };
+    pub const IDENTITY: Quant = Quant {
+        scale: 1.0,
+        offset: 0.0,
+    };
 
     /// Height of stored value `q`.
     #[inline(always)]
@@ -177,18 +180,20 @@ where
     let tile_row_len = layout.tiles_x() as usize * per_tile;
     let mut out = vec![T::zeroed(); len];
     let m = (1u32 << s) - 1;
-    out.par_chunks_mut(tile_row_len).enumerate().for_each(|(tz, chunk)| {
-        let row0 = (tz as u32) << s;
-        for (tx, tile) in chunk.chunks_exact_mut(per_tile).enumerate() {
-            let col0 = (tx as u32) << s;
-            for (within, v) in tile.iter_mut().enumerate() {
-                let within = within as u32;
-                let col = (col0 | (within & m)).min(width - 1);
-                let row = (row0 | (within >> s)).min(depth - 1);
-                *v = f(col, row);
+    out.par_chunks_mut(tile_row_len)
+        .enumerate()
+        .for_each(|(tz, chunk)| {
+            let row0 = (tz as u32) << s;
+            for (tx, tile) in chunk.chunks_exact_mut(per_tile).enumerate() {
+                let col0 = (tx as u32) << s;
+                for (within, v) in tile.iter_mut().enumerate() {
+                    let within = within as u32;
+                    let col = (col0 | (within & m)).min(width - 1);
+                    let row = (row0 | (within >> s)).min(depth - 1);
+                    *v = f(col, row);
+                }
             }
-        }
-    });
+        });
     out
 }
 
@@ -204,10 +209,20 @@ impl Grid {
         let v: Vec<S> = fill_tiled(width, depth, &layout, f);
         // `S` is u16 or f32 (sealed), matching `S::KIND`, so these casts are identities.
         let data = match S::KIND {
-            SampleKind::U16 => Data::U16 { store: Store::Owned(Arc::new(bytemuck::allocation::cast_vec(v))), quant },
-            SampleKind::F32 => Data::F32 { store: Store::Owned(Arc::new(bytemuck::allocation::cast_vec(v))) },
+            SampleKind::U16 => Data::U16 {
+                store: Store::Owned(Arc::new(bytemuck::allocation::cast_vec(v))),
+                quant,
+            },
+            SampleKind::F32 => Data::F32 {
+                store: Store::Owned(Arc::new(bytemuck::allocation::cast_vec(v))),
+            },
         };
-        Grid { width, depth, layout, data }
+        Grid {
+            width,
+            depth,
+            layout,
+            data,
+        }
     }
 
     /// A grid from row-major samples (`data[row * width + col]`), rearranged into tiles in
@@ -216,7 +231,13 @@ impl Grid {
     ///
     /// # Panics
     /// If `data.len() != width * depth`.
-    pub fn from_row_major_vec<S: Sample>(width: u32, depth: u32, mut data: Vec<S>, quant: Quant, shift: u32) -> Grid {
+    pub fn from_row_major_vec<S: Sample>(
+        width: u32,
+        depth: u32,
+        mut data: Vec<S>,
+        quant: Quant,
+        shift: u32,
+    ) -> Grid {
         let (w, d) = (width as usize, depth as usize);
         assert_eq!(data.len(), w * d);
         let layout = TileLayout::new(width, depth, shift);
@@ -247,10 +268,20 @@ impl Grid {
             }
         }
         let data = match S::KIND {
-            SampleKind::U16 => Data::U16 { store: Store::Owned(Arc::new(bytemuck::allocation::cast_vec(data))), quant },
-            SampleKind::F32 => Data::F32 { store: Store::Owned(Arc::new(bytemuck::allocation::cast_vec(data))) },
+            SampleKind::U16 => Data::U16 {
+                store: Store::Owned(Arc::new(bytemuck::allocation::cast_vec(data))),
+                quant,
+            },
+            SampleKind::F32 => Data::F32 {
+                store: Store::Owned(Arc::new(bytemuck::allocation::cast_vec(data))),
+            },
         };
-        Grid { width, depth, layout, data }
+        Grid {
+            width,
+            depth,
+            layout,
+            data,
+        }
     }
 
     /// A grid of `u16` samples, `q = f(col, row)`, built in parallel.
@@ -273,9 +304,17 @@ impl Grid {
     ///
     /// # Panics
     /// If `data.len() != width * depth`.
-    pub fn from_row_major_u16(width: u32, depth: u32, data: &[u16], quant: Quant, shift: u32) -> Grid {
+    pub fn from_row_major_u16(
+        width: u32,
+        depth: u32,
+        data: &[u16],
+        quant: Quant,
+        shift: u32,
+    ) -> Grid {
         assert_eq!(data.len(), width as usize * depth as usize);
-        Self::from_fn_u16(width, depth, shift, quant, |c, r| data[r as usize * width as usize + c as usize])
+        Self::from_fn_u16(width, depth, shift, quant, |c, r| {
+            data[r as usize * width as usize + c as usize]
+        })
     }
 
     /// A grid from row-major `f32` heights (`data[row * width + col]`).
@@ -284,7 +323,9 @@ impl Grid {
     /// If `data.len() != width * depth`.
     pub fn from_row_major_f32(width: u32, depth: u32, data: &[f32], shift: u32) -> Grid {
         assert_eq!(data.len(), width as usize * depth as usize);
-        Self::from_fn_f32(width, depth, shift, |c, r| data[r as usize * width as usize + c as usize])
+        Self::from_fn_f32(width, depth, shift, |c, r| {
+            data[r as usize * width as usize + c as usize]
+        })
     }
 
     /// Wraps a range of a mapped file. The caller (the pack reader) has checked that the range
@@ -300,10 +341,20 @@ impl Grid {
     ) -> Grid {
         debug_assert_eq!(bytes.len(), layout.storage_len() * kind.bytes());
         let data = match kind {
-            SampleKind::U16 => Data::U16 { store: Store::Mapped { map, bytes }, quant },
-            SampleKind::F32 => Data::F32 { store: Store::Mapped { map, bytes } },
+            SampleKind::U16 => Data::U16 {
+                store: Store::Mapped { map, bytes },
+                quant,
+            },
+            SampleKind::F32 => Data::F32 {
+                store: Store::Mapped { map, bytes },
+            },
         };
-        Grid { width, depth, layout, data }
+        Grid {
+            width,
+            depth,
+            layout,
+            data,
+        }
     }
 
     /// Number of columns.
@@ -349,8 +400,12 @@ impl Grid {
     /// A typed view for hot loops: match on it once, then call the inlined accessors.
     pub fn view(&self) -> GridView<'_> {
         match &self.data {
-            Data::U16 { store, quant } => GridView::U16(TypedView::new(self, store.as_slice(), *quant)),
-            Data::F32 { store } => GridView::F32(TypedView::new(self, store.as_slice(), Quant::IDENTITY)),
+            Data::U16 { store, quant } => {
+                GridView::U16(TypedView::new(self, store.as_slice(), *quant))
+            }
+            Data::F32 { store } => {
+                GridView::F32(TypedView::new(self, store.as_slice(), Quant::IDENTITY))
+            }
         }
     }
 
@@ -404,7 +459,10 @@ impl Grid {
                 }
                 (lo, hi)
             })
-            .reduce(|| (f32::INFINITY, f32::NEG_INFINITY), |a, b| (a.0.min(b.0), a.1.max(b.1)))
+            .reduce(
+                || (f32::INFINITY, f32::NEG_INFINITY),
+                |a, b| (a.0.min(b.0), a.1.max(b.1)),
+            )
     }
 }
 
@@ -431,7 +489,13 @@ pub struct TypedView<'a, S> {
 impl<'a, S: Sample> TypedView<'a, S> {
     fn new(grid: &Grid, data: &'a [S], quant: Quant) -> Self {
         debug_assert_eq!(data.len(), grid.layout.storage_len());
-        TypedView { data, layout: grid.layout, quant, width: grid.width, depth: grid.depth }
+        TypedView {
+            data,
+            layout: grid.layout,
+            quant,
+            width: grid.width,
+            depth: grid.depth,
+        }
     }
     /// Number of columns.
     #[inline(always)]
@@ -478,7 +542,12 @@ impl<'a, S: Sample> TypedView<'a, S> {
     /// Heights at the corners of cell `(col, row)`: `[h(c,r), h(c+1,r), h(c,r+1), h(c+1,r+1)]`.
     #[inline(always)]
     pub fn cell_corners(&self, col: u32, row: u32) -> [f32; 4] {
-        [self.get(col, row), self.get(col + 1, row), self.get(col, row + 1), self.get(col + 1, row + 1)]
+        [
+            self.get(col, row),
+            self.get(col + 1, row),
+            self.get(col, row + 1),
+            self.get(col + 1, row + 1),
+        ]
     }
 }
 
@@ -488,7 +557,15 @@ mod tests {
 
     #[test]
     fn in_place_tiling_matches_the_parallel_fill() {
-        for &(w, d) in &[(1, 1), (1, 9), (9, 1), (16, 16), (17, 33), (40, 7), (100, 64)] {
+        for &(w, d) in &[
+            (1, 1),
+            (1, 9),
+            (9, 1),
+            (16, 16),
+            (17, 33),
+            (40, 7),
+            (100, 64),
+        ] {
             let v: Vec<u16> = (0..w * d).map(|i| (i * 37 % 65521) as u16).collect();
             for shift in 0..6 {
                 let a = Grid::from_row_major_u16(w, d, &v, Quant::IDENTITY, shift);
@@ -500,7 +577,10 @@ mod tests {
 
     #[test]
     fn encode_up_never_rounds_down() {
-        let q = Quant { scale: 0.1, offset: -12.3 };
+        let q = Quant {
+            scale: 0.1,
+            offset: -12.3,
+        };
         for h in [-12.3f32, -12.25, 0.0, 0.05, 100.0, 6541.2] {
             let x = q.encode_up(h).unwrap();
             assert!(q.decode(x) >= h && (x == 0 || q.decode(x - 1) < h), "{h}");
@@ -509,4 +589,3 @@ mod tests {
         assert_eq!(q.encode_up(-1e6), Some(0));
     }
 }
-

@@ -32,7 +32,11 @@ impl TileLayout {
         let tile = 1u64 << shift;
         let tiles_x = (u64::from(width)).div_ceil(tile) as u32;
         let tiles_z = (u64::from(depth)).div_ceil(tile) as u32;
-        TileLayout { shift, tiles_x, tiles_z }
+        TileLayout {
+            shift,
+            tiles_x,
+            tiles_z,
+        }
     }
 
     /// Row-major layout (`shift = 0`).

@@ -43,7 +43,8 @@ pub use import::{ImportOptions, ImportReport, NoDataPolicy, RawSpec, RawType, im
 pub use layout::{DEFAULT_TILE_SHIFT, MAX_TILE_SHIFT, TileLayout};
 pub use pack::{Pack, PackContents, write_pack};
 pub use pyramid::{
-    CellMipmap, MaxPyramid, PYRAMID_MIN_SIDE, cell_max, mip_len, mipmap_sizes, pyramid_sizes, reduced_len,
+    CellMipmap, MaxPyramid, PYRAMID_MIN_SIDE, cell_max, mip_len, mipmap_sizes, pyramid_sizes,
+    reduced_len,
 };
 pub use shadow::{ShadowMask, Sun};
 pub use texture::{DEFAULT_MAX_TEXTURE_SIDE, MipLevel, Texture, TextureReport};

@@ -41,10 +41,20 @@ impl ShadowMask {
     /// If `lit.len() != width * depth`.
     pub fn new(width: u32, depth: u32, sun: Sun, lit: Vec<u8>) -> Self {
         assert_eq!(lit.len(), width as usize * depth as usize);
-        ShadowMask { width, depth, sun, lit: Store::Owned(Arc::new(lit)) }
+        ShadowMask {
+            width,
+            depth,
+            sun,
+            lit: Store::Owned(Arc::new(lit)),
+        }
     }
     pub(crate) fn from_store(width: u32, depth: u32, sun: Sun, lit: Store<u8>) -> Self {
-        ShadowMask { width, depth, sun, lit }
+        ShadowMask {
+            width,
+            depth,
+            sun,
+            lit,
+        }
     }
     /// Columns.
     pub fn width(&self) -> u32 {
@@ -72,7 +82,10 @@ impl ShadowMask {
         let (w, d) = (self.width, self.depth);
         let x = x.clamp(0.0, (w - 1) as f32);
         let z = z.clamp(0.0, (d - 1) as f32);
-        let (c, r) = ((x as u32).min(w.saturating_sub(2)), (z as u32).min(d.saturating_sub(2)));
+        let (c, r) = (
+            (x as u32).min(w.saturating_sub(2)),
+            (z as u32).min(d.saturating_sub(2)),
+        );
         let (fx, fz) = (x - c as f32, z - r as f32);
         let g = |c: u32, r: u32| f32::from(self.at(c.min(w - 1), r.min(d - 1))) / 255.0;
         let top = g(c, r) + (g(c + 1, r) - g(c, r)) * fx;

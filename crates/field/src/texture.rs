@@ -19,7 +19,11 @@ pub struct MipLevel {
 
 impl MipLevel {
     pub(crate) fn new(width: u32, height: u32, texels: Store<u8>) -> Self {
-        MipLevel { width, height, texels }
+        MipLevel {
+            width,
+            height,
+            texels,
+        }
     }
     /// Texels per row.
     pub fn width(&self) -> u32 {
@@ -84,7 +88,11 @@ impl Texture {
         loop {
             let next = (w > 1 || h > 1).then(|| downsample(w, h, &cur));
             if w.max(h) <= max_side.max(1) {
-                levels.push(MipLevel::new(w, h, Store::Owned(Arc::new(std::mem::take(&mut cur)))));
+                levels.push(MipLevel::new(
+                    w,
+                    h,
+                    Store::Owned(Arc::new(std::mem::take(&mut cur))),
+                ));
             }
             match next {
                 Some((nw, nh, v)) => (w, h, cur) = (nw, nh, v),
@@ -98,16 +106,34 @@ impl Texture {
     ///
     /// The texture must cover the same area as the field: its aspect ratio must match the
     /// field's `(W - 1) : (D - 1)` within 2%.
-    pub fn load(path: &Path, field_size: (u32, u32), max_side: u32) -> Result<(Texture, TextureReport)> {
-        let reader = image::ImageReader::open(path).map_err(|e| FieldError::io(path, "cannot open", e))?;
-        let mut reader = reader.with_guessed_format().map_err(|e| FieldError::io(path, "cannot read", e))?;
+    pub fn load(
+        path: &Path,
+        field_size: (u32, u32),
+        max_side: u32,
+    ) -> Result<(Texture, TextureReport)> {
+        let reader =
+            image::ImageReader::open(path).map_err(|e| FieldError::io(path, "cannot open", e))?;
+        let mut reader = reader
+            .with_guessed_format()
+            .map_err(|e| FieldError::io(path, "cannot read", e))?;
         reader.no_limits();
-        let img = reader.decode().map_err(|e| FieldError::Decode { path: path.to_path_buf(), detail: e.to_string() })?;
+        let img = reader.decode().map_err(|e| FieldError::Decode {
+            path: path.to_path_buf(),
+            detail: e.to_string(),
+        })?;
         let (w, h) = (img.width(), img.height());
         if w == 0 || h == 0 {
-            return Err(FieldError::BadDimensions { path: path.to_path_buf(), width: w.into(), depth: h.into(), why: "empty image" });
+            return Err(FieldError::BadDimensions {
+                path: path.to_path_buf(),
+                width: w.into(),
+                depth: h.into(),
+                why: "empty image",
+            });
         }
-        let (fw, fd) = (f64::from(field_size.0.max(2) - 1), f64::from(field_size.1.max(2) - 1));
+        let (fw, fd) = (
+            f64::from(field_size.0.max(2) - 1),
+            f64::from(field_size.1.max(2) - 1),
+        );
         let (ta, fa) = (f64::from(w) / f64::from(h), fw / fd);
         if (ta / fa - 1.0).abs() > 0.02 {
             return Err(FieldError::unsupported(
@@ -124,9 +150,19 @@ impl Texture {
         let action = if stored == (w, h) {
             format!("kept at {w} x {h}")
         } else {
-            format!("reduced from {w} x {h} to {} x {} (largest side over {max_side})", stored.0, stored.1)
+            format!(
+                "reduced from {w} x {h} to {} x {} (largest side over {max_side})",
+                stored.0, stored.1
+            )
         };
-        Ok((tex, TextureReport { source_size: (w, h), stored_size: stored, action }))
+        Ok((
+            tex,
+            TextureReport {
+                source_size: (w, h),
+                stored_size: stored,
+                action,
+            },
+        ))
     }
 }
 
@@ -134,13 +170,21 @@ fn srgb_to_linear_lut() -> [f32; 256] {
     let mut lut = [0.0f32; 256];
     for (i, v) in lut.iter_mut().enumerate() {
         let c = i as f32 / 255.0;
-        *v = if c <= 0.04045 { c / 12.92 } else { ((c + 0.055) / 1.055).powf(2.4) };
+        *v = if c <= 0.04045 {
+            c / 12.92
+        } else {
+            ((c + 0.055) / 1.055).powf(2.4)
+        };
     }
     lut
 }
 
 fn linear_to_srgb(l: f32) -> u8 {
-    let c = if l <= 0.003_130_8 { l * 12.92 } else { 1.055 * l.powf(1.0 / 2.4) - 0.055 };
+    let c = if l <= 0.003_130_8 {
+        l * 12.92
+    } else {
+        1.055 * l.powf(1.0 / 2.4) - 0.055
+    };
     (c * 255.0 + 0.5).clamp(0.0, 255.0) as u8
 }
 
@@ -150,24 +194,27 @@ fn downsample(w: u32, h: u32, src: &[u8]) -> (u32, u32, Vec<u8>) {
     let lut = srgb_to_linear_lut();
     let (nw, nh) = (w.div_ceil(2), h.div_ceil(2));
     let mut out = vec![0u8; 4 * nw as usize * nh as usize];
-    out.par_chunks_mut(4 * nw as usize).enumerate().for_each(|(y, row)| {
-        let y0 = (2 * y as u32).min(h - 1) as usize;
-        let y1 = (2 * y as u32 + 1).min(h - 1) as usize;
-        for x in 0..nw as usize {
-            let x0 = (2 * x as u32).min(w - 1) as usize;
-            let x1 = (2 * x as u32 + 1).min(w - 1) as usize;
-            let px = [(x0, y0), (x1, y0), (x0, y1), (x1, y1)].map(|(xx, yy)| 4 * (yy * w as usize + xx));
-            for ch in 0..4 {
-                if ch < 3 {
-                    let s: f32 = px.iter().map(|&i| lut[src[i + ch] as usize]).sum();
-                    row[4 * x + ch] = linear_to_srgb(s / 4.0);
-                } else {
-                    let s: u32 = px.iter().map(|&i| u32::from(src[i + 3])).sum();
-                    row[4 * x + 3] = ((s + 2) / 4) as u8;
+    out.par_chunks_mut(4 * nw as usize)
+        .enumerate()
+        .for_each(|(y, row)| {
+            let y0 = (2 * y as u32).min(h - 1) as usize;
+            let y1 = (2 * y as u32 + 1).min(h - 1) as usize;
+            for x in 0..nw as usize {
+                let x0 = (2 * x as u32).min(w - 1) as usize;
+                let x1 = (2 * x as u32 + 1).min(w - 1) as usize;
+                let px = [(x0, y0), (x1, y0), (x0, y1), (x1, y1)]
+                    .map(|(xx, yy)| 4 * (yy * w as usize + xx));
+                for ch in 0..4 {
+                    if ch < 3 {
+                        let s: f32 = px.iter().map(|&i| lut[src[i + ch] as usize]).sum();
+                        row[4 * x + ch] = linear_to_srgb(s / 4.0);
+                    } else {
+                        let s: u32 = px.iter().map(|&i| u32::from(src[i + 3])).sum();
+                        row[4 * x + 3] = ((s + 2) / 4) as u8;
+                    }
                 }
             }
-        }
-    });
+        });
     (nw, nh, out)
 }
 

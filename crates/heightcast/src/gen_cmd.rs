@@ -27,7 +27,10 @@ pub(crate) struct GenArgs {
 
 fn parse_size(s: &str) -> Result<(u32, u32)> {
     let parse = |x: &str| -> Result<u32> {
-        let v: u32 = x.trim().parse().with_context(|| format!("bad --size '{s}': expected N or WIDTHxDEPTH"))?;
+        let v: u32 = x
+            .trim()
+            .parse()
+            .with_context(|| format!("bad --size '{s}': expected N or WIDTHxDEPTH"))?;
         if v == 0 || v > 1 << 20 {
             bail!("bad --size '{s}': sides must be 1 to 1048576");
         }
@@ -45,14 +48,25 @@ fn parse_size(s: &str) -> Result<(u32, u32)> {
 pub(crate) fn run(a: &GenArgs) -> Result<()> {
     let (w, d) = parse_size(&a.size)?;
     let kind = Kind::from_name(&a.kind).with_context(|| format!("unknown --kind '{}'", a.kind))?;
-    let ext = a.output.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).unwrap_or_default();
+    let ext = a
+        .output
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .unwrap_or_default();
     if !matches!(ext.as_str(), "png" | "f32" | "raw" | "hcf") {
-        bail!("{}: output must end in .png, .f32, .raw or .hcf", a.output.display());
+        bail!(
+            "{}: output must end in .png, .f32, .raw or .hcf",
+            a.output.display()
+        );
     }
     if let Some(dir) = a.output.parent().filter(|p| !p.as_os_str().is_empty())
         && !dir.is_dir()
     {
-        bail!("{}: cannot write: output directory does not exist", a.output.display());
+        bail!(
+            "{}: cannot write: output directory does not exist",
+            a.output.display()
+        );
     }
     let t = Instant::now();
     let terrain = generate(kind, w, d, a.seed);
@@ -62,17 +76,30 @@ pub(crate) fn run(a: &GenArgs) -> Result<()> {
     let hint = match ext.as_str() {
         "png" => {
             write_png16(&a.output, w, d, &terrain.decimetres).with_context(werr)?;
-            format!("heights in decimetres: heightcast prep {} --cell {CELL_METRES} --z-scale {Z_SCALE} -o PACK", a.output.display())
+            format!(
+                "heights in decimetres: heightcast prep {} --cell {CELL_METRES} --z-scale {Z_SCALE} -o PACK",
+                a.output.display()
+            )
         }
         "f32" | "raw" => {
             write_raw_f32(&a.output, &terrain.decimetres, Z_SCALE as f32).with_context(werr)?;
-            format!("metres: heightcast prep {} --raw {w}x{d}:f32 --cell {CELL_METRES} -o PACK", a.output.display())
+            format!(
+                "metres: heightcast prep {} --raw {w}x{d}:f32 --cell {CELL_METRES} -o PACK",
+                a.output.display()
+            )
         }
         _ => {
-            let quant = Quant { scale: Z_SCALE as f32, offset: 0.0 };
-            let grid = Grid::from_row_major_vec(w, d, terrain.decimetres, quant, DEFAULT_TILE_SHIFT);
+            let quant = Quant {
+                scale: Z_SCALE as f32,
+                offset: 0.0,
+            };
+            let grid =
+                Grid::from_row_major_vec(w, d, terrain.decimetres, quant, DEFAULT_TILE_SHIFT);
             let field = HeightField::new(grid, CELL_METRES);
-            let source = format!("heightcast gen --kind {} --size {} --seed {}", a.kind, a.size, a.seed);
+            let source = format!(
+                "heightcast gen --kind {} --size {} --seed {}",
+                a.kind, a.size, a.seed
+            );
             hc_prep::build_and_write(&field, None, None, source, &a.output, true)?;
             "a ready pack".to_string()
         }

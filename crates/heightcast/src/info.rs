@@ -24,17 +24,35 @@ pub(crate) fn run(a: &InfoArgs) -> Result<()> {
     let f = pack.field();
     let (ex, ez) = f.extent_xz();
     let g = f.grid();
-    println!("pack      {} (format version {}, {})", a.pack.display(), h.version, bytes(pack.file_len()));
+    println!(
+        "pack      {} (format version {}, {})",
+        a.pack.display(),
+        h.version,
+        bytes(pack.file_len())
+    );
     println!("source    {}", h.source);
-    println!("field     {} x {} samples, cell {}, extent {:.1} x {:.1}", f.width(), f.depth(), f.cell(), ex, ez);
+    println!(
+        "field     {} x {} samples, cell {}, extent {:.1} x {:.1}",
+        f.width(),
+        f.depth(),
+        f.cell(),
+        ex,
+        ez
+    );
     println!("heights   {:.2} .. {:.2}", h.h_min, h.h_max);
     let q = g.quant();
     let storage = match g.kind() {
         hc_field::SampleKind::U16 => format!("u16, height = {} + {} * q", q.offset, q.scale),
         hc_field::SampleKind::F32 => "f32".to_string(),
     };
-    println!("storage   {storage}, tiles of {0}x{0} samples", 1u32 << g.layout().shift());
-    println!("sections  {:<14} {:>13} {:>6} {:>12}", "name", "size", "type", "bytes");
+    println!(
+        "storage   {storage}, tiles of {0}x{0} samples",
+        1u32 << g.layout().shift()
+    );
+    println!(
+        "sections  {:<14} {:>13} {:>6} {:>12}",
+        "name", "size", "type", "bytes"
+    );
     let mut totals = [0u64; 5];
     for e in &h.sections {
         let ty = match e.sample {
@@ -43,7 +61,13 @@ pub(crate) fn run(a: &InfoArgs) -> Result<()> {
             2 => "rgba8",
             _ => "u8",
         };
-        println!("          {:<14} {:>13} {:>6} {:>12}", e.label(), format!("{}x{}", e.width, e.depth), ty, bytes(e.length));
+        println!(
+            "          {:<14} {:>13} {:>6} {:>12}",
+            e.label(),
+            format!("{}x{}", e.width, e.depth),
+            ty,
+            bytes(e.length)
+        );
         let i = match e.kind {
             SectionKind::Heights => 0,
             SectionKind::Pyramid => 1,
@@ -54,18 +78,35 @@ pub(crate) fn run(a: &InfoArgs) -> Result<()> {
         totals[i] += e.length;
     }
     let n = f64::from(f.width()) * f64::from(f.depth());
-    let names = ["heights", "max pyramid", "cell mipmap", "texture", "shadow mask"];
+    let names = [
+        "heights",
+        "max pyramid",
+        "cell mipmap",
+        "texture",
+        "shadow mask",
+    ];
     for (name, t) in names.iter().zip(totals) {
         if t > 0 {
-            println!("total     {:<14} {:>12}  ({:.2} bytes/sample)", name, bytes(t), t as f64 / n);
+            println!(
+                "total     {:<14} {:>12}  ({:.2} bytes/sample)",
+                name,
+                bytes(t),
+                t as f64 / n
+            );
         }
     }
     if let Some(m) = pack.shadows() {
         let sun = m.sun();
-        println!("shadows   baked for the sun at azimuth {} deg, elevation {} deg", sun.azimuth_deg, sun.elevation_deg);
+        println!(
+            "shadows   baked for the sun at azimuth {} deg, elevation {} deg",
+            sun.azimuth_deg, sun.elevation_deg
+        );
     }
     if pack.unknown_sections() > 0 {
-        println!("skipped   {} sections of kinds this build does not know", pack.unknown_sections());
+        println!(
+            "skipped   {} sections of kinds this build does not know",
+            pack.unknown_sections()
+        );
     }
     if a.verify {
         pack.verify()?;

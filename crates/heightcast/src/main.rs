@@ -13,7 +13,11 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "heightcast", version, about = "Render height fields far larger than GPU memory")]
+#[command(
+    name = "heightcast",
+    version,
+    about = "Render height fields far larger than GPU memory"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -58,5 +62,9 @@ pub(crate) fn bytes(n: u64) -> String {
         v /= 1024.0;
         u += 1;
     }
-    if u == 0 { format!("{n} B") } else { format!("{v:.1} {}", UNITS[u]) }
+    if u == 0 {
+        format!("{n} B")
+    } else {
+        format!("{v:.1} {}", UNITS[u])
+    }
 }

@@ -57,13 +57,23 @@ pub(crate) struct PrepArgs {
 }
 
 fn parse_sun(s: &str) -> Result<hc_field::Sun, String> {
-    let bad = || format!("bad --bake-shadows '{s}': expected AZIMUTH,ELEVATION in degrees, elevation in (0, 90]");
+    let bad = || {
+        format!(
+            "bad --bake-shadows '{s}': expected AZIMUTH,ELEVATION in degrees, elevation in (0, 90]"
+        )
+    };
     let (a, e) = s.split_once(',').ok_or_else(bad)?;
-    let (azimuth_deg, elevation_deg): (f32, f32) = (a.trim().parse().map_err(|_| bad())?, e.trim().parse().map_err(|_| bad())?);
+    let (azimuth_deg, elevation_deg): (f32, f32) = (
+        a.trim().parse().map_err(|_| bad())?,
+        e.trim().parse().map_err(|_| bad())?,
+    );
     if !(azimuth_deg.is_finite() && elevation_deg > 0.0 && elevation_deg <= 90.0) {
         return Err(bad());
     }
-    Ok(hc_field::Sun { azimuth_deg, elevation_deg })
+    Ok(hc_field::Sun {
+        azimuth_deg,
+        elevation_deg,
+    })
 }
 
 pub(crate) fn run(a: &PrepArgs) -> Result<()> {
@@ -90,7 +100,13 @@ pub(crate) fn run(a: &PrepArgs) -> Result<()> {
         return Ok(());
     }
     if let Some(i) = &r.import {
-        println!("read     {}: {}, {} x {}", a.input.display(), i.source, i.source_size.0, i.source_size.1);
+        println!(
+            "read     {}: {}, {} x {}",
+            a.input.display(),
+            i.source,
+            i.source_size.0,
+            i.source_size.1
+        );
         match (i.nodata_found, i.nodata_filled) {
             (0, _) => println!("no-data  none"),
             (n, f) => println!("no-data  {n} samples found, {f} filled from valid neighbours"),
@@ -104,8 +120,15 @@ pub(crate) fn run(a: &PrepArgs) -> Result<()> {
     if let Some(tx) = &r.texture {
         println!("texture  {}", tx.action);
     }
-    println!("levels   max pyramid {} levels, cell mipmap {} levels", r.pyramid_levels, r.mipmap_levels);
-    let stages: Vec<String> = r.stages.iter().map(|(n, d)| format!("{n} {:.2} s", d.as_secs_f64())).collect();
+    println!(
+        "levels   max pyramid {} levels, cell mipmap {} levels",
+        r.pyramid_levels, r.mipmap_levels
+    );
+    let stages: Vec<String> = r
+        .stages
+        .iter()
+        .map(|(n, d)| format!("{n} {:.2} s", d.as_secs_f64()))
+        .collect();
     println!(
         "wrote    {}: {} in {:.2} s ({})",
         a.output.display(),

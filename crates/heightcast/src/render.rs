@@ -7,7 +7,8 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use glam::DVec3;
 use hc_cast::{
-    AnyField, BoundLevel, Camera, DistanceBuffer, Frame, Method, RenderParams, Shading, SurfaceKind, fill_cpu, tiles, with_field,
+    AnyField, BoundLevel, Camera, DistanceBuffer, Frame, Method, RenderParams, Shading,
+    SurfaceKind, fill_cpu, with_field,
 };
 use hc_field::Pack;
 
@@ -126,13 +127,18 @@ fn load_profile(spec: &str) -> Result<RenderParams> {
     if let Some(p) = RenderParams::preset(spec) {
         return Ok(p);
     }
-    let text = std::fs::read_to_string(spec)
-        .with_context(|| format!("{spec}: not a preset (exact, balanced, fast) and cannot be read as a profile file"))?;
+    let text = std::fs::read_to_string(spec).with_context(|| {
+        format!("{spec}: not a preset (exact, balanced, fast) and cannot be read as a profile file")
+    })?;
     toml::from_str(&text).map_err(|e| anyhow::anyhow!("{spec}: bad profile: {}", e.message()))
 }
 
 fn parse_vec3(s: &str) -> Result<DVec3, String> {
-    let v: Vec<f64> = s.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| format!("'{s}' is not X,Y,Z"))?;
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("'{s}' is not X,Y,Z"))?;
     match v.as_slice() {
         [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok(DVec3::new(*x, *y, *z)),
         _ => Err(format!("'{s}' is not X,Y,Z")),
@@ -140,8 +146,13 @@ fn parse_vec3(s: &str) -> Result<DVec3, String> {
 }
 
 fn parse_size(s: &str) -> Result<(u32, u32), String> {
-    let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("'{s}' is not WIDTHxHEIGHT"))?;
-    let (w, h): (u32, u32) = (w.parse().map_err(|_| format!("bad width in '{s}'"))?, h.parse().map_err(|_| format!("bad height in '{s}'"))?);
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("'{s}' is not WIDTHxHEIGHT"))?;
+    let (w, h): (u32, u32) = (
+        w.parse().map_err(|_| format!("bad width in '{s}'"))?,
+        h.parse().map_err(|_| format!("bad height in '{s}'"))?,
+    );
     if w == 0 || h == 0 || w > 16384 || h > 16384 {
         return Err(format!("image size '{s}' must be 1..16384 a side"));
     }
@@ -156,15 +167,21 @@ fn summary(v: &mut [f64]) -> serde_json::Value {
 }
 
 pub(crate) fn run(a: &RenderArgs) -> Result<()> {
-    let method = Method::from_name(&a.method).with_context(|| format!("unknown --method '{}'", a.method))?;
+    let method =
+        Method::from_name(&a.method).with_context(|| format!("unknown --method '{}'", a.method))?;
     if let Some(dir) = a.output.parent().filter(|p| !p.as_os_str().is_empty())
         && !dir.is_dir()
     {
-        bail!("{}: cannot write: output directory does not exist", a.output.display());
+        bail!(
+            "{}: cannot write: output directory does not exist",
+            a.output.display()
+        );
     }
     let (pack_path, scene) = if a.pack.extension().is_some_and(|e| e == "toml") {
-        let text = std::fs::read_to_string(&a.pack).with_context(|| format!("{}: cannot read", a.pack.display()))?;
-        let scene: Scene = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: bad scene: {}", a.pack.display(), e.message()))?;
+        let text = std::fs::read_to_string(&a.pack)
+            .with_context(|| format!("{}: cannot read", a.pack.display()))?;
+        let scene: Scene = toml::from_str(&text)
+            .map_err(|e| anyhow::anyhow!("{}: bad scene: {}", a.pack.display(), e.message()))?;
         let base = a.pack.parent().unwrap_or(std::path::Path::new("."));
         (base.join(&scene.pack), Some(scene))
     } else {
@@ -178,21 +195,33 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
     let effect_names: Vec<String> = match (&a.effects, &scene) {
         (Some(list), _) => list.clone(),
         (None, Some(s)) => s.effects.clone(),
-        (None, None) if pack.texture().is_some() => ["normals", "sky", "texture", "mip"].map(String::from).to_vec(),
+        (None, None) if pack.texture().is_some() => ["normals", "sky", "texture", "mip"]
+            .map(String::from)
+            .to_vec(),
         (None, None) => ["normals", "sky"].map(String::from).to_vec(),
     };
-    let effects = hc_cast::Effects::from_names(effect_names.iter().map(String::as_str), fog_distance).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let effects =
+        hc_cast::Effects::from_names(effect_names.iter().map(String::as_str), fog_distance)
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
     // The texture and the shadow mask are touched only when listed; otherwise their mapped
     // pages are never read.
     let shadow_mask = if effects.baked_shadows {
         Some(pack.shadows().with_context(|| {
-            format!("{}: effect 'baked-shadows' listed but the pack has none (prep --bake-shadows)", pack_path.display())
+            format!(
+                "{}: effect 'baked-shadows' listed but the pack has none (prep --bake-shadows)",
+                pack_path.display()
+            )
         })?)
     } else {
         None
     };
     let texture = if effects.texture {
-        Some(pack.texture().with_context(|| format!("{}: effect 'texture' listed but the pack has no texture", pack_path.display()))?)
+        Some(pack.texture().with_context(|| {
+            format!(
+                "{}: effect 'texture' listed but the pack has no texture",
+                pack_path.display()
+            )
+        })?)
     } else {
         None
     };
@@ -201,9 +230,20 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
     let (h_min, h_max) = (f64::from(hdr.h_min), f64::from(hdr.h_max));
     let scene_cam = scene.as_ref().and_then(|s| s.camera.as_ref());
     let cam = match (a.eye, a.target, a.pos, scene_cam) {
-        (Some(eye), Some(target), _, _) => Camera::look_at(eye, target, a.fov, w, h).context("--eye and --target are the same point")?,
-        (None, None, None, Some(c)) => Camera::look_at(DVec3::from(c.eye), DVec3::from(c.target), c.fov, w, h).context("scene camera: eye and target are the same point")?,
-        (_, _, Some(pos), _) => Camera { eye: pos, yaw: a.yaw.to_radians(), pitch: a.pitch.to_radians(), fov_y: a.fov.to_radians(), width: w, height: h },
+        (Some(eye), Some(target), _, _) => Camera::look_at(eye, target, a.fov, w, h)
+            .context("--eye and --target are the same point")?,
+        (None, None, None, Some(c)) => {
+            Camera::look_at(DVec3::from(c.eye), DVec3::from(c.target), c.fov, w, h)
+                .context("scene camera: eye and target are the same point")?
+        }
+        (_, _, Some(pos), _) => Camera {
+            eye: pos,
+            yaw: a.yaw.to_radians(),
+            pitch: a.pitch.to_radians(),
+            fov_y: a.fov.to_radians(),
+            width: w,
+            height: h,
+        },
         _ => {
             // Default view: from beyond the south edge looking north (east to the right), high
             // enough that the field fills most of the frame.
@@ -223,19 +263,32 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
     if let Some(t) = a.tile {
         params.tile = t;
     }
-    params.validate().map_err(|e| anyhow::anyhow!("profile {}: {e}", a.profile))?;
+    params
+        .validate()
+        .map_err(|e| anyhow::anyhow!("profile {}: {e}", a.profile))?;
     let level = params.level_for(field.width().max(field.depth()), pack.pyramid().len());
     let bound = if method.needs_distance() {
-        Some(BoundLevel::new(pack.pyramid(), level, field.cell() as f32, hdr.h_min).with_context(|| {
-            format!("{}: no pyramid level {level} (the pack has {})", pack_path.display(), pack.pyramid().len())
-        })?)
+        Some(
+            BoundLevel::new(pack.pyramid(), level, field.cell() as f32, hdr.h_min).with_context(
+                || {
+                    format!(
+                        "{}: no pyramid level {level} (the pack has {})",
+                        pack_path.display(),
+                        pack.pyramid().len()
+                    )
+                },
+            )?,
+        )
     } else {
         None
     };
     let any = AnyField::new(field, pack.mipmap());
     let drape = texture.map(|t| hc_cast::Drape {
         texture: t,
-        extent: [(field.width().max(2) - 1) as f32, (field.depth().max(2) - 1) as f32],
+        extent: [
+            (field.width().max(2) - 1) as f32,
+            (field.depth().max(2) - 1) as f32,
+        ],
         pixel_angle: (2.0 * (cam.fov_y * 0.5).tan() / f64::from(h)) as f32,
         cell: field.cell() as f32,
     });
@@ -255,8 +308,7 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
     let mut dist = DistanceBuffer::new(w, h);
     let (mut t_dist, mut t_cast, mut t_total) = (Vec::new(), Vec::new(), Vec::new());
     let (mut rays, mut hits, mut cells) = (0u64, 0u64, 0u64);
-    // Coherence carries state up whole image columns: its tiles are full-height strips.
-    let tile_list = if method == Method::Coherence { tiles(w, h, params.tile).into_iter().filter(|t| t.y0 == 0).map(|t| hc_cast::Tile { h, ..t }).collect() } else { tiles(w, h, params.tile) };
+    let tile_list = hc_cast::tiles_for(method, w, h, params.tile);
     if method == Method::Oracle {
         // The exact hits, from an untimed hybrid pass, become the distance buffer: each ray
         // starts just before its hit (the margin of the cpu source), misses are bypassed.
@@ -271,7 +323,11 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
         });
         let cell = field.cell() as f32;
         for (d, &t) in dist.t.iter_mut().zip(&t_hit) {
-            *d = if t < 0.0 { hc_cast::BYPASS } else { (t - hc_cast::distance::margin(t, cell)).max(0.0) };
+            *d = if t < 0.0 {
+                hc_cast::BYPASS
+            } else {
+                (t - hc_cast::distance::margin(t, cell)).max(0.0)
+            };
         }
     }
     for _ in 0..a.frames.max(1) {
@@ -299,14 +355,21 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
     }
     let t = Instant::now();
     let (ow, oh) = a.size;
-    let rgba = if ss > 1 { downsample(&rgba, w, ss) } else { rgba };
-    write_png(&a.output, ow, oh, &rgba).with_context(|| format!("{}: cannot write", a.output.display()))?;
+    let rgba = if ss > 1 {
+        downsample(&rgba, w, ss)
+    } else {
+        rgba
+    };
+    write_png(&a.output, ow, oh, &rgba)
+        .with_context(|| format!("{}: cannot write", a.output.display()))?;
     let t_display = t.elapsed().as_secs_f64() * 1e3;
     if let Some(p) = &a.dist_out {
         let bytes: Vec<u8> = t_hit.iter().flat_map(|v| v.to_le_bytes()).collect();
         std::fs::write(p, bytes).with_context(|| format!("{}: cannot write", p.display()))?;
     }
-    let resident = field.grid().storage_bytes() + pack.mipmap().bytes() + bound.as_ref().map_or(0, |_| pack.pyramid().bytes());
+    let resident = field.grid().storage_bytes()
+        + pack.mipmap().bytes()
+        + bound.as_ref().map_or(0, |_| pack.pyramid().bytes());
     if let Some(p) = &a.stats_json {
         let json = serde_json::json!({
             "method": method.name(),
@@ -333,17 +396,26 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
             "cells_per_ray": if rays > 0 { cells as f64 / rays as f64 } else { 0.0 },
             "resident_bytes": resident,
         });
-        std::fs::write(p, serde_json::to_string_pretty(&json)? + "\n").with_context(|| format!("{}: cannot write", p.display()))?;
+        std::fs::write(p, serde_json::to_string_pretty(&json)? + "\n")
+            .with_context(|| format!("{}: cannot write", p.display()))?;
     }
     let mut tc = t_cast.clone();
     let med = summary(&mut tc)["median"].as_f64().unwrap_or(0.0);
     println!(
         "rendered {} {ow}x{oh}{} with {} (level {level}): cast {med:.1} ms median over {} frames, {hits} hit rays, {:.1} cells/ray",
         a.output.display(),
-        if ss > 1 { format!(" ({ss}x{ss} rays a pixel)") } else { String::new() },
+        if ss > 1 {
+            format!(" ({ss}x{ss} rays a pixel)")
+        } else {
+            String::new()
+        },
         method.name(),
         a.frames.max(1),
-        if rays > 0 { cells as f64 / rays as f64 } else { 0.0 }
+        if rays > 0 {
+            cells as f64 / rays as f64
+        } else {
+            0.0
+        }
     );
     Ok(())
 }
@@ -352,7 +424,11 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
 fn downsample(rgba: &[u8], w: u32, n: u32) -> Vec<u8> {
     let to_lin = |c: u8| {
         let c = f32::from(c) / 255.0;
-        if c <= 0.04045 { c / 12.92 } else { ((c + 0.055) / 1.055).powf(2.4) }
+        if c <= 0.04045 {
+            c / 12.92
+        } else {
+            ((c + 0.055) / 1.055).powf(2.4)
+        }
     };
     let (w, n) = (w as usize, n as usize);
     let h = rgba.len() / 4 / w;
@@ -378,8 +454,14 @@ fn downsample(rgba: &[u8], w: u32, n: u32) -> Vec<u8> {
 }
 
 fn write_png(path: &std::path::Path, w: u32, h: u32, rgba: &[u8]) -> std::io::Result<()> {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(std::path::Path::new("."));
     let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
     let result = (|| {
         let file = std::fs::File::create(&tmp)?;

@@ -11,7 +11,9 @@ struct Case {
 
 impl Case {
     fn new() -> Self {
-        Case { dir: tempfile::tempdir().unwrap() }
+        Case {
+            dir: tempfile::tempdir().unwrap(),
+        }
     }
     fn path(&self, name: &str) -> PathBuf {
         self.dir.path().join(name)
@@ -22,8 +24,10 @@ impl Case {
         p
     }
     fn files(&self) -> Vec<String> {
-        let mut v: Vec<String> =
-            std::fs::read_dir(self.dir.path()).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+        let mut v: Vec<String> = std::fs::read_dir(self.dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
         v.sort();
         v
     }
@@ -31,24 +35,42 @@ impl Case {
     /// checks the directory holds exactly the files it held before.
     fn fails(&self, args: &[&str], needles: &[&str]) {
         let before = self.files();
-        let out = Command::new(env!("CARGO_BIN_EXE_heightcast")).args(args).current_dir(self.dir.path()).output().unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_heightcast"))
+            .args(args)
+            .current_dir(self.dir.path())
+            .output()
+            .unwrap();
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert!(!out.status.success(), "{args:?} succeeded: {stderr}");
-        assert_eq!(stderr.trim_end().lines().count(), 1, "{args:?}: not one line:\n{stderr}");
+        assert_eq!(
+            stderr.trim_end().lines().count(),
+            1,
+            "{args:?}: not one line:\n{stderr}"
+        );
         for n in needles {
             assert!(stderr.contains(n), "{args:?}: '{n}' not in: {stderr}");
         }
         assert_eq!(self.files(), before, "{args:?} left files behind");
     }
     fn ok(&self, args: &[&str]) -> String {
-        let out = Command::new(env!("CARGO_BIN_EXE_heightcast")).args(args).current_dir(self.dir.path()).output().unwrap();
-        assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+        let out = Command::new(env!("CARGO_BIN_EXE_heightcast"))
+            .args(args)
+            .current_dir(self.dir.path())
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         String::from_utf8_lossy(&out.stdout).into_owned()
     }
 }
 
 fn good_pack(c: &Case) -> PathBuf {
-    c.ok(&["gen", "--size", "33x17", "--kind", "cliffs", "-o", "good.hcf"]);
+    c.ok(&[
+        "gen", "--size", "33x17", "--kind", "cliffs", "-o", "good.hcf",
+    ]);
     c.path("good.hcf")
 }
 
@@ -57,7 +79,10 @@ fn png_u16(path: &Path, w: u32, h: u32) {
     let mut enc = png::Encoder::new(file, w, h);
     enc.set_color(png::ColorType::Grayscale);
     enc.set_depth(png::BitDepth::Sixteen);
-    enc.write_header().unwrap().write_image_data(&vec![7u8; (w * h * 2) as usize]).unwrap();
+    enc.write_header()
+        .unwrap()
+        .write_image_data(&vec![7u8; (w * h * 2) as usize])
+        .unwrap();
 }
 
 #[test]
@@ -75,7 +100,10 @@ fn truncated_files() {
     c.fails(&["prep", "cut.png", "-o", "out.hcf"], &["cut.png"]);
 
     c.write("short.raw", &[0u8; 100]);
-    c.fails(&["prep", "short.raw", "--raw", "10x10:u16", "-o", "out.hcf"], &["short.raw", "truncated", "200"]);
+    c.fails(
+        &["prep", "short.raw", "--raw", "10x10:u16", "-o", "out.hcf"],
+        &["short.raw", "truncated", "200"],
+    );
 }
 
 #[test]
@@ -88,7 +116,10 @@ fn wrong_magic_and_unsupported_version() {
     c.fails(&["info", "magic.hcf"], &["magic.hcf", "wrong magic"]);
     pack[8..12].copy_from_slice(&99u32.to_le_bytes());
     c.write("v99.hcf", &pack);
-    c.fails(&["info", "v99.hcf"], &["v99.hcf", "version 99 is not supported"]);
+    c.fails(
+        &["info", "v99.hcf"],
+        &["v99.hcf", "version 99 is not supported"],
+    );
     c.write("notpng.png", b"this is not a png at all, just text");
     c.fails(&["prep", "notpng.png", "-o", "out.hcf"], &["notpng.png"]);
 }
@@ -108,12 +139,37 @@ fn corrupt_section_is_caught_by_verify() {
 fn zero_and_overflowing_dimensions() {
     let c = Case::new();
     c.write("x.raw", &[0u8; 64]);
-    c.fails(&["prep", "x.raw", "--raw", "0x16:u16", "-o", "out.hcf"], &["x.raw", "zero"]);
-    c.fails(&["prep", "x.raw", "--raw", "2000000000x2000000000:f32", "-o", "out.hcf"], &["x.raw", "overflow"]);
-    c.write("zero.asc", b"ncols 0\nnrows 5\nxllcorner 0\nyllcorner 0\ncellsize 1\n");
-    c.fails(&["prep", "zero.asc", "-o", "out.hcf"], &["zero.asc", "zero"]);
-    c.write("huge.asc", b"ncols 3000000000\nnrows 3000000000\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2 3\n");
-    c.fails(&["prep", "huge.asc", "-o", "out.hcf"], &["huge.asc", "dimensions"]);
+    c.fails(
+        &["prep", "x.raw", "--raw", "0x16:u16", "-o", "out.hcf"],
+        &["x.raw", "zero"],
+    );
+    c.fails(
+        &[
+            "prep",
+            "x.raw",
+            "--raw",
+            "2000000000x2000000000:f32",
+            "-o",
+            "out.hcf",
+        ],
+        &["x.raw", "overflow"],
+    );
+    c.write(
+        "zero.asc",
+        b"ncols 0\nnrows 5\nxllcorner 0\nyllcorner 0\ncellsize 1\n",
+    );
+    c.fails(
+        &["prep", "zero.asc", "-o", "out.hcf"],
+        &["zero.asc", "zero"],
+    );
+    c.write(
+        "huge.asc",
+        b"ncols 3000000000\nnrows 3000000000\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2 3\n",
+    );
+    c.fails(
+        &["prep", "huge.asc", "-o", "out.hcf"],
+        &["huge.asc", "dimensions"],
+    );
     // A pack header claiming an absurd field.
     let mut pack = std::fs::read(good_pack(&c)).unwrap();
     pack[24..28].copy_from_slice(&u32::MAX.to_le_bytes());
@@ -135,7 +191,11 @@ fn crc(pack: &[u8]) -> u32 {
     for b in h {
         crc ^= u32::from(b);
         for _ in 0..8 {
-            crc = if crc & 1 == 1 { (crc >> 1) ^ 0xEDB8_8320 } else { crc >> 1 };
+            crc = if crc & 1 == 1 {
+                (crc >> 1) ^ 0xEDB8_8320
+            } else {
+                crc >> 1
+            };
         }
     }
     !crc
@@ -148,8 +208,14 @@ fn colour_png_where_heights_were_expected() {
     let mut enc = png::Encoder::new(file, 8, 8);
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);
-    enc.write_header().unwrap().write_image_data(&[50u8; 8 * 8 * 3]).unwrap();
-    c.fails(&["prep", "rgb.png", "-o", "out.hcf"], &["rgb.png", "RGB colour", "greyscale"]);
+    enc.write_header()
+        .unwrap()
+        .write_image_data(&[50u8; 8 * 8 * 3])
+        .unwrap();
+    c.fails(
+        &["prep", "rgb.png", "-o", "out.hcf"],
+        &["rgb.png", "RGB colour", "greyscale"],
+    );
 }
 
 #[test]
@@ -157,35 +223,79 @@ fn nan_and_inf_in_float_data() {
     let c = Case::new();
     let mut v = [1.0f32; 16];
     v[5] = f32::NAN;
-    c.write("nan.f32", &v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<_>>());
-    c.fails(&["prep", "nan.f32", "--raw", "4x4:f32", "-o", "out.hcf"], &["nan.f32", "NaN", "col 1, row 1"]);
+    c.write(
+        "nan.f32",
+        &v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<_>>(),
+    );
+    c.fails(
+        &["prep", "nan.f32", "--raw", "4x4:f32", "-o", "out.hcf"],
+        &["nan.f32", "NaN", "col 1, row 1"],
+    );
     v[5] = 1.0;
     v[9] = f32::INFINITY;
-    c.write("inf.f32", &v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<_>>());
-    c.fails(&["prep", "inf.f32", "--raw", "4x4:f32", "-o", "out.hcf"], &["inf.f32", "infinite"]);
+    c.write(
+        "inf.f32",
+        &v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<_>>(),
+    );
+    c.fails(
+        &["prep", "inf.f32", "--raw", "4x4:f32", "-o", "out.hcf"],
+        &["inf.f32", "infinite"],
+    );
     // Declared as voids, NaN is filled.
     v[9] = f32::NAN;
-    c.write("nan2.f32", &v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<_>>());
-    let out = c.ok(&["prep", "nan2.f32", "--raw", "4x4:f32", "--nan-is-nodata", "-o", "ok.hcf"]);
+    c.write(
+        "nan2.f32",
+        &v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<_>>(),
+    );
+    let out = c.ok(&[
+        "prep",
+        "nan2.f32",
+        "--raw",
+        "4x4:f32",
+        "--nan-is-nodata",
+        "-o",
+        "ok.hcf",
+    ]);
     assert!(out.contains("1 samples found, 1 filled"), "{out}");
 }
 
 #[test]
 fn asc_with_a_short_row() {
     let c = Case::new();
-    c.write("short.asc", b"ncols 3\nnrows 3\nxllcorner 0\nyllcorner 0\ncellsize 5\n1 2 3\n4 5\n7 8 9\n");
-    c.fails(&["prep", "short.asc", "-o", "out.hcf"], &["short.asc", "line 7 (row 1) has 2 values, ncols says 3"]);
-    c.write("few.asc", b"ncols 3\nnrows 3\nxllcorner 0\nyllcorner 0\ncellsize 5\n1 2 3\n");
-    c.fails(&["prep", "few.asc", "-o", "out.hcf"], &["few.asc", "truncated"]);
-    c.write("word.asc", b"ncols 2\nnrows 1\nxllcorner 0\nyllcorner 0\ncellsize 5\n1 x\n");
-    c.fails(&["prep", "word.asc", "-o", "out.hcf"], &["word.asc", "'x' is not a number"]);
+    c.write(
+        "short.asc",
+        b"ncols 3\nnrows 3\nxllcorner 0\nyllcorner 0\ncellsize 5\n1 2 3\n4 5\n7 8 9\n",
+    );
+    c.fails(
+        &["prep", "short.asc", "-o", "out.hcf"],
+        &["short.asc", "line 7 (row 1) has 2 values, ncols says 3"],
+    );
+    c.write(
+        "few.asc",
+        b"ncols 3\nnrows 3\nxllcorner 0\nyllcorner 0\ncellsize 5\n1 2 3\n",
+    );
+    c.fails(
+        &["prep", "few.asc", "-o", "out.hcf"],
+        &["few.asc", "truncated"],
+    );
+    c.write(
+        "word.asc",
+        b"ncols 2\nnrows 1\nxllcorner 0\nyllcorner 0\ncellsize 5\n1 x\n",
+    );
+    c.fails(
+        &["prep", "word.asc", "-o", "out.hcf"],
+        &["word.asc", "'x' is not a number"],
+    );
 }
 
 #[test]
 fn hgt_of_the_wrong_size() {
     let c = Case::new();
     c.write("N10E010.hgt", &vec![0u8; 1201 * 1200 * 2]);
-    c.fails(&["prep", "N10E010.hgt", "-o", "out.hcf"], &["N10E010.hgt", "not an SRTM tile"]);
+    c.fails(
+        &["prep", "N10E010.hgt", "-o", "out.hcf"],
+        &["N10E010.hgt", "not an SRTM tile"],
+    );
 }
 
 #[test]
@@ -193,20 +303,35 @@ fn texture_that_does_not_decode_or_does_not_fit() {
     let c = Case::new();
     png_u16(&c.path("dem.png"), 16, 16);
     c.write("tex.png", b"\x89PNG\r\n\x1a\nbut then garbage");
-    c.fails(&["prep", "dem.png", "--texture", "tex.png", "-o", "out.hcf"], &["tex.png", "cannot decode"]);
+    c.fails(
+        &["prep", "dem.png", "--texture", "tex.png", "-o", "out.hcf"],
+        &["tex.png", "cannot decode"],
+    );
     let file = std::fs::File::create(c.path("wide.png")).unwrap();
     let mut enc = png::Encoder::new(file, 64, 16);
     enc.set_color(png::ColorType::Rgb);
-    enc.write_header().unwrap().write_image_data(&[9u8; 64 * 16 * 3]).unwrap();
-    c.fails(&["prep", "dem.png", "--texture", "wide.png", "-o", "out.hcf"], &["wide.png", "aspect"]);
+    enc.write_header()
+        .unwrap()
+        .write_image_data(&[9u8; 64 * 16 * 3])
+        .unwrap();
+    c.fails(
+        &["prep", "dem.png", "--texture", "wide.png", "-o", "out.hcf"],
+        &["wide.png", "aspect"],
+    );
 }
 
 #[test]
 fn output_in_a_missing_directory() {
     let c = Case::new();
     png_u16(&c.path("dem.png"), 16, 16);
-    c.fails(&["prep", "dem.png", "-o", "no/such/dir/out.hcf"], &["no/such/dir/out.hcf", "does not exist"]);
-    c.fails(&["gen", "--size", "8", "-o", "missing/t.png"], &["missing/t.png", "does not exist"]);
+    c.fails(
+        &["prep", "dem.png", "-o", "no/such/dir/out.hcf"],
+        &["no/such/dir/out.hcf", "does not exist"],
+    );
+    c.fails(
+        &["gen", "--size", "8", "-o", "missing/t.png"],
+        &["missing/t.png", "does not exist"],
+    );
 }
 
 #[test]
@@ -225,11 +350,32 @@ fn prep_and_info_report_what_they_did() {
     let file = std::fs::File::create(c.path("tex.png")).unwrap();
     let mut enc = png::Encoder::new(file, 78, 58);
     enc.set_color(png::ColorType::Rgb);
-    enc.write_header().unwrap().write_image_data(&[9u8; 78 * 58 * 3]).unwrap();
-    let out = c.ok(&["prep", "dem.png", "--texture", "tex.png", "--cell", "2", "-o", "p.hcf"]);
-    assert!(out.contains("16-bit greyscale PNG, 40 x 30") && out.contains("texture  kept at 78 x 58"), "{out}");
+    enc.write_header()
+        .unwrap()
+        .write_image_data(&[9u8; 78 * 58 * 3])
+        .unwrap();
+    let out = c.ok(&[
+        "prep",
+        "dem.png",
+        "--texture",
+        "tex.png",
+        "--cell",
+        "2",
+        "-o",
+        "p.hcf",
+    ]);
+    assert!(
+        out.contains("16-bit greyscale PNG, 40 x 30") && out.contains("texture  kept at 78 x 58"),
+        "{out}"
+    );
     let info = c.ok(&["info", "p.hcf", "--verify"]);
-    for needle in ["40 x 30 samples", "texture[0]", "pyramid[1]", "cell-mipmap[1]", "checksums match"] {
+    for needle in [
+        "40 x 30 samples",
+        "texture[0]",
+        "pyramid[1]",
+        "cell-mipmap[1]",
+        "checksums match",
+    ] {
         assert!(info.contains(needle), "'{needle}' not in {info}");
     }
 }

@@ -10,12 +10,22 @@ fn root() -> PathBuf {
 }
 
 fn run(args: &[&str]) {
-    let out = Command::new(env!("CARGO_BIN_EXE_heightcast")).args(args).current_dir(root()).output().unwrap();
-    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    let out = Command::new(env!("CARGO_BIN_EXE_heightcast"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 fn read_rgba(path: &Path) -> (u32, u32, Vec<u8>) {
-    let mut reader = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap())).read_info().unwrap();
+    let mut reader = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()))
+        .read_info()
+        .unwrap();
     let mut buf = vec![0; reader.output_buffer_size().unwrap()];
     let info = reader.next_frame(&mut buf).unwrap();
     buf.truncate(info.buffer_size());
@@ -54,12 +64,19 @@ fn golden(name: &str, prep: &[&str], render: &[&str]) {
     }
     let n = (w1 * h1) as usize;
     let mean = sum as f64 / n as f64;
-    assert!(far * 100 <= n && mean < 2.0, "{name}: {far} of {n} pixels differ by more than 24, mean {mean:.2}");
+    assert!(
+        far * 100 <= n && mean < 2.0,
+        "{name}: {far} of {n} pixels differ by more than 24, mean {mean:.2}"
+    );
 }
 
 #[test]
 fn puget_sound_default_view() {
-    golden("puget_sound", &["data/ps_height_1k.png", "--cell", "160", "--z-scale", "0.1"], &[]);
+    golden(
+        "puget_sound",
+        &["data/ps_height_1k.png", "--cell", "160", "--z-scale", "0.1"],
+        &[],
+    );
 }
 
 #[test]
@@ -67,6 +84,13 @@ fn half_dome_from_the_valley() {
     golden(
         "half_dome",
         &["data/half_dome_ned.asc"],
-        &["--eye", "6500,2300,11500", "--target", "12100,2000,13040", "--fov", "50"],
+        &[
+            "--eye",
+            "6500,2300,11500",
+            "--target",
+            "12100,2000,13040",
+            "--fov",
+            "50",
+        ],
     );
 }

@@ -17,7 +17,8 @@
 mod write;
 
 use rayon::prelude::{
-    IndexedParallelIterator, IntoParallelIterator, IntoParallelRefMutIterator, ParallelIterator, ParallelSliceMut,
+    IndexedParallelIterator, IntoParallelIterator, IntoParallelRefMutIterator, ParallelIterator,
+    ParallelSliceMut,
 };
 
 pub use write::{write_png16, write_raw_f32};
@@ -42,7 +43,14 @@ pub enum Kind {
 
 impl Kind {
     /// All kinds.
-    pub const ALL: [Kind; 6] = [Kind::Fbm, Kind::Ridged, Kind::Cliffs, Kind::Spikes, Kind::Flat, Kind::Terraces];
+    pub const ALL: [Kind; 6] = [
+        Kind::Fbm,
+        Kind::Ridged,
+        Kind::Cliffs,
+        Kind::Spikes,
+        Kind::Flat,
+        Kind::Terraces,
+    ];
 
     /// Parses a kind name.
     pub fn from_name(s: &str) -> Option<Kind> {
@@ -133,24 +141,37 @@ fn fbm(w: u32, d: u32, seed: u64, hurst: f32) -> Vec<f32> {
         };
         // Interpolate along rows on even rows, then along columns, then add noise.
         let mut next = vec![0f32; ns as usize * ns as usize];
-        next.par_chunks_mut(ns as usize).enumerate().for_each(|(r2, row)| {
-            let r = (r2 / 2) as i64;
-            let odd_r = r2 % 2 == 1;
-            let at = |c: i64| -> f32 {
-                if odd_r { mid(get(c, r - 1), get(c, r), get(c, r + 1), get(c, r + 2)) } else { get(c, r) }
-            };
-            for (c2, v) in row.iter_mut().enumerate() {
-                let c = (c2 / 2) as i64;
-                let base = if c2 % 2 == 1 { mid(at(c - 1), at(c), at(c + 1), at(c + 2)) } else { at(c) };
-                *v = base + amp * unit(hash(seed, level, c2 as u32, r2 as u32));
-            }
-        });
+        next.par_chunks_mut(ns as usize)
+            .enumerate()
+            .for_each(|(r2, row)| {
+                let r = (r2 / 2) as i64;
+                let odd_r = r2 % 2 == 1;
+                let at = |c: i64| -> f32 {
+                    if odd_r {
+                        mid(get(c, r - 1), get(c, r), get(c, r + 1), get(c, r + 2))
+                    } else {
+                        get(c, r)
+                    }
+                };
+                for (c2, v) in row.iter_mut().enumerate() {
+                    let c = (c2 / 2) as i64;
+                    let base = if c2 % 2 == 1 {
+                        mid(at(c - 1), at(c), at(c + 1), at(c + 2))
+                    } else {
+                        at(c)
+                    };
+                    *v = base + amp * unit(hash(seed, level, c2 as u32, r2 as u32));
+                }
+            });
         cur = next;
         side = ns;
     }
     // Crop to w x d.
     let s = side as usize;
-    (0..d as usize).into_par_iter().flat_map_iter(|r| cur[r * s..r * s + w as usize].to_vec()).collect()
+    (0..d as usize)
+        .into_par_iter()
+        .flat_map_iter(|r| cur[r * s..r * s + w as usize].to_vec())
+        .collect()
 }
 
 /// Generates a `width x depth` terrain of `kind` from `seed`.
@@ -165,7 +186,11 @@ pub fn generate(kind: Kind, width: u32, depth: u32, seed: u64) -> Terrain {
     let relief_dm = ((0.2 * extent_m).min(4000.0) / Z_SCALE) as f32;
     let to_dm = |x: f32| x.clamp(0.0, 65535.0).round() as u16;
     let normalise = |v: &mut [f32]| {
-        let (lo, hi) = v.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+        let (lo, hi) = v
+            .iter()
+            .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| {
+                (a.min(x), b.max(x))
+            });
         let span = (hi - lo).max(1e-6);
         v.par_iter_mut().for_each(|x| *x = (*x - lo) / span);
     };
@@ -176,11 +201,16 @@ pub fn generate(kind: Kind, width: u32, depth: u32, seed: u64) -> Terrain {
             normalise(&mut v);
             match kind {
                 Kind::Fbm => v.iter().map(|&u| to_dm(200.0 + u * relief_dm)).collect(),
-                Kind::Ridged => v.iter().map(|&u| to_dm(200.0 + (1.0 - (2.0 * u - 1.0).abs()) * relief_dm)).collect(),
+                Kind::Ridged => v
+                    .iter()
+                    .map(|&u| to_dm(200.0 + (1.0 - (2.0 * u - 1.0).abs()) * relief_dm))
+                    .collect(),
                 _ => {
                     // Eight plateaus: flat tops, vertical risers between them.
                     let step = relief_dm / 8.0;
-                    v.iter().map(|&u| to_dm(200.0 + ((u * relief_dm) / step).floor() * step)).collect()
+                    v.iter()
+                        .map(|&u| to_dm(200.0 + ((u * relief_dm) / step).floor() * step))
+                        .collect()
                 }
             }
         }
@@ -192,7 +222,9 @@ pub fn generate(kind: Kind, width: u32, depth: u32, seed: u64) -> Terrain {
             // Steps of 300 m where the smooth field crosses each fifth of its range.
             base.iter()
                 .zip(&steps)
-                .map(|(&b, &s)| to_dm(200.0 + b * relief_dm * 0.5 + (s * 5.0).floor().min(4.0) * 3000.0))
+                .map(|(&b, &s)| {
+                    to_dm(200.0 + b * relief_dm * 0.5 + (s * 5.0).floor().min(4.0) * 3000.0)
+                })
                 .collect()
         }
         Kind::Spikes => {
@@ -204,12 +236,20 @@ pub fn generate(kind: Kind, width: u32, depth: u32, seed: u64) -> Terrain {
                     let ground = 200.0 + v[i] * relief_dm * 0.1;
                     // About one sample in 2000 is a spike of 100 to 500 m.
                     let h = hash(seed ^ 0x5B1C, 99, c, r);
-                    if h.is_multiple_of(2000) { to_dm(ground + 1000.0 + (h >> 48) as f32 / 65536.0 * 4000.0) } else { to_dm(ground) }
+                    if h.is_multiple_of(2000) {
+                        to_dm(ground + 1000.0 + (h >> 48) as f32 / 65536.0 * 4000.0)
+                    } else {
+                        to_dm(ground)
+                    }
                 })
                 .collect()
         }
     };
-    Terrain { width, depth, decimetres }
+    Terrain {
+        width,
+        depth,
+        decimetres,
+    }
 }
 
 #[cfg(test)]
@@ -223,7 +263,10 @@ mod tests {
             assert_eq!(a.decimetres.len(), 37 * 20);
             assert_eq!(a, generate(kind, 37, 20, 3), "{kind:?}");
         }
-        assert_ne!(generate(Kind::Fbm, 33, 33, 1), generate(Kind::Fbm, 33, 33, 2));
+        assert_ne!(
+            generate(Kind::Fbm, 33, 33, 1),
+            generate(Kind::Fbm, 33, 33, 2)
+        );
     }
 
     #[test]
@@ -232,21 +275,34 @@ mod tests {
         assert!(flat.decimetres.iter().all(|&h| h == flat.decimetres[0]));
 
         let cliffs = generate(Kind::Cliffs, 257, 257, 5);
-        let max_step = cliffs.decimetres.windows(2).map(|w| w[0].abs_diff(w[1])).max().unwrap_or(0);
+        let max_step = cliffs
+            .decimetres
+            .windows(2)
+            .map(|w| w[0].abs_diff(w[1]))
+            .max()
+            .unwrap_or(0);
         assert!(max_step >= 2500, "cliff step {max_step} dm");
 
         let spikes = generate(Kind::Spikes, 257, 257, 5);
         let w = 257usize;
-        let isolated = (1..256).flat_map(|r| (1..256).map(move |c| (c, r))).any(|(c, r)| {
-            let h = spikes.decimetres[r * w + c];
-            [(c - 1, r), (c + 1, r), (c, r - 1), (c, r + 1)].iter().all(|&(x, y)| spikes.decimetres[y * w + x] + 900 < h)
-        });
+        let isolated = (1..256)
+            .flat_map(|r| (1..256).map(move |c| (c, r)))
+            .any(|(c, r)| {
+                let h = spikes.decimetres[r * w + c];
+                [(c - 1, r), (c + 1, r), (c, r - 1), (c, r + 1)]
+                    .iter()
+                    .all(|&(x, y)| spikes.decimetres[y * w + x] + 900 < h)
+            });
         assert!(isolated, "no one-sample spike");
 
         let terr = generate(Kind::Terraces, 129, 129, 5);
         let mut levels: Vec<u16> = terr.decimetres.clone();
         levels.sort_unstable();
         levels.dedup();
-        assert!(levels.len() <= 9, "{} distinct terrace heights", levels.len());
+        assert!(
+            levels.len() <= 9,
+            "{} distinct terrace heights",
+            levels.len()
+        );
     }
 }

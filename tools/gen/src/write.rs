@@ -5,9 +5,18 @@ use std::io::{BufWriter, Write};
 use std::path::Path;
 
 /// Writes through a temporary file beside `path`, renamed into place on success.
-fn atomically(path: &Path, f: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>) -> std::io::Result<()> {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+fn atomically(
+    path: &Path,
+    f: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
+) -> std::io::Result<()> {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
     let result = (|| {
         let mut w = BufWriter::with_capacity(1 << 20, File::create(&tmp)?);
@@ -47,7 +56,10 @@ pub fn write_png16(path: &Path, width: u32, depth: u32, samples: &[u16]) -> std:
 pub fn write_raw_f32(path: &Path, samples: &[u16], scale: f32) -> std::io::Result<()> {
     atomically(path, |w| {
         for chunk in samples.chunks(1 << 16) {
-            let bytes: Vec<u8> = chunk.iter().flat_map(|&v| (f32::from(v) * scale).to_le_bytes()).collect();
+            let bytes: Vec<u8> = chunk
+                .iter()
+                .flat_map(|&v| (f32::from(v) * scale).to_le_bytes())
+                .collect();
             w.write_all(&bytes)?;
         }
         Ok(())

@@ -25,8 +25,8 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use hc_field::{
-    CellMipmap, FieldError, HeightField, ImportOptions, ImportReport, MaxPyramid, PackContents, Texture,
-    TextureReport, import_heights, write_pack,
+    CellMipmap, FieldError, HeightField, ImportOptions, ImportReport, MaxPyramid, PackContents,
+    Texture, TextureReport, import_heights, write_pack,
 };
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
@@ -78,16 +78,33 @@ pub fn prepare(input: &Path, output: &Path, opts: &PrepOptions) -> Result<PrepRe
     let (texture, tex_report) = match &opts.texture {
         Some(p) => {
             let t = Instant::now();
-            let max = opts.max_texture_side.unwrap_or(hc_field::DEFAULT_MAX_TEXTURE_SIDE);
+            let max = opts
+                .max_texture_side
+                .unwrap_or(hc_field::DEFAULT_MAX_TEXTURE_SIDE);
             let (tex, rep) = Texture::load(p, (field.width(), field.depth()), max)?;
             stages.push(("texture", t.elapsed()));
             (Some(tex), Some(rep))
         }
         None => (None, None),
     };
-    let name = input.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let source = format!("{name} ({}); cell {}; z-scale {}", import.source, field.cell(), opts.import.z_scale);
-    let mut report = build_and_write(&field, texture.as_ref(), opts.bake_shadows, source, output, opts.progress)?;
+    let name = input
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let source = format!(
+        "{name} ({}); cell {}; z-scale {}",
+        import.source,
+        field.cell(),
+        opts.import.z_scale
+    );
+    let mut report = build_and_write(
+        &field,
+        texture.as_ref(),
+        opts.bake_shadows,
+        source,
+        output,
+        opts.progress,
+    )?;
     report.import = Some(import);
     report.texture = tex_report;
     stages.append(&mut report.stages);
@@ -111,7 +128,9 @@ pub fn build_and_write(
             Some(pyramid::pyramid_work(w, d) + mipmap::mipmap_work(w, d)),
             ProgressDrawTarget::stderr(),
         );
-        if let Ok(style) = ProgressStyle::with_template("{msg:>10} [{bar:40}] {percent:>3}% {elapsed}") {
+        if let Ok(style) =
+            ProgressStyle::with_template("{msg:>10} [{bar:40}] {percent:>3}% {elapsed}")
+        {
             bar.set_style(style.progress_chars("=> "));
         }
         bar
@@ -135,7 +154,14 @@ pub fn build_and_write(
         m
     });
     let t = Instant::now();
-    let contents = PackContents { field, pyramid: &pyramid, mipmap: &mipmap, texture, shadows: shadows.as_ref(), source };
+    let contents = PackContents {
+        field,
+        pyramid: &pyramid,
+        mipmap: &mipmap,
+        texture,
+        shadows: shadows.as_ref(),
+        source,
+    };
     let pack_bytes = write_pack(output, &contents)?;
     stages.push(("write", t.elapsed()));
     Ok(PrepReport {

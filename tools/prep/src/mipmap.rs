@@ -33,7 +33,10 @@ fn reduce_2x2<S: Sample>(v: &TypedView<'_, S>, size: (u32, u32), shift: u32, qua
     Grid::from_fn(size.0, size.1, shift, quant, |i, j| {
         let (c0, c1) = (2 * i, (2 * i + 1).min(w - 1));
         let (r0, r1) = (2 * j, (2 * j + 1).min(d - 1));
-        max_of(max_of(v.raw(c0, r0), v.raw(c1, r0)), max_of(v.raw(c0, r1), v.raw(c1, r1)))
+        max_of(
+            max_of(v.raw(c0, r0), v.raw(c1, r0)),
+            max_of(v.raw(c0, r1), v.raw(c1, r1)),
+        )
     })
 }
 
@@ -52,7 +55,9 @@ pub fn build_cell_mipmap(field: &HeightField, bar: &ProgressBar) -> CellMipmap {
     }];
     bar.inc(1);
     for &size in &sizes[1..] {
-        let prev = levels.last().unwrap_or_else(|| unreachable!("level 1 exists"));
+        let prev = levels
+            .last()
+            .unwrap_or_else(|| unreachable!("level 1 exists"));
         let next = match prev.view() {
             GridView::U16(v) => reduce_2x2(&v, size, shift, quant),
             GridView::F32(v) => reduce_2x2(&v, size, shift, quant),

@@ -43,7 +43,10 @@ fn level_one_rows<S: Sample>(v: &TypedView<'_, S>, j0: u32, j1: u32, w1: u32) ->
     let (w0, d0) = (v.width(), v.depth());
     let (wu, w1u, last_row) = (w0 as usize, w1 as usize, d0 - 1);
     // Lifted rows needed (ra..=rb) and the sample rows around them (sa..=sb).
-    let (ra, rb) = ((2 * j0).saturating_sub(1).min(last_row), (2 * (j1 - 1) + 1).min(last_row));
+    let (ra, rb) = (
+        (2 * j0).saturating_sub(1).min(last_row),
+        (2 * (j1 - 1) + 1).min(last_row),
+    );
     let (sa, sb) = (ra.saturating_sub(1), (rb + 1).min(last_row));
     let nrows = (sb - sa + 1) as usize;
     let mut heights = vec![0f32; nrows * wu];
@@ -58,7 +61,12 @@ fn level_one_rows<S: Sample>(v: &TypedView<'_, S>, j0: u32, j1: u32, w1: u32) ->
             let (top, bot) = ((cr - sa) as usize * wu, (cr - sa + 1) as usize * wu);
             let y = (cr - sa + 1) as usize * ew;
             for c in 0..wu - 1 {
-                let h = [heights[top + c], heights[top + c + 1], heights[bot + c], heights[bot + c + 1]];
+                let h = [
+                    heights[top + c],
+                    heights[top + c + 1],
+                    heights[bot + c],
+                    heights[bot + c + 1],
+                ];
                 excess[y + c + 1] = twist_excess(h);
             }
         }
@@ -68,14 +76,24 @@ fn level_one_rows<S: Sample>(v: &TypedView<'_, S>, j0: u32, j1: u32, w1: u32) ->
     let mut reduced = vec![0f32; (rb - ra + 1) as usize * w1u];
     for (k, r) in (ra..=rb).enumerate() {
         let hrow = &heights[(r - sa) as usize * wu..][..wu];
-        let (ea, eb) = (&excess[(r - sa) as usize * ew..][..ew], &excess[(r - sa + 1) as usize * ew..][..ew]);
+        let (ea, eb) = (
+            &excess[(r - sa) as usize * ew..][..ew],
+            &excess[(r - sa + 1) as usize * ew..][..ew],
+        );
         for c in 0..wu {
             let lift = ea[c].max(ea[c + 1]).max(eb[c].max(eb[c + 1]));
-            lifted[c] = if lift > 0.0 { f32_up(f64::from(hrow[c]) + lift) } else { hrow[c] };
+            lifted[c] = if lift > 0.0 {
+                f32_up(f64::from(hrow[c]) + lift)
+            } else {
+                hrow[c]
+            };
         }
         let out = &mut reduced[k * w1u..][..w1u];
         for (i, o) in out.iter_mut().enumerate() {
-            let (ca, cb) = ((2 * i).saturating_sub(1).min(wu - 1), (2 * i + 1).min(wu - 1));
+            let (ca, cb) = (
+                (2 * i).saturating_sub(1).min(wu - 1),
+                (2 * i + 1).min(wu - 1),
+            );
             let mut m = lifted[ca];
             for &x in &lifted[ca + 1..=cb] {
                 m = m.max(x);
@@ -85,7 +103,10 @@ fn level_one_rows<S: Sample>(v: &TypedView<'_, S>, j0: u32, j1: u32, w1: u32) ->
     }
     let mut out = Vec::with_capacity(((j1 - j0) * w1) as usize);
     for j in j0..j1 {
-        let (ya, yb) = ((2 * j).saturating_sub(1).min(last_row), (2 * j + 1).min(last_row));
+        let (ya, yb) = (
+            (2 * j).saturating_sub(1).min(last_row),
+            (2 * j + 1).min(last_row),
+        );
         let first = &reduced[(ya - ra) as usize * w1u..][..w1u];
         let start = out.len();
         out.extend_from_slice(first);
@@ -106,7 +127,12 @@ enum Rows {
 }
 
 /// Level 1 (3x3 max of the lifted level 0) in chunks of rows, in parallel.
-fn level_one<S: Sample>(v: &TypedView<'_, S>, size: (u32, u32), quant: Option<Quant>, bar: &ProgressBar) -> Vec<Rows> {
+fn level_one<S: Sample>(
+    v: &TypedView<'_, S>,
+    size: (u32, u32),
+    quant: Option<Quant>,
+    bar: &ProgressBar,
+) -> Vec<Rows> {
     const CHUNK: u32 = 16;
     let (w1, d1) = size;
     (0..d1.div_ceil(CHUNK))
@@ -115,7 +141,11 @@ fn level_one<S: Sample>(v: &TypedView<'_, S>, size: (u32, u32), quant: Option<Qu
             let (j0, j1) = (ci * CHUNK, ((ci + 1) * CHUNK).min(d1));
             let rows = level_one_rows(v, j0, j1, w1);
             bar.inc(u64::from(j1 - j0));
-            match quant.and_then(|q| rows.iter().map(|&h| q.encode_up(h)).collect::<Option<Vec<u16>>>()) {
+            match quant.and_then(|q| {
+                rows.iter()
+                    .map(|&h| q.encode_up(h))
+                    .collect::<Option<Vec<u16>>>()
+            }) {
                 Some(q) => Rows::U16(q),
                 None => Rows::F32(rows),
             }
@@ -165,7 +195,11 @@ pub fn build_max_pyramid(field: &HeightField, bar: &ProgressBar) -> MaxPyramid {
     let cap = hc_field::padded_capacity(first.0, first.1);
     let first_level = if chunks.iter().all(|c| matches!(c, Rows::U16(_))) {
         let mut q = Vec::with_capacity(cap);
-        chunks.iter().for_each(|c| if let Rows::U16(v) = c { q.extend_from_slice(v) });
+        chunks.iter().for_each(|c| {
+            if let Rows::U16(v) = c {
+                q.extend_from_slice(v)
+            }
+        });
         Grid::from_row_major_vec(first.0, first.1, q, quant, shift)
     } else {
         // Some lifted value does not fit 16 bits: f32 for the level (decoding a rounded-up
@@ -182,7 +216,9 @@ pub fn build_max_pyramid(field: &HeightField, bar: &ProgressBar) -> MaxPyramid {
     drop(chunks);
     let mut levels = vec![first_level];
     for &size in &sizes[1..] {
-        let prev = levels.last().unwrap_or_else(|| unreachable!("level 1 exists"));
+        let prev = levels
+            .last()
+            .unwrap_or_else(|| unreachable!("level 1 exists"));
         let next = match prev.view() {
             GridView::U16(v) => reduce_3x3(&v, size, shift, prev.quant()),
             GridView::F32(v) => reduce_3x3(&v, size, shift, Quant::IDENTITY),
@@ -196,5 +232,7 @@ pub fn build_max_pyramid(field: &HeightField, bar: &ProgressBar) -> MaxPyramid {
 /// Progress units [`build_max_pyramid`] reports for a `width x depth` field.
 pub fn pyramid_work(width: u32, depth: u32) -> u64 {
     let sizes = pyramid_sizes(width, depth);
-    sizes.first().map_or(0, |s| u64::from(s.1) + sizes.len() as u64 - 1)
+    sizes
+        .first()
+        .map_or(0, |s| u64::from(s.1) + sizes.len() as u64 - 1)
 }

@@ -32,11 +32,21 @@ pub fn bake_shadows(field: &HeightField, sun: Sun) -> ShadowMask {
     let toward: isize = if main > 0.0 { 1 } else { -1 };
     let shift = other / main.abs();
     let drop = tan_e * cell * (1.0 + shift * shift).sqrt();
-    let height = |line: usize, k: usize| if along_z { g.get(k as u32, line as u32) } else { g.get(line as u32, k as u32) };
+    let height = |line: usize, k: usize| {
+        if along_z {
+            g.get(k as u32, line as u32)
+        } else {
+            g.get(line as u32, k as u32)
+        }
+    };
     let mut prev = vec![f32::NEG_INFINITY; n_across];
     let mut cur = vec![0f32; n_across];
     // Start at the line nearest the sun.
-    let lines: Vec<usize> = if toward > 0 { (0..n_lines).rev().collect() } else { (0..n_lines).collect() };
+    let lines: Vec<usize> = if toward > 0 {
+        (0..n_lines).rev().collect()
+    } else {
+        (0..n_lines).collect()
+    };
     for (i, &line) in lines.iter().enumerate() {
         for (k, c) in cur.iter_mut().enumerate() {
             let h = height(line, k);
@@ -75,20 +85,40 @@ mod tests {
         // wall hides the samples less than 10 m west of it (at 10 m the ray just grazes the
         // ground), and none east of it.
         let (w, d) = (30u32, 5u32);
-        let q: Vec<u16> = (0..w * d).map(|i| if i % w == 10 { 10 } else { 0 }).collect();
+        let q: Vec<u16> = (0..w * d)
+            .map(|i| if i % w == 10 { 10 } else { 0 })
+            .collect();
         let field = HeightField::new(Grid::from_row_major_u16(w, d, &q, Quant::IDENTITY, 0), 1.0);
-        let m = bake_shadows(&field, Sun { azimuth_deg: 90.0, elevation_deg: 45.0 });
+        let m = bake_shadows(
+            &field,
+            Sun {
+                azimuth_deg: 90.0,
+                elevation_deg: 45.0,
+            },
+        );
         for c in 0..w {
             let shadowed = m.at(c, 2) == 0;
             assert_eq!(shadowed, (1..10).contains(&c), "col {c}");
         }
         // Sun in the west: the other side.
-        let m = bake_shadows(&field, Sun { azimuth_deg: 270.0, elevation_deg: 45.0 });
+        let m = bake_shadows(
+            &field,
+            Sun {
+                azimuth_deg: 270.0,
+                elevation_deg: 45.0,
+            },
+        );
         assert!(m.at(15, 2) == 0 && m.at(5, 2) == 255 && m.at(21, 2) == 255);
         // Sun from the north over a wall along row 2: rows south of it are shadowed.
         let q: Vec<u16> = (0..w * d).map(|i| if i / w == 1 { 3 } else { 0 }).collect();
         let field = HeightField::new(Grid::from_row_major_u16(w, d, &q, Quant::IDENTITY, 0), 1.0);
-        let m = bake_shadows(&field, Sun { azimuth_deg: 0.0, elevation_deg: 60.0 });
+        let m = bake_shadows(
+            &field,
+            Sun {
+                azimuth_deg: 0.0,
+                elevation_deg: 60.0,
+            },
+        );
         assert!(m.at(5, 2) == 0 && m.at(5, 0) == 255);
     }
 }

@@ -17,7 +17,10 @@ fn bilinear(g: &Grid, x: f64, z: f64) -> f64 {
     let (c, fx) = split(x, w);
     let (r, fz) = split(z, d);
     let h = |dc: u32, dr: u32| f64::from(g.get((c + dc).min(w - 1), (r + dr).min(d - 1)));
-    h(0, 0) * (1.0 - fx) * (1.0 - fz) + h(1, 0) * fx * (1.0 - fz) + h(0, 1) * (1.0 - fx) * fz + h(1, 1) * fx * fz
+    h(0, 0) * (1.0 - fx) * (1.0 - fz)
+        + h(1, 0) * fx * (1.0 - fz)
+        + h(0, 1) * (1.0 - fx) * fz
+        + h(1, 1) * fx * fz
 }
 
 /// Two-triangle surface of a grid (diagonal (c,r)-(c+1,r+1)) at `(x, z)` in its cell units.
@@ -45,9 +48,20 @@ fn split(x: f64, n: u32) -> (u32, f64) {
 /// Points inside cell `(c, r)` to test: a 9 x 9 lattice (edges, quarters and centre included)
 /// plus the diagonal's quarter points, where the bilinear excess peaks.
 fn points(c: u32, r: u32) -> impl Iterator<Item = (f64, f64)> {
-    let lattice = (0..9).flat_map(move |i| (0..9).map(move |j| (f64::from(i) / 8.0, f64::from(j) / 8.0)));
-    let extra = [(0.25, 0.25), (0.5, 0.5), (0.75, 0.75), (0.3, 0.2), (0.2, 0.3), (0.7, 0.6), (0.6, 0.7)];
-    lattice.chain(extra).map(move |(fx, fz)| (f64::from(c) + fx, f64::from(r) + fz))
+    let lattice =
+        (0..9).flat_map(move |i| (0..9).map(move |j| (f64::from(i) / 8.0, f64::from(j) / 8.0)));
+    let extra = [
+        (0.25, 0.25),
+        (0.5, 0.5),
+        (0.75, 0.75),
+        (0.3, 0.2),
+        (0.2, 0.3),
+        (0.7, 0.6),
+        (0.6, 0.7),
+    ];
+    lattice
+        .chain(extra)
+        .map(move |(fx, fz)| (f64::from(c) + fx, f64::from(r) + fz))
 }
 
 /// Largest amount by which any level falls below the field's bilinear (or triangle) surface.
@@ -86,7 +100,10 @@ fn check_mipmap(field: &HeightField) -> Result<(), String> {
     if w < 2 || d < 2 {
         return Ok(());
     }
-    let top = mip.levels().last().map_or((w - 1, d - 1), |t| (t.width(), t.depth()));
+    let top = mip
+        .levels()
+        .last()
+        .map_or((w - 1, d - 1), |t| (t.width(), t.depth()));
     if top != (1, 1) {
         return Err(format!("top level is {}x{}", top.0, top.1));
     }
@@ -96,10 +113,18 @@ fn check_mipmap(field: &HeightField) -> Result<(), String> {
     };
     for r in 0..d - 1 {
         for c in 0..w - 1 {
-            let corners = [g.get(c, r), g.get(c + 1, r), g.get(c, r + 1), g.get(c + 1, r + 1)];
+            let corners = [
+                g.get(c, r),
+                g.get(c + 1, r),
+                g.get(c, r + 1),
+                g.get(c + 1, r + 1),
+            ];
             let hi = corners.iter().copied().fold(f32::NEG_INFINITY, f32::max);
             if level0(c, r) != hi {
-                return Err(format!("level 0 cell ({c}, {r}) = {}, not the corner max {hi}", level0(c, r)));
+                return Err(format!(
+                    "level 0 cell ({c}, {r}) = {}, not the corner max {hi}",
+                    level0(c, r)
+                ));
             }
             for (k, level) in mip.levels().iter().enumerate() {
                 let m = k + 1;
@@ -109,7 +134,9 @@ fn check_mipmap(field: &HeightField) -> Result<(), String> {
                 }
                 let v = level.get(i, j);
                 if v < hi {
-                    return Err(format!("level {m} cell ({i}, {j}) = {v} < {hi} at field cell ({c}, {r})"));
+                    return Err(format!(
+                        "level {m} cell ({i}, {j}) = {v} < {hi} at field cell ({c}, {r})"
+                    ));
                 }
             }
         }
@@ -121,7 +148,10 @@ fn check_mipmap(field: &HeightField) -> Result<(), String> {
 fn make_field(w: u32, d: u32, heights: &[f32], as_u16: Option<Quant>, shift: u32) -> HeightField {
     let grid = match as_u16 {
         Some(quant) => {
-            let q: Vec<u16> = heights.iter().map(|&h| h.clamp(0.0, 65535.0) as u16).collect();
+            let q: Vec<u16> = heights
+                .iter()
+                .map(|&h| h.clamp(0.0, 65535.0) as u16)
+                .collect();
             Grid::from_row_major_u16(w, d, &q, quant, shift)
         }
         None => Grid::from_row_major_f32(w, d, heights, shift),
@@ -135,8 +165,14 @@ fn heights(n: usize) -> impl Strategy<Value = Vec<f32>> {
     prop_oneof![
         prop::collection::vec(-1000.0f32..1000.0, n),
         prop::collection::vec((0u16..60000).prop_map(f32::from), n),
-        prop::collection::vec(prop::bool::weighted(0.15).prop_map(|pit| if pit { 0.0 } else { 1000.0 }), n),
-        prop::collection::vec(prop::bool::weighted(0.05).prop_map(|spike| if spike { 50000.0 } else { 10.0 }), n),
+        prop::collection::vec(
+            prop::bool::weighted(0.15).prop_map(|pit| if pit { 0.0 } else { 1000.0 }),
+            n
+        ),
+        prop::collection::vec(
+            prop::bool::weighted(0.05).prop_map(|spike| if spike { 50000.0 } else { 10.0 }),
+            n
+        ),
         Just(vec![500.0; n]),
         prop::collection::vec((0u8..4).prop_map(|s| f32::from(s) * 3000.0), n),
     ]
@@ -147,7 +183,14 @@ fn field_strategy() -> impl Strategy<Value = HeightField> {
 }
 
 fn sized_field_strategy(sides: std::ops::Range<u32>) -> impl Strategy<Value = HeightField> {
-    (sides.clone(), sides, 0u32..4, prop::bool::ANY, 0.01f32..10.0, -100.0f32..100.0)
+    (
+        sides.clone(),
+        sides,
+        0u32..4,
+        prop::bool::ANY,
+        0.01f32..10.0,
+        -100.0f32..100.0,
+    )
         .prop_flat_map(|(w, d, shift, quantized, scale, offset)| {
             heights((w * d) as usize).prop_map(move |h| {
                 let quant = quantized.then_some(Quant { scale, offset });
@@ -192,10 +235,28 @@ proptest! {
 #[test]
 fn named_sizes_bound_too() {
     // Odd, not a power of two, 1 x N, N x 1, 2 x 2, 1 x 1, and a power of two plus one.
-    for &(w, d) in &[(1, 1), (2, 2), (1, 17), (17, 1), (3, 2), (1023, 5), (129, 129), (100, 37)] {
+    for &(w, d) in &[
+        (1, 1),
+        (2, 2),
+        (1, 17),
+        (17, 1),
+        (3, 2),
+        (1023, 5),
+        (129, 129),
+        (100, 37),
+    ] {
         let t = hc_gen::generate(hc_gen::Kind::Cliffs, w, d, 11);
         let h: Vec<f32> = t.decimetres.iter().map(|&v| f32::from(v)).collect();
-        let field = make_field(w, d, &h, Some(Quant { scale: 0.1, offset: 0.0 }), 3);
+        let field = make_field(
+            w,
+            d,
+            &h,
+            Some(Quant {
+                scale: 0.1,
+                offset: 0.0,
+            }),
+            3,
+        );
         let pyramid = build_max_pyramid(&field, &ProgressBar::hidden());
         assert!(worst_violation(&field, &pyramid) <= 0.0, "{w}x{d}");
         assert_eq!(check_mipmap(&field), Ok(()), "{w}x{d}");
@@ -208,7 +269,17 @@ fn named_sizes_bound_too() {
 fn plain_paper_pyramid_misses_the_bilinear_surface() {
     // 5 x 5 plateau at 10 with a pit of 0 at (1,1) and everything from (1,1) towards (2,2) low.
     let mut h = vec![10.0f32; 25];
-    for (c, r) in [(1, 1), (2, 1), (1, 2), (2, 2), (3, 1), (3, 2), (3, 3), (1, 3), (2, 3)] {
+    for (c, r) in [
+        (1, 1),
+        (2, 1),
+        (1, 2),
+        (2, 2),
+        (3, 1),
+        (3, 2),
+        (3, 3),
+        (1, 3),
+        (2, 3),
+    ] {
         h[r * 5 + c] = 0.0;
     }
     h[5 + 1] = 0.0;
@@ -224,7 +295,10 @@ fn plain_paper_pyramid_misses_the_bilinear_surface() {
         m
     });
     let plain_worst = worst_violation(&field, &MaxPyramid::new(vec![plain]));
-    assert!(plain_worst > 0.1, "expected the plain pyramid to dip below, worst {plain_worst}");
+    assert!(
+        plain_worst > 0.1,
+        "expected the plain pyramid to dip below, worst {plain_worst}"
+    );
     let lifted = build_max_pyramid(&field, &ProgressBar::hidden());
     assert!(worst_violation(&field, &lifted) <= 0.0);
 }

@@ -31,7 +31,11 @@ pub fn cast_dda<S: Sample>(
         }
         stats.tests += 1;
         let seg = g.in_cell(c, r, ta, tb);
-        let s = if ta >= recon.plane_beyond { hit_plane(h, &seg) } else { hit_cell(recon.kind, h, &seg) };
+        let s = if ta >= recon.plane_beyond {
+            hit_plane(h, &seg)
+        } else {
+            hit_cell(recon.kind, h, &seg)
+        };
         if let Some(s) = s {
             return Some(Hit { t: ta + s, c, r });
         }

@@ -58,7 +58,11 @@ pub fn cast_quadtree<S: Sample>(
             f32::INFINITY
         };
         let t_exit = t_x.min(t_z).min(t_end).max(t);
-        let node_max = if m == 0 { cell_max(&f.h, c as u32, r as u32) } else { f.mips[m - 1].get(nc as u32, nr as u32) };
+        let node_max = if m == 0 {
+            cell_max(&f.h, c as u32, r as u32)
+        } else {
+            f.mips[m - 1].get(nc as u32, nr as u32)
+        };
         let y_low = (g.o[1] + g.d[1] * t).min(g.o[1] + g.d[1] * t_exit);
         if y_low <= node_max {
             if m > 0 {
@@ -68,9 +72,17 @@ pub fn cast_quadtree<S: Sample>(
             stats.tests += 1;
             let (cu, ru) = (c as u32, r as u32);
             let (h, seg) = (f.h.cell_corners(cu, ru), g.in_cell(cu, ru, t, t_exit));
-            let s = if t >= recon.plane_beyond { hit_plane(h, &seg) } else { hit_cell(recon.kind, h, &seg) };
+            let s = if t >= recon.plane_beyond {
+                hit_plane(h, &seg)
+            } else {
+                hit_cell(recon.kind, h, &seg)
+            };
             if let Some(s) = s {
-                return Some(Hit { t: t + s, c: cu, r: ru });
+                return Some(Hit {
+                    t: t + s,
+                    c: cu,
+                    r: ru,
+                });
             }
         }
         if t_exit >= t_end {
@@ -81,11 +93,23 @@ pub fn cast_quadtree<S: Sample>(
         let span = (1i64 << m) - 1;
         let p = g.at(t_exit);
         if t_x <= t_z {
-            c = if step_x > 0 { (nc + 1) << m } else { (nc << m) - 1 };
-            r = (p[2].floor() as i64).clamp(nr << m, (nr << m) + span).min(cells_z - 1);
+            c = if step_x > 0 {
+                (nc + 1) << m
+            } else {
+                (nc << m) - 1
+            };
+            r = (p[2].floor() as i64)
+                .clamp(nr << m, (nr << m) + span)
+                .min(cells_z - 1);
         } else {
-            r = if step_z > 0 { (nr + 1) << m } else { (nr << m) - 1 };
-            c = (p[0].floor() as i64).clamp(nc << m, (nc << m) + span).min(cells_x - 1);
+            r = if step_z > 0 {
+                (nr + 1) << m
+            } else {
+                (nr << m) - 1
+            };
+            c = (p[0].floor() as i64)
+                .clamp(nc << m, (nc << m) + span)
+                .min(cells_x - 1);
         }
         t = t_exit;
         m = (m + 1).min(top);

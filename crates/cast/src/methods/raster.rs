@@ -24,12 +24,24 @@ pub fn start_of(v: f32) -> Option<f32> {
 
 /// `raster`: DDA from `t_start`.
 #[inline]
-pub fn cast_raster<S: Sample>(f: &CastField<'_, S>, recon: impl Into<Recon>, g: &GridRay<f32>, dist: f32, stats: &mut RayStats) -> Option<Hit> {
+pub fn cast_raster<S: Sample>(
+    f: &CastField<'_, S>,
+    recon: impl Into<Recon>,
+    g: &GridRay<f32>,
+    dist: f32,
+    stats: &mut RayStats,
+) -> Option<Hit> {
     cast_dda(f, recon, g, start_of(dist)?, stats)
 }
 
 /// `hybrid`: max-mipmap traversal from `t_start`.
 #[inline]
-pub fn cast_hybrid<S: Sample>(f: &CastField<'_, S>, recon: impl Into<Recon>, g: &GridRay<f32>, dist: f32, stats: &mut RayStats) -> Option<Hit> {
+pub fn cast_hybrid<S: Sample>(
+    f: &CastField<'_, S>,
+    recon: impl Into<Recon>,
+    g: &GridRay<f32>,
+    dist: f32,
+    stats: &mut RayStats,
+) -> Option<Hit> {
     cast_quadtree(f, recon, g, start_of(dist)?, stats)
 }

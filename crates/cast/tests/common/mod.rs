@@ -4,8 +4,8 @@
 
 use glam::DVec3;
 use hc_cast::{
-    AnyField, BoundLevel, Camera, DistanceBuffer, GridRay, RayStats, SurfaceKind, cast_reference, fill_cpu, naive, quadtree,
-    raster, with_field,
+    AnyField, BoundLevel, Camera, DistanceBuffer, GridRay, RayStats, SurfaceKind, cast_reference,
+    fill_cpu, naive, quadtree, raster, with_field,
 };
 use hc_field::{CellMipmap, Grid, HeightField, Quant};
 
@@ -22,12 +22,19 @@ pub struct Terrain {
 
 pub fn terrain(kind: hc_gen::Kind, w: u32, d: u32, seed: u64, shift: u32) -> Terrain {
     let t = hc_gen::generate(kind, w, d, seed);
-    let quant = Quant { scale: hc_gen::Z_SCALE as f32, offset: 0.0 };
+    let quant = Quant {
+        scale: hc_gen::Z_SCALE as f32,
+        offset: 0.0,
+    };
     let grid = Grid::from_row_major_u16(w, d, &t.decimetres, quant, shift);
     let field = HeightField::new(grid, hc_gen::CELL_METRES);
     let mipmap = hc_prep::build_cell_mipmap(&field, &indicatif::ProgressBar::hidden());
     let pyramid = hc_prep::build_max_pyramid(&field, &indicatif::ProgressBar::hidden());
-    Terrain { field, mipmap, pyramid }
+    Terrain {
+        field,
+        mipmap,
+        pyramid,
+    }
 }
 
 /// `true` when a fast method's result counts as equal to the reference's.
@@ -53,9 +60,19 @@ pub fn ambiguous<S: hc_field::Sample>(
     got: Option<f64>,
 ) -> bool {
     let scale = AMBIGUITY_REL * (ray.o.length() + got.unwrap_or(0.0) + f64::from(f.cell) * 100.0);
-    let axes = [DVec3::X, DVec3::Y, DVec3::Z, -DVec3::X, -DVec3::Y, -DVec3::Z];
+    let axes = [
+        DVec3::X,
+        DVec3::Y,
+        DVec3::Z,
+        -DVec3::X,
+        -DVec3::Y,
+        -DVec3::Z,
+    ];
     axes.iter().any(|&a| {
-        let moved = hc_cast::RayD { o: ray.o + a * scale, d: ray.d };
+        let moved = hc_cast::RayD {
+            o: ray.o + a * scale,
+            d: ray.d,
+        };
         same(cast_reference(f, kind, &moved), got)
     })
 }
@@ -70,7 +87,13 @@ pub struct Seen {
 
 /// Compares every exact method with `reference` on every pixel; returns what it saw or the
 /// first disagreement.
-pub fn compare(t: &Terrain, cam: &Camera, kind: SurfaceKind, level: usize, seen: &mut Seen) -> Result<(), String> {
+pub fn compare(
+    t: &Terrain,
+    cam: &Camera,
+    kind: SurfaceKind,
+    level: usize,
+    seen: &mut Seen,
+) -> Result<(), String> {
     let any = AnyField::new(&t.field, &t.mipmap);
     // The cpu distance source at `level` (or none when the field is too small for it).
     let mut dist = DistanceBuffer::new(cam.width, cam.height);
@@ -124,7 +147,11 @@ pub fn compare(t: &Terrain, cam: &Camera, kind: SurfaceKind, level: usize, seen:
 pub fn from_field(field: HeightField) -> Terrain {
     let mipmap = hc_prep::build_cell_mipmap(&field, &indicatif::ProgressBar::hidden());
     let pyramid = hc_prep::build_max_pyramid(&field, &indicatif::ProgressBar::hidden());
-    Terrain { field, mipmap, pyramid }
+    Terrain {
+        field,
+        mipmap,
+        pyramid,
+    }
 }
 
 /// A terrain from row-major heights (f32 storage).

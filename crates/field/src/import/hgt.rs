@@ -40,7 +40,11 @@ pub(crate) fn decode(path: &Path) -> Result<Decoded> {
         .collect();
     let arc = if side == 1201 { 3.0 } else { 1.0 } / 3600.0;
     let spacing = match latitude_from_name(path) {
-        Some(lat) => Spacing::Degrees { dx_deg: arc, dz_deg: arc, lat_deg: lat + 0.5 },
+        Some(lat) => Spacing::Degrees {
+            dx_deg: arc,
+            dz_deg: arc,
+            lat_deg: lat + 0.5,
+        },
         None => Spacing::Unknown,
     };
     Ok(Decoded {
@@ -49,7 +53,10 @@ pub(crate) fn decode(path: &Path) -> Result<Decoded> {
         values: Values::Int { q, base: -32768 },
         nodata: any_void.then_some(nodata),
         spacing,
-        source: format!("SRTM hgt {side}x{side} (big-endian i16, {} arc-second)", if side == 1201 { 3 } else { 1 }),
+        source: format!(
+            "SRTM hgt {side}x{side} (big-endian i16, {} arc-second)",
+            if side == 1201 { 3 } else { 1 }
+        ),
     })
 }
 

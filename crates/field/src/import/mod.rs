@@ -108,19 +108,36 @@ pub(crate) enum Spacing {
     /// Projected, in metres along x (columns) and z (rows).
     Metres { dx: f64, dz: f64 },
     /// Geographic: spacing in degrees along x (longitude) and z (latitude) at a latitude.
-    Degrees { dx_deg: f64, dz_deg: f64, lat_deg: f64 },
+    Degrees {
+        dx_deg: f64,
+        dz_deg: f64,
+        lat_deg: f64,
+    },
 }
 
 /// Refuses dimensions that are zero or whose byte count would overflow.
-pub(crate) fn check_dims(path: &Path, width: u64, depth: u64, bytes_per_sample: u64) -> Result<(u32, u32)> {
-    let bad = |why| FieldError::BadDimensions { path: path.to_path_buf(), width, depth, why };
+pub(crate) fn check_dims(
+    path: &Path,
+    width: u64,
+    depth: u64,
+    bytes_per_sample: u64,
+) -> Result<(u32, u32)> {
+    let bad = |why| FieldError::BadDimensions {
+        path: path.to_path_buf(),
+        width,
+        depth,
+        why,
+    };
     if width == 0 || depth == 0 {
         return Err(bad("zero width or depth"));
     }
     if width > u64::from(u32::MAX / 2) || depth > u64::from(u32::MAX / 2) {
         return Err(bad("a side exceeds 2^31 samples"));
     }
-    match width.checked_mul(depth).and_then(|n| n.checked_mul(bytes_per_sample)) {
+    match width
+        .checked_mul(depth)
+        .and_then(|n| n.checked_mul(bytes_per_sample))
+    {
         Some(n) if n <= isize::MAX as u64 / 4 => Ok((width as u32, depth as u32)),
         _ => Err(bad("width x depth overflows the address space")),
     }
@@ -143,14 +160,23 @@ pub(crate) fn at(i: usize, width: u32) -> String {
 /// ```
 pub fn import_heights(path: &Path, opts: &ImportOptions) -> Result<(HeightField, ImportReport)> {
     if !(opts.z_scale.is_finite() && opts.z_scale > 0.0) {
-        return Err(FieldError::unsupported(path, format!("--z-scale must be positive, got {}", opts.z_scale)));
+        return Err(FieldError::unsupported(
+            path,
+            format!("--z-scale must be positive, got {}", opts.z_scale),
+        ));
     }
     if let Some(c) = opts.cell
         && !(c.is_finite() && c > 0.0)
     {
-        return Err(FieldError::unsupported(path, format!("--cell must be positive, got {c}")));
+        return Err(FieldError::unsupported(
+            path,
+            format!("--cell must be positive, got {c}"),
+        ));
     }
-    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
     let decoded = match (&opts.raw, ext.as_deref()) {
         (Some(spec), _) => raw::decode(path, spec)?,
         (None, Some("png")) => png16::decode(path)?,
@@ -174,7 +200,11 @@ pub fn import_heights(path: &Path, opts: &ImportOptions) -> Result<(HeightField,
 }
 
 /// The steps common to every format.
-fn finish(path: &Path, mut d: Decoded, opts: &ImportOptions) -> Result<(HeightField, ImportReport)> {
+fn finish(
+    path: &Path,
+    mut d: Decoded,
+    opts: &ImportOptions,
+) -> Result<(HeightField, ImportReport)> {
     let source_size = (d.width, d.depth);
     // NaN and infinities: infinities are never heights; NaN only when declared no-data.
     if let Values::Float(v) = &d.values {
@@ -246,16 +276,29 @@ fn finish(path: &Path, mut d: Decoded, opts: &ImportOptions) -> Result<(HeightFi
         (None, Spacing::Unknown) => (1.0, "not in the file: 1 unit (give --cell)".to_string()),
         (None, spacing) => {
             let (dx, dz, origin) = match spacing {
-                Spacing::Degrees { dx_deg, dz_deg, lat_deg } => {
+                Spacing::Degrees {
+                    dx_deg,
+                    dz_deg,
+                    lat_deg,
+                } => {
                     let (mx, mz) = resample::metres_per_degree(lat_deg);
                     let (dx, dz) = (dx_deg * mx, dz_deg * mz);
-                    (dx, dz, format!("geographic grid at latitude {lat_deg:.3}: {dx:.2} m east-west x {dz:.2} m north-south"))
+                    (
+                        dx,
+                        dz,
+                        format!(
+                            "geographic grid at latitude {lat_deg:.3}: {dx:.2} m east-west x {dz:.2} m north-south"
+                        ),
+                    )
                 }
                 Spacing::Metres { dx, dz } => (dx, dz, format!("from the file: {dx} x {dz}")),
                 Spacing::Unknown => (1.0, 1.0, String::new()),
             };
             if !(dx > 0.0 && dz > 0.0 && dx.is_finite() && dz.is_finite()) {
-                return Err(FieldError::malformed(path, format!("cell size {dx} x {dz} is not positive")));
+                return Err(FieldError::malformed(
+                    path,
+                    format!("cell size {dx} x {dz} is not positive"),
+                ));
             }
             if (dx / dz - 1.0).abs() < 0.005 {
                 ((dx + dz) / 2.0, origin)
@@ -275,7 +318,10 @@ fn finish(path: &Path, mut d: Decoded, opts: &ImportOptions) -> Result<(HeightFi
         }
     };
     if !(cell.is_finite() && cell > 0.0) {
-        return Err(FieldError::malformed(path, format!("cell size {cell} is not positive")));
+        return Err(FieldError::malformed(
+            path,
+            format!("cell size {cell} is not positive"),
+        ));
     }
 
     // Storage: 16 bits when the values are integers in a 16-bit range, f32 otherwise.
@@ -289,13 +335,22 @@ fn finish(path: &Path, mut d: Decoded, opts: &ImportOptions) -> Result<(HeightFi
     let (grid, storage) = match d.values {
         Values::Int { mut q, base } => {
             let lo = q.iter().copied().min().unwrap_or(0);
-            let quant = Quant { scale: z as f32, offset: ((f64::from(base) + f64::from(lo)) * z) as f32 };
+            let quant = Quant {
+                scale: z as f32,
+                offset: ((f64::from(base) + f64::from(lo)) * z) as f32,
+            };
             if lo > 0 {
                 q.iter_mut().for_each(|x| *x -= lo);
             }
             let g = Grid::from_row_major_vec(w, dd, q, quant, opts.tile_shift);
             let exact = if z == 1.0 { ", exact" } else { "" };
-            (g, format!("u16 (2 bytes/sample), height = {} + {} * q{exact}", quant.offset, quant.scale))
+            (
+                g,
+                format!(
+                    "u16 (2 bytes/sample), height = {} + {} * q{exact}",
+                    quant.offset, quant.scale
+                ),
+            )
         }
         Values::Float(mut v) => {
             if z != 1.0 {

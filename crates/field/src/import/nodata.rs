@@ -57,7 +57,9 @@ fn neighbours(i: usize, w: usize, d: usize) -> impl Iterator<Item = usize> {
     let (c, r) = ((i % w) as isize, (i / w) as isize);
     (-1isize..=1)
         .flat_map(move |dr| (-1isize..=1).map(move |dc| (c + dc, r + dr)))
-        .filter(move |&(x, z)| (x, z) != (c, r) && x >= 0 && z >= 0 && (x as usize) < w && (z as usize) < d)
+        .filter(move |&(x, z)| {
+            (x, z) != (c, r) && x >= 0 && z >= 0 && (x as usize) < w && (z as usize) < d
+        })
         .map(move |(x, z)| z as usize * w + x as usize)
 }
 
@@ -83,7 +85,9 @@ mod tests {
         mask[0] = false;
         let mut v = Values::Int { q, base: 0 };
         fill(w, d, &mut v, &mask);
-        let Values::Int { q, .. } = v else { unreachable!() };
+        let Values::Int { q, .. } = v else {
+            unreachable!()
+        };
         assert!(q.iter().all(|&x| x == 100));
     }
 }

@@ -36,7 +36,10 @@ pub(crate) fn decode(path: &Path) -> Result<Decoded> {
         other => {
             return Err(FieldError::unsupported(
                 path,
-                format!("greyscale PNG of {} bits; heights need 8 or 16 bits", other as u8),
+                format!(
+                    "greyscale PNG of {} bits; heights need 8 or 16 bits",
+                    other as u8
+                ),
             ));
         }
     };
@@ -45,7 +48,11 @@ pub(crate) fn decode(path: &Path) -> Result<Decoded> {
     while let Some(row) = reader.next_row().map_err(|e| decode_err(path, e))? {
         let data = row.data();
         if bits == 16 {
-            q.extend(data.chunks_exact(2).take(width as usize).map(|b| u16::from_be_bytes([b[0], b[1]])));
+            q.extend(
+                data.chunks_exact(2)
+                    .take(width as usize)
+                    .map(|b| u16::from_be_bytes([b[0], b[1]])),
+            );
         } else {
             q.extend(data.iter().take(width as usize).map(|&b| u16::from(b)));
         }
@@ -69,11 +76,20 @@ pub(crate) fn decode(path: &Path) -> Result<Decoded> {
 fn decode_err(path: &Path, e: png::DecodingError) -> FieldError {
     match e {
         png::DecodingError::IoError(io) if io.kind() == std::io::ErrorKind::UnexpectedEof => {
-            FieldError::Truncated { path: p(path), detail: "PNG data ends early".into() }
+            FieldError::Truncated {
+                path: p(path),
+                detail: "PNG data ends early".into(),
+            }
         }
         png::DecodingError::Format(f) if f.to_string().to_lowercase().contains("signature") => {
-            FieldError::BadMagic { path: p(path), format: "PNG" }
+            FieldError::BadMagic {
+                path: p(path),
+                format: "PNG",
+            }
         }
-        other => FieldError::Decode { path: p(path), detail: other.to_string() },
+        other => FieldError::Decode {
+            path: p(path),
+            detail: other.to_string(),
+        },
     }
 }

@@ -42,7 +42,11 @@ pub struct RawSpec {
 impl FromStr for RawSpec {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        let usage = || format!("bad --raw '{s}': expected WIDTHxHEIGHT:f32|u16|i16[:HEADER_BYTES], e.g. 1024x1024:f32");
+        let usage = || {
+            format!(
+                "bad --raw '{s}': expected WIDTHxHEIGHT:f32|u16|i16[:HEADER_BYTES], e.g. 1024x1024:f32"
+            )
+        };
         let mut parts = s.split(':');
         let dims = parts.next().ok_or_else(usage)?;
         let (w, h) = dims.split_once(['x', 'X']).ok_or_else(usage)?;
@@ -61,7 +65,12 @@ impl FromStr for RawSpec {
         if parts.next().is_some() {
             return Err(usage());
         }
-        Ok(RawSpec { width, depth, ty, header })
+        Ok(RawSpec {
+            width,
+            depth,
+            ty,
+            header,
+        })
     }
 }
 
@@ -80,7 +89,10 @@ pub(crate) fn decode(path: &Path, spec: &RawSpec) -> Result<Decoded> {
             spec.header
         );
         return Err(if meta.len() < expected {
-            FieldError::Truncated { path: p(path), detail }
+            FieldError::Truncated {
+                path: p(path),
+                detail,
+            }
         } else {
             FieldError::malformed(path, format!("size mismatch: {detail}"))
         });
@@ -129,11 +141,21 @@ mod tests {
     fn parses_specs() {
         assert_eq!(
             "1024x512:f32".parse::<RawSpec>(),
-            Ok(RawSpec { width: 1024, depth: 512, ty: RawType::F32, header: 0 })
+            Ok(RawSpec {
+                width: 1024,
+                depth: 512,
+                ty: RawType::F32,
+                header: 0
+            })
         );
         assert_eq!(
             "3X4:i16:128".parse::<RawSpec>(),
-            Ok(RawSpec { width: 3, depth: 4, ty: RawType::I16, header: 128 })
+            Ok(RawSpec {
+                width: 3,
+                depth: 4,
+                ty: RawType::I16,
+                header: 128
+            })
         );
         for bad in ["", "12", "12x:f32", "2x2:f64", "2x2:u16:x", "2x2:u16:1:2"] {
             assert!(bad.parse::<RawSpec>().is_err(), "{bad}");

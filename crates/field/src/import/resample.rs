@@ -7,13 +7,20 @@ use super::Values;
 pub(crate) fn metres_per_degree(lat_deg: f64) -> (f64, f64) {
     let phi = lat_deg.to_radians();
     let lon = 111_412.84 * phi.cos() - 93.5 * (3.0 * phi).cos() + 0.118 * (5.0 * phi).cos();
-    let lat = 111_132.92 - 559.82 * (2.0 * phi).cos() + 1.175 * (4.0 * phi).cos() - 0.0023 * (6.0 * phi).cos();
+    let lat = 111_132.92 - 559.82 * (2.0 * phi).cos() + 1.175 * (4.0 * phi).cos()
+        - 0.0023 * (6.0 * phi).cos();
     (lon, lat)
 }
 
 /// Resamples a grid with spacing `dx` (columns) by `dz` (rows) to square cells of the finer
 /// spacing, interpolating linearly along the coarser axis. Returns `(cell, values, W, D)`.
-pub(crate) fn to_square(width: u32, depth: u32, values: &Values, dx: f64, dz: f64) -> (f64, Vec<f32>, u32, u32) {
+pub(crate) fn to_square(
+    width: u32,
+    depth: u32,
+    values: &Values,
+    dx: f64,
+    dz: f64,
+) -> (f64, Vec<f32>, u32, u32) {
     let get = |c: usize, r: usize| -> f64 {
         let i = r * width as usize + c;
         match values {
@@ -66,6 +73,9 @@ mod tests {
         let v = Values::Float(vec![0.0, 10.0, 20.0, 30.0, 40.0, 50.0]); // 2 columns x 3 rows
         let (cell, out, w, d) = to_square(2, 3, &v, 1.0, 2.0);
         assert_eq!((cell, w, d), (1.0, 2, 5));
-        assert_eq!(out, vec![0.0, 10.0, 10.0, 20.0, 20.0, 30.0, 30.0, 40.0, 40.0, 50.0]);
+        assert_eq!(
+            out,
+            vec![0.0, 10.0, 10.0, 20.0, 20.0, 30.0, 30.0, 40.0, 40.0, 50.0]
+        );
     }
 }

@@ -17,7 +17,9 @@ const MODEL_TIEPOINT: u16 = 33922;
 
 pub(crate) fn decode(path: &Path) -> Result<Decoded> {
     let file = File::open(path).map_err(|e| FieldError::io(path, "cannot open", e))?;
-    let mut dec = Decoder::new(BufReader::new(file)).map_err(|e| tiff_err(path, e))?.with_limits(Limits::unlimited());
+    let mut dec = Decoder::new(BufReader::new(file))
+        .map_err(|e| tiff_err(path, e))?
+        .with_limits(Limits::unlimited());
     let (w, d) = dec.dimensions().map_err(|e| tiff_err(path, e))?;
     let color = dec.colortype().map_err(|e| tiff_err(path, e))?;
     match color {
@@ -25,12 +27,17 @@ pub(crate) fn decode(path: &Path) -> Result<Decoded> {
         other => {
             return Err(FieldError::unsupported(
                 path,
-                format!("TIFF samples are {other:?}; heights need one channel of u8, u16, i16 or f32"),
+                format!(
+                    "TIFF samples are {other:?}; heights need one channel of u8, u16, i16 or f32"
+                ),
             ));
         }
     }
     let (width, depth) = check_dims(path, u64::from(w), u64::from(d), 4)?;
-    let nodata: Option<f64> = match dec.find_tag(Tag::Unknown(GDAL_NODATA)).map_err(|e| tiff_err(path, e))? {
+    let nodata: Option<f64> = match dec
+        .find_tag(Tag::Unknown(GDAL_NODATA))
+        .map_err(|e| tiff_err(path, e))?
+    {
         Some(v) => {
             let s = v.into_string().map_err(|e| tiff_err(path, e))?;
             let s = s.trim_matches(char::from(0)).trim();
@@ -65,19 +72,39 @@ pub(crate) fn decode(path: &Path) -> Result<Decoded> {
     };
     let (values, ty) = match image {
         DecodingResult::U8(v) => {
-            v.iter().enumerate().for_each(|(i, &x)| mark(i, f64::from(x)));
-            (Values::Int { q: v.into_iter().map(u16::from).collect(), base: 0 }, "u8")
+            v.iter()
+                .enumerate()
+                .for_each(|(i, &x)| mark(i, f64::from(x)));
+            (
+                Values::Int {
+                    q: v.into_iter().map(u16::from).collect(),
+                    base: 0,
+                },
+                "u8",
+            )
         }
         DecodingResult::U16(v) => {
-            v.iter().enumerate().for_each(|(i, &x)| mark(i, f64::from(x)));
+            v.iter()
+                .enumerate()
+                .for_each(|(i, &x)| mark(i, f64::from(x)));
             (Values::Int { q: v, base: 0 }, "u16")
         }
         DecodingResult::I16(v) => {
-            v.iter().enumerate().for_each(|(i, &x)| mark(i, f64::from(x)));
-            (Values::Int { q: v.into_iter().map(|x| (x as u16) ^ 0x8000).collect(), base: -32768 }, "i16")
+            v.iter()
+                .enumerate()
+                .for_each(|(i, &x)| mark(i, f64::from(x)));
+            (
+                Values::Int {
+                    q: v.into_iter().map(|x| (x as u16) ^ 0x8000).collect(),
+                    base: -32768,
+                },
+                "i16",
+            )
         }
         DecodingResult::F32(v) => {
-            v.iter().enumerate().for_each(|(i, &x)| mark(i, f64::from(x)));
+            v.iter()
+                .enumerate()
+                .for_each(|(i, &x)| mark(i, f64::from(x)));
             (Values::Float(v), "f32")
         }
         _ => {
@@ -92,7 +119,10 @@ pub(crate) fn decode(path: &Path) -> Result<Decoded> {
         Values::Float(v) => v.len(),
     };
     if got != n {
-        return Err(FieldError::Truncated { path: p(path), detail: format!("{got} of {n} samples decoded") });
+        return Err(FieldError::Truncated {
+            path: p(path),
+            detail: format!("{got} of {n} samples decoded"),
+        });
     }
     let spacing = match scale.as_deref() {
         Some([sx, sy, ..]) if *sx > 0.0 && *sy > 0.0 => {
@@ -101,7 +131,11 @@ pub(crate) fn decode(path: &Path) -> Result<Decoded> {
                 _ => (f64::NAN, f64::NAN),
             };
             if *sx < 0.1 && tx.abs() <= 360.0 && ty.abs() <= 90.0 {
-                Spacing::Degrees { dx_deg: *sx, dz_deg: *sy, lat_deg: ty - sy * f64::from(depth) / 2.0 }
+                Spacing::Degrees {
+                    dx_deg: *sx,
+                    dz_deg: *sy,
+                    lat_deg: ty - sy * f64::from(depth) / 2.0,
+                }
             } else {
                 Spacing::Metres { dx: *sx, dz: *sy }
             }
@@ -114,18 +148,34 @@ pub(crate) fn decode(path: &Path) -> Result<Decoded> {
         values,
         nodata: any.then_some(mask),
         spacing,
-        source: format!("TIFF, one {ty} channel{}", if nodata.is_some() { ", GDAL no-data tag" } else { "" }),
+        source: format!(
+            "TIFF, one {ty} channel{}",
+            if nodata.is_some() {
+                ", GDAL no-data tag"
+            } else {
+                ""
+            }
+        ),
     })
 }
 
 fn tiff_err(path: &Path, e: tiff::TiffError) -> FieldError {
     match e {
         tiff::TiffError::IoError(io) if io.kind() == std::io::ErrorKind::UnexpectedEof => {
-            FieldError::Truncated { path: p(path), detail: "TIFF data ends early".into() }
+            FieldError::Truncated {
+                path: p(path),
+                detail: "TIFF data ends early".into(),
+            }
         }
         tiff::TiffError::FormatError(tiff::TiffFormatError::TiffSignatureNotFound) => {
-            FieldError::BadMagic { path: p(path), format: "TIFF" }
+            FieldError::BadMagic {
+                path: p(path),
+                format: "TIFF",
+            }
         }
-        other => FieldError::Decode { path: p(path), detail: other.to_string() },
+        other => FieldError::Decode {
+            path: p(path),
+            detail: other.to_string(),
+        },
     }
 }

@@ -7,8 +7,9 @@ use std::sync::Arc;
 use memmap2::Mmap;
 
 use super::format::{
-    FIXED_HEADER, MAGIC, MAX_SECTIONS, PackHeader, SAMPLE_F32, SAMPLE_RGBA8, SAMPLE_U8, SAMPLE_U16, SECTION_ALIGN,
-    SECTION_ENTRY, SOURCE_BYTES, SectionEntry, SectionKind, VERSION, f32_at, f64_at, u32_at,
+    FIXED_HEADER, MAGIC, MAX_SECTIONS, PackHeader, SAMPLE_F32, SAMPLE_RGBA8, SAMPLE_U8, SAMPLE_U16,
+    SECTION_ALIGN, SECTION_ENTRY, SOURCE_BYTES, SectionEntry, SectionKind, VERSION, f32_at, f64_at,
+    u32_at,
 };
 use crate::error::{FieldError, Result};
 use crate::field::HeightField;
@@ -19,7 +20,9 @@ use crate::shadow::{ShadowMask, Sun};
 use crate::texture::{MipLevel, Texture};
 
 #[cfg(not(target_endian = "little"))]
-compile_error!("pack sections are mapped as little-endian samples; big-endian hosts are not supported");
+compile_error!(
+    "pack sections are mapped as little-endian samples; big-endian hosts are not supported"
+);
 
 /// An open pack: the header parsed and checked, every section mapped but not read.
 pub struct Pack {
@@ -36,7 +39,10 @@ pub struct Pack {
 
 impl std::fmt::Debug for Pack {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Pack").field("path", &self.path).field("header", &self.header).finish()
+        f.debug_struct("Pack")
+            .field("path", &self.path)
+            .field("header", &self.header)
+            .finish()
     }
 }
 
@@ -46,8 +52,14 @@ impl Pack {
     /// data are checked by [`Pack::verify`].
     pub fn open(path: &Path) -> Result<Pack> {
         let file = File::open(path).map_err(|e| FieldError::io(path, "cannot open", e))?;
-        let file_len = file.metadata().map_err(|e| FieldError::io(path, "cannot open", e))?.len();
-        let trunc = |detail: String| FieldError::Truncated { path: path.to_path_buf(), detail };
+        let file_len = file
+            .metadata()
+            .map_err(|e| FieldError::io(path, "cannot open", e))?
+            .len();
+        let trunc = |detail: String| FieldError::Truncated {
+            path: path.to_path_buf(),
+            detail,
+        };
         if file_len < 8 {
             return Err(trunc(format!("{file_len} bytes, shorter than the magic")));
         }
@@ -57,38 +69,65 @@ impl Pack {
         let map = unsafe { Mmap::map(&file) }.map_err(|e| FieldError::io(path, "cannot map", e))?;
         let map = Arc::new(map);
         if map[0..8] != MAGIC {
-            return Err(FieldError::BadMagic { path: path.to_path_buf(), format: "heightcast pack" });
+            return Err(FieldError::BadMagic {
+                path: path.to_path_buf(),
+                format: "heightcast pack",
+            });
         }
         if file_len < FIXED_HEADER as u64 {
-            return Err(trunc(format!("{file_len} bytes, shorter than the {FIXED_HEADER}-byte header")));
+            return Err(trunc(format!(
+                "{file_len} bytes, shorter than the {FIXED_HEADER}-byte header"
+            )));
         }
         let version = u32_at(&map, 8);
         if version != VERSION {
-            return Err(FieldError::UnsupportedVersion { path: path.to_path_buf(), found: version, supported: VERSION });
+            return Err(FieldError::UnsupportedVersion {
+                path: path.to_path_buf(),
+                found: version,
+                supported: VERSION,
+            });
         }
         let header_len = u32_at(&map, 12) as usize;
         let count = u32_at(&map, 20);
         if count > MAX_SECTIONS || header_len != FIXED_HEADER + SECTION_ENTRY * count as usize {
-            return Err(FieldError::malformed(path, format!("header length {header_len} does not fit {count} sections")));
+            return Err(FieldError::malformed(
+                path,
+                format!("header length {header_len} does not fit {count} sections"),
+            ));
         }
         if (header_len as u64) > file_len {
-            return Err(trunc(format!("{file_len} bytes, shorter than the {header_len}-byte header")));
+            return Err(trunc(format!(
+                "{file_len} bytes, shorter than the {header_len}-byte header"
+            )));
         }
         let mut head = map[..header_len].to_vec();
         let crc_stored = u32_at(&head, 16);
         head[16..20].fill(0);
         let crc = crc32fast::hash(&head);
         if crc != crc_stored {
-            return Err(FieldError::Checksum { path: path.to_path_buf(), section: "header".into(), found: crc, expected: crc_stored });
+            return Err(FieldError::Checksum {
+                path: path.to_path_buf(),
+                section: "header".into(),
+                found: crc,
+                expected: crc_stored,
+            });
         }
         let width = u32_at(&head, 24);
         let depth = u32_at(&head, 28);
         let cell = f64_at(&head, 32);
         if width == 0 || depth == 0 || u64::from(width) * u64::from(depth) > (1u64 << 40) {
-            return Err(FieldError::BadDimensions { path: path.to_path_buf(), width: width.into(), depth: depth.into(), why: "not a usable field size" });
+            return Err(FieldError::BadDimensions {
+                path: path.to_path_buf(),
+                width: width.into(),
+                depth: depth.into(),
+                why: "not a usable field size",
+            });
         }
         if !(cell.is_finite() && cell > 0.0) {
-            return Err(FieldError::malformed(path, format!("cell size {cell} is not positive")));
+            return Err(FieldError::malformed(
+                path,
+                format!("cell size {cell} is not positive"),
+            ));
         }
         let src = &head[48..48 + SOURCE_BYTES];
         let src_end = src.iter().position(|&b| b == 0).unwrap_or(SOURCE_BYTES);
@@ -103,14 +142,30 @@ impl Pack {
                 Err(_) => unknown_sections += 1,
             }
         }
-        let header = PackHeader { version, width, depth, cell, h_min: f32_at(&head, 40), h_max: f32_at(&head, 44), source, sections };
+        let header = PackHeader {
+            version,
+            width,
+            depth,
+            cell,
+            h_min: f32_at(&head, 40),
+            h_max: f32_at(&head, 44),
+            source,
+            sections,
+        };
 
         for e in &header.sections {
-            let bad = |why: String| FieldError::malformed(path, format!("section {}: {why}", e.label()));
+            let bad =
+                |why: String| FieldError::malformed(path, format!("section {}: {why}", e.label()));
             if e.offset % SECTION_ALIGN != 0 {
-                return Err(bad(format!("offset {} is not {SECTION_ALIGN}-aligned", e.offset)));
+                return Err(bad(format!(
+                    "offset {} is not {SECTION_ALIGN}-aligned",
+                    e.offset
+                )));
             }
-            if e.offset.checked_add(e.length).is_none_or(|end| end > file_len) {
+            if e.offset
+                .checked_add(e.length)
+                .is_none_or(|end| end > file_len)
+            {
                 return Err(trunc(format!(
                     "section {} needs bytes {}..{} but the file has {file_len}",
                     e.label(),
@@ -127,17 +182,26 @@ impl Pack {
                         return Err(bad(format!("tile shift {} is out of range", e.tile_shift)));
                     }
                     let per = if e.sample == SAMPLE_U16 { 2 } else { 4 };
-                    TileLayout::new(e.width, e.depth, e.tile_shift.into()).storage_len() as u64 * per
+                    TileLayout::new(e.width, e.depth, e.tile_shift.into()).storage_len() as u64
+                        * per
                 }
                 SAMPLE_RGBA8 => 4 * u64::from(e.width) * u64::from(e.depth),
                 SAMPLE_U8 => u64::from(e.width) * u64::from(e.depth),
                 s => return Err(bad(format!("unknown sample encoding {s}"))),
             };
             if e.length != expected {
-                return Err(bad(format!("{} bytes, its size needs {expected}", e.length)));
+                return Err(bad(format!(
+                    "{} bytes, its size needs {expected}",
+                    e.length
+                )));
             }
-            if e.sample == SAMPLE_U16 && !(e.quant_scale.is_finite() && e.quant_scale > 0.0 && e.quant_offset.is_finite()) {
-                return Err(bad(format!("bad quantization {} / {}", e.quant_scale, e.quant_offset)));
+            if e.sample == SAMPLE_U16
+                && !(e.quant_scale.is_finite() && e.quant_scale > 0.0 && e.quant_offset.is_finite())
+            {
+                return Err(bad(format!(
+                    "bad quantization {} / {}",
+                    e.quant_scale, e.quant_offset
+                )));
             }
             if (e.kind == SectionKind::Texture) != (e.sample == SAMPLE_RGBA8)
                 || (e.kind == SectionKind::ShadowMask) != (e.sample == SAMPLE_U8)
@@ -147,11 +211,26 @@ impl Pack {
         }
 
         let grid_of = |e: &SectionEntry| -> Grid {
-            let kind = if e.sample == SAMPLE_U16 { SampleKind::U16 } else { SampleKind::F32 };
+            let kind = if e.sample == SAMPLE_U16 {
+                SampleKind::U16
+            } else {
+                SampleKind::F32
+            };
             let layout = TileLayout::new(e.width, e.depth, e.tile_shift.into());
-            let quant = Quant { scale: e.quant_scale, offset: e.quant_offset };
+            let quant = Quant {
+                scale: e.quant_scale,
+                offset: e.quant_offset,
+            };
             let range = e.offset as usize..(e.offset + e.length) as usize;
-            Grid::from_mapped(e.width, e.depth, layout, kind, quant, Arc::clone(&map), range)
+            Grid::from_mapped(
+                e.width,
+                e.depth,
+                layout,
+                kind,
+                quant,
+                Arc::clone(&map),
+                range,
+            )
         };
         let of_kind = |k: SectionKind| -> Vec<&SectionEntry> {
             let mut v: Vec<_> = header.sections.iter().filter(|e| e.kind == k).collect();
@@ -160,20 +239,36 @@ impl Pack {
         };
         let heights = of_kind(SectionKind::Heights);
         let [h] = heights.as_slice() else {
-            return Err(FieldError::malformed(path, format!("{} heights sections, expected 1", heights.len())));
+            return Err(FieldError::malformed(
+                path,
+                format!("{} heights sections, expected 1", heights.len()),
+            ));
         };
         if (h.width, h.depth) != (width, depth) {
-            return Err(FieldError::malformed(path, "heights section size differs from the header".to_string()));
+            return Err(FieldError::malformed(
+                path,
+                "heights section size differs from the header".to_string(),
+            ));
         }
         let field = HeightField::new(grid_of(h), cell);
 
-        let check_levels = |k: SectionKind, entries: &[&SectionEntry], sizes: &[(u32, u32)], first: u16| -> Result<()> {
+        let check_levels = |k: SectionKind,
+                            entries: &[&SectionEntry],
+                            sizes: &[(u32, u32)],
+                            first: u16|
+         -> Result<()> {
             for (i, e) in entries.iter().enumerate() {
                 let level = first + i as u16;
                 if e.level != level || sizes.get(i) != Some(&(e.width, e.depth)) {
                     return Err(FieldError::malformed(
                         path,
-                        format!("{} level {} is {} x {}, which does not fit a {width} x {depth} field", k.name(), e.level, e.width, e.depth),
+                        format!(
+                            "{} level {} is {} x {}, which does not fit a {width} x {depth} field",
+                            k.name(),
+                            e.level,
+                            e.width,
+                            e.depth
+                        ),
                     ));
                 }
             }
@@ -196,7 +291,14 @@ impl Pack {
                 tex.iter()
                     .map(|e| {
                         let range = e.offset as usize..(e.offset + e.length) as usize;
-                        MipLevel::new(e.width, e.depth, Store::Mapped { map: Arc::clone(&map), bytes: range })
+                        MipLevel::new(
+                            e.width,
+                            e.depth,
+                            Store::Mapped {
+                                map: Arc::clone(&map),
+                                bytes: range,
+                            },
+                        )
                     })
                     .collect(),
             ))
@@ -206,20 +308,50 @@ impl Pack {
             [] => None,
             [e] => {
                 if (e.width, e.depth) != (width, depth) {
-                    return Err(FieldError::malformed(path, "shadow mask size differs from the field".to_string()));
+                    return Err(FieldError::malformed(
+                        path,
+                        "shadow mask size differs from the field".to_string(),
+                    ));
                 }
-                let sun = Sun { azimuth_deg: e.quant_scale, elevation_deg: e.quant_offset };
-                if !(sun.azimuth_deg.is_finite() && sun.elevation_deg > 0.0 && sun.elevation_deg <= 90.0) {
-                    return Err(FieldError::malformed(path, format!("shadow mask sun {sun:?} is not a sun above the horizon")));
+                let sun = Sun {
+                    azimuth_deg: e.quant_scale,
+                    elevation_deg: e.quant_offset,
+                };
+                if !(sun.azimuth_deg.is_finite()
+                    && sun.elevation_deg > 0.0
+                    && sun.elevation_deg <= 90.0)
+                {
+                    return Err(FieldError::malformed(
+                        path,
+                        format!("shadow mask sun {sun:?} is not a sun above the horizon"),
+                    ));
                 }
                 let range = e.offset as usize..(e.offset + e.length) as usize;
-                Some(ShadowMask::from_store(width, depth, sun, Store::Mapped { map: Arc::clone(&map), bytes: range }))
+                Some(ShadowMask::from_store(
+                    width,
+                    depth,
+                    sun,
+                    Store::Mapped {
+                        map: Arc::clone(&map),
+                        bytes: range,
+                    },
+                ))
             }
             _ => return Err(FieldError::malformed(path, "more than one shadow mask")),
         };
         let pyramid = MaxPyramid::new(pyr.iter().map(|e| grid_of(e)).collect());
         let mipmap = CellMipmap::new(mip.iter().map(|e| grid_of(e)).collect());
-        Ok(Pack { path: path.to_path_buf(), map, header, field, pyramid, mipmap, texture, shadows, unknown_sections })
+        Ok(Pack {
+            path: path.to_path_buf(),
+            map,
+            header,
+            field,
+            pyramid,
+            mipmap,
+            texture,
+            shadows,
+            unknown_sections,
+        })
     }
 
     /// Reads every section and checks its crc32 against the header.
@@ -231,7 +363,12 @@ impl Pack {
             if found == e.crc32 {
                 Ok(())
             } else {
-                Err(FieldError::Checksum { path: self.path.clone(), section: e.label(), found, expected: e.crc32 })
+                Err(FieldError::Checksum {
+                    path: self.path.clone(),
+                    section: e.label(),
+                    found,
+                    expected: e.crc32,
+                })
             }
         })
     }

@@ -5,7 +5,8 @@ use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 use super::format::{
-    PackHeader, SAMPLE_F32, SAMPLE_RGBA8, SAMPLE_U8, SAMPLE_U16, SECTION_ALIGN, SectionEntry, SectionKind, VERSION,
+    PackHeader, SAMPLE_F32, SAMPLE_RGBA8, SAMPLE_U8, SAMPLE_U16, SECTION_ALIGN, SectionEntry,
+    SectionKind, VERSION,
 };
 use crate::error::{FieldError, Result};
 use crate::field::HeightField;
@@ -140,7 +141,8 @@ pub fn write_pack(path: &Path, contents: &PackContents<'_>) -> Result<u64> {
         source: contents.source.clone(),
         sections: Vec::new(),
     };
-    let mut offset = (super::format::FIXED_HEADER + super::format::SECTION_ENTRY * parts.len()) as u64;
+    let mut offset =
+        (super::format::FIXED_HEADER + super::format::SECTION_ENTRY * parts.len()) as u64;
     for (e, _) in &mut parts {
         offset = offset.div_ceil(SECTION_ALIGN) * SECTION_ALIGN;
         e.offset = offset;
@@ -149,14 +151,23 @@ pub fn write_pack(path: &Path, contents: &PackContents<'_>) -> Result<u64> {
     // Checksums in parallel: they are the one pass over all data besides the write itself.
     {
         use rayon::prelude::{IntoParallelRefMutIterator, ParallelIterator};
-        parts.par_iter_mut().for_each(|(e, b)| e.crc32 = crc32fast::hash(b));
+        parts
+            .par_iter_mut()
+            .for_each(|(e, b)| e.crc32 = crc32fast::hash(b));
     }
     header.sections = parts.iter().map(|(e, _)| e.clone()).collect();
 
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "pack".into());
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "pack".into());
     let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-    let mut guard = TempGuard { path: tmp.clone(), done: false };
-    let file = File::create(&tmp).map_err(|e| FieldError::io(path, "cannot create temporary file", e))?;
+    let mut guard = TempGuard {
+        path: tmp.clone(),
+        done: false,
+    };
+    let file =
+        File::create(&tmp).map_err(|e| FieldError::io(path, "cannot create temporary file", e))?;
     let werr = |e| FieldError::io(path, "cannot write", e);
     let mut w = BufWriter::with_capacity(1 << 20, file);
     let head = header.encode();
@@ -173,7 +184,8 @@ pub fn write_pack(path: &Path, contents: &PackContents<'_>) -> Result<u64> {
     file.seek(SeekFrom::Start(0)).map_err(werr)?;
     file.sync_all().map_err(werr)?;
     drop(file);
-    std::fs::rename(&tmp, path).map_err(|e| FieldError::io(path, "cannot rename temporary file into place", e))?;
+    std::fs::rename(&tmp, path)
+        .map_err(|e| FieldError::io(path, "cannot rename temporary file into place", e))?;
     guard.done = true;
     Ok(pos)
 }
