@@ -1,6 +1,7 @@
 //! Every traversal method on one generated 4096^2 fBm terrain at 800x600, one thread, the
 //! frame cast tile by tile as `heightcast render` does (shading included, distance buffer
-//! precomputed: its cost is the distance stage's, measured separately as `cpu-distance`).
+//! precomputed: its cost is the distance stage's, measured separately as `cpu-distance-L*`; `raster-L*` is the
+//! paper's method at the neighbouring bounding levels).
 //!
 //! `cargo bench -p hc-cast --bench methods` (`HC_BENCH_SIZE=N` for another terrain size).
 
@@ -59,7 +60,7 @@ fn methods(c: &mut Criterion) {
     let tile_list = tiles(800, 600, params.tile);
     let mut group = c.benchmark_group(format!("methods/{size}"));
     group.sample_size(10);
-    group.bench_function("cpu-distance", |b| {
+    group.bench_function(format!("cpu-distance-L{level}"), |b| {
         b.iter(|| fill_cpu(&mut dist, &cam, &bound))
     });
     // The oracle's distance buffer: the exact hits, less the cpu source's margin.
@@ -96,6 +97,28 @@ fn methods(c: &mut Criterion) {
             group.bench_function(method.name(), |b| {
                 b.iter(|| {
                     for tile in &method_tiles {
+                        frame.render_tile(*tile, &mut rgba, &mut t_hit);
+                    }
+                })
+            });
+        });
+    }
+    // The paper's method at neighbouring bounding levels: finer levels start rays closer to
+    // their hits and cost the distance stage more (which the GPU module takes off the CPU).
+    for l in [level.saturating_sub(1).max(1), level + 1] {
+        let Some(b) = BoundLevel::new(&pyramid, l, field.cell() as f32, h_min) else {
+            continue;
+        };
+        let mut dl = DistanceBuffer::new(800, 600);
+        fill_cpu(&mut dl, &cam, &b);
+        group.bench_function(format!("cpu-distance-L{l}"), |bch| {
+            bch.iter(|| fill_cpu(&mut dl, &cam, &b))
+        });
+        with_field!(&any, f => {
+            let frame = Frame { field: f, cam: &cam, method: Method::Raster, surface: SurfaceKind::Bilinear.into(), dist: Some(&dl), shading: Shading::for_range(h_min, h_max), rays: cam.rays(), effects: Effects::BASIC, drape: None, shadow_mask: None };
+            group.bench_function(format!("raster-L{l}"), |bch| {
+                bch.iter(|| {
+                    for tile in &tile_list {
                         frame.render_tile(*tile, &mut rgba, &mut t_hit);
                     }
                 })
