@@ -120,9 +120,55 @@ impl<'a> BoundLevel<'a> {
     }
 }
 
-/// Fills `out` for `cam` from `bound`: the `cpu` distance source.
+/// Where a frame's distance buffer comes from: the `cpu` source here, the GPU module later.
+/// Every source keeps the buffer's contract (`t_start <= t_hit`, BYPASS, INSIDE).
+pub trait DistanceSource {
+    /// Short name for statistics (`"cpu"`, `"vulkan"`).
+    fn name(&self) -> &'static str;
+    /// Fills `out` (sized to the camera's viewport) for `cam`.
+    fn fill(
+        &mut self,
+        cam: &Camera,
+        out: &mut DistanceBuffer,
+    ) -> Result<(), Box<dyn std::error::Error + Send + Sync>>;
+}
+
+/// The `cpu` source: exact entry into a bounding level, less `margin_scale` times the margin.
+pub struct CpuDistance<'a> {
+    /// The bounding level.
+    pub bound: BoundLevel<'a>,
+    /// Multiplier of the derived margin, at least 1.
+    pub margin_scale: f32,
+}
+
+impl DistanceSource for CpuDistance<'_> {
+    fn name(&self) -> &'static str {
+        "cpu"
+    }
+    fn fill(
+        &mut self,
+        cam: &Camera,
+        out: &mut DistanceBuffer,
+    ) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+        fill_cpu_scaled(out, cam, &self.bound, self.margin_scale);
+        Ok(())
+    }
+}
+
+/// Fills `out` for `cam` from `bound`: the `cpu` distance source with the derived margin.
 pub fn fill_cpu(out: &mut DistanceBuffer, cam: &Camera, bound: &BoundLevel<'_>) {
+    fill_cpu_scaled(out, cam, bound, 1.0);
+}
+
+/// [`fill_cpu`] with the margin multiplied by `margin_scale` (at least 1).
+pub fn fill_cpu_scaled(
+    out: &mut DistanceBuffer,
+    cam: &Camera,
+    bound: &BoundLevel<'_>,
+    margin_scale: f32,
+) {
     debug_assert_eq!((out.width, out.height), (cam.width, cam.height));
+    let scale = margin_scale.max(1.0);
     let rays = cam.rays();
     for py in 0..cam.height {
         for px in 0..cam.width {
@@ -130,7 +176,7 @@ pub fn fill_cpu(out: &mut DistanceBuffer, cam: &Camera, bound: &BoundLevel<'_>) 
             let v = match bound.entry(ray.o, ray.d) {
                 None => BYPASS,
                 Some(t) if t <= 0.0 => INSIDE,
-                Some(t) => (t - margin(t, bound.cell)).max(0.0),
+                Some(t) => (t - scale * margin(t, bound.cell)).max(0.0),
             };
             out.t[py as usize * out.width as usize + px as usize] = v;
         }

@@ -22,6 +22,12 @@ pub struct RenderParams {
     pub plane_beyond_px: f32,
     /// Tile size in pixels (the unit of work and of statistics). Never changes the image.
     pub tile: u32,
+    /// Added to the texture mip level chosen from a pixel's footprint (log2 units): positive
+    /// is blurrier and reads fewer texels, negative sharper and aliased.
+    pub mip_bias: f32,
+    /// Multiplier (at least 1) of the distance source's derived safety margin: larger starts
+    /// rays a little earlier. Never changes the image.
+    pub margin_scale: f32,
 }
 
 impl RenderParams {
@@ -32,6 +38,8 @@ impl RenderParams {
             level: 0,
             plane_beyond_px: f32::INFINITY,
             tile: 16,
+            mip_bias: 0.0,
+            margin_scale: 1.0,
         }
     }
     /// Height planes where a cell is a quarter of a pixel or smaller.
@@ -41,15 +49,20 @@ impl RenderParams {
             level: 0,
             plane_beyond_px: 4.0,
             tile: 16,
+            mip_bias: 0.0,
+            margin_scale: 1.0,
         }
     }
-    /// Height planes from where a cell is a pixel; a coarser bounding level.
+    /// Height planes from where a cell is a pixel, textures one mip level blurrier, bigger
+    /// tiles.
     pub fn fast() -> Self {
         RenderParams {
             name: "fast".into(),
             level: 0,
             plane_beyond_px: 1.0,
             tile: 32,
+            mip_bias: 1.0,
+            margin_scale: 1.0,
         }
     }
     /// The presets, exact first.
@@ -67,6 +80,15 @@ impl RenderParams {
                 "plane_beyond_px must be positive (or inf), got {}",
                 self.plane_beyond_px
             ));
+        }
+        if !(self.margin_scale >= 1.0 && self.margin_scale.is_finite()) {
+            return Err(format!(
+                "margin_scale must be at least 1 (a smaller margin could lose pixels), got {}",
+                self.margin_scale
+            ));
+        }
+        if !self.mip_bias.is_finite() {
+            return Err(format!("mip_bias must be finite, got {}", self.mip_bias));
         }
         if self.tile == 0 || self.tile > 1024 {
             return Err(format!("tile must be 1..1024, got {}", self.tile));

@@ -166,6 +166,8 @@ pub struct Drape<'a> {
     pub pixel_angle: f32,
     /// Field cell size.
     pub cell: f32,
+    /// Added to the mip level chosen from the footprint (log2 units).
+    pub mip_bias: f32,
 }
 
 fn srgb_to_linear(c: u8) -> f32 {
@@ -193,7 +195,10 @@ impl Drape<'_> {
         let level = if mip {
             let texel_world = self.extent[0].max(1e-6) * self.cell / top.width() as f32;
             let footprint = t * self.pixel_angle;
-            ((footprint / texel_world).max(1.0).log2().round() as usize).min(levels.len() - 1)
+            (((footprint / texel_world).max(1.0).log2() + self.mip_bias)
+                .round()
+                .max(0.0) as usize)
+                .min(levels.len() - 1)
         } else {
             0
         };

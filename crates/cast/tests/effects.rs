@@ -37,6 +37,7 @@ fn render(
             extent: [(t.field.width() - 1) as f32, (t.field.depth() - 1) as f32],
             pixel_angle: (2.0 * (cam.fov_y * 0.5).tan() / f64::from(cam.height)) as f32,
             cell: f.cell,
+            mip_bias: 0.0,
         });
         let shading = Shading { sun, ..Shading::for_range(f.h_min, f.h_max) };
         let frame = Frame { field: f, cam: &cam, method: Method::Quadtree, surface: SurfaceKind::Bilinear.into(), dist: None, shading, rays: cam.rays(), effects, drape, shadow_mask: mask };

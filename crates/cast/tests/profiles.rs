@@ -16,7 +16,7 @@ fn profile_files_equal_the_presets() {
     }
     assert!(
         toml::from_str::<RenderParams>(
-            "name = 'x'\nlevel = 0\nplane_beyond_px = 1.0\ntile = 8\nbogus = 1"
+            "name = 'x'\nlevel = 0\nplane_beyond_px = 1.0\ntile = 8\nmip_bias = 0.0\nmargin_scale = 1.0\nbogus = 1"
         )
         .is_err()
     );

@@ -7,8 +7,8 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use glam::DVec3;
 use hc_cast::{
-    AnyField, BoundLevel, Camera, DistanceBuffer, Frame, Method, RenderParams, Shading,
-    SurfaceKind, fill_cpu, with_field,
+    AnyField, BoundLevel, Camera, CpuDistance, DistanceBuffer, DistanceSource, Frame, Method,
+    RenderParams, Shading, SurfaceKind, with_field,
 };
 use hc_field::Pack;
 
@@ -21,7 +21,7 @@ pub(crate) enum Surface {
 }
 
 #[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
-pub(crate) enum DistanceSource {
+pub(crate) enum DistanceArg {
     /// Exact entry into the level-L bounding volume, on the CPU.
     Cpu,
 }
@@ -90,8 +90,8 @@ pub(crate) struct RenderArgs {
     #[arg(long, default_value = "hybrid", value_parser = ["naive", "coherence", "quadtree", "raster", "hybrid", "oracle", "reference"])]
     method: String,
     /// Where t_start comes from (raster, hybrid).
-    #[arg(long, value_enum, default_value_t = DistanceSource::Cpu)]
-    distance: DistanceSource,
+    #[arg(long, value_enum, default_value_t = DistanceArg::Cpu)]
+    distance: DistanceArg,
     /// Render profile: a preset (exact, balanced, fast) or a TOML file like profiles/*.toml.
     #[arg(long, default_value = "exact")]
     profile: String,
@@ -267,18 +267,18 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
         .validate()
         .map_err(|e| anyhow::anyhow!("profile {}: {e}", a.profile))?;
     let level = params.level_for(field.width().max(field.depth()), pack.pyramid().len());
-    let bound = if method.needs_distance() {
-        Some(
-            BoundLevel::new(pack.pyramid(), level, field.cell() as f32, hdr.h_min).with_context(
-                || {
+    let mut source = if method.needs_distance() {
+        Some(CpuDistance {
+            margin_scale: params.margin_scale,
+            bound: BoundLevel::new(pack.pyramid(), level, field.cell() as f32, hdr.h_min)
+                .with_context(|| {
                     format!(
                         "{}: no pyramid level {level} (the pack has {})",
                         pack_path.display(),
                         pack.pyramid().len()
                     )
-                },
-            )?,
-        )
+                })?,
+        })
     } else {
         None
     };
@@ -291,6 +291,7 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
         ],
         pixel_angle: (2.0 * (cam.fov_y * 0.5).tan() / f64::from(h)) as f32,
         cell: field.cell() as f32,
+        mip_bias: params.mip_bias,
     });
     let mut shading = Shading::for_range(hdr.h_min, hdr.h_max);
     if let Some(m) = shadow_mask {
@@ -312,8 +313,9 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
     if method == Method::Oracle {
         // The exact hits, from an untimed hybrid pass, become the distance buffer: each ray
         // starts just before its hit (the margin of the cpu source), misses are bypassed.
-        if let Some(b) = &bound {
-            fill_cpu(&mut dist, &cam, b);
+        if let Some(src) = source.as_mut() {
+            src.fill(&cam, &mut dist)
+                .map_err(|e| anyhow::anyhow!("distance source {}: {e}", src.name()))?;
         }
         with_field!(&any, f => {
             let frame = Frame { field: f, cam: &cam, method: Method::Hybrid, surface, dist: Some(&dist), shading, rays: cam.rays(), effects, drape: None, shadow_mask: None };
@@ -332,12 +334,13 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
     }
     for _ in 0..a.frames.max(1) {
         let t0 = Instant::now();
-        if let (Some(b), false) = (&bound, method == Method::Oracle) {
-            fill_cpu(&mut dist, &cam, b);
+        if let (Some(src), false) = (source.as_mut(), method == Method::Oracle) {
+            src.fill(&cam, &mut dist)
+                .map_err(|e| anyhow::anyhow!("distance source {}: {e}", src.name()))?;
         }
         let t1 = Instant::now();
         let (r, hh, c) = with_field!(&any, f => {
-            let frame = Frame { field: f, cam: &cam, method, surface, dist: bound.as_ref().map(|_| &dist), shading, rays: cam.rays(), effects, drape: drape.as_ref().map(|d| hc_cast::Drape { ..*d }), shadow_mask };
+            let frame = Frame { field: f, cam: &cam, method, surface, dist: source.as_ref().map(|_| &dist), shading, rays: cam.rays(), effects, drape: drape.as_ref().map(|d| hc_cast::Drape { ..*d }), shadow_mask };
             let mut acc = (0u64, 0u64, 0u64);
             for tile in &tile_list {
                 let s = frame.render_tile(*tile, &mut rgba, &mut t_hit);
@@ -369,7 +372,7 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
     }
     let resident = field.grid().storage_bytes()
         + pack.mipmap().bytes()
-        + bound.as_ref().map_or(0, |_| pack.pyramid().bytes());
+        + source.as_ref().map_or(0, |_| pack.pyramid().bytes());
     if let Some(p) = &a.stats_json {
         let json = serde_json::json!({
             "method": method.name(),
@@ -378,10 +381,10 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
             "effects": effect_names,
             "frames": a.frames.max(1),
             "threads": 1,
-            "distance_source": match (method, bound.is_some()) {
+            "distance_source": match (method, source.as_ref().map(|s| s.name())) {
                 (Method::Oracle, _) => "exact (oracle)",
-                (_, true) => "cpu",
-                _ => "none",
+                (_, Some(name)) => name,
+                (_, None) => "none",
             },
             "device": "none",
             "level": level,
