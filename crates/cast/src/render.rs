@@ -150,9 +150,37 @@ impl<S: Sample> Frame<'_, S> {
     /// Casts and shades one tile into `rgba` (the whole frame's RGBA8 buffer) and `t_hit` (the
     /// whole frame's hit distances, -1 for a miss).
     pub fn render_tile(&self, tile: Tile, rgba: &mut [u8], t_hit: &mut [f32]) -> TileStats {
+        let width = self.cam.width as usize;
+        self.render_tile_with(tile, |px, py, c, t| {
+            let i = py as usize * width + px as usize;
+            rgba[4 * i..4 * i + 4].copy_from_slice(&c);
+            t_hit[i] = t;
+        })
+    }
+
+    /// Casts and shades one tile into the tile's own buffers (row-major, `tile.w` wide): what
+    /// a worker thread owns while its tile is in flight.
+    pub fn render_tile_local(&self, tile: Tile, rgba: &mut [u8], t_hit: &mut [f32]) -> TileStats {
+        debug_assert!(
+            rgba.len() >= 4 * (tile.w * tile.h) as usize
+                && t_hit.len() >= (tile.w * tile.h) as usize
+        );
+        self.render_tile_with(tile, |px, py, c, t| {
+            let i = ((py - tile.y0) * tile.w + (px - tile.x0)) as usize;
+            rgba[4 * i..4 * i + 4].copy_from_slice(&c);
+            t_hit[i] = t;
+        })
+    }
+
+    /// The tile kernel: casts and shades every pixel of `tile` and hands each result to `put`
+    /// (pixel, RGBA8, hit distance or -1). No allocation, no locking.
+    pub fn render_tile_with(
+        &self,
+        tile: Tile,
+        mut put: impl FnMut(u32, u32, [u8; 4], f32),
+    ) -> TileStats {
         let start = std::time::Instant::now();
         let mut st = TileStats::default();
-        let width = self.cam.width as usize;
         // Coherence walks each column of the tile bottom to top, carrying its state.
         let coherent = self.method == Method::Coherence;
         for px in tile.x0..tile.x0 + tile.w {
@@ -180,11 +208,9 @@ impl<S: Sample> Frame<'_, S> {
                     self.cast(px, py, &mut st.work)
                 };
                 st.rays += u64::from(cast);
-                let i = py as usize * width + px as usize;
                 let colour = match &hit {
                     Some(h) => {
                         st.hits += 1;
-                        t_hit[i] = h.t;
                         let work = &mut st.work;
                         let shadowed = |n: glam::Vec3| self.in_shadow(&g, h, n, work);
                         shade_hit(
@@ -200,7 +226,6 @@ impl<S: Sample> Frame<'_, S> {
                         )
                     }
                     None => {
-                        t_hit[i] = -1.0;
                         if self.effects.sky {
                             sky(glam::Vec3::new(
                                 g.d[0] * self.field.cell,
@@ -212,12 +237,13 @@ impl<S: Sample> Frame<'_, S> {
                         }
                     }
                 };
-                rgba[4 * i..4 * i + 4].copy_from_slice(&[
+                let rgba = [
                     to_srgb8(colour.x),
                     to_srgb8(colour.y),
                     to_srgb8(colour.z),
                     255,
-                ]);
+                ];
+                put(px, py, rgba, hit.map_or(-1.0, |h| h.t));
             }
         }
         st.nanos = start.elapsed().as_nanos() as u64;

@@ -11,6 +11,9 @@ use hc_cast::{
     RenderParams, Shading, SurfaceKind, with_field,
 };
 use hc_field::Pack;
+use rayon::prelude::{
+    IndexedParallelIterator, IntoParallelRefIterator, IntoParallelRefMutIterator, ParallelIterator,
+};
 
 #[derive(Clone, Copy, ValueEnum)]
 pub(crate) enum Surface {
@@ -107,6 +110,9 @@ pub(crate) struct RenderArgs {
     /// Tile size in pixels (overrides the profile).
     #[arg(long)]
     tile: Option<u32>,
+    /// Casting threads (default: one per core).
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..=256))]
+    threads: Option<u16>,
     /// Write the hit distance per pixel (raw little-endian f32, row 0 at the top, -1 for a miss).
     #[arg(long)]
     dist_out: Option<PathBuf>,
@@ -332,6 +338,24 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
             };
         }
     }
+    let threads = a.threads.map_or_else(
+        || std::thread::available_parallelism().map_or(1, usize::from),
+        usize::from,
+    );
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .thread_name(|i| format!("cast-{i}"))
+        .build()
+        .context("cannot start the casting threads")?;
+    let mut tile_bufs: Vec<(Vec<u8>, Vec<f32>)> = tile_list
+        .iter()
+        .map(|t| {
+            (
+                vec![0u8; 4 * (t.w * t.h) as usize],
+                vec![0f32; (t.w * t.h) as usize],
+            )
+        })
+        .collect();
     for _ in 0..a.frames.max(1) {
         let t0 = Instant::now();
         if let (Some(src), false) = (source.as_mut(), method == Method::Oracle) {
@@ -341,12 +365,25 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
         let t1 = Instant::now();
         let (r, hh, c) = with_field!(&any, f => {
             let frame = Frame { field: f, cam: &cam, method, surface, dist: source.as_ref().map(|_| &dist), shading, rays: cam.rays(), effects, drape: drape.as_ref().map(|d| hc_cast::Drape { ..*d }), shadow_mask };
-            let mut acc = (0u64, 0u64, 0u64);
-            for tile in &tile_list {
-                let s = frame.render_tile(*tile, &mut rgba, &mut t_hit);
-                acc.0 += s.rays;
-                acc.1 += s.hits;
-                acc.2 += s.work.cells;
+            // Each tile renders into its own buffer (allocated once, before the first frame)
+            // on the casting pool, then is copied into the frame.
+            let acc = pool.install(|| {
+                tile_bufs
+                    .par_iter_mut()
+                    .zip(tile_list.par_iter())
+                    .map(|((tb_rgba, tb_t), tile)| {
+                        let s = frame.render_tile_local(*tile, tb_rgba, tb_t);
+                        (s.rays, s.hits, s.work.cells)
+                    })
+                    .reduce(|| (0, 0, 0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2))
+            });
+            for ((tb_rgba, tb_t), tile) in tile_bufs.iter().zip(&tile_list) {
+                let tw = tile.w as usize;
+                for row in 0..tile.h as usize {
+                    let i = (tile.y0 as usize + row) * w as usize + tile.x0 as usize;
+                    rgba[4 * i..4 * (i + tw)].copy_from_slice(&tb_rgba[4 * row * tw..4 * (row + 1) * tw]);
+                    t_hit[i..i + tw].copy_from_slice(&tb_t[row * tw..(row + 1) * tw]);
+                }
             }
             acc
         });
@@ -380,7 +417,7 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
             "supersample": ss,
             "effects": effect_names,
             "frames": a.frames.max(1),
-            "threads": 1,
+            "threads": threads,
             "distance_source": match (method, source.as_ref().map(|s| s.name())) {
                 (Method::Oracle, _) => "exact (oracle)",
                 (_, Some(name)) => name,

@@ -94,3 +94,37 @@ fn half_dome_from_the_valley() {
         ],
     );
 }
+
+#[test]
+fn threads_do_not_change_the_image() {
+    let dir = tempfile::tempdir().unwrap();
+    let pack = dir.path().join("g.hcf");
+    let pack_s = pack.to_str().unwrap();
+    run(&["gen", "--size", "300x200", "--kind", "cliffs", "-o", pack_s]);
+    let mut images = Vec::new();
+    for threads in ["1", "2", "3"] {
+        let img = dir.path().join(format!("t{threads}.png"));
+        let dist = dir.path().join(format!("t{threads}.f32"));
+        run(&[
+            "render",
+            pack_s,
+            "-o",
+            img.to_str().unwrap(),
+            "--size",
+            "160x120",
+            "--method",
+            "raster",
+            "--threads",
+            threads,
+            "--tile",
+            "13",
+            "--dist-out",
+            dist.to_str().unwrap(),
+        ]);
+        images.push((std::fs::read(&img).unwrap(), std::fs::read(&dist).unwrap()));
+    }
+    assert!(
+        images.windows(2).all(|w| w[0] == w[1]),
+        "renders differ between thread counts"
+    );
+}
