@@ -15,7 +15,7 @@ methods="naive coherence quadtree raster hybrid oracle"
 level=${LEVEL:-3}
 for r in $(seq "$rounds"); do
   for m in $methods; do
-    "$bin" render "$pack" --method "$m" --level "$level" --frames 1 -o "out/bench/$m.png" --stats-json "out/bench/$m.$r.json" >/dev/null
+    "$bin" render "$pack" --method "$m" --level "$level" --threads 1 --frames 1 -o "out/bench/$m.png" --stats-json "out/bench/$m.$r.json" >/dev/null
   done
 done
 printf '%-10s %12s %12s %12s %10s\n' method "cast ms" "distance ms" "total ms" cells/ray
