@@ -72,6 +72,37 @@ pub fn normal<S: Sample>(f: &CastField<'_, S>, g: &GridRay<f32>, hit: &Hit) -> V
     Vec3::new(-dx, 1.0, -dz).normalize()
 }
 
+/// Gradient `(dy/dx, dy/dz)` at sample `(c, r)` by central differences (one-sided at edges).
+#[inline]
+fn vertex_gradient<S: Sample>(f: &CastField<'_, S>, c: u32, r: u32) -> (f32, f32) {
+    let (w, d) = (f.h.width(), f.h.depth());
+    let (c0, c1) = (c.saturating_sub(1), (c + 1).min(w - 1));
+    let (r0, r1) = (r.saturating_sub(1), (r + 1).min(d - 1));
+    let gx = (f.h.get(c1, r) - f.h.get(c0, r)) / ((c1 - c0).max(1) as f32 * f.cell);
+    let gz = (f.h.get(c, r1) - f.h.get(c, r0)) / ((r1 - r0).max(1) as f32 * f.cell);
+    (gx, gz)
+}
+
+/// Smooth shading normal at a hit: the gradients at the cell's four samples (central
+/// differences), interpolated bilinearly. Continuous across cells, unlike [`normal`], whose
+/// patch normals show each cell's facet up close.
+pub fn smooth_normal<S: Sample>(f: &CastField<'_, S>, g: &GridRay<f32>, hit: &Hit) -> Vec3 {
+    let p = g.at(hit.t);
+    let (u, v) = (
+        (p[0] - hit.c as f32).clamp(0.0, 1.0),
+        (p[2] - hit.r as f32).clamp(0.0, 1.0),
+    );
+    let (c, r) = (hit.c, hit.r);
+    let g00 = vertex_gradient(f, c, r);
+    let g10 = vertex_gradient(f, c + 1, r);
+    let g01 = vertex_gradient(f, c, r + 1);
+    let g11 = vertex_gradient(f, c + 1, r + 1);
+    let lerp = |a: f32, b: f32, t: f32| a + (b - a) * t;
+    let gx = lerp(lerp(g00.0, g10.0, u), lerp(g01.0, g11.0, u), v);
+    let gz = lerp(lerp(g00.1, g10.1, u), lerp(g01.1, g11.1, u), v);
+    Vec3::new(-gx, 1.0, -gz).normalize()
+}
+
 /// The effects a frame computes ("simulate only the effects a scene calls for"): anything off
 /// here is neither computed nor read — the texture is not even handed to the frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -248,7 +279,7 @@ pub fn shade_hit<S: Sample>(
         None => ramp((y - s.ramp.0) / (s.ramp.1 - s.ramp.0)),
     };
     let mut colour = if fx.normals {
-        let n = normal(f, g, hit);
+        let n = smooth_normal(f, g, hit);
         let mut diffuse = n.dot(s.sun).max(0.0);
         if fx.traced_shadows && diffuse > 0.0 {
             stats.shadow_rays += 1;
