@@ -5,7 +5,7 @@
 //! converting. Cell `(c, r)` covers `[c, c+1] x [r, r+1]`.
 
 use glam::Vec3;
-use hc_field::{CellMipmap, GridView, HeightField, Sample, TypedView};
+use hc_field::{CellMipmap, Grid, GridView, HeightField, Sample, TypedView};
 
 use crate::camera::{Ray, RayD};
 use crate::surface::{CellRay, Real};
@@ -51,43 +51,28 @@ pub enum AnyField<'a> {
 impl<'a> AnyField<'a> {
     /// Wraps a field and its mipmap (which is stored as the field is).
     pub fn new(field: &'a HeightField, mipmap: &'a CellMipmap) -> AnyField<'a> {
-        let (h_min, h_max) = field.grid().min_max();
-        let cell = field.cell() as f32;
+        fn typed<'a, S: Sample>(
+            h: TypedView<'a, S>,
+            field: &HeightField,
+            mipmap: &'a CellMipmap,
+        ) -> CastField<'a, S> {
+            let (h_min, h_max) = field.grid().min_max();
+            let mips = mipmap
+                .levels()
+                .iter()
+                .filter_map(Grid::typed::<S>)
+                .collect();
+            CastField {
+                h,
+                mips,
+                cell: field.cell() as f32,
+                h_min,
+                h_max,
+            }
+        }
         match field.grid().view() {
-            GridView::U16(h) => AnyField::U16(CastField {
-                h,
-                mips: mipmap
-                    .levels()
-                    .iter()
-                    .filter_map(|g| {
-                        if let GridView::U16(v) = g.view() {
-                            Some(v)
-                        } else {
-                            None
-                        }
-                    })
-                    .collect(),
-                cell,
-                h_min,
-                h_max,
-            }),
-            GridView::F32(h) => AnyField::F32(CastField {
-                h,
-                mips: mipmap
-                    .levels()
-                    .iter()
-                    .filter_map(|g| {
-                        if let GridView::F32(v) = g.view() {
-                            Some(v)
-                        } else {
-                            None
-                        }
-                    })
-                    .collect(),
-                cell,
-                h_min,
-                h_max,
-            }),
+            GridView::U16(h) => AnyField::U16(typed(h, field, mipmap)),
+            GridView::F32(h) => AnyField::F32(typed(h, field, mipmap)),
         }
     }
 }

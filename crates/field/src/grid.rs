@@ -409,6 +409,23 @@ impl Grid {
         }
     }
 
+    /// The samples as a [`TypedView`] of `S`, or `None` when the grid stores another type.
+    pub fn typed<S: Sample>(&self) -> Option<TypedView<'_, S>> {
+        match (&self.data, S::KIND) {
+            (Data::U16 { store, quant }, SampleKind::U16) => Some(TypedView::new(
+                self,
+                bytemuck::cast_slice(store.as_slice()),
+                *quant,
+            )),
+            (Data::F32 { store }, SampleKind::F32) => Some(TypedView::new(
+                self,
+                bytemuck::cast_slice(store.as_slice()),
+                Quant::IDENTITY,
+            )),
+            _ => None,
+        }
+    }
+
     /// Height at `(col, row)`. Convenient but dispatches per call: use [`Grid::view`] in loops.
     ///
     /// # Panics

@@ -27,14 +27,7 @@ pub fn terrain(kind: hc_gen::Kind, w: u32, d: u32, seed: u64, shift: u32) -> Ter
         offset: 0.0,
     };
     let grid = Grid::from_row_major_u16(w, d, &t.decimetres, quant, shift);
-    let field = HeightField::new(grid, hc_gen::CELL_METRES);
-    let mipmap = hc_prep::build_cell_mipmap(&field, &indicatif::ProgressBar::hidden());
-    let pyramid = hc_prep::build_max_pyramid(&field, &indicatif::ProgressBar::hidden());
-    Terrain {
-        field,
-        mipmap,
-        pyramid,
-    }
+    from_field(HeightField::new(grid, hc_gen::CELL_METRES))
 }
 
 /// `true` when a fast method's result counts as equal to the reference's.
