@@ -96,10 +96,11 @@ impl RenderParams {
         Ok(())
     }
     /// The bounding level for a field of `side` samples along its longer side, with
-    /// `levels` pyramid levels.
+    /// `levels` pyramid levels: the profile's own when it names one, else the level nearest 512
+    /// vertices a side (at most the top).
     pub fn level_for(&self, side: u32, levels: usize) -> usize {
         if self.level > 0 {
-            return self.level.min(levels.max(1));
+            return self.level; // as asked: a level the pyramid lacks is the caller's error to report
         }
         ((f64::from(side) / 512.0).log2().round().max(1.0) as usize).min(levels.max(1))
     }

@@ -379,3 +379,96 @@ fn prep_and_info_report_what_they_did() {
         assert!(info.contains(needle), "'{needle}' not in {info}");
     }
 }
+
+#[test]
+fn render_refuses_bad_scenes_and_options() {
+    let c = Case::new();
+    good_pack(&c);
+    c.write(
+        "fx.toml",
+        b"pack = \"good.hcf\"\neffects = [\"normals\", \"sparkles\"]\n",
+    );
+    c.fails(
+        &["render", "fx.toml", "-o", "a.png"],
+        &["unknown effect 'sparkles'"],
+    );
+    c.write(
+        "tex.toml",
+        b"pack = \"good.hcf\"\neffects = [\"normals\", \"texture\"]\n",
+    );
+    c.fails(
+        &["render", "tex.toml", "-o", "a.png"],
+        &["good.hcf", "has no texture"],
+    );
+    c.write(
+        "typo.toml",
+        b"pack = \"good.hcf\"\neffects = []\ncamera = 3\n",
+    );
+    c.fails(
+        &["render", "typo.toml", "-o", "a.png"],
+        &["typo.toml", "bad scene"],
+    );
+    c.write("gone.toml", b"pack = \"nowhere.hcf\"\neffects = []\n");
+    c.fails(
+        &["render", "gone.toml", "-o", "a.png"],
+        &["nowhere.hcf", "cannot open"],
+    );
+    c.fails(
+        &[
+            "render",
+            "good.hcf",
+            "--effects",
+            "normals,baked-shadows",
+            "-o",
+            "a.png",
+        ],
+        &["good.hcf", "prep --bake-shadows"],
+    );
+    c.fails(
+        &[
+            "render", "good.hcf", "--method", "raster", "--level", "40", "-o", "a.png",
+        ],
+        &["good.hcf", "no pyramid level 40"],
+    );
+    c.write("p.toml", b"name = 'x'\nlevel = 0\nplane_beyond_px = 1.0\ntile = 16\nmip_bias = 0.0\nmargin_scale = 0.2\n");
+    c.fails(
+        &["render", "good.hcf", "--profile", "p.toml", "-o", "a.png"],
+        &["margin_scale"],
+    );
+    c.fails(
+        &["render", "good.hcf", "-o", "no/dir/a.png"],
+        &["no/dir/a.png", "does not exist"],
+    );
+    // And a good one writes the image, the distances and the statistics.
+    c.ok(&[
+        "render",
+        "good.hcf",
+        "--size",
+        "40x30",
+        "-o",
+        "a.png",
+        "--dist-out",
+        "a.f32",
+        "--stats-json",
+        "a.json",
+    ]);
+    assert_eq!(
+        std::fs::metadata(c.path("a.f32")).unwrap().len(),
+        40 * 30 * 4
+    );
+    let json = std::fs::read_to_string(c.path("a.json")).unwrap();
+    for key in [
+        "\"method\"",
+        "\"size\"",
+        "\"frames\"",
+        "\"threads\"",
+        "\"distance_source\"",
+        "\"device\"",
+        "\"stages\"",
+        "\"hit_pixels\"",
+        "\"cells_per_ray\"",
+        "\"resident_bytes\"",
+    ] {
+        assert!(json.contains(key), "{key} missing from {json}");
+    }
+}
