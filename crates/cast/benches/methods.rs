@@ -36,7 +36,7 @@ fn methods(c: &mut Criterion) {
     let bar = indicatif::ProgressBar::hidden();
     let mipmap = hc_prep::build_cell_mipmap(&field, &bar);
     let pyramid = hc_prep::build_max_pyramid(&field, &bar);
-    let (h_min, h_max) = field.grid().min_max();
+    let (h_min, h_max) = field.height_range();
     // The default view of `heightcast render`: from beyond the south edge, the field filling
     // most of the frame.
     let (ex, ez) = field.extent_xz();
@@ -78,14 +78,7 @@ fn methods(c: &mut Criterion) {
             (th - hc_cast::distance::margin(th, field.cell() as f32)).max(0.0)
         };
     }
-    for method in [
-        Method::Naive,
-        Method::Coherence,
-        Method::Quadtree,
-        Method::Raster,
-        Method::Hybrid,
-        Method::Oracle,
-    ] {
+    for method in Method::ALL.into_iter().filter(|&m| m != Method::Reference) {
         let d = if method == Method::Oracle {
             &exact
         } else {

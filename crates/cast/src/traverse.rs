@@ -56,7 +56,7 @@ impl<'a> AnyField<'a> {
             field: &HeightField,
             mipmap: &'a CellMipmap,
         ) -> CastField<'a, S> {
-            let (h_min, h_max) = field.grid().min_max();
+            let (h_min, h_max) = field.height_range();
             let mips = mipmap
                 .levels()
                 .iter()

@@ -101,17 +101,24 @@ fn run(v: &GridView<'_>, rays: &[Ray]) -> u64 {
     }
 }
 
+/// The fBm terrain of a size, its quantization and the frame of rays over it.
+fn scene(size: u32) -> (hc_gen::Terrain, Quant, Vec<Ray>) {
+    let t = hc_gen::generate(hc_gen::Kind::Fbm, size, size, 1);
+    // Heights in cell units: 0.1 m units over 10 m cells.
+    let quant = Quant {
+        scale: 0.01,
+        offset: 0.0,
+    };
+    let top = t.decimetres.iter().copied().max().unwrap_or(0);
+    let rays = frame_rays(size, quant.decode(top));
+    (t, quant, rays)
+}
+
 /// `LAYOUT_AB=1`: row-major and 16x16 tiles interleaved (A B A B ...) per size, medians and
 /// their ratio printed — the comparison to trust on a noisy machine.
 fn interleaved() {
     for size in [1024u32, 4096, 8192] {
-        let t = hc_gen::generate(hc_gen::Kind::Fbm, size, size, 1);
-        let quant = Quant {
-            scale: 0.01,
-            offset: 0.0,
-        };
-        let top = t.decimetres.iter().copied().max().unwrap_or(0);
-        let rays = frame_rays(size, quant.decode(top));
+        let (t, quant, rays) = scene(size);
         let grids =
             [0u32, 4].map(|s| Grid::from_row_major_u16(size, size, &t.decimetres, quant, s));
         let mut times = [Vec::new(), Vec::new()];
@@ -140,14 +147,7 @@ fn layouts(c: &mut Criterion) {
         return;
     }
     for size in [1024u32, 4096, 8192] {
-        let t = hc_gen::generate(hc_gen::Kind::Fbm, size, size, 1);
-        // Heights in cell units: 0.1 m units over 10 m cells.
-        let quant = Quant {
-            scale: 0.01,
-            offset: 0.0,
-        };
-        let top = t.decimetres.iter().copied().max().unwrap_or(0);
-        let rays = frame_rays(size, quant.decode(top));
+        let (t, quant, rays) = scene(size);
         let mut group = c.benchmark_group(format!("layout/{size}"));
         group.sample_size(10);
         group.warm_up_time(std::time::Duration::from_millis(500));

@@ -10,6 +10,9 @@ use crate::grid::Grid;
 pub struct HeightField {
     grid: Grid,
     cell: f64,
+    /// Lowest and highest height, found once (or read from the pack header) so that casters
+    /// and writers never rescan the samples.
+    range: (f32, f32),
 }
 
 impl HeightField {
@@ -22,7 +25,19 @@ impl HeightField {
             cell.is_finite() && cell > 0.0,
             "cell size must be positive, got {cell}"
         );
-        HeightField { grid, cell }
+        let range = grid.min_max();
+        HeightField { grid, cell, range }
+    }
+
+    /// A field whose height range is already known (the pack reader has it in the header).
+    pub(crate) fn with_range(grid: Grid, cell: f64, range: (f32, f32)) -> Self {
+        debug_assert!(cell.is_finite() && cell > 0.0 && range.0 <= range.1);
+        HeightField { grid, cell, range }
+    }
+
+    /// Lowest and highest height.
+    pub fn height_range(&self) -> (f32, f32) {
+        self.range
     }
     /// The samples.
     pub fn grid(&self) -> &Grid {

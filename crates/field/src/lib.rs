@@ -26,6 +26,7 @@
 //! more) and the cell mipmap's stored levels (a third of a sample: its finest level is
 //! read from the heights).
 
+mod atomic;
 mod error;
 mod field;
 mod grid;
@@ -36,6 +37,7 @@ mod pyramid;
 mod shadow;
 mod texture;
 
+pub use atomic::write_atomically;
 pub use error::{FieldError, Result};
 pub use field::HeightField;
 pub use grid::{Grid, GridView, Quant, Sample, SampleKind, TypedView, padded_capacity};

@@ -250,7 +250,14 @@ impl Pack {
                 "heights section size differs from the header".to_string(),
             ));
         }
-        let field = HeightField::new(grid_of(h), cell);
+        let (h_min, h_max) = (header.h_min, header.h_max);
+        if !(h_min.is_finite() && h_max.is_finite() && h_min <= h_max) {
+            return Err(FieldError::malformed(
+                path,
+                format!("height range {h_min} .. {h_max} is not a range"),
+            ));
+        }
+        let field = HeightField::with_range(grid_of(h), cell, (h_min, h_max));
 
         let check_levels = |k: SectionKind,
                             entries: &[&SectionEntry],

@@ -1,7 +1,6 @@
 //! Writing a pack: to a temporary file beside the target, renamed into place when complete.
 
-use std::fs::File;
-use std::io::{BufWriter, Seek, SeekFrom, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use super::format::{
@@ -29,20 +28,6 @@ pub struct PackContents<'a> {
     pub shadows: Option<&'a ShadowMask>,
     /// What the pack was made from (file name, format, options), shown by `info`.
     pub source: String,
-}
-
-/// Deletes the temporary file unless the write completed.
-struct TempGuard {
-    path: PathBuf,
-    done: bool,
-}
-
-impl Drop for TempGuard {
-    fn drop(&mut self) {
-        if !self.done {
-            let _ = std::fs::remove_file(&self.path);
-        }
-    }
 }
 
 fn grid_entry(kind: SectionKind, level: u16, g: &Grid) -> (SectionEntry, &[u8]) {
@@ -130,7 +115,7 @@ pub fn write_pack(path: &Path, contents: &PackContents<'_>) -> Result<u64> {
             m.as_bytes(),
         ));
     }
-    let (h_min, h_max) = contents.field.grid().min_max();
+    let (h_min, h_max) = contents.field.height_range();
     let mut header = PackHeader {
         version: VERSION,
         width: contents.field.width(),
@@ -157,35 +142,18 @@ pub fn write_pack(path: &Path, contents: &PackContents<'_>) -> Result<u64> {
     }
     header.sections = parts.iter().map(|(e, _)| e.clone()).collect();
 
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "pack".into());
-    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-    let mut guard = TempGuard {
-        path: tmp.clone(),
-        done: false,
-    };
-    let file =
-        File::create(&tmp).map_err(|e| FieldError::io(path, "cannot create temporary file", e))?;
-    let werr = |e| FieldError::io(path, "cannot write", e);
-    let mut w = BufWriter::with_capacity(1 << 20, file);
     let head = header.encode();
-    w.write_all(&head).map_err(werr)?;
-    let mut pos = head.len() as u64;
     let zeros = vec![0u8; SECTION_ALIGN as usize];
-    for (e, bytes) in &parts {
-        let pad = (e.offset - pos) as usize;
-        w.write_all(&zeros[..pad]).map_err(werr)?;
-        w.write_all(bytes).map_err(werr)?;
-        pos = e.offset + e.length;
-    }
-    let mut file = w.into_inner().map_err(|e| werr(e.into_error()))?;
-    file.seek(SeekFrom::Start(0)).map_err(werr)?;
-    file.sync_all().map_err(werr)?;
-    drop(file);
-    std::fs::rename(&tmp, path)
-        .map_err(|e| FieldError::io(path, "cannot rename temporary file into place", e))?;
-    guard.done = true;
+    let pos = crate::atomic::write_atomically(path, |w| {
+        w.write_all(&head)?;
+        let mut pos = head.len() as u64;
+        for (e, bytes) in &parts {
+            w.write_all(&zeros[..(e.offset - pos) as usize])?;
+            w.write_all(bytes)?;
+            pos = e.offset + e.length;
+        }
+        Ok(pos)
+    })
+    .map_err(|e| FieldError::io(path, "cannot write", e))?;
     Ok(pos)
 }
