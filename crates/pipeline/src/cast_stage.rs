@@ -1,0 +1,124 @@
+//! The cast stage: a frame's tiles on the job system, each cast and shaded by
+//! `hc_cast::Frame::render_tile_local` into the tile's own buffer.
+
+use hc_cast::{AnyField, Drape, Frame, Method, RenderParams, Shading, with_field};
+use hc_field::{CellMipmap, HeightField, ShadowMask, Texture};
+use hc_jobs::{JobError, JobSystem};
+
+use crate::stages::{CastStage, StageError};
+use crate::workspace::Workspace;
+
+/// Casts workspaces on a [`JobSystem`] of `cast-i` threads. It holds what does not change
+/// from frame to frame (the field, the profile's tile size and reconstruction distance, the
+/// texture and shadow mask); everything else comes with the workspace's view.
+pub struct TileCaster<'a> {
+    field: AnyField<'a>,
+    cell: f32,
+    extent: [f32; 2],
+    jobs: JobSystem,
+    params: RenderParams,
+    shading: Shading,
+    texture: Option<&'a Texture>,
+    shadow_mask: Option<&'a ShadowMask>,
+}
+
+impl<'a> TileCaster<'a> {
+    /// A caster of `field` (with its cell `mipmap`) by `params` on `threads` workers.
+    pub fn new(
+        field: &'a HeightField,
+        mipmap: &'a CellMipmap,
+        params: RenderParams,
+        threads: usize,
+    ) -> Result<Self, JobError> {
+        let (h_min, h_max) = field.height_range();
+        Ok(TileCaster {
+            field: AnyField::new(field, mipmap),
+            cell: field.cell() as f32,
+            extent: [
+                (field.width().max(2) - 1) as f32,
+                (field.depth().max(2) - 1) as f32,
+            ],
+            jobs: JobSystem::new("cast", threads)?,
+            params,
+            shading: Shading::for_range(h_min, h_max),
+            texture: None,
+            shadow_mask: None,
+        })
+    }
+
+    /// Drapes `texture` (used by frames whose effects list `texture`).
+    pub fn with_texture(mut self, texture: &'a Texture) -> Self {
+        self.texture = Some(texture);
+        self
+    }
+
+    /// Uses a baked shadow mask (frames listing `baked-shadows`); shading then takes the sun it
+    /// was baked for, since the mask holds for that sun only.
+    pub fn with_shadow_mask(mut self, mask: &'a ShadowMask) -> Self {
+        self.shading.sun = glam::Vec3::from(mask.sun().dir());
+        self.shadow_mask = Some(mask);
+        self
+    }
+
+    /// The number of worker threads.
+    pub fn threads(&self) -> usize {
+        self.jobs.threads()
+    }
+
+    /// The render parameters.
+    pub fn params(&self) -> &RenderParams {
+        &self.params
+    }
+}
+
+impl CastStage for TileCaster<'_> {
+    fn cast(&mut self, ws: &mut Workspace) -> Result<(), StageError> {
+        let view = ws.view;
+        let cam = &ws.view.camera;
+        if view.effects.texture && self.texture.is_none() {
+            return Err("effect 'texture' is on but the caster has no texture".into());
+        }
+        if view.effects.baked_shadows && self.shadow_mask.is_none() {
+            return Err("effect 'baked-shadows' is on but the caster has no shadow mask".into());
+        }
+        ws.color.layout(
+            cam.width,
+            cam.height,
+            self.params.tile,
+            view.method == Method::Coherence,
+        );
+        let surface = self
+            .params
+            .recon(view.surface, cam.fov_y, cam.height, self.cell);
+        let drape = match (view.effects.texture, self.texture) {
+            (true, Some(texture)) => Some(Drape {
+                texture,
+                extent: self.extent,
+                pixel_angle: (2.0 * (cam.fov_y * 0.5).tan() / f64::from(cam.height)) as f32,
+                cell: self.cell,
+                mip_bias: self.params.mip_bias,
+            }),
+            _ => None,
+        };
+        let dist = view.method.needs_distance().then_some(&ws.distance);
+        let shadow_mask = self.shadow_mask.filter(|_| view.effects.baked_shadows);
+        with_field!(&self.field, f => {
+            let frame = Frame {
+                field: f,
+                cam,
+                method: view.method,
+                surface,
+                dist,
+                shading: self.shading,
+                rays: cam.rays(),
+                effects: view.effects,
+                drape,
+                shadow_mask,
+            };
+            self.jobs.run(&mut ws.color.tiles, &mut ws.jobs, |_, tb| {
+                tb.stats = frame.render_tile_local(tb.tile, &mut tb.rgba, &mut tb.t_hit);
+            })?;
+        });
+        Ok(())
+    }
+}

@@ -1,0 +1,139 @@
+//! Display-stage sinks: nothing (benchmarks), the last frame in memory (the `render` command,
+//! tests), a PNG sequence. The viewer's window is another sink, in its own crate.
+
+use std::path::{Path, PathBuf};
+
+use crate::stages::{Sink, StageError};
+use crate::workspace::Workspace;
+
+/// Discards frames: what a benchmark measures is the pipeline without output.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NullSink;
+
+impl Sink for NullSink {
+    fn show(&mut self, _ws: &Workspace) -> Result<(), StageError> {
+        Ok(())
+    }
+}
+
+/// Keeps the last frame shown, row-major, in buffers reused from frame to frame.
+#[derive(Clone, Debug, Default)]
+pub struct Capture {
+    /// Frame number of the last frame (`None` before the first).
+    pub frame: Option<u64>,
+    /// Its size.
+    pub size: (u32, u32),
+    /// RGBA8, row-major, row 0 at the top.
+    pub rgba: Vec<u8>,
+    /// Hit distance per pixel, -1 for a miss.
+    pub t_hit: Vec<f32>,
+}
+
+impl Sink for Capture {
+    fn show(&mut self, ws: &Workspace) -> Result<(), StageError> {
+        let (w, h) = (ws.color.width, ws.color.height);
+        let n = w as usize * h as usize;
+        self.rgba.resize(4 * n, 0);
+        self.t_hit.resize(n, -1.0);
+        ws.color.write_rgba(&mut self.rgba);
+        ws.color.write_t_hit(&mut self.t_hit);
+        self.size = (w, h);
+        self.frame = Some(ws.frame);
+        Ok(())
+    }
+}
+
+/// Writes every frame as `DIR/frame_NNNNN.png` (each file written whole, then renamed into
+/// place), box-filtering `supersample x supersample` blocks in linear light first.
+pub struct PngSequence {
+    dir: PathBuf,
+    supersample: u32,
+    full: Vec<u8>,
+    out: Vec<u8>,
+}
+
+impl PngSequence {
+    /// A sequence into `dir`, which must exist.
+    pub fn new(dir: &Path, supersample: u32) -> Result<Self, StageError> {
+        if !dir.is_dir() {
+            return Err(format!("{}: not a directory", dir.display()).into());
+        }
+        Ok(PngSequence {
+            dir: dir.to_path_buf(),
+            supersample: supersample.max(1),
+            full: Vec::new(),
+            out: Vec::new(),
+        })
+    }
+
+    /// The file frame `frame` is written to.
+    pub fn path_of(&self, frame: u64) -> PathBuf {
+        self.dir.join(format!("frame_{frame:05}.png"))
+    }
+}
+
+impl Sink for PngSequence {
+    fn show(&mut self, ws: &Workspace) -> Result<(), StageError> {
+        let (w, h) = (ws.color.width, ws.color.height);
+        self.full.resize(4 * w as usize * h as usize, 0);
+        ws.color.write_rgba(&mut self.full);
+        let n = self.supersample;
+        let (ow, oh) = (w / n, h / n);
+        let rgba = if n > 1 {
+            downsample_into(&self.full, w, n, &mut self.out);
+            &self.out
+        } else {
+            &self.full
+        };
+        let path = self.path_of(ws.frame);
+        write_png(&path, ow, oh, rgba)
+            .map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+        Ok(())
+    }
+}
+
+/// Writes an RGBA8 image as a PNG (to a temporary beside `path`, then renamed).
+pub fn write_png(path: &Path, w: u32, h: u32, rgba: &[u8]) -> std::io::Result<()> {
+    hc_field::write_atomically(path, |out| {
+        let mut enc = png::Encoder::new(out, w, h);
+        enc.set_color(png::ColorType::Rgba);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut wr = enc.write_header().map_err(std::io::Error::other)?;
+        wr.write_image_data(rgba).map_err(std::io::Error::other)?;
+        wr.finish().map_err(std::io::Error::other)
+    })
+}
+
+/// Box filter of `n x n` blocks of an RGBA8 image `w` pixels wide, averaged in linear light,
+/// into `out` (resized to the smaller image).
+pub fn downsample_into(rgba: &[u8], w: u32, n: u32, out: &mut Vec<u8>) {
+    let to_lin = |c: u8| {
+        let c = f32::from(c) / 255.0;
+        if c <= 0.04045 {
+            c / 12.92
+        } else {
+            ((c + 0.055) / 1.055).powf(2.4)
+        }
+    };
+    let (w, n) = (w as usize, n.max(1) as usize);
+    let h = rgba.len() / 4 / w.max(1);
+    let (ow, oh) = (w / n, h / n);
+    out.clear();
+    out.resize(4 * ow * oh, 255);
+    for y in 0..oh {
+        for x in 0..ow {
+            let mut acc = [0f32; 3];
+            for dy in 0..n {
+                for dx in 0..n {
+                    let i = 4 * ((y * n + dy) * w + x * n + dx);
+                    for k in 0..3 {
+                        acc[k] += to_lin(rgba[i + k]);
+                    }
+                }
+            }
+            for k in 0..3 {
+                out[4 * (y * ow + x) + k] = hc_cast::shade::to_srgb8(acc[k] / (n * n) as f32);
+            }
+        }
+    }
+}
