@@ -11,7 +11,7 @@
 //! meets the surface. It is the CPU twin of the GPU module's depth pass and the fallback when
 //! there is no Vulkan device.
 
-use hc_field::{Grid, GridView, MaxPyramid, Sample, TypedView};
+use hc_field::{Grid, GridView, MaxPyramid, Sample, TypedView, cell_max};
 
 use crate::camera::Camera;
 use crate::surface::hit_triangles;
@@ -58,13 +58,31 @@ impl DistanceBuffer {
 }
 
 /// The level-`L` bounding surface of a field, for the `cpu` source.
+///
+/// The entry is found by a max-mipmap walk whose hierarchy is the pyramid itself: the node of
+/// relative level `m` over level-`L` cell `(c, r)` is cell `(c >> m, r >> m)` of pyramid level
+/// `L + m`, and the largest of that cell's four corners bounds every level-`L` vertex inside it
+/// (each level-`L+1` vertex is the max of the 3x3 level-`L` vertices around it, and the 3x3
+/// windows of a cell's two end vertices cover the three level-`L` vertices along that side;
+/// by induction for larger `m`). So a node the ray passes above cannot hold the level's
+/// triangles, and no extra storage is needed. [`BoundLevel::entry_dda`] is the slow exact twin
+/// (every level-`L` cell along the ray), and a test keeps the two equal.
 pub struct BoundLevel<'a> {
     grid: &'a Grid,
+    above: Above<'a>,
     /// Cells of the full-resolution field per cell of this level (`2^L`).
     spacing: u32,
     cell: f32,
     h_min: f32,
     top: f32,
+}
+
+/// Levels `L+1..` as typed views of the level's own sample type (`Mixed`: they differ, and
+/// the walk falls back to the cell-by-cell DDA).
+enum Above<'a> {
+    U16(Vec<TypedView<'a, u16>>),
+    F32(Vec<TypedView<'a, f32>>),
+    Mixed,
 }
 
 impl<'a> BoundLevel<'a> {
@@ -73,8 +91,20 @@ impl<'a> BoundLevel<'a> {
     pub fn new(pyramid: &'a MaxPyramid, level: usize, cell: f32, h_min: f32) -> Option<Self> {
         let grid = pyramid.level(level)?;
         let (_, top) = grid.min_max();
+        let coarser = || (level + 1..=pyramid.len()).filter_map(|k| pyramid.level(k));
+        let above = match grid.view() {
+            GridView::U16(_) => coarser()
+                .map(Grid::typed::<u16>)
+                .collect::<Option<Vec<_>>>()
+                .map_or(Above::Mixed, Above::U16),
+            GridView::F32(_) => coarser()
+                .map(Grid::typed::<f32>)
+                .collect::<Option<Vec<_>>>()
+                .map_or(Above::Mixed, Above::F32),
+        };
         Some(BoundLevel {
             grid,
+            above,
             spacing: 1 << level,
             cell,
             h_min,
@@ -84,18 +114,30 @@ impl<'a> BoundLevel<'a> {
 
     /// Entry distance of one ray (world origin and unit direction), before the margin.
     pub fn entry(&self, o: glam::Vec3, d: glam::Vec3) -> Option<f32> {
+        match (self.grid.view(), &self.above) {
+            (GridView::U16(v), Above::U16(a)) => self.entry_walk(&v, a, o, d),
+            (GridView::F32(v), Above::F32(a)) => self.entry_walk(&v, a, o, d),
+            _ => self.entry_dda(o, d),
+        }
+    }
+
+    /// [`BoundLevel::entry`] by visiting every level-`L` cell along the ray: the exact twin.
+    pub fn entry_dda(&self, o: glam::Vec3, d: glam::Vec3) -> Option<f32> {
         match self.grid.view() {
             GridView::U16(v) => self.entry_typed(&v, o, d),
             GridView::F32(v) => self.entry_typed(&v, o, d),
         }
     }
 
-    fn entry_typed<S: Sample>(
+    /// The ray in this level's grid frame and its span inside the volume's box; `Err` holds
+    /// the answer when there is no walk to do.
+    #[allow(clippy::type_complexity)]
+    fn clip<S: Sample>(
         &self,
         v: &TypedView<'_, S>,
         o: glam::Vec3,
         d: glam::Vec3,
-    ) -> Option<f32> {
+    ) -> Result<(GridRay<f32>, f32, f32), Option<f32>> {
         let (w, dd) = (v.width(), v.depth());
         let g = GridRay::new(
             &crate::camera::Ray { o, d },
@@ -107,16 +149,119 @@ impl<'a> BoundLevel<'a> {
         let slack = y_slack(self.h_min, top);
         let lo = [0.0, self.h_min - 2.0 * slack, 0.0];
         let hi = [(w.max(2) - 1) as f32, top + slack, (dd.max(2) - 1) as f32];
-        let (t0, t1) = clip_box(&g, lo, hi, 0.0)?;
+        let (t0, t1) = clip_box(&g, lo, hi, 0.0).ok_or(None)?;
         if w < 2 || dd < 2 {
-            return Some(t0); // a degenerate level: its box is the volume
+            return Err(Some(t0)); // a degenerate level: its box is the volume
         }
-        for (c, r, ta, tb) in Dda::new(&g, t0, t1, w - 1, dd - 1) {
+        Ok((g, t0, t1))
+    }
+
+    fn entry_typed<S: Sample>(
+        &self,
+        v: &TypedView<'_, S>,
+        o: glam::Vec3,
+        d: glam::Vec3,
+    ) -> Option<f32> {
+        let (g, t0, t1) = match self.clip(v, o, d) {
+            Ok(x) => x,
+            Err(answer) => return answer,
+        };
+        for (c, r, ta, tb) in Dda::new(&g, t0, t1, v.width() - 1, v.depth() - 1) {
             if let Some(s) = hit_triangles(v.cell_corners(c, r), &g.in_cell(c, r, ta, tb)) {
                 return Some(ta + s);
             }
         }
         None
+    }
+
+    /// The max-mipmap walk over this level and the coarser ones (same integer-cell scheme as
+    /// `methods::quadtree`: a rounding error can only place the walk in a cell it leaves at
+    /// once through the face behind it, never skip one).
+    fn entry_walk<S: Sample>(
+        &self,
+        v: &TypedView<'_, S>,
+        above: &[TypedView<'_, S>],
+        o: glam::Vec3,
+        d: glam::Vec3,
+    ) -> Option<f32> {
+        let (g, t0, t_end) = match self.clip(v, o, d) {
+            Ok(x) => x,
+            Err(answer) => return answer,
+        };
+        let (cells_x, cells_z) = (i64::from(v.width() - 1), i64::from(v.depth() - 1));
+        let p = g.at(t0);
+        let mut c = (p[0].floor() as i64).clamp(0, cells_x - 1);
+        let mut r = (p[2].floor() as i64).clamp(0, cells_z - 1);
+        let top = above.len();
+        let mut m = top;
+        let mut t = t0;
+        let step_x: i64 = if g.d[0] > 0.0 { 1 } else { -1 };
+        let step_z: i64 = if g.d[2] > 0.0 { 1 } else { -1 };
+        let inv_x = if g.d[0] != 0.0 { 1.0 / g.d[0] } else { 0.0 };
+        let inv_z = if g.d[2] != 0.0 { 1.0 / g.d[2] } else { 0.0 };
+        loop {
+            if c < 0 || r < 0 || c >= cells_x || r >= cells_z || t > t_end {
+                return None;
+            }
+            let (nc, nr) = (c >> m, r >> m);
+            let t_x = if g.d[0] != 0.0 {
+                let x = if g.d[0] > 0.0 { (nc + 1) << m } else { nc << m };
+                (x as f32 - g.o[0]) * inv_x
+            } else {
+                f32::INFINITY
+            };
+            let t_z = if g.d[2] != 0.0 {
+                let z = if g.d[2] > 0.0 { (nr + 1) << m } else { nr << m };
+                (z as f32 - g.o[2]) * inv_z
+            } else {
+                f32::INFINITY
+            };
+            let t_exit = t_x.min(t_z).min(t_end).max(t);
+            let node_max = if m == 0 {
+                cell_max(v, c as u32, r as u32)
+            } else {
+                cell_max(&above[m - 1], nc as u32, nr as u32)
+            };
+            let y_low = (g.o[1] + g.d[1] * t).min(g.o[1] + g.d[1] * t_exit);
+            if y_low <= node_max {
+                if m > 0 {
+                    m -= 1;
+                    continue;
+                }
+                let (cu, ru) = (c as u32, r as u32);
+                if let Some(s) =
+                    hit_triangles(v.cell_corners(cu, ru), &g.in_cell(cu, ru, t, t_exit))
+                {
+                    return Some(t + s);
+                }
+            }
+            if t_exit >= t_end {
+                return None;
+            }
+            let span = (1i64 << m) - 1;
+            let p = g.at(t_exit);
+            if t_x <= t_z {
+                c = if step_x > 0 {
+                    (nc + 1) << m
+                } else {
+                    (nc << m) - 1
+                };
+                r = (p[2].floor() as i64)
+                    .clamp(nr << m, (nr << m) + span)
+                    .min(cells_z - 1);
+            } else {
+                r = if step_z > 0 {
+                    (nr + 1) << m
+                } else {
+                    (nr << m) - 1
+                };
+                c = (p[0].floor() as i64)
+                    .clamp(nc << m, (nc << m) + span)
+                    .min(cells_x - 1);
+            }
+            t = t_exit;
+            m = (m + 1).min(top);
+        }
     }
 }
 
@@ -168,17 +313,31 @@ pub fn fill_cpu_scaled(
     margin_scale: f32,
 ) {
     debug_assert_eq!((out.width, out.height), (cam.width, cam.height));
+    fill_cpu_rows(&mut out.t, 0, cam, bound, margin_scale);
+}
+
+/// The rows of a distance buffer from row `y0` on, as many as `rows` holds (`rows` is
+/// row-major, `cam.width` values a row): a band of [`fill_cpu_scaled`], for running bands on
+/// several threads.
+pub fn fill_cpu_rows(
+    rows: &mut [f32],
+    y0: u32,
+    cam: &Camera,
+    bound: &BoundLevel<'_>,
+    margin_scale: f32,
+) {
     let scale = margin_scale.max(1.0);
     let rays = cam.rays();
-    for py in 0..cam.height {
-        for px in 0..cam.width {
-            let ray = rays.ray(px, py);
-            let v = match bound.entry(ray.o, ray.d) {
+    let w = cam.width as usize;
+    for (k, row) in rows.chunks_exact_mut(w).enumerate() {
+        let py = y0 + k as u32;
+        for (px, v) in row.iter_mut().enumerate() {
+            let ray = rays.ray(px as u32, py);
+            *v = match bound.entry(ray.o, ray.d) {
                 None => BYPASS,
                 Some(t) if t <= 0.0 => INSIDE,
                 Some(t) => (t - scale * margin(t, bound.cell)).max(0.0),
             };
-            out.t[py as usize * out.width as usize + px as usize] = v;
         }
     }
 }

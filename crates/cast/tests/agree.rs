@@ -39,7 +39,7 @@ static SEEN: std::sync::Mutex<Seen> = std::sync::Mutex::new(Seen {
 });
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: common::cases(48), ..ProptestConfig::default() })]
 
     #[test]
     fn exact_methods_agree_with_reference(

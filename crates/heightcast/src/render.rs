@@ -6,13 +6,12 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use glam::DVec3;
-use hc_cast::{
-    AnyField, BoundLevel, Camera, CpuDistance, DistanceBuffer, DistanceSource, Frame, Method,
-    RenderParams, Shading, SurfaceKind, with_field,
-};
+use hc_cast::{Camera, Method, RenderParams, SurfaceKind};
 use hc_field::Pack;
-use rayon::prelude::{
-    IndexedParallelIterator, IntoParallelRefIterator, IntoParallelRefMutIterator, ParallelIterator,
+use hc_pipeline::{
+    CameraPath, Capture, CpuDistanceStage, DistanceStage, ExactDistance, Extent, FixedSource,
+    FrameSource, FrameStats, JsonLines, NullSink, Observer, PathSource, PipelineConfig,
+    PngSequence, Sink, StageError, Stages, TileCaster, View, run_pipelined, run_sequential,
 };
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -65,9 +64,29 @@ fn default_fov() -> f64 {
 pub(crate) struct RenderArgs {
     /// The pack to render, or a scene file (.toml) naming one.
     pack: PathBuf,
-    /// Output PNG.
-    #[arg(short, long)]
-    output: PathBuf,
+    /// Output PNG (the last frame); not needed with --out-dir or --sink null.
+    #[arg(short, long, required_unless_present_any = ["out_dir", "sink"])]
+    output: Option<PathBuf>,
+    /// Write every frame as DIR/frame_NNNNN.png (the PNG-sequence sink).
+    #[arg(long, conflicts_with = "sink")]
+    out_dir: Option<PathBuf>,
+    /// The display stage's sink: `null` discards frames (benchmarks).
+    #[arg(long, value_parser = ["null"])]
+    sink: Option<String>,
+    /// Camera path (configs/paths/*.toml): the camera of every frame; --frames overrides the
+    /// path's frame count.
+    #[arg(long, conflicts_with_all = ["eye", "pos"])]
+    path: Option<PathBuf>,
+    /// Run the stages one after the other instead of as a pipeline (same images).
+    #[arg(long)]
+    sequential: bool,
+    /// Workspaces in the pipeline's ring (at least 3).
+    #[arg(long, default_value_t = 3)]
+    workspaces: usize,
+    /// Write every frame's statistics as JSON lines (stage times, idle times, tile timings,
+    /// the bounding stage): the terminal profiler's input.
+    #[arg(long)]
+    stats_jsonl: Option<PathBuf>,
     /// Eye position X,Y,Z (world units); with --target.
     #[arg(long, value_parser = parse_vec3, requires = "target")]
     eye: Option<DVec3>,
@@ -104,12 +123,16 @@ pub(crate) struct RenderArgs {
     /// Surface between samples.
     #[arg(long, value_enum, default_value_t = Surface::Bilinear)]
     surface: Surface,
-    /// Render this many frames (timings are over all of them).
-    #[arg(long, default_value_t = 1)]
-    frames: u32,
+    /// Render this many frames (timings are over all of them); default 1, or the path's count.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    frames: Option<u32>,
     /// Tile size in pixels (overrides the profile).
     #[arg(long)]
     tile: Option<u32>,
+    /// Threads of the `cpu` distance source (default 1: it runs on the GPU/display thread,
+    /// where the GPU module will).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=256))]
+    distance_threads: u16,
     /// Casting threads (default: one per core).
     #[arg(long, value_parser = clap::value_parser!(u16).range(1..=256))]
     threads: Option<u16>,
@@ -166,7 +189,7 @@ fn parse_size(s: &str) -> Result<(u32, u32), String> {
 }
 
 /// min / median / max of a list of milliseconds.
-fn summary(v: &mut [f64]) -> serde_json::Value {
+fn summary_of(v: &mut [f64]) -> serde_json::Value {
     v.sort_by(f64::total_cmp);
     let med = if v.is_empty() { 0.0 } else { v[v.len() / 2] };
     serde_json::json!({ "min": v.first().copied().unwrap_or(0.0), "median": med, "max": v.last().copied().unwrap_or(0.0) })
@@ -175,12 +198,33 @@ fn summary(v: &mut [f64]) -> serde_json::Value {
 pub(crate) fn run(a: &RenderArgs) -> Result<()> {
     let method =
         Method::from_name(&a.method).with_context(|| format!("unknown --method '{}'", a.method))?;
-    if let Some(dir) = a.output.parent().filter(|p| !p.as_os_str().is_empty())
+    for out in [
+        a.output.as_ref(),
+        a.dist_out.as_ref(),
+        a.stats_json.as_ref(),
+        a.stats_jsonl.as_ref(),
+    ]
+    .into_iter()
+    .flatten()
+    {
+        if let Some(dir) = out.parent().filter(|p| !p.as_os_str().is_empty())
+            && !dir.is_dir()
+        {
+            bail!(
+                "{}: cannot write: output directory does not exist",
+                out.display()
+            );
+        }
+    }
+    if let Some(dir) = &a.out_dir
         && !dir.is_dir()
     {
+        bail!("{}: not a directory (--out-dir)", dir.display());
+    }
+    if a.workspaces < 3 {
         bail!(
-            "{}: cannot write: output directory does not exist",
-            a.output.display()
+            "--workspaces must be at least 3 (one per stage), got {}",
+            a.workspaces
         );
     }
     let (pack_path, scene) = if a.pack.extension().is_some_and(|e| e == "toml") {
@@ -273,233 +317,304 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
         .validate()
         .map_err(|e| anyhow::anyhow!("profile {}: {e}", a.profile))?;
     let level = params.level_for(field.width().max(field.depth()), pack.pyramid().len());
-    let mut source = if method.needs_distance() {
-        Some(CpuDistance {
-            margin_scale: params.margin_scale,
-            bound: BoundLevel::new(pack.pyramid(), level, field.cell() as f32, hdr.h_min)
-                .with_context(|| {
-                    format!(
-                        "{}: no pyramid level {level} (the pack has {})",
-                        pack_path.display(),
-                        pack.pyramid().len()
-                    )
-                })?,
-        })
-    } else {
-        None
-    };
-    let any = AnyField::new(field, pack.mipmap());
-    let drape = texture.map(|t| hc_cast::Drape {
-        texture: t,
-        extent: [
-            (field.width().max(2) - 1) as f32,
-            (field.depth().max(2) - 1) as f32,
-        ],
-        pixel_angle: (2.0 * (cam.fov_y * 0.5).tan() / f64::from(h)) as f32,
-        cell: field.cell() as f32,
-        mip_bias: params.mip_bias,
-    });
-    let mut shading = Shading::for_range(hdr.h_min, hdr.h_max);
-    if let Some(m) = shadow_mask {
-        // Baked shadows hold for the sun they were baked for: shade with that sun.
-        shading.sun = glam::Vec3::from(m.sun().dir());
+    if method.needs_distance() && (level == 0 || level > pack.pyramid().len()) {
+        bail!(
+            "{}: no pyramid level {level} (the pack has {})",
+            pack_path.display(),
+            pack.pyramid().len()
+        );
     }
     let kind = match a.surface {
         Surface::Bilinear => SurfaceKind::Bilinear,
         Surface::Triangles => SurfaceKind::Triangles,
     };
-    let surface = params.recon(kind, cam.fov_y, h, field.cell() as f32);
-    let n = w as usize * h as usize;
-    let mut rgba = vec![0u8; 4 * n];
-    let mut t_hit = vec![-1.0f32; n];
-    let mut dist = DistanceBuffer::new(w, h);
-    let (mut t_dist, mut t_cast, mut t_total) = (Vec::new(), Vec::new(), Vec::new());
-    let (mut rays, mut hits, mut cells) = (0u64, 0u64, 0u64);
-    let tile_list = hc_cast::tiles_for(method, w, h, params.tile);
-    if method == Method::Oracle {
-        // The exact hits, from an untimed hybrid pass, become the distance buffer: each ray
-        // starts just before its hit (the margin of the cpu source), misses are bypassed.
-        if let Some(src) = source.as_mut() {
-            src.fill(&cam, &mut dist)
-                .map_err(|e| anyhow::anyhow!("distance source {}: {e}", src.name()))?;
-        }
-        with_field!(&any, f => {
-            let frame = Frame { field: f, cam: &cam, method: Method::Hybrid, surface, dist: Some(&dist), shading, rays: cam.rays(), effects, drape: None, shadow_mask: None };
-            for tile in &tile_list {
-                frame.render_tile(*tile, &mut rgba, &mut t_hit);
-            }
-        });
-        let cell = field.cell() as f32;
-        for (d, &t) in dist.t.iter_mut().zip(&t_hit) {
-            *d = if t < 0.0 {
-                hc_cast::BYPASS
-            } else {
-                (t - hc_cast::distance::margin(t, cell)).max(0.0)
-            };
-        }
-    }
-    let threads = a.threads.map_or_else(
-        || std::thread::available_parallelism().map_or(1, usize::from),
-        usize::from,
-    );
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .thread_name(|i| format!("cast-{i}"))
-        .build()
-        .context("cannot start the casting threads")?;
-    let mut tile_bufs: Vec<(Vec<u8>, Vec<f32>)> = tile_list
-        .iter()
-        .map(|t| {
-            (
-                vec![0u8; 4 * (t.w * t.h) as usize],
-                vec![0f32; (t.w * t.h) as usize],
-            )
-        })
-        .collect();
-    for _ in 0..a.frames.max(1) {
-        let t0 = Instant::now();
-        if let (Some(src), false) = (source.as_mut(), method == Method::Oracle) {
-            src.fill(&cam, &mut dist)
-                .map_err(|e| anyhow::anyhow!("distance source {}: {e}", src.name()))?;
-        }
-        let t1 = Instant::now();
-        let (r, hh, c) = with_field!(&any, f => {
-            let frame = Frame { field: f, cam: &cam, method, surface, dist: source.as_ref().map(|_| &dist), shading, rays: cam.rays(), effects, drape: drape.as_ref().map(|d| hc_cast::Drape { ..*d }), shadow_mask };
-            // Each tile renders into its own buffer (allocated once, before the first frame)
-            // on the casting pool, then is copied into the frame.
-            let acc = pool.install(|| {
-                tile_bufs
-                    .par_iter_mut()
-                    .zip(tile_list.par_iter())
-                    .map(|((tb_rgba, tb_t), tile)| {
-                        let s = frame.render_tile_local(*tile, tb_rgba, tb_t);
-                        (s.rays, s.hits, s.work.cells)
-                    })
-                    .reduce(|| (0, 0, 0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2))
-            });
-            for ((tb_rgba, tb_t), tile) in tile_bufs.iter().zip(&tile_list) {
-                let tw = tile.w as usize;
-                for row in 0..tile.h as usize {
-                    let i = (tile.y0 as usize + row) * w as usize + tile.x0 as usize;
-                    rgba[4 * i..4 * (i + tw)].copy_from_slice(&tb_rgba[4 * row * tw..4 * (row + 1) * tw]);
-                    t_hit[i..i + tw].copy_from_slice(&tb_t[row * tw..(row + 1) * tw]);
-                }
-            }
-            acc
-        });
-        (rays, hits, cells) = (r, hh, c);
-        let t2 = Instant::now();
-        t_dist.push((t1 - t0).as_secs_f64() * 1e3);
-        t_cast.push((t2 - t1).as_secs_f64() * 1e3);
-        t_total.push((t2 - t0).as_secs_f64() * 1e3);
-    }
-    let t = Instant::now();
-    let (ow, oh) = a.size;
-    let rgba = if ss > 1 {
-        downsample(&rgba, w, ss)
-    } else {
-        rgba
+    let view = View {
+        camera: cam,
+        method,
+        level,
+        effects,
+        surface: kind,
     };
-    write_png(&a.output, ow, oh, &rgba)
-        .with_context(|| format!("{}: cannot write", a.output.display()))?;
-    let t_display = t.elapsed().as_secs_f64() * 1e3;
+    let path = a
+        .path
+        .as_ref()
+        .map(|p| CameraPath::load(p).map_err(|e| anyhow::anyhow!("{e}")))
+        .transpose()?;
+    let frames = a
+        .frames
+        .unwrap_or_else(|| path.as_ref().map_or(1, |p| p.frames));
+    let mut source: Box<dyn FrameSource> = match path {
+        Some(p) => Box::new(
+            PathSource::new(p, Some(frames), view, Extent::of(field), fog_distance).map_err(
+                |e| {
+                    anyhow::anyhow!(
+                        "{}: {e}",
+                        a.path
+                            .as_ref()
+                            .map_or(String::new(), |p| p.display().to_string())
+                    )
+                },
+            )?,
+        ),
+        None => Box::new(FixedSource {
+            view,
+            frames: u64::from(frames),
+        }),
+    };
+    let threads = a
+        .threads
+        .map_or_else(hc_jobs::available_threads, usize::from);
+    let mut caster = TileCaster::new(field, pack.mipmap(), params.clone(), threads)
+        .context("cannot start the casting threads")?;
+    if let Some(t) = texture {
+        caster = caster.with_texture(t);
+    }
+    if let Some(m) = shadow_mask {
+        caster = caster.with_shadow_mask(m);
+    }
+    let mut cpu = CpuDistanceStage::new(
+        pack.pyramid(),
+        field.cell() as f32,
+        hdr.h_min,
+        params.margin_scale,
+    )
+    .with_threads(usize::from(a.distance_threads))
+    .context("cannot start the distance threads")?;
+    let mut exact;
+    let distance: &mut dyn DistanceStage = if method == Method::Oracle {
+        exact = ExactDistance::new(field, pack.mipmap(), pack.pyramid(), params.clone());
+        &mut exact
+    } else {
+        &mut cpu
+    };
+    let distance_name = if method.needs_distance() {
+        distance.name()
+    } else {
+        "none"
+    };
+    // Sinks: the PNG sequence, nothing, or the last frame kept for -o / --dist-out.
+    let mut capture = Capture::default();
+    let mut sequence = a
+        .out_dir
+        .as_ref()
+        .map(|d| PngSequence::new(d, ss).map_err(|e| anyhow::anyhow!("{e}")))
+        .transpose()?;
+    let mut null = NullSink;
+    let sink: &mut dyn Sink = match (&mut sequence, a.sink.is_some()) {
+        (Some(s), _) => s,
+        (None, true) => &mut null,
+        (None, false) => &mut capture,
+    };
+    let mut recorder = Recorder::default();
+    let mut jsonl = a
+        .stats_jsonl
+        .as_ref()
+        .map(|p| StatsFile::create(p))
+        .transpose()?;
+    let mut observers: Vec<&mut dyn Observer> = vec![&mut recorder];
+    if let Some(j) = jsonl.as_mut().and_then(|j| j.lines.as_mut()) {
+        observers.push(j);
+    }
+    let stages = Stages {
+        source: source.as_mut(),
+        distance,
+        cast: &mut caster,
+        sink,
+        observers: &mut observers,
+    };
+    let summary = if a.sequential {
+        run_sequential(stages)
+    } else {
+        run_pipelined(
+            &PipelineConfig {
+                workspaces: a.workspaces,
+            },
+            stages,
+        )
+    }
+    .map_err(|e| anyhow::anyhow!("{e}"))?;
+    if let Some(j) = jsonl {
+        j.finish()?;
+    }
+    let t_write = Instant::now();
+    let (ow, oh) = a.size;
+    if let (Some(out), Some(_)) = (&a.output, capture.frame) {
+        let rgba = if ss > 1 {
+            let mut v = Vec::new();
+            hc_pipeline::downsample_into(&capture.rgba, w, ss, &mut v);
+            v
+        } else {
+            std::mem::take(&mut capture.rgba)
+        };
+        write_png(out, ow, oh, &rgba)
+            .with_context(|| format!("{}: cannot write", out.display()))?;
+    }
+    let t_write = t_write.elapsed().as_secs_f64() * 1e3;
     if let Some(p) = &a.dist_out {
-        let bytes: Vec<u8> = t_hit.iter().flat_map(|v| v.to_le_bytes()).collect();
-        std::fs::write(p, bytes).with_context(|| format!("{}: cannot write", p.display()))?;
+        if capture.frame.is_none() {
+            bail!("--dist-out needs the last frame: use -o, not --out-dir or --sink null");
+        }
+        let bytes: Vec<u8> = capture.t_hit.iter().flat_map(|v| v.to_le_bytes()).collect();
+        hc_field::write_atomically(p, |f| std::io::Write::write_all(f, &bytes))
+            .with_context(|| format!("{}: cannot write", p.display()))?;
     }
     let resident = field.grid().storage_bytes()
         + pack.mipmap().bytes()
-        + source.as_ref().map_or(0, |_| pack.pyramid().bytes());
+        + if method.needs_distance() {
+            pack.pyramid().bytes()
+        } else {
+            0
+        };
+    let last = recorder.last;
+    let cells_per_ray = if last.rays > 0 {
+        last.work.cells as f64 / last.rays as f64
+    } else {
+        0.0
+    };
     if let Some(p) = &a.stats_json {
         let json = serde_json::json!({
             "method": method.name(),
             "size": [ow, oh],
             "supersample": ss,
             "effects": effect_names,
-            "frames": a.frames.max(1),
+            "frames": summary.frames,
             "threads": threads,
-            "distance_source": match (method, source.as_ref().map(|s| s.name())) {
-                (Method::Oracle, _) => "exact (oracle)",
-                (_, Some(name)) => name,
-                (_, None) => "none",
-            },
+            "distance_threads": a.distance_threads,
+            "pipelined": !a.sequential,
+            "workspaces": a.workspaces,
+            "distance_source": distance_name,
             "device": "none",
             "level": level,
             "profile": params.name,
+            "fps": summary.fps(),
             "stages": {
-                "distance": summary(&mut t_dist),
-                "cast": summary(&mut t_cast),
-                "display": summary(&mut [t_display]),
-                "total": summary(&mut t_total),
+                "distance": summary_of(&mut recorder.distance),
+                "cast": summary_of(&mut recorder.cast),
+                "display": summary_of(&mut recorder.display),
+                "interval": summary_of(&mut recorder.interval),
+                "write_png": t_write,
             },
-            "hit_pixels": hits,
-            "cells_per_ray": if rays > 0 { cells as f64 / rays as f64 } else { 0.0 },
+            "bound_frames": {
+                "distance": summary.bound[0],
+                "cast": summary.bound[1],
+                "display": summary.bound[2],
+            },
+            "cast_idle_ms": summary.cast_idle_ns as f64 * 1e-6,
+            "gpu_thread_idle_ms": summary.gpu_thread_idle_ns as f64 * 1e-6,
+            "hit_pixels": last.hits,
+            "cells_per_ray": cells_per_ray,
             "resident_bytes": resident,
         });
-        std::fs::write(p, serde_json::to_string_pretty(&json)? + "\n")
+        let text = serde_json::to_string_pretty(&json)? + "\n";
+        hc_field::write_atomically(p, |f| std::io::Write::write_all(f, text.as_bytes()))
             .with_context(|| format!("{}: cannot write", p.display()))?;
     }
-    let mut tc = t_cast.clone();
-    let med = summary(&mut tc)["median"].as_f64().unwrap_or(0.0);
+    let med = |v: &mut Vec<f64>| summary_of(v)["median"].as_f64().unwrap_or(0.0);
+    let where_to = match (&a.output, &a.out_dir) {
+        (_, Some(d)) => format!("{} frames into {}", summary.frames, d.display()),
+        (Some(o), None) => o.display().to_string(),
+        (None, None) => format!("{} frames (null sink)", summary.frames),
+    };
     println!(
-        "rendered {} {ow}x{oh}{} with {} (level {level}): cast {med:.1} ms median over {} frames, {hits} hit rays, {:.1} cells/ray",
-        a.output.display(),
+        "rendered {where_to} {ow}x{oh}{} with {} (level {level}, {threads} threads, {}): {:.2} frames/s; median ms: distance {:.1}, cast {:.1}, display {:.1}; {} hit rays, {cells_per_ray:.1} cells/ray in the last frame",
         if ss > 1 {
             format!(" ({ss}x{ss} rays a pixel)")
         } else {
             String::new()
         },
         method.name(),
-        a.frames.max(1),
-        if rays > 0 {
-            cells as f64 / rays as f64
+        if a.sequential {
+            "sequential".to_string()
         } else {
-            0.0
-        }
+            format!("pipelined over {} workspaces", a.workspaces)
+        },
+        summary.fps(),
+        med(&mut recorder.distance),
+        med(&mut recorder.cast),
+        med(&mut recorder.display),
+        last.hits,
     );
     Ok(())
 }
 
-/// Box filter of `n x n` blocks of an RGBA8 image `w` pixels wide, averaged in linear light.
-fn downsample(rgba: &[u8], w: u32, n: u32) -> Vec<u8> {
-    let to_lin = |c: u8| {
-        let c = f32::from(c) / 255.0;
-        if c <= 0.04045 {
-            c / 12.92
-        } else {
-            ((c + 0.055) / 1.055).powf(2.4)
-        }
-    };
-    let (w, n) = (w as usize, n as usize);
-    let h = rgba.len() / 4 / w;
-    let (ow, oh) = (w / n, h / n);
-    let mut out = vec![255u8; 4 * ow * oh];
-    for y in 0..oh {
-        for x in 0..ow {
-            let mut acc = [0f32; 3];
-            for dy in 0..n {
-                for dx in 0..n {
-                    let i = 4 * ((y * n + dy) * w + x * n + dx);
-                    for k in 0..3 {
-                        acc[k] += to_lin(rgba[i + k]);
-                    }
-                }
-            }
-            for k in 0..3 {
-                out[4 * (y * ow + x) + k] = hc_cast::shade::to_srgb8(acc[k] / (n * n) as f32);
-            }
-        }
-    }
-    out
+/// Per-frame stage times kept for the summary (allocation per frame is fine here: it is the
+/// command's own bookkeeping, outside the pipeline's steady state only by amortised growth).
+#[derive(Default)]
+struct Recorder {
+    distance: Vec<f64>,
+    cast: Vec<f64>,
+    display: Vec<f64>,
+    interval: Vec<f64>,
+    last: hc_cast::TileStats,
 }
 
-fn write_png(path: &std::path::Path, w: u32, h: u32, rgba: &[u8]) -> std::io::Result<()> {
-    hc_field::write_atomically(path, |out| {
-        let mut enc = png::Encoder::new(out, w, h);
-        enc.set_color(png::ColorType::Rgba);
-        enc.set_depth(png::BitDepth::Eight);
-        let mut wr = enc.write_header().map_err(std::io::Error::other)?;
-        wr.write_image_data(rgba).map_err(std::io::Error::other)?;
-        wr.finish().map_err(std::io::Error::other)
-    })
+impl Observer for Recorder {
+    fn frame(&mut self, st: &FrameStats<'_>) -> Result<(), StageError> {
+        self.distance.push(st.timings.distance.ms());
+        self.cast.push(st.timings.cast.ms());
+        self.display.push(st.timings.display.ms());
+        self.interval.push(st.interval_ns as f64 * 1e-6);
+        let mut t = hc_cast::TileStats::default();
+        for tb in st.tiles {
+            t.rays += tb.stats.rays;
+            t.hits += tb.stats.hits;
+            t.work.cells += tb.stats.work.cells;
+        }
+        self.last = t;
+        Ok(())
+    }
 }
+
+/// The `--stats-jsonl` file: written beside its final name and renamed when the run succeeds,
+/// so a failed run leaves no partial statistics in place of good ones.
+struct StatsFile {
+    path: PathBuf,
+    tmp: PathBuf,
+    lines: Option<JsonLines<std::io::BufWriter<std::fs::File>>>,
+}
+
+impl StatsFile {
+    fn create(path: &std::path::Path) -> Result<Self> {
+        let mut name = path.file_name().unwrap_or_default().to_os_string();
+        name.push(".partial");
+        let tmp = path.with_file_name(name);
+        let f = std::fs::File::create(&tmp)
+            .with_context(|| format!("{}: cannot write", path.display()))?;
+        Ok(StatsFile {
+            path: path.to_path_buf(),
+            tmp,
+            lines: Some(JsonLines::new(std::io::BufWriter::with_capacity(
+                1 << 20,
+                f,
+            ))),
+        })
+    }
+
+    fn finish(mut self) -> Result<()> {
+        let (path, tmp) = (self.path.clone(), self.tmp.clone());
+        let Some(lines) = self.lines.take() else {
+            return Ok(());
+        };
+        let done = lines
+            .finish()
+            .and_then(|w| w.into_inner().map_err(std::io::IntoInnerError::into_error))
+            .and_then(|f| f.sync_all())
+            .and_then(|()| std::fs::rename(&tmp, &path));
+        if let Err(e) = done {
+            let _ = std::fs::remove_file(&tmp);
+            bail!("{}: cannot write: {e}", path.display());
+        }
+        Ok(())
+    }
+}
+
+impl Drop for StatsFile {
+    fn drop(&mut self) {
+        // Still holding the writer: the run failed before `finish`; leave nothing behind.
+        if self.lines.take().is_some() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+use hc_pipeline::write_png;

@@ -2,25 +2,51 @@
 //! bounding volume of a pyramid level, the CPU twin of the GPU module's depth pass) and the
 //! `exact` source of the `oracle` method.
 
-use hc_cast::distance::{fill_cpu_scaled, margin};
+use hc_cast::distance::{fill_cpu_rows, margin};
 use hc_cast::{
     AnyField, BYPASS, BoundLevel, DistanceBuffer, Effects, Frame, Method, RayStats, RenderParams,
     Shading, with_field,
 };
 use hc_field::{CellMipmap, HeightField, MaxPyramid};
+use hc_jobs::{JobError, JobLog, JobSystem};
 
 use crate::stages::{DistanceStage, StageError};
 use crate::view::View;
 
 /// The `cpu` distance source over every level of a pyramid; a frame's view picks the level.
 /// Levels are opened on first use (opening one reads its highest vertex once).
+///
+/// By default it runs on the calling thread — in the pipeline, the GPU/display thread, where
+/// the GPU module will run. [`CpuDistanceStage::with_threads`] gives it a pool of its own
+/// (`distance-i` threads, bands of rows as jobs), for sequential runs or for machines with
+/// cores to spare.
 pub struct CpuDistanceStage<'a> {
     pyramid: &'a MaxPyramid,
     cell: f32,
     h_min: f32,
     margin_scale: f32,
     levels: Vec<Option<BoundLevel<'a>>>,
+    pool: Option<Pool>,
 }
+
+/// The optional thread pool and its reusable bands.
+struct Pool {
+    jobs: JobSystem,
+    log: JobLog,
+    bands: Vec<Band>,
+    /// The viewport the bands are laid out for.
+    size: (u32, u32),
+}
+
+/// Rows `y0..y0 + rows` of a frame, computed into the band's own buffer.
+struct Band {
+    y0: u32,
+    t: Vec<f32>,
+}
+
+/// Rows per band: small enough to balance two to a few threads, large enough that a band is
+/// worth a job.
+const BAND_ROWS: u32 = 8;
 
 impl<'a> CpuDistanceStage<'a> {
     /// The source for a field with cell size `cell` and lowest height `h_min`, with the
@@ -32,7 +58,28 @@ impl<'a> CpuDistanceStage<'a> {
             h_min,
             margin_scale: margin_scale.max(1.0),
             levels: (0..=pyramid.len()).map(|_| None).collect(),
+            pool: None,
         }
+    }
+
+    /// Runs the fill on `threads` threads of its own (1: on the calling thread).
+    pub fn with_threads(mut self, threads: usize) -> Result<Self, JobError> {
+        self.pool = if threads > 1 {
+            Some(Pool {
+                jobs: JobSystem::new("distance", threads)?,
+                log: JobLog::default(),
+                bands: Vec::new(),
+                size: (0, 0),
+            })
+        } else {
+            None
+        };
+        Ok(self)
+    }
+
+    /// The number of threads the fill runs on.
+    pub fn threads(&self) -> usize {
+        self.pool.as_ref().map_or(1, |p| p.jobs.threads())
     }
 
     /// The bounding level `level`, opened if needed.
@@ -61,8 +108,36 @@ impl DistanceStage for CpuDistanceStage<'_> {
     }
     fn fill(&mut self, view: &View, out: &mut DistanceBuffer) -> Result<(), StageError> {
         let scale = self.margin_scale;
-        let bound = self.bound(view.level)?;
-        fill_cpu_scaled(out, &view.camera, bound, scale);
+        self.bound(view.level)?;
+        let (levels, pool) = (&self.levels, &mut self.pool);
+        let Some(bound) = levels.get(view.level).and_then(Option::as_ref) else {
+            return Err(format!("no pyramid level {}", view.level).into());
+        };
+        let cam = &view.camera;
+        let Some(pool) = pool else {
+            fill_cpu_rows(&mut out.t, 0, cam, bound, scale);
+            return Ok(());
+        };
+        let (w, h) = (cam.width, cam.height);
+        if pool.size != (w, h) {
+            pool.size = (w, h);
+            pool.bands = (0..h.div_ceil(BAND_ROWS))
+                .map(|b| {
+                    let y0 = b * BAND_ROWS;
+                    Band {
+                        y0,
+                        t: vec![0.0; (w * BAND_ROWS.min(h - y0)) as usize],
+                    }
+                })
+                .collect();
+        }
+        pool.jobs.run(&mut pool.bands, &mut pool.log, |_, band| {
+            fill_cpu_rows(&mut band.t, band.y0, cam, bound, scale);
+        })?;
+        for band in &pool.bands {
+            let i = (band.y0 * w) as usize;
+            out.t[i..i + band.t.len()].copy_from_slice(&band.t);
+        }
         Ok(())
     }
 }

@@ -107,3 +107,31 @@ fn pipelined_equals_sequential_equals_the_kernel() {
         }
     }
 }
+
+#[test]
+fn threaded_distance_equals_one_thread() {
+    let t = terrain(hc_gen::Kind::Cliffs, 150, 9);
+    let (h_min, _) = t.field.height_range();
+    let cell = t.field.cell() as f32;
+    let mut one = CpuDistanceStage::new(&t.pyramid, cell, h_min, 1.0);
+    let mut three = CpuDistanceStage::new(&t.pyramid, cell, h_min, 1.0)
+        .with_threads(3)
+        .unwrap();
+    assert_eq!(three.threads(), 3);
+    // Viewport sizes change between frames, odd heights included (a short last band).
+    for (k, (w, h)) in [(96u32, 64u32), (96, 61), (33, 7), (96, 64)]
+        .into_iter()
+        .enumerate()
+    {
+        let source = path_source(&t, Method::Raster, w, h, 4);
+        let v = source.view(k as u32).unwrap();
+        let (mut a, mut b) = (DistanceBuffer::new(w, h), DistanceBuffer::new(w, h));
+        one.fill(&v, &mut a).unwrap();
+        three.fill(&v, &mut b).unwrap();
+        assert!(a == b, "frame {k} ({w}x{h})");
+        assert!(
+            a.t.iter().any(|&x| x.is_finite()),
+            "frame {k} sees the terrain"
+        );
+    }
+}

@@ -163,3 +163,12 @@ pub fn check_all(t: &Terrain, cam: &Camera) -> Seen {
     }
     seen
 }
+
+/// Property-test cases: `default`, or `PROPTEST_CASES` from the environment for a local stress
+/// run (CI keeps the default, with fresh seeds every run).
+pub fn cases(default: u32) -> u32 {
+    std::env::var("PROPTEST_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}

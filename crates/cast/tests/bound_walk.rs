@@ -1,0 +1,51 @@
+//! The `cpu` distance source's hierarchical walk over the pyramid finds the same entry into
+//! the bounding volume as its exact twin, the cell-by-cell DDA over the level, on every pixel
+//! of random cameras over random terrains and levels. (That the entry is at or before the
+//! surface's hit is `agree.rs`'s check.)
+#![allow(clippy::unwrap_used)]
+
+mod common;
+
+use common::terrain;
+use glam::DVec3;
+use hc_cast::{BoundLevel, Camera};
+use proptest::prelude::*;
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: common::cases(64), ..ProptestConfig::default() })]
+
+    #[test]
+    fn walk_equals_dda(
+        kind in prop::sample::select(hc_gen::Kind::ALL.to_vec()),
+        (w, d) in (2u32..140, 2u32..140),
+        seed in 0u64..1000,
+        shift in 0u32..5,
+        level in 1usize..6,
+        eyes in prop::collection::vec(((-0.5f64..1.5, -0.5f64..1.5, -0.2f64..3.0), (0.0f64..1.0, 0.0f64..1.0), 20.0f64..90.0), 3),
+    ) {
+        let t = terrain(kind, w, d, seed, shift);
+        let (h_min, top) = t.field.grid().min_max();
+        let Some(b) = BoundLevel::new(&t.pyramid, level, t.field.cell() as f32, h_min) else {
+            return Ok(()); // the field is too small for this level
+        };
+        let extent = f64::from(w.max(d) - 1) * hc_gen::CELL_METRES;
+        let top = f64::from(top).max(1.0);
+        for ((ex, ez, ey), (tx, tz), fov) in eyes {
+            let eye = DVec3::new(ex * extent, ey * top, ez * extent);
+            let target = DVec3::new(tx * extent, 0.2 * top, tz * extent);
+            let Some(cam) = Camera::look_at(eye, target, fov, 32, 24) else { continue };
+            for py in 0..cam.height {
+                for px in 0..cam.width {
+                    let ray = cam.ray(px, py);
+                    let (walk, dda) = (b.entry(ray.o, ray.d), b.entry_dda(ray.o, ray.d));
+                    let ok = match (walk, dda) {
+                        (None, None) => true,
+                        (Some(a), Some(e)) => (a - e).abs() <= 1e-4 * e.abs().max(1.0),
+                        _ => false,
+                    };
+                    prop_assert!(ok, "pixel ({px}, {py}) of {cam:?}, level {level}: walk {walk:?}, dda {dda:?}");
+                }
+            }
+        }
+    }
+}
