@@ -492,6 +492,7 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
                 "cast": summary_of(&mut recorder.cast),
                 "display": summary_of(&mut recorder.display),
                 "interval": summary_of(&mut recorder.interval),
+                "total": summary_of(&mut recorder.latency),
                 "write_png": t_write,
             },
             "bound_frames": {
@@ -545,6 +546,8 @@ struct Recorder {
     cast: Vec<f64>,
     display: Vec<f64>,
     interval: Vec<f64>,
+    /// Distance start to display end, per frame.
+    latency: Vec<f64>,
     last: hc_cast::TileStats,
 }
 
@@ -554,6 +557,9 @@ impl Observer for Recorder {
         self.cast.push(st.timings.cast.ms());
         self.display.push(st.timings.display.ms());
         self.interval.push(st.interval_ns as f64 * 1e-6);
+        let t = st.timings;
+        self.latency
+            .push(t.display.end_ns.saturating_sub(t.distance.start_ns) as f64 * 1e-6);
         let mut t = hc_cast::TileStats::default();
         for tb in st.tiles {
             t.rays += tb.stats.rays;

@@ -472,3 +472,159 @@ fn render_refuses_bad_scenes_and_options() {
         assert!(json.contains(key), "{key} missing from {json}");
     }
 }
+
+#[test]
+fn render_refuses_bad_camera_paths_and_pipeline_options() {
+    let c = Case::new();
+    good_pack(&c);
+    c.write("nokeys.toml", b"frames = 4\n");
+    c.fails(
+        &[
+            "render",
+            "good.hcf",
+            "--path",
+            "nokeys.toml",
+            "--sink",
+            "null",
+        ],
+        &["nokeys.toml", "bad camera path", "no [[key]]"],
+    );
+    c.write(
+        "back.toml",
+        b"[[key]]\nt = 1\neye = [0.5, 0.5, 1.2]\ntarget = [0.5, 0, 0.5]\n[[key]]\nt = 0\neye = [0.5, 0.5, 1.2]\ntarget = [0.5, 0, 0.4]\n",
+    );
+    c.fails(
+        &[
+            "render",
+            "good.hcf",
+            "--path",
+            "back.toml",
+            "--sink",
+            "null",
+        ],
+        &["back.toml", "times must increase"],
+    );
+    c.write(
+        "fx.toml",
+        b"[[key]]\nt = 0\neye = [0.5, 0.5, 1.2]\ntarget = [0.5, 0, 0.5]\neffects = ['glow']\n",
+    );
+    c.fails(
+        &["render", "good.hcf", "--path", "fx.toml", "--sink", "null"],
+        &["fx.toml", "unknown effect 'glow'"],
+    );
+    c.fails(
+        &[
+            "render",
+            "good.hcf",
+            "--path",
+            "missing.toml",
+            "--sink",
+            "null",
+        ],
+        &["missing.toml", "cannot read"],
+    );
+    c.fails(
+        &["render", "good.hcf", "--workspaces", "2", "--sink", "null"],
+        &["--workspaces must be at least 3"],
+    );
+    c.fails(
+        &[
+            "render",
+            "good.hcf",
+            "--out-dir",
+            "nowhere",
+            "--frames",
+            "2",
+        ],
+        &["nowhere", "not a directory"],
+    );
+    c.fails(
+        &[
+            "render",
+            "good.hcf",
+            "--sink",
+            "null",
+            "--stats-jsonl",
+            "no/dir/s.jsonl",
+        ],
+        &["no/dir/s.jsonl", "does not exist"],
+    );
+}
+
+#[test]
+fn render_along_a_path_writes_a_sequence_and_a_stats_stream() {
+    let c = Case::new();
+    good_pack(&c);
+    c.write(
+        "p.toml",
+        b"frames = 3\n[[key]]\nt = 0\neye = [0.5, 0.6, 1.4]\ntarget = [0.5, 0, 0.5]\n[[key]]\nt = 1\neye = [0.6, 0.5, 1.2]\ntarget = [0.4, 0, 0.5]\nlevel = 2\n",
+    );
+    std::fs::create_dir(c.path("seq")).unwrap();
+    let out = c.ok(&[
+        "render",
+        "good.hcf",
+        "--path",
+        "p.toml",
+        "--out-dir",
+        "seq",
+        "--size",
+        "32x24",
+        "--method",
+        "raster",
+        "--stats-jsonl",
+        "s.jsonl",
+        "--threads",
+        "2",
+    ]);
+    assert!(out.contains("3 frames into seq"), "{out}");
+    let mut names: Vec<String> = std::fs::read_dir(c.path("seq"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(
+        names,
+        ["frame_00000.png", "frame_00001.png", "frame_00002.png"]
+    );
+    let text = std::fs::read_to_string(c.path("s.jsonl")).unwrap();
+    let lines: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 3);
+    for (k, l) in lines.iter().enumerate() {
+        assert_eq!(l["frame"], k);
+        assert_eq!(l["pipelined"], true);
+        assert_eq!(l["size"], serde_json::json!([32, 24]));
+        for key in [
+            "distance_ms",
+            "cast_ms",
+            "display_ms",
+            "interval_ms",
+            "cast_idle_ms",
+            "gpu_thread_idle_ms",
+        ] {
+            assert!(l[key].as_f64().unwrap() >= 0.0, "{key}");
+        }
+        assert!(["distance", "cast", "display"].contains(&l["bound"].as_str().unwrap()));
+        let tiles = l["tiles"].as_array().unwrap();
+        assert_eq!(tiles.len(), 4); // 32x24 in 16-pixel tiles
+        let area: u64 = tiles
+            .iter()
+            .map(|t| t[2].as_u64().unwrap() * t[3].as_u64().unwrap())
+            .sum();
+        assert_eq!(area, 32 * 24);
+        assert_eq!(l["workers"].as_array().unwrap().len(), 2);
+    }
+    // The level change of the second key reached the frames after it, and was reported.
+    assert_eq!(lines[0]["level"], 1);
+    assert_eq!(lines[2]["level"], 2);
+    assert!(
+        lines[2]["changes"]
+            .as_array()
+            .unwrap()
+            .contains(&serde_json::json!("level"))
+    );
+    // No partial statistics file is left behind.
+    assert!(!c.path("s.jsonl.partial").exists());
+}

@@ -91,7 +91,7 @@ pub struct CameraPath {
     #[serde(default = "default_fov")]
     pub fov: f64,
     /// The keys, in increasing time.
-    #[serde(rename = "key")]
+    #[serde(rename = "key", default)]
     pub keys: Vec<Key>,
 }
 
@@ -136,7 +136,7 @@ impl CameraPath {
     /// Checks what a file may get wrong.
     pub fn validate(&self) -> Result<(), String> {
         if self.keys.is_empty() {
-            return Err("no [[key]]".into());
+            return Err("no [[key]]: a path needs at least one key".into());
         }
         if self.frames == 0 {
             return Err("frames must be at least 1".into());
