@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The main job on a fresh machine: set up, build in release, preprocess the bundled Puget
-# Sound DEM into a pack, show what is in it and render a first image with the CPU caster.
+# Sound DEM into a pack, show what is in it, render a first image with the CPU caster, then fly
+# the benchmark camera path through the pipeline, writing the frames and their statistics.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . tools/setup.sh
@@ -15,4 +16,11 @@ bin=target/release/heightcast
 # The scene (configs/puget_sound.toml: fog, traced shadows), 800x600, the paper's method
 # (raster: each ray starts at the cpu distance buffer).
 "$bin" render configs/puget_sound.toml --method raster -o out/puget_sound.png --stats-json out/puget_sound.json
+# 24 frames along configs/paths/flyover.toml through the pipeline (distance stage on the
+# GPU/display thread, casting on the job system), every frame a PNG, every frame's stage
+# times and tile timings a JSON line (the profiler's input).
+mkdir -p out/puget_flyover
+"$bin" render configs/puget_sound.toml --method raster --path configs/paths/flyover.toml --frames 24 \
+  --out-dir out/puget_flyover --stats-jsonl out/puget_flyover/stats.jsonl --stats-json out/puget_flyover/summary.json
 echo "image: out/puget_sound.png, timings: out/puget_sound.json"
+echo "flight: out/puget_flyover/frame_000NN.png, per-frame statistics: out/puget_flyover/stats.jsonl"

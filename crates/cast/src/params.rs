@@ -28,6 +28,10 @@ pub struct RenderParams {
     /// Multiplier (at least 1) of the distance source's derived safety margin: larger starts
     /// rays a little earlier. Never changes the image.
     pub margin_scale: f32,
+    /// Casting threads (`0` = one per core; `render --threads` overrides). Never changes the
+    /// image.
+    #[serde(default)]
+    pub threads: usize,
 }
 
 impl RenderParams {
@@ -40,6 +44,7 @@ impl RenderParams {
             tile: 16,
             mip_bias: 0.0,
             margin_scale: 1.0,
+            threads: 0,
         }
     }
     /// Height planes where a cell is a quarter of a pixel or smaller.
@@ -51,6 +56,7 @@ impl RenderParams {
             tile: 16,
             mip_bias: 0.0,
             margin_scale: 1.0,
+            threads: 0,
         }
     }
     /// Height planes from where a cell is a pixel, textures one mip level blurrier, bigger
@@ -63,6 +69,7 @@ impl RenderParams {
             tile: 32,
             mip_bias: 1.0,
             margin_scale: 1.0,
+            threads: 0,
         }
     }
     /// The presets, exact first.
@@ -89,6 +96,9 @@ impl RenderParams {
         }
         if !self.mip_bias.is_finite() {
             return Err(format!("mip_bias must be finite, got {}", self.mip_bias));
+        }
+        if self.threads > 256 {
+            return Err(format!("threads must be 0..256, got {}", self.threads));
         }
         if self.tile == 0 || self.tile > 1024 {
             return Err(format!("tile must be 1..1024, got {}", self.tile));

@@ -133,7 +133,7 @@ pub(crate) struct RenderArgs {
     /// where the GPU module will).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=256))]
     distance_threads: u16,
-    /// Casting threads (default: one per core).
+    /// Casting threads (default: the profile's, where 0 means one per core).
     #[arg(long, value_parser = clap::value_parser!(u16).range(1..=256))]
     threads: Option<u16>,
     /// Write the hit distance per pixel (raw little-endian f32, row 0 at the top, -1 for a miss).
@@ -361,9 +361,11 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
             frames: u64::from(frames),
         }),
     };
-    let threads = a
-        .threads
-        .map_or_else(hc_jobs::available_threads, usize::from);
+    let threads = match (a.threads, params.threads) {
+        (Some(n), _) => usize::from(n),
+        (None, 0) => hc_jobs::available_threads(),
+        (None, n) => n,
+    };
     let mut caster = TileCaster::new(field, pack.mipmap(), params.clone(), threads)
         .context("cannot start the casting threads")?;
     if let Some(t) = texture {

@@ -1,0 +1,131 @@
+//! The statistics stream: one report per frame over the channel, one JSON line per frame, and
+//! the bounding stage named right when one stage is made slow.
+#![allow(clippy::unwrap_used)]
+
+use std::time::Duration;
+
+use hc_cast::{Camera, DistanceBuffer, Effects, Method, SurfaceKind};
+use hc_pipeline::{
+    CastStage, ChannelObserver, DistanceStage, FixedSource, JsonLines, NullSink, Observer,
+    PipelineConfig, Stage, StageError, Stages, View, Workspace, run_pipelined, run_sequential,
+};
+
+struct SlowDistance(Duration);
+impl DistanceStage for SlowDistance {
+    fn name(&self) -> &'static str {
+        "slow"
+    }
+    fn fill(&mut self, _view: &View, _out: &mut DistanceBuffer) -> Result<(), StageError> {
+        std::thread::sleep(self.0);
+        Ok(())
+    }
+}
+
+struct SlowCast(Duration);
+impl CastStage for SlowCast {
+    fn cast(&mut self, ws: &mut Workspace) -> Result<(), StageError> {
+        let c = ws.view.camera;
+        ws.color.layout(c.width, c.height, 8, false);
+        std::thread::sleep(self.0);
+        Ok(())
+    }
+}
+
+fn view() -> View {
+    View {
+        camera: Camera {
+            eye: glam::DVec3::new(0.0, 10.0, 0.0),
+            yaw: 0.0,
+            pitch: -0.3,
+            fov_y: 1.0,
+            width: 20,
+            height: 12,
+        },
+        method: Method::Raster,
+        level: 1,
+        effects: Effects::BASIC,
+        surface: SurfaceKind::Bilinear,
+    }
+}
+
+fn run(
+    dist_ms: u64,
+    cast_ms: u64,
+    pipelined: bool,
+) -> (Vec<hc_pipeline::FrameReport>, Vec<serde_json::Value>) {
+    let mut source = FixedSource {
+        view: view(),
+        frames: 12,
+    };
+    let mut distance = SlowDistance(Duration::from_millis(dist_ms));
+    let mut cast = SlowCast(Duration::from_millis(cast_ms));
+    let mut sink = NullSink;
+    let (mut chan, rx) = ChannelObserver::new();
+    let mut lines = JsonLines::new(Vec::new());
+    {
+        let mut observers: [&mut dyn Observer; 2] = [&mut chan, &mut lines];
+        let stages = Stages {
+            source: &mut source,
+            distance: &mut distance,
+            cast: &mut cast,
+            sink: &mut sink,
+            observers: &mut observers,
+        };
+        let s = if pipelined {
+            run_pipelined(&PipelineConfig::default(), stages)
+        } else {
+            run_sequential(stages)
+        }
+        .unwrap();
+        assert_eq!(s.frames, 12);
+    }
+    let reports: Vec<_> = rx.try_iter().collect();
+    let text = String::from_utf8(lines.finish().unwrap()).unwrap();
+    let json = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    (reports, json)
+}
+
+#[test]
+fn the_stream_names_the_stage_that_bounds_the_frame_rate() {
+    for pipelined in [true, false] {
+        let (reports, json) = run(25, 2, pipelined);
+        assert_eq!(reports.len(), 12);
+        assert_eq!(json.len(), 12);
+        // Past the first frames (pipeline fill), the slow distance stage bounds every frame.
+        for r in &reports[2..] {
+            assert_eq!(r.bound, Stage::Distance, "pipelined {pipelined}: {r:?}");
+        }
+        for (k, j) in json.iter().enumerate() {
+            assert_eq!(j["frame"], k);
+            assert_eq!(j["distance_source"], "slow");
+            assert!(j["distance_ms"].as_f64().unwrap() >= 24.0);
+        }
+        let (reports, _) = run(2, 25, pipelined);
+        for r in &reports[2..] {
+            assert_eq!(r.bound, Stage::Cast, "pipelined {pipelined}: {r:?}");
+        }
+        if pipelined {
+            // The caster never waits for a slow-cast pipeline; the GPU/display thread does.
+            let idle: u64 = reports[2..].iter().map(|r| r.timings.cast_idle_ns).sum();
+            let gpu_idle: u64 = reports[2..]
+                .iter()
+                .map(|r| r.timings.gpu_thread_idle_ns)
+                .sum();
+            assert!(
+                idle < gpu_idle,
+                "cast idle {idle} ns, gpu thread idle {gpu_idle} ns"
+            );
+            // Frames come one cast time apart, not distance + cast.
+            let mut iv: Vec<u64> = reports[2..].iter().map(|r| r.interval_ns).collect();
+            iv.sort_unstable();
+            assert!(
+                iv[iv.len() / 2] < 40_000_000,
+                "median interval {} ns",
+                iv[iv.len() / 2]
+            );
+        }
+    }
+}
