@@ -15,7 +15,7 @@ use hc_field::{Grid, GridView, MaxPyramid, Sample, TypedView, cell_max};
 
 use crate::camera::Camera;
 use crate::surface::hit_triangles;
-use crate::traverse::{Dda, GridRay, clip_box, y_slack};
+use crate::traverse::{Dda, GridRay, NodeWalk, clip_box, y_slack};
 
 /// The ray misses the bounding volume: nothing to cast, sky.
 pub const BYPASS: f32 = f32::INFINITY;
@@ -174,9 +174,8 @@ impl<'a> BoundLevel<'a> {
         None
     }
 
-    /// The max-mipmap walk over this level and the coarser ones (same integer-cell scheme as
-    /// `methods::quadtree`: a rounding error can only place the walk in a cell it leaves at
-    /// once through the face behind it, never skip one).
+    /// The max-mipmap walk over this level and the coarser ones (the integer-cell walk of
+    /// `methods::quadtree`, `traverse::NodeWalk`).
     fn entry_walk<S: Sample>(
         &self,
         v: &TypedView<'_, S>,
@@ -189,46 +188,25 @@ impl<'a> BoundLevel<'a> {
             Err(answer) => return answer,
         };
         let (cells_x, cells_z) = (i64::from(v.width() - 1), i64::from(v.depth() - 1));
-        let p = g.at(t0);
-        let mut c = (p[0].floor() as i64).clamp(0, cells_x - 1);
-        let mut r = (p[2].floor() as i64).clamp(0, cells_z - 1);
-        let top = above.len();
-        let mut m = top;
-        let mut t = t0;
-        let step_x: i64 = if g.d[0] > 0.0 { 1 } else { -1 };
-        let step_z: i64 = if g.d[2] > 0.0 { 1 } else { -1 };
-        let inv_x = if g.d[0] != 0.0 { 1.0 / g.d[0] } else { 0.0 };
-        let inv_z = if g.d[2] != 0.0 { 1.0 / g.d[2] } else { 0.0 };
+        let mut walk = NodeWalk::new(&g, t0, cells_x, cells_z, above.len());
         loop {
-            if c < 0 || r < 0 || c >= cells_x || r >= cells_z || t > t_end {
+            if walk.done(t_end) {
                 return None;
             }
-            let (nc, nr) = (c >> m, r >> m);
-            let t_x = if g.d[0] != 0.0 {
-                let x = if g.d[0] > 0.0 { (nc + 1) << m } else { nc << m };
-                (x as f32 - g.o[0]) * inv_x
-            } else {
-                f32::INFINITY
-            };
-            let t_z = if g.d[2] != 0.0 {
-                let z = if g.d[2] > 0.0 { (nr + 1) << m } else { nr << m };
-                (z as f32 - g.o[2]) * inv_z
-            } else {
-                f32::INFINITY
-            };
-            let t_exit = t_x.min(t_z).min(t_end).max(t);
+            let node = walk.node(&g, t_end);
+            let (m, t, t_exit) = (walk.m, walk.t, node.t_exit);
             let node_max = if m == 0 {
-                cell_max(v, c as u32, r as u32)
+                cell_max(v, walk.c as u32, walk.r as u32)
             } else {
-                cell_max(&above[m - 1], nc as u32, nr as u32)
+                cell_max(&above[m - 1], node.nc as u32, node.nr as u32)
             };
             let y_low = (g.o[1] + g.d[1] * t).min(g.o[1] + g.d[1] * t_exit);
             if y_low <= node_max {
                 if m > 0 {
-                    m -= 1;
+                    walk.m -= 1;
                     continue;
                 }
-                let (cu, ru) = (c as u32, r as u32);
+                let (cu, ru) = (walk.c as u32, walk.r as u32);
                 if let Some(s) =
                     hit_triangles(v.cell_corners(cu, ru), &g.in_cell(cu, ru, t, t_exit))
                 {
@@ -238,65 +216,8 @@ impl<'a> BoundLevel<'a> {
             if t_exit >= t_end {
                 return None;
             }
-            let span = (1i64 << m) - 1;
-            let p = g.at(t_exit);
-            if t_x <= t_z {
-                c = if step_x > 0 {
-                    (nc + 1) << m
-                } else {
-                    (nc << m) - 1
-                };
-                r = (p[2].floor() as i64)
-                    .clamp(nr << m, (nr << m) + span)
-                    .min(cells_z - 1);
-            } else {
-                r = if step_z > 0 {
-                    (nr + 1) << m
-                } else {
-                    (nr << m) - 1
-                };
-                c = (p[0].floor() as i64)
-                    .clamp(nc << m, (nc << m) + span)
-                    .min(cells_x - 1);
-            }
-            t = t_exit;
-            m = (m + 1).min(top);
+            walk.skip(&g, &node);
         }
-    }
-}
-
-/// Where a frame's distance buffer comes from: the `cpu` source here, the GPU module later.
-/// Every source keeps the buffer's contract (`t_start <= t_hit`, BYPASS, INSIDE).
-pub trait DistanceSource {
-    /// Short name for statistics (`"cpu"`, `"vulkan"`).
-    fn name(&self) -> &'static str;
-    /// Fills `out` (sized to the camera's viewport) for `cam`.
-    fn fill(
-        &mut self,
-        cam: &Camera,
-        out: &mut DistanceBuffer,
-    ) -> Result<(), Box<dyn std::error::Error + Send + Sync>>;
-}
-
-/// The `cpu` source: exact entry into a bounding level, less `margin_scale` times the margin.
-pub struct CpuDistance<'a> {
-    /// The bounding level.
-    pub bound: BoundLevel<'a>,
-    /// Multiplier of the derived margin, at least 1.
-    pub margin_scale: f32,
-}
-
-impl DistanceSource for CpuDistance<'_> {
-    fn name(&self) -> &'static str {
-        "cpu"
-    }
-    fn fill(
-        &mut self,
-        cam: &Camera,
-        out: &mut DistanceBuffer,
-    ) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
-        fill_cpu_scaled(out, cam, &self.bound, self.margin_scale);
-        Ok(())
     }
 }
 

@@ -31,9 +31,7 @@ pub mod surface;
 mod traverse;
 
 pub use camera::{Camera, Ray, RayD, RayGen};
-pub use distance::{
-    BYPASS, BoundLevel, CpuDistance, DistanceBuffer, DistanceSource, INSIDE, fill_cpu,
-};
+pub use distance::{BYPASS, BoundLevel, DistanceBuffer, INSIDE, fill_cpu};
 pub use methods::{naive, quadtree, raster};
 pub use params::{Recon, RenderParams};
 pub use reference::cast_reference;

@@ -271,3 +271,125 @@ pub struct Hit {
     /// Cell row.
     pub r: u32,
 }
+
+/// The integer-cell state of a max-mipmap walk, shared by `quadtree` (and so `hybrid`) and
+/// the `cpu` distance source: the current cell `(c, r)`, the level `m` (the node is
+/// `(c >> m, r >> m)`) and `t`. Tracking integer cells rather than re-deriving them from
+/// positions means a rounding error can only put the walk in a cell it leaves at once through
+/// the face already behind it, never skip one.
+pub(crate) struct NodeWalk {
+    /// Current cell column.
+    pub c: i64,
+    /// Current cell row.
+    pub r: i64,
+    /// Current level.
+    pub m: usize,
+    /// Distance along the ray where the walk is.
+    pub t: f32,
+    cells_x: i64,
+    cells_z: i64,
+    top: usize,
+    inv_x: f32,
+    inv_z: f32,
+}
+
+/// The node a walk is in and where the ray leaves it.
+pub(crate) struct Node {
+    /// Node column at the walk's level.
+    pub nc: i64,
+    /// Node row.
+    pub nr: i64,
+    /// Where the ray crosses the x face it is heading for (infinite if it never does).
+    t_x: f32,
+    /// The same for the z face.
+    t_z: f32,
+    /// Where the ray leaves the node (never before the walk's `t`, never after `t_end`).
+    pub t_exit: f32,
+}
+
+impl NodeWalk {
+    /// A walk over `cells_x x cells_z` cells with `top` levels above the cells, starting at
+    /// `t0` at the top level.
+    #[inline]
+    pub fn new(g: &GridRay<f32>, t0: f32, cells_x: i64, cells_z: i64, top: usize) -> Self {
+        let p = g.at(t0);
+        NodeWalk {
+            c: (p[0].floor() as i64).clamp(0, cells_x - 1),
+            r: (p[2].floor() as i64).clamp(0, cells_z - 1),
+            m: top,
+            t: t0,
+            cells_x,
+            cells_z,
+            top,
+            inv_x: if g.d[0] != 0.0 { 1.0 / g.d[0] } else { 0.0 },
+            inv_z: if g.d[2] != 0.0 { 1.0 / g.d[2] } else { 0.0 },
+        }
+    }
+
+    /// Whether the walk has left the grid or gone past `t_end`.
+    #[inline]
+    pub fn done(&self, t_end: f32) -> bool {
+        self.c < 0
+            || self.r < 0
+            || self.c >= self.cells_x
+            || self.r >= self.cells_z
+            || self.t > t_end
+    }
+
+    /// The current node and where the ray leaves it (the planes of its far faces).
+    #[inline]
+    pub fn node(&self, g: &GridRay<f32>, t_end: f32) -> Node {
+        let m = self.m;
+        let (nc, nr) = (self.c >> m, self.r >> m);
+        let t_x = if g.d[0] != 0.0 {
+            let x = if g.d[0] > 0.0 { (nc + 1) << m } else { nc << m };
+            (x as f32 - g.o[0]) * self.inv_x
+        } else {
+            f32::INFINITY
+        };
+        let t_z = if g.d[2] != 0.0 {
+            let z = if g.d[2] > 0.0 { (nr + 1) << m } else { nr << m };
+            (z as f32 - g.o[2]) * self.inv_z
+        } else {
+            f32::INFINITY
+        };
+        Node {
+            nc,
+            nr,
+            t_x,
+            t_z,
+            t_exit: t_x.min(t_z).min(t_end).max(self.t),
+        }
+    }
+
+    /// Skips `node`: into the neighbour across its exit face (staying within the node's span
+    /// on the other axis), one level up.
+    #[inline]
+    pub fn skip(&mut self, g: &GridRay<f32>, node: &Node) {
+        let m = self.m;
+        let (nc, nr) = (node.nc, node.nr);
+        let span = (1i64 << m) - 1;
+        let p = g.at(node.t_exit);
+        if node.t_x <= node.t_z {
+            self.c = if g.d[0] > 0.0 {
+                (nc + 1) << m
+            } else {
+                (nc << m) - 1
+            };
+            self.r = (p[2].floor() as i64)
+                .clamp(nr << m, (nr << m) + span)
+                .min(self.cells_z - 1);
+        } else {
+            self.r = if g.d[2] > 0.0 {
+                (nr + 1) << m
+            } else {
+                (nr << m) - 1
+            };
+            self.c = (p[0].floor() as i64)
+                .clamp(nc << m, (nc << m) + span)
+                .min(self.cells_x - 1);
+        }
+        self.t = node.t_exit;
+        self.m = (m + 1).min(self.top);
+    }
+}

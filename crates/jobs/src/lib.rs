@@ -22,10 +22,12 @@
 //! assert!(log.jobs.iter().all(|r| r.end_ns >= r.start_ns));
 //! ```
 
+mod alloc;
 mod log;
 mod order;
 mod pool;
 
+pub use alloc::CountingAllocator;
 pub use log::{JobLog, JobRecord, WorkerRecord};
 pub use order::{frame_tiles, hilbert_index};
 pub use pool::{JobCtx, JobError, JobSystem};

@@ -2,34 +2,10 @@
 //! (this test binary holds only this test, so nothing else allocates meanwhile).
 #![allow(clippy::unwrap_used)]
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicU64, Ordering};
-
-use hc_jobs::{JobLog, JobSystem, frame_tiles};
-
-struct Counting;
-static ALLOCS: AtomicU64 = AtomicU64::new(0);
-
-// SAFETY: forwards to the system allocator, counting calls.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: same contract as ours.
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        // SAFETY: same contract as ours.
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: same contract as ours.
-        unsafe { System.realloc(p, l, n) }
-    }
-}
+use hc_jobs::{CountingAllocator, JobLog, JobSystem, frame_tiles};
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator::new();
 
 #[test]
 fn frames_allocate_nothing() {
@@ -49,13 +25,13 @@ fn frames_allocate_nothing() {
     for _ in 0..3 {
         pool.run(&mut out, &mut log, work).unwrap(); // warm-up: thread-locals, epoch handles
     }
-    let before = ALLOCS.load(Ordering::SeqCst);
+    let before = GLOBAL.allocations();
     let mut steals = 0;
     for _ in 0..50 {
         pool.run(&mut out, &mut log, work).unwrap();
         steals += log.steals();
     }
-    let after = ALLOCS.load(Ordering::SeqCst);
+    let after = GLOBAL.allocations();
     assert_eq!(
         after - before,
         0,

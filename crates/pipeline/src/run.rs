@@ -179,6 +179,28 @@ struct GpuSide<'a, 's> {
     observers: &'a mut [&'s mut dyn Observer],
 }
 
+impl<'s> Stages<'s> {
+    /// The GPU/display thread's stages, and the cast stage.
+    fn split(self) -> (GpuSide<'s, 's>, &'s mut dyn CastStage) {
+        let Stages {
+            source,
+            distance,
+            cast,
+            sink,
+            observers,
+        } = self;
+        (
+            GpuSide {
+                source,
+                distance,
+                sink,
+                observers,
+            },
+            cast,
+        )
+    }
+}
+
 /// The GPU/display thread's part of a frame's start: the source's view, then the distance
 /// stage. `Ok(false)` when the source is exhausted.
 fn begin_frame(
@@ -263,19 +285,7 @@ fn cast_one(
 /// Runs the stages one after the other, frame by frame, on the calling thread (the
 /// non-pipelined twin: same stages, same workspaces, same images).
 pub fn run_sequential(st: Stages<'_>) -> Result<RunSummary, PipelineError> {
-    let Stages {
-        source,
-        distance,
-        cast,
-        sink,
-        observers,
-    } = st;
-    let mut st = GpuSide {
-        source,
-        distance,
-        sink,
-        observers,
-    };
+    let (mut st, cast) = st.split();
     let epoch = Instant::now();
     let mut summary = RunSummary::default();
     let mut prev = None;
@@ -334,19 +344,7 @@ pub fn run_pipelined(cfg: &PipelineConfig, st: Stages<'_>) -> Result<RunSummary,
     // Capacity = the ring: a send never blocks, since no more workspaces exist.
     let (to_cast, cast_rx) = mailbox::<Box<Workspace>>(cfg.workspaces);
     let (done_tx, from_cast) = mailbox::<Done>(cfg.workspaces);
-    let Stages {
-        source,
-        distance,
-        cast,
-        sink,
-        observers,
-    } = st;
-    let mut st = GpuSide {
-        source,
-        distance,
-        sink,
-        observers,
-    };
+    let (mut st, cast) = st.split();
     std::thread::scope(|scope| {
         let caster = std::thread::Builder::new()
             .name("cast-stage".into())

@@ -6,38 +6,15 @@
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicU64, Ordering};
-
 use hc_cast::{Method, RenderParams};
+use hc_jobs::CountingAllocator;
 use hc_pipeline::{
     CpuDistanceStage, FrameStats, JsonLines, NullSink, Observer, PipelineConfig, StageError,
     Stages, TileCaster, run_pipelined, run_sequential,
 };
 
-struct Counting;
-static ALLOCS: AtomicU64 = AtomicU64::new(0);
-
-// SAFETY: forwards to the system allocator, counting calls.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: same contract as ours.
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        // SAFETY: same contract as ours.
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: same contract as ours.
-        unsafe { System.realloc(p, l, n) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator::new();
 
 /// Reads the allocation counter when frame `from` and the last frame are displayed.
 struct Window {
@@ -49,10 +26,10 @@ struct Window {
 impl Observer for Window {
     fn frame(&mut self, st: &FrameStats<'_>) -> Result<(), StageError> {
         if st.frame == self.from {
-            self.at_from = ALLOCS.load(Ordering::SeqCst);
+            self.at_from = GLOBAL.allocations();
         }
         if st.frame == self.last {
-            self.at_last = ALLOCS.load(Ordering::SeqCst);
+            self.at_last = GLOBAL.allocations();
         }
         Ok(())
     }
