@@ -38,4 +38,4 @@ pub use reference::cast_reference;
 pub use render::{Frame, Method, Tile, TileStats, tiles, tiles_for};
 pub use shade::{Drape, EffectStats, Effects, Shading};
 pub use surface::SurfaceKind;
-pub use traverse::{AnyField, CastField, Dda, GridRay, Hit, RayStats, clip_box};
+pub use traverse::{AnyField, CastField, Dda, GridRay, Hit, RayStats, clip_box, y_slack};

@@ -1,0 +1,590 @@
+//! The Vulkan device: the loader opened at run time, an instance (with the validation layer
+//! and a message collector when asked), the physical device chosen by kind or by name, one
+//! graphics queue, and the helpers the passes need (buffers, images, one-shot submissions).
+
+use std::ffi::{CStr, c_void};
+use std::sync::{Arc, Mutex, PoisonError};
+
+use ash::vk;
+
+/// Why the GPU module cannot run.
+#[derive(Debug, thiserror::Error)]
+pub enum GpuError {
+    /// No Vulkan loader (`libvulkan.so.1`) could be opened.
+    #[error("no Vulkan loader: {0} (install libvulkan1 and a driver such as mesa-vulkan-drivers)")]
+    NoLoader(String),
+    /// The loader found no physical device.
+    #[error("no Vulkan device (install a driver, e.g. mesa-vulkan-drivers for lavapipe)")]
+    NoDevice,
+    /// `--device NAME` matched none of the devices.
+    #[error("no Vulkan device matches '{asked}' (available: {available})")]
+    NoSuchDevice {
+        /// What was asked for.
+        asked: String,
+        /// The devices there are.
+        available: String,
+    },
+    /// The device lacks something the module needs.
+    #[error("Vulkan device '{device}' lacks {what}")]
+    Missing {
+        /// The device.
+        device: String,
+        /// What it lacks.
+        what: &'static str,
+    },
+    /// A Vulkan call failed.
+    #[error("Vulkan: {what} failed: {code}")]
+    Vk {
+        /// The call.
+        what: &'static str,
+        /// Its result.
+        code: vk::Result,
+    },
+    /// The validation layer was asked for but is not installed.
+    #[error("the Vulkan validation layer is not installed (vulkan-validationlayers)")]
+    NoValidationLayer,
+}
+
+/// `map_err` helper: a failed call named.
+pub(crate) fn vk_err(what: &'static str) -> impl Fn(vk::Result) -> GpuError {
+    move |code| GpuError::Vk { what, code }
+}
+
+/// The kind of a physical device, in the order the module prefers them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum DeviceKind {
+    /// A discrete GPU.
+    Discrete,
+    /// An integrated GPU.
+    Integrated,
+    /// A virtual GPU.
+    Virtual,
+    /// A CPU implementation (lavapipe).
+    Cpu,
+    /// Anything else.
+    Other,
+}
+
+impl DeviceKind {
+    fn of(t: vk::PhysicalDeviceType) -> Self {
+        match t {
+            vk::PhysicalDeviceType::DISCRETE_GPU => DeviceKind::Discrete,
+            vk::PhysicalDeviceType::INTEGRATED_GPU => DeviceKind::Integrated,
+            vk::PhysicalDeviceType::VIRTUAL_GPU => DeviceKind::Virtual,
+            vk::PhysicalDeviceType::CPU => DeviceKind::Cpu,
+            _ => DeviceKind::Other,
+        }
+    }
+    /// Its name.
+    pub fn name(self) -> &'static str {
+        match self {
+            DeviceKind::Discrete => "discrete GPU",
+            DeviceKind::Integrated => "integrated GPU",
+            DeviceKind::Virtual => "virtual GPU",
+            DeviceKind::Cpu => "CPU implementation",
+            DeviceKind::Other => "other",
+        }
+    }
+}
+
+/// How to open the device.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct GpuOptions {
+    /// A device whose name contains this (case-insensitive); `None`: the preferred kind.
+    pub device: Option<String>,
+    /// Enable the Khronos validation layer and collect its messages.
+    pub validation: bool,
+}
+
+impl GpuOptions {
+    /// Options from the environment: `HEIGHTCAST_VALIDATION=1` turns validation on.
+    pub fn from_env() -> Self {
+        GpuOptions {
+            device: None,
+            validation: std::env::var("HEIGHTCAST_VALIDATION").is_ok_and(|v| v == "1"),
+        }
+    }
+}
+
+/// Messages from the validation layer (warnings and errors), shared with its callback.
+type Messages = Mutex<Vec<String>>;
+
+unsafe extern "system" fn on_message(
+    severity: vk::DebugUtilsMessageSeverityFlagsEXT,
+    _types: vk::DebugUtilsMessageTypeFlagsEXT,
+    data: *const vk::DebugUtilsMessengerCallbackDataEXT<'_>,
+    user: *mut c_void,
+) -> vk::Bool32 {
+    if severity.intersects(
+        vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
+            | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR,
+    ) && !user.is_null()
+        && !data.is_null()
+    {
+        // SAFETY: `user` is the `Messages` the messenger was created with, alive until it is
+        // destroyed; `data` is valid for the call, per the Vulkan spec.
+        let (messages, data) = unsafe { (&*(user as *const Messages), &*data) };
+        let text = if data.p_message.is_null() {
+            "(no message)".to_string()
+        } else {
+            // SAFETY: a NUL-terminated string valid for the call.
+            unsafe { CStr::from_ptr(data.p_message) }
+                .to_string_lossy()
+                .into_owned()
+        };
+        messages
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .push(text);
+    }
+    vk::FALSE
+}
+
+/// An open Vulkan device and queue.
+pub struct Gpu {
+    _entry: ash::Entry,
+    pub(crate) instance: ash::Instance,
+    debug: Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT)>,
+    messages: Arc<Messages>,
+    pub(crate) device: ash::Device,
+    pub(crate) queue: vk::Queue,
+    pub(crate) pool: vk::CommandPool,
+    mem: vk::PhysicalDeviceMemoryProperties,
+    name: String,
+    kind: DeviceKind,
+    driver: String,
+}
+
+impl Gpu {
+    /// Opens the loader, an instance and the chosen device.
+    pub fn new(opts: &GpuOptions) -> Result<Gpu, GpuError> {
+        // SAFETY: loading the system's Vulkan loader; its functions are used per the spec.
+        let entry = unsafe { ash::Entry::load() }.map_err(|e| GpuError::NoLoader(e.to_string()))?;
+        let layer = c"VK_LAYER_KHRONOS_validation";
+        if opts.validation {
+            // SAFETY: plain enumeration.
+            let layers = unsafe { entry.enumerate_instance_layer_properties() }
+                .map_err(vk_err("vkEnumerateInstanceLayerProperties"))?;
+            let found = layers
+                .iter()
+                .any(|l| l.layer_name_as_c_str().is_ok_and(|n| n == layer));
+            if !found {
+                return Err(GpuError::NoValidationLayer);
+            }
+        }
+        let app = vk::ApplicationInfo::default()
+            .application_name(c"heightcast")
+            .api_version(vk::API_VERSION_1_3);
+        let layers = if opts.validation {
+            vec![layer.as_ptr()]
+        } else {
+            vec![]
+        };
+        let exts = if opts.validation {
+            vec![ash::ext::debug_utils::NAME.as_ptr()]
+        } else {
+            vec![]
+        };
+        let info = vk::InstanceCreateInfo::default()
+            .application_info(&app)
+            .enabled_layer_names(&layers)
+            .enabled_extension_names(&exts);
+        // SAFETY: valid create info; the instance is destroyed in Drop.
+        let instance =
+            unsafe { entry.create_instance(&info, None) }.map_err(vk_err("vkCreateInstance"))?;
+        let messages: Arc<Messages> = Arc::new(Mutex::new(Vec::new()));
+        let mut gpu_debug = None;
+        if opts.validation {
+            let du = ash::ext::debug_utils::Instance::new(&entry, &instance);
+            let info = vk::DebugUtilsMessengerCreateInfoEXT::default()
+                .message_severity(
+                    vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
+                        | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR,
+                )
+                .message_type(
+                    vk::DebugUtilsMessageTypeFlagsEXT::GENERAL
+                        | vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION
+                        | vk::DebugUtilsMessageTypeFlagsEXT::PERFORMANCE,
+                )
+                .pfn_user_callback(Some(on_message))
+                .user_data(Arc::as_ptr(&messages) as *mut c_void);
+            // SAFETY: the messages outlive the messenger (both dropped in Drop, messenger first).
+            match unsafe { du.create_debug_utils_messenger(&info, None) } {
+                Ok(m) => gpu_debug = Some((du, m)),
+                Err(code) => {
+                    // SAFETY: nothing else uses the instance yet.
+                    unsafe { instance.destroy_instance(None) };
+                    return Err(GpuError::Vk {
+                        what: "vkCreateDebugUtilsMessengerEXT",
+                        code,
+                    });
+                }
+            }
+        }
+        let picked = Self::pick(&instance, opts);
+        let (physical, name, kind, driver) = match picked {
+            Ok(p) => p,
+            Err(e) => {
+                // SAFETY: tear down in reverse order; nothing else uses them.
+                unsafe {
+                    if let Some((du, m)) = &gpu_debug {
+                        du.destroy_debug_utils_messenger(*m, None);
+                    }
+                    instance.destroy_instance(None);
+                }
+                return Err(e);
+            }
+        };
+        let fail = |instance: &ash::Instance, e: GpuError| {
+            // SAFETY: as above.
+            unsafe {
+                if let Some((du, m)) = &gpu_debug {
+                    du.destroy_debug_utils_messenger(*m, None);
+                }
+                instance.destroy_instance(None);
+            }
+            e
+        };
+        // SAFETY: plain queries on a valid physical device.
+        let (families, features, mem) = unsafe {
+            (
+                instance.get_physical_device_queue_family_properties(physical),
+                instance.get_physical_device_features(physical),
+                instance.get_physical_device_memory_properties(physical),
+            )
+        };
+        let Some(family) = families
+            .iter()
+            .position(|f| f.queue_flags.contains(vk::QueueFlags::GRAPHICS))
+        else {
+            return Err(fail(
+                &instance,
+                GpuError::Missing {
+                    device: name,
+                    what: "a graphics queue",
+                },
+            ));
+        };
+        if features.depth_clamp == vk::FALSE {
+            return Err(fail(
+                &instance,
+                GpuError::Missing {
+                    device: name,
+                    what: "depthClamp (geometry nearer than the near plane must not be clipped)",
+                },
+            ));
+        }
+        let prio = [1.0f32];
+        let queues = [vk::DeviceQueueCreateInfo::default()
+            .queue_family_index(family as u32)
+            .queue_priorities(&prio)];
+        let enabled = vk::PhysicalDeviceFeatures::default().depth_clamp(true);
+        let mut v13 = vk::PhysicalDeviceVulkan13Features::default()
+            .dynamic_rendering(true)
+            .synchronization2(true);
+        let info = vk::DeviceCreateInfo::default()
+            .queue_create_infos(&queues)
+            .enabled_features(&enabled)
+            .push_next(&mut v13);
+        // SAFETY: valid create info; destroyed in Drop.
+        let device = match unsafe { instance.create_device(physical, &info, None) } {
+            Ok(d) => d,
+            Err(code) => {
+                return Err(fail(
+                    &instance,
+                    GpuError::Vk {
+                        what: "vkCreateDevice",
+                        code,
+                    },
+                ));
+            }
+        };
+        // SAFETY: the family exists and has one queue.
+        let queue = unsafe { device.get_device_queue(family as u32, 0) };
+        let pool_info = vk::CommandPoolCreateInfo::default()
+            .queue_family_index(family as u32)
+            .flags(vk::CommandPoolCreateFlags::RESET_COMMAND_BUFFER);
+        // SAFETY: valid device.
+        let pool = match unsafe { device.create_command_pool(&pool_info, None) } {
+            Ok(p) => p,
+            Err(code) => {
+                // SAFETY: nothing uses the device yet.
+                unsafe { device.destroy_device(None) };
+                return Err(fail(
+                    &instance,
+                    GpuError::Vk {
+                        what: "vkCreateCommandPool",
+                        code,
+                    },
+                ));
+            }
+        };
+        Ok(Gpu {
+            _entry: entry,
+            instance,
+            debug: gpu_debug,
+            messages,
+            device,
+            queue,
+            pool,
+            mem,
+            name,
+            kind,
+            driver,
+        })
+    }
+
+    /// The physical device: the one named, else the preferred kind (discrete, integrated,
+    /// virtual, CPU), Vulkan 1.3 only.
+    #[allow(clippy::type_complexity)]
+    fn pick(
+        instance: &ash::Instance,
+        opts: &GpuOptions,
+    ) -> Result<(vk::PhysicalDevice, String, DeviceKind, String), GpuError> {
+        // SAFETY: plain enumeration.
+        let devices = unsafe { instance.enumerate_physical_devices() }
+            .map_err(vk_err("vkEnumeratePhysicalDevices"))?;
+        let mut found = Vec::new();
+        for pd in devices {
+            let mut drv = vk::PhysicalDeviceDriverProperties::default();
+            let mut props2 = vk::PhysicalDeviceProperties2::default().push_next(&mut drv);
+            // SAFETY: valid physical device and output structs.
+            unsafe { instance.get_physical_device_properties2(pd, &mut props2) };
+            let p = props2.properties;
+            let name = p
+                .device_name_as_c_str()
+                .map(|c| c.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let driver = format!(
+                "{} {}",
+                drv.driver_name_as_c_str()
+                    .map(|c| c.to_string_lossy().into_owned())
+                    .unwrap_or_default(),
+                drv.driver_info_as_c_str()
+                    .map(|c| c.to_string_lossy().into_owned())
+                    .unwrap_or_default()
+            );
+            if p.api_version >= vk::API_VERSION_1_3 {
+                found.push((pd, name, DeviceKind::of(p.device_type), driver));
+            }
+        }
+        if found.is_empty() {
+            return Err(GpuError::NoDevice);
+        }
+        if let Some(asked) = &opts.device {
+            let want = asked.to_lowercase();
+            let list = found
+                .iter()
+                .map(|f| format!("{} ({})", f.1, f.2.name()))
+                .collect::<Vec<_>>()
+                .join(", ");
+            return found
+                .into_iter()
+                .find(|f| f.1.to_lowercase().contains(&want))
+                .ok_or(GpuError::NoSuchDevice {
+                    asked: asked.clone(),
+                    available: list,
+                });
+        }
+        found.sort_by_key(|f| f.2);
+        found.into_iter().next().ok_or(GpuError::NoDevice)
+    }
+
+    /// The device's name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Its kind.
+    pub fn kind(&self) -> DeviceKind {
+        self.kind
+    }
+
+    /// Its driver's name and version.
+    pub fn driver(&self) -> &str {
+        &self.driver
+    }
+
+    /// Whether the validation layer is on.
+    pub fn validating(&self) -> bool {
+        self.debug.is_some()
+    }
+
+    /// The validation layer's warnings and errors so far (empty when it is off).
+    pub fn validation_messages(&self) -> Vec<String> {
+        self.messages
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .clone()
+    }
+
+    /// A memory type allowed by `bits` with all of `flags`.
+    pub(crate) fn memory_type(&self, bits: u32, flags: vk::MemoryPropertyFlags) -> Option<u32> {
+        (0..self.mem.memory_type_count).find(|&i| {
+            bits & (1 << i) != 0
+                && self.mem.memory_types[i as usize]
+                    .property_flags
+                    .contains(flags)
+        })
+    }
+
+    /// A buffer bound to fresh memory of the first of `prefs` the device has.
+    pub(crate) fn buffer(
+        &self,
+        size: u64,
+        usage: vk::BufferUsageFlags,
+        prefs: &[vk::MemoryPropertyFlags],
+    ) -> Result<(vk::Buffer, vk::DeviceMemory, vk::MemoryPropertyFlags), GpuError> {
+        let d = &self.device;
+        let info = vk::BufferCreateInfo::default()
+            .size(size.max(4))
+            .usage(usage)
+            .sharing_mode(vk::SharingMode::EXCLUSIVE);
+        // SAFETY: valid device and create info; the caller destroys what it gets.
+        unsafe {
+            let buf = d
+                .create_buffer(&info, None)
+                .map_err(vk_err("vkCreateBuffer"))?;
+            let req = d.get_buffer_memory_requirements(buf);
+            let Some((ty, flags)) = prefs
+                .iter()
+                .find_map(|&f| self.memory_type(req.memory_type_bits, f).map(|t| (t, f)))
+            else {
+                d.destroy_buffer(buf, None);
+                return Err(GpuError::Missing {
+                    device: self.name.clone(),
+                    what: "a suitable memory type for a buffer",
+                });
+            };
+            let alloc = vk::MemoryAllocateInfo::default()
+                .allocation_size(req.size)
+                .memory_type_index(ty);
+            let mem = match d.allocate_memory(&alloc, None) {
+                Ok(m) => m,
+                Err(code) => {
+                    d.destroy_buffer(buf, None);
+                    return Err(GpuError::Vk {
+                        what: "vkAllocateMemory",
+                        code,
+                    });
+                }
+            };
+            if let Err(code) = d.bind_buffer_memory(buf, mem, 0) {
+                d.destroy_buffer(buf, None);
+                d.free_memory(mem, None);
+                return Err(GpuError::Vk {
+                    what: "vkBindBufferMemory",
+                    code,
+                });
+            }
+            Ok((buf, mem, flags))
+        }
+    }
+
+    /// A device-local buffer holding `data`: written through a mapping where device-local
+    /// memory is host-visible (lavapipe, resizable BAR), else through a staging buffer.
+    pub(crate) fn upload(
+        &self,
+        data: &[u8],
+        usage: vk::BufferUsageFlags,
+    ) -> Result<(vk::Buffer, vk::DeviceMemory), GpuError> {
+        use vk::MemoryPropertyFlags as M;
+        let d = &self.device;
+        let direct = M::DEVICE_LOCAL | M::HOST_VISIBLE | M::HOST_COHERENT;
+        let (buf, mem, flags) = self.buffer(
+            data.len() as u64,
+            usage | vk::BufferUsageFlags::TRANSFER_DST,
+            &[direct, M::DEVICE_LOCAL],
+        )?;
+        if flags == direct {
+            // SAFETY: host-visible, coherent memory of at least `data.len()` bytes.
+            unsafe {
+                let p = d
+                    .map_memory(mem, 0, vk::WHOLE_SIZE, vk::MemoryMapFlags::empty())
+                    .map_err(vk_err("vkMapMemory"))?;
+                std::ptr::copy_nonoverlapping(data.as_ptr(), p.cast::<u8>(), data.len());
+                d.unmap_memory(mem);
+            }
+            return Ok((buf, mem));
+        }
+        let (staging, smem, _) = self.buffer(
+            data.len() as u64,
+            vk::BufferUsageFlags::TRANSFER_SRC,
+            &[M::HOST_VISIBLE | M::HOST_COHERENT],
+        )?;
+        // SAFETY: as above; the copy completes before the staging buffer is destroyed.
+        let r = unsafe {
+            d.map_memory(smem, 0, vk::WHOLE_SIZE, vk::MemoryMapFlags::empty())
+                .map_err(vk_err("vkMapMemory"))
+                .map(|p| {
+                    std::ptr::copy_nonoverlapping(data.as_ptr(), p.cast::<u8>(), data.len());
+                    d.unmap_memory(smem);
+                })
+                .and_then(|()| {
+                    self.one_shot(|cb| {
+                        let region = vk::BufferCopy::default().size(data.len() as u64);
+                        d.cmd_copy_buffer(cb, staging, buf, &[region]);
+                    })
+                })
+        };
+        // SAFETY: idle after one_shot.
+        unsafe {
+            d.destroy_buffer(staging, None);
+            d.free_memory(smem, None);
+        }
+        r.map(|()| (buf, mem))
+    }
+
+    /// Records `f` into a fresh command buffer, submits it and waits.
+    pub(crate) fn one_shot(&self, f: impl FnOnce(vk::CommandBuffer)) -> Result<(), GpuError> {
+        let d = &self.device;
+        let info = vk::CommandBufferAllocateInfo::default()
+            .command_pool(self.pool)
+            .level(vk::CommandBufferLevel::PRIMARY)
+            .command_buffer_count(1);
+        // SAFETY: valid pool; the buffer is freed after the wait.
+        unsafe {
+            let cb = d
+                .allocate_command_buffers(&info)
+                .map_err(vk_err("vkAllocateCommandBuffers"))?[0];
+            let begin = vk::CommandBufferBeginInfo::default()
+                .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT);
+            let r = d
+                .begin_command_buffer(cb, &begin)
+                .map_err(vk_err("vkBeginCommandBuffer"))
+                .and_then(|()| {
+                    f(cb);
+                    d.end_command_buffer(cb)
+                        .map_err(vk_err("vkEndCommandBuffer"))
+                })
+                .and_then(|()| {
+                    let cbs = [cb];
+                    let submit = vk::SubmitInfo::default().command_buffers(&cbs);
+                    d.queue_submit(self.queue, &[submit], vk::Fence::null())
+                        .map_err(vk_err("vkQueueSubmit"))
+                })
+                .and_then(|()| {
+                    d.queue_wait_idle(self.queue)
+                        .map_err(vk_err("vkQueueWaitIdle"))
+                });
+            d.free_command_buffers(self.pool, &[cb]);
+            r
+        }
+    }
+}
+
+impl Drop for Gpu {
+    fn drop(&mut self) {
+        // SAFETY: owners of device objects (the distance module) are dropped before the Gpu
+        // (they hold it); wait, then destroy in reverse order of creation.
+        unsafe {
+            let _ = self.device.device_wait_idle();
+            self.device.destroy_command_pool(self.pool, None);
+            self.device.destroy_device(None);
+            if let Some((du, m)) = &self.debug {
+                du.destroy_debug_utils_messenger(*m, None);
+            }
+            self.instance.destroy_instance(None);
+        }
+    }
+}

@@ -1,0 +1,15 @@
+//! The GPU module (paper section 6.3) on Vulkan through `ash`, the only crate that names it:
+//! the bounding meshes of the pyramid uploaded once, a depth pass that rasterizes one of them
+//! from a frame's camera, a full-screen pass that turns depth into the distance along each
+//! pixel's ray less a safety margin, and the readback into the frame's distance buffer. It
+//! knows cameras and distance buffers, not tiles.
+
+mod device;
+mod distance;
+mod mesh;
+pub mod twin;
+
+pub use device::{DeviceKind, Gpu, GpuError, GpuOptions};
+pub use distance::{FrameTiming, Margin, VulkanDistance};
+pub use mesh::BoundMesh;
+pub use twin::DepthMode;

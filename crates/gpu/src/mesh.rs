@@ -1,0 +1,227 @@
+//! Bounding meshes (paper section 6.3.2): a pyramid level as indexed triangles, closed by
+//! skirts down to below the field's lowest point and a floor, so that the mesh bounds a
+//! volume and rays entering through its sides or from below are not lost.
+//!
+//! Every triangle is wound so that its normal (by the right-hand rule, `(b - a) x (c - a)`)
+//! points out of the volume: the rasterizer's facing test then says whether a pixel's first
+//! surface is an entry (front) or an exit (back: the eye is inside).
+
+use glam::Vec3;
+use hc_field::Grid;
+
+/// A closed bounding mesh: vertices relative to `origin` (f32 stays precise near it).
+#[derive(Clone, Debug, PartialEq)]
+pub struct BoundMesh {
+    /// World position the vertices are relative to (the footprint's centre, at the floor).
+    pub origin: glam::DVec3,
+    /// Vertices, `world - origin`.
+    pub vertices: Vec<[f32; 3]>,
+    /// Triangles, three indices each, wound outwards.
+    pub indices: Vec<u32>,
+    /// The pyramid level it was built from.
+    pub level: usize,
+    /// Highest vertex above `origin` and the floor's height, world units.
+    pub y_range: (f32, f32),
+}
+
+impl BoundMesh {
+    /// The mesh of pyramid level `level` (its grid `grid`, vertex spacing `2^level * cell`),
+    /// with the floor below `h_min` (the field's lowest point) by the same slack the `cpu`
+    /// source uses.
+    pub fn from_level(grid: &Grid, level: usize, cell: f64, h_min: f32) -> BoundMesh {
+        let (w, d) = (grid.width().max(1), grid.depth().max(1));
+        let spacing = cell * f64::from(1u32 << level);
+        let (_, top) = grid.min_max();
+        let slack = hc_cast::y_slack(h_min, top);
+        let floor = f64::from(h_min - 2.0 * slack);
+        let origin = glam::DVec3::new(
+            f64::from(w - 1) * spacing * 0.5,
+            floor,
+            f64::from(d - 1) * spacing * 0.5,
+        );
+        let at = |i: u32, j: u32, y: f64| {
+            let p = glam::DVec3::new(f64::from(i) * spacing, y, f64::from(j) * spacing) - origin;
+            [p.x as f32, p.y as f32, p.z as f32]
+        };
+        let mut vertices = Vec::with_capacity((w * d + 2 * (w + d)) as usize);
+        for j in 0..d {
+            for i in 0..w {
+                vertices.push(at(i, j, f64::from(grid.get(i, j))));
+            }
+        }
+        let top_index = |i: u32, j: u32| j * w + i;
+        let mut mesh = BoundMesh {
+            origin,
+            vertices,
+            indices: Vec::with_capacity(
+                (6 * (w - 1).max(1) * (d - 1).max(1) + 18 * (w + d)) as usize,
+            ),
+            level,
+            y_range: (0.0, 0.0),
+        };
+        // The surface: two triangles a cell, split on the (c, r)-(c+1, r+1) diagonal as the
+        // `triangles` surface of hc-cast (paper section 5's reduction bounds those).
+        for r in 0..d.saturating_sub(1) {
+            for c in 0..w.saturating_sub(1) {
+                let (p00, p10, p01, p11) = (
+                    top_index(c, r),
+                    top_index(c + 1, r),
+                    top_index(c, r + 1),
+                    top_index(c + 1, r + 1),
+                );
+                mesh.push_tri(p00, p11, p10, Vec3::Y);
+                mesh.push_tri(p00, p01, p11, Vec3::Y);
+            }
+        }
+        // Skirts: each border edge down to the floor, facing out of the footprint.
+        let mut ring: Vec<(u32, u32)> = Vec::new();
+        ring.extend((0..w).map(|i| (i, 0)));
+        ring.extend((1..d).map(|j| (w - 1, j)));
+        ring.extend((0..w.saturating_sub(1)).rev().map(|i| (i, d - 1)));
+        ring.extend((1..d.saturating_sub(1)).rev().map(|j| (0, j)));
+        let mut bottom_of = Vec::with_capacity(ring.len());
+        for &(i, j) in &ring {
+            bottom_of.push(mesh.vertices.len() as u32);
+            mesh.vertices.push(at(i, j, floor));
+        }
+        let n = ring.len();
+        if n >= 2 {
+            for k in 0..n {
+                let (a, b) = (ring[k], ring[(k + 1) % n]);
+                if a == b {
+                    continue;
+                }
+                let (ta, tb) = (top_index(a.0, a.1), top_index(b.0, b.1));
+                let (ba, bb) = (bottom_of[k], bottom_of[(k + 1) % n]);
+                // Outward: from the footprint's centre towards the edge's midpoint, level.
+                let mid = (Vec3::from(mesh.vertices[ta as usize])
+                    + Vec3::from(mesh.vertices[tb as usize]))
+                    * 0.5;
+                // (vertices are relative to the footprint's centre).
+                let out = Vec3::new(mid.x, 0.0, mid.z);
+                mesh.push_tri(ta, tb, ba, out);
+                mesh.push_tri(tb, bb, ba, out);
+            }
+        }
+        // The floor: a fan from a vertex at the footprint's centre to every bottom edge of the
+        // skirts (so its edges are theirs and the mesh stays closed, with no zero-area
+        // triangle: a fan from a corner would put slivers along the borders, whose facing the
+        // rasterizer may get either way).
+        if n >= 3 {
+            let centre = mesh.vertices.len() as u32;
+            mesh.vertices.push([0.0, 0.0, 0.0]);
+            for k in 0..n {
+                mesh.push_tri(centre, bottom_of[k], bottom_of[(k + 1) % n], -Vec3::Y);
+            }
+        }
+        let top_y = mesh.vertices.iter().map(|v| v[1]).fold(0.0f32, f32::max);
+        mesh.y_range = (top_y, 0.0);
+        mesh
+    }
+
+    /// Appends triangle `(a, b, c)`, swapping two corners if needed so that its normal points
+    /// along `outward` (degenerate triangles are kept as they are: they cover no pixel).
+    fn push_tri(&mut self, a: u32, b: u32, c: u32, outward: Vec3) {
+        let (pa, pb, pc) = (
+            Vec3::from(self.vertices[a as usize]),
+            Vec3::from(self.vertices[b as usize]),
+            Vec3::from(self.vertices[c as usize]),
+        );
+        if (pb - pa).cross(pc - pa).dot(outward) < 0.0 {
+            self.indices.extend_from_slice(&[a, c, b]);
+        } else {
+            self.indices.extend_from_slice(&[a, b, c]);
+        }
+    }
+
+    /// Triangle count.
+    pub fn triangles(&self) -> usize {
+        self.indices.len() / 3
+    }
+
+    /// Bytes of vertices and indices (what the device holds).
+    pub fn bytes(&self) -> usize {
+        self.vertices.len() * 12 + self.indices.len() * 4
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::BoundMesh;
+    use glam::Vec3;
+    use hc_field::{Grid, Quant};
+    use std::collections::HashMap;
+
+    /// Closed and consistently wound: every edge is used exactly twice, once in each
+    /// direction; and the signed volume is positive (normals point out).
+    #[test]
+    fn meshes_are_closed_and_wound_outwards() {
+        for (w, d) in [(2u32, 2u32), (3, 2), (5, 4), (9, 9), (2, 7)] {
+            let q: Vec<u16> = (0..w * d).map(|i| (i * 37 % 11) as u16 * 10).collect();
+            let g = Grid::from_row_major_u16(w, d, &q, Quant::IDENTITY, 0);
+            let m = BoundMesh::from_level(&g, 1, 10.0, 0.0);
+            let mut edges: HashMap<(u32, u32), i32> = HashMap::new();
+            for t in m.indices.chunks_exact(3) {
+                for k in 0..3 {
+                    let (a, b) = (t[k], t[(k + 1) % 3]);
+                    *edges.entry((a.min(b), a.max(b))).or_default() += if a < b { 1 } else { -1 };
+                }
+            }
+            assert!(
+                edges.values().all(|&v| v == 0),
+                "{w}x{d}: an edge is not shared in opposite directions"
+            );
+            let vol: f32 = m
+                .indices
+                .chunks_exact(3)
+                .map(|t| {
+                    let p = |i: u32| Vec3::from(m.vertices[i as usize]);
+                    p(t[0]).dot(p(t[1]).cross(p(t[2]))) / 6.0
+                })
+                .sum();
+            assert!(vol > 0.0, "{w}x{d}: volume {vol}");
+            let ring = 2 * (w - 1) + 2 * (d - 1);
+            assert_eq!(m.triangles(), (2 * (w - 1) * (d - 1) + 3 * ring) as usize);
+        }
+    }
+}
+
+#[cfg(test)]
+mod floor_tests {
+    #![allow(clippy::unwrap_used)]
+    use super::BoundMesh;
+    use glam::Vec3;
+    use hc_field::{Grid, Quant};
+
+    #[test]
+    fn floor_faces_down_and_top_faces_up() {
+        let (w, d) = (17u32, 17u32);
+        let q: Vec<u16> = (0..w * d)
+            .map(|i| (i * 37 % 11) as u16 * 10 + 100)
+            .collect();
+        let g = Grid::from_row_major_u16(w, d, &q, Quant::IDENTITY, 0);
+        let m = BoundMesh::from_level(&g, 2, 10.0, 100.0);
+        let (mut up, mut down, mut side, mut zero) = (0, 0, 0, 0);
+        for t in m.indices.chunks_exact(3) {
+            let p = |i: u32| Vec3::from(m.vertices[i as usize]);
+            let n = (p(t[1]) - p(t[0])).cross(p(t[2]) - p(t[0]));
+            let ys: Vec<f32> = t.iter().map(|&i| p(i).y).collect();
+            let on_floor = ys.iter().all(|&y| y.abs() < 1e-3);
+            if n.length() < 1e-6 {
+                zero += 1;
+                continue;
+            }
+            if on_floor {
+                assert!(n.y < 0.0, "floor triangle {t:?} normal {n}");
+                down += 1;
+            } else if n.y.abs() < 1e-6 * n.length() {
+                side += 1;
+            } else {
+                assert!(n.y > 0.0, "top triangle {t:?} normal {n}");
+                up += 1;
+            }
+        }
+        println!("up {up} down {down} side {side} degenerate {zero}");
+    }
+}

@@ -1,0 +1,237 @@
+//! CPU twins of the shaders in `shaders/`, one function per shader, named after it, doing the
+//! same f32 arithmetic in the same order; the tests compare them with what the device
+//! computes (on lavapipe in CI).
+
+use glam::{DMat4, DVec3, DVec4, Mat4, Vec3, Vec4};
+use hc_cast::Camera;
+
+/// How depth is stored (the paper's Eq. 1 with a finite far plane, or reverse-Z).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum DepthMode {
+    /// Reverse-Z with an infinite far plane: `depth = near / z` (the default).
+    ReverseZ {
+        /// Near plane distance (world units).
+        near: f64,
+    },
+    /// Standard depth `far (z - near) / (z (far - near))` in [0, 1], inverted by paper Eq. 1.
+    Eq1 {
+        /// Near plane distance.
+        near: f64,
+        /// Far plane distance.
+        far: f64,
+    },
+}
+
+impl DepthMode {
+    /// The near plane.
+    pub fn near(self) -> f64 {
+        match self {
+            DepthMode::ReverseZ { near } | DepthMode::Eq1 { near, .. } => near,
+        }
+    }
+}
+
+/// `clip_from_mesh`: world-minus-`origin` positions to Vulkan clip space for `cam` (row 0 of
+/// the image at the top, so clip y points down), built in f64 and rounded once.
+pub fn clip_from_mesh(cam: &Camera, origin: DVec3, mode: DepthMode) -> Mat4 {
+    let (forward, right, up) = cam.basis();
+    let t = (cam.fov_y * 0.5).tan();
+    let aspect = f64::from(cam.width) / f64::from(cam.height);
+    // view_from_mesh: rows are the camera basis; translation by the eye relative to origin.
+    let e = cam.eye - origin;
+    let view = DMat4::from_cols(
+        DVec4::new(right.x, up.x, forward.x, 0.0),
+        DVec4::new(right.y, up.y, forward.y, 0.0),
+        DVec4::new(right.z, up.z, forward.z, 0.0),
+        DVec4::new(-right.dot(e), -up.dot(e), -forward.dot(e), 1.0),
+    );
+    // The camera's ray through NDC (x, y) is forward + right * x * t * aspect + up * y * t, with
+    // y = +1 at the top; Vulkan's clip y is +1 at the bottom, hence the sign.
+    let (a, b) = match mode {
+        // z_clip = near, w = z: depth = near / z.
+        DepthMode::ReverseZ { near } => (0.0, near),
+        // z_clip = far / (far - near) * (z - near): depth = far (z - near) / (z (far - near)).
+        DepthMode::Eq1 { near, far } => (far / (far - near), -far * near / (far - near)),
+    };
+    let proj = DMat4::from_cols(
+        DVec4::new(1.0 / (t * aspect), 0.0, 0.0, 0.0),
+        DVec4::new(0.0, -1.0 / t, 0.0, 0.0),
+        DVec4::new(0.0, 0.0, a, 1.0),
+        DVec4::new(0.0, 0.0, b, 0.0),
+    );
+    (proj * view).as_mat4()
+}
+
+/// `bound.vert`: a mesh vertex to clip space.
+pub fn bound_vert(pos: Vec3, clip_from_mesh: &Mat4) -> Vec4 {
+    *clip_from_mesh * pos.extend(1.0)
+}
+
+/// `bound.frag`: 1 where the frontmost surface is a back face (the eye is inside the volume).
+pub fn bound_frag(front_facing: bool) -> f32 {
+    if front_facing { 0.0 } else { 1.0 }
+}
+
+/// `fullscreen.vert`: vertex `i` (0..3) of the triangle covering the viewport.
+pub fn fullscreen_vert(i: u32) -> Vec4 {
+    let p = glam::Vec2::new(((i << 1) & 2) as f32, (i & 2) as f32);
+    (p * 2.0 - 1.0).extend(0.0).extend(1.0)
+}
+
+/// `distance.frag`'s push constants, as the shader lays them out (three `vec4`s).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct DistancePush {
+    /// `tan(fov/2) * aspect`, `tan(fov/2)`, near, 1 for Eq. 1.
+    pub lens: [f32; 4],
+    /// Relative margin, absolute margin, far (Eq. 1), quadratic margin (Eq. 1).
+    pub margin: [f32; 4],
+    /// `2 / width`, `2 / height`, `width - 1`, `height - 1`.
+    pub pixel: [f32; 4],
+}
+
+impl DistancePush {
+    /// The constants for `cam` in `mode` with margin `rel * t + abs`.
+    pub fn new(cam: &Camera, mode: DepthMode, rel: f32, abs: f32) -> Self {
+        let t = (cam.fov_y * 0.5).tan();
+        let aspect = f64::from(cam.width) / f64::from(cam.height);
+        let (eq1, far) = match mode {
+            DepthMode::ReverseZ { .. } => (0.0, 0.0),
+            DepthMode::Eq1 { far, .. } => (1.0, far as f32),
+        };
+        DistancePush {
+            lens: [(t * aspect) as f32, t as f32, mode.near() as f32, eq1],
+            margin: [rel, abs, far, 0.0],
+            pixel: [
+                2.0 / cam.width as f32,
+                2.0 / cam.height as f32,
+                (cam.width - 1) as f32,
+                (cam.height - 1) as f32,
+            ],
+        }
+    }
+
+    /// The bytes pushed.
+    pub fn bytes(&self) -> [u8; 48] {
+        let mut b = [0u8; 48];
+        for (k, v) in self
+            .lens
+            .iter()
+            .chain(&self.margin)
+            .chain(&self.pixel)
+            .enumerate()
+        {
+            b[4 * k..4 * k + 4].copy_from_slice(&v.to_le_bytes());
+        }
+        b
+    }
+}
+
+/// `distance.frag`: the start distance of pixel `(px, py)` from the depth and facing images
+/// (row-major, `width` wide).
+pub fn distance_frag(
+    depth: &[f32],
+    facing: &[f32],
+    width: u32,
+    px: u32,
+    py: u32,
+    pc: &DistancePush,
+) -> f32 {
+    let near = pc.lens[2];
+    let far = pc.margin[2];
+    let eq1 = pc.lens[3] > 0.5;
+    let at = |x: i32, y: i32| {
+        let (x, y) = (
+            x.clamp(0, pc.pixel[2] as i32) as usize,
+            y.clamp(0, pc.pixel[3] as i32) as usize,
+        );
+        y * width as usize + x
+    };
+    let (x0, y0) = (px as i32, py as i32);
+    let f = facing[at(x0, y0)];
+    let d0 = depth[at(x0, y0)];
+    let empty0 = if eq1 { d0 >= 1.0 } else { d0 <= 0.0 };
+    if !empty0 && f > 0.5 {
+        return -1.0;
+    }
+    let (mut z_lo, mut z_hi, mut clamped) = (f32::INFINITY, 0.0f32, false);
+    for dy in -1..=1 {
+        for dx in -1..=1 {
+            let d = depth[at(x0 + dx, y0 + dy)];
+            let empty = if eq1 { d >= 1.0 } else { d <= 0.0 };
+            let at_near = if eq1 { d <= 0.0 } else { d >= 1.0 };
+            if !empty {
+                clamped = clamped || at_near;
+                let z = if eq1 {
+                    near * far / (far - d * (far - near))
+                } else {
+                    near / d
+                };
+                z_lo = z_lo.min(z);
+                z_hi = z_hi.max(z);
+            }
+        }
+    }
+    if z_hi == 0.0 {
+        f32::INFINITY
+    } else if clamped {
+        0.0
+    } else {
+        let z = z_lo - (z_hi - z_lo) * 0.003_906_25;
+        let x = (px as f32 + 0.5) * pc.pixel[0] - 1.0;
+        let y = (py as f32 + 0.5) * pc.pixel[1] - 1.0;
+        let dir = Vec3::new(x * pc.lens[0], y * pc.lens[1], 1.0);
+        let t = z * dir.length();
+        (t - (pc.margin[0] * t + pc.margin[1] + pc.margin[3] * t * t)).max(0.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::{DepthMode, clip_from_mesh};
+    use glam::DVec3;
+    use hc_cast::Camera;
+
+    /// A point on a pixel's ray projects to that pixel's centre, at the depth of its mode.
+    #[test]
+    fn projection_matches_the_camera_rays() {
+        let cam = Camera::look_at(
+            DVec3::new(100.0, 50.0, -30.0),
+            DVec3::new(40.0, 0.0, 60.0),
+            50.0,
+            64,
+            48,
+        )
+        .unwrap();
+        let origin = DVec3::new(30.0, -5.0, 20.0);
+        for mode in [
+            DepthMode::ReverseZ { near: 0.1 },
+            DepthMode::Eq1 {
+                near: 0.5,
+                far: 5000.0,
+            },
+        ] {
+            let m = clip_from_mesh(&cam, origin, mode);
+            for (px, py) in [(0u32, 0u32), (63, 0), (10, 40), (32, 24)] {
+                let ray = cam.ray_f64(px, py);
+                let p = ray.o + ray.d * 200.0 - origin;
+                let c = m * p.as_vec3().extend(1.0);
+                let (sx, sy) = ((c.x / c.w + 1.0) * 32.0, (c.y / c.w + 1.0) * 24.0);
+                assert!(
+                    (sx - (px as f32 + 0.5)).abs() < 1e-3 && (sy - (py as f32 + 0.5)).abs() < 1e-3,
+                    "{mode:?} pixel ({px}, {py}) -> ({sx}, {sy})"
+                );
+                let z = ray.d.dot(cam.basis().0) * 200.0;
+                let want = match mode {
+                    DepthMode::ReverseZ { near } => near / z,
+                    DepthMode::Eq1 { near, far } => far * (z - near) / (z * (far - near)),
+                };
+                assert!(
+                    (f64::from(c.z / c.w) - want).abs() < 1e-6 * want.abs().max(1e-3),
+                    "{mode:?}"
+                );
+            }
+        }
+    }
+}

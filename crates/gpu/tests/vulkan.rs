@@ -1,0 +1,217 @@
+//! The GPU module on a real Vulkan device (lavapipe in CI), with the validation layer on:
+//! every pixel's `t_start` is at or before the exact hit of the full-resolution surface, the
+//! CPU twin of `distance.frag` reproduces the device's output from its depth and facing, and
+//! the layer reports nothing. Outside CI a machine without Vulkan skips, saying why; in CI
+//! that is a failure.
+#![allow(clippy::unwrap_used)]
+
+use glam::DVec3;
+use hc_cast::{
+    AnyField, BYPASS, Camera, DistanceBuffer, INSIDE, SurfaceKind, cast_reference, with_field,
+};
+use hc_field::{CellMipmap, Grid, HeightField, MaxPyramid, Quant};
+use hc_gpu::{DepthMode, Gpu, GpuOptions, VulkanDistance, twin};
+
+struct Terrain {
+    field: HeightField,
+    mipmap: CellMipmap,
+    pyramid: MaxPyramid,
+}
+
+fn terrain(kind: hc_gen::Kind, side: u32, seed: u64) -> Terrain {
+    let t = hc_gen::generate(kind, side, side, seed);
+    let q = Quant {
+        scale: hc_gen::Z_SCALE as f32,
+        offset: 0.0,
+    };
+    let field = HeightField::new(
+        Grid::from_row_major_u16(side, side, &t.decimetres, q, 4),
+        hc_gen::CELL_METRES,
+    );
+    let bar = indicatif::ProgressBar::hidden();
+    Terrain {
+        mipmap: hc_prep::build_cell_mipmap(&field, &bar),
+        pyramid: hc_prep::build_max_pyramid(&field, &bar),
+        field,
+    }
+}
+
+/// The device with validation on, or `None` (with the reason printed) outside CI.
+fn gpu() -> Option<Gpu> {
+    match Gpu::new(&GpuOptions {
+        device: None,
+        validation: true,
+    }) {
+        Ok(g) => Some(g),
+        Err(e) if std::env::var_os("CI").is_none() => {
+            eprintln!("SKIPPED: no usable Vulkan device here ({e}); CI runs this on lavapipe");
+            None
+        }
+        Err(e) => panic!("CI needs Vulkan (lavapipe) for this test: {e}"),
+    }
+}
+
+fn cameras(t: &Terrain, n: usize, seed: u64) -> Vec<Camera> {
+    let (ex, _) = t.field.extent_xz();
+    let (_, top) = t.field.height_range();
+    let top = f64::from(top).max(1.0);
+    let mut s = seed | 1;
+    let mut rnd = move || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut v = Vec::new();
+    while v.len() < n {
+        let eye = DVec3::new(
+            (rnd() * 2.0 - 0.5) * ex,
+            (rnd() * 3.0 - 0.2) * top,
+            (rnd() * 2.0 - 0.5) * ex,
+        );
+        let target = DVec3::new(rnd() * ex, rnd() * top * 0.5, rnd() * ex);
+        if let Some(c) = Camera::look_at(eye, target, 20.0 + rnd() * 70.0, 48, 32) {
+            v.push(c);
+        }
+    }
+    v
+}
+
+#[test]
+fn t_start_never_passes_the_hit_and_the_twin_matches() {
+    let Some(gpu) = gpu() else { return };
+    println!(
+        "device: {} ({}), driver {}",
+        gpu.name(),
+        gpu.kind().name(),
+        gpu.driver()
+    );
+    let seed = std::env::var("HC_SEED")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| {
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(7, |d| d.as_nanos() as u64)
+        });
+    println!("seed {seed}");
+    let mut checked = (0u64, 0u64, 0u64); // pixels, hits, cameras
+    let mut inside_frames = 0u64;
+    let gpu = std::sync::Arc::new(gpu);
+    for (k, kind) in [
+        hc_gen::Kind::Fbm,
+        hc_gen::Kind::Cliffs,
+        hc_gen::Kind::Spikes,
+        hc_gen::Kind::Terraces,
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let t = terrain(kind, 65 + 16 * k as u32, seed.wrapping_add(k as u64));
+        let (h_min, _) = t.field.height_range();
+        // One device for all terrains, a module for each.
+        let mut m = VulkanDistance::new(
+            gpu.clone(),
+            &t.pyramid,
+            t.field.cell(),
+            h_min,
+            DepthMode::ReverseZ { near: 1e-3 },
+            1.0,
+        )
+        .unwrap();
+        m.set_capture(true);
+        let any = AnyField::new(&t.field, &t.mipmap);
+        for cam in cameras(&t, 6, seed.wrapping_mul(31).wrapping_add(k as u64)) {
+            for level in 1..=t.pyramid.len().min(4) {
+                let mut dist = DistanceBuffer::new(cam.width, cam.height);
+                m.fill(&cam, level, &mut dist).unwrap();
+                // The twin, from the device's own depth and facing (unless the eye was inside
+                // the volume: then the module answers INSIDE without the device).
+                let (depth, facing) = &m.captured;
+                let on_device = m.last.triangles > 0;
+                inside_frames += u64::from(!on_device);
+                for py in (0..cam.height).filter(|_| on_device) {
+                    for px in 0..cam.width {
+                        let i = (py * cam.width + px) as usize;
+                        let want =
+                            twin::distance_frag(depth, facing, cam.width, px, py, &m.last_push);
+                        let got = dist.t[i];
+                        let same =
+                            want == got || (want - got).abs() <= 4.0 * f32::EPSILON * want.abs();
+                        assert!(
+                            same,
+                            "twin: pixel ({px}, {py}) device {got}, twin {want} (depth {}, facing {})",
+                            depth[i], facing[i]
+                        );
+                    }
+                }
+                with_field!(&any, f => {
+                    for py in 0..cam.height {
+                        for px in 0..cam.width {
+                            let ts = dist.get(px, py);
+                            let hit = cast_reference(f, SurfaceKind::Bilinear, &cam.ray_f64(px, py));
+                            checked.0 += 1;
+                            if let Some(th) = hit {
+                                checked.1 += 1;
+                                if ts == BYPASS {
+                                    let b = hc_cast::BoundLevel::new(&t.pyramid, level, t.field.cell() as f32, h_min).unwrap();
+                                    let r = cam.ray(px, py);
+                                    let near: Vec<f32> = [(px.wrapping_sub(1), py), (px + 1, py), (px, py.wrapping_sub(1)), (px, py + 1)]
+                                        .iter().filter(|p| p.0 < cam.width && p.1 < cam.height).map(|p| dist.get(p.0, p.1)).collect();
+                                    panic!("seed {seed} {kind:?} level {level} pixel ({px}, {py}) of {cam:?}: bypassed, hit at {th}; cpu entry {:?}, neighbours {near:?}", b.entry(r.o, r.d));
+                                }
+                                if !(ts == INSIDE || f64::from(ts) <= th) {
+                                    for yy in 0..cam.height {
+                                        let row: String = (0..cam.width).map(|xx| {
+                                            let v = dist.get(xx, yy);
+                                            if v == INSIDE { 'I' } else if v == BYPASS { 'B' } else if (xx, yy) == (px, py) { '#' } else { '.' }
+                                        }).collect();
+                                        eprintln!("{row}");
+                                    }
+                                }
+                                assert!(ts == INSIDE || f64::from(ts) <= th,
+                                    "seed {seed} {kind:?} level {level} pixel ({px}, {py}) of {cam:?}: t_start {ts} past the hit {th}; depth {} facing {}; cpu entry {:?}", m.captured.0[(py * cam.width + px) as usize], m.captured.1[(py * cam.width + px) as usize],
+                                    hc_cast::BoundLevel::new(&t.pyramid, level, t.field.cell() as f32, h_min).unwrap().entry_dda(cam.ray(px, py).o, cam.ray(px, py).d));
+                            }
+                        }
+                    }
+                });
+            }
+            checked.2 += 1;
+        }
+        let msgs = m.gpu().validation_messages();
+        assert!(msgs.is_empty(), "validation: {msgs:#?}");
+    }
+    // Facing is not inverted: from high above, looking down, no pixel starts INSIDE.
+    let t = terrain(hc_gen::Kind::Fbm, 65, 3);
+    let (h_min, h_max) = t.field.height_range();
+    let mut m = VulkanDistance::new(
+        gpu.clone(),
+        &t.pyramid,
+        t.field.cell(),
+        h_min,
+        DepthMode::ReverseZ { near: 1e-3 },
+        1.0,
+    )
+    .unwrap();
+    let (ex, ez) = t.field.extent_xz();
+    let cam = Camera::look_at(
+        DVec3::new(ex / 2.0, f64::from(h_max) + ex, ez / 2.0),
+        DVec3::new(ex / 2.0, 0.0, ez / 2.0 + 1.0),
+        30.0,
+        32,
+        32,
+    )
+    .unwrap();
+    let mut dist = DistanceBuffer::new(32, 32);
+    m.fill(&cam, 2, &mut dist).unwrap();
+    assert!(
+        dist.t.iter().all(|&t| t > 0.0 && t.is_finite()),
+        "looking down from above: {:?}",
+        &dist.t[..8]
+    );
+    println!(
+        "checked {} pixels ({} hits) over {} cameras x levels 1-4: 0 violations; {inside_frames} frames with the eye inside a volume",
+        checked.0, checked.1, checked.2
+    );
+}
