@@ -1,8 +1,11 @@
 #version 450
-// Pass 1: marks whether the frontmost surface of a pixel is a back face of the closed bounding
-// volume, i.e. the ray starts inside it (INSIDE). CPU twin: `hc_gpu::twin::bound_frag`.
-layout(location = 0) out float facing;
+// Pass 1: per pixel, whether the frontmost surface is a back face of the closed bounding
+// volume (the ray starts inside it), and the screen-space gradient of the view depth of that
+// surface's plane (exact: derivatives over the 2x2 quad of one triangle), which pass 2 needs
+// to bound the rasterizer's sub-pixel snapping. CPU twin: `hc_gpu::twin::bound_frag`.
+layout(location = 0) in float view_z;
+layout(location = 0) out vec4 surface;
 
 void main() {
-    facing = gl_FrontFacing ? 0.0 : 1.0;
+    surface = vec4(gl_FrontFacing ? 0.0 : 1.0, dFdx(view_z), dFdy(view_z), 0.0);
 }

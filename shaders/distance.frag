@@ -2,16 +2,17 @@
 // Pass 2 of the GPU module (paper section 6.3, reverse-Z in place of Eq. 1 by default): per
 // pixel, depth to the distance along the pixel's ray, less the safety margin.
 //
-// The rasterizer snaps vertices to a sub-pixel grid, so the depth a pixel gets is the
-// surface's depth up to a fraction of a pixel away from its centre, and at a silhouette the
-// near surface may miss a centre its exact projection covers. So the start is taken from the
-// 3x3 neighbourhood: the nearest view depth there, less 1/256 of the depth spread there (the
-// depth change over 1/256 pixel, twice the snapping of an 8-bit sub-pixel grid), along this
-// pixel's ray. No surface anywhere in the neighbourhood -> BYPASS (+inf); a back face first
-// at this pixel -> INSIDE (-1); geometry nearer than the near plane (depth clamped) -> 0.
+// The rasterizer snaps vertices to a sub-pixel grid, so the depth a pixel gets is its
+// surface's depth up to a fraction of a pixel from its centre, and near a silhouette the near
+// surface may miss a centre that its exact projection covers. So the start is the least of:
+// this pixel's view depth, and each 3x3 neighbour's surface plane extrapolated to this
+// pixel's centre (with its gradient from pass 1), each lowered by 1/256 pixel of its
+// gradient (twice the snapping of an 8-bit sub-pixel grid). No surface in the neighbourhood
+// -> BYPASS (+inf); a back face first at this pixel -> INSIDE (-1); geometry nearer than the
+// near plane (depth clamped) in the neighbourhood -> 0.
 // CPU twin: `hc_gpu::twin::distance_frag` (same f32 arithmetic, same order).
 layout(set = 0, binding = 0) uniform texture2D depth_tex;
-layout(set = 0, binding = 1) uniform texture2D facing_tex;
+layout(set = 0, binding = 1) uniform texture2D surface_tex;
 layout(set = 0, binding = 2) uniform sampler nearest;
 layout(push_constant) uniform Push {
     // x: tan(fov_y / 2) * aspect, y: tan(fov_y / 2), z: near, w: 1 = Eq. 1 (finite far), else reverse-Z
@@ -28,41 +29,43 @@ void main() {
     float near = pc.lens.z;
     float far = pc.margin.z;
     bool eq1 = pc.lens.w > 0.5;
-    float f = texelFetch(sampler2D(facing_tex, nearest), p, 0).r;
+    vec4 s0 = texelFetch(sampler2D(surface_tex, nearest), p, 0);
     float d0 = texelFetch(sampler2D(depth_tex, nearest), p, 0).r;
     bool empty0 = eq1 ? d0 >= 1.0 : d0 <= 0.0;
-    if (!empty0 && f > 0.5) {
+    if (!empty0 && s0.r > 0.5) {
         dist = -1.0;
         return;
     }
     float z_lo = uintBitsToFloat(0x7f800000u);
-    float z_hi = 0.0;
+    bool any = false;
     bool clamped = false;
     for (int dy = -1; dy <= 1; dy++) {
         for (int dx = -1; dx <= 1; dx++) {
             ivec2 q = clamp(p + ivec2(dx, dy), ivec2(0, 0), ivec2(int(pc.pixel.z), int(pc.pixel.w)));
             float d = texelFetch(sampler2D(depth_tex, nearest), q, 0).r;
             bool empty = eq1 ? d >= 1.0 : d <= 0.0;
-            bool at_near = eq1 ? d <= 0.0 : d >= 1.0;
             if (!empty) {
-                clamped = clamped || at_near;
+                any = true;
+                clamped = clamped || (eq1 ? d <= 0.0 : d >= 1.0);
+                vec4 s = texelFetch(sampler2D(surface_tex, nearest), q, 0);
                 // paper Eq. 1: z = near * far / (far - depth * (far - near)); reverse-Z: near / depth.
                 float z = eq1 ? near * far / (far - d * (far - near)) : near / d;
-                z_lo = min(z_lo, z);
-                z_hi = max(z_hi, z);
+                vec2 off = vec2(p - q);
+                float z_here = z + s.g * off.x + s.b * off.y;
+                float snap = (abs(s.g) + abs(s.b)) * 0.00390625;
+                z_lo = min(z_lo, z_here - snap);
             }
         }
     }
-    if (z_hi == 0.0) {
+    if (!any) {
         dist = uintBitsToFloat(0x7f800000u);
     } else if (clamped) {
         dist = 0.0;
     } else {
-        float z = z_lo - (z_hi - z_lo) * 0.00390625;
         float x = (float(p.x) + 0.5) * pc.pixel.x - 1.0;
         float y = (float(p.y) + 0.5) * pc.pixel.y - 1.0;
         vec3 dir = vec3(x * pc.lens.x, y * pc.lens.y, 1.0);
-        float t = z * length(dir);
+        float t = z_lo * length(dir);
         dist = max(t - (pc.margin.x * t + pc.margin.y + pc.margin.w * t * t), 0.0);
     }
 }

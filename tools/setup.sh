@@ -3,10 +3,11 @@
 # what is missing, saying what it installs. Sourced, not run.
 set -euo pipefail
 
-# System packages the project needs at build, test or run time (Debian names). None yet: the
-# foundation is pure Rust. Later stages add Vulkan (mesa-vulkan-drivers, libvulkan1,
-# vulkan-validationlayers) and a virtual display (xvfb) here.
-HEIGHTCAST_APT_PACKAGES=()
+# System packages the project needs at build, test or run time (Debian names): the Vulkan
+# loader, Mesa's lavapipe (a Vulkan device on the CPU, so the GPU module runs and is tested
+# without a GPU) and the Khronos validation layer the tests run under. The viewer will add a
+# virtual display (xvfb) here.
+HEIGHTCAST_APT_PACKAGES=(libvulkan1 mesa-vulkan-drivers vulkan-validationlayers)
 
 hc_need_cargo() {
   if ! command -v cargo >/dev/null 2>&1 && [ -x "$HOME/.cargo/bin/cargo" ]; then

@@ -85,6 +85,7 @@ struct Readback {
     mem: vk::DeviceMemory,
     ptr: *const u8,
     coherent: bool,
+    bytes: u64,
 }
 
 /// One frame's resources: attachments, readback buffers, command buffer, fence, descriptors.
@@ -134,8 +135,8 @@ pub struct VulkanDistance<'a> {
     frame: u64,
     /// Also read back depth and facing (for the CPU twins' tests).
     capture: bool,
-    /// The last frame's depth and facing, when capturing.
-    pub captured: (Vec<f32>, Vec<f32>),
+    /// The last frame's depth and surface (facing, dz/dx, dz/dy, 0) images, when capturing.
+    pub captured: (Vec<f32>, Vec<[f32; 4]>),
     /// The last frame's push constants of pass 2.
     pub last_push: DistancePush,
     /// The last frame's cost.
@@ -359,6 +360,7 @@ impl<'a> VulkanDistance<'a> {
                 &vi,
                 &rs,
                 Some(&ds),
+                vk::Format::R32G32B32A32_SFLOAT,
                 vk::Format::D32_SFLOAT,
             )
         }
@@ -386,7 +388,18 @@ impl<'a> VulkanDistance<'a> {
             .cull_mode(vk::CullModeFlags::NONE)
             .line_width(1.0);
         // SAFETY: forwarded from the caller.
-        unsafe { Self::pipeline(d, layout, &stages, &vi, &rs, None, vk::Format::UNDEFINED) }
+        unsafe {
+            Self::pipeline(
+                d,
+                layout,
+                &stages,
+                &vi,
+                &rs,
+                None,
+                vk::Format::R32_SFLOAT,
+                vk::Format::UNDEFINED,
+            )
+        }
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -397,6 +410,7 @@ impl<'a> VulkanDistance<'a> {
         vi: &vk::PipelineVertexInputStateCreateInfo<'_>,
         rs: &vk::PipelineRasterizationStateCreateInfo<'_>,
         ds: Option<&vk::PipelineDepthStencilStateCreateInfo<'_>>,
+        color_format: vk::Format,
         depth_format: vk::Format,
     ) -> Result<vk::Pipeline, GpuError> {
         let ia = vk::PipelineInputAssemblyStateCreateInfo::default()
@@ -407,11 +421,11 @@ impl<'a> VulkanDistance<'a> {
         let ms = vk::PipelineMultisampleStateCreateInfo::default()
             .rasterization_samples(vk::SampleCountFlags::TYPE_1);
         let blend = [vk::PipelineColorBlendAttachmentState::default()
-            .color_write_mask(vk::ColorComponentFlags::R)];
+            .color_write_mask(vk::ColorComponentFlags::RGBA)];
         let cb = vk::PipelineColorBlendStateCreateInfo::default().attachments(&blend);
         let dyn_states = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
         let dy = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dyn_states);
-        let formats = [vk::Format::R32_SFLOAT];
+        let formats = [color_format];
         let mut rendering = vk::PipelineRenderingCreateInfo::default()
             .color_attachment_formats(&formats)
             .depth_attachment_format(depth_format);
@@ -595,6 +609,7 @@ impl<'a> VulkanDistance<'a> {
             mem,
             ptr: ptr.cast::<u8>(),
             coherent: flags.contains(M::HOST_COHERENT),
+            bytes,
         })
     }
 
@@ -616,7 +631,7 @@ impl<'a> VulkanDistance<'a> {
             let facing = self.image(
                 w,
                 h,
-                vk::Format::R32_SFLOAT,
+                vk::Format::R32G32B32A32_SFLOAT,
                 U::COLOR_ATTACHMENT | U::SAMPLED | U::TRANSFER_SRC,
                 vk::ImageAspectFlags::COLOR,
             )?;
@@ -628,10 +643,11 @@ impl<'a> VulkanDistance<'a> {
                 vk::ImageAspectFlags::COLOR,
             )?;
             let bytes = 4 * u64::from(w) * u64::from(h);
+            // The surface image is RGBA32F: four times the bytes.
             let (read_dist, read_depth, read_facing) = (
                 self.readback(bytes)?,
                 self.readback(bytes)?,
-                self.readback(bytes)?,
+                self.readback(4 * bytes)?,
             );
             let d = &self.gpu.device;
             // SAFETY: valid pool and layouts; freed with the slot.
@@ -1045,7 +1061,11 @@ impl<'a> VulkanDistance<'a> {
         }
         let t1 = std::time::Instant::now();
         let n = w as usize * h as usize;
-        let read = |r: &Readback, dst: &mut [f32]| -> Result<(), GpuError> {
+        let read_n = |r: &Readback, dst: &mut [f32]| -> Result<(), GpuError> {
+            assert!(
+                4 * dst.len() as u64 <= r.bytes,
+                "readback larger than its buffer"
+            );
             if !r.coherent {
                 let range = vk::MappedMemoryRange::default()
                     .memory(r.mem)
@@ -1054,18 +1074,27 @@ impl<'a> VulkanDistance<'a> {
                 unsafe { d.invalidate_mapped_memory_ranges(&[range]) }
                     .map_err(vk_err("vkInvalidateMappedMemoryRanges"))?;
             }
-            // SAFETY: the buffer holds `n` f32 written by the copy the fence waited for; the
-            // mapping is aligned for f32 (Vulkan maps at least 64-byte aligned).
-            let src = unsafe { std::slice::from_raw_parts(r.ptr.cast::<f32>(), n) };
+            // SAFETY: the buffer holds `dst.len()` f32 written by the copy the fence waited
+            // for; the mapping is aligned for f32 (Vulkan maps at least 64-byte aligned).
+            let src = unsafe { std::slice::from_raw_parts(r.ptr.cast::<f32>(), dst.len()) };
             dst.copy_from_slice(src);
             Ok(())
         };
+        let read = |r: &Readback, dst: &mut [f32]| {
+            debug_assert_eq!(dst.len(), n);
+            read_n(r, dst)
+        };
         read(&slot.read_dist, &mut out.t)?;
         if self.capture {
-            let (mut dep, mut fac) = (vec![0f32; n], vec![0f32; n]);
+            let (mut dep, mut fac) = (vec![0f32; n], vec![0f32; 4 * n]);
             read(&slot.read_depth, &mut dep)?;
-            read(&slot.read_facing, &mut fac)?;
-            self.captured = (dep, fac);
+            read_n(&slot.read_facing, &mut fac)?;
+            self.captured = (
+                dep,
+                fac.chunks_exact(4)
+                    .map(|c| [c[0], c[1], c[2], c[3]])
+                    .collect(),
+            );
         }
         self.last = FrameTiming {
             triangles,

@@ -62,14 +62,16 @@ pub fn clip_from_mesh(cam: &Camera, origin: DVec3, mode: DepthMode) -> Mat4 {
     (proj * view).as_mat4()
 }
 
-/// `bound.vert`: a mesh vertex to clip space.
-pub fn bound_vert(pos: Vec3, clip_from_mesh: &Mat4) -> Vec4 {
-    *clip_from_mesh * pos.extend(1.0)
+/// `bound.vert`: a mesh vertex to clip space, and its view depth (clip `w`).
+pub fn bound_vert(pos: Vec3, clip_from_mesh: &Mat4) -> (Vec4, f32) {
+    let c = *clip_from_mesh * pos.extend(1.0);
+    (c, c.w)
 }
 
-/// `bound.frag`: 1 where the frontmost surface is a back face (the eye is inside the volume).
-pub fn bound_frag(front_facing: bool) -> f32 {
-    if front_facing { 0.0 } else { 1.0 }
+/// `bound.frag`: the surface image's texel — 1 where the frontmost surface is a back face
+/// (the eye is inside the volume), and the screen-space gradient of the view depth.
+pub fn bound_frag(front_facing: bool, dz_dx: f32, dz_dy: f32) -> [f32; 4] {
+    [if front_facing { 0.0 } else { 1.0 }, dz_dx, dz_dy, 0.0]
 }
 
 /// `fullscreen.vert`: vertex `i` (0..3) of the triangle covering the viewport.
@@ -127,11 +129,11 @@ impl DistancePush {
     }
 }
 
-/// `distance.frag`: the start distance of pixel `(px, py)` from the depth and facing images
-/// (row-major, `width` wide).
+/// `distance.frag`: the start distance of pixel `(px, py)` from the depth image and pass 1's
+/// surface image (RGBA: facing, dz/dx, dz/dy, unused), row-major, `width` wide.
 pub fn distance_frag(
     depth: &[f32],
-    facing: &[f32],
+    surface: &[[f32; 4]],
     width: u32,
     px: u32,
     py: u32,
@@ -148,40 +150,45 @@ pub fn distance_frag(
         y * width as usize + x
     };
     let (x0, y0) = (px as i32, py as i32);
-    let f = facing[at(x0, y0)];
+    let s0 = surface[at(x0, y0)];
     let d0 = depth[at(x0, y0)];
     let empty0 = if eq1 { d0 >= 1.0 } else { d0 <= 0.0 };
-    if !empty0 && f > 0.5 {
+    if !empty0 && s0[0] > 0.5 {
         return -1.0;
     }
-    let (mut z_lo, mut z_hi, mut clamped) = (f32::INFINITY, 0.0f32, false);
+    let (mut z_lo, mut any, mut clamped) = (f32::INFINITY, false, false);
     for dy in -1..=1 {
         for dx in -1..=1 {
-            let d = depth[at(x0 + dx, y0 + dy)];
+            let i = at(x0 + dx, y0 + dy);
+            let d = depth[i];
             let empty = if eq1 { d >= 1.0 } else { d <= 0.0 };
-            let at_near = if eq1 { d <= 0.0 } else { d >= 1.0 };
             if !empty {
-                clamped = clamped || at_near;
+                any = true;
+                clamped = clamped || if eq1 { d <= 0.0 } else { d >= 1.0 };
+                let s = surface[i];
                 let z = if eq1 {
                     near * far / (far - d * (far - near))
                 } else {
                     near / d
                 };
-                z_lo = z_lo.min(z);
-                z_hi = z_hi.max(z);
+                // The clamped neighbour coordinates, as the shader's `clamp`.
+                let (qx, qy) = ((i % width as usize) as i32, (i / width as usize) as i32);
+                let off = ((x0 - qx) as f32, (y0 - qy) as f32);
+                let z_here = z + s[1] * off.0 + s[2] * off.1;
+                let snap = (s[1].abs() + s[2].abs()) * 0.003_906_25;
+                z_lo = z_lo.min(z_here - snap);
             }
         }
     }
-    if z_hi == 0.0 {
+    if !any {
         f32::INFINITY
     } else if clamped {
         0.0
     } else {
-        let z = z_lo - (z_hi - z_lo) * 0.003_906_25;
         let x = (px as f32 + 0.5) * pc.pixel[0] - 1.0;
         let y = (py as f32 + 0.5) * pc.pixel[1] - 1.0;
         let dir = Vec3::new(x * pc.lens[0], y * pc.lens[1], 1.0);
-        let t = z * dir.length();
+        let t = z_lo * dir.length();
         (t - (pc.margin[0] * t + pc.margin[1] + pc.margin[3] * t * t)).max(0.0)
     }
 }

@@ -38,9 +38,10 @@ fn terrain(kind: hc_gen::Kind, side: u32, seed: u64) -> Terrain {
 
 /// The device with validation on, or `None` (with the reason printed) outside CI.
 fn gpu() -> Option<Gpu> {
+    // HC_NO_VALIDATION=1 turns the layer off (to tell a driver problem from a layer one).
     match Gpu::new(&GpuOptions {
         device: None,
-        validation: true,
+        validation: std::env::var_os("HC_NO_VALIDATION").is_none(),
     }) {
         Ok(g) => Some(g),
         Err(e) if std::env::var_os("CI").is_none() => {
@@ -97,6 +98,7 @@ fn t_start_never_passes_the_hit_and_the_twin_matches() {
     println!("seed {seed}");
     let mut checked = (0u64, 0u64, 0u64); // pixels, hits, cameras
     let mut inside_frames = 0u64;
+    let mut ambiguous = 0u64;
     let gpu = std::sync::Arc::new(gpu);
     for (k, kind) in [
         hc_gen::Kind::Fbm,
@@ -140,16 +142,47 @@ fn t_start_never_passes_the_hit_and_the_twin_matches() {
                             want == got || (want - got).abs() <= 4.0 * f32::EPSILON * want.abs();
                         assert!(
                             same,
-                            "twin: pixel ({px}, {py}) device {got}, twin {want} (depth {}, facing {})",
+                            "twin: pixel ({px}, {py}) device {got}, twin {want} (depth {}, surface {:?})",
                             depth[i], facing[i]
                         );
                     }
+                }
+                // The cpu source's buffer: raster from either start must find the same hit.
+                let mut cpu_dist = DistanceBuffer::new(cam.width, cam.height);
+                if let Some(b) =
+                    hc_cast::BoundLevel::new(&t.pyramid, level, t.field.cell() as f32, h_min)
+                {
+                    hc_cast::fill_cpu(&mut cpu_dist, &cam, &b);
                 }
                 with_field!(&any, f => {
                     for py in 0..cam.height {
                         for px in 0..cam.width {
                             let ts = dist.get(px, py);
                             let hit = cast_reference(f, SurfaceKind::Bilinear, &cam.ray_f64(px, py));
+                            // End to end: raster and hybrid from the device's start agree with
+                            // the reference; where they do not, the difference must be the f32
+                            // ambiguity `hc-cast`'s agreement test accepts, i.e. the same result
+                            // as from the cpu source's start.
+                            let g = hc_cast::GridRay::new(&cam.ray(px, py), f.cell);
+                            let mut st = hc_cast::RayStats::default();
+                            for (name, got, twin) in [
+                                ("raster", hc_cast::raster::cast_raster(f, SurfaceKind::Bilinear, &g, ts, &mut st),
+                                 hc_cast::raster::cast_raster(f, SurfaceKind::Bilinear, &g, cpu_dist.get(px, py), &mut st)),
+                                ("hybrid", hc_cast::raster::cast_hybrid(f, SurfaceKind::Bilinear, &g, ts, &mut st),
+                                 hc_cast::raster::cast_hybrid(f, SurfaceKind::Bilinear, &g, cpu_dist.get(px, py), &mut st)),
+                            ] {
+                                let got = got.map(|h| f64::from(h.t));
+                                let twin = twin.map(|h| f64::from(h.t));
+                                let close = |a: Option<f64>, b: Option<f64>| match (a, b) {
+                                    (None, None) => true,
+                                    (Some(a), Some(b)) => (a - b).abs() <= 2e-4 * a.max(1.0),
+                                    _ => false,
+                                };
+                                if !close(hit, got) {
+                                    assert!(close(twin, got), "{kind:?} level {level} pixel ({px}, {py}) of {cam:?}: {name} from the device {got:?}, from the cpu source {twin:?}, reference {hit:?}");
+                                    ambiguous += 1;
+                                }
+                            }
                             checked.0 += 1;
                             if let Some(th) = hit {
                                 checked.1 += 1;
@@ -170,7 +203,7 @@ fn t_start_never_passes_the_hit_and_the_twin_matches() {
                                     }
                                 }
                                 assert!(ts == INSIDE || f64::from(ts) <= th,
-                                    "seed {seed} {kind:?} level {level} pixel ({px}, {py}) of {cam:?}: t_start {ts} past the hit {th}; depth {} facing {}; cpu entry {:?}", m.captured.0[(py * cam.width + px) as usize], m.captured.1[(py * cam.width + px) as usize],
+                                    "seed {seed} {kind:?} level {level} pixel ({px}, {py}) of {cam:?}: t_start {ts} past the hit {th}; depth {} surface {:?}; cpu entry {:?}", m.captured.0[(py * cam.width + px) as usize], m.captured.1[(py * cam.width + px) as usize],
                                     hc_cast::BoundLevel::new(&t.pyramid, level, t.field.cell() as f32, h_min).unwrap().entry_dda(cam.ray(px, py).o, cam.ray(px, py).d));
                             }
                         }
@@ -211,7 +244,7 @@ fn t_start_never_passes_the_hit_and_the_twin_matches() {
         &dist.t[..8]
     );
     println!(
-        "checked {} pixels ({} hits) over {} cameras x levels 1-4: 0 violations; {inside_frames} frames with the eye inside a volume",
+        "checked {} pixels ({} hits) over {} cameras x levels 1-4: 0 t_start violations; raster and hybrid from the device's starts equal the reference on every pixel but {ambiguous} f32-ambiguous results (the same as from the cpu source's starts); {inside_frames} frames with the eye inside a volume",
         checked.0, checked.1, checked.2
     );
 }

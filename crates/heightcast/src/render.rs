@@ -24,6 +24,10 @@ pub(crate) enum Surface {
 
 #[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
 pub(crate) enum DistanceArg {
+    /// The GPU module if a Vulkan device opens, else the `cpu` source (saying so).
+    Auto,
+    /// The GPU module (Vulkan); an error when no device opens.
+    Vulkan,
     /// Exact entry into the level-L bounding volume, on the CPU.
     Cpu,
 }
@@ -112,8 +116,12 @@ pub(crate) struct RenderArgs {
     #[arg(long, default_value = "hybrid", value_parser = ["naive", "coherence", "quadtree", "raster", "hybrid", "oracle", "reference"])]
     method: String,
     /// Where t_start comes from (raster, hybrid).
-    #[arg(long, value_enum, default_value_t = DistanceArg::Cpu)]
+    #[arg(long, value_enum, default_value_t = DistanceArg::Auto)]
     distance: DistanceArg,
+    /// The Vulkan device: one whose name contains this (default: discrete, then integrated,
+    /// then a CPU implementation). `HEIGHTCAST_VALIDATION=1` turns the validation layer on.
+    #[arg(long)]
+    device: Option<String>,
     /// Render profile: a preset (exact, balanced, fast) or a TOML file like profiles/*.toml.
     #[arg(long, default_value = "exact")]
     profile: String,
@@ -383,11 +391,42 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
     .with_threads(usize::from(a.distance_threads))
     .context("cannot start the distance threads")?;
     let mut exact;
-    let distance: &mut dyn DistanceStage = if method == Method::Oracle {
-        exact = ExactDistance::new(field, pack.mipmap(), pack.pyramid(), params.clone());
-        &mut exact
-    } else {
-        &mut cpu
+    let mut vulkan = None;
+    let mut device_name = "none".to_string();
+    if method.needs_distance() && method != Method::Oracle && a.distance != DistanceArg::Cpu {
+        let opts = hc_gpu::GpuOptions {
+            device: a.device.clone(),
+            ..hc_gpu::GpuOptions::from_env()
+        };
+        let opened = hc_gpu::Gpu::new(&opts).and_then(|gpu| {
+            device_name = format!("{} ({}, {})", gpu.name(), gpu.kind().name(), gpu.driver());
+            hc_gpu::VulkanDistance::new(
+                std::sync::Arc::new(gpu),
+                pack.pyramid(),
+                field.cell(),
+                hdr.h_min,
+                hc_gpu::DepthMode::ReverseZ {
+                    near: 1e-3 * field.cell(),
+                },
+                f64::from(params.margin_scale),
+            )
+        });
+        match (opened, a.distance) {
+            (Ok(module), _) => vulkan = Some(hc_pipeline::VulkanStage { module }),
+            (Err(e), DistanceArg::Vulkan) => bail!("--distance vulkan: {e}"),
+            (Err(e), _) => {
+                device_name = "none".into();
+                eprintln!("heightcast: notice: {e}; using the cpu distance source");
+            }
+        }
+    }
+    let distance: &mut dyn DistanceStage = match (&mut vulkan, method) {
+        (_, Method::Oracle) => {
+            exact = ExactDistance::new(field, pack.mipmap(), pack.pyramid(), params.clone());
+            &mut exact
+        }
+        (Some(v), _) => v,
+        (None, _) => &mut cpu,
     };
     let distance_name = if method.needs_distance() {
         distance.name()
@@ -485,7 +524,7 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
             "pipelined": !a.sequential,
             "workspaces": a.workspaces,
             "distance_source": distance_name,
-            "device": "none",
+            "device": device_name,
             "level": level,
             "profile": params.name,
             "fps": summary.fps(),

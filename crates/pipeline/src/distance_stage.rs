@@ -215,3 +215,19 @@ impl DistanceStage for ExactDistance<'_> {
         Ok(())
     }
 }
+
+/// The GPU module as the distance stage (`vulkan`): level and camera from each frame's view.
+pub struct VulkanStage<'a> {
+    /// The module.
+    pub module: hc_gpu::VulkanDistance<'a>,
+}
+
+impl DistanceStage for VulkanStage<'_> {
+    fn name(&self) -> &'static str {
+        "vulkan"
+    }
+    fn fill(&mut self, view: &View, out: &mut DistanceBuffer) -> Result<(), StageError> {
+        self.module.fill(&view.camera, view.level, out)?;
+        Ok(())
+    }
+}

@@ -47,7 +47,7 @@ mod view;
 mod workspace;
 
 pub use cast_stage::TileCaster;
-pub use distance_stage::{CpuDistanceStage, ExactDistance};
+pub use distance_stage::{CpuDistanceStage, ExactDistance, VulkanStage};
 pub use path::{CameraPath, Extent, FixedSource, Key, PathSource, Units};
 pub use run::{PipelineConfig, PipelineError, RunSummary, Stages, run_pipelined, run_sequential};
 pub use sinks::{Capture, NullSink, PngSequence, downsample_into, write_png};
