@@ -4,14 +4,15 @@
 # configurations interleaved round by round so that machine drift hits them alike. Prints a
 # table of medians, the stage balance and the scaling from 1 to 2 threads; the per-frame
 # statistics stay in out/bench/pipeline/ (JSON lines, the profiler's format).
-# Usage: tools/bench_pipeline.sh [SIZE] [FRAMES] [ROUNDS] [METHODS]
-#        (defaults 16384, 24, 3, "raster hybrid"). Needs python3 for the summary.
+# Usage: [DISTANCE=cpu|vulkan|auto] tools/bench_pipeline.sh [SIZE] [FRAMES] [ROUNDS] [METHODS]
+#        (defaults cpu, 16384, 24, 3, "raster hybrid"). Needs python3 for the summary.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 size=${1:-16384}
 frames=${2:-24}
 rounds=${3:-3}
 methods=${4:-raster hybrid}
+distance=${DISTANCE:-cpu}
 command -v python3 >/dev/null || { echo "bench_pipeline: python3 is needed for the summary (apt-get install python3)" >&2; exit 1; }
 cargo build --release --locked -p heightcast >/dev/null
 bin=target/release/heightcast
@@ -28,14 +29,14 @@ configs=(
   "pipe-2:--threads 2 --distance-threads 1"
   "pipe-2d2:--threads 2 --distance-threads 2"
 )
-echo "bench_pipeline: $size^2, $frames frames a run, $rounds rounds, methods: $methods ($(nproc) cores: $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs))"
+echo "bench_pipeline: $size^2, $frames frames a run, $rounds rounds, methods: $methods, distance: $distance ($(nproc) cores: $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs))"
 for r in $(seq "$rounds"); do
   for m in $methods; do
     for c in "${configs[@]}"; do
       name=${c%%:*}; flags=${c#*:}
       # shellcheck disable=SC2086
       "$bin" render "$pack" --path configs/paths/flyover.toml --frames "$frames" --sink null \
-        --method "$m" $flags --stats-json "$dir/$m.$name.$r.json" --stats-jsonl "$dir/$m.$name.$r.jsonl" >/dev/null
+        --method "$m" --distance "$distance" $flags --stats-json "$dir/$m.$name.$r.json" --stats-jsonl "$dir/$m.$name.$r.jsonl" >/dev/null
     done
   done
   echo "  round $r done"

@@ -912,11 +912,10 @@ impl<'a> VulkanDistance<'a> {
             d.cmd_set_viewport(cb, 0, &[viewport]);
             d.cmd_set_scissor(cb, 0, &[area]);
             d.cmd_bind_pipeline(cb, vk::PipelineBindPoint::GRAPHICS, pipe);
-            let m: Vec<u8> = clip
-                .to_cols_array()
-                .iter()
-                .flat_map(|v| v.to_le_bytes())
-                .collect();
+            let mut m = [0u8; 64];
+            for (k, v) in clip.to_cols_array().iter().enumerate() {
+                m[4 * k..4 * k + 4].copy_from_slice(&v.to_le_bytes());
+            }
             d.cmd_push_constants(cb, self.depth_layout, vk::ShaderStageFlags::VERTEX, 0, &m);
             d.cmd_bind_vertex_buffers(cb, 0, &[vbuf], &[0]);
             d.cmd_bind_index_buffer(cb, ibuf, 0, vk::IndexType::UINT32);
@@ -978,35 +977,38 @@ impl<'a> VulkanDistance<'a> {
             d.cmd_draw(cb, 3, 1, 0, 0);
             d.cmd_end_rendering(cb);
             // Copies into the host-visible buffers.
-            let mut to_copy = vec![barrier(
-                slot.dist.image,
-                colour,
-                L::COLOR_ATTACHMENT_OPTIMAL,
-                L::TRANSFER_SRC_OPTIMAL,
-                (S::COLOR_ATTACHMENT_OUTPUT, A::COLOR_ATTACHMENT_WRITE),
-                (S::COPY, A::TRANSFER_READ),
-            )];
-            if self.capture {
-                to_copy.push(barrier(
+            // Barriers in a fixed array (no allocation per frame); the last two only when
+            // capturing depth and surface.
+            let to_copy = [
+                barrier(
+                    slot.dist.image,
+                    colour,
+                    L::COLOR_ATTACHMENT_OPTIMAL,
+                    L::TRANSFER_SRC_OPTIMAL,
+                    (S::COLOR_ATTACHMENT_OUTPUT, A::COLOR_ATTACHMENT_WRITE),
+                    (S::COPY, A::TRANSFER_READ),
+                ),
+                barrier(
                     slot.depth.image,
                     depth_aspect,
                     L::SHADER_READ_ONLY_OPTIMAL,
                     L::TRANSFER_SRC_OPTIMAL,
                     (S::FRAGMENT_SHADER, A::SHADER_SAMPLED_READ),
                     (S::COPY, A::TRANSFER_READ),
-                ));
-                to_copy.push(barrier(
+                ),
+                barrier(
                     slot.facing.image,
                     colour,
                     L::SHADER_READ_ONLY_OPTIMAL,
                     L::TRANSFER_SRC_OPTIMAL,
                     (S::FRAGMENT_SHADER, A::SHADER_SAMPLED_READ),
                     (S::COPY, A::TRANSFER_READ),
-                ));
-            }
+                ),
+            ];
+            let n_barriers = if self.capture { 3 } else { 1 };
             d.cmd_pipeline_barrier2(
                 cb,
-                &vk::DependencyInfo::default().image_memory_barriers(&to_copy),
+                &vk::DependencyInfo::default().image_memory_barriers(&to_copy[..n_barriers]),
             );
             let region = |aspect| {
                 vk::BufferImageCopy::default()

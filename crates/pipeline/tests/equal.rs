@@ -135,3 +135,63 @@ fn threaded_distance_equals_one_thread() {
         );
     }
 }
+
+/// The GPU module as the distance stage, on the calling (GPU/display) thread: pipelined equals
+/// sequential. Skips outside CI without a Vulkan device, saying so; fails in CI.
+#[test]
+fn vulkan_stage_pipelined_equals_sequential() {
+    let gpu = match hc_gpu::Gpu::new(&hc_gpu::GpuOptions {
+        device: None,
+        validation: true,
+    }) {
+        Ok(g) => std::sync::Arc::new(g),
+        Err(e) if std::env::var_os("CI").is_none() => {
+            eprintln!("SKIPPED: no usable Vulkan device here ({e}); CI runs this on lavapipe");
+            return;
+        }
+        Err(e) => panic!("CI needs Vulkan (lavapipe) for this test: {e}"),
+    };
+    let t = terrain(hc_gen::Kind::Fbm, 97, 5);
+    let (h_min, _) = t.field.height_range();
+    let mut runs = Vec::new();
+    for ring in [None, Some(3), Some(4)] {
+        let module = hc_gpu::VulkanDistance::new(
+            gpu.clone(),
+            &t.pyramid,
+            t.field.cell(),
+            h_min,
+            hc_gpu::DepthMode::ReverseZ { near: 1e-2 },
+            1.0,
+        )
+        .unwrap();
+        let mut distance = hc_pipeline::VulkanStage { module };
+        let mut source = path_source(&t, Method::Raster, 96, 64, 8);
+        let mut caster = TileCaster::new(&t.field, &t.mipmap, RenderParams::exact(), 2).unwrap();
+        let mut sink = Record::default();
+        let stages = Stages {
+            source: &mut source,
+            distance: &mut distance,
+            cast: &mut caster,
+            sink: &mut sink,
+            observers: &mut [],
+        };
+        match ring {
+            Some(n) => run_pipelined(&PipelineConfig { workspaces: n }, stages),
+            None => run_sequential(stages),
+        }
+        .unwrap();
+        runs.push(sink.frames);
+    }
+    for r in &runs[1..] {
+        assert_eq!(r.len(), 8);
+        for (a, b) in runs[0].iter().zip(r) {
+            assert!(
+                a.0 == b.0 && a.2 == b.2 && a.3 == b.3,
+                "frame {} differs",
+                a.0
+            );
+        }
+    }
+    let msgs = gpu.validation_messages();
+    assert!(msgs.is_empty(), "validation: {msgs:#?}");
+}
