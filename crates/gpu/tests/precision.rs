@@ -1,0 +1,109 @@
+//! Reverse-Z against paper Eq. 1 at far/near ratios of 1e3, 1e5 and 1e7: both stay
+//! conservative (`t_start <= t_hit` on every pixel, with their derived margins), and the table
+//! printed says how far before the exact entry into the bounding volume each starts (the
+//! precision each loses). Skips outside CI without Vulkan, saying so; fails in CI.
+#![allow(clippy::unwrap_used)]
+
+use glam::DVec3;
+use hc_cast::{
+    AnyField, BYPASS, BoundLevel, Camera, DistanceBuffer, INSIDE, SurfaceKind, cast_reference,
+    with_field,
+};
+use hc_field::{Grid, HeightField, Quant};
+use hc_gpu::{DepthMode, Gpu, GpuOptions, VulkanDistance};
+
+#[test]
+fn eq1_and_reverse_z_at_far_near_up_to_1e7() {
+    let gpu = match Gpu::new(&GpuOptions {
+        device: None,
+        validation: true,
+    }) {
+        Ok(g) => std::sync::Arc::new(g),
+        Err(e) if std::env::var_os("CI").is_none() => {
+            eprintln!("SKIPPED: no usable Vulkan device here ({e}); CI runs this on lavapipe");
+            return;
+        }
+        Err(e) => panic!("CI needs Vulkan (lavapipe) for this test: {e}"),
+    };
+    let side = 129;
+    let t = hc_gen::generate(hc_gen::Kind::Fbm, side, side, 11);
+    let q = Quant {
+        scale: hc_gen::Z_SCALE as f32,
+        offset: 0.0,
+    };
+    let field = HeightField::new(
+        Grid::from_row_major_u16(side, side, &t.decimetres, q, 4),
+        hc_gen::CELL_METRES,
+    );
+    let bar = indicatif::ProgressBar::hidden();
+    let mipmap = hc_prep::build_cell_mipmap(&field, &bar);
+    let pyramid = hc_prep::build_max_pyramid(&field, &bar);
+    let (h_min, h_max) = field.height_range();
+    let (ex, ez) = field.extent_xz();
+    let level = 2;
+    let bound = BoundLevel::new(&pyramid, level, field.cell() as f32, h_min).unwrap();
+    let any = AnyField::new(&field, &mipmap);
+    let cams: Vec<Camera> = [
+        (
+            DVec3::new(ex * 0.5, f64::from(h_max) + ex * 0.4, ez * 1.3),
+            DVec3::new(ex * 0.5, 0.0, ez * 0.4),
+        ),
+        (
+            DVec3::new(-0.2 * ex, f64::from(h_max) * 1.2, -0.2 * ez),
+            DVec3::new(ex, 0.0, ez),
+        ),
+        (
+            DVec3::new(ex * 0.3, f64::from(h_max) * 1.05, ez * 0.6),
+            DVec3::new(ex * 0.9, 0.0, ez * 0.2),
+        ),
+    ]
+    .into_iter()
+    .map(|(e, tg)| Camera::look_at(e, tg, 50.0, 96, 64).unwrap())
+    .collect();
+    let far = 4.0 * ex.max(ez) + f64::from(h_max);
+    println!("far/near | mode | max start before the exact entry (m) | median (m) | violations");
+    for ratio in [1e3, 1e5, 1e7] {
+        let near = far / ratio;
+        for mode in [DepthMode::ReverseZ { near }, DepthMode::Eq1 { near, far }] {
+            let mut m =
+                VulkanDistance::new(gpu.clone(), &pyramid, field.cell(), h_min, mode, 1.0).unwrap();
+            let mut early = Vec::new();
+            let mut violations = 0u64;
+            for cam in &cams {
+                let mut dist = DistanceBuffer::new(cam.width, cam.height);
+                m.fill(cam, level, &mut dist).unwrap();
+                with_field!(&any, f => {
+                    for py in 0..cam.height {
+                        for px in 0..cam.width {
+                            let ts = dist.get(px, py);
+                            let r = cam.ray(px, py);
+                            if let Some(th) = cast_reference(f, SurfaceKind::Bilinear, &cam.ray_f64(px, py)) {
+                                if ts == BYPASS || (ts != INSIDE && f64::from(ts) > th) {
+                                    violations += 1;
+                                }
+                            }
+                            if let (Some(e), true) = (bound.entry_dda(r.o, r.d), ts.is_finite() && ts >= 0.0) {
+                                early.push(f64::from(e - ts));
+                            }
+                        }
+                    }
+                });
+            }
+            early.sort_by(f64::total_cmp);
+            let name = match mode {
+                DepthMode::ReverseZ { .. } => "reverse-Z",
+                DepthMode::Eq1 { .. } => "Eq. 1",
+            };
+            println!(
+                "{ratio:>8.0e} | {name} | {:.4} | {:.4} | {violations}",
+                early.last().copied().unwrap_or(0.0),
+                early.get(early.len() / 2).copied().unwrap_or(0.0)
+            );
+            assert_eq!(
+                violations, 0,
+                "{name} at far/near {ratio:e}: pixels past their hit"
+            );
+            assert!(m.gpu().validation_messages().is_empty());
+        }
+    }
+}
