@@ -77,10 +77,9 @@ fn eq1_and_reverse_z_at_far_near_up_to_1e7() {
                         for px in 0..cam.width {
                             let ts = dist.get(px, py);
                             let r = cam.ray(px, py);
-                            if let Some(th) = cast_reference(f, SurfaceKind::Bilinear, &cam.ray_f64(px, py)) {
-                                if ts == BYPASS || (ts != INSIDE && f64::from(ts) > th) {
-                                    violations += 1;
-                                }
+                            let hit = cast_reference(f, SurfaceKind::Bilinear, &cam.ray_f64(px, py));
+                            if hit.is_some_and(|th| ts == BYPASS || (ts != INSIDE && f64::from(ts) > th)) {
+                                violations += 1;
                             }
                             if let (Some(e), true) = (bound.entry_dda(r.o, r.d), ts.is_finite() && ts >= 0.0) {
                                 early.push(f64::from(e - ts));
