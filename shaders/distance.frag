@@ -21,6 +21,8 @@ layout(push_constant) uniform Push {
     vec4 margin;
     // x, y: 2 / width, 2 / height; z, w: width - 1, height - 1
     vec4 pixel;
+    // x: the snapping guard in pixels, 2^-subPixelPrecisionBits (twice the largest snap)
+    vec4 snap;
 } pc;
 layout(location = 0) out float dist;
 
@@ -52,7 +54,7 @@ void main() {
                 float z = eq1 ? near * far / (far - d * (far - near)) : near / d;
                 vec2 off = vec2(p - q);
                 float z_here = z + s.g * off.x + s.b * off.y;
-                float snap = (abs(s.g) + abs(s.b)) * 0.00390625;
+                float snap = (abs(s.g) + abs(s.b)) * pc.snap.x;
                 z_lo = min(z_lo, z_here - snap);
             }
         }

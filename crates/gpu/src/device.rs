@@ -153,6 +153,7 @@ pub struct Gpu {
     name: String,
     kind: DeviceKind,
     driver: String,
+    subpixel_bits: u32,
 }
 
 impl Gpu {
@@ -222,7 +223,7 @@ impl Gpu {
             }
         }
         let picked = Self::pick(&instance, opts);
-        let (physical, name, kind, driver) = match picked {
+        let (physical, name, kind, driver, subpixel_bits) = match picked {
             Ok(p) => p,
             Err(e) => {
                 // SAFETY: tear down in reverse order; nothing else uses them.
@@ -331,6 +332,7 @@ impl Gpu {
             name,
             kind,
             driver,
+            subpixel_bits,
         })
     }
 
@@ -340,7 +342,7 @@ impl Gpu {
     fn pick(
         instance: &ash::Instance,
         opts: &GpuOptions,
-    ) -> Result<(vk::PhysicalDevice, String, DeviceKind, String), GpuError> {
+    ) -> Result<(vk::PhysicalDevice, String, DeviceKind, String, u32), GpuError> {
         // SAFETY: plain enumeration.
         let devices = unsafe { instance.enumerate_physical_devices() }
             .map_err(vk_err("vkEnumeratePhysicalDevices"))?;
@@ -365,7 +367,13 @@ impl Gpu {
                     .unwrap_or_default()
             );
             if p.api_version >= vk::API_VERSION_1_3 {
-                found.push((pd, name, DeviceKind::of(p.device_type), driver));
+                found.push((
+                    pd,
+                    name,
+                    DeviceKind::of(p.device_type),
+                    driver,
+                    p.limits.sub_pixel_precision_bits,
+                ));
             }
         }
         if found.is_empty() {
@@ -398,6 +406,11 @@ impl Gpu {
     /// Its kind.
     pub fn kind(&self) -> DeviceKind {
         self.kind
+    }
+
+    /// Bits of sub-pixel precision of its rasterizer (`subPixelPrecisionBits`, at least 4).
+    pub fn subpixel_bits(&self) -> u32 {
+        self.subpixel_bits
     }
 
     /// Its driver's name and version.

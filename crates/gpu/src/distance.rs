@@ -217,7 +217,7 @@ impl<'a> VulkanDistance<'a> {
             let set_layouts = [dist_set_layout];
             let franges = [vk::PushConstantRange::default()
                 .stage_flags(vk::ShaderStageFlags::FRAGMENT)
-                .size(48)];
+                .size(64)];
             let dist_layout = d
                 .create_pipeline_layout(
                     &vk::PipelineLayoutCreateInfo::default()
@@ -778,7 +778,8 @@ impl<'a> VulkanDistance<'a> {
             self.margin_scale,
         );
         let clip = clip_from_mesh(cam, origin, mode);
-        let mut push = DistancePush::new(cam, mode, margin.rel, margin.abs);
+        let mut push =
+            DistancePush::new(cam, mode, margin.rel, margin.abs, self.gpu.subpixel_bits());
         push.margin[3] = margin.quad;
         self.last_push = push;
         let (pipe, clear) = match mode {

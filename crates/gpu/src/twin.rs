@@ -80,7 +80,7 @@ pub fn fullscreen_vert(i: u32) -> Vec4 {
     (p * 2.0 - 1.0).extend(0.0).extend(1.0)
 }
 
-/// `distance.frag`'s push constants, as the shader lays them out (three `vec4`s).
+/// `distance.frag`'s push constants, as the shader lays them out (four `vec4`s).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct DistancePush {
@@ -90,11 +90,15 @@ pub struct DistancePush {
     pub margin: [f32; 4],
     /// `2 / width`, `2 / height`, `width - 1`, `height - 1`.
     pub pixel: [f32; 4],
+    /// The snapping guard in pixels (`2^-subPixelPrecisionBits`: twice the largest vertex
+    /// snap of the device's sub-pixel grid), unused, unused, unused.
+    pub snap: [f32; 4],
 }
 
 impl DistancePush {
-    /// The constants for `cam` in `mode` with margin `rel * t + abs`.
-    pub fn new(cam: &Camera, mode: DepthMode, rel: f32, abs: f32) -> Self {
+    /// The constants for `cam` in `mode` with margin `rel * t + abs`, on a device with
+    /// `subpixel_bits` bits of sub-pixel precision.
+    pub fn new(cam: &Camera, mode: DepthMode, rel: f32, abs: f32, subpixel_bits: u32) -> Self {
         let t = (cam.fov_y * 0.5).tan();
         let aspect = f64::from(cam.width) / f64::from(cam.height);
         let (eq1, far) = match mode {
@@ -110,17 +114,19 @@ impl DistancePush {
                 (cam.width - 1) as f32,
                 (cam.height - 1) as f32,
             ],
+            snap: [(-(subpixel_bits.min(30) as f32)).exp2(), 0.0, 0.0, 0.0],
         }
     }
 
     /// The bytes pushed.
-    pub fn bytes(&self) -> [u8; 48] {
-        let mut b = [0u8; 48];
+    pub fn bytes(&self) -> [u8; 64] {
+        let mut b = [0u8; 64];
         for (k, v) in self
             .lens
             .iter()
             .chain(&self.margin)
             .chain(&self.pixel)
+            .chain(&self.snap)
             .enumerate()
         {
             b[4 * k..4 * k + 4].copy_from_slice(&v.to_le_bytes());
@@ -175,7 +181,7 @@ pub fn distance_frag(
                 let (qx, qy) = ((i % width as usize) as i32, (i / width as usize) as i32);
                 let off = ((x0 - qx) as f32, (y0 - qy) as f32);
                 let z_here = z + s[1] * off.0 + s[2] * off.1;
-                let snap = (s[1].abs() + s[2].abs()) * 0.003_906_25;
+                let snap = (s[1].abs() + s[2].abs()) * pc.snap[0];
                 z_lo = z_lo.min(z_here - snap);
             }
         }

@@ -82,10 +82,11 @@ fn cameras(t: &Terrain, n: usize, seed: u64) -> Vec<Camera> {
 fn t_start_never_passes_the_hit_and_the_twin_matches() {
     let Some(gpu) = gpu() else { return };
     println!(
-        "device: {} ({}), driver {}",
+        "device: {} ({}), driver {}, {} sub-pixel bits",
         gpu.name(),
         gpu.kind().name(),
-        gpu.driver()
+        gpu.driver(),
+        gpu.subpixel_bits()
     );
     let seed = std::env::var("HC_SEED")
         .ok()
