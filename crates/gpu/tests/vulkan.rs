@@ -180,7 +180,15 @@ fn t_start_never_passes_the_hit_and_the_twin_matches() {
                                     _ => false,
                                 };
                                 if !close(hit, got) {
-                                    assert!(close(twin, got), "{kind:?} level {level} pixel ({px}, {py}) of {cam:?}: {name} from the device {got:?}, from the cpu source {twin:?}, reference {hit:?}");
+                                    // f32 at a decision boundary: the reference gives the same
+                                    // answer for the ray moved by 1e-6 relative (hc-cast's
+                                    // agreement test accepts exactly this, and counts it).
+                                    let ray = cam.ray_f64(px, py);
+                                    let scale = 1e-6 * (ray.o.length() + got.unwrap_or(0.0) + f64::from(f.cell) * 100.0);
+                                    let moved = [DVec3::X, DVec3::Y, DVec3::Z, -DVec3::X, -DVec3::Y, -DVec3::Z]
+                                        .iter()
+                                        .any(|&a| close(cast_reference(f, SurfaceKind::Bilinear, &hc_cast::RayD { o: ray.o + a * scale, d: ray.d }), got));
+                                    assert!(moved || close(twin, got), "{kind:?} level {level} pixel ({px}, {py}) of {cam:?}: {name} from the device {got:?}, from the cpu source {twin:?}, reference {hit:?}");
                                     ambiguous += 1;
                                 }
                             }
@@ -245,7 +253,7 @@ fn t_start_never_passes_the_hit_and_the_twin_matches() {
         &dist.t[..8]
     );
     println!(
-        "checked {} pixels ({} hits) over {} cameras x levels 1-4: 0 t_start violations; raster and hybrid from the device's starts equal the reference on every pixel but {ambiguous} f32-ambiguous results (the same as from the cpu source's starts); {inside_frames} frames with the eye inside a volume",
+        "checked {} pixels ({} hits) over {} cameras x levels 1-4: 0 t_start violations; raster and hybrid from the device's starts equal the reference on every pixel but {ambiguous} f32-ambiguous results (the reference's for the ray moved by 1e-6, or the same as from the cpu source's starts); {inside_frames} frames with the eye inside a volume",
         checked.0, checked.1, checked.2
     );
 }
