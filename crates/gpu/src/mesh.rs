@@ -20,8 +20,6 @@ pub struct BoundMesh {
     pub indices: Vec<u32>,
     /// The pyramid level it was built from.
     pub level: usize,
-    /// Highest vertex above `origin` and the floor's height, world units.
-    pub y_range: (f32, f32),
 }
 
 impl BoundMesh {
@@ -57,7 +55,6 @@ impl BoundMesh {
                 (6 * (w - 1).max(1) * (d - 1).max(1) + 18 * (w + d)) as usize,
             ),
             level,
-            y_range: (0.0, 0.0),
         };
         // The surface: two triangles a cell, split on the (c, r)-(c+1, r+1) diagonal as the
         // `triangles` surface of hc-cast (paper section 5's reduction bounds those).
@@ -114,8 +111,6 @@ impl BoundMesh {
                 mesh.push_tri(centre, bottom_of[k], bottom_of[(k + 1) % n], -Vec3::Y);
             }
         }
-        let top_y = mesh.vertices.iter().map(|v| v[1]).fold(0.0f32, f32::max);
-        mesh.y_range = (top_y, 0.0);
         mesh
     }
 
