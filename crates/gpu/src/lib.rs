@@ -9,7 +9,7 @@ mod distance;
 mod mesh;
 pub mod twin;
 
-pub use device::{DeviceKind, Gpu, GpuError, GpuOptions};
+pub use device::{DeviceKind, Gpu, GpuError, GpuOptions, gpu_for_tests};
 pub use distance::{FrameTiming, Margin, VulkanDistance};
 pub use mesh::BoundMesh;
 pub use twin::DepthMode;

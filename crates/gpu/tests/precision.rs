@@ -10,21 +10,14 @@ use hc_cast::{
     with_field,
 };
 use hc_field::{Grid, HeightField, Quant};
-use hc_gpu::{DepthMode, Gpu, GpuOptions, VulkanDistance};
+use hc_gpu::{DepthMode, VulkanDistance};
 
 #[test]
 fn eq1_and_reverse_z_at_far_near_up_to_1e7() {
-    let gpu = match Gpu::new(&GpuOptions {
-        device: None,
-        validation: true,
-    }) {
-        Ok(g) => std::sync::Arc::new(g),
-        Err(e) if std::env::var_os("CI").is_none() => {
-            eprintln!("SKIPPED: no usable Vulkan device here ({e}); CI runs this on lavapipe");
-            return;
-        }
-        Err(e) => panic!("CI needs Vulkan (lavapipe) for this test: {e}"),
+    let Some(gpu) = hc_gpu::gpu_for_tests() else {
+        return;
     };
+    let gpu = std::sync::Arc::new(gpu);
     let side = 129;
     let t = hc_gen::generate(hc_gen::Kind::Fbm, side, side, 11);
     let q = Quant {

@@ -10,7 +10,7 @@ use hc_cast::{
     AnyField, BYPASS, Camera, DistanceBuffer, INSIDE, SurfaceKind, cast_reference, with_field,
 };
 use hc_field::{CellMipmap, Grid, HeightField, MaxPyramid, Quant};
-use hc_gpu::{DepthMode, Gpu, GpuOptions, VulkanDistance, twin};
+use hc_gpu::{DepthMode, VulkanDistance, twin};
 
 struct Terrain {
     field: HeightField,
@@ -33,22 +33,6 @@ fn terrain(kind: hc_gen::Kind, side: u32, seed: u64) -> Terrain {
         mipmap: hc_prep::build_cell_mipmap(&field, &bar),
         pyramid: hc_prep::build_max_pyramid(&field, &bar),
         field,
-    }
-}
-
-/// The device with validation on, or `None` (with the reason printed) outside CI.
-fn gpu() -> Option<Gpu> {
-    // HC_NO_VALIDATION=1 turns the layer off (to tell a driver problem from a layer one).
-    match Gpu::new(&GpuOptions {
-        device: None,
-        validation: std::env::var_os("HC_NO_VALIDATION").is_none(),
-    }) {
-        Ok(g) => Some(g),
-        Err(e) if std::env::var_os("CI").is_none() => {
-            eprintln!("SKIPPED: no usable Vulkan device here ({e}); CI runs this on lavapipe");
-            None
-        }
-        Err(e) => panic!("CI needs Vulkan (lavapipe) for this test: {e}"),
     }
 }
 
@@ -80,7 +64,9 @@ fn cameras(t: &Terrain, n: usize, seed: u64) -> Vec<Camera> {
 
 #[test]
 fn t_start_never_passes_the_hit_and_the_twin_matches() {
-    let Some(gpu) = gpu() else { return };
+    let Some(gpu) = hc_gpu::gpu_for_tests() else {
+        return;
+    };
     println!(
         "device: {} ({}), driver {}, {} sub-pixel bits",
         gpu.name(),

@@ -140,17 +140,10 @@ fn threaded_distance_equals_one_thread() {
 /// sequential. Skips outside CI without a Vulkan device, saying so; fails in CI.
 #[test]
 fn vulkan_stage_pipelined_equals_sequential() {
-    let gpu = match hc_gpu::Gpu::new(&hc_gpu::GpuOptions {
-        device: None,
-        validation: true,
-    }) {
-        Ok(g) => std::sync::Arc::new(g),
-        Err(e) if std::env::var_os("CI").is_none() => {
-            eprintln!("SKIPPED: no usable Vulkan device here ({e}); CI runs this on lavapipe");
-            return;
-        }
-        Err(e) => panic!("CI needs Vulkan (lavapipe) for this test: {e}"),
+    let Some(gpu) = hc_gpu::gpu_for_tests() else {
+        return;
     };
+    let gpu = std::sync::Arc::new(gpu);
     let t = terrain(hc_gen::Kind::Fbm, 97, 5);
     let (h_min, _) = t.field.height_range();
     let mut runs = Vec::new();
