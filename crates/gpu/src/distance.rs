@@ -139,6 +139,8 @@ pub struct VulkanDistance<'a> {
     pub captured: (Vec<f32>, Vec<[f32; 4]>),
     /// The last frame's push constants of pass 2.
     pub last_push: DistancePush,
+    /// The last frame's `clip_from_mesh` (pass 1's push constant) and mesh origin.
+    pub last_clip: (glam::Mat4, DVec3),
     /// The last frame's cost.
     pub last: FrameTiming,
     gpu: std::sync::Arc<Gpu>,
@@ -282,6 +284,7 @@ impl<'a> VulkanDistance<'a> {
                 capture: false,
                 captured: (Vec::new(), Vec::new()),
                 last_push: DistancePush::default(),
+                last_clip: (glam::Mat4::IDENTITY, DVec3::ZERO),
                 last: FrameTiming::default(),
                 gpu,
             })
@@ -782,6 +785,7 @@ impl<'a> VulkanDistance<'a> {
             DistancePush::new(cam, mode, margin.rel, margin.abs, self.gpu.subpixel_bits());
         push.margin[3] = margin.quad;
         self.last_push = push;
+        self.last_clip = (clip, origin);
         let (pipe, clear) = match mode {
             DepthMode::ReverseZ { .. } => (self.depth_pipes[0], 0.0),
             DepthMode::Eq1 { .. } => (self.depth_pipes[1], 1.0),

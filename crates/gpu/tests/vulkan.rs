@@ -243,3 +243,199 @@ fn t_start_never_passes_the_hit_and_the_twin_matches() {
         checked.0, checked.1, checked.2
     );
 }
+
+/// `bound.vert` and `bound.frag` against their twins on the device: where the `cpu` source's
+/// exact entry point is away from silhouettes, projecting it with `twin::bound_vert` gives the
+/// depth the device stored, the surface is front-facing, and the stored gradient matches the
+/// depth differences to the neighbours; `fullscreen.vert`'s twin covers the viewport.
+#[test]
+fn pass_one_shaders_match_their_twins() {
+    let Some(gpu) = hc_gpu::gpu_for_tests() else {
+        return;
+    };
+    let gpu = std::sync::Arc::new(gpu);
+    let t = terrain(hc_gen::Kind::Fbm, 97, 21);
+    let (h_min, h_max) = t.field.height_range();
+    let (ex, ez) = t.field.extent_xz();
+    let level = 2;
+    let mut m = VulkanDistance::new(
+        gpu.clone(),
+        &t.pyramid,
+        t.field.cell(),
+        h_min,
+        DepthMode::ReverseZ { near: 0.05 },
+        1.0,
+    )
+    .unwrap();
+    m.set_capture(true);
+    let b = hc_cast::BoundLevel::new(&t.pyramid, level, t.field.cell() as f32, h_min).unwrap();
+    let cam = Camera::look_at(
+        DVec3::new(ex * 0.5, f64::from(h_max) + 0.4 * ex, ez * 1.2),
+        DVec3::new(ex * 0.5, 0.0, ez * 0.4),
+        45.0,
+        64,
+        48,
+    )
+    .unwrap();
+    let mut dist = DistanceBuffer::new(64, 48);
+    m.fill(&cam, level, &mut dist).unwrap();
+    let (depth, surface) = &m.captured;
+    let (clip, origin) = m.last_clip;
+    let entry = |px: u32, py: u32| {
+        let r = cam.ray_f64(px, py);
+        let rf = cam.ray(px, py);
+        b.entry_dda(rf.o, rf.d).map(|t| r.o + r.d * f64::from(t))
+    };
+    let (mut compared, mut grads) = (0, 0);
+    for py in 1..47 {
+        for px in 1..63 {
+            let Some(p) = entry(px, py) else { continue };
+            // Away from silhouettes: all 3x3 neighbours hit, at similar depths.
+            let zs: Vec<f64> = (0..9)
+                .filter_map(|k| entry(px + k % 3 - 1, py + k / 3 - 1))
+                .map(|q| (q - cam.eye).dot(cam.basis().0))
+                .collect();
+            let z = (p - cam.eye).dot(cam.basis().0);
+            if zs.len() < 9 || zs.iter().any(|&w| (w - z).abs() > 0.02 * z) {
+                continue;
+            }
+            let (c, w) = twin::bound_vert((p - origin).as_vec3(), &clip);
+            let want = c.z / c.w;
+            let i = (py * 64 + px) as usize;
+            assert!(
+                ((depth[i] - want) / want).abs() < 2e-3,
+                "pixel ({px}, {py}): device depth {}, twin {want} (view z {w})",
+                depth[i]
+            );
+            assert_eq!(
+                surface[i][0],
+                twin::bound_frag(true, 0.0, 0.0)[0],
+                "pixel ({px}, {py}) faces away"
+            );
+            // The gradient of view z across one pixel, against the neighbours' depths.
+            let z_of = |d: f32| 0.05 / f64::from(d);
+            let (gx, gy) = (f64::from(surface[i][1]), f64::from(surface[i][2]));
+            let fx = (z_of(depth[i + 1]) - z_of(depth[i - 1])) * 0.5;
+            let fy = (z_of(depth[i + 64]) - z_of(depth[i - 64])) * 0.5;
+            // Against the size of the whole gradient (one component can be near zero); loose,
+            // since the device's is one triangle's and the neighbours may lie on others.
+            let size = fx.hypot(fy).max(1e-6);
+            if (gx - fx).hypot(gy - fy) < 0.3 * size {
+                grads += 1;
+            }
+            compared += 1;
+        }
+    }
+    assert!(
+        compared > 200,
+        "only {compared} pixels away from silhouettes"
+    );
+    // Gradients are per triangle; across a crease the central difference differs.
+    assert!(
+        grads * 10 > compared * 8,
+        "gradients matched at {grads} of {compared} pixels"
+    );
+    for i in 0..3 {
+        let v = twin::fullscreen_vert(i);
+        assert!(v.x >= -1.0 && v.y >= -1.0 && v.w == 1.0);
+    }
+    let (a, b2, c) = (
+        twin::fullscreen_vert(0),
+        twin::fullscreen_vert(1),
+        twin::fullscreen_vert(2),
+    );
+    // The triangle (-1,-1), (3,-1), (-1,3) covers [-1,1]^2: every pixel of pass 2 ran (no
+    // pixel of the device's distance image is left at its undefined initial contents).
+    assert_eq!(
+        (a.x, a.y, b2.x, b2.y, c.x, c.y),
+        (-1.0, -1.0, 3.0, -1.0, -1.0, 3.0)
+    );
+    assert!(
+        dist.t
+            .iter()
+            .all(|&v| v == INSIDE || v == BYPASS || v >= 0.0)
+    );
+    println!("pass 1 twins: {compared} pixels compared, gradients matched at {grads}");
+    assert!(gpu.validation_messages().is_empty());
+}
+
+/// The eye closer to the bounding surface than the near plane (depth clamping, starts at 0),
+/// and eyes outside the footprint below the top looking at the skirts: no pixel loses its hit.
+#[test]
+fn near_plane_and_skirts_lose_nothing() {
+    let Some(gpu) = hc_gpu::gpu_for_tests() else {
+        return;
+    };
+    let gpu = std::sync::Arc::new(gpu);
+    let t = terrain(hc_gen::Kind::Cliffs, 81, 5);
+    let (h_min, h_max) = t.field.height_range();
+    let (ex, ez) = t.field.extent_xz();
+    let level = 2;
+    let near = 0.5;
+    let mut m = VulkanDistance::new(
+        gpu.clone(),
+        &t.pyramid,
+        t.field.cell(),
+        h_min,
+        DepthMode::ReverseZ { near },
+        1.0,
+    )
+    .unwrap();
+    let b = hc_cast::BoundLevel::new(&t.pyramid, level, t.field.cell() as f32, h_min).unwrap();
+    let any = AnyField::new(&t.field, &t.mipmap);
+    let mut cams = Vec::new();
+    // Just above the bounding surface, nearer to it than the near plane.
+    for (fx, fz) in [(0.3, 0.4), (0.55, 0.5), (0.8, 0.7)] {
+        let top = f64::from(h_max) + 100.0;
+        let (x, z) = (ex * fx, ez * fz);
+        let s = b
+            .entry(DVec3::new(x, top, z).as_vec3(), glam::Vec3::NEG_Y)
+            .unwrap();
+        let y = top - f64::from(s) + 0.3 * near;
+        for target in [
+            DVec3::new(x + 50.0, y - 20.0, z + 10.0),
+            DVec3::new(x - 30.0, y, z - 40.0),
+            DVec3::new(x, y - 100.0, z + 1.0),
+        ] {
+            cams.push(Camera::look_at(DVec3::new(x, y, z), target, 70.0, 48, 32).unwrap());
+        }
+    }
+    // Outside the footprint, below the top: rays through the skirts.
+    for (e, tg) in [
+        (
+            DVec3::new(-0.3 * ex, f64::from(h_min) + 5.0, 0.5 * ez),
+            DVec3::new(ex, f64::from(h_min), 0.5 * ez),
+        ),
+        (
+            DVec3::new(0.5 * ex, f64::from(h_min + h_max) * 0.5, 1.4 * ez),
+            DVec3::new(0.5 * ex, f64::from(h_min), 0.0),
+        ),
+    ] {
+        cams.push(Camera::look_at(e, tg, 60.0, 48, 32).unwrap());
+    }
+    let (mut pixels, mut hits, mut zero) = (0u64, 0u64, 0u64);
+    for cam in &cams {
+        let mut dist = DistanceBuffer::new(cam.width, cam.height);
+        m.fill(cam, level, &mut dist).unwrap();
+        with_field!(&any, f => {
+            for py in 0..cam.height {
+                for px in 0..cam.width {
+                    let ts = dist.get(px, py);
+                    pixels += 1;
+                    zero += u64::from(ts == 0.0);
+                    if let Some(th) = cast_reference(f, SurfaceKind::Bilinear, &cam.ray_f64(px, py)) {
+                        hits += 1;
+                        assert!(ts != BYPASS && (ts == INSIDE || f64::from(ts) <= th),
+                            "pixel ({px}, {py}) of {cam:?}: t_start {ts}, hit {th}");
+                    }
+                }
+            }
+        });
+    }
+    println!("near plane and skirts: {pixels} pixels, {hits} hits, {zero} started at 0, 0 lost");
+    assert!(
+        zero > 0,
+        "no pixel had geometry nearer than the near plane: the test missed its case"
+    );
+    assert!(gpu.validation_messages().is_empty());
+}
