@@ -125,6 +125,8 @@ pub struct VulkanDistance<'a> {
     margin_scale: f64,
     depth_layout: vk::PipelineLayout,
     depth_pipes: [vk::Pipeline; 2],
+    single_pipes: [vk::Pipeline; 2],
+    variant: Variant,
     dist_set_layout: vk::DescriptorSetLayout,
     dist_layout: vk::PipelineLayout,
     dist_pipe: vk::Pipeline,
@@ -157,6 +159,19 @@ const BOUND_VERT: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/bound.vert.s
 const BOUND_FRAG: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/bound.frag.spv"));
 const FULLSCREEN_VERT: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/fullscreen.vert.spv"));
 const DISTANCE_FRAG: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/distance.frag.spv"));
+const BOUND_DISTANCE_FRAG: &[u8] =
+    include_bytes!(concat!(env!("OUT_DIR"), "/bound_distance.frag.spv"));
+
+/// How the distance buffer is made.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Variant {
+    /// Depth (and facing, gradient) in pass 1, distance from a 3x3 neighbourhood in pass 2:
+    /// the default, conservative at silhouettes.
+    TwoPass,
+    /// Paper section 6.3.3: the mesh's fragment shader writes the distance; one pass, no
+    /// neighbourhood (no silhouette guard), for comparison.
+    SinglePass,
+}
 
 impl<'a> VulkanDistance<'a> {
     /// The module on `gpu` (shared: several modules may use one device) for a field with cell `cell` and lowest height `h_min`, with the
@@ -178,15 +193,18 @@ impl<'a> VulkanDistance<'a> {
                 d.create_shader_module(&vk::ShaderModuleCreateInfo::default().code(&words), None)
                     .map_err(vk_err("vkCreateShaderModule"))
             };
-            let (bv, bf, fv, df) = (
+            let (bv, bf, fv, df, sf) = (
                 module(BOUND_VERT)?,
                 module(BOUND_FRAG)?,
                 module(FULLSCREEN_VERT)?,
                 module(DISTANCE_FRAG)?,
+                module(BOUND_DISTANCE_FRAG)?,
             );
+            // clip_from_mesh (64 bytes, vertex) then, for the single-pass fragment shader,
+            // distance.frag's constants (64 bytes): one range for both stages.
             let ranges = [vk::PushConstantRange::default()
-                .stage_flags(vk::ShaderStageFlags::VERTEX)
-                .size(64)];
+                .stage_flags(vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT)
+                .size(128)];
             let depth_layout = d
                 .create_pipeline_layout(
                     &vk::PipelineLayoutCreateInfo::default().push_constant_ranges(&ranges),
@@ -228,12 +246,18 @@ impl<'a> VulkanDistance<'a> {
                     None,
                 )
                 .map_err(vk_err("vkCreatePipelineLayout"))?;
+            let rgba = vk::Format::R32G32B32A32_SFLOAT;
+            let r32 = vk::Format::R32_SFLOAT;
             let depth_pipes = [
-                Self::depth_pipeline(d, depth_layout, bv, bf, vk::CompareOp::GREATER)?,
-                Self::depth_pipeline(d, depth_layout, bv, bf, vk::CompareOp::LESS)?,
+                Self::depth_pipeline(d, depth_layout, bv, bf, vk::CompareOp::GREATER, rgba)?,
+                Self::depth_pipeline(d, depth_layout, bv, bf, vk::CompareOp::LESS, rgba)?,
+            ];
+            let single_pipes = [
+                Self::depth_pipeline(d, depth_layout, bv, sf, vk::CompareOp::GREATER, r32)?,
+                Self::depth_pipeline(d, depth_layout, bv, sf, vk::CompareOp::LESS, r32)?,
             ];
             let dist_pipe = Self::dist_pipeline(d, dist_layout, fv, df)?;
-            for m in [bv, bf, fv, df] {
+            for m in [bv, bf, fv, df, sf] {
                 d.destroy_shader_module(m, None);
             }
             let sampler = d
@@ -273,6 +297,8 @@ impl<'a> VulkanDistance<'a> {
                 margin_scale,
                 depth_layout,
                 depth_pipes,
+                single_pipes,
+                variant: Variant::TwoPass,
                 dist_set_layout,
                 dist_layout,
                 dist_pipe,
@@ -301,6 +327,11 @@ impl<'a> VulkanDistance<'a> {
         self.capture = on;
     }
 
+    /// Switches between the two-pass default and the single-pass variant.
+    pub fn set_variant(&mut self, variant: Variant) {
+        self.variant = variant;
+    }
+
     /// Switches the depth mode (reverse-Z or Eq. 1).
     pub fn set_mode(&mut self, mode: DepthMode) {
         self.mode = mode;
@@ -318,6 +349,7 @@ impl<'a> VulkanDistance<'a> {
         vs: vk::ShaderModule,
         fs: vk::ShaderModule,
         compare: vk::CompareOp,
+        color_format: vk::Format,
     ) -> Result<vk::Pipeline, GpuError> {
         let stages = [
             vk::PipelineShaderStageCreateInfo::default()
@@ -363,7 +395,7 @@ impl<'a> VulkanDistance<'a> {
                 &vi,
                 &rs,
                 Some(&ds),
-                vk::Format::R32G32B32A32_SFLOAT,
+                color_format,
                 vk::Format::D32_SFLOAT,
             )
         }
@@ -786,9 +818,13 @@ impl<'a> VulkanDistance<'a> {
         push.margin[3] = margin.quad;
         self.last_push = push;
         self.last_clip = (clip, origin);
-        let (pipe, clear) = match mode {
-            DepthMode::ReverseZ { .. } => (self.depth_pipes[0], 0.0),
-            DepthMode::Eq1 { .. } => (self.depth_pipes[1], 1.0),
+        let single = self.variant == Variant::SinglePass;
+        let k = usize::from(matches!(mode, DepthMode::Eq1 { .. }));
+        let clear = if k == 0 { 0.0 } else { 1.0 };
+        let pipe = if single {
+            self.single_pipes[k]
+        } else {
+            self.depth_pipes[k]
         };
         let slot = &self.slots[(self.frame % 2) as usize];
         self.frame += 1;
@@ -886,14 +922,22 @@ impl<'a> VulkanDistance<'a> {
                 min_depth: 0.0,
                 max_depth: 1.0,
             };
-            // Pass 1: the bounding mesh, depth and facing.
+            // Pass 1: the bounding mesh, depth and facing (single pass: depth and distance,
+            // the distance image cleared to BYPASS).
+            let (target, clear_colour) = if single {
+                (slot.dist.view, [f32::INFINITY; 4])
+            } else {
+                (slot.facing.view, [0.0; 4])
+            };
             let facing_att = [vk::RenderingAttachmentInfo::default()
-                .image_view(slot.facing.view)
+                .image_view(target)
                 .image_layout(L::COLOR_ATTACHMENT_OPTIMAL)
                 .load_op(vk::AttachmentLoadOp::CLEAR)
                 .store_op(vk::AttachmentStoreOp::STORE)
                 .clear_value(vk::ClearValue {
-                    color: vk::ClearColorValue { float32: [0.0; 4] },
+                    color: vk::ClearColorValue {
+                        float32: clear_colour,
+                    },
                 })];
             let depth_att = vk::RenderingAttachmentInfo::default()
                 .image_view(slot.depth.view)
@@ -917,70 +961,79 @@ impl<'a> VulkanDistance<'a> {
             d.cmd_set_viewport(cb, 0, &[viewport]);
             d.cmd_set_scissor(cb, 0, &[area]);
             d.cmd_bind_pipeline(cb, vk::PipelineBindPoint::GRAPHICS, pipe);
-            let mut m = [0u8; 64];
+            let mut m = [0u8; 128];
             for (k, v) in clip.to_cols_array().iter().enumerate() {
                 m[4 * k..4 * k + 4].copy_from_slice(&v.to_le_bytes());
             }
-            d.cmd_push_constants(cb, self.depth_layout, vk::ShaderStageFlags::VERTEX, 0, &m);
+            m[64..].copy_from_slice(&push.bytes());
+            d.cmd_push_constants(
+                cb,
+                self.depth_layout,
+                vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT,
+                0,
+                &m,
+            );
             d.cmd_bind_vertex_buffers(cb, 0, &[vbuf], &[0]);
             d.cmd_bind_index_buffer(cb, ibuf, 0, vk::IndexType::UINT32);
             d.cmd_draw_indexed(cb, count, 1, 0, 0, 0);
             d.cmd_end_rendering(cb);
-            let mid = [
-                barrier(
-                    slot.depth.image,
-                    depth_aspect,
-                    L::DEPTH_ATTACHMENT_OPTIMAL,
-                    L::SHADER_READ_ONLY_OPTIMAL,
-                    (depth_stages, A::DEPTH_STENCIL_ATTACHMENT_WRITE),
-                    (S::FRAGMENT_SHADER, A::SHADER_SAMPLED_READ),
-                ),
-                barrier(
-                    slot.facing.image,
-                    colour,
-                    L::COLOR_ATTACHMENT_OPTIMAL,
-                    L::SHADER_READ_ONLY_OPTIMAL,
-                    (S::COLOR_ATTACHMENT_OUTPUT, A::COLOR_ATTACHMENT_WRITE),
-                    (S::FRAGMENT_SHADER, A::SHADER_SAMPLED_READ),
-                ),
-            ];
-            d.cmd_pipeline_barrier2(
-                cb,
-                &vk::DependencyInfo::default().image_memory_barriers(&mid),
-            );
-            // Pass 2: depth to distance, full screen.
-            let dist_att = [vk::RenderingAttachmentInfo::default()
-                .image_view(slot.dist.view)
-                .image_layout(L::COLOR_ATTACHMENT_OPTIMAL)
-                .load_op(vk::AttachmentLoadOp::DONT_CARE)
-                .store_op(vk::AttachmentStoreOp::STORE)];
-            d.cmd_begin_rendering(
-                cb,
-                &vk::RenderingInfo::default()
-                    .render_area(area)
-                    .layer_count(1)
-                    .color_attachments(&dist_att),
-            );
-            d.cmd_set_viewport(cb, 0, &[viewport]);
-            d.cmd_set_scissor(cb, 0, &[area]);
-            d.cmd_bind_pipeline(cb, vk::PipelineBindPoint::GRAPHICS, self.dist_pipe);
-            d.cmd_bind_descriptor_sets(
-                cb,
-                vk::PipelineBindPoint::GRAPHICS,
-                self.dist_layout,
-                0,
-                &[slot.set],
-                &[],
-            );
-            d.cmd_push_constants(
-                cb,
-                self.dist_layout,
-                vk::ShaderStageFlags::FRAGMENT,
-                0,
-                &push.bytes(),
-            );
-            d.cmd_draw(cb, 3, 1, 0, 0);
-            d.cmd_end_rendering(cb);
+            if !single {
+                let mid = [
+                    barrier(
+                        slot.depth.image,
+                        depth_aspect,
+                        L::DEPTH_ATTACHMENT_OPTIMAL,
+                        L::SHADER_READ_ONLY_OPTIMAL,
+                        (depth_stages, A::DEPTH_STENCIL_ATTACHMENT_WRITE),
+                        (S::FRAGMENT_SHADER, A::SHADER_SAMPLED_READ),
+                    ),
+                    barrier(
+                        slot.facing.image,
+                        colour,
+                        L::COLOR_ATTACHMENT_OPTIMAL,
+                        L::SHADER_READ_ONLY_OPTIMAL,
+                        (S::COLOR_ATTACHMENT_OUTPUT, A::COLOR_ATTACHMENT_WRITE),
+                        (S::FRAGMENT_SHADER, A::SHADER_SAMPLED_READ),
+                    ),
+                ];
+                d.cmd_pipeline_barrier2(
+                    cb,
+                    &vk::DependencyInfo::default().image_memory_barriers(&mid),
+                );
+                // Pass 2: depth to distance, full screen.
+                let dist_att = [vk::RenderingAttachmentInfo::default()
+                    .image_view(slot.dist.view)
+                    .image_layout(L::COLOR_ATTACHMENT_OPTIMAL)
+                    .load_op(vk::AttachmentLoadOp::DONT_CARE)
+                    .store_op(vk::AttachmentStoreOp::STORE)];
+                d.cmd_begin_rendering(
+                    cb,
+                    &vk::RenderingInfo::default()
+                        .render_area(area)
+                        .layer_count(1)
+                        .color_attachments(&dist_att),
+                );
+                d.cmd_set_viewport(cb, 0, &[viewport]);
+                d.cmd_set_scissor(cb, 0, &[area]);
+                d.cmd_bind_pipeline(cb, vk::PipelineBindPoint::GRAPHICS, self.dist_pipe);
+                d.cmd_bind_descriptor_sets(
+                    cb,
+                    vk::PipelineBindPoint::GRAPHICS,
+                    self.dist_layout,
+                    0,
+                    &[slot.set],
+                    &[],
+                );
+                d.cmd_push_constants(
+                    cb,
+                    self.dist_layout,
+                    vk::ShaderStageFlags::FRAGMENT,
+                    0,
+                    &push.bytes(),
+                );
+                d.cmd_draw(cb, 3, 1, 0, 0);
+                d.cmd_end_rendering(cb);
+            }
             // Copies into the host-visible buffers.
             // Barriers in a fixed array (no allocation per frame); the last two only when
             // capturing depth and surface.
@@ -1010,7 +1063,9 @@ impl<'a> VulkanDistance<'a> {
                     (S::COPY, A::TRANSFER_READ),
                 ),
             ];
-            let n_barriers = if self.capture { 3 } else { 1 };
+            // (The single pass captures nothing but the distance: it has no surface image.)
+            let capture = self.capture && !single;
+            let n_barriers = if capture { 3 } else { 1 };
             d.cmd_pipeline_barrier2(
                 cb,
                 &vk::DependencyInfo::default().image_memory_barriers(&to_copy[..n_barriers]),
@@ -1035,7 +1090,7 @@ impl<'a> VulkanDistance<'a> {
                 slot.read_dist.buf,
                 &[region(colour)],
             );
-            if self.capture {
+            if capture {
                 d.cmd_copy_image_to_buffer(
                     cb,
                     slot.depth.image,
@@ -1092,7 +1147,7 @@ impl<'a> VulkanDistance<'a> {
             read_n(r, dst)
         };
         read(&slot.read_dist, &mut out.t)?;
-        if self.capture {
+        if self.capture && !single {
             let (mut dep, mut fac) = (vec![0f32; n], vec![0f32; 4 * n]);
             read(&slot.read_depth, &mut dep)?;
             read_n(&slot.read_facing, &mut fac)?;
@@ -1124,7 +1179,12 @@ impl Drop for VulkanDistance<'_> {
                     d.free_memory(mem, None);
                 }
             }
-            for p in self.depth_pipes.into_iter().chain([self.dist_pipe]) {
+            for p in self
+                .depth_pipes
+                .into_iter()
+                .chain(self.single_pipes)
+                .chain([self.dist_pipe])
+            {
                 d.destroy_pipeline(p, None);
             }
             d.destroy_pipeline_layout(self.depth_layout, None);

@@ -10,6 +10,6 @@ mod mesh;
 pub mod twin;
 
 pub use device::{DeviceKind, Gpu, GpuError, GpuOptions, gpu_for_tests};
-pub use distance::{FrameTiming, Margin, VulkanDistance};
+pub use distance::{FrameTiming, Margin, Variant, VulkanDistance};
 pub use mesh::BoundMesh;
 pub use twin::DepthMode;

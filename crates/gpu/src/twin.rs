@@ -199,6 +199,36 @@ pub fn distance_frag(
     }
 }
 
+/// `bound_distance.frag` (the single-pass variant): the start distance a front- or
+/// back-facing fragment at pixel `(px, py)` writes, from its depth `frag_z`, view depth
+/// `view_z` and that depth's screen-space gradient.
+#[allow(clippy::too_many_arguments)]
+pub fn bound_distance_frag(
+    front_facing: bool,
+    frag_z: f32,
+    view_z: f32,
+    dz_dx: f32,
+    dz_dy: f32,
+    px: u32,
+    py: u32,
+    pc: &DistancePush,
+) -> f32 {
+    let eq1 = pc.lens[3] > 0.5;
+    let clamped = if eq1 { frag_z <= 0.0 } else { frag_z >= 1.0 };
+    if !front_facing {
+        -1.0
+    } else if clamped {
+        0.0
+    } else {
+        let z = view_z - (dz_dx.abs() + dz_dy.abs()) * pc.snap[0];
+        let x = (px as f32 + 0.5) * pc.pixel[0] - 1.0;
+        let y = (py as f32 + 0.5) * pc.pixel[1] - 1.0;
+        let dir = Vec3::new(x * pc.lens[0], y * pc.lens[1], 1.0);
+        let t = z * dir.length();
+        (t - (pc.margin[0] * t + pc.margin[1] + pc.margin[3] * t * t)).max(0.0)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used)]

@@ -1,7 +1,8 @@
 //! Reverse-Z against paper Eq. 1 at far/near ratios of 1e3, 1e5 and 1e7: both stay
 //! conservative (`t_start <= t_hit` on every pixel, with their derived margins), and the table
 //! printed says how far before the exact entry into the bounding volume each starts (the
-//! precision each loses). Skips outside CI without Vulkan, saying so; fails in CI.
+//! precision each loses); the single-pass variant of section 6.3.3 beside them, its pixels
+//! past their hit counted. Skips outside CI without Vulkan, saying so; fails in CI.
 #![allow(clippy::unwrap_used)]
 
 use glam::DVec3;
@@ -10,7 +11,7 @@ use hc_cast::{
     with_field,
 };
 use hc_field::{Grid, HeightField, Quant};
-use hc_gpu::{DepthMode, VulkanDistance};
+use hc_gpu::{DepthMode, Variant, VulkanDistance};
 
 #[test]
 fn eq1_and_reverse_z_at_far_near_up_to_1e7() {
@@ -57,9 +58,14 @@ fn eq1_and_reverse_z_at_far_near_up_to_1e7() {
     println!("far/near | mode | max start before the exact entry (m) | median (m) | violations");
     for ratio in [1e3, 1e5, 1e7] {
         let near = far / ratio;
-        for mode in [DepthMode::ReverseZ { near }, DepthMode::Eq1 { near, far }] {
+        for (mode, variant) in [
+            (DepthMode::ReverseZ { near }, Variant::TwoPass),
+            (DepthMode::Eq1 { near, far }, Variant::TwoPass),
+            (DepthMode::ReverseZ { near }, Variant::SinglePass),
+        ] {
             let mut m =
                 VulkanDistance::new(gpu.clone(), &pyramid, field.cell(), h_min, mode, 1.0).unwrap();
+            m.set_variant(variant);
             let mut early = Vec::new();
             let mut violations = 0u64;
             for cam in &cams {
@@ -82,9 +88,10 @@ fn eq1_and_reverse_z_at_far_near_up_to_1e7() {
                 });
             }
             early.sort_by(f64::total_cmp);
-            let name = match mode {
-                DepthMode::ReverseZ { .. } => "reverse-Z",
-                DepthMode::Eq1 { .. } => "Eq. 1",
+            let name = match (mode, variant) {
+                (DepthMode::ReverseZ { .. }, Variant::TwoPass) => "reverse-Z",
+                (DepthMode::Eq1 { .. }, _) => "Eq. 1",
+                (_, Variant::SinglePass) => "reverse-Z, single pass",
             };
             println!(
                 "{ratio:>8.0e} | {name} | {:.4} | {:.4} | {violations}",

@@ -86,6 +86,7 @@ fn t_start_never_passes_the_hit_and_the_twin_matches() {
     let mut checked = (0u64, 0u64, 0u64); // pixels, hits, cameras
     let mut inside_frames = 0u64;
     let mut ambiguous = 0u64;
+    let mut single_late = 0u64;
     let gpu = std::sync::Arc::new(gpu);
     for (k, kind) in [
         hc_gen::Kind::Fbm,
@@ -112,6 +113,12 @@ fn t_start_never_passes_the_hit_and_the_twin_matches() {
         let any = AnyField::new(&t.field, &t.mipmap);
         for cam in cameras(&t, 6, seed.wrapping_mul(31).wrapping_add(k as u64)) {
             for level in 1..=t.pyramid.len().min(4) {
+                // The single-pass variant on the same frame, for comparison: its pixels past
+                // their hit are counted, not asserted (it has no silhouette guard).
+                let mut single = DistanceBuffer::new(cam.width, cam.height);
+                m.set_variant(hc_gpu::Variant::SinglePass);
+                m.fill(&cam, level, &mut single).unwrap();
+                m.set_variant(hc_gpu::Variant::TwoPass);
                 let mut dist = DistanceBuffer::new(cam.width, cam.height);
                 m.fill(&cam, level, &mut dist).unwrap();
                 // The twin, from the device's own depth and facing (unless the eye was inside
@@ -181,6 +188,8 @@ fn t_start_never_passes_the_hit_and_the_twin_matches() {
                             checked.0 += 1;
                             if let Some(th) = hit {
                                 checked.1 += 1;
+                                let s1 = single.get(px, py);
+                                single_late += u64::from(s1 == BYPASS || (s1 != INSIDE && f64::from(s1) > th));
                                 if ts == BYPASS {
                                     let b = hc_cast::BoundLevel::new(&t.pyramid, level, t.field.cell() as f32, h_min).unwrap();
                                     let r = cam.ray(px, py);
@@ -239,7 +248,7 @@ fn t_start_never_passes_the_hit_and_the_twin_matches() {
         &dist.t[..8]
     );
     println!(
-        "checked {} pixels ({} hits) over {} cameras x levels 1-4: 0 t_start violations; raster and hybrid from the device's starts equal the reference on every pixel but {ambiguous} f32-ambiguous results (the reference's for the ray moved by 1e-6, or the same as from the cpu source's starts); {inside_frames} frames with the eye inside a volume",
+        "checked {} pixels ({} hits) over {} cameras x levels 1-4: 0 t_start violations; raster and hybrid from the device's starts equal the reference on every pixel but {ambiguous} f32-ambiguous results (the reference's for the ray moved by 1e-6, or the same as from the cpu source's starts); {inside_frames} frames with the eye inside a volume; single-pass variant: {single_late} hit pixels started past their hit",
         checked.0, checked.1, checked.2
     );
 }

@@ -118,6 +118,10 @@ pub(crate) struct RenderArgs {
     /// Where t_start comes from (raster, hybrid).
     #[arg(long, value_enum, default_value_t = DistanceArg::Auto)]
     distance: DistanceArg,
+    /// How the GPU module makes the distance buffer: `two-pass` (depth, then distance from a
+    /// 3x3 neighbourhood; the default) or `single-pass` (paper section 6.3.3, for comparison).
+    #[arg(long, default_value = "two-pass", value_parser = ["two-pass", "single-pass"])]
+    gpu_variant: String,
     /// The Vulkan device: one whose name contains this (default: discrete, then integrated,
     /// then a CPU implementation). `HEIGHTCAST_VALIDATION=1` turns the validation layer on.
     #[arg(long)]
@@ -412,7 +416,12 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
             )
         });
         match (opened, a.distance) {
-            (Ok(module), _) => vulkan = Some(hc_pipeline::VulkanStage { module }),
+            (Ok(mut module), _) => {
+                if a.gpu_variant == "single-pass" {
+                    module.set_variant(hc_gpu::Variant::SinglePass);
+                }
+                vulkan = Some(hc_pipeline::VulkanStage { module });
+            }
             (Err(e), DistanceArg::Vulkan) => bail!("--distance vulkan: {e}"),
             (Err(e), _) => {
                 device_name = "none".into();
