@@ -101,6 +101,18 @@ struct Slot {
     set: vk::DescriptorSet,
 }
 
+/// A submitted frame: on the device in a slot, or answered on the CPU (eye inside).
+enum Pending {
+    Inside,
+    Device {
+        slot: usize,
+        n: usize,
+        triangles: usize,
+        single: bool,
+        t0: std::time::Instant,
+    },
+}
+
 /// What one frame of the module did, for benchmarks.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct FrameTiming {
@@ -145,6 +157,8 @@ pub struct VulkanDistance<'a> {
     pub last_clip: (glam::Mat4, DVec3),
     /// The last frame's cost.
     pub last: FrameTiming,
+    /// A submitted frame not yet collected.
+    pending: Option<Pending>,
     gpu: std::sync::Arc<Gpu>,
 }
 
@@ -312,6 +326,7 @@ impl<'a> VulkanDistance<'a> {
                 last_push: DistancePush::default(),
                 last_clip: (glam::Mat4::IDENTITY, DVec3::ZERO),
                 last: FrameTiming::default(),
+                pending: None,
                 gpu,
             })
         }
@@ -776,20 +791,32 @@ impl<'a> VulkanDistance<'a> {
         self.size = (0, 0);
     }
 
-    /// Fills `out` (sized to `cam`'s viewport) from level `level`'s bounding mesh.
+    /// Fills `out` (sized to `cam`'s viewport) from level `level`'s bounding mesh: [`submit`]
+    /// then [`collect`].
+    ///
+    /// [`submit`]: VulkanDistance::submit
+    /// [`collect`]: VulkanDistance::collect
     pub fn fill(
         &mut self,
         cam: &Camera,
         level: usize,
         out: &mut DistanceBuffer,
     ) -> Result<(), GpuError> {
+        self.submit(cam, level)?;
+        self.collect(out)
+    }
+
+    /// Records and submits the frame for `cam` from level `level`'s mesh, and returns without
+    /// waiting: the device works while the calling thread does something else (the display
+    /// stage, in the pipeline) until [`VulkanDistance::collect`]. The two slot sets alternate,
+    /// so a submission never waits for the previous frame's buffers to be read.
+    pub fn submit(&mut self, cam: &Camera, level: usize) -> Result<(), GpuError> {
         let (w, h) = (cam.width, cam.height);
         // An eye inside the closed volume starts every ray inside it. Known exactly on the CPU
         // (one cell's triangles under the eye), so the device is not asked: the triangles all
         // around the eye are the ones a rasterizer clips, where cracks could open.
         if self.eye_inside(cam, level) {
-            out.t.fill(INSIDE);
-            self.last = FrameTiming::default();
+            self.pending = Some(Pending::Inside);
             return Ok(());
         }
         self.ensure_size(w, h)?;
@@ -826,7 +853,8 @@ impl<'a> VulkanDistance<'a> {
         } else {
             self.depth_pipes[k]
         };
-        let slot = &self.slots[(self.frame % 2) as usize];
+        let slot_index = (self.frame % 2) as usize;
+        let slot = &self.slots[slot_index];
         self.frame += 1;
         let d = &self.gpu.device;
         let t0 = std::time::Instant::now();
@@ -1118,11 +1146,48 @@ impl<'a> VulkanDistance<'a> {
             let submit = vk::SubmitInfo::default().command_buffers(&cbs);
             d.queue_submit(self.gpu.queue, &[submit], slot.fence)
                 .map_err(vk_err("vkQueueSubmit"))?;
+        }
+        self.pending = Some(Pending::Device {
+            slot: slot_index,
+            n: w as usize * h as usize,
+            triangles,
+            single,
+            t0,
+        });
+        Ok(())
+    }
+
+    /// Waits for the submitted frame and reads its distance buffer into `out` (sized to the
+    /// camera's viewport); an error if nothing was submitted.
+    pub fn collect(&mut self, out: &mut DistanceBuffer) -> Result<(), GpuError> {
+        let (slot_index, n, triangles, single, t0) = match self.pending.take() {
+            None => {
+                return Err(GpuError::Vk {
+                    what: "collect without submit",
+                    code: vk::Result::ERROR_UNKNOWN,
+                });
+            }
+            Some(Pending::Inside) => {
+                out.t.fill(INSIDE);
+                self.last = FrameTiming::default();
+                return Ok(());
+            }
+            Some(Pending::Device {
+                slot,
+                n,
+                triangles,
+                single,
+                t0,
+            }) => (slot, n, triangles, single, t0),
+        };
+        let slot = &self.slots[slot_index];
+        let d = &self.gpu.device;
+        // SAFETY: the fence belongs to this slot and was submitted with its work.
+        unsafe {
             d.wait_for_fences(&[slot.fence], true, u64::MAX)
                 .map_err(vk_err("vkWaitForFences"))?;
         }
         let t1 = std::time::Instant::now();
-        let n = w as usize * h as usize;
         let read_n = |r: &Readback, dst: &mut [f32]| -> Result<(), GpuError> {
             assert!(
                 4 * dst.len() as u64 <= r.bytes,

@@ -230,4 +230,12 @@ impl DistanceStage for VulkanStage<'_> {
         self.module.fill(&view.camera, view.level, out)?;
         Ok(())
     }
+    fn submit(&mut self, view: &View) -> Result<(), StageError> {
+        self.module.submit(&view.camera, view.level)?;
+        Ok(())
+    }
+    fn collect(&mut self, _view: &View, out: &mut DistanceBuffer) -> Result<(), StageError> {
+        self.module.collect(out)?;
+        Ok(())
+    }
 }

@@ -202,16 +202,16 @@ impl<'s> Stages<'s> {
 }
 
 /// The GPU/display thread's part of a frame's start: the source's view, then the distance
-/// stage. `Ok(false)` when the source is exhausted.
-fn begin_frame(
+/// stage's `submit`. `Ok(None)` when the source is exhausted, else when the stage began.
+fn start_frame(
     st: &mut GpuSide<'_, '_>,
     ws: &mut Workspace,
     frame: u64,
     prev: &mut Option<View>,
     epoch: Instant,
-) -> Result<bool, PipelineError> {
+) -> Result<Option<u64>, PipelineError> {
     let Some(view) = guarded(None, frame, || st.source.next_view(frame))? else {
-        return Ok(false);
+        return Ok(None);
     };
     let changes = Changes::between(prev.as_ref(), &view);
     *prev = Some(view);
@@ -219,14 +219,32 @@ fn begin_frame(
     let start = ns(epoch);
     if view.method.needs_distance() {
         let dist = &mut *st.distance;
-        let out = &mut ws.distance;
-        guarded(Some(Stage::Distance), frame, || dist.fill(&view, out))?;
+        guarded(Some(Stage::Distance), frame, || dist.submit(&view))?;
     }
+    Ok(Some(start))
+}
+
+/// The distance stage's `collect`; its span runs from `start`, less `away_ns` the thread
+/// spent on other stages between submit and collect (while the device worked).
+fn finish_frame(
+    st: &mut GpuSide<'_, '_>,
+    ws: &mut Workspace,
+    start: u64,
+    away_ns: u64,
+    epoch: Instant,
+) -> Result<(), PipelineError> {
+    let view = ws.view;
+    if view.method.needs_distance() {
+        let dist = &mut *st.distance;
+        let out = &mut ws.distance;
+        guarded(Some(Stage::Distance), ws.frame, || dist.collect(&view, out))?;
+    }
+    let end = ns(epoch);
     ws.timings.distance = Span {
-        start_ns: start,
-        end_ns: ns(epoch),
+        start_ns: (start + away_ns).min(end),
+        end_ns: end,
     };
-    Ok(true)
+    Ok(())
 }
 
 /// The display stage and the observers for a cast frame.
@@ -293,9 +311,10 @@ pub fn run_sequential(st: Stages<'_>) -> Result<RunSummary, PipelineError> {
     let (mut last_cast_end, mut last_display_end) = (0u64, 0u64);
     for frame in 0.. {
         let w = ws.get_or_insert_with(|| Box::new(Workspace::new(placeholder_view())));
-        if !begin_frame(&mut st, w, frame, &mut prev, epoch)? {
+        let Some(start) = start_frame(&mut st, w, frame, &mut prev, epoch)? else {
             break;
-        }
+        };
+        finish_frame(&mut st, w, start, 0, epoch)?;
         cast_one(cast, w, &mut last_cast_end, epoch)?;
         end_frame(
             &mut st,
@@ -432,7 +451,30 @@ fn gpu_display_loop(
             && in_cast < max_in_cast
             && let Some(mut ws) = free.pop_front()
         {
-            if begin_frame(st, &mut ws, next_frame, &mut prev, epoch)? {
+            if let Some(start) = start_frame(st, &mut ws, next_frame, &mut prev, epoch)? {
+                // While the device works on this frame's distance buffer, show a frame the
+                // caster has finished, if there is one (the GPU and display stages share this
+                // thread, paper section 6.2).
+                let away = ns(epoch);
+                match from_cast.try_recv() {
+                    Ok(done) => {
+                        display(
+                            st,
+                            done?,
+                            &mut next_display,
+                            &mut summary,
+                            &mut last_display_end,
+                            0,
+                            epoch,
+                            &mut free,
+                        )?;
+                        in_cast -= 1;
+                    }
+                    Err(Empty::Now) => {}
+                    Err(Empty::Forever) => return Err(caster_error(from_cast, next_display)),
+                }
+                let away = ns(epoch) - away;
+                finish_frame(st, &mut ws, start, away, epoch)?;
                 next_frame += 1;
                 in_cast += 1;
                 if to_cast.send(ws).is_err() {

@@ -27,6 +27,19 @@ pub trait DistanceStage {
     /// Fills `out` (sized to the viewport) for `view`: `t_start <= t_hit` per pixel, BYPASS or
     /// INSIDE.
     fn fill(&mut self, view: &View, out: &mut DistanceBuffer) -> Result<(), StageError>;
+
+    /// Starts the work for `view` where a device can do it while this thread does other
+    /// things (the pipeline shows a finished frame meanwhile); [`DistanceStage::collect`]
+    /// finishes it. By default there is nothing to start and `collect` does all of `fill`.
+    fn submit(&mut self, view: &View) -> Result<(), StageError> {
+        let _ = view;
+        Ok(())
+    }
+
+    /// Finishes what [`DistanceStage::submit`] started for `view`, into `out`.
+    fn collect(&mut self, view: &View, out: &mut DistanceBuffer) -> Result<(), StageError> {
+        self.fill(view, out)
+    }
 }
 
 /// The cast stage (paper section 6.4): casts and shades a workspace's colour buffer from its
