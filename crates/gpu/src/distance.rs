@@ -118,9 +118,10 @@ enum Pending {
 pub struct FrameTiming {
     /// Triangles drawn.
     pub triangles: usize,
-    /// Recording, submission and the wait for the device, milliseconds.
+    /// From the start of recording to the fence (recording, submission, the device's work,
+    /// and whatever the thread did between `submit` and `collect`), milliseconds.
     pub gpu_ms: f64,
-    /// Copying the readback buffer into the distance buffer, milliseconds.
+    /// Copying the mapped readback buffer into the distance buffer, milliseconds.
     pub readback_ms: f64,
 }
 

@@ -534,6 +534,11 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
             "workspaces": a.workspaces,
             "distance_source": distance_name,
             "device": device_name,
+            "gpu_last_frame": vulkan.as_ref().map(|v| serde_json::json!({
+                "triangles": v.module.last.triangles,
+                "submit_to_fence_ms": v.module.last.gpu_ms,
+                "readback_ms": v.module.last.readback_ms,
+            })),
             "level": level,
             "profile": params.name,
             "fps": summary.fps(),
