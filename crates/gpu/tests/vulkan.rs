@@ -36,6 +36,52 @@ fn terrain(kind: hc_gen::Kind, side: u32, seed: u64) -> Terrain {
     }
 }
 
+/// The distance buffer as characters (`I` INSIDE, `B` BYPASS, `#` the pixel in question), for
+/// a failure's message.
+fn map_of(dist: &DistanceBuffer, px: u32, py: u32) -> String {
+    let mut out = String::new();
+    for y in 0..dist.height {
+        for x in 0..dist.width {
+            let v = dist.get(x, y);
+            out.push(match v {
+                _ if (x, y) == (px, py) => '#',
+                INSIDE => 'I',
+                BYPASS => 'B',
+                _ => '.',
+            });
+        }
+        out.push('\n');
+    }
+    out
+}
+
+/// Whether the reference gives `got` for the ray moved by 1e-6 relative along an axis: an f32
+/// result at a decision boundary, as hc-cast's agreement test accepts (and counts).
+fn moved_ray_agrees<S: hc_field::Sample>(
+    f: &hc_cast::CastField<'_, S>,
+    ray: &hc_cast::RayD,
+    got: Option<f64>,
+    close: impl Fn(Option<f64>, Option<f64>) -> bool,
+) -> bool {
+    let scale = 1e-6 * (ray.o.length() + got.unwrap_or(0.0) + f64::from(f.cell) * 100.0);
+    [
+        DVec3::X,
+        DVec3::Y,
+        DVec3::Z,
+        -DVec3::X,
+        -DVec3::Y,
+        -DVec3::Z,
+    ]
+    .iter()
+    .any(|&a| {
+        let moved = hc_cast::RayD {
+            o: ray.o + a * scale,
+            d: ray.d,
+        };
+        close(cast_reference(f, SurfaceKind::Bilinear, &moved), got)
+    })
+}
+
 fn cameras(t: &Terrain, n: usize, seed: u64) -> Vec<Camera> {
     let (ex, _) = t.field.extent_xz();
     let (_, top) = t.field.height_range();
@@ -176,11 +222,7 @@ fn t_start_never_passes_the_hit_and_the_twin_matches() {
                                     // f32 at a decision boundary: the reference gives the same
                                     // answer for the ray moved by 1e-6 relative (hc-cast's
                                     // agreement test accepts exactly this, and counts it).
-                                    let ray = cam.ray_f64(px, py);
-                                    let scale = 1e-6 * (ray.o.length() + got.unwrap_or(0.0) + f64::from(f.cell) * 100.0);
-                                    let moved = [DVec3::X, DVec3::Y, DVec3::Z, -DVec3::X, -DVec3::Y, -DVec3::Z]
-                                        .iter()
-                                        .any(|&a| close(cast_reference(f, SurfaceKind::Bilinear, &hc_cast::RayD { o: ray.o + a * scale, d: ray.d }), got));
+                                    let moved = moved_ray_agrees(f, &cam.ray_f64(px, py), got, close);
                                     assert!(moved || close(twin, got), "{kind:?} level {level} pixel ({px}, {py}) of {cam:?}: {name} from the device {got:?}, from the cpu source {twin:?}, reference {hit:?}");
                                     ambiguous += 1;
                                 }
@@ -197,18 +239,10 @@ fn t_start_never_passes_the_hit_and_the_twin_matches() {
                                         .iter().filter(|p| p.0 < cam.width && p.1 < cam.height).map(|p| dist.get(p.0, p.1)).collect();
                                     panic!("seed {seed} {kind:?} level {level} pixel ({px}, {py}) of {cam:?}: bypassed, hit at {th}; cpu entry {:?}, neighbours {near:?}", b.entry(r.o, r.d));
                                 }
-                                if !(ts == INSIDE || f64::from(ts) <= th) {
-                                    for yy in 0..cam.height {
-                                        let row: String = (0..cam.width).map(|xx| {
-                                            let v = dist.get(xx, yy);
-                                            if v == INSIDE { 'I' } else if v == BYPASS { 'B' } else if (xx, yy) == (px, py) { '#' } else { '.' }
-                                        }).collect();
-                                        eprintln!("{row}");
-                                    }
-                                }
                                 assert!(ts == INSIDE || f64::from(ts) <= th,
-                                    "seed {seed} {kind:?} level {level} pixel ({px}, {py}) of {cam:?}: t_start {ts} past the hit {th}; depth {} surface {:?}; cpu entry {:?}", m.captured.0[(py * cam.width + px) as usize], m.captured.1[(py * cam.width + px) as usize],
-                                    hc_cast::BoundLevel::new(&t.pyramid, level, t.field.cell() as f32, h_min).unwrap().entry_dda(cam.ray(px, py).o, cam.ray(px, py).d));
+                                    "seed {seed} {kind:?} level {level} pixel ({px}, {py}) of {cam:?}: t_start {ts} past the hit {th}; depth {} surface {:?}; cpu entry {:?}\n{}", m.captured.0[(py * cam.width + px) as usize], m.captured.1[(py * cam.width + px) as usize],
+                                    hc_cast::BoundLevel::new(&t.pyramid, level, t.field.cell() as f32, h_min).unwrap().entry_dda(cam.ray(px, py).o, cam.ray(px, py).d),
+                                    map_of(&dist, px, py));
                             }
                         }
                     }
