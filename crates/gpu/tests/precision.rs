@@ -5,12 +5,13 @@
 //! past their hit counted. Skips outside CI without Vulkan, saying so; fails in CI.
 #![allow(clippy::unwrap_used)]
 
+mod common;
+
 use glam::DVec3;
 use hc_cast::{
     AnyField, BYPASS, BoundLevel, Camera, DistanceBuffer, INSIDE, SurfaceKind, cast_reference,
     with_field,
 };
-use hc_field::{Grid, HeightField, Quant};
 use hc_gpu::{DepthMode, Variant, VulkanDistance};
 
 #[test]
@@ -19,19 +20,11 @@ fn eq1_and_reverse_z_at_far_near_up_to_1e7() {
         return;
     };
     let gpu = std::sync::Arc::new(gpu);
-    let side = 129;
-    let t = hc_gen::generate(hc_gen::Kind::Fbm, side, side, 11);
-    let q = Quant {
-        scale: hc_gen::Z_SCALE as f32,
-        offset: 0.0,
-    };
-    let field = HeightField::new(
-        Grid::from_row_major_u16(side, side, &t.decimetres, q, 4),
-        hc_gen::CELL_METRES,
-    );
-    let bar = indicatif::ProgressBar::hidden();
-    let mipmap = hc_prep::build_cell_mipmap(&field, &bar);
-    let pyramid = hc_prep::build_max_pyramid(&field, &bar);
+    let common::Terrain {
+        field,
+        mipmap,
+        pyramid,
+    } = common::terrain(hc_gen::Kind::Fbm, 129, 11);
     let (h_min, h_max) = field.height_range();
     let (ex, ez) = field.extent_xz();
     let level = 2;

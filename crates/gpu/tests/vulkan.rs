@@ -5,36 +5,15 @@
 //! that is a failure.
 #![allow(clippy::unwrap_used)]
 
+mod common;
+
+use common::{Terrain, terrain};
+
 use glam::DVec3;
 use hc_cast::{
     AnyField, BYPASS, Camera, DistanceBuffer, INSIDE, SurfaceKind, cast_reference, with_field,
 };
-use hc_field::{CellMipmap, Grid, HeightField, MaxPyramid, Quant};
 use hc_gpu::{DepthMode, VulkanDistance, twin};
-
-struct Terrain {
-    field: HeightField,
-    mipmap: CellMipmap,
-    pyramid: MaxPyramid,
-}
-
-fn terrain(kind: hc_gen::Kind, side: u32, seed: u64) -> Terrain {
-    let t = hc_gen::generate(kind, side, side, seed);
-    let q = Quant {
-        scale: hc_gen::Z_SCALE as f32,
-        offset: 0.0,
-    };
-    let field = HeightField::new(
-        Grid::from_row_major_u16(side, side, &t.decimetres, q, 4),
-        hc_gen::CELL_METRES,
-    );
-    let bar = indicatif::ProgressBar::hidden();
-    Terrain {
-        mipmap: hc_prep::build_cell_mipmap(&field, &bar),
-        pyramid: hc_prep::build_max_pyramid(&field, &bar),
-        field,
-    }
-}
 
 /// The distance buffer as characters (`I` INSIDE, `B` BYPASS, `#` the pixel in question), for
 /// a failure's message.

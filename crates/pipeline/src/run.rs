@@ -409,6 +409,75 @@ fn cast_loop(
     }
 }
 
+/// The display side of the GPU/display thread: what it has shown and the free ring.
+struct Display<'r> {
+    from_cast: &'r Receiver<Done>,
+    free: VecDeque<Box<Workspace>>,
+    in_cast: usize,
+    next_display: u64,
+    last_display_end: u64,
+    summary: RunSummary,
+}
+
+impl Display<'_> {
+    /// Shows a frame the caster has finished, if there is one, without waiting.
+    fn try_show(
+        &mut self,
+        st: &mut GpuSide<'_, '_>,
+        epoch: Instant,
+    ) -> Result<bool, PipelineError> {
+        match self.from_cast.try_recv() {
+            Ok(done) => self.show(st, done?, 0, epoch).map(|()| true),
+            Err(Empty::Now) => Ok(false),
+            Err(Empty::Forever) => Err(caster_error(self.from_cast, self.next_display)),
+        }
+    }
+
+    /// Waits for the caster's next frame and shows it.
+    fn wait_and_show(
+        &mut self,
+        st: &mut GpuSide<'_, '_>,
+        epoch: Instant,
+    ) -> Result<(), PipelineError> {
+        let wait = ns(epoch);
+        let done = self
+            .from_cast
+            .recv()
+            .ok_or_else(|| caster_error(self.from_cast, self.next_display))?;
+        let idle = ns(epoch) - wait;
+        self.show(st, done?, idle, epoch)
+    }
+
+    /// Shows a cast frame (checking the order) and returns its workspace to the free ring.
+    fn show(
+        &mut self,
+        st: &mut GpuSide<'_, '_>,
+        mut ws: Box<Workspace>,
+        idle_ns: u64,
+        epoch: Instant,
+    ) -> Result<(), PipelineError> {
+        self.in_cast -= 1;
+        ws.timings.gpu_thread_idle_ns = idle_ns;
+        if ws.frame != self.next_display {
+            return Err(PipelineError::OutOfOrder {
+                expected: self.next_display,
+                got: ws.frame,
+            });
+        }
+        self.next_display += 1;
+        end_frame(
+            st,
+            &mut ws,
+            true,
+            &mut self.last_display_end,
+            &mut self.summary,
+            epoch,
+        )?;
+        self.free.push_back(ws);
+        Ok(())
+    }
+}
+
 fn gpu_display_loop(
     workspaces: usize,
     max_in_cast: usize,
@@ -417,122 +486,55 @@ fn gpu_display_loop(
     from_cast: &Receiver<Done>,
     epoch: Instant,
 ) -> Result<RunSummary, PipelineError> {
-    let mut free: VecDeque<Box<Workspace>> = (0..workspaces)
-        .map(|_| Box::new(Workspace::new(placeholder_view())))
-        .collect();
-    let mut summary = RunSummary::default();
+    let mut shown = Display {
+        from_cast,
+        free: (0..workspaces)
+            .map(|_| Box::new(Workspace::new(placeholder_view())))
+            .collect(),
+        in_cast: 0,
+        next_display: 0,
+        last_display_end: 0,
+        summary: RunSummary::default(),
+    };
     let mut prev = None;
-    let (mut next_frame, mut next_display) = (0u64, 0u64);
-    let mut in_cast = 0usize;
+    let mut next_frame = 0u64;
     let mut source_done = false;
-    let mut last_display_end = 0u64;
     loop {
         // Display stage, without waiting: a frame the caster has finished.
-        match from_cast.try_recv() {
-            Ok(done) => {
-                display(
-                    st,
-                    done?,
-                    &mut next_display,
-                    &mut summary,
-                    &mut last_display_end,
-                    0,
-                    epoch,
-                    &mut free,
-                )?;
-                in_cast -= 1;
-                continue;
-            }
-            Err(Empty::Now) => {}
-            Err(Empty::Forever) => return Err(caster_error(from_cast, next_display)),
+        if shown.try_show(st, epoch)? {
+            continue;
         }
         // Distance stage: the next frame, while the caster has room for it.
         if !source_done
-            && in_cast < max_in_cast
-            && let Some(mut ws) = free.pop_front()
+            && shown.in_cast < max_in_cast
+            && let Some(mut ws) = shown.free.pop_front()
         {
             if let Some(start) = start_frame(st, &mut ws, next_frame, &mut prev, epoch)? {
                 // While the device works on this frame's distance buffer, show a frame the
                 // caster has finished, if there is one (the GPU and display stages share this
                 // thread, paper section 6.2).
                 let away = ns(epoch);
-                match from_cast.try_recv() {
-                    Ok(done) => {
-                        display(
-                            st,
-                            done?,
-                            &mut next_display,
-                            &mut summary,
-                            &mut last_display_end,
-                            0,
-                            epoch,
-                            &mut free,
-                        )?;
-                        in_cast -= 1;
-                    }
-                    Err(Empty::Now) => {}
-                    Err(Empty::Forever) => return Err(caster_error(from_cast, next_display)),
-                }
+                shown.try_show(st, epoch)?;
                 let away = ns(epoch) - away;
                 finish_frame(st, &mut ws, start, away, epoch)?;
                 next_frame += 1;
-                in_cast += 1;
+                shown.in_cast += 1;
                 if to_cast.send(ws).is_err() {
                     // The caster stopped; its error is in the done channel.
                     return Err(caster_error(from_cast, next_frame - 1));
                 }
             } else {
                 source_done = true;
-                free.push_front(ws);
+                shown.free.push_front(ws);
             }
             continue;
         }
-        if in_cast == 0 {
-            return Ok(summary);
+        if shown.in_cast == 0 {
+            return Ok(shown.summary);
         }
         // Nothing to do but wait for the caster.
-        let wait = ns(epoch);
-        let done = from_cast
-            .recv()
-            .ok_or_else(|| caster_error(from_cast, next_display))?;
-        let idle = ns(epoch) - wait;
-        display(
-            st,
-            done?,
-            &mut next_display,
-            &mut summary,
-            &mut last_display_end,
-            idle,
-            epoch,
-            &mut free,
-        )?;
-        in_cast -= 1;
+        shown.wait_and_show(st, epoch)?;
     }
-}
-
-/// Shows a cast frame (checking the order) and returns its workspace to the free ring.
-#[allow(clippy::too_many_arguments)]
-fn display(
-    st: &mut GpuSide<'_, '_>,
-    mut ws: Box<Workspace>,
-    next_display: &mut u64,
-    summary: &mut RunSummary,
-    last_display_end: &mut u64,
-    idle_ns: u64,
-    epoch: Instant,
-    free: &mut VecDeque<Box<Workspace>>,
-) -> Result<(), PipelineError> {
-    ws.timings.gpu_thread_idle_ns = idle_ns;
-    if ws.frame != *next_display {
-        return Err(PipelineError::OutOfOrder {
-            expected: *next_display,
-            got: ws.frame,
-        });
-    }
-    *next_display += 1;
-    end_frame(st, &mut ws, true, last_display_end, summary, epoch)?;
-    free.push_back(ws);
-    Ok(())
 }
 
 fn caster_error(from_cast: &Receiver<Done>, frame: u64) -> PipelineError {

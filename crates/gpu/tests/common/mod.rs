@@ -1,0 +1,30 @@
+//! Fixtures shared by the Vulkan tests.
+#![allow(dead_code)]
+
+use hc_field::{CellMipmap, Grid, HeightField, MaxPyramid, Quant};
+
+/// A generated terrain with its pyramid and cell mipmap.
+pub struct Terrain {
+    pub field: HeightField,
+    pub mipmap: CellMipmap,
+    pub pyramid: MaxPyramid,
+}
+
+/// A `side x side` terrain of `kind` (decimetre heights, 10 m cells, 16x16 tiles).
+pub fn terrain(kind: hc_gen::Kind, side: u32, seed: u64) -> Terrain {
+    let t = hc_gen::generate(kind, side, side, seed);
+    let q = Quant {
+        scale: hc_gen::Z_SCALE as f32,
+        offset: 0.0,
+    };
+    let field = HeightField::new(
+        Grid::from_row_major_u16(side, side, &t.decimetres, q, 4),
+        hc_gen::CELL_METRES,
+    );
+    let bar = indicatif::ProgressBar::hidden();
+    Terrain {
+        mipmap: hc_prep::build_cell_mipmap(&field, &bar),
+        pyramid: hc_prep::build_max_pyramid(&field, &bar),
+        field,
+    }
+}
