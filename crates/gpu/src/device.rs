@@ -94,6 +94,10 @@ pub struct GpuOptions {
     pub device: Option<String>,
     /// Enable the Khronos validation layer and collect its messages.
     pub validation: bool,
+    /// Upload meshes through a staging buffer and a copy even where device-local memory is
+    /// host-visible (lavapipe, resizable BAR): the path a discrete GPU without it takes, made
+    /// testable here. `HEIGHTCAST_STAGING=1` sets it.
+    pub staging_uploads: bool,
 }
 
 impl GpuOptions {
@@ -102,6 +106,7 @@ impl GpuOptions {
         GpuOptions {
             device: None,
             validation: std::env::var("HEIGHTCAST_VALIDATION").is_ok_and(|v| v == "1"),
+            staging_uploads: std::env::var("HEIGHTCAST_STAGING").is_ok_and(|v| v == "1"),
         }
     }
 }
@@ -154,6 +159,9 @@ pub struct Gpu {
     kind: DeviceKind,
     driver: String,
     subpixel_bits: u32,
+    staging_uploads: bool,
+    /// Uploads that went through a staging buffer.
+    staged: std::sync::atomic::AtomicU64,
 }
 
 impl Gpu {
@@ -333,6 +341,8 @@ impl Gpu {
             kind,
             driver,
             subpixel_bits,
+            staging_uploads: opts.staging_uploads,
+            staged: std::sync::atomic::AtomicU64::new(0),
         })
     }
 
@@ -406,6 +416,12 @@ impl Gpu {
     /// Its kind.
     pub fn kind(&self) -> DeviceKind {
         self.kind
+    }
+
+    /// How many uploads went through a staging buffer and a copy (none on lavapipe unless
+    /// [`GpuOptions::staging_uploads`]).
+    pub fn staged_uploads(&self) -> u64 {
+        self.staged.load(std::sync::atomic::Ordering::Relaxed)
     }
 
     /// Bits of sub-pixel precision of its rasterizer (`subPixelPrecisionBits`, at least 4).
@@ -504,11 +520,18 @@ impl Gpu {
         use vk::MemoryPropertyFlags as M;
         let d = &self.device;
         let direct = M::DEVICE_LOCAL | M::HOST_VISIBLE | M::HOST_COHERENT;
+        let prefs: &[M] = if self.staging_uploads {
+            &[M::DEVICE_LOCAL]
+        } else {
+            &[direct, M::DEVICE_LOCAL]
+        };
         let (buf, mem, flags) = self.buffer(
             data.len() as u64,
             usage | vk::BufferUsageFlags::TRANSFER_DST,
-            &[direct, M::DEVICE_LOCAL],
+            prefs,
         )?;
+        self.staged
+            .fetch_add(u64::from(flags != direct), std::sync::atomic::Ordering::Relaxed);
         if flags == direct {
             // SAFETY: host-visible, coherent memory of at least `data.len()` bytes.
             unsafe {
@@ -606,11 +629,18 @@ impl Drop for Gpu {
 /// Vulkan device gets `None` and the reason printed (the test then skips, saying so); in CI
 /// (`CI` set) that is a panic, since a skipped GPU test in CI is a failure.
 pub fn gpu_for_tests() -> Option<Gpu> {
-    let opts = GpuOptions {
+    gpu_for_tests_with(|_| {})
+}
+
+/// [`gpu_for_tests`] with the options changed by `change` (e.g. staged uploads).
+pub fn gpu_for_tests_with(change: impl FnOnce(&mut GpuOptions)) -> Option<Gpu> {
+    let mut opts = GpuOptions {
         device: None,
         // HC_NO_VALIDATION=1 turns the layer off (to tell a driver problem from a layer one).
         validation: std::env::var_os("HC_NO_VALIDATION").is_none(),
+        staging_uploads: false,
     };
+    change(&mut opts);
     match Gpu::new(&opts) {
         Ok(g) => Some(g),
         Err(e) if std::env::var_os("CI").is_none() => {

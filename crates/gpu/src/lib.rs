@@ -7,9 +7,11 @@
 mod device;
 mod distance;
 mod mesh;
+mod precision;
 pub mod twin;
 
-pub use device::{DeviceKind, Gpu, GpuError, GpuOptions, gpu_for_tests};
+pub use device::{DeviceKind, Gpu, GpuError, GpuOptions, gpu_for_tests, gpu_for_tests_with};
 pub use distance::{FrameTiming, Margin, Variant, VulkanDistance};
 pub use mesh::BoundMesh;
+pub use precision::{StartError, measure_start_error, precision_configs};
 pub use twin::DepthMode;

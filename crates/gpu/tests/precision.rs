@@ -8,11 +8,8 @@
 mod common;
 
 use glam::DVec3;
-use hc_cast::{
-    AnyField, BYPASS, BoundLevel, Camera, DistanceBuffer, INSIDE, SurfaceKind, cast_reference,
-    with_field,
-};
-use hc_gpu::{DepthMode, Variant, VulkanDistance};
+use hc_cast::{AnyField, BoundLevel, Camera};
+use hc_gpu::{DepthMode, VulkanDistance};
 
 #[test]
 fn eq1_and_reverse_z_at_far_near_up_to_1e7() {
@@ -48,54 +45,41 @@ fn eq1_and_reverse_z_at_far_near_up_to_1e7() {
     .map(|(e, tg)| Camera::look_at(e, tg, 50.0, 96, 64).unwrap())
     .collect();
     let far = 4.0 * ex.max(ez) + f64::from(h_max);
-    println!("far/near | mode | max start before the exact entry (m) | median (m) | violations");
-    for ratio in [1e3, 1e5, 1e7] {
-        let near = far / ratio;
-        for (mode, variant) in [
-            (DepthMode::ReverseZ { near }, Variant::TwoPass),
-            (DepthMode::Eq1 { near, far }, Variant::TwoPass),
-            (DepthMode::ReverseZ { near }, Variant::SinglePass),
-        ] {
-            let mut m =
-                VulkanDistance::new(gpu.clone(), &pyramid, field.cell(), h_min, mode, 1.0).unwrap();
-            m.set_variant(variant);
-            let mut early = Vec::new();
-            let mut violations = 0u64;
-            for cam in &cams {
-                let mut dist = DistanceBuffer::new(cam.width, cam.height);
-                m.fill(cam, level, &mut dist).unwrap();
-                with_field!(&any, f => {
-                    for py in 0..cam.height {
-                        for px in 0..cam.width {
-                            let ts = dist.get(px, py);
-                            let r = cam.ray(px, py);
-                            let hit = cast_reference(f, SurfaceKind::Bilinear, &cam.ray_f64(px, py));
-                            if hit.is_some_and(|th| ts == BYPASS || (ts != INSIDE && f64::from(ts) > th)) {
-                                violations += 1;
-                            }
-                            if let (Some(e), true) = (bound.entry_dda(r.o, r.d), ts.is_finite() && ts >= 0.0) {
-                                early.push(f64::from(e - ts));
-                            }
-                        }
-                    }
-                });
-            }
-            early.sort_by(f64::total_cmp);
-            let name = match (mode, variant) {
-                (DepthMode::ReverseZ { .. }, Variant::TwoPass) => "reverse-Z",
-                (DepthMode::Eq1 { .. }, _) => "Eq. 1",
-                (_, Variant::SinglePass) => "reverse-Z, single pass",
-            };
-            println!(
-                "{ratio:>8.0e} | {name} | {:.4} | {:.4} | {violations}",
-                early.last().copied().unwrap_or(0.0),
-                early.get(early.len() / 2).copied().unwrap_or(0.0)
-            );
-            assert_eq!(
-                violations, 0,
-                "{name} at far/near {ratio:e}: pixels past their hit"
-            );
-            assert!(m.gpu().validation_messages().is_empty());
-        }
+    let mut m = VulkanDistance::new(
+        gpu.clone(),
+        &pyramid,
+        field.cell(),
+        h_min,
+        DepthMode::ReverseZ { near: far / 1e3 },
+        1.0,
+    )
+    .unwrap();
+    let rows =
+        hc_gpu::measure_start_error(&mut m, &any, &bound, level, &cams, far, &[1e3, 1e5, 1e7])
+            .unwrap();
+    println!("far/near | mode | max start before the exact entry (m) | median (m) | pixels | violations");
+    for r in &rows {
+        println!(
+            "{:>8.0e} | {} | {:.4} | {:.4} | {} | {}",
+            r.ratio, r.mode, r.max, r.median, r.pixels, r.violations
+        );
     }
+    assert_eq!(rows.len(), 9);
+    for r in &rows {
+        assert!(r.pixels > 1000, "{} at {:e}: too few pixels measured", r.mode, r.ratio);
+        assert_eq!(
+            r.violations, 0,
+            "{} at far/near {:e}: pixels past their hit",
+            r.mode, r.ratio
+        );
+    }
+    // Reverse-Z keeps its precision at every ratio; Eq. 1 loses it as far/near grows.
+    let med = |mode: &str, ratio: f64| {
+        rows.iter()
+            .find(|r| r.mode == mode && r.ratio == ratio)
+            .unwrap()
+            .median
+    };
+    assert!(med("Eq. 1", 1e7) > 4.0 * med("reverse-Z", 1e7));
+    assert!(m.gpu().validation_messages().is_empty());
 }

@@ -461,3 +461,51 @@ fn near_plane_and_skirts_lose_nothing() {
     );
     assert!(gpu.validation_messages().is_empty());
 }
+
+/// Meshes uploaded through a staging buffer and a copy (the path of a discrete GPU whose
+/// device-local memory is not host-visible; forced here, since lavapipe's is) give the same
+/// distance buffers, bit for bit, as meshes written through a mapping.
+#[test]
+fn staged_mesh_uploads_give_the_same_distances() {
+    let (Some(direct), Some(staged)) = (
+        hc_gpu::gpu_for_tests(),
+        hc_gpu::gpu_for_tests_with(|o| o.staging_uploads = true),
+    ) else {
+        return;
+    };
+    let (direct, staged) = (std::sync::Arc::new(direct), std::sync::Arc::new(staged));
+    let t = terrain(hc_gen::Kind::Fbm, 97, 5);
+    let (h_min, _) = t.field.height_range();
+    let near = DepthMode::ReverseZ {
+        near: 1e-3 * t.field.cell(),
+    };
+    let new = |gpu: &std::sync::Arc<hc_gpu::Gpu>| {
+        VulkanDistance::new(gpu.clone(), &t.pyramid, t.field.cell(), h_min, near, 1.0).unwrap()
+    };
+    let (mut a, mut b) = (new(&direct), new(&staged));
+    let mut compared = 0usize;
+    for (i, cam) in cameras(&t, 6, 99).iter().enumerate() {
+        let level = 1 + i % t.pyramid.len().min(3);
+        let (mut da, mut db) = (
+            DistanceBuffer::new(cam.width, cam.height),
+            DistanceBuffer::new(cam.width, cam.height),
+        );
+        a.fill(cam, level, &mut da).unwrap();
+        b.fill(cam, level, &mut db).unwrap();
+        let same = da
+            .t
+            .iter()
+            .zip(&db.t)
+            .filter(|(x, y)| x.to_bits() == y.to_bits())
+            .count();
+        assert_eq!(same, da.t.len(), "camera {i}, level {level}");
+        compared += same;
+    }
+    assert_eq!(direct.staged_uploads(), 0);
+    assert!(staged.staged_uploads() >= 2, "meshes went through staging");
+    assert!(direct.validation_messages().is_empty() && staged.validation_messages().is_empty());
+    println!(
+        "{compared} pixels equal; {} uploads staged",
+        staged.staged_uploads()
+    );
+}
