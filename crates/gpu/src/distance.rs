@@ -28,12 +28,17 @@ use crate::twin::{DepthMode, DistancePush, clip_from_mesh};
 ///   every distance, since `depth = near / z`); inverting (one division) and scaling by the
 ///   ray's length add three more roundings: `8 u` relative in all, rounded up to `16 u`;
 /// - Eq. 1 stores `far (z - near) / (z (far - near))`: near 1 a step of `u` in depth is a step
-///   of `u z^2 / near` in `z`, so its margin needs `quad = 4 u / near` — the precision loss the
-///   paper's conversion suffers, measured by `bench`.
+///   of `u z^2 / near` in `z`. The stored depth is off by the same few `u` as above (the
+///   vertex's `z/w` rounded once, the rasterizer's plane evaluation near 1 a few more), so its
+///   margin needs `quad = 16 u / near`, the same 16-`u` budget — the precision loss the paper's
+///   conversion suffers, measured by `bench`. (A budget of 4 `u` was tried first: `bench`
+///   found 65 pixels past their hit at far/near 1e7 on the Puget Sound DEM, grazing surfaces
+///   11 km away starting 60 m late, about 4.5 `u` of depth.)
 ///
 /// Sum: `rel = 1e-5 + 16 u`, `abs = 0.01 cell + 8 u (R + E)` (twice the estimate), and `quad`
 /// as above for Eq. 1, 0 for reverse-Z; `margin_scale` multiplies all three. Tested at far /
-/// near ratios up to 1e7 (`tests/vulkan.rs`).
+/// near ratios up to 1e7 (`tests/precision.rs`, on a generated terrain and the Puget Sound
+/// DEM).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Margin {
     /// Relative to the distance.
@@ -53,7 +58,7 @@ impl Margin {
         let s = scale.max(1.0);
         let quad = match mode {
             DepthMode::ReverseZ { .. } => 0.0,
-            DepthMode::Eq1 { near, .. } => 4.0 * U / near,
+            DepthMode::Eq1 { near, .. } => 16.0 * U / near,
         };
         Margin {
             rel: (s * (1e-5 + 16.0 * U)) as f32,
@@ -351,6 +356,11 @@ impl<'a> VulkanDistance<'a> {
     /// Switches the depth mode (reverse-Z or Eq. 1).
     pub fn set_mode(&mut self, mode: DepthMode) {
         self.mode = mode;
+    }
+
+    /// Sets the multiplier (at least 1) of the derived margin from the next frame on.
+    pub fn set_margin_scale(&mut self, scale: f64) {
+        self.margin_scale = scale.max(1.0);
     }
 
     /// Triangles and bytes of level `level`'s mesh, uploading it if needed.

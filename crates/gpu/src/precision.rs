@@ -28,6 +28,28 @@ pub struct StartError {
     pub violations: u64,
 }
 
+/// The far plane of the comparison for a field: four times its larger extent above its top.
+pub fn precision_far(field: &hc_field::HeightField) -> f64 {
+    let (ex, ez) = field.extent_xz();
+    4.0 * ex.max(ez) + f64::from(field.height_range().1)
+}
+
+/// Three cameras of `w x h` over `field`: from above beyond its south edge, a grazing view
+/// along the diagonal from outside a corner, and one just above its top looking across it
+/// (grazing surfaces near the camera: where Eq. 1's precision loss shows first).
+pub fn precision_cameras(field: &hc_field::HeightField, w: u32, h: u32) -> Vec<Camera> {
+    let (ex, ez) = field.extent_xz();
+    let top = f64::from(field.height_range().1);
+    [
+        ([0.5 * ex, top + ex * 0.4, ez * 1.3], [0.5 * ex, 0.0, ez * 0.4]),
+        ([-0.2 * ex, top * 1.2, -0.2 * ez], [ex, 0.0, ez]),
+        ([0.3 * ex, top * 1.05, 0.6 * ez], [0.9 * ex, 0.0, 0.2 * ez]),
+    ]
+    .into_iter()
+    .filter_map(|(e, t)| Camera::look_at(e.into(), t.into(), 50.0, w, h))
+    .collect()
+}
+
 /// The three configurations compared at each ratio.
 pub fn precision_configs(near: f64, far: f64) -> [(&'static str, DepthMode, Variant); 3] {
     [

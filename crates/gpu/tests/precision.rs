@@ -7,48 +7,26 @@
 
 mod common;
 
-use glam::DVec3;
-use hc_cast::{AnyField, BoundLevel, Camera};
+use hc_cast::{AnyField, BoundLevel};
 use hc_gpu::{DepthMode, VulkanDistance};
 
-#[test]
-fn eq1_and_reverse_z_at_far_near_up_to_1e7() {
+/// The comparison on one terrain: no violations anywhere, and Eq. 1 visibly worse than
+/// reverse-Z at 1e7.
+fn compare(name: &str, t: &common::Terrain, level: usize) {
     let Some(gpu) = hc_gpu::gpu_for_tests() else {
         return;
     };
     let gpu = std::sync::Arc::new(gpu);
-    let common::Terrain {
-        field,
-        mipmap,
-        pyramid,
-    } = common::terrain(hc_gen::Kind::Fbm, 129, 11);
-    let (h_min, h_max) = field.height_range();
-    let (ex, ez) = field.extent_xz();
-    let level = 2;
-    let bound = BoundLevel::new(&pyramid, level, field.cell() as f32, h_min).unwrap();
-    let any = AnyField::new(&field, &mipmap);
-    let cams: Vec<Camera> = [
-        (
-            DVec3::new(ex * 0.5, f64::from(h_max) + ex * 0.4, ez * 1.3),
-            DVec3::new(ex * 0.5, 0.0, ez * 0.4),
-        ),
-        (
-            DVec3::new(-0.2 * ex, f64::from(h_max) * 1.2, -0.2 * ez),
-            DVec3::new(ex, 0.0, ez),
-        ),
-        (
-            DVec3::new(ex * 0.3, f64::from(h_max) * 1.05, ez * 0.6),
-            DVec3::new(ex * 0.9, 0.0, ez * 0.2),
-        ),
-    ]
-    .into_iter()
-    .map(|(e, tg)| Camera::look_at(e, tg, 50.0, 96, 64).unwrap())
-    .collect();
-    let far = 4.0 * ex.max(ez) + f64::from(h_max);
+    let (h_min, _) = t.field.height_range();
+    let bound = BoundLevel::new(&t.pyramid, level, t.field.cell() as f32, h_min).unwrap();
+    let any = AnyField::new(&t.field, &t.mipmap);
+    let cams = hc_gpu::precision_cameras(&t.field, 96, 64);
+    assert_eq!(cams.len(), 3);
+    let far = hc_gpu::precision_far(&t.field);
     let mut m = VulkanDistance::new(
         gpu.clone(),
-        &pyramid,
-        field.cell(),
+        &t.pyramid,
+        t.field.cell(),
         h_min,
         DepthMode::ReverseZ { near: far / 1e3 },
         1.0,
@@ -57,7 +35,7 @@ fn eq1_and_reverse_z_at_far_near_up_to_1e7() {
     let rows =
         hc_gpu::measure_start_error(&mut m, &any, &bound, level, &cams, far, &[1e3, 1e5, 1e7])
             .unwrap();
-    println!("far/near | mode | max start before the exact entry (m) | median (m) | pixels | violations");
+    println!("{name}: far/near | mode | max start before the exact entry (m) | median (m) | pixels | violations");
     for r in &rows {
         println!(
             "{:>8.0e} | {} | {:.4} | {:.4} | {} | {}",
@@ -66,10 +44,15 @@ fn eq1_and_reverse_z_at_far_near_up_to_1e7() {
     }
     assert_eq!(rows.len(), 9);
     for r in &rows {
-        assert!(r.pixels > 1000, "{} at {:e}: too few pixels measured", r.mode, r.ratio);
+        assert!(
+            r.pixels > 1000,
+            "{name}: {} at {:e}: too few pixels measured",
+            r.mode,
+            r.ratio
+        );
         assert_eq!(
             r.violations, 0,
-            "{} at far/near {:e}: pixels past their hit",
+            "{name}: {} at far/near {:e}: pixels past their hit",
             r.mode, r.ratio
         );
     }
@@ -80,6 +63,35 @@ fn eq1_and_reverse_z_at_far_near_up_to_1e7() {
             .unwrap()
             .median
     };
-    assert!(med("Eq. 1", 1e7) > 4.0 * med("reverse-Z", 1e7));
+    assert!(med("Eq. 1", 1e7) > 4.0 * med("reverse-Z", 1e7), "{name}");
     assert!(m.gpu().validation_messages().is_empty());
+}
+
+#[test]
+fn eq1_and_reverse_z_at_far_near_up_to_1e7() {
+    compare("fbm 129", &common::terrain(hc_gen::Kind::Fbm, 129, 11), 2);
+}
+
+/// The bundled Puget Sound DEM: 164 km across, 4.4 km of relief, so the camera just above
+/// its top sees surfaces at a grazing angle 11 km away — where a 4-`u` Eq. 1 margin was found
+/// short (by `bench`).
+#[test]
+fn eq1_and_reverse_z_on_the_puget_sound_dem() {
+    let png = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/ps_height_1k.png");
+    let (field, _) = hc_field::import_heights(
+        &png,
+        &hc_field::ImportOptions {
+            cell: Some(160.0),
+            z_scale: 0.1,
+            ..hc_field::ImportOptions::default()
+        },
+    )
+    .unwrap();
+    let bar = indicatif::ProgressBar::hidden();
+    let t = common::Terrain {
+        mipmap: hc_prep::build_cell_mipmap(&field, &bar),
+        pyramid: hc_prep::build_max_pyramid(&field, &bar),
+        field,
+    };
+    compare("Puget Sound", &t, 3);
 }

@@ -1,8 +1,9 @@
 //! `heightcast`: GPU-assisted ray casting of height fields far larger than GPU memory.
 //!
-//! Subcommands so far: `prep` (offline preprocessing into a pack), `gen` (synthetic terrains),
-//! `info` (what a pack holds), `render` (headless CPU rendering to PNG).
+//! Subcommands: `prep` (offline preprocessing into a pack), `gen` (synthetic terrains),
+//! `info` (what a pack holds), `render` (headless rendering), `bench` (the measurements).
 
+mod bench;
 mod gen_cmd;
 mod info;
 mod prep;
@@ -32,8 +33,11 @@ enum Command {
     Gen(gen_cmd::GenArgs),
     /// Show what a pack holds, with sizes.
     Info(info::InfoArgs),
-    /// Render a pack headless to a PNG (CPU caster; single thread for now).
+    /// Render a pack headless: PNG, PNG sequence or nothing, with statistics.
     Render(Box<render::RenderArgs>),
+    /// Measure every method, the GPU module, accuracy against time, memory and preprocessing;
+    /// writes results.json, CSV tables, PNG plots and report.md.
+    Bench(Box<bench::BenchArgs>),
 }
 
 fn main() -> ExitCode {
@@ -43,6 +47,7 @@ fn main() -> ExitCode {
         Command::Gen(a) => gen_cmd::run(&a),
         Command::Info(a) => info::run(&a),
         Command::Render(a) => render::run(&a),
+        Command::Bench(a) => bench::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

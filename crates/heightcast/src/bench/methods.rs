@@ -1,0 +1,213 @@
+//! Section 2, the method comparison (paper Figure 12): every traversal method on every
+//! terrain along the camera path, casting time from a sequential run (stages do not overlap,
+//! so the casters have the cores to themselves) and frames per second from a pipelined run,
+//! the methods interleaved round by round so that drift on a noisy machine hits them alike.
+
+use std::sync::Arc;
+
+use anyhow::{Context, Result};
+use hc_cast::{Method, RenderParams, SurfaceKind};
+use hc_field::Pack;
+use serde::Serialize;
+
+use super::prep::PackInfo;
+use super::rig::{Dist, Job, Rig, Views, median};
+use super::{Plan, Progress, Target};
+
+/// The methods compared, in the order they run within a round.
+pub(crate) const METHODS: [Method; 6] = [
+    Method::Naive,
+    Method::Coherence,
+    Method::Quadtree,
+    Method::Raster,
+    Method::Hybrid,
+    Method::Oracle,
+];
+
+/// One method on one terrain: medians over the rounds.
+#[derive(Serialize, Clone, Debug)]
+pub(crate) struct MethodRow {
+    pub terrain: String,
+    pub kind: &'static str,
+    pub width: u32,
+    pub depth: u32,
+    pub method: &'static str,
+    pub level: usize,
+    /// Distance source of the runs (`vulkan`, `cpu`, `exact` or `none`).
+    pub source: &'static str,
+    /// Median casting time per frame, sequential run.
+    pub cast_ms: f64,
+    /// 1000 / cast_ms.
+    pub cast_fps: f64,
+    /// Median distance-stage time per frame, sequential run.
+    pub distance_ms: f64,
+    /// Frames per second of the pipelined run (all stages overlapped).
+    pub pipelined_fps: f64,
+    /// Cells visited per ray in the last frame.
+    pub cells_per_ray: f64,
+    /// Each round's casting time, in round order.
+    pub rounds_cast_ms: Vec<f64>,
+}
+
+/// Progress steps of this section.
+pub(crate) fn steps(plan: &Plan, terrains: usize) -> u64 {
+    (terrains * METHODS.len()) as u64 * u64::from(plan.rounds)
+}
+
+/// Runs the comparison on every pack.
+pub(crate) fn run(
+    plan: &Plan,
+    packs: &[PackInfo],
+    gpu: Option<&Arc<hc_gpu::Gpu>>,
+    progress: &Progress,
+) -> Result<Vec<MethodRow>> {
+    let mut rows = Vec::new();
+    for info in packs {
+        let pack = Pack::open(&info.path)?;
+        let mut rig = Rig::new(&pack, gpu)?;
+        let level = rig.default_level();
+        // Per method: (cast ms, distance ms, fps, cells/ray, source) per round.
+        let mut got: Vec<Vec<(f64, f64, f64, f64, &'static str)>> =
+            vec![Vec::new(); METHODS.len()];
+        for round in 0..plan.rounds {
+            for (k, &method) in METHODS.iter().enumerate() {
+                progress.step(format!(
+                    "methods: {} {} (round {}/{})",
+                    info.name,
+                    method.name(),
+                    round + 1,
+                    plan.rounds
+                ));
+                let job = Job {
+                    method,
+                    params: RenderParams::exact(),
+                    level,
+                    surface: SurfaceKind::Bilinear,
+                    dist: Dist::GPU,
+                    views: Views::Path(&plan.path),
+                    size: plan.image,
+                    frames: plan.frames,
+                    threads: plan.threads,
+                    pipelined: false,
+                    capture: false,
+                };
+                let seq = rig
+                    .run(&job)
+                    .with_context(|| format!("{} on {}", method.name(), info.name))?;
+                let pipe = rig
+                    .run(&Job {
+                        pipelined: true,
+                        ..job
+                    })
+                    .with_context(|| format!("{} on {} (pipelined)", method.name(), info.name))?;
+                got[k].push((
+                    seq.cast_ms,
+                    seq.distance_ms,
+                    pipe.fps,
+                    seq.cells_per_ray,
+                    seq.source,
+                ));
+                progress.done();
+            }
+        }
+        for (k, &method) in METHODS.iter().enumerate() {
+            let r = &got[k];
+            let col = |f: fn(&(f64, f64, f64, f64, &'static str)) -> f64| {
+                median(&r.iter().map(f).collect::<Vec<_>>())
+            };
+            let cast_ms = col(|x| x.0);
+            rows.push(MethodRow {
+                terrain: info.name.clone(),
+                kind: info.kind,
+                width: info.width,
+                depth: info.depth,
+                method: method.name(),
+                level,
+                source: r.first().map_or("none", |x| x.4),
+                cast_ms,
+                cast_fps: 1e3 / cast_ms.max(1e-9),
+                distance_ms: col(|x| x.1),
+                pipelined_fps: col(|x| x.2),
+                cells_per_ray: col(|x| x.3),
+                rounds_cast_ms: r.iter().map(|x| x.0).collect(),
+            });
+        }
+    }
+    Ok(rows)
+}
+
+/// Issue 6's targets, judged on the largest generated terrain of the run (they are stated for
+/// 16384^2, 800x600, 2 threads: a run under other conditions says so instead of judging).
+pub(crate) fn targets(plan: &Plan, rows: &[MethodRow]) -> Vec<Target> {
+    let Some(&side) = plan.sizes.iter().max() else {
+        return Vec::new();
+    };
+    let at = |m: &str| {
+        rows.iter()
+            .find(|r| r.kind == "generated" && r.width == side && r.method == m)
+    };
+    let (Some(raster), Some(hybrid), Some(naive), Some(quadtree), Some(oracle)) = (
+        at("raster"),
+        at("hybrid"),
+        at("naive"),
+        at("quadtree"),
+        at("oracle"),
+    ) else {
+        return Vec::new();
+    };
+    let best = if raster.cast_ms <= hybrid.cast_ms {
+        raster
+    } else {
+        hybrid
+    };
+    let conditions = side == 16384 && plan.image == (800, 600) && plan.threads == 2;
+    let judge = |ok: bool| conditions.then_some(ok);
+    let cond_note = if conditions {
+        String::new()
+    } else {
+        format!(
+            " (this run: {side}^2, {}x{}, {} threads; the targets are stated for 16384^2, 800x600, 2 threads)",
+            plan.image.0, plan.image.1, plan.threads
+        )
+    };
+    vec![
+        Target {
+            what: format!("best of raster/hybrid casting fps{cond_note}"),
+            goal: ">= 30 fps".into(),
+            measured: format!("{} {:.1} fps ({:.1} ms)", best.method, best.cast_fps, best.cast_ms),
+            met: judge(best.cast_fps >= 30.0),
+        },
+        Target {
+            what: "speed-up over naive".into(),
+            goal: ">= 10x".into(),
+            measured: format!(
+                "{} {:.1}x",
+                best.method,
+                naive.cast_ms / best.cast_ms.max(1e-9)
+            ),
+            met: judge(naive.cast_ms >= 10.0 * best.cast_ms),
+        },
+        Target {
+            what: "speed-up over quadtree".into(),
+            goal: ">= 2x".into(),
+            measured: format!(
+                "{} {:.2}x",
+                best.method,
+                quadtree.cast_ms / best.cast_ms.max(1e-9)
+            ),
+            met: judge(quadtree.cast_ms >= 2.0 * best.cast_ms),
+        },
+        Target {
+            what: "distance to the oracle floor".into(),
+            goal: "within 1.5x".into(),
+            measured: format!(
+                "{} {:.2}x oracle ({:.1} ms vs {:.1} ms)",
+                best.method,
+                best.cast_ms / oracle.cast_ms.max(1e-9),
+                best.cast_ms,
+                oracle.cast_ms
+            ),
+            met: judge(best.cast_ms <= 1.5 * oracle.cast_ms),
+        },
+    ]
+}

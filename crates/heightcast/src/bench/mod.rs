@@ -1,0 +1,265 @@
+//! `heightcast bench`: the one place where the project's performance and accuracy are
+//! measured, reproducibly (issue 6). Sections, in the order they run:
+//!
+//! 1. preprocessing: generated fBm terrains of each size and the bundled real DEMs through
+//!    `prep` (import, pyramid, mipmap, pack), with throughput and peak memory; the packs it
+//!    writes are the ones every later section renders;
+//! 2. methods (paper Figure 12): casting time (sequential) and end-to-end pipelined frames per
+//!    second of every traversal method along a camera path, methods interleaved round by round;
+//! 3. the GPU module (paper Tables 2 and 3): distance-stage time by bounding level and
+//!    triangle count, two-pass vs single-pass vs the `cpu` source, readback, and the level from
+//!    which the GPU stage stops being the bottleneck; the depth-precision table (Eq. 1 vs
+//!    reverse-Z at far/near 1e3, 1e5, 1e7);
+//! 4. accuracy against time: every method and profile variant against `reference`, with the
+//!    Pareto front;
+//! 5. memory: resident bytes per method and size, and the largest field that fits.
+//!
+//! Everything lands in `DIR/results.json`, CSV tables, PNG plots and `DIR/report.md`.
+
+mod accuracy;
+mod gpu;
+mod machine;
+mod memory;
+mod methods;
+mod plot;
+mod prep;
+mod report;
+mod rig;
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use serde::Serialize;
+
+use crate::render::DistanceArg;
+
+#[derive(Args)]
+pub(crate) struct BenchArgs {
+    /// Sides of the generated fBm terrains, comma-separated (default 1024,2048,4096,8192,16384;
+    /// with --quick 512,1024).
+    #[arg(long, value_delimiter = ',')]
+    sizes: Option<Vec<u32>>,
+    /// Image size WIDTHxHEIGHT (default 800x600; with --quick 320x240).
+    #[arg(long, value_parser = crate::render::parse_size)]
+    size: Option<(u32, u32)>,
+    /// Casting threads (default: one per core).
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..=256))]
+    threads: Option<u16>,
+    /// The camera path every method flies.
+    #[arg(long, default_value = "configs/paths/flyover.toml")]
+    path: PathBuf,
+    /// Output directory (created): results.json, CSV tables, PNG plots, report.md.
+    #[arg(long, default_value = "out/bench")]
+    out: PathBuf,
+    /// A small run (under 3 minutes here): small sizes and image, few frames, one round.
+    #[arg(long)]
+    quick: bool,
+    /// Frames per run along the path (default 8; with --quick 3).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    frames: Option<u32>,
+    /// Rounds of the interleaved method comparison (default 3; with --quick 1).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    rounds: Option<u32>,
+    /// The bundled real DEMs (ps_height_1k.png, half_dome_ned.asc).
+    #[arg(long, default_value = "data")]
+    data: PathBuf,
+    /// Where t_start comes from for raster and hybrid (auto: the GPU module if a device opens).
+    #[arg(long, value_enum, default_value_t = DistanceArg::Auto)]
+    distance: DistanceArg,
+    /// The Vulkan device: one whose name contains this.
+    #[arg(long)]
+    device: Option<String>,
+    /// Keep the packs written under DIR/packs (they are removed at the end otherwise).
+    #[arg(long)]
+    keep_packs: bool,
+}
+
+/// What a run measures, from the arguments.
+pub(crate) struct Plan {
+    pub quick: bool,
+    pub sizes: Vec<u32>,
+    pub image: (u32, u32),
+    pub threads: usize,
+    pub frames: u32,
+    pub rounds: u32,
+    pub path: hc_pipeline::CameraPath,
+    pub path_file: PathBuf,
+    pub out: PathBuf,
+    pub data: PathBuf,
+}
+
+/// Everything a run measured: `results.json`.
+#[derive(Serialize)]
+pub(crate) struct Results {
+    pub machine: machine::Machine,
+    pub config: Config,
+    pub prep: Vec<prep::PrepRow>,
+    pub methods: Vec<methods::MethodRow>,
+    pub gpu: gpu::GpuSection,
+    pub accuracy: accuracy::AccuracySection,
+    pub memory: memory::MemorySection,
+    pub targets: Vec<Target>,
+    pub elapsed_s: f64,
+}
+
+/// The run's settings, recorded with its results.
+#[derive(Serialize)]
+pub(crate) struct Config {
+    pub quick: bool,
+    pub sizes: Vec<u32>,
+    pub image: (u32, u32),
+    pub threads: usize,
+    pub frames: u32,
+    pub rounds: u32,
+    pub path: String,
+    pub distance_source: String,
+    pub command: String,
+}
+
+/// One of issue 6's targets and whether this run met it.
+#[derive(Serialize, Clone)]
+pub(crate) struct Target {
+    pub what: String,
+    pub goal: String,
+    pub measured: String,
+    pub met: Option<bool>,
+}
+
+/// The progress bar and the phase names it shows.
+pub(crate) struct Progress {
+    bar: ProgressBar,
+}
+
+impl Progress {
+    fn new(steps: u64) -> Self {
+        let bar = ProgressBar::with_draw_target(Some(steps), ProgressDrawTarget::stderr());
+        if let Ok(style) =
+            ProgressStyle::with_template("{elapsed:>5} [{bar:32}] {pos}/{len} {wide_msg}")
+        {
+            bar.set_style(style.progress_chars("=> "));
+        }
+        Progress { bar }
+    }
+    /// Names the step about to run.
+    pub(crate) fn step(&self, what: impl Into<String>) {
+        self.bar.set_message(what.into());
+    }
+    /// One step done.
+    pub(crate) fn done(&self) {
+        self.bar.inc(1);
+    }
+}
+
+pub(crate) fn run(a: &BenchArgs) -> Result<()> {
+    let t0 = Instant::now();
+    let quick = a.quick;
+    let sizes = a.sizes.clone().unwrap_or_else(|| {
+        if quick {
+            vec![512, 1024]
+        } else {
+            vec![1024, 2048, 4096, 8192, 16384]
+        }
+    });
+    if sizes.is_empty() || sizes.iter().any(|&s| !(17..=65536).contains(&s)) {
+        bail!("--sizes: every size must be 17 to 65536 samples a side");
+    }
+    let path = hc_pipeline::CameraPath::load(&a.path)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", a.path.display()))?;
+    for f in ["ps_height_1k.png", "half_dome_ned.asc"] {
+        if !a.data.join(f).is_file() {
+            bail!(
+                "{}: the bundled real DEM is missing (--data names the directory holding it)",
+                a.data.join(f).display()
+            );
+        }
+    }
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("{}: cannot create the output directory", a.out.display()))?;
+    let plan = Plan {
+        quick,
+        sizes,
+        image: a
+            .size
+            .unwrap_or(if quick { (320, 240) } else { (800, 600) }),
+        threads: a
+            .threads
+            .map_or_else(hc_jobs::available_threads, usize::from),
+        frames: a.frames.unwrap_or(if quick { 3 } else { 8 }),
+        rounds: a.rounds.unwrap_or(if quick { 1 } else { 3 }),
+        path,
+        path_file: a.path.clone(),
+        out: a.out.clone(),
+        data: a.data.clone(),
+    };
+    plot::register_font()?;
+    let gpu = match a.distance {
+        DistanceArg::Cpu => None,
+        d => {
+            let opts = hc_gpu::GpuOptions {
+                device: a.device.clone(),
+                ..hc_gpu::GpuOptions::from_env()
+            };
+            match hc_gpu::Gpu::new(&opts) {
+                Ok(g) => Some(Arc::new(g)),
+                Err(e) if d == DistanceArg::Vulkan => bail!("--distance vulkan: {e}"),
+                Err(e) => {
+                    eprintln!(
+                        "heightcast: notice: {e}; the GPU module section is left out and raster/hybrid use the cpu distance source"
+                    );
+                    None
+                }
+            }
+        }
+    };
+    let machine = machine::Machine::probe(gpu.as_deref());
+    let terrains = prep::terrain_specs(&plan);
+    let steps = prep::steps(&terrains)
+        + methods::steps(&plan, terrains.len())
+        + gpu::steps(&plan, gpu.is_some())
+        + accuracy::steps(&plan)
+        + 1;
+    let progress = Progress::new(steps);
+    let (prep_rows, packs) = prep::run(&plan, &terrains, &progress)?;
+    let method_rows = methods::run(&plan, &packs, gpu.as_ref(), &progress)?;
+    let gpu_section = gpu::run(&plan, &packs, gpu.as_ref(), &progress)?;
+    let accuracy = accuracy::run(&plan, &packs, gpu.as_ref(), &progress)?;
+    progress.step("memory");
+    let memory = memory::run(&packs, &machine)?;
+    progress.done();
+    progress.bar.finish_and_clear();
+    let targets = methods::targets(&plan, &method_rows);
+    let results = Results {
+        machine,
+        config: Config {
+            quick,
+            sizes: plan.sizes.clone(),
+            image: plan.image,
+            threads: plan.threads,
+            frames: plan.frames,
+            rounds: plan.rounds,
+            path: plan.path_file.display().to_string(),
+            distance_source: if gpu.is_some() { "vulkan" } else { "cpu" }.into(),
+            command: std::env::args().collect::<Vec<_>>().join(" "),
+        },
+        prep: prep_rows,
+        methods: method_rows,
+        gpu: gpu_section,
+        accuracy,
+        memory,
+        targets,
+        elapsed_s: t0.elapsed().as_secs_f64(),
+    };
+    report::write(&plan, &results)?;
+    if !a.keep_packs {
+        for p in &packs {
+            let _ = std::fs::remove_file(&p.path);
+        }
+        let _ = std::fs::remove_dir(plan.out.join("packs"));
+    }
+    report::print_summary(&plan, &results);
+    Ok(())
+}

@@ -1,0 +1,247 @@
+//! Section 1, preprocessing: every terrain of the run goes through `prep` (the code
+//! `heightcast prep` runs): import, max pyramid, cell mipmap, pack. Generated terrains are
+//! written first as raw 16-bit samples (not timed as preprocessing), so that the import is
+//! measured as a user's would be. Peak memory is the process's high-water mark during the
+//! step, above what it held before (Linux: `/proc/self/clear_refs` resets the mark).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use hc_field::{ImportOptions, RawSpec, RawType};
+use serde::Serialize;
+
+use super::{Plan, Progress};
+
+/// A terrain of the run: generated or real.
+#[derive(Clone, Debug)]
+pub(crate) struct TerrainSpec {
+    pub name: String,
+    /// `generated` or `real`.
+    pub kind: &'static str,
+    /// Side of a generated terrain.
+    pub side: Option<u32>,
+    /// A real DEM's file and its import options.
+    pub input: Option<(PathBuf, ImportOptions)>,
+}
+
+/// A pack written by this section.
+#[derive(Clone, Debug)]
+pub(crate) struct PackInfo {
+    pub name: String,
+    pub kind: &'static str,
+    pub path: PathBuf,
+    pub width: u32,
+    pub depth: u32,
+}
+
+impl PackInfo {
+    /// Samples.
+    pub(crate) fn samples(&self) -> u64 {
+        u64::from(self.width) * u64::from(self.depth)
+    }
+}
+
+/// One row of `prep.csv`.
+#[derive(Serialize, Clone, Debug)]
+pub(crate) struct PrepRow {
+    pub terrain: String,
+    pub kind: &'static str,
+    pub width: u32,
+    pub depth: u32,
+    pub samples: u64,
+    /// Generating the synthetic terrain and writing it raw (not preprocessing).
+    pub generate_s: Option<f64>,
+    pub import_s: f64,
+    pub pyramid_s: f64,
+    pub mipmap_s: f64,
+    pub write_s: f64,
+    pub total_s: f64,
+    pub msamples_per_s: f64,
+    /// High-water mark of resident memory during prep, above the process's before it.
+    pub peak_bytes: Option<u64>,
+    pub peak_bytes_per_sample: Option<f64>,
+    pub pack_bytes: u64,
+}
+
+/// The run's terrains: a generated fBm terrain per size, then the bundled real DEMs.
+pub(crate) fn terrain_specs(plan: &Plan) -> Vec<TerrainSpec> {
+    let mut v: Vec<TerrainSpec> = plan
+        .sizes
+        .iter()
+        .map(|&s| TerrainSpec {
+            name: format!("fbm {s}"),
+            kind: "generated",
+            side: Some(s),
+            input: None,
+        })
+        .collect();
+    v.push(TerrainSpec {
+        name: "Puget Sound 1k".into(),
+        kind: "real",
+        side: None,
+        input: Some((
+            plan.data.join("ps_height_1k.png"),
+            ImportOptions {
+                cell: Some(160.0),
+                z_scale: 0.1,
+                ..ImportOptions::default()
+            },
+        )),
+    });
+    v.push(TerrainSpec {
+        name: "Half Dome".into(),
+        kind: "real",
+        side: None,
+        input: Some((
+            plan.data.join("half_dome_ned.asc"),
+            ImportOptions::default(),
+        )),
+    });
+    v
+}
+
+/// Progress steps of this section.
+pub(crate) fn steps(terrains: &[TerrainSpec]) -> u64 {
+    terrains.len() as u64
+}
+
+/// Resident memory now and its high-water mark (bytes), from `/proc/self/status`.
+fn rss() -> Option<(u64, u64)> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let kib = |key: &str| -> Option<u64> {
+        s.lines()
+            .find_map(|l| l.strip_prefix(key))?
+            .split_whitespace()
+            .next()?
+            .parse::<u64>()
+            .ok()
+            .map(|k| k * 1024)
+    };
+    Some((kib("VmRSS:")?, kib("VmHWM:")?))
+}
+
+/// Resets the high-water mark to the current resident size; false where the kernel cannot.
+fn reset_peak() -> bool {
+    std::fs::write("/proc/self/clear_refs", "5").is_ok()
+}
+
+fn secs(report: &hc_prep::PrepReport, name: &str) -> f64 {
+    report
+        .stages
+        .iter()
+        .filter(|(n, _)| *n == name)
+        .map(|(_, d)| d.as_secs_f64())
+        .sum()
+}
+
+/// Preprocesses every terrain into `DIR/packs/`.
+pub(crate) fn run(
+    plan: &Plan,
+    terrains: &[TerrainSpec],
+    progress: &Progress,
+) -> Result<(Vec<PrepRow>, Vec<PackInfo>)> {
+    let dir = plan.out.join("packs");
+    std::fs::create_dir_all(&dir)
+        .with_context(|| format!("{}: cannot create", dir.display()))?;
+    let mut rows = Vec::new();
+    let mut packs = Vec::new();
+    for t in terrains {
+        progress.step(format!("prep {}", t.name));
+        let file = t.name.replace(' ', "_").to_ascii_lowercase();
+        let pack_path = dir.join(format!("{file}.hcf"));
+        let (input, opts, generate_s, raw) = match (&t.side, &t.input) {
+            (Some(side), _) => {
+                let g = Instant::now();
+                let terrain = hc_gen::generate(hc_gen::Kind::Fbm, *side, *side, 1);
+                let raw = dir.join(format!("{file}.u16"));
+                write_raw_u16(&raw, &terrain.decimetres)?;
+                drop(terrain);
+                let opts = ImportOptions {
+                    raw: Some(RawSpec {
+                        width: u64::from(*side),
+                        depth: u64::from(*side),
+                        ty: RawType::U16,
+                        header: 0,
+                    }),
+                    cell: Some(hc_gen::CELL_METRES),
+                    z_scale: hc_gen::Z_SCALE,
+                    ..ImportOptions::default()
+                };
+                (
+                    raw.clone(),
+                    opts,
+                    Some(g.elapsed().as_secs_f64()),
+                    Some(raw),
+                )
+            }
+            (None, Some((p, o))) => (p.clone(), o.clone(), None, None),
+            (None, None) => unreachable!("a terrain is generated or read"),
+        };
+        let before = rss();
+        let peak_ok = reset_peak();
+        let start = Instant::now();
+        let report = hc_prep::prepare(
+            &input,
+            &pack_path,
+            &hc_prep::PrepOptions {
+                import: opts,
+                ..hc_prep::PrepOptions::default()
+            },
+        )
+        .with_context(|| format!("bench: preprocessing {}", t.name))?;
+        let total_s = start.elapsed().as_secs_f64();
+        let after = rss();
+        if let Some(raw) = raw {
+            let _ = std::fs::remove_file(raw);
+        }
+        let peak_bytes = match (before, after, peak_ok) {
+            (Some((rss0, _)), Some((_, hwm)), true) => Some(hwm.saturating_sub(rss0)),
+            _ => None,
+        };
+        let pack = hc_field::Pack::open(&pack_path)?;
+        let (width, depth) = (pack.field().width(), pack.field().depth());
+        let samples = u64::from(width) * u64::from(depth);
+        rows.push(PrepRow {
+            terrain: t.name.clone(),
+            kind: t.kind,
+            width,
+            depth,
+            samples,
+            generate_s,
+            import_s: secs(&report, "import"),
+            pyramid_s: secs(&report, "pyramid"),
+            mipmap_s: secs(&report, "mipmap"),
+            write_s: secs(&report, "write"),
+            total_s,
+            msamples_per_s: samples as f64 / total_s.max(1e-9) * 1e-6,
+            peak_bytes,
+            peak_bytes_per_sample: peak_bytes.map(|b| b as f64 / samples as f64),
+            pack_bytes: report.pack_bytes,
+        });
+        packs.push(PackInfo {
+            name: t.name.clone(),
+            kind: t.kind,
+            path: pack_path,
+            width,
+            depth,
+        });
+        progress.done();
+    }
+    Ok((rows, packs))
+}
+
+fn write_raw_u16(path: &Path, samples: &[u16]) -> Result<()> {
+    use std::io::Write;
+    let f = std::fs::File::create(path)
+        .with_context(|| format!("{}: cannot write", path.display()))?;
+    let mut w = std::io::BufWriter::with_capacity(1 << 20, f);
+    for chunk in samples.chunks(1 << 16) {
+        let bytes: Vec<u8> = chunk.iter().flat_map(|v| v.to_le_bytes()).collect();
+        w.write_all(&bytes)
+            .with_context(|| format!("{}: cannot write", path.display()))?;
+    }
+    w.flush()
+        .with_context(|| format!("{}: cannot write", path.display()))?;
+    Ok(())
+}

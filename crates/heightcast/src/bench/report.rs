@@ -1,0 +1,471 @@
+//! The run's outputs: `results.json`, one CSV per table, PNG plots, `report.md` embedding
+//! them, and the summary printed at the end.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use serde::Serialize;
+
+use super::plot::{self, Point, Series};
+use super::{Plan, Results};
+use crate::bytes;
+
+fn write_text(path: &Path, text: &str) -> Result<()> {
+    hc_field::write_atomically(path, |f| std::io::Write::write_all(f, text.as_bytes()))
+        .with_context(|| format!("{}: cannot write", path.display()))
+}
+
+/// A CSV of rows (their fields, in order, as columns; lists joined with `;`).
+fn csv<T: Serialize>(path: &Path, rows: &[T]) -> Result<()> {
+    let mut out = String::new();
+    for (i, row) in rows.iter().enumerate() {
+        let serde_json::Value::Object(map) = serde_json::to_value(row)? else {
+            continue;
+        };
+        if i == 0 {
+            let head: Vec<&str> = map.keys().map(String::as_str).collect();
+            out += &head.join(",");
+            out.push('\n');
+        }
+        let cell = |v: &serde_json::Value| -> String {
+            let s = match v {
+                serde_json::Value::Null => String::new(),
+                serde_json::Value::String(s) => s.clone(),
+                serde_json::Value::Array(a) => a
+                    .iter()
+                    .map(|x| x.to_string().trim_matches('"').to_string())
+                    .collect::<Vec<_>>()
+                    .join(";"),
+                other => other.to_string(),
+            };
+            if s.contains([',', '"', '\n']) {
+                format!("\"{}\"", s.replace('"', "\"\""))
+            } else {
+                s
+            }
+        };
+        out += &map.values().map(cell).collect::<Vec<_>>().join(",");
+        out.push('\n');
+    }
+    write_text(path, &out)
+}
+
+/// Writes every output file of the run.
+pub(crate) fn write(plan: &Plan, r: &Results) -> Result<()> {
+    let dir = &plan.out;
+    let json = serde_json::to_string_pretty(r)? + "\n";
+    write_text(&dir.join("results.json"), &json)?;
+    csv(&dir.join("prep.csv"), &r.prep)?;
+    csv(&dir.join("methods.csv"), &r.methods)?;
+    csv(&dir.join("gpu_levels.csv"), &r.gpu.levels)?;
+    csv(&dir.join("gpu_precision.csv"), &r.gpu.precision)?;
+    csv(&dir.join("accuracy.csv"), &r.accuracy.rows)?;
+    csv(&dir.join("memory.csv"), &r.memory.rows)?;
+    csv(&dir.join("memory_fit.csv"), &r.memory.fits)?;
+    csv(&dir.join("targets.csv"), &r.targets)?;
+    plots(plan, r)?;
+    write_text(&dir.join("report.md"), &markdown(plan, r))
+}
+
+fn by_method(r: &Results, y: impl Fn(&super::methods::MethodRow) -> f64) -> Vec<Series> {
+    super::methods::METHODS
+        .iter()
+        .map(|m| Series {
+            name: m.name().to_string(),
+            points: r
+                .methods
+                .iter()
+                .filter(|x| x.kind == "generated" && x.method == m.name())
+                .map(|x| ((u64::from(x.width) * u64::from(x.depth)) as f64, y(x)))
+                .collect(),
+        })
+        .collect()
+}
+
+fn plots(plan: &Plan, r: &Results) -> Result<()> {
+    let dir = &plan.out;
+    let (w, h) = plan.image;
+    plot::loglog(
+        &dir.join("methods_cast.png"),
+        &format!("Casting, {w}x{h}, {} threads (frames/s)", plan.threads),
+        "samples in the field",
+        "frames per second (casting only)",
+        &by_method(r, |x| x.cast_fps),
+        None,
+    )?;
+    plot::loglog(
+        &dir.join("methods_pipelined.png"),
+        &format!("End to end, pipelined, {w}x{h}, {} threads", plan.threads),
+        "samples in the field",
+        "frames per second (pipelined)",
+        &by_method(r, |x| x.pipelined_fps),
+        None,
+    )?;
+    if !r.gpu.levels.is_empty() {
+        let g = &r.gpu.levels;
+        let s = |name: &str, f: fn(&super::gpu::GpuRow) -> f64| Series {
+            name: name.into(),
+            points: g.iter().map(|x| (x.triangles as f64, f(x))).collect(),
+        };
+        plot::loglog(
+            &dir.join("gpu_levels.png"),
+            &format!("Distance stage by bounding-mesh size, {w}x{h}"),
+            "triangles in the bounding mesh",
+            "ms per frame",
+            &[
+                s("two-pass (default)", |x| x.two_pass_ms),
+                s("single-pass (6.3.3)", |x| x.single_pass_ms),
+                s("cpu source", |x| x.cpu_ms),
+                s("raster casting after it", |x| x.raster_cast_ms),
+                s("readback", |x| x.readback_ms),
+            ],
+            None,
+        )?;
+    }
+    if !r.accuracy.rows.is_empty() {
+        let pts: Vec<Point> = r
+            .accuracy
+            .rows
+            .iter()
+            .map(|a| Point {
+                label: a.label.clone(),
+                x: a.frame_ms,
+                y: a.psnr_db,
+                front: a.pareto,
+                preset: a.preset,
+            })
+            .collect();
+        plot::pareto(
+            &dir.join("accuracy_pareto.png"),
+            &format!(
+                "Accuracy against time, {} at {w}x{h}",
+                r.accuracy.terrain
+            ),
+            "frame time, ms (distance + cast, sequential)",
+            "PSNR against the 2x2 supersampled reference, dB",
+            &pts,
+        )?;
+    }
+    let mem = &r.memory.rows;
+    let ms = |name: &str, f: fn(&super::memory::MemoryRow) -> u64| Series {
+        name: name.into(),
+        points: mem
+            .iter()
+            .filter(|x| x.kind == "generated")
+            .map(|x| (x.samples as f64, f(x) as f64))
+            .collect(),
+    };
+    plot::loglog(
+        &dir.join("memory.png"),
+        "Resident bytes by method and field size",
+        "samples in the field",
+        "bytes",
+        &[
+            ms("naive / coherence", |x| x.naive),
+            ms("quadtree", |x| x.quadtree),
+            ms("raster", |x| x.raster),
+            ms("hybrid", |x| x.hybrid),
+            ms("bounding mesh on the device", |x| x.mesh_device),
+            ms("triangle mesh, computed (Embree-style)", |x| x.triangle_mesh),
+            ms("GPU max-mipmap, computed", |x| x.gpu_max_mipmap),
+        ],
+        Some((r.memory.machine_bytes as f64, "this machine's memory")),
+    )?;
+    let prep = |name: &str, f: fn(&super::prep::PrepRow) -> f64| Series {
+        name: name.into(),
+        points: r
+            .prep
+            .iter()
+            .filter(|x| x.kind == "generated")
+            .map(|x| (x.samples as f64, f(x)))
+            .collect(),
+    };
+    plot::loglog(
+        &dir.join("prep.png"),
+        "Preprocessing (import, pyramid, mipmap, pack)",
+        "samples in the field",
+        "million samples per second; peak bytes per sample",
+        &[
+            prep("throughput, Msamples/s", |x| x.msamples_per_s),
+            prep("peak memory, bytes/sample", |x| {
+                x.peak_bytes_per_sample.unwrap_or(0.0)
+            }),
+        ],
+        None,
+    )?;
+    Ok(())
+}
+
+fn table(out: &mut String, head: &[&str], rows: impl IntoIterator<Item = Vec<String>>) {
+    let _ = writeln!(out, "| {} |", head.join(" | "));
+    let _ = writeln!(
+        out,
+        "|{}|",
+        head.iter().map(|_| "---").collect::<Vec<_>>().join("|")
+    );
+    for r in rows {
+        let _ = writeln!(out, "| {} |", r.join(" | "));
+    }
+    out.push('\n');
+}
+
+fn f1(v: f64) -> String {
+    format!("{v:.1}")
+}
+
+fn f2(v: f64) -> String {
+    format!("{v:.2}")
+}
+
+fn markdown(plan: &Plan, r: &Results) -> String {
+    let mut o = String::new();
+    let (w, h) = plan.image;
+    let _ = writeln!(o, "# heightcast bench{}\n", if plan.quick { " (quick)" } else { "" });
+    let _ = writeln!(o, "- Machine: {}", r.machine.line());
+    let _ = writeln!(
+        o,
+        "- Run: `{}`; {w}x{h}, {} casting threads, {} frames a run along `{}`, {} rounds, distance source `{}`; {:.0} s in all.\n",
+        r.config.command,
+        plan.threads,
+        plan.frames,
+        r.config.path,
+        plan.rounds,
+        r.config.distance_source,
+        r.elapsed_s
+    );
+    o += "Medians throughout; the first frame of a run is left out of its medians when a run has three or more. Casting times come from sequential runs (the stages one after the other), frames per second from pipelined runs.\n\n";
+
+    o += "## Targets (issue 6)\n\n";
+    table(
+        &mut o,
+        &["what", "goal", "measured", "met"],
+        r.targets.iter().map(|t| {
+            vec![
+                t.what.clone(),
+                t.goal.clone(),
+                t.measured.clone(),
+                match t.met {
+                    Some(true) => "yes".into(),
+                    Some(false) => "**no**".into(),
+                    None => "not judged".into(),
+                },
+            ]
+        }),
+    );
+
+    o += "## Methods (paper Figure 12)\n\n![casting](methods_cast.png)\n\n![pipelined](methods_pipelined.png)\n\n";
+    table(
+        &mut o,
+        &[
+            "terrain", "method", "level", "source", "cast ms", "cast fps", "distance ms",
+            "pipelined fps", "cells/ray",
+        ],
+        r.methods.iter().map(|m| {
+            vec![
+                format!("{} ({}x{})", m.terrain, m.width, m.depth),
+                m.method.into(),
+                m.level.to_string(),
+                m.source.into(),
+                f1(m.cast_ms),
+                f2(m.cast_fps),
+                f1(m.distance_ms),
+                f2(m.pipelined_fps),
+                f1(m.cells_per_ray),
+            ]
+        }),
+    );
+
+    o += "## The GPU module (paper Tables 2 and 3)\n\n";
+    if let Some(why) = &r.gpu.skipped {
+        let _ = writeln!(o, "Not measured: {why}.\n");
+    } else {
+        let _ = writeln!(
+            o,
+            "On {} at {w}x{h} ({}): distance-stage ms per frame by bounding level; the two-pass default's submit-to-fence time and the readback of the mapped buffer (Table 2: the display's download has no window to go to yet); `raster`'s casting after it.\n\n![gpu](gpu_levels.png)\n",
+            r.gpu.terrain, r.machine.vulkan_device
+        );
+        table(
+            &mut o,
+            &[
+                "level", "triangles", "mesh bytes", "two-pass ms", "fence ms", "readback ms",
+                "single-pass ms", "cpu source ms", "raster cast ms", "bound by",
+            ],
+            r.gpu.levels.iter().map(|g| {
+                vec![
+                    g.level.to_string(),
+                    g.triangles.to_string(),
+                    bytes(g.mesh_bytes as u64),
+                    f1(g.two_pass_ms),
+                    f1(g.fence_ms),
+                    f2(g.readback_ms),
+                    f1(g.single_pass_ms),
+                    f1(g.cpu_ms),
+                    f1(g.raster_cast_ms),
+                    g.bottleneck.into(),
+                ]
+            }),
+        );
+        let _ = writeln!(
+            o,
+            "The GPU stage stops being the bottleneck at level {}.\n",
+            r.gpu
+                .stops_bounding_at_level
+                .map_or("(none measured)".to_string(), |l| l.to_string())
+        );
+        let _ = writeln!(
+            o,
+            "### Depth precision\n\n{}, level {}, {} cameras; far = 4 x extent; how far before the exact entry into the bounding volume each starts the ray, and pixels past their true hit:\n",
+            r.gpu.precision_terrain, r.gpu.precision_level, r.gpu.precision_cameras
+        );
+        table(
+            &mut o,
+            &["far/near", "mode", "pixels", "median early (m)", "max early (m)", "violations"],
+            r.gpu.precision.iter().map(|p| {
+                vec![
+                    format!("{:.0e}", p.far_over_near),
+                    p.mode.into(),
+                    p.pixels.to_string(),
+                    f2(p.median_early_m),
+                    f1(p.max_early_m),
+                    p.violations.to_string(),
+                ]
+            }),
+        );
+    }
+
+    o += "## Accuracy against time\n\n";
+    if !r.accuracy.rows.is_empty() {
+        let a = &r.accuracy;
+        let _ = writeln!(
+            o,
+            "{} at {w}x{h}, the path's middle frame; {} of {} pixels hit in the reference ({:.0} ms a frame); the reference at one ray a pixel is {:.1} dB from the supersampled one (the ceiling without anti-aliasing).\n\n![pareto](accuracy_pareto.png)\n",
+            a.terrain, a.reference_hits, a.pixels, a.reference_ms, a.reference_psnr_db
+        );
+        table(
+            &mut o,
+            &[
+                "variant", "group", "frame ms", "cast ms", "distance ms", "hit/miss wrong",
+                ">1% off", "median rel. error", "max rel. error", "PSNR dB", "front",
+            ],
+            a.rows.iter().map(|x| {
+                vec![
+                    x.label.clone(),
+                    x.group.into(),
+                    f1(x.frame_ms),
+                    f1(x.cast_ms),
+                    f1(x.distance_ms),
+                    x.hit_miss_wrong.to_string(),
+                    x.far_off.to_string(),
+                    format!("{:.2e}", x.median_rel_error),
+                    format!("{:.2e}", x.max_rel_error),
+                    f1(x.psnr_db),
+                    if x.pareto { "yes" } else { "" }.into(),
+                ]
+            }),
+        );
+        for n in &a.not_measured {
+            let _ = writeln!(o, "- Not measured: {n}.");
+        }
+        o.push('\n');
+    }
+
+    o += "## Memory\n\n![memory](memory.png)\n\n";
+    table(
+        &mut o,
+        &[
+            "terrain", "heights", "pyramid", "mipmap", "mesh (device)", "naive", "quadtree",
+            "raster", "hybrid", "triangle mesh*", "GPU max-mipmap*",
+        ],
+        r.memory.rows.iter().map(|m| {
+            vec![
+                format!("{} ({}x{})", m.terrain, m.width, m.depth),
+                bytes(m.heights),
+                bytes(m.pyramid),
+                bytes(m.mipmap),
+                bytes(m.mesh_device),
+                bytes(m.naive),
+                bytes(m.quadtree),
+                bytes(m.raster),
+                bytes(m.hybrid),
+                bytes(m.triangle_mesh),
+                bytes(m.gpu_max_mipmap),
+            ]
+        }),
+    );
+    let _ = writeln!(
+        o,
+        "\\* computed, not run: a triangulated terrain for a CPU ray tracer (12-byte vertices and two 32-bit triangles a sample, before its BVH), and f32 heights with their max mip chain on a GPU.\n\nLargest square field in this machine's {}:\n",
+        bytes(r.memory.machine_bytes)
+    );
+    table(
+        &mut o,
+        &["method", "bytes/sample", "largest side"],
+        r.memory.fits.iter().map(|f| {
+            vec![
+                f.method.into(),
+                f2(f.bytes_per_sample),
+                format!("{}", f.largest_side),
+            ]
+        }),
+    );
+
+    o += "## Preprocessing\n\n![prep](prep.png)\n\n";
+    table(
+        &mut o,
+        &[
+            "terrain", "samples", "import s", "pyramid s", "mipmap s", "write s", "total s",
+            "Msamples/s", "peak memory", "pack",
+        ],
+        r.prep.iter().map(|p| {
+            vec![
+                format!("{} ({}x{})", p.terrain, p.width, p.depth),
+                p.samples.to_string(),
+                f2(p.import_s),
+                f2(p.pyramid_s),
+                f2(p.mipmap_s),
+                f2(p.write_s),
+                f2(p.total_s),
+                f1(p.msamples_per_s),
+                p.peak_bytes.map_or("n/a".into(), bytes),
+                bytes(p.pack_bytes),
+            ]
+        }),
+    );
+    o
+}
+
+/// The summary printed at the end of a run.
+pub(crate) fn print_summary(plan: &Plan, r: &Results) {
+    println!("heightcast bench: {:.0} s on {}", r.elapsed_s, r.machine.line());
+    if let Some(&side) = plan.sizes.iter().max() {
+        println!("methods on fbm {side} ({}x{}, {} threads):", plan.image.0, plan.image.1, plan.threads);
+        for m in r
+            .methods
+            .iter()
+            .filter(|m| m.kind == "generated" && m.width == side)
+        {
+            println!(
+                "  {:<10} cast {:8.1} ms ({:6.2} fps)  pipelined {:6.2} fps  {:6.1} cells/ray",
+                m.method, m.cast_ms, m.cast_fps, m.pipelined_fps, m.cells_per_ray
+            );
+        }
+    }
+    if let Some(l) = r.gpu.stops_bounding_at_level {
+        println!("GPU module: stops bounding the frame at level {l}");
+    }
+    for t in &r.targets {
+        println!(
+            "  target {}: {} -> {} [{}]",
+            t.what,
+            t.goal,
+            t.measured,
+            match t.met {
+                Some(true) => "met",
+                Some(false) => "MISSED",
+                None => "not judged",
+            }
+        );
+    }
+    println!("wrote {}/{{results.json, report.md, *.csv, *.png}}", plan.out.display());
+}
