@@ -32,9 +32,8 @@ void main() {
     float far = pc.margin.z;
     bool eq1 = pc.lens.w > 0.5;
     vec4 s0 = texelFetch(sampler2D(surface_tex, nearest), p, 0);
-    float d0 = texelFetch(sampler2D(depth_tex, nearest), p, 0).r;
-    bool empty0 = eq1 ? d0 >= 1.0 : d0 <= 0.0;
-    if (!empty0 && s0.r > 0.5) {
+    // Coverage from pass 1's alpha, not from the depth's clear value (see bound.frag).
+    if (s0.a > 0.5 && s0.r > 0.5) {
         dist = -1.0;
         return;
     }
@@ -44,12 +43,11 @@ void main() {
     for (int dy = -1; dy <= 1; dy++) {
         for (int dx = -1; dx <= 1; dx++) {
             ivec2 q = clamp(p + ivec2(dx, dy), ivec2(0, 0), ivec2(int(pc.pixel.z), int(pc.pixel.w)));
-            float d = texelFetch(sampler2D(depth_tex, nearest), q, 0).r;
-            bool empty = eq1 ? d >= 1.0 : d <= 0.0;
-            if (!empty) {
+            vec4 s = texelFetch(sampler2D(surface_tex, nearest), q, 0);
+            if (s.a > 0.5) {
+                float d = texelFetch(sampler2D(depth_tex, nearest), q, 0).r;
                 any = true;
                 clamped = clamped || (eq1 ? d <= 0.0 : d >= 1.0);
-                vec4 s = texelFetch(sampler2D(surface_tex, nearest), q, 0);
                 // paper Eq. 1: z = near * far / (far - depth * (far - near)); reverse-Z: near / depth.
                 float z = eq1 ? near * far / (far - d * (far - near)) : near / d;
                 vec2 off = vec2(p - q);

@@ -530,8 +530,10 @@ impl Gpu {
             usage | vk::BufferUsageFlags::TRANSFER_DST,
             prefs,
         )?;
-        self.staged
-            .fetch_add(u64::from(flags != direct), std::sync::atomic::Ordering::Relaxed);
+        self.staged.fetch_add(
+            u64::from(flags != direct),
+            std::sync::atomic::Ordering::Relaxed,
+        );
         if flags == direct {
             // SAFETY: host-visible, coherent memory of at least `data.len()` bytes.
             unsafe {

@@ -270,11 +270,11 @@ impl<'a> VulkanDistance<'a> {
             let r32 = vk::Format::R32_SFLOAT;
             let depth_pipes = [
                 Self::depth_pipeline(d, depth_layout, bv, bf, vk::CompareOp::GREATER, rgba)?,
-                Self::depth_pipeline(d, depth_layout, bv, bf, vk::CompareOp::LESS, rgba)?,
+                Self::depth_pipeline(d, depth_layout, bv, bf, vk::CompareOp::LESS_OR_EQUAL, rgba)?,
             ];
             let single_pipes = [
                 Self::depth_pipeline(d, depth_layout, bv, sf, vk::CompareOp::GREATER, r32)?,
-                Self::depth_pipeline(d, depth_layout, bv, sf, vk::CompareOp::LESS, r32)?,
+                Self::depth_pipeline(d, depth_layout, bv, sf, vk::CompareOp::LESS_OR_EQUAL, r32)?,
             ];
             let dist_pipe = Self::dist_pipeline(d, dist_layout, fv, df)?;
             for m in [bv, bf, fv, df, sf] {

@@ -41,7 +41,10 @@ pub fn precision_cameras(field: &hc_field::HeightField, w: u32, h: u32) -> Vec<C
     let (ex, ez) = field.extent_xz();
     let top = f64::from(field.height_range().1);
     [
-        ([0.5 * ex, top + ex * 0.4, ez * 1.3], [0.5 * ex, 0.0, ez * 0.4]),
+        (
+            [0.5 * ex, top + ex * 0.4, ez * 1.3],
+            [0.5 * ex, 0.0, ez * 0.4],
+        ),
         ([-0.2 * ex, top * 1.2, -0.2 * ez], [ex, 0.0, ez]),
         ([0.3 * ex, top * 1.05, 0.6 * ez], [0.9 * ex, 0.0, 0.2 * ez]),
     ]

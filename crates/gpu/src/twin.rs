@@ -69,9 +69,10 @@ pub fn bound_vert(pos: Vec3, clip_from_mesh: &Mat4) -> (Vec4, f32) {
 }
 
 /// `bound.frag`: the surface image's texel — 1 where the frontmost surface is a back face
-/// (the eye is inside the volume), and the screen-space gradient of the view depth.
+/// (the eye is inside the volume), the screen-space gradient of the view depth, and 1 for
+/// "covered" (the image is cleared to 0).
 pub fn bound_frag(front_facing: bool, dz_dx: f32, dz_dy: f32) -> [f32; 4] {
-    [if front_facing { 0.0 } else { 1.0 }, dz_dx, dz_dy, 0.0]
+    [if front_facing { 0.0 } else { 1.0 }, dz_dx, dz_dy, 1.0]
 }
 
 /// `fullscreen.vert`: vertex `i` (0..3) of the triangle covering the viewport.
@@ -157,21 +158,18 @@ pub fn distance_frag(
     };
     let (x0, y0) = (px as i32, py as i32);
     let s0 = surface[at(x0, y0)];
-    let d0 = depth[at(x0, y0)];
-    let empty0 = if eq1 { d0 >= 1.0 } else { d0 <= 0.0 };
-    if !empty0 && s0[0] > 0.5 {
+    if s0[3] > 0.5 && s0[0] > 0.5 {
         return -1.0;
     }
     let (mut z_lo, mut any, mut clamped) = (f32::INFINITY, false, false);
     for dy in -1..=1 {
         for dx in -1..=1 {
             let i = at(x0 + dx, y0 + dy);
-            let d = depth[i];
-            let empty = if eq1 { d >= 1.0 } else { d <= 0.0 };
-            if !empty {
+            let s = surface[i];
+            if s[3] > 0.5 {
+                let d = depth[i];
                 any = true;
                 clamped = clamped || if eq1 { d <= 0.0 } else { d >= 1.0 };
-                let s = surface[i];
                 let z = if eq1 {
                     near * far / (far - d * (far - near))
                 } else {

@@ -35,7 +35,9 @@ fn compare(name: &str, t: &common::Terrain, level: usize) {
     let rows =
         hc_gpu::measure_start_error(&mut m, &any, &bound, level, &cams, far, &[1e3, 1e5, 1e7])
             .unwrap();
-    println!("{name}: far/near | mode | max start before the exact entry (m) | median (m) | pixels | violations");
+    println!(
+        "{name}: far/near | mode | max start before the exact entry (m) | median (m) | pixels | violations"
+    );
     for r in &rows {
         println!(
             "{:>8.0e} | {} | {:.4} | {:.4} | {} | {}",

@@ -492,12 +492,11 @@ fn staged_mesh_uploads_give_the_same_distances() {
         );
         a.fill(cam, level, &mut da).unwrap();
         b.fill(cam, level, &mut db).unwrap();
-        let same = da
-            .t
-            .iter()
-            .zip(&db.t)
-            .filter(|(x, y)| x.to_bits() == y.to_bits())
-            .count();
+        let same =
+            da.t.iter()
+                .zip(&db.t)
+                .filter(|(x, y)| x.to_bits() == y.to_bits())
+                .count();
         assert_eq!(same, da.t.len(), "camera {i}, level {level}");
         compared += same;
     }
@@ -508,4 +507,65 @@ fn staged_mesh_uploads_give_the_same_distances() {
         "{compared} pixels equal; {} uploads staged",
         staged.staged_uploads()
     );
+}
+
+/// Paper Eq. 1 with a far plane nearer than the terrain: depth clamping puts every surface at
+/// depth 1, the clear value; pass 1 compares LESS_OR_EQUAL and marks coverage, so those
+/// pixels still get a start (at or before the hit) instead of being taken for sky.
+#[test]
+fn eq1_surfaces_beyond_the_far_plane_are_not_lost() {
+    let Some(gpu) = hc_gpu::gpu_for_tests() else {
+        return;
+    };
+    let gpu = std::sync::Arc::new(gpu);
+    let t = terrain(hc_gen::Kind::Fbm, 65, 3);
+    let (h_min, h_max) = t.field.height_range();
+    let (ex, ez) = t.field.extent_xz();
+    let cam = Camera::look_at(
+        DVec3::new(0.5 * ex, f64::from(h_max) + ex, 2.5 * ez),
+        DVec3::new(0.5 * ex, 0.0, 0.5 * ez),
+        40.0,
+        64,
+        48,
+    )
+    .unwrap();
+    let far = 0.5 * ex; // the nearest surface is well over one extent away
+    let any = AnyField::new(&t.field, &t.mipmap);
+    for variant in [hc_gpu::Variant::TwoPass, hc_gpu::Variant::SinglePass] {
+        let mut m = VulkanDistance::new(
+            gpu.clone(),
+            &t.pyramid,
+            t.field.cell(),
+            h_min,
+            DepthMode::Eq1 {
+                near: far / 1e3,
+                far,
+            },
+            1.0,
+        )
+        .unwrap();
+        m.set_variant(variant);
+        let mut dist = DistanceBuffer::new(cam.width, cam.height);
+        m.fill(&cam, 2, &mut dist).unwrap();
+        let (mut hits, mut started) = (0, 0);
+        with_field!(&any, f => {
+            for py in 0..cam.height {
+                for px in 0..cam.width {
+                    let ts = dist.get(px, py);
+                    if let Some(th) = cast_reference(f, SurfaceKind::Bilinear, &cam.ray_f64(px, py)) {
+                        hits += 1;
+                        assert!(ts != BYPASS, "{variant:?}: pixel ({px}, {py}) hits at {th} but is BYPASS");
+                        assert!(ts == INSIDE || f64::from(ts) <= th, "{variant:?}: ({px}, {py}) starts at {ts} past {th}");
+                        started += 1;
+                    }
+                }
+            }
+        });
+        assert!(
+            hits > 500,
+            "{variant:?}: the terrain fills the frame ({hits} hits)"
+        );
+        assert_eq!(started, hits);
+        assert!(m.gpu().validation_messages().is_empty());
+    }
 }

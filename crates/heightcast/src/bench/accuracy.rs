@@ -251,17 +251,17 @@ pub(crate) fn run(
     let cam_ss = camera_at(2 * w, 2 * h)?;
     fn job<'c>(plan: &Plan, level: usize, cam: &'c Camera, method: Method, frames: u32) -> Job<'c> {
         Job {
-        method,
-        params: RenderParams::exact(),
-        level,
-        surface: SurfaceKind::Bilinear,
-        dist: Dist::GPU,
-        views: Views::Fixed(cam),
-        size: (cam.width, cam.height),
-        frames,
-        threads: plan.threads,
-        pipelined: false,
-        capture: true,
+            method,
+            params: RenderParams::exact(),
+            level,
+            surface: SurfaceKind::Bilinear,
+            dist: Dist::GPU,
+            views: Views::Fixed(cam),
+            size: (cam.width, cam.height),
+            frames,
+            threads: plan.threads,
+            pipelined: false,
+            capture: true,
         }
     }
     progress.step("accuracy: reference");
@@ -271,12 +271,7 @@ pub(crate) fn run(
     progress.step("accuracy: supersampled reference (2x2)");
     let ss = rig.run(&job(plan, level, &cam_ss, Method::Reference, 1))?;
     let mut ss_rgba = Vec::new();
-    hc_pipeline::downsample_into(
-        &ss.capture.unwrap_or_default().rgba,
-        2 * w,
-        2,
-        &mut ss_rgba,
-    );
+    hc_pipeline::downsample_into(&ss.capture.unwrap_or_default().rgba, 2 * w, 2, &mut ss_rgba);
     progress.done();
     let mut rows = Vec::new();
     let frames = plan.frames.max(3);
@@ -328,14 +323,16 @@ pub(crate) fn run(
         progress.done();
     }
     // The front: no other variant is at least as fast and at least as accurate, and better in
-    // one.
+    // one. PSNRs within PSNR_TIE are the same image for this purpose: exact methods differ
+    // only in a few f32 decision-boundary pixels, worth thousandths of a dB.
+    const PSNR_TIE: f64 = 0.05;
     let front: Vec<bool> = rows
         .iter()
         .map(|a| {
             !rows.iter().any(|b| {
                 b.frame_ms <= a.frame_ms
-                    && b.psnr_db >= a.psnr_db
-                    && (b.frame_ms < a.frame_ms || b.psnr_db > a.psnr_db)
+                    && b.psnr_db >= a.psnr_db - PSNR_TIE
+                    && (b.frame_ms < a.frame_ms || b.psnr_db > a.psnr_db + PSNR_TIE)
             })
         })
         .collect();

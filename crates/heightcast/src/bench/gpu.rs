@@ -19,6 +19,9 @@ use super::{Plan, Progress};
 /// Levels whose mesh has at most this many triangles are measured (finer ones would take
 /// lavapipe over a second a frame and most of a GPU's time for nothing new).
 const MAX_TRIANGLES: u64 = 4_500_000;
+/// ... and at least this many (coarser meshes start rays so early that `raster` approaches
+/// `naive`, and the GPU's cost no longer changes).
+const MIN_TRIANGLES: u64 = 2_000;
 
 /// One bounding level.
 #[derive(Serialize, Clone, Debug)]
@@ -73,7 +76,8 @@ fn levels_for(side: u32) -> Vec<usize> {
     (1..=sizes.len())
         .filter(|&l| {
             let (w, d) = sizes[l - 1];
-            w >= 3 && 2 * u64::from(w - 1) * u64::from(d - 1) <= MAX_TRIANGLES
+            let t = 2 * u64::from(w.max(2) - 1) * u64::from(d.max(2) - 1);
+            (MIN_TRIANGLES..=MAX_TRIANGLES).contains(&t)
         })
         .collect()
 }

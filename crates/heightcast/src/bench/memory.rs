@@ -92,7 +92,12 @@ pub(crate) fn run(packs: &[PackInfo], machine: &Machine) -> Result<MemorySection
             quadtree: heights + mipmap + texture,
             // The GPU module holds the mesh; the host keeps the pyramid level only for the
             // eye-inside test, a few bytes a sample of the level.
-            raster: heights + texture + pack.pyramid().level(level).map_or(0, |g| g.storage_bytes() as u64),
+            raster: heights
+                + texture
+                + pack
+                    .pyramid()
+                    .level(level)
+                    .map_or(0, |g| g.storage_bytes() as u64),
             hybrid: heights
                 + mipmap
                 + texture

@@ -67,8 +67,7 @@ pub(crate) fn run(
         let mut rig = Rig::new(&pack, gpu)?;
         let level = rig.default_level();
         // Per method: (cast ms, distance ms, fps, cells/ray, source) per round.
-        let mut got: Vec<Vec<(f64, f64, f64, f64, &'static str)>> =
-            vec![Vec::new(); METHODS.len()];
+        let mut got: Vec<Vec<(f64, f64, f64, f64, &'static str)>> = vec![Vec::new(); METHODS.len()];
         for round in 0..plan.rounds {
             for (k, &method) in METHODS.iter().enumerate() {
                 progress.step(format!(
@@ -174,7 +173,10 @@ pub(crate) fn targets(plan: &Plan, rows: &[MethodRow]) -> Vec<Target> {
         Target {
             what: format!("best of raster/hybrid casting fps{cond_note}"),
             goal: ">= 30 fps".into(),
-            measured: format!("{} {:.1} fps ({:.1} ms)", best.method, best.cast_fps, best.cast_ms),
+            measured: format!(
+                "{} {:.1} fps ({:.1} ms)",
+                best.method, best.cast_fps, best.cast_ms
+            ),
             met: judge(best.cast_fps >= 30.0),
         },
         Target {

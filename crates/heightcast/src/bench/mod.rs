@@ -129,24 +129,41 @@ pub(crate) struct Target {
     pub met: Option<bool>,
 }
 
-/// The progress bar and the phase names it shows.
+/// The progress bar and the phase names it shows; where stderr is not a terminal (CI logs,
+/// `nohup`), a line per step instead.
 pub(crate) struct Progress {
     bar: ProgressBar,
+    lines: bool,
+    t0: Instant,
 }
 
 impl Progress {
     fn new(steps: u64) -> Self {
+        let lines = !std::io::IsTerminal::is_terminal(&std::io::stderr());
         let bar = ProgressBar::with_draw_target(Some(steps), ProgressDrawTarget::stderr());
         if let Ok(style) =
             ProgressStyle::with_template("{elapsed:>5} [{bar:32}] {pos}/{len} {wide_msg}")
         {
             bar.set_style(style.progress_chars("=> "));
         }
-        Progress { bar }
+        Progress {
+            bar,
+            lines,
+            t0: Instant::now(),
+        }
     }
     /// Names the step about to run.
     pub(crate) fn step(&self, what: impl Into<String>) {
-        self.bar.set_message(what.into());
+        let what = what.into();
+        if self.lines {
+            eprintln!(
+                "bench [{:>4.0} s] {}/{} {what}",
+                self.t0.elapsed().as_secs_f64(),
+                self.bar.position() + 1,
+                self.bar.length().unwrap_or(0)
+            );
+        }
+        self.bar.set_message(what);
     }
     /// One step done.
     pub(crate) fn done(&self) {

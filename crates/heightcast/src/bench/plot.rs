@@ -6,9 +6,9 @@ use std::path::Path;
 
 use anyhow::{Context, Result, anyhow};
 use plotters::prelude::{
-    BLACK, BitMapBackend, ChartBuilder, Circle, Color, EmptyElement, IntoDrawingArea,
-    IntoLogRange, LineSeries, Palette, Palette99, PathElement, PointSeries, RGBColor, Text,
-    TriangleMarker, WHITE,
+    BLACK, BitMapBackend, ChartBuilder, Circle, Color, EmptyElement, IntoDrawingArea, IntoLogRange,
+    LineSeries, Palette, Palette99, PathElement, PointSeries, RGBColor, Text, TriangleMarker,
+    WHITE,
 };
 use plotters::style::{FontStyle, IntoFont};
 
@@ -72,6 +72,34 @@ fn range(series: &[Series], axis: impl Fn(&(f64, f64)) -> f64) -> (f64, f64) {
     }
 }
 
+/// A tick label: 3 significant digits, k/M/G suffixes for large values.
+fn short(v: f64) -> String {
+    let a = v.abs();
+    let (x, suffix) = if a >= 1e9 {
+        (v / 1e9, "G")
+    } else if a >= 1e6 {
+        (v / 1e6, "M")
+    } else if a >= 1e4 {
+        (v / 1e3, "k")
+    } else {
+        (v, "")
+    };
+    let digits = if x.abs() >= 100.0 {
+        0
+    } else if x.abs() >= 10.0 {
+        1
+    } else {
+        2
+    };
+    let s = format!("{x:.digits$}");
+    let s = if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    };
+    format!("{s}{suffix}")
+}
+
 fn color(i: usize) -> RGBColor {
     let (r, g, b) = Palette99::COLORS[i % Palette99::COLORS.len()];
     RGBColor(r, g, b)
@@ -106,6 +134,10 @@ pub(crate) fn loglog(
             .configure_mesh()
             .x_desc(x_desc)
             .y_desc(y_desc)
+            .x_labels(8)
+            .y_labels(8)
+            .x_label_formatter(&|v| short(*v))
+            .y_label_formatter(&|v| short(*v))
             .label_style(("sans-serif", 14).into_font())
             .draw()
             .map_err(|e| anyhow!("plot {title}: {e}"))?;
@@ -121,14 +153,19 @@ pub(crate) fn loglog(
                 .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
                 .map_err(|e| anyhow!("plot {title}: {e}"))?
                 .label(s.name.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
+                });
             chart
                 .draw_series(pts.iter().map(|&p| Circle::new(p, 4, c.filled())))
                 .map_err(|e| anyhow!("plot {title}: {e}"))?;
         }
         if let Some((y, label)) = hline {
             chart
-                .draw_series(LineSeries::new(vec![(x0, y), (x1, y)], BLACK.stroke_width(1)))
+                .draw_series(LineSeries::new(
+                    vec![(x0, y), (x1, y)],
+                    BLACK.stroke_width(1),
+                ))
                 .map_err(|e| anyhow!("plot {title}: {e}"))?
                 .label(label)
                 .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK));
@@ -193,6 +230,8 @@ pub(crate) fn pareto(
             .configure_mesh()
             .x_desc(x_desc)
             .y_desc(y_desc)
+            .x_labels(8)
+            .x_label_formatter(&|v| short(*v))
             .label_style(("sans-serif", 14).into_font())
             .draw()
             .map_err(|e| anyhow!("plot {title}: {e}"))?;
@@ -227,7 +266,8 @@ pub(crate) fn pareto(
             .map_err(|e| anyhow!("plot {title}: {e}"))?
             .label("profiles/ preset")
             .legend(|(x, y)| TriangleMarker::new((x + 9, y), 6, color(3).filled()));
-        for p in points {
+        // Labels on the front and the presets only (the table names every point).
+        for p in points.iter().filter(|p| p.front || p.preset) {
             chart
                 .draw_series(std::iter::once(Text::new(
                     p.label.clone(),

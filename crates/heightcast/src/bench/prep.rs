@@ -142,8 +142,7 @@ pub(crate) fn run(
     progress: &Progress,
 ) -> Result<(Vec<PrepRow>, Vec<PackInfo>)> {
     let dir = plan.out.join("packs");
-    std::fs::create_dir_all(&dir)
-        .with_context(|| format!("{}: cannot create", dir.display()))?;
+    std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create", dir.display()))?;
     let mut rows = Vec::new();
     let mut packs = Vec::new();
     for t in terrains {
@@ -233,8 +232,8 @@ pub(crate) fn run(
 
 fn write_raw_u16(path: &Path, samples: &[u16]) -> Result<()> {
     use std::io::Write;
-    let f = std::fs::File::create(path)
-        .with_context(|| format!("{}: cannot write", path.display()))?;
+    let f =
+        std::fs::File::create(path).with_context(|| format!("{}: cannot write", path.display()))?;
     let mut w = std::io::BufWriter::with_capacity(1 << 20, f);
     for chunk in samples.chunks(1 << 16) {
         let bytes: Vec<u8> = chunk.iter().flat_map(|v| v.to_le_bytes()).collect();

@@ -138,10 +138,7 @@ fn plots(plan: &Plan, r: &Results) -> Result<()> {
             .collect();
         plot::pareto(
             &dir.join("accuracy_pareto.png"),
-            &format!(
-                "Accuracy against time, {} at {w}x{h}",
-                r.accuracy.terrain
-            ),
+            &format!("Accuracy against time, {} at {w}x{h}", r.accuracy.terrain),
             "frame time, ms (distance + cast, sequential)",
             "PSNR against the 2x2 supersampled reference, dB",
             &pts,
@@ -167,7 +164,9 @@ fn plots(plan: &Plan, r: &Results) -> Result<()> {
             ms("raster", |x| x.raster),
             ms("hybrid", |x| x.hybrid),
             ms("bounding mesh on the device", |x| x.mesh_device),
-            ms("triangle mesh, computed (Embree-style)", |x| x.triangle_mesh),
+            ms("triangle mesh, computed (Embree-style)", |x| {
+                x.triangle_mesh
+            }),
             ms("GPU max-mipmap, computed", |x| x.gpu_max_mipmap),
         ],
         Some((r.memory.machine_bytes as f64, "this machine's memory")),
@@ -221,7 +220,11 @@ fn f2(v: f64) -> String {
 fn markdown(plan: &Plan, r: &Results) -> String {
     let mut o = String::new();
     let (w, h) = plan.image;
-    let _ = writeln!(o, "# heightcast bench{}\n", if plan.quick { " (quick)" } else { "" });
+    let _ = writeln!(
+        o,
+        "# heightcast bench{}\n",
+        if plan.quick { " (quick)" } else { "" }
+    );
     let _ = writeln!(o, "- Machine: {}", r.machine.line());
     let _ = writeln!(
         o,
@@ -258,8 +261,15 @@ fn markdown(plan: &Plan, r: &Results) -> String {
     table(
         &mut o,
         &[
-            "terrain", "method", "level", "source", "cast ms", "cast fps", "distance ms",
-            "pipelined fps", "cells/ray",
+            "terrain",
+            "method",
+            "level",
+            "source",
+            "cast ms",
+            "cast fps",
+            "distance ms",
+            "pipelined fps",
+            "cells/ray",
         ],
         r.methods.iter().map(|m| {
             vec![
@@ -288,8 +298,16 @@ fn markdown(plan: &Plan, r: &Results) -> String {
         table(
             &mut o,
             &[
-                "level", "triangles", "mesh bytes", "two-pass ms", "fence ms", "readback ms",
-                "single-pass ms", "cpu source ms", "raster cast ms", "bound by",
+                "level",
+                "triangles",
+                "mesh bytes",
+                "two-pass ms",
+                "fence ms",
+                "readback ms",
+                "single-pass ms",
+                "cpu source ms",
+                "raster cast ms",
+                "bound by",
             ],
             r.gpu.levels.iter().map(|g| {
                 vec![
@@ -320,7 +338,14 @@ fn markdown(plan: &Plan, r: &Results) -> String {
         );
         table(
             &mut o,
-            &["far/near", "mode", "pixels", "median early (m)", "max early (m)", "violations"],
+            &[
+                "far/near",
+                "mode",
+                "pixels",
+                "median early (m)",
+                "max early (m)",
+                "violations",
+            ],
             r.gpu.precision.iter().map(|p| {
                 vec![
                     format!("{:.0e}", p.far_over_near),
@@ -345,8 +370,17 @@ fn markdown(plan: &Plan, r: &Results) -> String {
         table(
             &mut o,
             &[
-                "variant", "group", "frame ms", "cast ms", "distance ms", "hit/miss wrong",
-                ">1% off", "median rel. error", "max rel. error", "PSNR dB", "front",
+                "variant",
+                "group",
+                "frame ms",
+                "cast ms",
+                "distance ms",
+                "hit/miss wrong",
+                ">1% off",
+                "median rel. error",
+                "max rel. error",
+                "PSNR dB",
+                "front",
             ],
             a.rows.iter().map(|x| {
                 vec![
@@ -374,8 +408,17 @@ fn markdown(plan: &Plan, r: &Results) -> String {
     table(
         &mut o,
         &[
-            "terrain", "heights", "pyramid", "mipmap", "mesh (device)", "naive", "quadtree",
-            "raster", "hybrid", "triangle mesh*", "GPU max-mipmap*",
+            "terrain",
+            "heights",
+            "pyramid",
+            "mipmap",
+            "mesh (device)",
+            "naive",
+            "quadtree",
+            "raster",
+            "hybrid",
+            "triangle mesh*",
+            "GPU max-mipmap*",
         ],
         r.memory.rows.iter().map(|m| {
             vec![
@@ -414,8 +457,16 @@ fn markdown(plan: &Plan, r: &Results) -> String {
     table(
         &mut o,
         &[
-            "terrain", "samples", "import s", "pyramid s", "mipmap s", "write s", "total s",
-            "Msamples/s", "peak memory", "pack",
+            "terrain",
+            "samples",
+            "import s",
+            "pyramid s",
+            "mipmap s",
+            "write s",
+            "total s",
+            "Msamples/s",
+            "peak memory",
+            "pack",
         ],
         r.prep.iter().map(|p| {
             vec![
@@ -437,9 +488,16 @@ fn markdown(plan: &Plan, r: &Results) -> String {
 
 /// The summary printed at the end of a run.
 pub(crate) fn print_summary(plan: &Plan, r: &Results) {
-    println!("heightcast bench: {:.0} s on {}", r.elapsed_s, r.machine.line());
+    println!(
+        "heightcast bench: {:.0} s on {}",
+        r.elapsed_s,
+        r.machine.line()
+    );
     if let Some(&side) = plan.sizes.iter().max() {
-        println!("methods on fbm {side} ({}x{}, {} threads):", plan.image.0, plan.image.1, plan.threads);
+        println!(
+            "methods on fbm {side} ({}x{}, {} threads):",
+            plan.image.0, plan.image.1, plan.threads
+        );
         for m in r
             .methods
             .iter()
@@ -467,5 +525,8 @@ pub(crate) fn print_summary(plan: &Plan, r: &Results) {
             }
         );
     }
-    println!("wrote {}/{{results.json, report.md, *.csv, *.png}}", plan.out.display());
+    println!(
+        "wrote {}/{{results.json, report.md, *.csv, *.png}}",
+        plan.out.display()
+    );
 }

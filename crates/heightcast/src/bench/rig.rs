@@ -162,14 +162,8 @@ impl<'a> Rig<'a> {
         };
         let mut source: Box<dyn FrameSource> = match job.views {
             Views::Path(p) => Box::new(
-                PathSource::new(
-                    p.clone(),
-                    Some(job.frames),
-                    view,
-                    Extent::of(field),
-                    1e5,
-                )
-                .map_err(|e| anyhow::anyhow!("camera path: {e}"))?,
+                PathSource::new(p.clone(), Some(job.frames), view, Extent::of(field), 1e5)
+                    .map_err(|e| anyhow::anyhow!("camera path: {e}"))?,
             ),
             Views::Fixed(_) => Box::new(FixedSource {
                 view,
@@ -218,11 +212,7 @@ impl<'a> Rig<'a> {
         };
         let mut capture = Capture::default();
         let mut null = NullSink;
-        let sink: &mut dyn Sink = if job.capture {
-            &mut capture
-        } else {
-            &mut null
-        };
+        let sink: &mut dyn Sink = if job.capture { &mut capture } else { &mut null };
         let mut rec = Recorder::default();
         let mut observers: Vec<&mut dyn Observer> = vec![&mut rec];
         let stages = Stages {

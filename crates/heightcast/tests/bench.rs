@@ -1,0 +1,126 @@
+//! `heightcast bench --quick` runs end to end (on lavapipe in CI): its numbers are not
+//! asserted — performance is judged in benchmarks, never in tests — but every output file must
+//! exist and parse, every table must have its rows, and the report must embed every plot.
+#![allow(clippy::unwrap_used)]
+
+use std::path::Path;
+use std::process::Command;
+
+fn repo() -> &'static Path {
+    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."))
+}
+
+/// Rows of a CSV file, each with as many fields as the header (quoted fields allowed).
+fn csv_rows(path: &Path) -> Vec<Vec<String>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let split = |line: &str| -> Vec<String> {
+        let (mut out, mut cur, mut quoted) = (Vec::new(), String::new(), false);
+        let mut chars = line.chars().peekable();
+        while let Some(c) = chars.next() {
+            match (c, quoted) {
+                ('"', true) if chars.peek() == Some(&'"') => {
+                    cur.push('"');
+                    chars.next();
+                }
+                ('"', _) => quoted = !quoted,
+                (',', false) => out.push(std::mem::take(&mut cur)),
+                (c, _) => cur.push(c),
+            }
+        }
+        out.push(cur);
+        out
+    };
+    let mut lines = text.lines();
+    let head = split(lines.next().unwrap_or_default());
+    let rows: Vec<Vec<String>> = lines.map(split).collect();
+    for r in &rows {
+        assert_eq!(r.len(), head.len(), "{}: ragged row", path.display());
+    }
+    rows
+}
+
+#[test]
+fn quick_bench_writes_every_output() {
+    let out = tempfile::tempdir().unwrap();
+    let t = std::time::Instant::now();
+    let run = Command::new(env!("CARGO_BIN_EXE_heightcast"))
+        .current_dir(repo())
+        .args(["bench", "--quick", "--out"])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "bench failed:\n{stdout}\n{stderr}");
+    println!(
+        "{stdout}\n(bench --quick took {:.0} s)",
+        t.elapsed().as_secs_f64()
+    );
+
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.path().join("results.json")).unwrap())
+            .unwrap();
+    for key in [
+        "machine", "config", "prep", "methods", "gpu", "accuracy", "memory", "targets",
+    ] {
+        assert!(json.get(key).is_some(), "results.json lacks {key}");
+    }
+    assert!(
+        json["machine"]["cpu"]
+            .as_str()
+            .is_some_and(|s| !s.is_empty())
+    );
+    let in_ci = std::env::var_os("CI").is_some();
+    if in_ci {
+        // CI has lavapipe: the GPU section must be there.
+        assert_ne!(json["machine"]["vulkan_device"], "none");
+    }
+    // 2 generated sizes + 2 real DEMs, 6 methods each.
+    let terrains = 4;
+    assert_eq!(csv_rows(&out.path().join("prep.csv")).len(), terrains);
+    assert_eq!(
+        csv_rows(&out.path().join("methods.csv")).len(),
+        terrains * 6
+    );
+    assert_eq!(csv_rows(&out.path().join("memory.csv")).len(), terrains);
+    assert!(csv_rows(&out.path().join("memory_fit.csv")).len() >= 5);
+    assert!(csv_rows(&out.path().join("accuracy.csv")).len() >= 15);
+    assert_eq!(csv_rows(&out.path().join("targets.csv")).len(), 4);
+    let gpu = json["machine"]["vulkan_device"] != "none";
+    if gpu {
+        assert!(csv_rows(&out.path().join("gpu_levels.csv")).len() >= 3);
+        let precision = csv_rows(&out.path().join("gpu_precision.csv"));
+        assert_eq!(precision.len(), 9);
+    }
+    let report = std::fs::read_to_string(out.path().join("report.md")).unwrap();
+    let mut plots = vec![
+        "methods_cast.png",
+        "methods_pipelined.png",
+        "accuracy_pareto.png",
+        "memory.png",
+        "prep.png",
+    ];
+    if gpu {
+        plots.push("gpu_levels.png");
+    }
+    for p in plots {
+        assert!(
+            report.contains(&format!("({p})")),
+            "report.md does not embed {p}"
+        );
+        let file = std::fs::File::open(out.path().join(p)).unwrap();
+        let mut dec = png::Decoder::new(std::io::BufReader::new(file))
+            .read_info()
+            .unwrap();
+        let mut buf = vec![0; dec.output_buffer_size().unwrap()];
+        let info = dec.next_frame(&mut buf).unwrap();
+        assert!(info.width >= 400 && info.height >= 300, "{p}");
+        // Something was drawn: not a blank page.
+        assert!(
+            buf.iter().filter(|&&b| b < 128).count() > 1000,
+            "{p} is blank"
+        );
+    }
+    // The packs the run wrote are gone (no --keep-packs).
+    assert!(!out.path().join("packs").exists());
+}
