@@ -49,6 +49,9 @@ pub(crate) struct MethodRow {
     pub rounds_cast_ms: Vec<f64>,
 }
 
+/// One round of one method: cast ms, distance ms, pipelined fps, cells/ray, source.
+type Round = (f64, f64, f64, f64, &'static str);
+
 /// Progress steps of this section.
 pub(crate) fn steps(plan: &Plan, terrains: usize) -> u64 {
     (terrains * METHODS.len()) as u64 * u64::from(plan.rounds)
@@ -66,8 +69,7 @@ pub(crate) fn run(
         let pack = Pack::open(&info.path)?;
         let mut rig = Rig::new(&pack, gpu)?;
         let level = rig.default_level();
-        // Per method: (cast ms, distance ms, fps, cells/ray, source) per round.
-        let mut got: Vec<Vec<(f64, f64, f64, f64, &'static str)>> = vec![Vec::new(); METHODS.len()];
+        let mut got: Vec<Vec<Round>> = vec![Vec::new(); METHODS.len()];
         for round in 0..plan.rounds {
             for (k, &method) in METHODS.iter().enumerate() {
                 progress.step(format!(
@@ -111,9 +113,7 @@ pub(crate) fn run(
         }
         for (k, &method) in METHODS.iter().enumerate() {
             let r = &got[k];
-            let col = |f: fn(&(f64, f64, f64, f64, &'static str)) -> f64| {
-                median(&r.iter().map(f).collect::<Vec<_>>())
-            };
+            let col = |f: fn(&Round) -> f64| median(&r.iter().map(f).collect::<Vec<_>>());
             let cast_ms = col(|x| x.0);
             rows.push(MethodRow {
                 terrain: info.name.clone(),
@@ -169,12 +169,13 @@ pub(crate) fn targets(plan: &Plan, rows: &[MethodRow]) -> Vec<Target> {
             plan.image.0, plan.image.1, plan.threads
         )
     };
+    let floor_fps = 1e3 / oracle.cast_ms.max(1e-9);
     vec![
         Target {
             what: format!("best of raster/hybrid casting fps{cond_note}"),
             goal: ">= 30 fps".into(),
             measured: format!(
-                "{} {:.1} fps ({:.1} ms)",
+                "{} {:.1} fps ({:.1} ms); the oracle floor (shading and one intersection a pixel, no traversal) is {floor_fps:.1} fps here",
                 best.method, best.cast_fps, best.cast_ms
             ),
             met: judge(best.cast_fps >= 30.0),
