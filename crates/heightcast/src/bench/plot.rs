@@ -214,8 +214,11 @@ pub(crate) fn pareto(
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
                 (a.min(v), b.max(v))
             });
+        // Zoomed to the data: exact variants differ by hundredths of a dB, approximations by
+        // tenths; a fixed range would flatten both.
         let (y0, y1) = if ylo.is_finite() {
-            (ylo - 3.0, yhi + 3.0)
+            let pad = (0.15 * (yhi - ylo)).max(0.02);
+            (ylo - pad, yhi + pad)
         } else {
             (0.0, 100.0)
         };
@@ -242,10 +245,17 @@ pub(crate) fn pareto(
             .collect();
         front.sort_by(|a, b| a.0.total_cmp(&b.0));
         chart
-            .draw_series(LineSeries::new(front, color(1).stroke_width(2)))
+            .draw_series(LineSeries::new(front.clone(), color(1).stroke_width(2)))
             .map_err(|e| anyhow!("plot {title}: {e}"))?
             .label("Pareto front")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color(1).stroke_width(2)));
+        chart
+            .draw_series(
+                front
+                    .iter()
+                    .map(|&p| Circle::new(p, 8, color(1).stroke_width(2))),
+            )
+            .map_err(|e| anyhow!("plot {title}: {e}"))?;
         chart
             .draw_series(PointSeries::of_element(
                 points.iter().filter(|p| !p.preset).map(|p| (p.x, p.y)),
