@@ -45,12 +45,16 @@ pub(crate) struct MethodRow {
     pub pipelined_fps: f64,
     /// Cells visited per ray in the last frame.
     pub cells_per_ray: f64,
+    /// Fraction of the last frame's pixels that hit the terrain (the path is meant to keep
+    /// it near 90%).
+    pub terrain_fraction: f64,
     /// Each round's casting time, in round order.
     pub rounds_cast_ms: Vec<f64>,
 }
 
-/// One round of one method: cast ms, distance ms, pipelined fps, cells/ray, source.
-type Round = (f64, f64, f64, f64, &'static str);
+/// One round of one method: cast ms, distance ms, pipelined fps, cells/ray, source, terrain
+/// fraction.
+type Round = (f64, f64, f64, f64, &'static str, f64);
 
 /// Progress steps of this section.
 pub(crate) fn steps(plan: &Plan, terrains: usize) -> u64 {
@@ -107,6 +111,7 @@ pub(crate) fn run(
                     pipe.fps,
                     seq.cells_per_ray,
                     seq.source,
+                    seq.hits as f64 / f64::from(plan.image.0 * plan.image.1),
                 ));
                 progress.done();
             }
@@ -128,6 +133,7 @@ pub(crate) fn run(
                 distance_ms: col(|x| x.1),
                 pipelined_fps: col(|x| x.2),
                 cells_per_ray: col(|x| x.3),
+                terrain_fraction: col(|x| x.5),
                 rounds_cast_ms: r.iter().map(|x| x.0).collect(),
             });
         }

@@ -270,6 +270,7 @@ fn markdown(plan: &Plan, r: &Results) -> String {
             "distance ms",
             "pipelined fps",
             "cells/ray",
+            "terrain",
         ],
         r.methods.iter().map(|m| {
             vec![
@@ -282,6 +283,7 @@ fn markdown(plan: &Plan, r: &Results) -> String {
                 f1(m.distance_ms),
                 f2(m.pipelined_fps),
                 f1(m.cells_per_ray),
+                format!("{:.0}%", 100.0 * m.terrain_fraction),
             ]
         }),
     );
