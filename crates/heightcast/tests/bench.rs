@@ -85,6 +85,7 @@ fn quick_bench_writes_every_output() {
     assert_eq!(csv_rows(&out.path().join("memory.csv")).len(), terrains);
     assert!(csv_rows(&out.path().join("memory_fit.csv")).len() >= 5);
     assert!(csv_rows(&out.path().join("accuracy.csv")).len() >= 15);
+    assert_eq!(csv_rows(&out.path().join("accuracy_texture.csv")).len(), 7);
     assert_eq!(csv_rows(&out.path().join("targets.csv")).len(), 4);
     let gpu = json["machine"]["vulkan_device"] != "none";
     if gpu {
@@ -97,6 +98,7 @@ fn quick_bench_writes_every_output() {
         "methods_cast.png",
         "methods_pipelined.png",
         "accuracy_pareto.png",
+        "accuracy_texture.png",
         "memory.png",
         "prep.png",
     ];

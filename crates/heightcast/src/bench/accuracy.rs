@@ -60,8 +60,20 @@ pub(crate) struct AccuracySection {
     /// method can reach without anti-aliasing.
     pub reference_psnr_db: f64,
     pub rows: Vec<AccuracyRow>,
-    /// Variants the run could not measure, and why.
-    pub not_measured: Vec<String>,
+    /// Mip bias and texture filtering, on the same terrain draped with a generated colour
+    /// texture, against a textured reference (their PSNRs are not comparable with `rows`').
+    pub texture: Option<TextureAccuracy>,
+}
+
+/// The textured half of the section.
+#[derive(Serialize, Default)]
+pub(crate) struct TextureAccuracy {
+    /// Texture side in texels (one texel per this many cells: `cells_per_texel`).
+    pub texture_side: u32,
+    pub cells_per_texel: f64,
+    /// The 1-ray-a-pixel textured reference against the supersampled one.
+    pub reference_psnr_db: f64,
+    pub rows: Vec<AccuracyRow>,
 }
 
 struct Variant {
@@ -71,6 +83,7 @@ struct Variant {
     params: RenderParams,
     level: usize,
     surface: SurfaceKind,
+    effects: hc_cast::Effects,
     dist: Dist,
     preset: bool,
 }
@@ -83,6 +96,7 @@ fn variants(default_level: usize, levels: usize, gpu: bool) -> Vec<Variant> {
         params,
         level: default_level,
         surface: SurfaceKind::Bilinear,
+        effects: hc_cast::Effects::BASIC,
         dist: Dist::GPU,
         preset: false,
     };
@@ -182,7 +196,8 @@ fn variants(default_level: usize, levels: usize, gpu: bool) -> Vec<Variant> {
 /// Progress steps of this section.
 pub(crate) fn steps(plan: &Plan) -> u64 {
     let _ = plan;
-    2 + variants(3, 6, true).len() as u64
+    // References, variants; the texture, its references and its seven variants.
+    2 + variants(3, 6, true).len() as u64 + 1 + 2 + 7
 }
 
 /// PSNR of RGB between two RGBA8 images (99 dB when equal).
@@ -219,63 +234,132 @@ pub(crate) fn run(
     let mut rig = Rig::new(&pack, gpu)?;
     let level = rig.default_level();
     let (w, h) = plan.image;
-    let camera_at = |w: u32, h: u32| -> Result<Camera> {
-        let base = View {
-            camera: Camera::look_at(
-                glam::DVec3::new(0.0, 1.0, 0.0),
-                glam::DVec3::ZERO,
-                45.0,
-                w,
-                h,
-            )
-            .context("camera")?,
-            method: Method::Reference,
-            level,
-            effects: hc_cast::Effects::BASIC,
-            surface: SurfaceKind::Bilinear,
-        };
-        let src = PathSource::new(
-            plan.path.clone(),
-            Some(plan.frames),
-            base,
-            Extent::of(pack.field()),
-            1e5,
+    let cam = path_camera(plan, &pack, level, w, h)?;
+    let cam_ss = path_camera(plan, &pack, level, 2 * w, 2 * h)?;
+    let basic = hc_cast::Effects::BASIC;
+    let refs = references(plan, &mut rig, level, &cam, &cam_ss, basic, progress)?;
+    let vars = variants(level, pack.pyramid().len(), rig.has_gpu());
+    let rows = measure(plan, &mut rig, level, &cam, &refs, vars, progress)?;
+    drop(rig);
+    let texture = textured(plan, info, &pack, gpu, level, &cam, &cam_ss, progress)?;
+    Ok(AccuracySection {
+        terrain: info.name.clone(),
+        image: plan.image,
+        pixels: u64::from(w) * u64::from(h),
+        reference_hits: refs.hits,
+        reference_ms: refs.ms,
+        reference_psnr_db: psnr(&refs.one.rgba, &refs.ss_rgba),
+        rows,
+        texture: Some(texture),
+    })
+}
+
+/// The middle frame of the path, `w x h`.
+fn path_camera(plan: &Plan, pack: &Pack, level: usize, w: u32, h: u32) -> Result<Camera> {
+    let base = View {
+        camera: Camera::look_at(
+            glam::DVec3::new(0.0, 1.0, 0.0),
+            glam::DVec3::ZERO,
+            45.0,
+            w,
+            h,
         )
-        .map_err(|e| anyhow::anyhow!("camera path: {e}"))?;
-        Ok(src
-            .view(plan.frames / 2)
-            .context("camera path: degenerate pose")?
-            .camera)
+        .context("camera")?,
+        method: Method::Reference,
+        level,
+        effects: hc_cast::Effects::BASIC,
+        surface: SurfaceKind::Bilinear,
     };
-    let cam = camera_at(w, h)?;
-    let cam_ss = camera_at(2 * w, 2 * h)?;
-    fn job<'c>(plan: &Plan, level: usize, cam: &'c Camera, method: Method, frames: u32) -> Job<'c> {
-        Job {
-            method,
-            params: RenderParams::exact(),
-            level,
-            surface: SurfaceKind::Bilinear,
-            dist: Dist::GPU,
-            views: Views::Fixed(cam),
-            size: (cam.width, cam.height),
-            frames,
-            threads: plan.threads,
-            pipelined: false,
-            capture: true,
-        }
+    let src = PathSource::new(
+        plan.path.clone(),
+        Some(plan.frames),
+        base,
+        Extent::of(pack.field()),
+        1e5,
+    )
+    .map_err(|e| anyhow::anyhow!("camera path: {e}"))?;
+    Ok(src
+        .view(plan.frames / 2)
+        .context("camera path: degenerate pose")?
+        .camera)
+}
+
+fn job<'c>(
+    plan: &Plan,
+    level: usize,
+    cam: &'c Camera,
+    method: Method,
+    frames: u32,
+    effects: hc_cast::Effects,
+) -> Job<'c> {
+    Job {
+        method,
+        params: RenderParams::exact(),
+        level,
+        surface: SurfaceKind::Bilinear,
+        effects,
+        dist: Dist::GPU,
+        views: Views::Fixed(cam),
+        size: (cam.width, cam.height),
+        frames,
+        threads: plan.threads,
+        pipelined: false,
+        capture: true,
     }
-    progress.step("accuracy: reference");
-    let reference = rig.run(&job(plan, level, &cam, Method::Reference, 1))?;
-    let ref_cap = reference.capture.clone().unwrap_or_default();
+}
+
+/// The reference frame at one ray a pixel and the 2x2-supersampled reference image.
+struct References {
+    one: hc_pipeline::Capture,
+    ss_rgba: Vec<u8>,
+    hits: u64,
+    ms: f64,
+}
+
+fn references(
+    plan: &Plan,
+    rig: &mut Rig<'_>,
+    level: usize,
+    cam: &Camera,
+    cam_ss: &Camera,
+    effects: hc_cast::Effects,
+    progress: &Progress,
+) -> Result<References> {
+    let what = if effects.texture { "textured " } else { "" };
+    progress.step(format!("accuracy: {what}reference"));
+    let one = rig.run(&job(plan, level, cam, Method::Reference, 1, effects))?;
     progress.done();
-    progress.step("accuracy: supersampled reference (2x2)");
-    let ss = rig.run(&job(plan, level, &cam_ss, Method::Reference, 1))?;
+    progress.step(format!("accuracy: {what}supersampled reference (2x2)"));
+    let ss = rig.run(&job(plan, level, cam_ss, Method::Reference, 1, effects))?;
     let mut ss_rgba = Vec::new();
-    hc_pipeline::downsample_into(&ss.capture.unwrap_or_default().rgba, 2 * w, 2, &mut ss_rgba);
+    hc_pipeline::downsample_into(
+        &ss.capture.unwrap_or_default().rgba,
+        cam_ss.width,
+        2,
+        &mut ss_rgba,
+    );
     progress.done();
+    Ok(References {
+        one: one.capture.unwrap_or_default(),
+        ss_rgba,
+        hits: one.hits,
+        ms: one.cast_ms,
+    })
+}
+
+/// Every variant against the references, with the Pareto front marked.
+fn measure(
+    plan: &Plan,
+    rig: &mut Rig<'_>,
+    level: usize,
+    cam: &Camera,
+    refs: &References,
+    vars: Vec<Variant>,
+    progress: &Progress,
+) -> Result<Vec<AccuracyRow>> {
     let mut rows = Vec::new();
     let frames = plan.frames.max(3);
-    for var in variants(level, pack.pyramid().len(), rig.has_gpu()) {
+    for var in vars {
         progress.step(format!("accuracy: {}", var.label));
         let out = rig
             .run(&Job {
@@ -283,12 +367,12 @@ pub(crate) fn run(
                 level: var.level,
                 surface: var.surface,
                 dist: var.dist,
-                ..job(plan, level, &cam, var.method, frames)
+                ..job(plan, level, cam, var.method, frames, var.effects)
             })
             .with_context(|| format!("accuracy: {}", var.label))?;
         let cap = out.capture.clone().unwrap_or_default();
         let (mut wrong, mut far, mut rel) = (0u64, 0u64, Vec::new());
-        for (&t, &r) in cap.t_hit.iter().zip(&ref_cap.t_hit) {
+        for (&t, &r) in cap.t_hit.iter().zip(&refs.one.t_hit) {
             match (t >= 0.0, r >= 0.0) {
                 (true, true) => {
                     let e = f64::from((t - r).abs()) / f64::from(r).max(1e-6);
@@ -316,7 +400,7 @@ pub(crate) fn run(
             far_off: far,
             median_rel_error: rel.get(rel.len() / 2).copied().unwrap_or(0.0),
             max_rel_error: rel.last().copied().unwrap_or(0.0),
-            psnr_db: psnr(&cap.rgba, &ss_rgba),
+            psnr_db: psnr(&cap.rgba, &refs.ss_rgba),
             pareto: false,
             preset: var.preset,
         });
@@ -339,17 +423,158 @@ pub(crate) fn run(
     for (r, f) in rows.iter_mut().zip(front) {
         r.pareto = f;
     }
-    Ok(AccuracySection {
-        terrain: info.name.clone(),
-        image: plan.image,
-        pixels: u64::from(w) * u64::from(h),
-        reference_hits: reference.hits,
-        reference_ms: reference.cast_ms,
-        reference_psnr_db: psnr(&ref_cap.rgba, &ss_rgba),
-        rows,
-        not_measured: vec![
-            "mip bias: the benchmark terrains carry no colour texture, so the bias changes nothing here"
-                .into(),
-        ],
+    Ok(rows)
+}
+
+/// Largest side of the generated texture.
+const TEXTURE_SIDE: u32 = 4096;
+
+/// A colour texture for `field`: the elevation ramp of the terrain under each texel, times a
+/// per-texel brightness in 0.55..1 from a hash (detail finer than a pixel in the distance, so
+/// that texture filtering and the mip bias show in the image).
+fn texture_rgb(field: &hc_field::HeightField, side_x: u32, side_z: u32) -> Vec<u8> {
+    let (lo, hi) = field.height_range();
+    let span = (hi - lo).max(1e-3);
+    let (w, d) = (field.width(), field.depth());
+    let mut out = Vec::with_capacity(3 * side_x as usize * side_z as usize);
+    for j in 0..side_z {
+        let row = ((u64::from(j) * u64::from(d - 1)) / u64::from(side_z.max(2) - 1)) as u32;
+        for i in 0..side_x {
+            let col = ((u64::from(i) * u64::from(w - 1)) / u64::from(side_x.max(2) - 1)) as u32;
+            let x = (field.grid().get(col, row) - lo) / span;
+            let base = [
+                0.25 + 0.55 * x,
+                0.45 + 0.35 * x * x,
+                0.18 + 0.70 * x * x * x,
+            ];
+            let mut hsh = (u64::from(i) << 32 | u64::from(j)).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+            hsh ^= hsh >> 29;
+            hsh = hsh.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            let k = 0.55 + 0.45 * ((hsh >> 40) as f32 / (1u64 << 24) as f32);
+            out.extend(base.map(|c| (c * k * 255.0).clamp(0.0, 255.0) as u8));
+        }
+    }
+    out
+}
+
+/// Mip bias and texture filtering on the terrain draped with a generated texture: the pack is
+/// rebuilt with it (beside the others, removed with them), and compared with a textured
+/// reference sampled at level 0 (2x2 supersampled).
+#[allow(clippy::too_many_arguments)]
+fn textured(
+    plan: &Plan,
+    info: &PackInfo,
+    pack: &Pack,
+    gpu: Option<&Arc<hc_gpu::Gpu>>,
+    level: usize,
+    cam: &Camera,
+    cam_ss: &Camera,
+    progress: &Progress,
+) -> Result<TextureAccuracy> {
+    progress.step("accuracy: draping a generated texture");
+    let field = pack.field();
+    let (w, d) = (field.width(), field.depth());
+    let scale = f64::from(TEXTURE_SIDE) / f64::from(w.max(d));
+    let (tw, td) = if scale < 1.0 {
+        (
+            ((f64::from(w - 1) * scale) as u32 + 1).max(2),
+            ((f64::from(d - 1) * scale) as u32 + 1).max(2),
+        )
+    } else {
+        (w, d)
+    };
+    let rgb = texture_rgb(field, tw, td);
+    let dir = plan.out.join("packs");
+    let png_path = dir.join(format!(
+        "{}_texture.png",
+        info.path
+            .file_stem()
+            .map_or_else(String::new, |s| s.to_string_lossy().into_owned())
+    ));
+    hc_field::write_atomically(&png_path, |f| {
+        let mut enc = png::Encoder::new(std::io::BufWriter::new(f), tw, td);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        enc.set_compression(png::Compression::Fast);
+        let mut wr = enc.write_header().map_err(std::io::Error::other)?;
+        wr.write_image_data(&rgb).map_err(std::io::Error::other)?;
+        wr.finish().map_err(std::io::Error::other)
     })
+    .with_context(|| format!("{}: cannot write", png_path.display()))?;
+    let (tex, _) = hc_field::Texture::load(&png_path, (w, d), TEXTURE_SIDE)?;
+    let tex_pack_path = info.path.with_extension("textured.hcf");
+    hc_prep::build_and_write(
+        field,
+        Some(&tex),
+        None,
+        format!("{} with a generated texture ({tw} x {td})", info.name),
+        &tex_pack_path,
+        false,
+    )?;
+    let _ = std::fs::remove_file(&png_path);
+    progress.done();
+    let result = (|| {
+        let tpack = Pack::open(&tex_pack_path)?;
+        let mut rig = Rig::new(&tpack, gpu)?;
+        let tex_ref = hc_cast::Effects {
+            texture: true,
+            mip: false,
+            ..hc_cast::Effects::BASIC
+        };
+        let refs = references(plan, &mut rig, level, cam, cam_ss, tex_ref, progress)?;
+        let with_mip = hc_cast::Effects {
+            mip: true,
+            ..tex_ref
+        };
+        let mut vars = Vec::new();
+        for bias in [-1.0f32, 0.0, 1.0, 2.0] {
+            let mut p = RenderParams::exact();
+            p.mip_bias = bias;
+            p.name = format!("mip bias {bias}");
+            vars.push(Variant {
+                label: format!("raster, mips, bias {bias}"),
+                group: "mip bias",
+                method: Method::Raster,
+                params: p,
+                level,
+                surface: SurfaceKind::Bilinear,
+                effects: with_mip,
+                dist: Dist::GPU,
+                preset: false,
+            });
+        }
+        vars.push(Variant {
+            label: "raster, no mips (level 0)".into(),
+            group: "mip bias",
+            method: Method::Raster,
+            params: RenderParams::exact(),
+            level,
+            surface: SurfaceKind::Bilinear,
+            effects: tex_ref,
+            dist: Dist::GPU,
+            preset: false,
+        });
+        for p in [RenderParams::balanced(), RenderParams::fast()] {
+            vars.push(Variant {
+                label: format!("raster, mips, {}", p.name),
+                group: "profile",
+                method: Method::Raster,
+                params: p,
+                level,
+                surface: SurfaceKind::Bilinear,
+                effects: with_mip,
+                dist: Dist::GPU,
+                preset: true,
+            });
+        }
+        let rows = measure(plan, &mut rig, level, cam, &refs, vars, progress)?;
+        Ok(TextureAccuracy {
+            texture_side: tw.max(td),
+            cells_per_texel: f64::from(w.max(d) - 1) / f64::from(tw.max(td) - 1),
+            reference_psnr_db: psnr(&refs.one.rgba, &refs.ss_rgba),
+            rows,
+        })
+    })();
+    let _ = std::fs::remove_file(&tex_pack_path);
+    result
 }

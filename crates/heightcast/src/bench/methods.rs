@@ -88,6 +88,7 @@ pub(crate) fn run(
                     params: RenderParams::exact(),
                     level,
                     surface: SurfaceKind::Bilinear,
+                    effects: hc_cast::Effects::BASIC,
                     dist: Dist::GPU,
                     views: Views::Path(&plan.path),
                     size: plan.image,

@@ -11,7 +11,7 @@
 //!    which the GPU stage stops being the bottleneck; the depth-precision table (Eq. 1 vs
 //!    reverse-Z at far/near 1e3, 1e5, 1e7);
 //! 4. accuracy against time: every method and profile variant against `reference`, with the
-//!    Pareto front;
+//!    Pareto front; the mip bias on the same terrain draped with a generated texture;
 //! 5. memory: resident bytes per method and size, and the largest field that fits.
 //!
 //! Everything lands in `DIR/results.json`, CSV tables, PNG plots and `DIR/report.md`.

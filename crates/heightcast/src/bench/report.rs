@@ -61,6 +61,9 @@ pub(crate) fn write(plan: &Plan, r: &Results) -> Result<()> {
     csv(&dir.join("gpu_levels.csv"), &r.gpu.levels)?;
     csv(&dir.join("gpu_precision.csv"), &r.gpu.precision)?;
     csv(&dir.join("accuracy.csv"), &r.accuracy.rows)?;
+    if let Some(t) = &r.accuracy.texture {
+        csv(&dir.join("accuracy_texture.csv"), &t.rows)?;
+    }
     csv(&dir.join("memory.csv"), &r.memory.rows)?;
     csv(&dir.join("memory_fit.csv"), &r.memory.fits)?;
     csv(&dir.join("targets.csv"), &r.targets)?;
@@ -144,6 +147,29 @@ fn plots(plan: &Plan, r: &Results) -> Result<()> {
             &pts,
         )?;
     }
+    if let Some(t) = &r.accuracy.texture {
+        let pts: Vec<Point> = t
+            .rows
+            .iter()
+            .map(|a| Point {
+                label: a.label.clone(),
+                x: a.frame_ms,
+                y: a.psnr_db,
+                front: a.pareto,
+                preset: a.preset,
+            })
+            .collect();
+        plot::pareto(
+            &dir.join("accuracy_texture.png"),
+            &format!(
+                "Textured: mip bias against time, {} at {w}x{h}",
+                r.accuracy.terrain
+            ),
+            "frame time, ms (distance + cast, sequential)",
+            "PSNR against the 2x2 supersampled textured reference, dB",
+            &pts,
+        )?;
+    }
     let mem = &r.memory.rows;
     let ms = |name: &str, f: fn(&super::memory::MemoryRow) -> u64| Series {
         name: name.into(),
@@ -215,6 +241,40 @@ fn f1(v: f64) -> String {
 
 fn f2(v: f64) -> String {
     format!("{v:.2}")
+}
+
+fn accuracy_table(o: &mut String, rows: &[super::accuracy::AccuracyRow]) {
+    table(
+        o,
+        &[
+            "variant",
+            "group",
+            "frame ms",
+            "cast ms",
+            "distance ms",
+            "hit/miss wrong",
+            ">1% off",
+            "median rel. error",
+            "max rel. error",
+            "PSNR dB",
+            "front",
+        ],
+        rows.iter().map(|x| {
+            vec![
+                x.label.clone(),
+                x.group.into(),
+                f1(x.frame_ms),
+                f1(x.cast_ms),
+                f1(x.distance_ms),
+                x.hit_miss_wrong.to_string(),
+                x.far_off.to_string(),
+                format!("{:.2e}", x.median_rel_error),
+                format!("{:.2e}", x.max_rel_error),
+                f1(x.psnr_db),
+                if x.pareto { "yes" } else { "" }.into(),
+            ]
+        }),
+    );
 }
 
 fn markdown(plan: &Plan, r: &Results) -> String {
@@ -369,41 +429,15 @@ fn markdown(plan: &Plan, r: &Results) -> String {
             "{} at {w}x{h}, the path's middle frame; {} of {} pixels hit in the reference ({:.0} ms a frame); the reference at one ray a pixel is {:.1} dB from the supersampled one (the ceiling without anti-aliasing).\n\n![pareto](accuracy_pareto.png)\n",
             a.terrain, a.reference_hits, a.pixels, a.reference_ms, a.reference_psnr_db
         );
-        table(
-            &mut o,
-            &[
-                "variant",
-                "group",
-                "frame ms",
-                "cast ms",
-                "distance ms",
-                "hit/miss wrong",
-                ">1% off",
-                "median rel. error",
-                "max rel. error",
-                "PSNR dB",
-                "front",
-            ],
-            a.rows.iter().map(|x| {
-                vec![
-                    x.label.clone(),
-                    x.group.into(),
-                    f1(x.frame_ms),
-                    f1(x.cast_ms),
-                    f1(x.distance_ms),
-                    x.hit_miss_wrong.to_string(),
-                    x.far_off.to_string(),
-                    format!("{:.2e}", x.median_rel_error),
-                    format!("{:.2e}", x.max_rel_error),
-                    f1(x.psnr_db),
-                    if x.pareto { "yes" } else { "" }.into(),
-                ]
-            }),
-        );
-        for n in &a.not_measured {
-            let _ = writeln!(o, "- Not measured: {n}.");
+        accuracy_table(&mut o, &a.rows);
+        if let Some(t) = &a.texture {
+            let _ = writeln!(
+                o,
+                "### Texture: mip bias and filtering\n\nThe same frame with the terrain draped in a generated {0}^2 colour texture ({1:.1} cells a texel; fine per-texel detail, so that filtering shows), against a textured reference sampled at mip level 0, 2x2 supersampled; the reference at one ray a pixel is {2:.1} dB from it.\n\n![texture](accuracy_texture.png)\n",
+                t.texture_side, t.cells_per_texel, t.reference_psnr_db
+            );
+            accuracy_table(&mut o, &t.rows);
         }
-        o.push('\n');
     }
 
     o += "## Memory\n\n![memory](memory.png)\n\n";

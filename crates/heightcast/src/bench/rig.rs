@@ -51,6 +51,8 @@ pub(crate) struct Job<'a> {
     pub params: RenderParams,
     pub level: usize,
     pub surface: SurfaceKind,
+    /// Effects of every frame (the pack's texture is handed to the caster when it has one).
+    pub effects: Effects,
     pub dist: Dist,
     pub views: Views<'a>,
     pub size: (u32, u32),
@@ -157,7 +159,7 @@ impl<'a> Rig<'a> {
             camera: base_cam,
             method: job.method,
             level: job.level,
-            effects: Effects::BASIC,
+            effects: job.effects,
             surface: job.surface,
         };
         let mut source: Box<dyn FrameSource> = match job.views {
@@ -174,6 +176,9 @@ impl<'a> Rig<'a> {
         params.level = job.level;
         let mut caster = TileCaster::new(field, pack.mipmap(), params.clone(), job.threads)
             .context("cannot start the casting threads")?;
+        if let Some(t) = pack.texture() {
+            caster = caster.with_texture(t);
+        }
         let mut exact;
         let mut cpu_scaled;
         let distance: &mut dyn DistanceStage = match (job.method, job.dist, &mut self.vulkan) {
