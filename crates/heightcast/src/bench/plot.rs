@@ -207,7 +207,11 @@ pub(crate) fn pareto(
             name: String::new(),
             points: points.iter().map(|p| (p.x, p.y)).collect(),
         };
+        // x on a log scale done by hand (log10 on a linear axis, ticks labelled in ms): the
+        // range often spans less than a decade, where plotters' log axis shows no ticks.
         let (x0, x1) = range(std::slice::from_ref(&xs), |p| p.0);
+        let (x0, x1) = (x0.log10(), x1.log10());
+        let lx = |x: f64| x.max(1e-9).log10();
         let (ylo, yhi) = points
             .iter()
             .map(|p| p.y)
@@ -227,21 +231,21 @@ pub(crate) fn pareto(
             .margin(14)
             .x_label_area_size(44)
             .y_label_area_size(60)
-            .build_cartesian_2d((x0..x1).log_scale(), y0..y1)
+            .build_cartesian_2d(x0..x1, y0..y1)
             .map_err(|e| anyhow!("plot {title}: {e}"))?;
         chart
             .configure_mesh()
             .x_desc(x_desc)
             .y_desc(y_desc)
             .x_labels(8)
-            .x_label_formatter(&|v| short(*v))
+            .x_label_formatter(&|v| short(10f64.powf(*v)))
             .label_style(("sans-serif", 14).into_font())
             .draw()
             .map_err(|e| anyhow!("plot {title}: {e}"))?;
         let mut front: Vec<(f64, f64)> = points
             .iter()
             .filter(|p| p.front)
-            .map(|p| (p.x, p.y))
+            .map(|p| (lx(p.x), p.y))
             .collect();
         front.sort_by(|a, b| a.0.total_cmp(&b.0));
         chart
@@ -258,7 +262,7 @@ pub(crate) fn pareto(
             .map_err(|e| anyhow!("plot {title}: {e}"))?;
         chart
             .draw_series(PointSeries::of_element(
-                points.iter().filter(|p| !p.preset).map(|p| (p.x, p.y)),
+                points.iter().filter(|p| !p.preset).map(|p| (lx(p.x), p.y)),
                 4,
                 color(0).filled(),
                 &|c, s, st| EmptyElement::at(c) + Circle::new((0, 0), s, st),
@@ -271,7 +275,7 @@ pub(crate) fn pareto(
                 points
                     .iter()
                     .filter(|p| p.preset)
-                    .map(|p| TriangleMarker::new((p.x, p.y), 7, color(3).filled())),
+                    .map(|p| TriangleMarker::new((lx(p.x), p.y), 7, color(3).filled())),
             )
             .map_err(|e| anyhow!("plot {title}: {e}"))?
             .label("profiles/ preset")
@@ -281,7 +285,7 @@ pub(crate) fn pareto(
             chart
                 .draw_series(std::iter::once(Text::new(
                     p.label.clone(),
-                    (p.x, p.y),
+                    (lx(p.x), p.y),
                     ("sans-serif", 11).into_font(),
                 )))
                 .map_err(|e| anyhow!("plot {title}: {e}"))?;
