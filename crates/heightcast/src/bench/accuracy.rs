@@ -158,38 +158,26 @@ fn variants(default_level: usize, levels: usize, gpu: bool) -> Vec<Variant> {
             p,
         ));
     }
-    if gpu {
-        let mut x = v(
-            "raster, Eq. 1 depth".into(),
-            "depth",
-            Method::Raster,
-            exact(),
-        );
-        x.dist = Dist::Gpu {
-            variant: hc_gpu::Variant::TwoPass,
-            eq1: true,
-        };
-        out.push(x);
-        let mut x = v(
-            "raster, single-pass GPU".into(),
-            "depth",
-            Method::Raster,
-            exact(),
-        );
-        x.dist = Dist::Gpu {
-            variant: hc_gpu::Variant::SinglePass,
-            eq1: false,
-        };
-        out.push(x);
+    // The distance source and its variants; the GPU ones only where a device opened.
+    let two_pass_eq1 = Dist::Gpu {
+        variant: hc_gpu::Variant::TwoPass,
+        eq1: true,
+    };
+    let single = Dist::Gpu {
+        variant: hc_gpu::Variant::SinglePass,
+        eq1: false,
+    };
+    for (label, group, dist, needs_gpu) in [
+        ("raster, Eq. 1 depth", "depth", two_pass_eq1, true),
+        ("raster, single-pass GPU", "depth", single, true),
+        ("raster, cpu source", "source", Dist::Cpu, false),
+    ] {
+        if gpu || !needs_gpu {
+            let mut x = v(label.into(), group, Method::Raster, exact());
+            x.dist = dist;
+            out.push(x);
+        }
     }
-    let mut x = v(
-        "raster, cpu source".into(),
-        "source",
-        Method::Raster,
-        exact(),
-    );
-    x.dist = Dist::Cpu;
-    out.push(x);
     out
 }
 

@@ -5,6 +5,9 @@
 use std::path::Path;
 
 use anyhow::{Context, Result, anyhow};
+use plotters::chart::ChartContext;
+use plotters::coord::CoordTranslate;
+use plotters::prelude::DrawingBackend;
 use plotters::prelude::{
     BLACK, BitMapBackend, ChartBuilder, Circle, Color, EmptyElement, IntoDrawingArea, IntoLogRange,
     LineSeries, Palette, Palette99, PathElement, PointSeries, RGBColor, Text, TriangleMarker,
@@ -170,16 +173,25 @@ pub(crate) fn loglog(
                 .label(label)
                 .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK));
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14).into_font())
-            .draw()
-            .map_err(|e| anyhow!("plot {title}: {e}"))?;
+        legend(&mut chart, title)?;
         root.present().map_err(|e| anyhow!("plot {title}: {e}"))?;
     }
     save(path, &buf)
+}
+
+/// The legend box of a chart.
+fn legend<'a, DB, CT>(chart: &mut ChartContext<'a, DB, CT>, title: &str) -> Result<()>
+where
+    DB: DrawingBackend + 'a,
+    CT: CoordTranslate,
+{
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14).into_font())
+        .draw()
+        .map_err(|e| anyhow!("plot {title}: {e}"))
 }
 
 /// A point of the accuracy plot.
@@ -290,13 +302,7 @@ pub(crate) fn pareto(
                 )))
                 .map_err(|e| anyhow!("plot {title}: {e}"))?;
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14).into_font())
-            .draw()
-            .map_err(|e| anyhow!("plot {title}: {e}"))?;
+        legend(&mut chart, title)?;
         root.present().map_err(|e| anyhow!("plot {title}: {e}"))?;
     }
     save(path, &buf)

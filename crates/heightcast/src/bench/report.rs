@@ -86,6 +86,19 @@ fn by_method(r: &Results, y: impl Fn(&super::methods::MethodRow) -> f64) -> Vec<
         .collect()
 }
 
+/// The accuracy rows as points of a Pareto plot (frame time, PSNR).
+fn points(rows: &[super::accuracy::AccuracyRow]) -> Vec<Point> {
+    rows.iter()
+        .map(|a| Point {
+            label: a.label.clone(),
+            x: a.frame_ms,
+            y: a.psnr_db,
+            front: a.pareto,
+            preset: a.preset,
+        })
+        .collect()
+}
+
 fn plots(plan: &Plan, r: &Results) -> Result<()> {
     let dir = &plan.out;
     let (w, h) = plan.image;
@@ -127,18 +140,7 @@ fn plots(plan: &Plan, r: &Results) -> Result<()> {
         )?;
     }
     if !r.accuracy.rows.is_empty() {
-        let pts: Vec<Point> = r
-            .accuracy
-            .rows
-            .iter()
-            .map(|a| Point {
-                label: a.label.clone(),
-                x: a.frame_ms,
-                y: a.psnr_db,
-                front: a.pareto,
-                preset: a.preset,
-            })
-            .collect();
+        let pts = points(&r.accuracy.rows);
         plot::pareto(
             &dir.join("accuracy_pareto.png"),
             &format!("Accuracy against time, {} at {w}x{h}", r.accuracy.terrain),
@@ -148,17 +150,7 @@ fn plots(plan: &Plan, r: &Results) -> Result<()> {
         )?;
     }
     if let Some(t) = &r.accuracy.texture {
-        let pts: Vec<Point> = t
-            .rows
-            .iter()
-            .map(|a| Point {
-                label: a.label.clone(),
-                x: a.frame_ms,
-                y: a.psnr_db,
-                front: a.pareto,
-                preset: a.preset,
-            })
-            .collect();
+        let pts = points(&t.rows);
         plot::pareto(
             &dir.join("accuracy_texture.png"),
             &format!(
