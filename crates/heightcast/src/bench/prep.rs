@@ -122,7 +122,20 @@ fn rss() -> Option<(u64, u64)> {
 }
 
 /// Resets the high-water mark to the current resident size; false where the kernel cannot.
+/// Freed heap memory is handed back to the kernel first: glibc keeps it resident (its mmap
+/// threshold grows after large frees), and a prep that reused it would look nearly free.
 fn reset_peak() -> bool {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        unsafe extern "C" {
+            fn malloc_trim(pad: usize) -> i32;
+        }
+        // SAFETY: glibc's malloc_trim only returns free memory to the kernel; no pointer is
+        // passed and no live allocation is touched.
+        unsafe {
+            malloc_trim(0);
+        }
+    }
     std::fs::write("/proc/self/clear_refs", "5").is_ok()
 }
 

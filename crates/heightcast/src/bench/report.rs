@@ -481,7 +481,7 @@ fn markdown(plan: &Plan, r: &Results) -> String {
         }),
     );
 
-    o += "## Preprocessing\n\n![prep](prep.png)\n\n";
+    o += "## Preprocessing\n\n![prep](prep.png)\n\nImport, pyramid, mipmap and pack of each terrain (generated terrains are first written as raw 16-bit samples, not timed). Peak memory is the process's resident high-water mark during the step above what it held before (freed heap handed back first); below a few MiB it is at the resolution of the kernel's counters.\n\n";
     table(
         &mut o,
         &[
