@@ -281,18 +281,11 @@ fn job<'c>(
     effects: hc_cast::Effects,
 ) -> Job<'c> {
     Job {
-        method,
-        params: RenderParams::exact(),
-        level,
-        surface: SurfaceKind::Bilinear,
         effects,
-        dist: Dist::GPU,
-        views: Views::Fixed(cam),
         size: (cam.width, cam.height),
         frames,
-        threads: plan.threads,
-        pipelined: false,
         capture: true,
+        ..Job::new(plan, method, level, Views::Fixed(cam))
     }
 }
 
@@ -420,11 +413,11 @@ const TEXTURE_SIDE: u32 = 4096;
 /// A colour texture for `field`: the elevation ramp of the terrain under each texel, times a
 /// per-texel brightness in 0.55..1 from a hash (detail finer than a pixel in the distance, so
 /// that texture filtering and the mip bias show in the image).
-fn texture_rgb(field: &hc_field::HeightField, side_x: u32, side_z: u32) -> Vec<u8> {
+fn texture_rgba(field: &hc_field::HeightField, side_x: u32, side_z: u32) -> Vec<u8> {
     let (lo, hi) = field.height_range();
     let span = (hi - lo).max(1e-3);
     let (w, d) = (field.width(), field.depth());
-    let mut out = Vec::with_capacity(3 * side_x as usize * side_z as usize);
+    let mut out = Vec::with_capacity(4 * side_x as usize * side_z as usize);
     for j in 0..side_z {
         let row = ((u64::from(j) * u64::from(d - 1)) / u64::from(side_z.max(2) - 1)) as u32;
         for i in 0..side_x {
@@ -440,13 +433,14 @@ fn texture_rgb(field: &hc_field::HeightField, side_x: u32, side_z: u32) -> Vec<u
             hsh = hsh.wrapping_mul(0xBF58_476D_1CE4_E5B9);
             let k = 0.55 + 0.45 * ((hsh >> 40) as f32 / (1u64 << 24) as f32);
             out.extend(base.map(|c| (c * k * 255.0).clamp(0.0, 255.0) as u8));
+            out.push(255);
         }
     }
     out
 }
 
-/// Mip bias and texture filtering on the terrain draped with a generated texture: the pack is
-/// rebuilt with it (beside the others, removed with them), and compared with a textured
+/// Mip bias and texture filtering on the terrain draped with a generated texture (built in
+/// memory with its mips): the pack is rebuilt with it (beside the others, removed with them), and compared with a textured
 /// reference sampled at level 0 (2x2 supersampled).
 #[allow(clippy::too_many_arguments)]
 fn textured(
@@ -471,25 +465,8 @@ fn textured(
     } else {
         (w, d)
     };
-    let rgb = texture_rgb(field, tw, td);
-    let dir = plan.out.join("packs");
-    let png_path = dir.join(format!(
-        "{}_texture.png",
-        info.path
-            .file_stem()
-            .map_or_else(String::new, |s| s.to_string_lossy().into_owned())
-    ));
-    hc_field::write_atomically(&png_path, |f| {
-        let mut enc = png::Encoder::new(std::io::BufWriter::new(f), tw, td);
-        enc.set_color(png::ColorType::Rgb);
-        enc.set_depth(png::BitDepth::Eight);
-        enc.set_compression(png::Compression::Fast);
-        let mut wr = enc.write_header().map_err(std::io::Error::other)?;
-        wr.write_image_data(&rgb).map_err(std::io::Error::other)?;
-        wr.finish().map_err(std::io::Error::other)
-    })
-    .with_context(|| format!("{}: cannot write", png_path.display()))?;
-    let (tex, _) = hc_field::Texture::load(&png_path, (w, d), TEXTURE_SIDE)?;
+    let rgba = texture_rgba(field, tw, td);
+    let tex = hc_field::Texture::from_rgba8(tw, td, rgba, TEXTURE_SIDE);
     let tex_pack_path = info.path.with_extension("textured.hcf");
     hc_prep::build_and_write(
         field,
@@ -499,7 +476,6 @@ fn textured(
         &tex_pack_path,
         false,
     )?;
-    let _ = std::fs::remove_file(&png_path);
     progress.done();
     let result = (|| {
         let tpack = Pack::open(&tex_pack_path)?;

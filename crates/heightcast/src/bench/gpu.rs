@@ -8,7 +8,7 @@
 use std::sync::Arc;
 
 use anyhow::{Context, Result};
-use hc_cast::{AnyField, BoundLevel, Method, RenderParams, SurfaceKind};
+use hc_cast::{AnyField, BoundLevel, Method};
 use hc_field::Pack;
 use serde::Serialize;
 
@@ -124,18 +124,8 @@ pub(crate) fn run(
                 round + 1
             ));
             let job = |dist| Job {
-                method: Method::Raster,
-                params: RenderParams::exact(),
-                level,
-                surface: SurfaceKind::Bilinear,
-                effects: hc_cast::Effects::BASIC,
                 dist,
-                views: Views::Path(&plan.path),
-                size: plan.image,
-                frames: plan.frames,
-                threads: plan.threads,
-                pipelined: false,
-                capture: false,
+                ..Job::new(plan, Method::Raster, level, Views::Path(&plan.path))
             };
             let two = rig.run(&job(Dist::GPU)).context("GPU module, two-pass")?;
             let one = rig

@@ -6,12 +6,12 @@
 use std::sync::Arc;
 
 use anyhow::{Context, Result};
-use hc_cast::{Method, RenderParams, SurfaceKind};
+use hc_cast::Method;
 use hc_field::Pack;
 use serde::Serialize;
 
 use super::prep::PackInfo;
-use super::rig::{Dist, Job, Rig, Views, median};
+use super::rig::{Job, Rig, Views, median};
 use super::{Plan, Progress, Target};
 
 /// The methods compared, in the order they run within a round.
@@ -83,20 +83,7 @@ pub(crate) fn run(
                     round + 1,
                     plan.rounds
                 ));
-                let job = Job {
-                    method,
-                    params: RenderParams::exact(),
-                    level,
-                    surface: SurfaceKind::Bilinear,
-                    effects: hc_cast::Effects::BASIC,
-                    dist: Dist::GPU,
-                    views: Views::Path(&plan.path),
-                    size: plan.image,
-                    frames: plan.frames,
-                    threads: plan.threads,
-                    pipelined: false,
-                    capture: false,
-                };
+                let job = Job::new(plan, method, level, Views::Path(&plan.path));
                 let seq = rig
                     .run(&job)
                     .with_context(|| format!("{} on {}", method.name(), info.name))?;

@@ -63,6 +63,28 @@ pub(crate) struct Job<'a> {
     pub capture: bool,
 }
 
+impl<'a> Job<'a> {
+    /// `method` at bounding `level` over `views`, with the benchmark's defaults: the exact
+    /// profile, bilinear patches, normals and sky, the GPU module's two-pass buffer, the plan's
+    /// image size, frames and threads, sequential, nothing captured.
+    pub(crate) fn new(plan: &super::Plan, method: Method, level: usize, views: Views<'a>) -> Self {
+        Job {
+            method,
+            params: RenderParams::exact(),
+            level,
+            surface: SurfaceKind::Bilinear,
+            effects: Effects::BASIC,
+            dist: Dist::GPU,
+            views,
+            size: plan.image,
+            frames: plan.frames,
+            threads: plan.threads,
+            pipelined: false,
+            capture: false,
+        }
+    }
+}
+
 /// What a run measured. Medians leave out the first frame when there are three or more (it
 /// pays for first-use uploads and cold caches).
 #[derive(Clone, Debug, Default)]
