@@ -8,6 +8,7 @@ mod device;
 mod distance;
 mod mesh;
 mod precision;
+mod sync;
 pub mod twin;
 
 pub use device::{DeviceKind, Gpu, GpuError, GpuOptions, gpu_for_tests, gpu_for_tests_with};

@@ -1,0 +1,287 @@
+//! Per-frame resources: two slots alternate, each with its attachments, host-visible
+//! readback buffers, command buffer, fence and pass 2's descriptor set, so that a submission
+//! never waits for the previous frame's buffers to be read.
+
+use ash::vk;
+
+use crate::device::{Gpu, GpuError, vk_err};
+use crate::distance::pipelines::Pipelines;
+
+pub(super) struct Img {
+    pub(super) image: vk::Image,
+    pub(super) mem: vk::DeviceMemory,
+    pub(super) view: vk::ImageView,
+}
+
+pub(super) struct Readback {
+    pub(super) buf: vk::Buffer,
+    pub(super) mem: vk::DeviceMemory,
+    pub(super) ptr: *const u8,
+    pub(super) coherent: bool,
+    pub(super) bytes: u64,
+}
+
+/// One frame's resources: attachments, readback buffers, command buffer, fence, descriptors.
+pub(super) struct Slot {
+    pub(super) depth: Img,
+    pub(super) facing: Img,
+    pub(super) dist: Img,
+    pub(super) read_dist: Readback,
+    pub(super) read_depth: Readback,
+    pub(super) read_facing: Readback,
+    pub(super) cb: vk::CommandBuffer,
+    pub(super) fence: vk::Fence,
+    pub(super) set: vk::DescriptorSet,
+}
+
+/// A submitted frame: on the device in a slot, or answered on the CPU (eye inside).
+pub(super) enum Pending {
+    Inside,
+    Device {
+        slot: usize,
+        n: usize,
+        triangles: usize,
+        single: bool,
+        t0: std::time::Instant,
+    },
+}
+
+impl Readback {
+    /// Copies the first `dst.len()` floats of the buffer (written by a copy whose fence the
+    /// caller waited for) into `dst`.
+    pub(super) fn read_into(&self, d: &ash::Device, dst: &mut [f32]) -> Result<(), GpuError> {
+        assert!(
+            4 * dst.len() as u64 <= self.bytes,
+            "readback larger than its buffer"
+        );
+        if !self.coherent {
+            let range = vk::MappedMemoryRange::default()
+                .memory(self.mem)
+                .size(vk::WHOLE_SIZE);
+            // SAFETY: mapped memory of this module.
+            unsafe { d.invalidate_mapped_memory_ranges(&[range]) }
+                .map_err(vk_err("vkInvalidateMappedMemoryRanges"))?;
+        }
+        // SAFETY: the buffer holds `dst.len()` f32 written by the copy the fence waited
+        // for; the mapping is aligned for f32 (Vulkan maps at least 64-byte aligned).
+        let src = unsafe { std::slice::from_raw_parts(self.ptr.cast::<f32>(), dst.len()) };
+        dst.copy_from_slice(src);
+        Ok(())
+    }
+}
+
+impl Slot {
+    /// A slot for a `w x h` viewport.
+    pub(super) fn new(gpu: &Gpu, pipes: &Pipelines, w: u32, h: u32) -> Result<Slot, GpuError> {
+        use vk::ImageUsageFlags as U;
+        let depth = image(
+            gpu,
+            w,
+            h,
+            vk::Format::D32_SFLOAT,
+            U::DEPTH_STENCIL_ATTACHMENT | U::SAMPLED | U::TRANSFER_SRC,
+            vk::ImageAspectFlags::DEPTH,
+        )?;
+        let facing = image(
+            gpu,
+            w,
+            h,
+            vk::Format::R32G32B32A32_SFLOAT,
+            U::COLOR_ATTACHMENT | U::SAMPLED | U::TRANSFER_SRC,
+            vk::ImageAspectFlags::COLOR,
+        )?;
+        let dist = image(
+            gpu,
+            w,
+            h,
+            vk::Format::R32_SFLOAT,
+            U::COLOR_ATTACHMENT | U::TRANSFER_SRC,
+            vk::ImageAspectFlags::COLOR,
+        )?;
+        let bytes = 4 * u64::from(w) * u64::from(h);
+        // The surface image is RGBA32F: four times the bytes.
+        let (read_dist, read_depth, read_facing) = (
+            readback(gpu, bytes)?,
+            readback(gpu, bytes)?,
+            readback(gpu, 4 * bytes)?,
+        );
+        let d = &gpu.device;
+        // SAFETY: valid pool and layouts; freed with the slot.
+        let (cb, fence, set) = unsafe {
+            let cb = d
+                .allocate_command_buffers(
+                    &vk::CommandBufferAllocateInfo::default()
+                        .command_pool(gpu.pool)
+                        .level(vk::CommandBufferLevel::PRIMARY)
+                        .command_buffer_count(1),
+                )
+                .map_err(vk_err("vkAllocateCommandBuffers"))?[0];
+            let fence = d
+                .create_fence(
+                    &vk::FenceCreateInfo::default().flags(vk::FenceCreateFlags::SIGNALED),
+                    None,
+                )
+                .map_err(vk_err("vkCreateFence"))?;
+            let layouts = [pipes.dist_set_layout];
+            let set = d
+                .allocate_descriptor_sets(
+                    &vk::DescriptorSetAllocateInfo::default()
+                        .descriptor_pool(pipes.desc_pool)
+                        .set_layouts(&layouts),
+                )
+                .map_err(vk_err("vkAllocateDescriptorSets"))?[0];
+            let depth_info = [vk::DescriptorImageInfo::default()
+                .image_view(depth.view)
+                .image_layout(vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL)];
+            let facing_info = [vk::DescriptorImageInfo::default()
+                .image_view(facing.view)
+                .image_layout(vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL)];
+            let sampler_info = [vk::DescriptorImageInfo::default().sampler(pipes.sampler)];
+            let writes = [
+                vk::WriteDescriptorSet::default()
+                    .dst_set(set)
+                    .dst_binding(0)
+                    .descriptor_type(vk::DescriptorType::SAMPLED_IMAGE)
+                    .image_info(&depth_info),
+                vk::WriteDescriptorSet::default()
+                    .dst_set(set)
+                    .dst_binding(1)
+                    .descriptor_type(vk::DescriptorType::SAMPLED_IMAGE)
+                    .image_info(&facing_info),
+                vk::WriteDescriptorSet::default()
+                    .dst_set(set)
+                    .dst_binding(2)
+                    .descriptor_type(vk::DescriptorType::SAMPLER)
+                    .image_info(&sampler_info),
+            ];
+            d.update_descriptor_sets(&writes, &[]);
+            (cb, fence, set)
+        };
+        Ok(Slot {
+            depth,
+            facing,
+            dist,
+            read_dist,
+            read_depth,
+            read_facing,
+            cb,
+            fence,
+            set,
+        })
+    }
+
+    /// Destroys the slot's objects.
+    ///
+    /// # Safety
+    /// The device is idle; `pipes` is the set the slot's descriptor set came from.
+    pub(super) unsafe fn destroy(self, gpu: &Gpu, pipes: &Pipelines) {
+        let d = &gpu.device;
+        // SAFETY: as the caller promises; every handle belongs to this slot.
+        unsafe {
+            for img in [self.depth, self.facing, self.dist] {
+                d.destroy_image_view(img.view, None);
+                d.destroy_image(img.image, None);
+                d.free_memory(img.mem, None);
+            }
+            for r in [self.read_dist, self.read_depth, self.read_facing] {
+                d.unmap_memory(r.mem);
+                d.destroy_buffer(r.buf, None);
+                d.free_memory(r.mem, None);
+            }
+            d.free_command_buffers(gpu.pool, &[self.cb]);
+            d.destroy_fence(self.fence, None);
+            let _ = d.free_descriptor_sets(pipes.desc_pool, &[self.set]);
+        }
+    }
+}
+
+pub(super) fn image(
+    gpu: &Gpu,
+    w: u32,
+    h: u32,
+    format: vk::Format,
+    usage: vk::ImageUsageFlags,
+    aspect: vk::ImageAspectFlags,
+) -> Result<Img, GpuError> {
+    let d = &gpu.device;
+    let info = vk::ImageCreateInfo::default()
+        .image_type(vk::ImageType::TYPE_2D)
+        .format(format)
+        .extent(vk::Extent3D {
+            width: w,
+            height: h,
+            depth: 1,
+        })
+        .mip_levels(1)
+        .array_layers(1)
+        .samples(vk::SampleCountFlags::TYPE_1)
+        .tiling(vk::ImageTiling::OPTIMAL)
+        .usage(usage)
+        .initial_layout(vk::ImageLayout::UNDEFINED);
+    // SAFETY: valid device and create infos; the caller destroys the result.
+    unsafe {
+        let image = d
+            .create_image(&info, None)
+            .map_err(vk_err("vkCreateImage"))?;
+        let req = d.get_image_memory_requirements(image);
+        let ty = gpu
+            .memory_type(req.memory_type_bits, vk::MemoryPropertyFlags::DEVICE_LOCAL)
+            .or_else(|| gpu.memory_type(req.memory_type_bits, vk::MemoryPropertyFlags::empty()))
+            .ok_or(GpuError::Missing {
+                device: gpu.name().to_string(),
+                what: "memory for an image",
+            })?;
+        let mem = d
+            .allocate_memory(
+                &vk::MemoryAllocateInfo::default()
+                    .allocation_size(req.size)
+                    .memory_type_index(ty),
+                None,
+            )
+            .map_err(vk_err("vkAllocateMemory"))?;
+        d.bind_image_memory(image, mem, 0)
+            .map_err(vk_err("vkBindImageMemory"))?;
+        let view = d
+            .create_image_view(
+                &vk::ImageViewCreateInfo::default()
+                    .image(image)
+                    .view_type(vk::ImageViewType::TYPE_2D)
+                    .format(format)
+                    .subresource_range(
+                        vk::ImageSubresourceRange::default()
+                            .aspect_mask(aspect)
+                            .level_count(1)
+                            .layer_count(1),
+                    ),
+                None,
+            )
+            .map_err(vk_err("vkCreateImageView"))?;
+        Ok(Img { image, mem, view })
+    }
+}
+
+pub(super) fn readback(gpu: &Gpu, bytes: u64) -> Result<Readback, GpuError> {
+    use vk::MemoryPropertyFlags as M;
+    let (buf, mem, flags) = gpu.buffer(
+        bytes,
+        vk::BufferUsageFlags::TRANSFER_DST,
+        &[
+            M::HOST_VISIBLE | M::HOST_COHERENT | M::HOST_CACHED,
+            M::HOST_VISIBLE | M::HOST_CACHED,
+            M::HOST_VISIBLE | M::HOST_COHERENT,
+        ],
+    )?;
+    // SAFETY: host-visible memory, mapped for the buffer's life.
+    let ptr = unsafe {
+        gpu.device
+            .map_memory(mem, 0, vk::WHOLE_SIZE, vk::MemoryMapFlags::empty())
+            .map_err(vk_err("vkMapMemory"))?
+    };
+    Ok(Readback {
+        buf,
+        mem,
+        ptr: ptr.cast::<u8>(),
+        coherent: flags.contains(M::HOST_COHERENT),
+        bytes,
+    })
+}

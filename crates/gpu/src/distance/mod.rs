@@ -1,0 +1,424 @@
+//! The two-pass distance buffer (paper section 6.3): pass 1 rasterizes a bounding mesh, depth
+//! only (reverse-Z, float32 depth, infinite far plane by default; depth clamping instead of
+//! near-plane clipping) plus a facing flag; pass 2, a full-screen triangle, turns depth into
+//! the distance along each pixel's ray less the margin, into an R32F image, which is copied
+//! into a host-visible buffer and read back. Two sets of per-frame resources alternate.
+//!
+//! By responsibility: `margin.rs` derives the safety margin, `pipelines.rs` builds the
+//! pipelines once, `frames.rs` holds the per-frame resources, `record.rs` records a frame;
+//! this file keeps the meshes and the submit/collect protocol.
+
+mod frames;
+mod margin;
+mod pipelines;
+mod record;
+
+use ash::vk;
+use glam::DVec3;
+use hc_cast::{BoundLevel, Camera, DistanceBuffer, INSIDE};
+use hc_field::MaxPyramid;
+
+use crate::device::{Gpu, GpuError, vk_err};
+use crate::mesh::BoundMesh;
+use crate::twin::{DepthMode, DistancePush, clip_from_mesh};
+use frames::{Pending, Slot};
+pub use margin::Margin;
+use pipelines::Pipelines;
+use record::{FrameDraw, record_frame};
+
+/// A mesh resident on the device.
+struct MeshGpu {
+    vertices: (vk::Buffer, vk::DeviceMemory),
+    indices: (vk::Buffer, vk::DeviceMemory),
+    count: u32,
+    origin: DVec3,
+    radius: f64,
+    triangles: usize,
+    bytes: usize,
+}
+
+/// What one frame of the module did, for benchmarks.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FrameTiming {
+    /// Triangles drawn.
+    pub triangles: usize,
+    /// From the start of recording to the fence (recording, submission, the device's work,
+    /// and whatever the thread did between `submit` and `collect`), milliseconds.
+    pub gpu_ms: f64,
+    /// Copying the mapped readback buffer into the distance buffer, milliseconds.
+    pub readback_ms: f64,
+}
+
+/// The GPU module as a distance source: bounding meshes resident by level, the two passes,
+/// the readback.
+pub struct VulkanDistance<'a> {
+    meshes: Vec<Option<MeshGpu>>,
+    pyramid: &'a MaxPyramid,
+    /// The levels as the `cpu` source sees them: the eye-inside test.
+    bounds: Vec<Option<BoundLevel<'a>>>,
+    cell: f64,
+    h_min: f32,
+    mode: DepthMode,
+    margin_scale: f64,
+    pipes: Pipelines,
+    variant: Variant,
+    slots: Vec<Slot>,
+    size: (u32, u32),
+    frame: u64,
+    /// Also read back depth and facing (for the CPU twins' tests).
+    capture: bool,
+    /// The last frame's depth and surface (facing, dz/dx, dz/dy, 0) images, when capturing.
+    pub captured: (Vec<f32>, Vec<[f32; 4]>),
+    /// The last frame's push constants of pass 2.
+    pub last_push: DistancePush,
+    /// The last frame's `clip_from_mesh` (pass 1's push constant) and mesh origin.
+    pub last_clip: (glam::Mat4, DVec3),
+    /// The last frame's cost.
+    pub last: FrameTiming,
+    /// A submitted frame not yet collected.
+    pending: Option<Pending>,
+    gpu: std::sync::Arc<Gpu>,
+}
+
+/// How the distance buffer is made.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Variant {
+    /// Depth (and facing, gradient) in pass 1, distance from a 3x3 neighbourhood in pass 2:
+    /// the default, conservative at silhouettes.
+    TwoPass,
+    /// Paper section 6.3.3: the mesh's fragment shader writes the distance; one pass, no
+    /// neighbourhood (no silhouette guard), for comparison.
+    SinglePass,
+}
+
+impl<'a> VulkanDistance<'a> {
+    /// The module on `gpu` (shared: several modules may use one device) for a field with cell
+    /// `cell` and lowest height `h_min`, with the levels of `pyramid` (meshes are built and
+    /// uploaded on first use, then stay resident).
+    pub fn new(
+        gpu: std::sync::Arc<Gpu>,
+        pyramid: &'a MaxPyramid,
+        cell: f64,
+        h_min: f32,
+        mode: DepthMode,
+        margin_scale: f64,
+    ) -> Result<Self, GpuError> {
+        let pipes = Pipelines::new(&gpu.device)?;
+        Ok(VulkanDistance {
+            meshes: (0..=pyramid.len()).map(|_| None).collect(),
+            pyramid,
+            bounds: (0..=pyramid.len()).map(|_| None).collect(),
+            cell,
+            h_min,
+            mode,
+            margin_scale,
+            pipes,
+            variant: Variant::TwoPass,
+            slots: Vec::new(),
+            size: (0, 0),
+            frame: 0,
+            capture: false,
+            captured: (Vec::new(), Vec::new()),
+            last_push: DistancePush::default(),
+            last_clip: (glam::Mat4::IDENTITY, DVec3::ZERO),
+            last: FrameTiming::default(),
+            pending: None,
+            gpu,
+        })
+    }
+
+    /// The device.
+    pub fn gpu(&self) -> &Gpu {
+        &self.gpu
+    }
+
+    /// Also read back each frame's depth and facing images (`captured`).
+    pub fn set_capture(&mut self, on: bool) {
+        self.capture = on;
+    }
+
+    /// Switches between the two-pass default and the single-pass variant.
+    pub fn set_variant(&mut self, variant: Variant) {
+        self.variant = variant;
+    }
+
+    /// Switches the depth mode (reverse-Z or Eq. 1).
+    pub fn set_mode(&mut self, mode: DepthMode) {
+        self.mode = mode;
+    }
+
+    /// Sets the multiplier (at least 1) of the derived margin from the next frame on.
+    pub fn set_margin_scale(&mut self, scale: f64) {
+        self.margin_scale = scale.max(1.0);
+    }
+
+    /// Triangles and bytes of level `level`'s mesh, uploading it if needed.
+    pub fn mesh_size(&mut self, level: usize) -> Result<(usize, usize), GpuError> {
+        let m = self.mesh(level)?;
+        Ok((m.triangles, m.bytes))
+    }
+
+    /// Whether the eye is inside level `level`'s bounding volume (by the `cpu` source's test;
+    /// `false` for a level the pyramid lacks, which `mesh` then reports).
+    fn eye_inside(&mut self, cam: &Camera, level: usize) -> bool {
+        let (pyramid, cell, h_min) = (self.pyramid, self.cell as f32, self.h_min);
+        let Some(slot) = self.bounds.get_mut(level).filter(|_| level >= 1) else {
+            return false;
+        };
+        if slot.is_none() {
+            *slot = BoundLevel::new(pyramid, level, cell, h_min);
+        }
+        // Straight down: the entry is at 0 exactly when the eye is inside.
+        slot.as_ref()
+            .and_then(|b| b.entry(cam.eye.as_vec3(), glam::Vec3::NEG_Y))
+            .is_some_and(|t| t <= 0.0)
+    }
+
+    /// Level `level`'s mesh, built and uploaded on first use.
+    fn mesh(&mut self, level: usize) -> Result<&MeshGpu, GpuError> {
+        let grid = level
+            .checked_sub(1)
+            .and_then(|k| self.pyramid.levels().get(k))
+            .ok_or(GpuError::Missing {
+                device: self.gpu.name().to_string(),
+                what: "the requested pyramid level (the pack has fewer)",
+            })?;
+        if self.meshes[level].is_none() {
+            let mesh = BoundMesh::from_level(grid, level, self.cell, self.h_min);
+            let vbytes: Vec<u8> = mesh
+                .vertices
+                .iter()
+                .flat_map(|v| v.iter().flat_map(|c| c.to_le_bytes()))
+                .collect();
+            let ibytes: Vec<u8> = mesh.indices.iter().flat_map(|i| i.to_le_bytes()).collect();
+            let vertices = self
+                .gpu
+                .upload(&vbytes, vk::BufferUsageFlags::VERTEX_BUFFER)?;
+            let indices = match self.gpu.upload(&ibytes, vk::BufferUsageFlags::INDEX_BUFFER) {
+                Ok(i) => i,
+                Err(e) => {
+                    // SAFETY: unused yet.
+                    unsafe {
+                        self.gpu.device.destroy_buffer(vertices.0, None);
+                        self.gpu.device.free_memory(vertices.1, None);
+                    }
+                    return Err(e);
+                }
+            };
+            let radius = mesh
+                .vertices
+                .iter()
+                .map(|v| v.iter().fold(0.0f32, |a, c| a.max(c.abs())))
+                .fold(0.0f32, f32::max);
+            self.meshes[level] = Some(MeshGpu {
+                vertices,
+                indices,
+                count: mesh.indices.len() as u32,
+                origin: mesh.origin,
+                radius: f64::from(radius),
+                triangles: mesh.triangles(),
+                bytes: mesh.bytes(),
+            });
+        }
+        self.meshes[level].as_ref().ok_or(GpuError::NoDevice)
+    }
+
+    /// Makes the two slots fit a `w x h` viewport.
+    fn ensure_size(&mut self, w: u32, h: u32) -> Result<(), GpuError> {
+        if self.size == (w, h) && self.slots.len() == 2 {
+            return Ok(());
+        }
+        self.destroy_slots();
+        for _ in 0..2 {
+            let slot = Slot::new(&self.gpu, &self.pipes, w, h)?;
+            self.slots.push(slot);
+        }
+        self.size = (w, h);
+        Ok(())
+    }
+
+    fn destroy_slots(&mut self) {
+        // SAFETY: waited idle; the slots' descriptor sets came from `self.pipes`.
+        unsafe {
+            let _ = self.gpu.device.device_wait_idle();
+            for s in self.slots.drain(..) {
+                s.destroy(&self.gpu, &self.pipes);
+            }
+        }
+        self.size = (0, 0);
+    }
+
+    /// Fills `out` (sized to `cam`'s viewport) from level `level`'s bounding mesh: [`submit`]
+    /// then [`collect`].
+    ///
+    /// [`submit`]: VulkanDistance::submit
+    /// [`collect`]: VulkanDistance::collect
+    pub fn fill(
+        &mut self,
+        cam: &Camera,
+        level: usize,
+        out: &mut DistanceBuffer,
+    ) -> Result<(), GpuError> {
+        self.submit(cam, level)?;
+        self.collect(out)
+    }
+
+    /// Records and submits the frame for `cam` from level `level`'s mesh, and returns without
+    /// waiting: the device works while the calling thread does something else (the display
+    /// stage, in the pipeline) until [`VulkanDistance::collect`]. The two slot sets alternate,
+    /// so a submission never waits for the previous frame's buffers to be read.
+    pub fn submit(&mut self, cam: &Camera, level: usize) -> Result<(), GpuError> {
+        let (w, h) = (cam.width, cam.height);
+        // An eye inside the closed volume starts every ray inside it. Known exactly on the CPU
+        // (one cell's triangles under the eye), so the device is not asked: the triangles all
+        // around the eye are the ones a rasterizer clips, where cracks could open.
+        if self.eye_inside(cam, level) {
+            self.pending = Some(Pending::Inside);
+            return Ok(());
+        }
+        self.ensure_size(w, h)?;
+        let (origin, radius, count, vbuf, ibuf, triangles) = {
+            let m = self.mesh(level)?;
+            (
+                m.origin,
+                m.radius,
+                m.count,
+                m.vertices.0,
+                m.indices.0,
+                m.triangles,
+            )
+        };
+        let mode = self.mode;
+        let margin = Margin::derive(
+            self.cell,
+            radius,
+            (cam.eye - origin).length(),
+            mode,
+            self.margin_scale,
+        );
+        let clip = clip_from_mesh(cam, origin, mode);
+        let mut push =
+            DistancePush::new(cam, mode, margin.rel, margin.abs, self.gpu.subpixel_bits());
+        push.margin[3] = margin.quad;
+        self.last_push = push;
+        self.last_clip = (clip, origin);
+        let single = self.variant == Variant::SinglePass;
+        let k = usize::from(matches!(mode, DepthMode::Eq1 { .. }));
+        let clear = if k == 0 { 0.0 } else { 1.0 };
+        let pipe = if single {
+            self.pipes.single_pipes[k]
+        } else {
+            self.pipes.depth_pipes[k]
+        };
+        let slot_index = (self.frame % 2) as usize;
+        let slot = &self.slots[slot_index];
+        self.frame += 1;
+        let mut push1 = [0u8; 128];
+        for (k, v) in clip.to_cols_array().iter().enumerate() {
+            push1[4 * k..4 * k + 4].copy_from_slice(&v.to_le_bytes());
+        }
+        push1[64..].copy_from_slice(&push.bytes());
+        let draw = FrameDraw {
+            pipe,
+            clear_depth: clear,
+            single,
+            capture: self.capture,
+            push1,
+            push2: push.bytes(),
+            mesh: (vbuf, ibuf, count),
+            size: (w, h),
+        };
+        let d = &self.gpu.device;
+        let t0 = std::time::Instant::now();
+        // SAFETY: all handles are this module's; the fence orders reuse of the slot (waited
+        // for before its command buffer is recorded again).
+        unsafe {
+            d.wait_for_fences(&[slot.fence], true, u64::MAX)
+                .map_err(vk_err("vkWaitForFences"))?;
+            d.reset_fences(&[slot.fence])
+                .map_err(vk_err("vkResetFences"))?;
+            record_frame(d, slot, &self.pipes, &draw)?;
+            let cbs = [slot.cb];
+            let submit = vk::SubmitInfo::default().command_buffers(&cbs);
+            d.queue_submit(self.gpu.queue, &[submit], slot.fence)
+                .map_err(vk_err("vkQueueSubmit"))?;
+        }
+        self.pending = Some(Pending::Device {
+            slot: slot_index,
+            n: w as usize * h as usize,
+            triangles,
+            single,
+            t0,
+        });
+        Ok(())
+    }
+
+    /// Waits for the submitted frame and reads its distance buffer into `out` (sized to the
+    /// camera's viewport); an error if nothing was submitted.
+    pub fn collect(&mut self, out: &mut DistanceBuffer) -> Result<(), GpuError> {
+        let (slot_index, n, triangles, single, t0) = match self.pending.take() {
+            None => {
+                return Err(GpuError::Vk {
+                    what: "collect without submit",
+                    code: vk::Result::ERROR_UNKNOWN,
+                });
+            }
+            Some(Pending::Inside) => {
+                out.t.fill(INSIDE);
+                self.last = FrameTiming::default();
+                return Ok(());
+            }
+            Some(Pending::Device {
+                slot,
+                n,
+                triangles,
+                single,
+                t0,
+            }) => (slot, n, triangles, single, t0),
+        };
+        let slot = &self.slots[slot_index];
+        let d = &self.gpu.device;
+        // SAFETY: the fence belongs to this slot and was submitted with its work.
+        unsafe {
+            d.wait_for_fences(&[slot.fence], true, u64::MAX)
+                .map_err(vk_err("vkWaitForFences"))?;
+        }
+        let t1 = std::time::Instant::now();
+        debug_assert_eq!(out.t.len(), n);
+        slot.read_dist.read_into(d, &mut out.t)?;
+        if self.capture && !single {
+            let (mut dep, mut fac) = (vec![0f32; n], vec![0f32; 4 * n]);
+            slot.read_depth.read_into(d, &mut dep)?;
+            slot.read_facing.read_into(d, &mut fac)?;
+            self.captured = (
+                dep,
+                fac.chunks_exact(4)
+                    .map(|c| [c[0], c[1], c[2], c[3]])
+                    .collect(),
+            );
+        }
+        self.last = FrameTiming {
+            triangles,
+            gpu_ms: (t1 - t0).as_secs_f64() * 1e3,
+            readback_ms: t1.elapsed().as_secs_f64() * 1e3,
+        };
+        Ok(())
+    }
+}
+
+impl Drop for VulkanDistance<'_> {
+    fn drop(&mut self) {
+        self.destroy_slots();
+        let d = &self.gpu.device;
+        // SAFETY: idle (destroy_slots waited); these handles are this module's.
+        unsafe {
+            for m in self.meshes.iter_mut().filter_map(Option::take) {
+                for (b, mem) in [m.vertices, m.indices] {
+                    d.destroy_buffer(b, None);
+                    d.free_memory(mem, None);
+                }
+            }
+            self.pipes.destroy(d);
+        }
+    }
+}
