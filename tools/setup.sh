@@ -15,15 +15,15 @@ hc_need_cargo() {
     export PATH="$HOME/.cargo/bin:$PATH"
   fi
   if ! command -v cargo >/dev/null 2>&1; then
-    echo "setup: cargo not found. Install Rust 1.85 or newer (https://rustup.rs), then run this again." >&2
+    echo "setup: cargo not found. Install Rust 1.95 or newer (https://rustup.rs), then run this again." >&2
     exit 1
   fi
   local v
   v=$(rustc --version | awk '{print $2}')
   local major minor
   major=${v%%.*}; minor=${v#*.}; minor=${minor%%.*}
-  if [ "$major" -lt 1 ] || { [ "$major" -eq 1 ] && [ "$minor" -lt 85 ]; }; then
-    echo "setup: rustc $v is too old (edition 2024 needs 1.85 or newer)." >&2
+  if [ "$major" -lt 1 ] || { [ "$major" -eq 1 ] && [ "$minor" -lt 95 ]; }; then
+    echo "setup: rustc $v is too old (the workspace needs 1.95 or newer: rust-version in Cargo.toml)." >&2
     exit 1
   fi
   echo "setup: using $(cargo --version)"

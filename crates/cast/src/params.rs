@@ -81,27 +81,21 @@ impl RenderParams {
         Self::presets().into_iter().find(|p| p.name == name)
     }
     /// Checks values a file may get wrong.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ParamsError> {
         if self.plane_beyond_px.is_nan() || self.plane_beyond_px <= 0.0 {
-            return Err(format!(
-                "plane_beyond_px must be positive (or inf), got {}",
-                self.plane_beyond_px
-            ));
+            return Err(ParamsError::PlaneBeyond(self.plane_beyond_px));
         }
         if !(self.margin_scale >= 1.0 && self.margin_scale.is_finite()) {
-            return Err(format!(
-                "margin_scale must be at least 1 (a smaller margin could lose pixels), got {}",
-                self.margin_scale
-            ));
+            return Err(ParamsError::MarginScale(self.margin_scale));
         }
         if !self.mip_bias.is_finite() {
-            return Err(format!("mip_bias must be finite, got {}", self.mip_bias));
+            return Err(ParamsError::MipBias(self.mip_bias));
         }
         if self.threads > 256 {
-            return Err(format!("threads must be 0..256, got {}", self.threads));
+            return Err(ParamsError::Threads(self.threads));
         }
         if self.tile == 0 || self.tile > 1024 {
-            return Err(format!("tile must be 1..1024, got {}", self.tile));
+            return Err(ParamsError::Tile(self.tile));
         }
         Ok(())
     }
@@ -124,6 +118,26 @@ impl RenderParams {
             plane_beyond: (f64::from(self.plane_beyond_px) * one_px) as f32,
         }
     }
+}
+
+/// A render profile value out of its range.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ParamsError {
+    /// `plane_beyond_px` not positive.
+    #[error("plane_beyond_px must be positive (or inf), got {0}")]
+    PlaneBeyond(f32),
+    /// `margin_scale` below 1 or not finite.
+    #[error("margin_scale must be at least 1 (a smaller margin could lose pixels), got {0}")]
+    MarginScale(f32),
+    /// `mip_bias` not finite.
+    #[error("mip_bias must be finite, got {0}")]
+    MipBias(f32),
+    /// `threads` over 256.
+    #[error("threads must be 0..256, got {0}")]
+    Threads(usize),
+    /// `tile` outside 1..1024.
+    #[error("tile must be 1..1024, got {0}")]
+    Tile(u32),
 }
 
 /// How cells are intersected along a ray: the surface, and the distance beyond which the

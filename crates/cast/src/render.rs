@@ -42,6 +42,16 @@ impl Method {
         Method::Oracle,
         Method::Reference,
     ];
+    /// Every method's name, in [`Method::ALL`] order.
+    pub const NAMES: [&'static str; 7] = [
+        "naive",
+        "coherence",
+        "quadtree",
+        "raster",
+        "hybrid",
+        "oracle",
+        "reference",
+    ];
     /// Parses a method name.
     pub fn from_name(s: &str) -> Option<Method> {
         Self::ALL.into_iter().find(|m| m.name() == s)
@@ -63,6 +73,24 @@ impl Method {
         matches!(self, Method::Raster | Method::Hybrid | Method::Oracle)
     }
 }
+
+impl std::str::FromStr for Method {
+    type Err = UnknownMethod;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Method::from_name(s).ok_or_else(|| UnknownMethod(s.to_string()))
+    }
+}
+
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A name that is no traversal method.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("unknown method '{0}' (naive, coherence, quadtree, raster, hybrid, oracle, reference)")]
+pub struct UnknownMethod(pub String);
 
 /// A rectangle of pixels.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]

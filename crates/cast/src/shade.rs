@@ -135,45 +135,173 @@ impl Effects {
         sky: true,
     };
 
+    /// No effect at all (flat albedo, black sky).
+    pub const NONE: Effects = Effects {
+        normals: false,
+        texture: false,
+        mip: false,
+        traced_shadows: false,
+        baked_shadows: false,
+        fog: None,
+        sky: false,
+    };
+
     /// Effects from a scene's list of names (`normals`, `texture`, `mip`, `traced-shadows`,
-    /// `fog`, `sky`); `fog_distance` is used when `fog` is listed.
+    /// `baked-shadows`, `fog`, `sky`); `fog_distance` is used when `fog` is listed.
     pub fn from_names<'a>(
         names: impl IntoIterator<Item = &'a str>,
         fog_distance: f32,
-    ) -> Result<Effects, String> {
-        let mut e = Effects {
-            normals: false,
-            texture: false,
-            mip: false,
-            traced_shadows: false,
-            baked_shadows: false,
-            fog: None,
-            sky: false,
-        };
-        for n in names {
-            match n {
-                "normals" => e.normals = true,
-                "texture" => e.texture = true,
-                "mip" => e.mip = true,
-                "traced-shadows" => e.traced_shadows = true,
-                "baked-shadows" => e.baked_shadows = true,
-                "fog" => e.fog = Some(fog_distance),
-                "sky" => e.sky = true,
-                other => {
-                    return Err(format!(
-                        "unknown effect '{other}' (normals, texture, mip, traced-shadows, baked-shadows, fog, sky)"
-                    ));
-                }
-            }
+    ) -> Result<Effects, EffectsError> {
+        let list = names
+            .into_iter()
+            .map(str::parse)
+            .collect::<Result<Vec<Effect>, _>>()?;
+        Self::from_list(&list, fog_distance)
+    }
+
+    /// Effects from a list; `fog_distance` is used when [`Effect::Fog`] is listed.
+    pub fn from_list(list: &[Effect], fog_distance: f32) -> Result<Effects, EffectsError> {
+        let mut e = Effects::NONE;
+        for &x in list {
+            e.set(x, true, fog_distance);
         }
-        if e.mip && !e.texture {
-            return Err("effect 'mip' needs 'texture'".into());
-        }
-        if (e.traced_shadows || e.baked_shadows) && !e.normals {
-            return Err("shadow effects need 'normals'".into());
-        }
+        e.check()?;
         Ok(e)
     }
+
+    /// Turns one effect on or off (`fog_distance` when fog is turned on), unchecked.
+    pub fn set(&mut self, effect: Effect, on: bool, fog_distance: f32) {
+        match effect {
+            Effect::Normals => self.normals = on,
+            Effect::Texture => self.texture = on,
+            Effect::Mip => self.mip = on,
+            Effect::TracedShadows => self.traced_shadows = on,
+            Effect::BakedShadows => self.baked_shadows = on,
+            Effect::Fog => self.fog = on.then_some(fog_distance),
+            Effect::Sky => self.sky = on,
+        }
+    }
+
+    /// Whether `effect` is on.
+    pub fn has(&self, effect: Effect) -> bool {
+        match effect {
+            Effect::Normals => self.normals,
+            Effect::Texture => self.texture,
+            Effect::Mip => self.mip,
+            Effect::TracedShadows => self.traced_shadows,
+            Effect::BakedShadows => self.baked_shadows,
+            Effect::Fog => self.fog.is_some(),
+            Effect::Sky => self.sky,
+        }
+    }
+
+    /// The effects that are on, in [`Effect::ALL`] order.
+    pub fn list(&self) -> impl Iterator<Item = Effect> + '_ {
+        Effect::ALL.into_iter().filter(|&x| self.has(x))
+    }
+
+    /// Checks that effects which build on others have them.
+    pub fn check(&self) -> Result<(), EffectsError> {
+        if self.mip && !self.texture {
+            return Err(EffectsError::MipNeedsTexture);
+        }
+        if (self.traced_shadows || self.baked_shadows) && !self.normals {
+            return Err(EffectsError::ShadowsNeedNormals);
+        }
+        Ok(())
+    }
+}
+
+/// One effect a scene can list.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Effect {
+    /// Sun shading from smooth surface normals.
+    Normals,
+    /// Colour from the pack's texture.
+    Texture,
+    /// Texture mip level from the pixel footprint.
+    Mip,
+    /// A secondary ray to the sun from every lit hit.
+    TracedShadows,
+    /// The pack's baked shadow mask.
+    BakedShadows,
+    /// Exponential fog.
+    Fog,
+    /// Sky gradient behind the terrain.
+    Sky,
+}
+
+impl Effect {
+    /// Every effect, in the order scenes and help texts list them.
+    pub const ALL: [Effect; 7] = [
+        Effect::Normals,
+        Effect::Texture,
+        Effect::Mip,
+        Effect::TracedShadows,
+        Effect::BakedShadows,
+        Effect::Fog,
+        Effect::Sky,
+    ];
+    /// Every effect's name, in [`Effect::ALL`] order.
+    pub const NAMES: [&'static str; 7] = [
+        "normals",
+        "texture",
+        "mip",
+        "traced-shadows",
+        "baked-shadows",
+        "fog",
+        "sky",
+    ];
+
+    /// The effect's name in scene files and on the command line.
+    pub fn name(self) -> &'static str {
+        Self::NAMES[self as usize]
+    }
+}
+
+impl std::str::FromStr for Effect {
+    type Err = EffectsError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Effect::ALL
+            .into_iter()
+            .find(|e| e.name() == s)
+            .ok_or_else(|| EffectsError::Unknown(s.to_string()))
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for Effect {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let name = <std::borrow::Cow<'de, str>>::deserialize(d)?;
+        name.parse().map_err(serde::de::Error::custom)
+    }
+}
+
+impl serde::Serialize for Effect {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+impl std::fmt::Display for Effect {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A list of effects that cannot be used.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum EffectsError {
+    /// A name that is no effect.
+    #[error(
+        "unknown effect '{0}' (normals, texture, mip, traced-shadows, baked-shadows, fog, sky)"
+    )]
+    Unknown(String),
+    /// `mip` without `texture`.
+    #[error("effect 'mip' needs 'texture'")]
+    MipNeedsTexture,
+    /// A shadow effect without `normals`.
+    #[error("shadow effects need 'normals'")]
+    ShadowsNeedNormals,
 }
 
 /// Counts of the work effects did in a tile.

@@ -41,6 +41,12 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    // Output into a closed pipe (`heightcast info PACK | head`) ends the program quietly, as
+    // Unix tools do, instead of a panic in `println!`: Rust ignores SIGPIPE by default.
+    // SAFETY: restoring a signal's default disposition before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Prep(a) => prep::run(&a),

@@ -628,3 +628,42 @@ fn render_along_a_path_writes_a_sequence_and_a_stats_stream() {
     // No partial statistics file is left behind.
     assert!(!c.path("s.jsonl.partial").exists());
 }
+
+#[test]
+fn output_into_a_closed_pipe_ends_quietly() {
+    // `heightcast info PACK | head -1`: the reader goes away after one line.
+    let c = Case::new();
+    let pack = good_pack(&c);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_heightcast"))
+        .args(["info", pack.to_str().unwrap(), "--verify"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(stderr.trim().is_empty(), "said something: {stderr}");
+}
+
+#[test]
+fn coordinates_west_of_the_field_are_numbers_not_flags() {
+    let c = Case::new();
+    let pack = good_pack(&c);
+    c.ok(&[
+        "render",
+        pack.to_str().unwrap(),
+        "--eye",
+        "-76.8,362.8,192",
+        "--target",
+        "30,0,30",
+        "--size",
+        "32x24",
+        "--distance",
+        "cpu",
+        "-o",
+        "west.png",
+    ]);
+    assert!(c.path("west.png").is_file());
+}

@@ -48,6 +48,16 @@ struct Band {
 /// worth a job.
 const BAND_ROWS: u32 = 8;
 
+/// A view asks for a bounding level the pyramid lacks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("no pyramid level {level} (levels 1..={levels} exist)")]
+pub struct NoLevel {
+    /// The level asked for.
+    pub level: usize,
+    /// The pyramid's levels.
+    pub levels: usize,
+}
+
 impl<'a> CpuDistanceStage<'a> {
     /// The source for a field with cell size `cell` and lowest height `h_min`, with the
     /// derived margin multiplied by `margin_scale` (at least 1).
@@ -88,17 +98,20 @@ impl<'a> CpuDistanceStage<'a> {
             .levels
             .get_mut(level)
             .filter(|_| level >= 1)
-            .ok_or_else(|| {
-                format!(
-                    "no pyramid level {level} (levels 1..={} exist)",
-                    self.pyramid.len()
-                )
+            .ok_or(NoLevel {
+                level,
+                levels: self.pyramid.len(),
             })?;
         if slot.is_none() {
             *slot = BoundLevel::new(self.pyramid, level, self.cell, self.h_min);
         }
-        slot.as_ref()
-            .ok_or_else(|| format!("no pyramid level {level}").into())
+        slot.as_ref().ok_or_else(|| {
+            NoLevel {
+                level,
+                levels: self.pyramid.len(),
+            }
+            .into()
+        })
     }
 }
 
@@ -111,7 +124,11 @@ impl DistanceStage for CpuDistanceStage<'_> {
         self.bound(view.level)?;
         let (levels, pool) = (&self.levels, &mut self.pool);
         let Some(bound) = levels.get(view.level).and_then(Option::as_ref) else {
-            return Err(format!("no pyramid level {}", view.level).into());
+            return Err(NoLevel {
+                level: view.level,
+                levels: self.pyramid.len(),
+            }
+            .into());
         };
         let cam = &view.camera;
         let Some(pool) = pool else {

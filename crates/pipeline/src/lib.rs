@@ -38,6 +38,7 @@
 mod cast_stage;
 mod distance_stage;
 mod mailbox;
+mod observers;
 mod path;
 mod run;
 mod sinks;
@@ -47,11 +48,12 @@ mod view;
 mod workspace;
 
 pub use cast_stage::TileCaster;
-pub use distance_stage::{CpuDistanceStage, ExactDistance, VulkanStage};
-pub use path::{CameraPath, Extent, FixedSource, Key, PathSource, Units};
+pub use distance_stage::{CpuDistanceStage, ExactDistance, NoLevel, VulkanStage};
+pub use observers::{ChannelObserver, JsonLines};
+pub use path::{CameraPath, Extent, FixedSource, Key, PathError, PathSource, Units};
 pub use run::{PipelineConfig, PipelineError, RunSummary, Stages, run_pipelined, run_sequential};
-pub use sinks::{Capture, NullSink, PngSequence, downsample_into, write_png};
+pub use sinks::{Capture, NullSink, PngSequence, SinkError, downsample_into, write_png};
 pub use stages::{CastStage, DistanceStage, FrameSource, Observer, Sink, StageError};
-pub use stats::{ChannelObserver, FrameReport, FrameStats, JsonLines, Stage};
+pub use stats::{FrameReport, FrameStats, Stage, Summary, median};
 pub use view::{Changes, View};
 pub use workspace::{Span, StageTimings, TileBuf, TiledImage, Workspace};

@@ -27,10 +27,10 @@
 //! to uneven key spacing), the field of view is interpolated linearly, and `level` and
 //! `effects` change in steps at their key.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use glam::DVec3;
-use hc_cast::{Camera, Effects};
+use hc_cast::{Camera, Effect, Effects, EffectsError};
 use serde::Deserialize;
 
 use crate::stages::{FrameSource, StageError};
@@ -61,7 +61,7 @@ pub struct Key {
     /// Bounding level from this key on.
     pub level: Option<usize>,
     /// Effects from this key on.
-    pub effects: Option<Vec<String>>,
+    pub effects: Option<Vec<Effect>>,
 }
 
 fn default_frames() -> u32 {
@@ -118,46 +118,112 @@ impl Extent {
     }
 }
 
+/// A camera path that cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum PathError {
+    /// The file cannot be read.
+    #[error("{}: cannot read: {cause}", path.display())]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        cause: std::io::Error,
+    },
+    /// A problem inside a named file.
+    #[error("{}: bad camera path: {cause}", path.display())]
+    InFile {
+        /// The file.
+        path: PathBuf,
+        /// The problem.
+        cause: Box<PathError>,
+    },
+    /// Not TOML of the path schema.
+    #[error("{0}")]
+    Syntax(String),
+    /// No `[[key]]`.
+    #[error("no [[key]]: a path needs at least one key")]
+    NoKeys,
+    /// `frames = 0`.
+    #[error("frames must be at least 1")]
+    NoFrames,
+    /// A NaN or infinite value in key `0`.
+    #[error("key {0}: values must be finite")]
+    NotFinite(usize),
+    /// Eye and target of a key are one point.
+    #[error("key {0}: eye and target are the same point")]
+    EyeIsTarget(usize),
+    /// A field of view outside (0, 180).
+    #[error("key {0}: fov must be between 0 and 180 degrees")]
+    Fov(usize),
+    /// Key times that do not increase.
+    #[error("key {0}: times must increase")]
+    TimeOrder(usize),
+    /// `level = 0`.
+    #[error("key {0}: level must be at least 1")]
+    Level(usize),
+    /// The spline passes eye and target through one point at a frame.
+    #[error("frame {0}: eye and target of the path meet")]
+    Meet(u64),
+    /// A key's effects that do not go together.
+    #[error("key {key}: {cause}")]
+    Effects {
+        /// The key.
+        key: usize,
+        /// The problem.
+        cause: EffectsError,
+    },
+}
+
 impl CameraPath {
     /// Reads and checks a path file; errors name the file.
-    pub fn load(path: &Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-        Self::parse(&text).map_err(|e| format!("{}: bad camera path: {e}", path.display()))
+    pub fn load(path: &Path) -> Result<Self, PathError> {
+        let text = std::fs::read_to_string(path).map_err(|cause| PathError::Read {
+            path: path.to_path_buf(),
+            cause,
+        })?;
+        Self::parse(&text).map_err(|e| PathError::InFile {
+            path: path.to_path_buf(),
+            cause: Box::new(e),
+        })
     }
 
     /// Parses and checks a path.
-    pub fn parse(text: &str) -> Result<Self, String> {
-        let p: CameraPath = toml::from_str(text).map_err(|e| e.message().to_string())?;
+    pub fn parse(text: &str) -> Result<Self, PathError> {
+        let p: CameraPath =
+            toml::from_str(text).map_err(|e| PathError::Syntax(e.message().to_string()))?;
         p.validate()?;
         Ok(p)
     }
 
     /// Checks what a file may get wrong.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), PathError> {
         if self.keys.is_empty() {
-            return Err("no [[key]]: a path needs at least one key".into());
+            return Err(PathError::NoKeys);
         }
         if self.frames == 0 {
-            return Err("frames must be at least 1".into());
+            return Err(PathError::NoFrames);
         }
         for (i, k) in self.keys.iter().enumerate() {
             let finite = k.t.is_finite() && k.eye.iter().chain(&k.target).all(|v| v.is_finite());
             if !finite {
-                return Err(format!("key {i}: values must be finite"));
+                return Err(PathError::NotFinite(i));
             }
             if k.eye == k.target {
-                return Err(format!("key {i}: eye and target are the same point"));
+                return Err(PathError::EyeIsTarget(i));
             }
             let fov = k.fov.unwrap_or(self.fov);
             if !(fov > 0.0 && fov < 180.0) {
-                return Err(format!("key {i}: fov must be between 0 and 180 degrees"));
+                return Err(PathError::Fov(i));
             }
             if i > 0 && k.t <= self.keys[i - 1].t {
-                return Err(format!("key {i}: times must increase"));
+                return Err(PathError::TimeOrder(i));
             }
             if k.level == Some(0) {
-                return Err(format!("key {i}: level must be at least 1"));
+                return Err(PathError::Level(i));
+            }
+            if let Some(list) = &k.effects {
+                Effects::from_list(list, 1.0)
+                    .map_err(|cause| PathError::Effects { key: i, cause })?;
             }
         }
         Ok(())
@@ -254,7 +320,7 @@ impl PathSource {
         base: View,
         extent: Extent,
         fog_distance: f32,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, PathError> {
         path.validate()?;
         let key_effects = path
             .keys
@@ -263,9 +329,9 @@ impl PathSource {
             .map(|(i, k)| {
                 k.effects
                     .as_ref()
-                    .map(|names| {
-                        Effects::from_names(names.iter().map(String::as_str), fog_distance)
-                            .map_err(|e| format!("key {i}: {e}"))
+                    .map(|list| {
+                        Effects::from_list(list, fog_distance)
+                            .map_err(|cause| PathError::Effects { key: i, cause })
                     })
                     .transpose()
             })
@@ -319,7 +385,7 @@ impl FrameSource for PathSource {
         }
         self.view(frame as u32)
             .map(Some)
-            .ok_or_else(|| format!("frame {frame}: eye and target of the path meet").into())
+            .ok_or_else(|| PathError::Meet(frame).into())
     }
 }
 
@@ -410,7 +476,7 @@ mod tests {
                 "roll",
             ),
         ] {
-            let e = CameraPath::parse(text).unwrap_err();
+            let e = CameraPath::parse(text).unwrap_err().to_string();
             assert!(e.contains(why), "{text}: {e}");
         }
     }

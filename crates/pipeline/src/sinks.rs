@@ -43,6 +43,22 @@ impl Sink for Capture {
     }
 }
 
+/// A sink that cannot write.
+#[derive(Debug, thiserror::Error)]
+pub enum SinkError {
+    /// The output folder is missing or not a folder.
+    #[error("{}: not a directory", .0.display())]
+    NotADirectory(PathBuf),
+    /// A frame's file could not be written.
+    #[error("{}: cannot write: {cause}", path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        cause: std::io::Error,
+    },
+}
+
 /// Writes every frame as `DIR/frame_NNNNN.png` (each file written whole, then renamed into
 /// place), box-filtering `supersample x supersample` blocks in linear light first.
 pub struct PngSequence {
@@ -54,9 +70,9 @@ pub struct PngSequence {
 
 impl PngSequence {
     /// A sequence into `dir`, which must exist.
-    pub fn new(dir: &Path, supersample: u32) -> Result<Self, StageError> {
+    pub fn new(dir: &Path, supersample: u32) -> Result<Self, SinkError> {
         if !dir.is_dir() {
-            return Err(format!("{}: not a directory", dir.display()).into());
+            return Err(SinkError::NotADirectory(dir.to_path_buf()));
         }
         Ok(PngSequence {
             dir: dir.to_path_buf(),
@@ -87,7 +103,7 @@ impl Sink for PngSequence {
         };
         let path = self.path_of(ws.frame);
         write_png_with(&path, ow, oh, rgba, png::Compression::Fast)
-            .map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+            .map_err(|cause| SinkError::Write { path, cause })?;
         Ok(())
     }
 }

@@ -379,7 +379,7 @@ fn measure(
             distance_ms: out.distance_ms,
             hit_miss_wrong: wrong,
             far_off: far,
-            median_rel_error: rel.get(rel.len() / 2).copied().unwrap_or(0.0),
+            median_rel_error: hc_pipeline::median(&rel),
             max_rel_error: rel.last().copied().unwrap_or(0.0),
             psnr_db: psnr(&cap.rgba, &refs.ss_rgba),
             pareto: false,

@@ -13,8 +13,9 @@ use hc_field::Pack;
 use serde::Serialize;
 
 use super::prep::PackInfo;
-use super::rig::{Dist, Job, Rig, Views, median};
+use super::rig::{Dist, Job, Rig, Views};
 use super::{Plan, Progress};
+use hc_pipeline::median;
 
 /// Levels whose mesh has at most this many triangles are measured (finer ones would take
 /// lavapipe over a second a frame and most of a GPU's time for nothing new).

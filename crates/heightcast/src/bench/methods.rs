@@ -11,8 +11,9 @@ use hc_field::Pack;
 use serde::Serialize;
 
 use super::prep::PackInfo;
-use super::rig::{Job, Rig, Views, median};
+use super::rig::{Job, Rig, Views};
 use super::{Plan, Progress, Target};
+use hc_pipeline::median;
 
 /// The methods compared, in the order they run within a round.
 pub(crate) const METHODS: [Method; 6] = [

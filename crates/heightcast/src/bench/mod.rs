@@ -35,7 +35,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
 
-use crate::render::DistanceArg;
+use hc_session::DistanceArg;
 
 #[derive(Args)]
 pub(crate) struct BenchArgs {
@@ -44,7 +44,7 @@ pub(crate) struct BenchArgs {
     #[arg(long, value_delimiter = ',')]
     sizes: Option<Vec<u32>>,
     /// Image size WIDTHxHEIGHT (default 800x600; with --quick 320x240).
-    #[arg(long, value_parser = crate::render::parse_size)]
+    #[arg(long, value_parser = hc_session::parse_size)]
     size: Option<(u32, u32)>,
     /// Casting threads (default: one per core).
     #[arg(long, value_parser = clap::value_parser!(u16).range(1..=256))]

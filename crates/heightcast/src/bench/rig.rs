@@ -1,16 +1,15 @@
-//! Running frames for a measurement: one pack, its distance sources (the GPU module when a
-//! device opened, the `cpu` source, the exact source of `oracle`), and the pipeline with a
-//! null or capturing sink and an observer that keeps per-frame stage times.
+//! Running frames for a measurement: one pack's [`Session`] (the GPU module when a device
+//! opened, the `cpu` source, the exact source of `oracle`), run through the pipeline with a
+//! null or capturing sink and the session's recorder.
 
 use std::sync::Arc;
 
 use anyhow::{Context, Result};
 use hc_cast::{Camera, Effects, Method, RenderParams, SurfaceKind};
 use hc_field::Pack;
-use hc_pipeline::{
-    CameraPath, Capture, CpuDistanceStage, DistanceStage, ExactDistance, Extent, FixedSource,
-    FrameSource, FrameStats, NullSink, Observer, PathSource, PipelineConfig, Sink, StageError,
-    Stages, TileCaster, View, VulkanStage, run_pipelined, run_sequential,
+use hc_pipeline::{CameraPath, Capture, FrameSource, NullSink, Sink, View, median};
+use hc_session::{
+    DepthChoice, DistanceChoice, GpuAccess, GpuChoice, Recorder, RenderConfig, RunMode, Session,
 };
 
 /// Where a run's `t_start` comes from.
@@ -103,163 +102,99 @@ pub(crate) struct Outcome {
     pub capture: Option<Capture>,
 }
 
-/// A pack and its distance sources.
+/// A pack's session, reconfigured job by job.
 pub(crate) struct Rig<'a> {
-    pub pack: &'a Pack,
-    vulkan: Option<VulkanStage<'a>>,
-    cpu: CpuDistanceStage<'a>,
-    near: f64,
-    far: f64,
+    session: Session<'a>,
 }
 
 impl<'a> Rig<'a> {
     /// The rig for `pack`, with a GPU module on `gpu` if given.
     pub(crate) fn new(pack: &'a Pack, gpu: Option<&Arc<hc_gpu::Gpu>>) -> Result<Self> {
-        let field = pack.field();
-        let h_min = pack.header().h_min;
-        let near = 1e-3 * field.cell();
-        let (ex, ez) = field.extent_xz();
-        let far = 4.0 * ex.max(ez) + f64::from(pack.header().h_max);
-        let vulkan = gpu
-            .map(|g| {
-                hc_gpu::VulkanDistance::new(
-                    g.clone(),
-                    pack.pyramid(),
-                    field.cell(),
-                    h_min,
-                    hc_gpu::DepthMode::ReverseZ { near },
-                    1.0,
-                )
-                .map(|module| VulkanStage { module })
-            })
-            .transpose()
-            .context("the GPU module")?;
-        Ok(Rig {
-            pack,
-            vulkan,
-            cpu: CpuDistanceStage::new(pack.pyramid(), field.cell() as f32, h_min, 1.0),
-            near,
-            far,
-        })
+        let mut cfg = RenderConfig::new(pack.path());
+        cfg.effects = Some(Effects::BASIC.list().collect());
+        cfg.distance = if gpu.is_some() {
+            DistanceChoice::Vulkan
+        } else {
+            DistanceChoice::Cpu
+        };
+        let session = Session::new(&cfg, pack, GpuAccess::Shared(gpu.cloned()))
+            .context("the benchmark's session")?;
+        Ok(Rig { session })
     }
 
     /// Whether the GPU module runs here.
     pub(crate) fn has_gpu(&self) -> bool {
-        self.vulkan.is_some()
+        self.session.has_gpu()
     }
 
     /// The default bounding level for this pack (the level nearest 512 vertices a side).
     pub(crate) fn default_level(&self) -> usize {
-        let f = self.pack.field();
-        RenderParams::exact().level_for(f.width().max(f.depth()), self.pack.pyramid().len())
+        self.session.default_level()
     }
 
     /// Triangles and device bytes of level `level`'s bounding mesh (uploading it if needed).
     pub(crate) fn mesh_size(&mut self, level: usize) -> Option<(usize, usize)> {
-        self.vulkan
-            .as_mut()
-            .and_then(|v| v.module.mesh_size(level).ok())
+        self.session.mesh_size(level)
     }
 
     /// Renders `job`.
     pub(crate) fn run(&mut self, job: &Job<'_>) -> Result<Outcome> {
-        let pack = self.pack;
-        let field = pack.field();
         let (w, h) = job.size;
-        let base_cam = match job.views {
+        let s = &mut self.session;
+        let mut params = job.params.clone();
+        params.level = job.level;
+        s.set_params(params, job.threads)?;
+        match job.dist {
+            Dist::Gpu { variant, eq1 } => {
+                s.set_distance(DistanceChoice::Vulkan);
+                s.set_gpu(&GpuChoice {
+                    variant,
+                    depth: if eq1 {
+                        DepthChoice::Eq1
+                    } else {
+                        DepthChoice::ReverseZ
+                    },
+                    device: None,
+                });
+            }
+            Dist::Cpu => s.set_distance(DistanceChoice::Cpu),
+        }
+        let camera = match job.views {
             Views::Fixed(c) => *c,
-            Views::Path(_) => Camera::look_at(
-                glam::DVec3::new(0.0, 1.0, 0.0),
-                glam::DVec3::new(0.0, 0.0, 1.0),
-                45.0,
-                w,
-                h,
-            )
-            .context("placeholder camera")?,
+            // The path sets every frame's camera; this one only carries the viewport.
+            Views::Path(_) => Camera {
+                width: w,
+                height: h,
+                ..s.view().camera
+            },
         };
-        let view = View {
-            camera: base_cam,
+        s.set_view(View {
+            camera,
             method: job.method,
             level: job.level,
             effects: job.effects,
             surface: job.surface,
-        };
+        });
         let mut source: Box<dyn FrameSource> = match job.views {
-            Views::Path(p) => Box::new(
-                PathSource::new(p.clone(), Some(job.frames), view, Extent::of(field), 1e5)
-                    .map_err(|e| anyhow::anyhow!("camera path: {e}"))?,
-            ),
-            Views::Fixed(_) => Box::new(FixedSource {
-                view,
-                frames: u64::from(job.frames),
-            }),
+            Views::Path(p) => Box::new(s.path_source(p, Some(job.frames))?),
+            Views::Fixed(_) => Box::new(s.fixed_source(u64::from(job.frames))),
         };
-        let mut params = job.params.clone();
-        params.level = job.level;
-        let mut caster = TileCaster::new(field, pack.mipmap(), params.clone(), job.threads)
-            .context("cannot start the casting threads")?;
-        if let Some(t) = pack.texture() {
-            caster = caster.with_texture(t);
-        }
-        let mut exact;
-        let mut cpu_scaled;
-        let distance: &mut dyn DistanceStage = match (job.method, job.dist, &mut self.vulkan) {
-            (Method::Oracle, _, _) => {
-                exact = ExactDistance::new(field, pack.mipmap(), pack.pyramid(), params.clone());
-                &mut exact
-            }
-            (_, Dist::Gpu { variant, eq1 }, Some(v)) => {
-                v.module.set_variant(variant);
-                v.module.set_mode(if eq1 {
-                    hc_gpu::DepthMode::Eq1 {
-                        near: self.near,
-                        far: self.far,
-                    }
-                } else {
-                    hc_gpu::DepthMode::ReverseZ { near: self.near }
-                });
-                v.module.set_margin_scale(f64::from(params.margin_scale));
-                v
-            }
-            _ if params.margin_scale != 1.0 => {
-                cpu_scaled = CpuDistanceStage::new(
-                    pack.pyramid(),
-                    field.cell() as f32,
-                    pack.header().h_min,
-                    params.margin_scale,
-                );
-                &mut cpu_scaled
-            }
-            _ => &mut self.cpu,
-        };
-        let source_name = if job.method.needs_distance() {
-            distance.name()
-        } else {
-            "none"
-        };
+        let source_name = s.distance_name(job.method);
         let mut capture = Capture::default();
         let mut null = NullSink;
         let sink: &mut dyn Sink = if job.capture { &mut capture } else { &mut null };
         let mut rec = Recorder::default();
-        let mut observers: Vec<&mut dyn Observer> = vec![&mut rec];
-        let stages = Stages {
-            source: source.as_mut(),
-            distance,
-            cast: &mut caster,
-            sink,
-            observers: &mut observers,
-        };
-        let summary = if job.pipelined {
-            run_pipelined(&PipelineConfig::default(), stages)
+        let mode = if job.pipelined {
+            RunMode::Pipelined { workspaces: 3 }
         } else {
-            run_sequential(stages)
-        }
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
-        let gpu = match (&self.vulkan, job.dist, source_name) {
-            (Some(v), Dist::Gpu { .. }, "vulkan") => Some(v.module.last),
+            RunMode::Sequential
+        };
+        let summary = s.run(source.as_mut(), sink, &mut [&mut rec], mode)?;
+        let gpu = match (s.gpu_module(), job.dist, source_name) {
+            (Some(m), Dist::Gpu { .. }, "vulkan") => Some(m.last),
             _ => None,
         };
-        let skip = usize::from(rec.cast.len() >= 3);
+        let steady = rec.steady();
         let frame: Vec<f64> = rec
             .cast
             .iter()
@@ -268,53 +203,14 @@ impl<'a> Rig<'a> {
             .collect();
         Ok(Outcome {
             fps: summary.fps(),
-            cast_ms: median(&rec.cast[skip..]),
-            distance_ms: median(&rec.distance[skip..]),
-            frame_ms: median(&frame[skip..]),
-            cells_per_ray: if rec.rays > 0 {
-                rec.cells as f64 / rec.rays as f64
-            } else {
-                0.0
-            },
+            cast_ms: median(&rec.cast[steady.clone()]),
+            distance_ms: median(&rec.distance[steady.clone()]),
+            frame_ms: median(&frame[steady]),
+            cells_per_ray: rec.cells_per_ray(),
             hits: rec.hits,
             source: source_name,
             gpu,
             capture: job.capture.then_some(capture),
         })
-    }
-}
-
-/// The median of `v` (0 when empty).
-pub(crate) fn median(v: &[f64]) -> f64 {
-    let mut s = v.to_vec();
-    s.sort_by(f64::total_cmp);
-    match s.len() {
-        0 => 0.0,
-        n if n % 2 == 1 => s[n / 2],
-        n => 0.5 * (s[n / 2 - 1] + s[n / 2]),
-    }
-}
-
-/// Per-frame stage times and the last frame's ray counts.
-#[derive(Default)]
-struct Recorder {
-    distance: Vec<f64>,
-    cast: Vec<f64>,
-    rays: u64,
-    hits: u64,
-    cells: u64,
-}
-
-impl Observer for Recorder {
-    fn frame(&mut self, st: &FrameStats<'_>) -> Result<(), StageError> {
-        self.distance.push(st.timings.distance.ms());
-        self.cast.push(st.timings.cast.ms());
-        (self.rays, self.hits, self.cells) = (0, 0, 0);
-        for tb in st.tiles {
-            self.rays += tb.stats.rays;
-            self.hits += tb.stats.hits;
-            self.cells += tb.stats.work.cells;
-        }
-        Ok(())
     }
 }

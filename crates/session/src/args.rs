@@ -1,0 +1,261 @@
+//! The command-line options every rendering command shares (`render`, `view`, later
+//! `profile`), flattened into each command's own arguments: one definition, one parser per
+//! value, each choice an enum.
+
+use std::path::PathBuf;
+
+use clap::builder::{PossibleValuesParser, TypedValueParser};
+use glam::DVec3;
+use hc_cast::{Effect, Method, SurfaceKind};
+
+use crate::config::{
+    CameraSpec, DepthChoice, DistanceChoice, GpuChoice, RenderConfig, load_profile,
+};
+use crate::error::SessionError;
+
+/// Options shared by the commands that render a pack.
+#[derive(clap::Args, Clone, Debug)]
+pub struct SessionArgs {
+    /// The pack to render, or a scene file (.toml) naming one.
+    pub pack: PathBuf,
+    /// Eye position X,Y,Z (world units); with --target.
+    #[arg(long, value_parser = parse_vec3, requires = "target", allow_hyphen_values = true)]
+    pub eye: Option<DVec3>,
+    /// Point looked at X,Y,Z; with --eye.
+    #[arg(long, value_parser = parse_vec3, requires = "eye", allow_hyphen_values = true)]
+    pub target: Option<DVec3>,
+    /// Eye position X,Y,Z for --yaw/--pitch.
+    #[arg(long, value_parser = parse_vec3, conflicts_with = "eye", allow_hyphen_values = true)]
+    pub pos: Option<DVec3>,
+    /// Heading in degrees (0 looks along +z, 90 along +x); with --pos.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub yaw: f64,
+    /// Elevation in degrees (negative looks down); with --pos.
+    #[arg(long, default_value_t = -20.0, allow_hyphen_values = true)]
+    pub pitch: f64,
+    /// Vertical field of view in degrees (default: the scene's, else 45).
+    #[arg(long, allow_hyphen_values = true)]
+    pub fov: Option<f64>,
+    /// Image size WIDTHxHEIGHT.
+    #[arg(long, default_value = "800x600", value_parser = parse_size)]
+    pub size: (u32, u32),
+    /// Traversal method.
+    #[arg(long, default_value = "hybrid", value_parser = method_parser())]
+    pub method: Method,
+    /// Where t_start comes from (raster, hybrid).
+    #[arg(long, value_enum, default_value_t = DistanceArg::Auto)]
+    pub distance: DistanceArg,
+    /// How the GPU module makes the distance buffer: `two-pass` (depth, then distance from a
+    /// 3x3 neighbourhood; the default) or `single-pass` (paper section 6.3.3, for comparison).
+    #[arg(long, value_enum, default_value_t = VariantArg::TwoPass)]
+    pub gpu_variant: VariantArg,
+    /// The Vulkan device: one whose name contains this (default: discrete, then integrated,
+    /// then a CPU implementation). `HEIGHTCAST_VALIDATION=1` turns the validation layer on.
+    #[arg(long)]
+    pub device: Option<String>,
+    /// Render profile: a preset (exact, balanced, fast) or a TOML file like profiles/*.toml.
+    #[arg(long, default_value = "exact")]
+    pub profile: String,
+    /// Pyramid level of the bounding volume (overrides the profile).
+    #[arg(long)]
+    pub level: Option<usize>,
+    /// Surface between samples.
+    #[arg(long, value_enum, default_value_t = SurfaceArg::Bilinear)]
+    pub surface: SurfaceArg,
+    /// Tile size in pixels (overrides the profile).
+    #[arg(long)]
+    pub tile: Option<u32>,
+    /// Threads of the `cpu` distance source (default 1: it runs on the GPU/display thread,
+    /// where the GPU module does).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=256))]
+    pub distance_threads: u16,
+    /// Casting threads (default: the profile's, where 0 means one per core).
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..=256))]
+    pub threads: Option<u16>,
+    /// Effects, comma-separated (normals, texture, mip, traced-shadows, baked-shadows, fog,
+    /// sky); overrides the scene's list. Default for a pack: normals and sky, plus texture and
+    /// mip if it has one.
+    #[arg(long, value_delimiter = ',', value_parser = effect_parser())]
+    pub effects: Option<Vec<Effect>>,
+    /// Anti-aliasing: cast N x N rays per pixel (the distance buffer N times larger each way).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=4))]
+    pub supersample: u32,
+}
+
+/// `--distance`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum DistanceArg {
+    /// The GPU module if a Vulkan device opens, else the `cpu` source (saying so).
+    Auto,
+    /// The GPU module (Vulkan); an error when no device opens.
+    Vulkan,
+    /// Exact entry into the level-L bounding volume, on the CPU.
+    Cpu,
+}
+
+/// `--gpu-variant`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum VariantArg {
+    /// Depth, then distance from a 3x3 neighbourhood.
+    TwoPass,
+    /// The mesh's fragment shader writes the distance (paper 6.3.3).
+    SinglePass,
+}
+
+/// `--surface`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum SurfaceArg {
+    /// Bilinear patch per cell.
+    Bilinear,
+    /// Two triangles per cell.
+    Triangles,
+}
+
+fn method_parser() -> impl TypedValueParser<Value = Method> {
+    PossibleValuesParser::new(Method::NAMES).try_map(|s| s.parse::<Method>())
+}
+
+fn effect_parser() -> impl TypedValueParser<Value = Effect> {
+    PossibleValuesParser::new(Effect::NAMES).try_map(|s| s.parse::<Effect>())
+}
+
+impl SessionArgs {
+    /// The typed configuration: the scene file's settings, then these options over them.
+    pub fn config(&self) -> Result<RenderConfig, SessionError> {
+        let mut c = RenderConfig::for_input(&self.pack)?;
+        c.method = self.method;
+        let mut params = load_profile(&self.profile)?;
+        if let Some(t) = self.tile {
+            params.tile = t;
+        }
+        c.params = params;
+        c.level = self.level;
+        c.surface = match self.surface {
+            SurfaceArg::Bilinear => SurfaceKind::Bilinear,
+            SurfaceArg::Triangles => SurfaceKind::Triangles,
+        };
+        if let Some(e) = &self.effects {
+            c.effects = Some(e.clone());
+        }
+        c.size = self.size;
+        c.supersample = self.supersample;
+        let scene_fov = match c.camera {
+            CameraSpec::LookAt { fov, .. }
+            | CameraSpec::Default { fov }
+            | CameraSpec::Pose { fov, .. } => fov,
+        };
+        let fov = self.fov.unwrap_or(scene_fov);
+        c.camera = match (self.eye, self.target, self.pos, c.camera) {
+            (Some(eye), Some(target), _, _) => CameraSpec::LookAt { eye, target, fov },
+            (_, _, Some(eye), _) => CameraSpec::Pose {
+                eye,
+                yaw: self.yaw,
+                pitch: self.pitch,
+                fov,
+            },
+            (_, _, _, CameraSpec::LookAt { eye, target, .. }) => {
+                CameraSpec::LookAt { eye, target, fov }
+            }
+            _ => CameraSpec::Default { fov },
+        };
+        c.distance = match self.distance {
+            DistanceArg::Auto => DistanceChoice::Auto,
+            DistanceArg::Vulkan => DistanceChoice::Vulkan,
+            DistanceArg::Cpu => DistanceChoice::Cpu,
+        };
+        c.gpu = GpuChoice {
+            variant: match self.gpu_variant {
+                VariantArg::TwoPass => hc_gpu::Variant::TwoPass,
+                VariantArg::SinglePass => hc_gpu::Variant::SinglePass,
+            },
+            depth: DepthChoice::ReverseZ,
+            device: self.device.clone(),
+        };
+        c.threads = self.threads.map(usize::from);
+        c.distance_threads = usize::from(self.distance_threads);
+        c.validate()?;
+        Ok(c)
+    }
+}
+
+/// `X,Y,Z` with finite components (a leading minus is a number, not a flag).
+pub fn parse_vec3(s: &str) -> Result<DVec3, String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("'{s}' is not X,Y,Z"))?;
+    match v.as_slice() {
+        [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok(DVec3::new(*x, *y, *z)),
+        _ => Err(format!("'{s}' is not X,Y,Z")),
+    }
+}
+
+/// `WIDTHxHEIGHT`, 1..16384 a side.
+pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("'{s}' is not WIDTHxHEIGHT"))?;
+    let (w, h): (u32, u32) = (
+        w.parse().map_err(|_| format!("bad width in '{s}'"))?,
+        h.parse().map_err(|_| format!("bad height in '{s}'"))?,
+    );
+    if w == 0 || h == 0 || w > 16384 || h > 16384 {
+        return Err(format!("image size '{s}' must be 1..16384 a side"));
+    }
+    Ok((w, h))
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        s: SessionArgs,
+    }
+
+    #[test]
+    fn coordinates_and_angles_take_a_leading_minus() {
+        let c = Cli::try_parse_from([
+            "x",
+            "p.hcf",
+            "--eye",
+            "-76.8,362.8,192",
+            "--target",
+            "-1,-2,-3",
+        ])
+        .unwrap();
+        assert_eq!(c.s.eye, Some(DVec3::new(-76.8, 362.8, 192.0)));
+        assert_eq!(c.s.target, Some(DVec3::new(-1.0, -2.0, -3.0)));
+        let c = Cli::try_parse_from([
+            "x", "p.hcf", "--pos", "-5,1,2", "--yaw", "-90", "--pitch", "-45",
+        ])
+        .unwrap();
+        assert_eq!((c.s.yaw, c.s.pitch), (-90.0, -45.0));
+    }
+
+    #[test]
+    fn choices_are_typed_and_listed() {
+        let c = Cli::try_parse_from([
+            "x",
+            "p.hcf",
+            "--method",
+            "raster",
+            "--effects",
+            "normals,fog",
+        ])
+        .unwrap();
+        assert_eq!(c.s.method, Method::Raster);
+        assert_eq!(c.s.effects, Some(vec![Effect::Normals, Effect::Fog]));
+        let e = Cli::try_parse_from(["x", "p.hcf", "--method", "fastest"])
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("raster") && e.contains("hybrid"), "{e}");
+        assert!(Cli::try_parse_from(["x", "p.hcf", "--effects", "sparkles"]).is_err());
+    }
+}

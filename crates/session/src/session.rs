@@ -1,0 +1,585 @@
+//! The session: one pack, its caster and distance stages, built once from a [`RenderConfig`]
+//! and run through the pipeline by every command.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use glam::DVec3;
+use hc_cast::{Camera, Effect, Effects, Method, RenderParams};
+use hc_field::Pack;
+use hc_gpu::{DepthMode, Gpu, GpuOptions, Variant, VulkanDistance};
+use hc_pipeline::{
+    CameraPath, CpuDistanceStage, DistanceStage, ExactDistance, Extent, FixedSource, FrameStats,
+    Observer, PathSource, PipelineConfig, RunSummary, Sink, StageError, Stages, TileCaster, View,
+    VulkanStage, run_pipelined, run_sequential,
+};
+
+use crate::config::{CameraSpec, DepthChoice, DistanceChoice, GpuChoice, RenderConfig};
+use crate::error::SessionError;
+
+/// How a session gets its Vulkan device.
+pub enum GpuAccess {
+    /// Open one as the configuration's distance choice says (`auto`: try, else say so and use
+    /// the `cpu` source; `vulkan`: must open; `cpu`: never).
+    Open,
+    /// Use this one (or none), opened once by the caller for many sessions (the benchmark).
+    Shared(Option<Arc<Gpu>>),
+}
+
+/// Whether the stages run as a pipeline or one after the other.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RunMode {
+    /// The stages one after the other (the pipeline's non-overlapped twin).
+    Sequential,
+    /// The pipeline over a ring of `workspaces` (at least 3).
+    Pipelined {
+        /// Workspaces in the ring.
+        workspaces: usize,
+    },
+}
+
+/// The distance stage a session hands the pipeline: per frame, the `exact` source for
+/// `oracle`, else the GPU module where it runs and is chosen, else the `cpu` source. It
+/// dispatches on each frame's own view, so a method switched mid-run (the viewer) takes the
+/// right source from its first frame.
+pub struct SessionDistance<'p> {
+    pack: &'p Pack,
+    cpu: CpuDistanceStage<'p>,
+    vulkan: Option<VulkanStage<'p>>,
+    exact: Option<ExactDistance<'p>>,
+    /// The GPU module is used when it runs (else the `cpu` source).
+    use_vulkan: bool,
+    params: RenderParams,
+    /// The stage that served the last frame.
+    last: &'static str,
+}
+
+impl<'p> SessionDistance<'p> {
+    fn pick(&mut self, view: &View) -> &mut dyn DistanceStage {
+        if view.method == Method::Oracle {
+            let (pack, params) = (self.pack, &self.params);
+            let field = pack.field();
+            return self.exact.get_or_insert_with(|| {
+                ExactDistance::new(field, pack.mipmap(), pack.pyramid(), params.clone())
+            });
+        }
+        match &mut self.vulkan {
+            Some(v) if self.use_vulkan => v,
+            _ => &mut self.cpu,
+        }
+    }
+
+    /// The GPU module, when it runs.
+    pub fn vulkan(&self) -> Option<&VulkanDistance<'p>> {
+        self.vulkan.as_ref().map(|v| &v.module)
+    }
+}
+
+impl DistanceStage for SessionDistance<'_> {
+    fn name(&self) -> &'static str {
+        self.last
+    }
+    fn fill(&mut self, view: &View, out: &mut hc_cast::DistanceBuffer) -> Result<(), StageError> {
+        let s = self.pick(view);
+        let name = s.name();
+        s.fill(view, out)?;
+        self.last = name;
+        Ok(())
+    }
+    fn submit(&mut self, view: &View) -> Result<(), StageError> {
+        self.pick(view).submit(view)
+    }
+    fn collect(
+        &mut self,
+        view: &View,
+        out: &mut hc_cast::DistanceBuffer,
+    ) -> Result<(), StageError> {
+        let s = self.pick(view);
+        let name = s.name();
+        s.collect(view, out)?;
+        self.last = name;
+        Ok(())
+    }
+}
+
+/// A pack made ready to render: the caster on its threads, the distance stages, the first
+/// frame's view. `render`, `bench`, `view` and `profile` all build one.
+pub struct Session<'p> {
+    pack: &'p Pack,
+    cfg: RenderConfig,
+    view: View,
+    fog_distance: f32,
+    threads: usize,
+    caster: TileCaster<'p>,
+    distance: SessionDistance<'p>,
+    near: f64,
+    far: f64,
+    device: Option<String>,
+    notices: Vec<String>,
+}
+
+impl<'p> Session<'p> {
+    /// Builds the session `cfg` describes for `pack` (opened from `cfg.pack`).
+    pub fn new(cfg: &RenderConfig, pack: &'p Pack, gpu: GpuAccess) -> Result<Self, SessionError> {
+        cfg.validate()?;
+        let field = pack.field();
+        let (ex, ez) = field.extent_xz();
+        let hdr = pack.header();
+        let fog_distance = cfg
+            .fog_distance
+            .unwrap_or((5.0 * ex.max(ez)).max(1.0) as f32);
+        let list: Vec<Effect> = match &cfg.effects {
+            Some(l) => l.clone(),
+            None if pack.texture().is_some() => {
+                vec![Effect::Normals, Effect::Sky, Effect::Texture, Effect::Mip]
+            }
+            None => vec![Effect::Normals, Effect::Sky],
+        };
+        let effects = Effects::from_list(&list, fog_distance)?;
+        if effects.texture && pack.texture().is_none() {
+            return Err(SessionError::NoTexture(cfg.pack.clone()));
+        }
+        if effects.baked_shadows && pack.shadows().is_none() {
+            return Err(SessionError::NoShadowMask(cfg.pack.clone()));
+        }
+        let mut params = cfg.params.clone();
+        if let Some(l) = cfg.level {
+            params.level = l;
+        }
+        let levels = pack.pyramid().len();
+        let level = params.level_for(field.width().max(field.depth()), levels);
+        if cfg.method.needs_distance() && (level == 0 || level > levels) {
+            return Err(SessionError::NoLevel {
+                pack: cfg.pack.clone(),
+                level,
+                levels,
+            });
+        }
+        let (w, h) = cfg.buffer_size();
+        let camera = camera_of(&cfg.camera, pack, w, h)?;
+        let view = View {
+            camera,
+            method: cfg.method,
+            level,
+            effects,
+            surface: cfg.surface,
+        };
+        let threads = match (cfg.threads, params.threads) {
+            (Some(n), _) => n,
+            (None, 0) => hc_jobs::available_threads(),
+            (None, n) => n,
+        };
+        let caster = build_caster(pack, &params, threads, effects.baked_shadows)?;
+        let cpu = CpuDistanceStage::new(
+            pack.pyramid(),
+            field.cell() as f32,
+            hdr.h_min,
+            params.margin_scale,
+        )
+        .with_threads(cfg.distance_threads)
+        .map_err(|cause| SessionError::Threads {
+            what: "distance",
+            cause,
+        })?;
+        let near = 1e-3 * field.cell();
+        let far = 4.0 * ex.max(ez) + f64::from(hdr.h_max);
+        let mut notices = Vec::new();
+        let device_gpu = match gpu {
+            GpuAccess::Shared(g) => g,
+            GpuAccess::Open => open_gpu(cfg, &mut notices)?,
+        };
+        let device = device_gpu
+            .as_ref()
+            .map(|g| format!("{} ({}, {})", g.name(), g.kind().name(), g.driver()));
+        let vulkan = device_gpu
+            .map(|g| {
+                VulkanDistance::new(
+                    g,
+                    pack.pyramid(),
+                    field.cell(),
+                    hdr.h_min,
+                    DepthMode::ReverseZ { near },
+                    f64::from(params.margin_scale),
+                )
+                .map(|module| VulkanStage { module })
+            })
+            .transpose()
+            .map_err(SessionError::GpuModule)?;
+        let mut s = Session {
+            pack,
+            cfg: cfg.clone(),
+            view,
+            fog_distance,
+            threads,
+            caster,
+            distance: SessionDistance {
+                pack,
+                cpu,
+                use_vulkan: vulkan.is_some(),
+                vulkan,
+                exact: None,
+                params: params.clone(),
+                last: "none",
+            },
+            near,
+            far,
+            device,
+            notices,
+        };
+        s.cfg.params = params;
+        s.set_gpu(&cfg.gpu.clone());
+        Ok(s)
+    }
+
+    /// The pack.
+    pub fn pack(&self) -> &'p Pack {
+        self.pack
+    }
+
+    /// The pack's path.
+    pub fn pack_path(&self) -> &PathBuf {
+        &self.cfg.pack
+    }
+
+    /// The configuration, with the level and profile as they are now.
+    pub fn config(&self) -> &RenderConfig {
+        &self.cfg
+    }
+
+    /// The first frame's view (camera, method, level, effects, surface).
+    pub fn view(&self) -> View {
+        self.view
+    }
+
+    /// Replaces the first frame's view (method, level, effects of later runs).
+    pub fn set_view(&mut self, view: View) {
+        self.view = view;
+    }
+
+    /// The fog distance the effects use.
+    pub fn fog_distance(&self) -> f32 {
+        self.fog_distance
+    }
+
+    /// The render profile in force (the level resolved).
+    pub fn params(&self) -> &RenderParams {
+        &self.cfg.params
+    }
+
+    /// Casting threads.
+    pub fn threads(&self) -> usize {
+        self.threads
+    }
+
+    /// The Vulkan device, as "name (kind, driver)", when the GPU module runs.
+    pub fn device(&self) -> Option<&str> {
+        self.device.as_deref()
+    }
+
+    /// What the session had to say while it was built (one line each: a missing device and
+    /// the fallback taken).
+    pub fn notices(&self) -> &[String] {
+        &self.notices
+    }
+
+    /// Whether the GPU module runs in this session.
+    pub fn has_gpu(&self) -> bool {
+        self.distance.vulkan.is_some()
+    }
+
+    /// The GPU module, when it runs.
+    pub fn gpu_module(&self) -> Option<&VulkanDistance<'p>> {
+        self.distance.vulkan()
+    }
+
+    /// Triangles and device bytes of level `level`'s bounding mesh (uploading it if needed).
+    pub fn mesh_size(&mut self, level: usize) -> Option<(usize, usize)> {
+        self.distance
+            .vulkan
+            .as_mut()
+            .and_then(|v| v.module.mesh_size(level).ok())
+    }
+
+    /// The name of the distance source that frames of `method` use (`none` when the method
+    /// reads no distance buffer).
+    pub fn distance_name(&self, method: Method) -> &'static str {
+        match method {
+            m if !m.needs_distance() => "none",
+            Method::Oracle => "exact",
+            _ if self.distance.use_vulkan && self.distance.vulkan.is_some() => "vulkan",
+            _ => "cpu",
+        }
+    }
+
+    /// Chooses between the GPU module (when it runs) and the `cpu` source for later runs.
+    pub fn set_distance(&mut self, choice: DistanceChoice) {
+        self.distance.use_vulkan = choice != DistanceChoice::Cpu && self.distance.vulkan.is_some();
+        self.cfg.distance = choice;
+    }
+
+    /// The GPU module's variant and depth mode for later runs.
+    pub fn set_gpu(&mut self, gpu: &GpuChoice) {
+        let (near, far) = (self.near, self.far);
+        if let Some(v) = &mut self.distance.vulkan {
+            v.module.set_variant(gpu.variant);
+            v.module.set_mode(match gpu.depth {
+                DepthChoice::ReverseZ => DepthMode::ReverseZ { near },
+                DepthChoice::Eq1 => DepthMode::Eq1 { near, far },
+            });
+        }
+        self.cfg.gpu = gpu.clone();
+    }
+
+    /// A new profile (and threads) for later runs: the caster is rebuilt when either changes,
+    /// the distance sources take its margin.
+    pub fn set_params(&mut self, params: RenderParams, threads: usize) -> Result<(), SessionError> {
+        params
+            .validate()
+            .map_err(|cause| SessionError::ProfileValue {
+                name: params.name.clone(),
+                cause,
+            })?;
+        if params != self.cfg.params || threads != self.threads {
+            self.caster =
+                build_caster(self.pack, &params, threads, self.view.effects.baked_shadows)?;
+            self.threads = threads;
+        }
+        if params.margin_scale != self.cfg.params.margin_scale {
+            let f = self.pack.field();
+            let cpu = CpuDistanceStage::new(
+                self.pack.pyramid(),
+                f.cell() as f32,
+                self.pack.header().h_min,
+                params.margin_scale,
+            )
+            .with_threads(self.cfg.distance_threads)
+            .map_err(|cause| SessionError::Threads {
+                what: "distance",
+                cause,
+            })?;
+            self.distance.cpu = cpu;
+            if let Some(v) = &mut self.distance.vulkan {
+                v.module.set_margin_scale(f64::from(params.margin_scale));
+            }
+        }
+        if params != self.distance.params {
+            self.distance.exact = None;
+            self.distance.params = params.clone();
+        }
+        self.cfg.params = params;
+        Ok(())
+    }
+
+    /// The level a config's default size rule picks for this pack.
+    pub fn default_level(&self) -> usize {
+        let f = self.pack.field();
+        RenderParams::exact().level_for(f.width().max(f.depth()), self.pack.pyramid().len())
+    }
+
+    /// The field's extent, for camera paths in extent units.
+    pub fn extent(&self) -> Extent {
+        Extent::of(self.pack.field())
+    }
+
+    /// Frames along `path` (`frames`: its own count unless given), from the session's view.
+    pub fn path_source(
+        &self,
+        path: &CameraPath,
+        frames: Option<u32>,
+    ) -> Result<PathSource, SessionError> {
+        Ok(PathSource::new(
+            path.clone(),
+            frames,
+            self.view,
+            self.extent(),
+            self.fog_distance,
+        )?)
+    }
+
+    /// The session's view, `frames` times.
+    pub fn fixed_source(&self, frames: u64) -> FixedSource {
+        FixedSource {
+            view: self.view,
+            frames,
+        }
+    }
+
+    /// Runs frames from `source` through the session's stages into `sink`, with `observers`.
+    pub fn run<'s>(
+        &'s mut self,
+        source: &'s mut dyn hc_pipeline::FrameSource,
+        sink: &'s mut dyn Sink,
+        observers: &'s mut [&'s mut dyn Observer],
+        mode: RunMode,
+    ) -> Result<RunSummary, SessionError> {
+        let stages = Stages {
+            source,
+            distance: &mut self.distance,
+            cast: &mut self.caster,
+            sink,
+            observers,
+        };
+        Ok(match mode {
+            RunMode::Sequential => run_sequential(stages),
+            RunMode::Pipelined { workspaces } => {
+                run_pipelined(&PipelineConfig { workspaces }, stages)
+            }
+        }?)
+    }
+
+    /// Bytes of the mapped pack that frames of `method` may read: heights and mipmap, plus the
+    /// pyramid when the method reads a distance buffer.
+    pub fn resident_bytes(&self, method: Method) -> u64 {
+        let p = self.pack;
+        let bytes = p.field().grid().storage_bytes()
+            + p.mipmap().bytes()
+            + if method.needs_distance() {
+                p.pyramid().bytes()
+            } else {
+                0
+            };
+        bytes as u64
+    }
+}
+
+fn build_caster<'p>(
+    pack: &'p Pack,
+    params: &RenderParams,
+    threads: usize,
+    baked_shadows: bool,
+) -> Result<TileCaster<'p>, SessionError> {
+    let mut caster = TileCaster::new(pack.field(), pack.mipmap(), params.clone(), threads)
+        .map_err(|cause| SessionError::Threads {
+            what: "casting",
+            cause,
+        })?;
+    // The texture is handed over whenever the pack has one: frames that do not list it never
+    // touch its mapped pages. The shadow mask changes the sun, so only when it is used.
+    if let Some(t) = pack.texture() {
+        caster = caster.with_texture(t);
+    }
+    if baked_shadows && let Some(m) = pack.shadows() {
+        caster = caster.with_shadow_mask(m);
+    }
+    Ok(caster)
+}
+
+/// Opens the GPU module's device as `cfg.distance` asks; `auto` notes a failure and goes on.
+fn open_gpu(
+    cfg: &RenderConfig,
+    notices: &mut Vec<String>,
+) -> Result<Option<Arc<Gpu>>, SessionError> {
+    let wanted = cfg.method.needs_distance() && cfg.method != Method::Oracle;
+    if cfg.distance == DistanceChoice::Cpu || (!wanted && cfg.distance == DistanceChoice::Auto) {
+        return Ok(None);
+    }
+    let opts = GpuOptions {
+        device: cfg.gpu.device.clone(),
+        ..GpuOptions::from_env()
+    };
+    match (Gpu::new(&opts), cfg.distance) {
+        (Ok(g), _) => Ok(Some(Arc::new(g))),
+        (Err(e), DistanceChoice::Vulkan) => Err(SessionError::Gpu(e)),
+        (Err(e), _) => {
+            notices.push(format!("{e}; using the cpu distance source"));
+            Ok(None)
+        }
+    }
+}
+
+/// The camera of `spec` for `pack` at `w x h` pixels.
+fn camera_of(spec: &CameraSpec, pack: &Pack, w: u32, h: u32) -> Result<Camera, SessionError> {
+    match *spec {
+        CameraSpec::LookAt { eye, target, fov } => {
+            Camera::look_at(eye, target, fov, w, h).ok_or(SessionError::EyeIsTarget)
+        }
+        CameraSpec::Pose {
+            eye,
+            yaw,
+            pitch,
+            fov,
+        } => Ok(Camera {
+            eye,
+            yaw: yaw.to_radians(),
+            pitch: pitch.to_radians(),
+            fov_y: fov.to_radians(),
+            width: w,
+            height: h,
+        }),
+        CameraSpec::Default { fov } => {
+            let (ex, ez) = pack.field().extent_xz();
+            let hdr = pack.header();
+            let (h_min, h_max) = (f64::from(hdr.h_min), f64::from(hdr.h_max));
+            let centre = DVec3::new(ex / 2.0, (h_min + h_max) / 2.0, ez * 0.45);
+            let span = ex.max(ez);
+            let eye = DVec3::new(ex * 0.5, h_max + 0.5 * span, ez / 2.0 + 0.8 * span);
+            Camera::look_at(eye, centre, fov, w, h).ok_or(SessionError::EyeIsTarget)
+        }
+    }
+}
+
+/// Per-frame stage times and the last frame's ray counts: what every command's summary is
+/// made of.
+#[derive(Clone, Debug, Default)]
+pub struct Recorder {
+    /// Distance-stage ms per frame.
+    pub distance: Vec<f64>,
+    /// Cast-stage ms per frame.
+    pub cast: Vec<f64>,
+    /// Display-stage ms per frame.
+    pub display: Vec<f64>,
+    /// Interval between displays, ms.
+    pub interval: Vec<f64>,
+    /// Distance start to display end, ms.
+    pub latency: Vec<f64>,
+    /// Rays of the last frame.
+    pub rays: u64,
+    /// Hits of the last frame.
+    pub hits: u64,
+    /// Cells walked in the last frame.
+    pub cells: u64,
+}
+
+impl Recorder {
+    /// Cells a ray in the last frame.
+    pub fn cells_per_ray(&self) -> f64 {
+        if self.rays > 0 {
+            self.cells as f64 / self.rays as f64
+        } else {
+            0.0
+        }
+    }
+
+    /// The frames the medians are taken over: all but the first when there are three or more
+    /// (it pays for first-use uploads and cold caches).
+    pub fn steady(&self) -> std::ops::RangeFrom<usize> {
+        usize::from(self.cast.len() >= 3)..
+    }
+}
+
+impl Observer for Recorder {
+    fn frame(&mut self, st: &FrameStats<'_>) -> Result<(), StageError> {
+        let t = st.timings;
+        self.distance.push(t.distance.ms());
+        self.cast.push(t.cast.ms());
+        self.display.push(t.display.ms());
+        self.interval.push(st.interval_ns as f64 * 1e-6);
+        self.latency
+            .push(t.display.end_ns.saturating_sub(t.distance.start_ns) as f64 * 1e-6);
+        (self.rays, self.hits, self.cells) = (0, 0, 0);
+        for tb in st.tiles {
+            self.rays += tb.stats.rays;
+            self.hits += tb.stats.hits;
+            self.cells += tb.stats.work.cells;
+        }
+        Ok(())
+    }
+}
+
+/// The variant's name on the command line.
+pub fn variant_name(v: Variant) -> &'static str {
+    match v {
+        Variant::TwoPass => "two-pass",
+        Variant::SinglePass => "single-pass",
+    }
+}
