@@ -182,15 +182,12 @@ impl Pipelines {
     }
 }
 
-unsafe fn depth_pipeline(
-    d: &ash::Device,
-    layout: vk::PipelineLayout,
+/// The vertex and fragment stages of a pipeline, both entered at `main`.
+fn vertex_fragment(
     vs: vk::ShaderModule,
     fs: vk::ShaderModule,
-    compare: vk::CompareOp,
-    color_format: vk::Format,
-) -> Result<vk::Pipeline, GpuError> {
-    let stages = [
+) -> [vk::PipelineShaderStageCreateInfo<'static>; 2] {
+    [
         vk::PipelineShaderStageCreateInfo::default()
             .stage(vk::ShaderStageFlags::VERTEX)
             .module(vs)
@@ -199,7 +196,18 @@ unsafe fn depth_pipeline(
             .stage(vk::ShaderStageFlags::FRAGMENT)
             .module(fs)
             .name(c"main"),
-    ];
+    ]
+}
+
+unsafe fn depth_pipeline(
+    d: &ash::Device,
+    layout: vk::PipelineLayout,
+    vs: vk::ShaderModule,
+    fs: vk::ShaderModule,
+    compare: vk::CompareOp,
+    color_format: vk::Format,
+) -> Result<vk::Pipeline, GpuError> {
+    let stages = vertex_fragment(vs, fs);
     let vb = [vk::VertexInputBindingDescription::default()
         .binding(0)
         .stride(12)
@@ -246,16 +254,7 @@ unsafe fn dist_pipeline(
     vs: vk::ShaderModule,
     fs: vk::ShaderModule,
 ) -> Result<vk::Pipeline, GpuError> {
-    let stages = [
-        vk::PipelineShaderStageCreateInfo::default()
-            .stage(vk::ShaderStageFlags::VERTEX)
-            .module(vs)
-            .name(c"main"),
-        vk::PipelineShaderStageCreateInfo::default()
-            .stage(vk::ShaderStageFlags::FRAGMENT)
-            .module(fs)
-            .name(c"main"),
-    ];
+    let stages = vertex_fragment(vs, fs);
     let vi = vk::PipelineVertexInputStateCreateInfo::default();
     let rs = vk::PipelineRasterizationStateCreateInfo::default()
         .polygon_mode(vk::PolygonMode::FILL)
