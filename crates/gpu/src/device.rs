@@ -98,6 +98,9 @@ pub struct GpuOptions {
     /// host-visible (lavapipe, resizable BAR): the path a discrete GPU without it takes, made
     /// testable here. `HEIGHTCAST_STAGING=1` sets it.
     pub staging_uploads: bool,
+    /// The display windows will be shown on: the instance then gets its surface extensions
+    /// and the device the swapchain extension (`None`: headless).
+    pub display: Option<raw_window_handle::RawDisplayHandle>,
 }
 
 impl GpuOptions {
@@ -107,6 +110,7 @@ impl GpuOptions {
             device: None,
             validation: std::env::var("HEIGHTCAST_VALIDATION").is_ok_and(|v| v == "1"),
             staging_uploads: std::env::var("HEIGHTCAST_STAGING").is_ok_and(|v| v == "1"),
+            display: None,
         }
     }
 }
@@ -145,9 +149,20 @@ unsafe extern "system" fn on_message(
     vk::FALSE
 }
 
+/// What presenting to windows takes, when the instance and device have it.
+pub(crate) struct Present {
+    pub surface: ash::khr::surface::Instance,
+    pub swapchain: ash::khr::swapchain::Device,
+}
+
 /// An open Vulkan device and queue.
 pub struct Gpu {
-    _entry: ash::Entry,
+    /// Surface and swapchain functions, when the device was opened for a display that has them.
+    pub(crate) present: Option<Present>,
+    pub(crate) physical: vk::PhysicalDevice,
+    /// The queue family of `queue`.
+    pub(crate) family: u32,
+    pub(crate) entry: ash::Entry,
     pub(crate) instance: ash::Instance,
     debug: Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT)>,
     messages: Arc<Messages>,
@@ -189,10 +204,32 @@ impl Gpu {
         } else {
             vec![]
         };
-        let exts = if opts.validation {
+        let mut exts = if opts.validation {
             vec![ash::ext::debug_utils::NAME.as_ptr()]
         } else {
             vec![]
+        };
+        // Presentation: the surface extensions this display needs, when the loader has them
+        // (without them the instance stays headless and `create_surface` says why).
+        let presentable = match opts.display {
+            Some(display) => match ash_window::enumerate_required_extensions(display) {
+                Ok(needed) => {
+                    // SAFETY: plain enumeration.
+                    let have = unsafe { entry.enumerate_instance_extension_properties(None) }
+                        .unwrap_or_default();
+                    let all = needed.iter().all(|&n| {
+                        // SAFETY: `n` is a NUL-terminated extension name from ash-window.
+                        let n = unsafe { CStr::from_ptr(n) };
+                        have.iter().any(|e| e.extension_name_as_c_str() == Ok(n))
+                    });
+                    if all {
+                        exts.extend_from_slice(needed);
+                    }
+                    all
+                }
+                Err(_) => false,
+            },
+            None => false,
         };
         let info = vk::InstanceCreateInfo::default()
             .application_info(&app)
@@ -288,12 +325,25 @@ impl Gpu {
             .queue_family_index(family as u32)
             .queue_priorities(&prio)];
         let enabled = vk::PhysicalDeviceFeatures::default().depth_clamp(true);
+        // SAFETY: plain enumeration on a valid physical device.
+        let device_exts =
+            unsafe { instance.enumerate_device_extension_properties(physical) }.unwrap_or_default();
+        let swapchain = presentable
+            && device_exts
+                .iter()
+                .any(|e| e.extension_name_as_c_str() == Ok(ash::khr::swapchain::NAME));
+        let dev_exts = if swapchain {
+            vec![ash::khr::swapchain::NAME.as_ptr()]
+        } else {
+            vec![]
+        };
         let mut v13 = vk::PhysicalDeviceVulkan13Features::default()
             .dynamic_rendering(true)
             .synchronization2(true);
         let info = vk::DeviceCreateInfo::default()
             .queue_create_infos(&queues)
             .enabled_features(&enabled)
+            .enabled_extension_names(&dev_exts)
             .push_next(&mut v13);
         // SAFETY: valid create info; destroyed in Drop.
         let device = match unsafe { instance.create_device(physical, &info, None) } {
@@ -328,8 +378,15 @@ impl Gpu {
                 ));
             }
         };
+        let present = swapchain.then(|| Present {
+            surface: ash::khr::surface::Instance::new(&entry, &instance),
+            swapchain: ash::khr::swapchain::Device::new(&instance, &device),
+        });
         Ok(Gpu {
-            _entry: entry,
+            present,
+            physical,
+            family: family as u32,
+            entry,
             instance,
             debug: gpu_debug,
             messages,
@@ -641,6 +698,7 @@ pub fn gpu_for_tests_with(change: impl FnOnce(&mut GpuOptions)) -> Option<Gpu> {
         // HC_NO_VALIDATION=1 turns the layer off (to tell a driver problem from a layer one).
         validation: std::env::var_os("HC_NO_VALIDATION").is_none(),
         staging_uploads: false,
+        display: None,
     };
     change(&mut opts);
     match Gpu::new(&opts) {

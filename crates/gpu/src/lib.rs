@@ -8,6 +8,7 @@ mod device;
 mod distance;
 mod mesh;
 mod precision;
+mod present;
 mod sync;
 pub mod twin;
 
@@ -17,4 +18,7 @@ pub use mesh::BoundMesh;
 pub use precision::{
     StartError, measure_start_error, precision_cameras, precision_configs, precision_far,
 };
+pub use present::{ByteOrder, PresentMode, Presented, Presenter, Surface, choose_present_mode};
+/// The raw window and display handles [`Surface::new`] takes.
+pub use raw_window_handle;
 pub use twin::DepthMode;

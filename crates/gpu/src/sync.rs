@@ -48,6 +48,25 @@ impl ImageUse {
         stage: S::COPY,
         access: A::TRANSFER_READ,
     };
+    /// A swapchain image just acquired, its contents not needed: the stage is the one its
+    /// acquire semaphore is waited at, so the layout change comes after the acquire.
+    pub const DISCARD_ACQUIRED: ImageUse = ImageUse {
+        layout: L::UNDEFINED,
+        stage: S::COPY,
+        access: A::NONE,
+    };
+    /// Destination of a copy.
+    pub const COPY_DST: ImageUse = ImageUse {
+        layout: L::TRANSFER_DST_OPTIMAL,
+        stage: S::COPY,
+        access: A::TRANSFER_WRITE,
+    };
+    /// Handed to the presentation engine (the present's semaphore orders it).
+    pub const PRESENT: ImageUse = ImageUse {
+        layout: L::PRESENT_SRC_KHR,
+        stage: S::NONE,
+        access: A::NONE,
+    };
 }
 
 /// The barrier that takes `image` (one mip level, one layer, `aspect`) from use `from` to use
