@@ -1,13 +1,15 @@
 //! `heightcast`: GPU-assisted ray casting of height fields far larger than GPU memory.
 //!
 //! Subcommands: `prep` (offline preprocessing into a pack), `gen` (synthetic terrains),
-//! `info` (what a pack holds), `render` (headless rendering), `bench` (the measurements).
+//! `info` (what a pack holds), `render` (headless rendering), `view` (the interactive
+//! viewer), `bench` (the measurements).
 
 mod bench;
 mod gen_cmd;
 mod info;
 mod prep;
 mod render;
+mod view;
 
 use std::process::ExitCode;
 
@@ -35,6 +37,8 @@ enum Command {
     Info(info::InfoArgs),
     /// Render a pack headless: PNG, PNG sequence or nothing, with statistics.
     Render(Box<render::RenderArgs>),
+    /// Fly over a pack in a window: keys switch method, level and effects; F1 lists them.
+    View(Box<view::ViewArgs>),
     /// Measure every method, the GPU module, accuracy against time, memory and preprocessing;
     /// writes results.json, CSV tables, PNG plots and report.md.
     Bench(Box<bench::BenchArgs>),
@@ -54,6 +58,7 @@ fn main() -> ExitCode {
         Command::Info(a) => info::run(&a),
         Command::Render(a) => render::run(&a),
         Command::Bench(a) => bench::run(&a),
+        Command::View(a) => view::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

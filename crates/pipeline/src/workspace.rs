@@ -119,6 +119,20 @@ impl TiledImage {
         }
     }
 
+    /// The hit distance at pixel `(x, y)` (-1 for a miss), `None` outside the image.
+    pub fn t_hit_at(&self, x: u32, y: u32) -> Option<f32> {
+        self.tiles.iter().find_map(|tb| {
+            let t = tb.tile;
+            (x >= t.x0 && x < t.x0 + t.w && y >= t.y0 && y < t.y0 + t.h)
+                .then(|| {
+                    tb.t_hit
+                        .get(((y - t.y0) * t.w + (x - t.x0)) as usize)
+                        .copied()
+                })
+                .flatten()
+        })
+    }
+
     /// The colour as a new row-major RGBA8 vector.
     pub fn to_rgba(&self) -> Vec<u8> {
         let mut v = vec![0; 4 * self.width as usize * self.height as usize];

@@ -228,6 +228,7 @@ impl<'p> Session<'p> {
         };
         s.cfg.params = params;
         s.set_gpu(&cfg.gpu.clone());
+        s.set_distance(cfg.distance);
         Ok(s)
     }
 

@@ -195,6 +195,11 @@ impl Controller {
         };
     }
 
+    /// Whether terrain following is on.
+    pub fn following(&self) -> bool {
+        self.follow.is_some()
+    }
+
     /// Back to the scene's camera (Home).
     pub fn reset(&mut self) {
         (self.eye, self.yaw, self.pitch) = self.home;

@@ -1,8 +1,8 @@
-//! The interactive viewer (paper sections 4 and 6.5), in progress: the camera without roll
-//! ([`Controller`]: fly and orbit modes, terrain following, a floor, speeds scaled to the
-//! field, frame-rate independent motion), the keys it knows ([`Key`]) and scripted input
-//! ([`Script`]). The window, the swapchain on the distance stage's device and the live
-//! switches come next (issue 11).
+//! The interactive viewer (paper sections 4 and 6.5): [`run`] opens a window (winit) whose
+//! frames come through the pipeline, shown by a swapchain on the distance stage's own Vulkan
+//! device; the camera has no roll ([`Controller`]: fly and orbit modes, terrain following, a
+//! floor, speeds scaled to the field, frame-rate independent motion); keys ([`Key`]) switch
+//! method, level and effects live; F12 writes screenshots; [`Script`] plays timed input.
 //!
 //! ```
 //! use hc_viewer::{Controller, Ground, Move};
@@ -20,10 +20,28 @@
 //! assert!(c.camera(800, 600).eye.z > 0.0);
 //! ```
 
+mod app;
 mod controller;
 mod input;
+mod live;
 mod script;
 
+pub use app::{ViewerError, ViewerOptions, ViewerReport, run};
 pub use controller::{Controller, Ground, Mode, Move};
 pub use input::Key;
+pub use live::{EFFECT_KEYS, LevelChoice, LiveStats};
 pub use script::{Event, Script, ScriptError};
+
+/// Every key the viewer knows, one line each (F1 prints it).
+pub fn help() -> String {
+    let mut s = String::from(
+        "keys:\n  W/S forward/back, A/D left/right, E or Space up, Q or Ctrl down, Shift fast, scroll: speed\n  mouse button held + move: look; O: orbit the point under the cursor (again: fly); T: terrain following\n  1..7 method (naive, coherence, quadtree, raster, hybrid, oracle, reference)\n  + finer bounding level, - coarser, L automatic\n",
+    );
+    for (k, e) in EFFECT_KEYS {
+        s.push_str(&format!("  F{k} effect {}\n", e.name()));
+    }
+    s.push_str(
+        "  F12 screenshot (PNG and camera), Home: the scene's camera, F1 this help, Escape quit",
+    );
+    s
+}

@@ -1,0 +1,553 @@
+//! The window (winit 0.30; the event loop owns the main thread) and the thread that runs the
+//! pipeline for it (paper Table 1: the GPU/display thread shows frame N-1 and makes frame
+//! N+1's distance buffer while the casters work on N).
+//!
+//! The main thread turns window events and scripted events into the live state; the
+//! GPU/display thread builds the [`Session`] and runs it with a [`LiveSource`] and a
+//! [`WindowSink`] until the state says quit.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use hc_cast::Effect;
+use hc_field::Pack;
+use hc_gpu::{Gpu, GpuOptions, Presenter, Surface};
+use hc_pipeline::RunSummary;
+use hc_session::{GpuAccess, RenderConfig, RunMode, Session, SessionError};
+use winit::application::ApplicationHandler;
+use winit::dpi::PhysicalSize;
+use winit::event::{DeviceEvent, DeviceId, ElementState, MouseScrollDelta, WindowEvent};
+use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop, EventLoopProxy};
+use winit::keyboard::{KeyCode, PhysicalKey};
+use winit::raw_window_handle::{HasDisplayHandle, HasWindowHandle};
+use winit::window::{Window, WindowId};
+
+use crate::controller::Controller;
+use crate::input::Key;
+use crate::live::{LevelChoice, LiveSource, LiveStats, Shared, State, StatsObserver, WindowSink};
+use crate::script::{Event, Script};
+
+/// How the viewer runs, beyond the session's configuration.
+#[derive(Clone, Debug, Default)]
+pub struct ViewerOptions {
+    /// Force FIFO presentation (the display's rate).
+    pub vsync: bool,
+    /// Let the eye go below the surface.
+    pub allow_below: bool,
+    /// Timed input to play.
+    pub script: Option<Script>,
+    /// Where screenshots named by time go.
+    pub screenshot_dir: PathBuf,
+}
+
+/// What a viewer run did.
+#[derive(Clone, Debug, Default)]
+pub struct ViewerReport {
+    /// The pipeline's summary.
+    pub summary: Option<RunSummary>,
+    /// Screenshots written.
+    pub screenshots: Vec<PathBuf>,
+    /// The last statistics.
+    pub stats: LiveStats,
+    /// The present mode.
+    pub present_mode: Option<&'static str>,
+    /// Validation-layer messages (when it was on).
+    pub validation: Vec<String>,
+}
+
+/// Why the viewer cannot run.
+#[derive(Debug, thiserror::Error)]
+pub enum ViewerError {
+    /// No display to open a window on.
+    #[error("cannot open a window (no display? DISPLAY is {display}): {cause}")]
+    NoDisplay {
+        /// `$DISPLAY`.
+        display: String,
+        /// winit's reason.
+        cause: String,
+    },
+    /// Vulkan cannot present here.
+    #[error("cannot present with Vulkan: {0}")]
+    Present(hc_gpu::GpuError),
+    /// The session failed.
+    #[error(transparent)]
+    Session(#[from] SessionError),
+    /// The window could not be made.
+    #[error("cannot create the window: {0}")]
+    Window(String),
+    /// The GPU/display thread panicked.
+    #[error("the GPU/display thread stopped: {0}")]
+    Thread(String),
+}
+
+/// Wakes the main thread from the GPU/display thread.
+#[derive(Clone, Copy, Debug)]
+enum Wake {
+    /// A frame was shown: update the title.
+    Shown,
+    /// The pipeline ended.
+    Finished,
+}
+
+/// Runs the viewer on `pack` as `cfg` says, until the window is closed, Escape, or the
+/// script's `quit`. Must be called on the main thread.
+pub fn run(
+    cfg: &RenderConfig,
+    pack: Pack,
+    opts: ViewerOptions,
+) -> Result<ViewerReport, ViewerError> {
+    let no_display = |cause: String| ViewerError::NoDisplay {
+        display: std::env::var("DISPLAY").unwrap_or_else(|_| "unset".into()),
+        cause,
+    };
+    let event_loop = EventLoop::<Wake>::with_user_event()
+        .build()
+        .map_err(|e| no_display(e.to_string()))?;
+    let display = event_loop
+        .display_handle()
+        .map_err(|e| no_display(e.to_string()))?
+        .as_raw();
+    let gpu = Gpu::new(&GpuOptions {
+        device: cfg.gpu.device.clone(),
+        display: Some(display),
+        ..GpuOptions::from_env()
+    })
+    .map_err(ViewerError::Present)?;
+    let gpu = Arc::new(gpu);
+    let field = pack.field();
+    let (ex, ez) = field.extent_xz();
+    // The first view, as `render` would make it: the session says which camera and level.
+    let probe = Session::new(cfg, &pack, GpuAccess::Shared(None))?;
+    let view = probe.view();
+    let auto_level = probe.view().level;
+    let fog_distance = probe.fog_distance();
+    drop(probe);
+    let ss = cfg.supersample;
+    let mut controller = Controller::new(&view.camera, ex.max(ez), field.cell());
+    controller.allow_below(opts.allow_below);
+    let mut available = vec![
+        Effect::Normals,
+        Effect::TracedShadows,
+        Effect::Fog,
+        Effect::Sky,
+    ];
+    if pack.texture().is_some() {
+        available.extend([Effect::Texture, Effect::Mip]);
+    }
+    if pack.shadows().is_some() && view.effects.baked_shadows {
+        // The mask holds for the sun it was baked for, which the caster takes only when the
+        // scene lists baked shadows from the start.
+        available.push(Effect::BakedShadows);
+    }
+    let shared = Shared::new(State {
+        controller,
+        window: cfg.size,
+        minimised: false,
+        quit: false,
+        method: view.method,
+        level: match cfg.level {
+            Some(l) => LevelChoice::Fixed(l),
+            None => LevelChoice::Auto,
+        },
+        levels: (auto_level, pack.pyramid().len()),
+        effects: view.effects,
+        available,
+        fog_distance,
+        screenshots: Vec::new(),
+        orbit: false,
+        cursor: None,
+        looking: false,
+        follow: false,
+        stats: LiveStats::default(),
+        first_shown: None,
+        written: Vec::new(),
+    });
+    let mut app = App {
+        cfg: cfg.clone(),
+        pack: Some(pack),
+        gpu: gpu.clone(),
+        shared: shared.clone(),
+        opts,
+        proxy: event_loop.create_proxy(),
+        window: None,
+        render: None,
+        error: None,
+        next_event: 0,
+        supersample: ss,
+        present_mode: None,
+    };
+    event_loop.set_control_flow(ControlFlow::Wait);
+    event_loop
+        .run_app(&mut app)
+        .map_err(|e| ViewerError::Window(e.to_string()))?;
+    // The event loop has ended: make sure the pipeline ends too.
+    shared.lock().quit = true;
+    shared.notify();
+    let summary = match app.render.take() {
+        Some(h) => match h.join() {
+            Ok(Ok((s, mode))) => {
+                app.present_mode = Some(mode);
+                Some(s)
+            }
+            Ok(Err(e)) => return Err(e),
+            Err(p) => {
+                return Err(ViewerError::Thread(
+                    p.downcast_ref::<String>()
+                        .cloned()
+                        .or_else(|| p.downcast_ref::<&str>().map(|s| (*s).to_string()))
+                        .unwrap_or_else(|| "panic".into()),
+                ));
+            }
+        },
+        None => None,
+    };
+    if let Some(e) = app.error.take() {
+        return Err(e);
+    }
+    let st = shared.lock();
+    Ok(ViewerReport {
+        summary,
+        screenshots: st.written.clone(),
+        stats: st.stats.clone(),
+        present_mode: app.present_mode,
+        validation: gpu.validation_messages(),
+    })
+}
+
+type RenderResult = Result<(RunSummary, &'static str), ViewerError>;
+
+struct App {
+    cfg: RenderConfig,
+    pack: Option<Pack>,
+    gpu: Arc<Gpu>,
+    shared: Arc<Shared>,
+    opts: ViewerOptions,
+    proxy: EventLoopProxy<Wake>,
+    window: Option<Window>,
+    render: Option<JoinHandle<RenderResult>>,
+    error: Option<ViewerError>,
+    /// The next script event to play.
+    next_event: usize,
+    supersample: u32,
+    present_mode: Option<&'static str>,
+}
+
+impl App {
+    fn start(&mut self, el: &ActiveEventLoop) -> Result<(), ViewerError> {
+        let (w, h) = self.cfg.size;
+        let attrs = Window::default_attributes()
+            .with_title("heightcast")
+            .with_inner_size(PhysicalSize::new(w, h));
+        let window = el
+            .create_window(attrs)
+            .map_err(|e| ViewerError::Window(e.to_string()))?;
+        let display = window
+            .display_handle()
+            .map_err(|e| ViewerError::Window(e.to_string()))?
+            .as_raw();
+        let handle = window
+            .window_handle()
+            .map_err(|e| ViewerError::Window(e.to_string()))?
+            .as_raw();
+        // SAFETY: the handles are the live window's, which outlives the surface: the window
+        // is dropped only after the GPU/display thread (which owns the surface) has ended.
+        let surface =
+            unsafe { Surface::new(&self.gpu, display, handle) }.map_err(ViewerError::Present)?;
+        let size = window.inner_size();
+        self.shared.lock().window = (size.width, size.height);
+        let Some(pack) = self.pack.take() else {
+            return Err(ViewerError::Window("started twice".into()));
+        };
+        let (cfg, gpu, shared, proxy) = (
+            self.cfg.clone(),
+            self.gpu.clone(),
+            self.shared.clone(),
+            self.proxy.clone(),
+        );
+        let (vsync, dir, ss) = (
+            self.opts.vsync,
+            self.opts.screenshot_dir.clone(),
+            self.supersample,
+        );
+        let win_size = (size.width, size.height);
+        let thread = std::thread::Builder::new()
+            .name("gpu-display".into())
+            .spawn(move || {
+                let r = render_thread(
+                    &cfg,
+                    &pack,
+                    gpu,
+                    surface,
+                    shared.clone(),
+                    proxy.clone(),
+                    vsync,
+                    dir,
+                    ss,
+                    win_size,
+                );
+                // Whatever happened, the window's thread must hear that the pipeline ended.
+                shared.lock().quit = true;
+                let _ = proxy.send_event(Wake::Finished);
+                r
+            })
+            .map_err(|e| ViewerError::Thread(e.to_string()))?;
+        self.render = Some(thread);
+        self.window = Some(window);
+        Ok(())
+    }
+
+    fn key(&mut self, key: Key, pressed: bool) {
+        if pressed && key == Key::F(1) {
+            println!("{}", crate::help());
+            return;
+        }
+        let said = self.shared.lock().key(key, pressed);
+        if let Some(s) = said {
+            println!("heightcast: {s}");
+        }
+        self.shared.notify();
+    }
+
+    /// Plays the script's events that are due (times from the first frame shown).
+    fn play_script(&mut self, el: &ActiveEventLoop) {
+        let Some(script) = self.opts.script.take() else {
+            return;
+        };
+        let first = self.shared.lock().first_shown;
+        if let Some(t0) = first {
+            let t = t0.elapsed().as_secs_f64();
+            let mut next = self.next_event;
+            let due: Vec<Event> = script
+                .due(t, &mut next)
+                .iter()
+                .map(|(_, e)| e.clone())
+                .collect();
+            self.next_event = next;
+            for e in due {
+                self.apply(e, el);
+            }
+            match script.events.get(self.next_event) {
+                Some((at, _)) => {
+                    let wait = Duration::from_secs_f64((at - t).max(0.0));
+                    el.set_control_flow(ControlFlow::WaitUntil(Instant::now() + wait));
+                }
+                None => el.set_control_flow(ControlFlow::Wait),
+            }
+        } else {
+            // Not started yet: look again soon.
+            el.set_control_flow(ControlFlow::WaitUntil(
+                Instant::now() + Duration::from_millis(20),
+            ));
+        }
+        self.opts.script = Some(script);
+    }
+
+    fn apply(&mut self, e: Event, el: &ActiveEventLoop) {
+        match e {
+            Event::Key(k, down) => self.key(k, down),
+            Event::Press(k) => {
+                self.key(k, true);
+                self.key(k, false);
+            }
+            Event::Look(dx, dy) => self.shared.lock().controller.look(dx, dy),
+            Event::Scroll(n) => self.shared.lock().controller.scroll(n),
+            Event::Resize(w, h) => {
+                if let Some(win) = &self.window {
+                    let _ = win.request_inner_size(PhysicalSize::new(w, h));
+                }
+            }
+            Event::Screenshot(p) => self.shared.lock().screenshots.push(p),
+            Event::Quit => {
+                self.shared.lock().quit = true;
+                self.shared.notify();
+                let _ = el;
+            }
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn render_thread(
+    cfg: &RenderConfig,
+    pack: &Pack,
+    gpu: Arc<Gpu>,
+    surface: Surface,
+    shared: Arc<Shared>,
+    proxy: EventLoopProxy<Wake>,
+    vsync: bool,
+    screenshot_dir: PathBuf,
+    ss: u32,
+    window: (u32, u32),
+) -> RenderResult {
+    let mut session = Session::new(cfg, pack, GpuAccess::Shared(Some(gpu)))?;
+    for n in session.notices() {
+        eprintln!("heightcast: notice: {n}");
+    }
+    let presenter = Presenter::new(surface, window, vsync).map_err(ViewerError::Present)?;
+    let mode = presenter.mode().name();
+    println!(
+        "heightcast: presenting {} ({})",
+        mode,
+        if vsync {
+            "--vsync"
+        } else {
+            "never throttled below the pipeline's rate"
+        }
+    );
+    let mut source = LiveSource::new(shared.clone(), pack.field(), session.view(), ss);
+    let wake = proxy.clone();
+    let mut sink = WindowSink::new(
+        presenter,
+        shared.clone(),
+        ss,
+        screenshot_dir,
+        Box::new(move || {
+            let _ = wake.send_event(Wake::Shown);
+        }),
+    );
+    let mut stats = StatsObserver::new(shared);
+    let summary = session.run(
+        &mut source,
+        &mut sink,
+        &mut [&mut stats],
+        RunMode::Pipelined { workspaces: 3 },
+    )?;
+    Ok((summary, mode))
+}
+
+fn key_of(code: KeyCode) -> Option<Key> {
+    Some(match code {
+        KeyCode::KeyW => Key::W,
+        KeyCode::KeyA => Key::A,
+        KeyCode::KeyS => Key::S,
+        KeyCode::KeyD => Key::D,
+        KeyCode::KeyQ => Key::Q,
+        KeyCode::KeyE => Key::E,
+        KeyCode::Space => Key::Space,
+        KeyCode::ControlLeft | KeyCode::ControlRight => Key::Ctrl,
+        KeyCode::ShiftLeft | KeyCode::ShiftRight => Key::Shift,
+        KeyCode::Digit1 => Key::Digit(1),
+        KeyCode::Digit2 => Key::Digit(2),
+        KeyCode::Digit3 => Key::Digit(3),
+        KeyCode::Digit4 => Key::Digit(4),
+        KeyCode::Digit5 => Key::Digit(5),
+        KeyCode::Digit6 => Key::Digit(6),
+        KeyCode::Digit7 => Key::Digit(7),
+        KeyCode::Equal | KeyCode::NumpadAdd => Key::Plus,
+        KeyCode::Minus | KeyCode::NumpadSubtract => Key::Minus,
+        KeyCode::KeyL => Key::L,
+        KeyCode::KeyP => Key::P,
+        KeyCode::KeyO => Key::O,
+        KeyCode::KeyT => Key::T,
+        KeyCode::KeyX => Key::X,
+        KeyCode::KeyG => Key::G,
+        KeyCode::KeyC => Key::C,
+        KeyCode::Tab => Key::Tab,
+        KeyCode::Home => Key::Home,
+        KeyCode::Escape => Key::Escape,
+        KeyCode::F1 => Key::F(1),
+        KeyCode::F2 => Key::F(2),
+        KeyCode::F3 => Key::F(3),
+        KeyCode::F4 => Key::F(4),
+        KeyCode::F5 => Key::F(5),
+        KeyCode::F6 => Key::F(6),
+        KeyCode::F7 => Key::F(7),
+        KeyCode::F8 => Key::F(8),
+        KeyCode::F12 => Key::F(12),
+        _ => return None,
+    })
+}
+
+impl ApplicationHandler<Wake> for App {
+    fn resumed(&mut self, el: &ActiveEventLoop) {
+        if self.window.is_none()
+            && self.render.is_none()
+            && let Err(e) = self.start(el)
+        {
+            self.error = Some(e);
+            el.exit();
+        }
+    }
+
+    fn window_event(&mut self, el: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
+        match event {
+            WindowEvent::CloseRequested => {
+                self.shared.lock().quit = true;
+                self.shared.notify();
+            }
+            WindowEvent::Resized(size) => {
+                let mut st = self.shared.lock();
+                st.minimised = size.width == 0 || size.height == 0;
+                if !st.minimised {
+                    st.window = (size.width, size.height);
+                }
+                drop(st);
+                self.shared.notify();
+            }
+            WindowEvent::Occluded(hidden) => {
+                // Iconified on X11: no work while nothing can be seen.
+                self.shared.lock().minimised = hidden;
+                self.shared.notify();
+            }
+            WindowEvent::Focused(false) => self.shared.lock().controller.release_all(),
+            WindowEvent::KeyboardInput { event, .. } => {
+                if let PhysicalKey::Code(code) = event.physical_key
+                    && let Some(k) = key_of(code)
+                    && !(event.repeat && event.state == ElementState::Pressed && !is_movement(k))
+                {
+                    self.key(k, event.state == ElementState::Pressed);
+                }
+            }
+            WindowEvent::MouseInput { state, .. } => {
+                self.shared.lock().looking = state == ElementState::Pressed;
+            }
+            WindowEvent::CursorMoved { position, .. } => {
+                self.shared.lock().cursor = Some((position.x, position.y));
+            }
+            WindowEvent::MouseWheel { delta, .. } => {
+                let n = match delta {
+                    MouseScrollDelta::LineDelta(_, y) => f64::from(y),
+                    MouseScrollDelta::PixelDelta(p) => p.y / 40.0,
+                };
+                self.shared.lock().controller.scroll(n);
+            }
+            _ => {}
+        }
+        self.play_script(el);
+    }
+
+    fn device_event(&mut self, _el: &ActiveEventLoop, _id: DeviceId, event: DeviceEvent) {
+        if let DeviceEvent::MouseMotion { delta } = event {
+            let mut st = self.shared.lock();
+            if st.looking {
+                st.controller.look(delta.0, delta.1);
+            }
+        }
+    }
+
+    fn user_event(&mut self, el: &ActiveEventLoop, event: Wake) {
+        match event {
+            Wake::Shown => {
+                let title = self.shared.lock().stats.title();
+                if let Some(w) = &self.window {
+                    w.set_title(&title);
+                }
+                self.play_script(el);
+            }
+            Wake::Finished => el.exit(),
+        }
+    }
+
+    fn about_to_wait(&mut self, el: &ActiveEventLoop) {
+        self.play_script(el);
+    }
+}
+
+fn is_movement(k: Key) -> bool {
+    matches!(
+        k,
+        Key::W | Key::A | Key::S | Key::D | Key::Q | Key::E | Key::Space | Key::Ctrl | Key::Shift
+    )
+}

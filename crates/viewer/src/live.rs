@@ -1,0 +1,622 @@
+//! The viewer's side of the pipeline, shared between the window's thread (input) and the
+//! GPU/display thread (the stages): the live state that keys change, the frame source that
+//! turns it into a view per frame, the sink that shows frames in the window, and the observer
+//! that keeps the statistics the title shows. A change reaches the screen through the
+//! pipeline's `Changes` like any other: it enters with the next frame's view.
+
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard, PoisonError};
+use std::time::Instant;
+
+use glam::DVec3;
+use hc_cast::{Camera, Effect, Effects, Method};
+use hc_field::HeightField;
+use hc_gpu::{ByteOrder, Presented, Presenter};
+use hc_pipeline::{FrameSource, FrameStats, Observer, Sink, StageError, View, Workspace};
+
+use crate::controller::{Controller, Move};
+use crate::input::Key;
+
+/// The bounding level: chosen by the size rule, or fixed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LevelChoice {
+    /// The size rule's level.
+    Auto,
+    /// This level.
+    Fixed(usize),
+}
+
+/// Effect toggles by key, in the order the help lists them (F2 ..).
+pub const EFFECT_KEYS: [(u8, Effect); 7] = [
+    (2, Effect::Normals),
+    (3, Effect::Texture),
+    (4, Effect::Mip),
+    (5, Effect::TracedShadows),
+    (6, Effect::BakedShadows),
+    (7, Effect::Fog),
+    (8, Effect::Sky),
+];
+
+/// The last frames' statistics, for the title and the overlay.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LiveStats {
+    /// Frames shown.
+    pub frames: u64,
+    /// Frames per second (smoothed over the last few).
+    pub fps: f64,
+    /// Distance-stage ms of the last frame.
+    pub distance_ms: f64,
+    /// Cast-stage ms.
+    pub cast_ms: f64,
+    /// Display-stage ms (the colour buffer's upload and present: Table 2's "download").
+    pub display_ms: f64,
+    /// The stage that bounds the frame rate.
+    pub bound: &'static str,
+    /// Cells a ray.
+    pub cells_per_ray: f64,
+    /// The distance source.
+    pub source: &'static str,
+    /// Method and level of the last frame shown.
+    pub method: &'static str,
+    /// Its bounding level.
+    pub level: usize,
+}
+
+impl LiveStats {
+    /// The window title's short form.
+    pub fn title(&self) -> String {
+        format!(
+            "heightcast — {} L{} — {:.1} fps — distance {:.0} ms ({}), cast {:.0} ms, display {:.1} ms — {}-bound",
+            self.method,
+            self.level,
+            self.fps,
+            self.distance_ms,
+            self.source,
+            self.cast_ms,
+            self.display_ms,
+            self.bound
+        )
+    }
+}
+
+/// What the keys change, read by the frame source at each frame.
+pub struct State {
+    /// The camera.
+    pub controller: Controller,
+    /// The window's inner size.
+    pub window: (u32, u32),
+    /// No work while minimised.
+    pub minimised: bool,
+    /// The viewer is closing.
+    pub quit: bool,
+    /// Traversal method.
+    pub method: Method,
+    /// Bounding level.
+    pub level: LevelChoice,
+    /// The size rule's level, and the levels the pack has.
+    pub levels: (usize, usize),
+    /// Effects.
+    pub effects: Effects,
+    /// Effects the pack's data allows (texture, baked shadows).
+    pub available: Vec<Effect>,
+    /// Fog distance for the fog toggle.
+    pub fog_distance: f32,
+    /// Screenshots asked for (a file, or `None`: a name with the time).
+    pub screenshots: Vec<Option<PathBuf>>,
+    /// Orbit the point under the cursor at the next shown frame.
+    pub orbit: bool,
+    /// Cursor position in window pixels.
+    pub cursor: Option<(f64, f64)>,
+    /// Mouse look active (a button held).
+    pub looking: bool,
+    /// Keep the height above the ground.
+    pub follow: bool,
+    /// Statistics of the frames shown.
+    pub stats: LiveStats,
+    /// When the first frame was shown.
+    pub first_shown: Option<Instant>,
+    /// Screenshots written.
+    pub written: Vec<PathBuf>,
+}
+
+impl State {
+    /// A key went down (`pressed`) or up. Movement keys act while held; switches act on the
+    /// press. Returns a line to tell the user, if any.
+    pub fn key(&mut self, key: Key, pressed: bool) -> Option<String> {
+        let movement = match key {
+            Key::W => Some(Move::Forward),
+            Key::S => Some(Move::Back),
+            Key::A => Some(Move::Left),
+            Key::D => Some(Move::Right),
+            Key::E | Key::Space => Some(Move::Up),
+            Key::Q | Key::Ctrl => Some(Move::Down),
+            _ => None,
+        };
+        if let Some(m) = movement {
+            self.controller.key(m, pressed);
+            return None;
+        }
+        if key == Key::Shift {
+            self.controller.set_fast(pressed);
+            return None;
+        }
+        if !pressed {
+            return None;
+        }
+        match key {
+            Key::Digit(n) => {
+                let m = Method::ALL[usize::from(n.clamp(1, 7) - 1)];
+                self.method = m;
+                Some(format!("method {}", m.name()))
+            }
+            Key::Plus | Key::Minus => {
+                let (auto, top) = self.levels;
+                let now = match self.level {
+                    LevelChoice::Auto => auto,
+                    LevelChoice::Fixed(l) => l,
+                };
+                let next = if key == Key::Plus {
+                    now.saturating_sub(1).max(1)
+                } else {
+                    (now + 1).min(top.max(1))
+                };
+                self.level = LevelChoice::Fixed(next);
+                Some(format!("bounding level {next} (finer is lower)"))
+            }
+            Key::L => {
+                self.level = LevelChoice::Auto;
+                Some(format!("bounding level auto ({})", self.levels.0))
+            }
+            Key::F(n) => {
+                if n == 12 {
+                    self.screenshots.push(None);
+                    return None;
+                }
+                let (_, effect) = EFFECT_KEYS.iter().find(|(k, _)| *k == n)?;
+                Some(self.toggle(*effect))
+            }
+            Key::Home => {
+                self.controller.reset();
+                Some("camera reset to the scene's".into())
+            }
+            Key::O => {
+                if matches!(
+                    self.controller.mode(),
+                    crate::controller::Mode::Orbit { .. }
+                ) {
+                    self.controller.fly();
+                    Some("fly mode".into())
+                } else {
+                    self.orbit = true;
+                    None
+                }
+            }
+            Key::T => {
+                self.follow = !self.follow;
+                Some(format!(
+                    "terrain following {}",
+                    if self.follow { "on" } else { "off" }
+                ))
+            }
+            Key::Escape => {
+                self.quit = true;
+                None
+            }
+            _ => None,
+        }
+    }
+
+    /// Turns `effect` on or off, keeping the list valid (shadows need normals, mip needs the
+    /// texture) and within what the pack has.
+    fn toggle(&mut self, effect: Effect) -> String {
+        if !self.available.contains(&effect) {
+            return format!("effect {} is not available for this pack", effect.name());
+        }
+        let on = !self.effects.has(effect);
+        let mut e = self.effects;
+        e.set(effect, on, self.fog_distance);
+        if on {
+            if effect == Effect::Mip {
+                e.texture = true;
+            }
+            if matches!(effect, Effect::TracedShadows | Effect::BakedShadows) {
+                e.normals = true;
+            }
+        } else {
+            if effect == Effect::Texture {
+                e.mip = false;
+            }
+            if effect == Effect::Normals {
+                e.traced_shadows = false;
+                e.baked_shadows = false;
+            }
+        }
+        debug_assert!(e.check().is_ok());
+        self.effects = e;
+        format!("effect {} {}", effect.name(), if on { "on" } else { "off" })
+    }
+}
+
+/// The state behind a lock, and a condition the frame source waits on while minimised.
+pub struct Shared {
+    state: Mutex<State>,
+    wake: Condvar,
+}
+
+impl Shared {
+    /// Shares `state`.
+    pub fn new(state: State) -> Arc<Shared> {
+        Arc::new(Shared {
+            state: Mutex::new(state),
+            wake: Condvar::new(),
+        })
+    }
+
+    /// The state, locked (a panic elsewhere does not stop the viewer from closing).
+    pub fn lock(&self) -> MutexGuard<'_, State> {
+        self.state.lock().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    /// Wakes a frame source waiting while minimised (restored, or closing).
+    pub fn notify(&self) {
+        self.wake.notify_all();
+    }
+}
+
+/// Frames from the live state: each frame's view is the camera and switches as they are when
+/// the frame enters the pipeline; the camera moves by the time since the previous frame.
+pub struct LiveSource<'a> {
+    shared: Arc<Shared>,
+    ground: &'a HeightField,
+    base: View,
+    supersample: u32,
+    last: Option<Instant>,
+}
+
+impl<'a> LiveSource<'a> {
+    /// The source over `ground` with `base`'s surface, casting `supersample`^2 rays a pixel.
+    pub fn new(shared: Arc<Shared>, ground: &'a HeightField, base: View, supersample: u32) -> Self {
+        LiveSource {
+            shared,
+            ground,
+            base,
+            supersample,
+            last: None,
+        }
+    }
+}
+
+impl FrameSource for LiveSource<'_> {
+    fn next_view(&mut self, _frame: u64) -> Result<Option<View>, StageError> {
+        let mut st = self.shared.lock();
+        while !st.quit && st.minimised {
+            st = self
+                .shared
+                .wake
+                .wait(st)
+                .unwrap_or_else(PoisonError::into_inner);
+            self.last = None; // no jump after a long minimise
+        }
+        if st.quit {
+            return Ok(None);
+        }
+        let now = Instant::now();
+        let dt = self.last.map_or(0.0, |l| (now - l).as_secs_f64());
+        self.last = Some(now);
+        if st.follow != st.controller_follows() {
+            let on = st.follow;
+            st.controller.follow_terrain(on, self.ground);
+        }
+        st.controller.update(dt, self.ground);
+        let (w, h) = st.window;
+        let ss = self.supersample;
+        let level = match st.level {
+            LevelChoice::Auto => st.levels.0,
+            LevelChoice::Fixed(l) => l,
+        };
+        Ok(Some(View {
+            camera: st.controller.camera(w.max(1) * ss, h.max(1) * ss),
+            method: st.method,
+            level,
+            effects: st.effects,
+            surface: self.base.surface,
+        }))
+    }
+}
+
+impl State {
+    fn controller_follows(&self) -> bool {
+        self.controller.following()
+    }
+}
+
+/// Shows frames in the window: the colour buffer (box-filtered when supersampled) into the
+/// presenter's staging buffer in the swapchain's byte order, then presented; screenshots and
+/// the orbit pivot from the same buffers.
+pub struct WindowSink {
+    presenter: Presenter,
+    shared: Arc<Shared>,
+    supersample: u32,
+    screenshot_dir: PathBuf,
+    full: Vec<u8>,
+    small: Vec<u8>,
+    /// Called after each frame shown (wakes the window's thread to update the title).
+    shown: Box<dyn Fn() + Send>,
+}
+
+impl WindowSink {
+    /// The sink presenting through `presenter`; screenshots named by time go to
+    /// `screenshot_dir`.
+    pub fn new(
+        presenter: Presenter,
+        shared: Arc<Shared>,
+        supersample: u32,
+        screenshot_dir: PathBuf,
+        shown: Box<dyn Fn() + Send>,
+    ) -> Self {
+        WindowSink {
+            presenter,
+            shared,
+            supersample: supersample.max(1),
+            screenshot_dir,
+            full: Vec::new(),
+            small: Vec::new(),
+            shown,
+        }
+    }
+}
+
+impl Sink for WindowSink {
+    fn show(&mut self, ws: &Workspace) -> Result<(), StageError> {
+        let ss = self.supersample;
+        let (fw, fh) = (ws.color.width, ws.color.height);
+        self.full.resize(4 * fw as usize * fh as usize, 0);
+        ws.color.write_rgba(&mut self.full);
+        let (w, h) = (fw / ss, fh / ss);
+        let rgba: &[u8] = if ss > 1 {
+            hc_pipeline::downsample_into(&self.full, fw, ss, &mut self.small);
+            &self.small
+        } else {
+            &self.full
+        };
+        let (shots, orbit, cursor, window) = {
+            let mut st = self.shared.lock();
+            (
+                std::mem::take(&mut st.screenshots),
+                std::mem::take(&mut st.orbit),
+                st.cursor,
+                st.window,
+            )
+        };
+        let mut written = Vec::new();
+        for shot in shots {
+            let path = shot.unwrap_or_else(|| self.screenshot_dir.join(screenshot_name()));
+            match write_screenshot(&path, w, h, rgba, &ws.view) {
+                Ok(()) => {
+                    println!("heightcast: screenshot {}", path.display());
+                    written.push(path);
+                }
+                // Not fatal: say so in one line and keep showing frames.
+                Err(e) => eprintln!(
+                    "heightcast: error: {}: cannot write screenshot: {e}",
+                    path.display()
+                ),
+            }
+        }
+        if orbit {
+            let pivot = pivot_under(ws, cursor, ss, window);
+            let mut st = self.shared.lock();
+            match pivot {
+                Some(p) => st.controller.orbit(p),
+                None => eprintln!("heightcast: notice: nothing under the cursor to orbit"),
+            }
+        }
+        self.presenter.resize(window);
+        let order = self.presenter.byte_order();
+        let shown = self.presenter.present(w, h, |dst| match order {
+            ByteOrder::Rgba => dst.copy_from_slice(rgba),
+            ByteOrder::Bgra => {
+                for (d, s) in dst.chunks_exact_mut(4).zip(rgba.chunks_exact(4)) {
+                    d.copy_from_slice(&[s[2], s[1], s[0], s[3]]);
+                }
+            }
+        })?;
+        let mut st = self.shared.lock();
+        st.written.extend(written);
+        if shown == Presented::Shown && st.first_shown.is_none() {
+            st.first_shown = Some(Instant::now());
+        }
+        drop(st);
+        (self.shown)();
+        Ok(())
+    }
+}
+
+/// The world point under the cursor in the frame just cast (the screen centre when the cursor
+/// is outside), or `None` where the ray hit nothing.
+fn pivot_under(
+    ws: &Workspace,
+    cursor: Option<(f64, f64)>,
+    ss: u32,
+    window: (u32, u32),
+) -> Option<DVec3> {
+    let cam: &Camera = &ws.view.camera;
+    let (cx, cy) = cursor
+        .filter(|&(x, y)| {
+            x >= 0.0 && y >= 0.0 && x < f64::from(window.0) && y < f64::from(window.1)
+        })
+        .unwrap_or((f64::from(window.0) / 2.0, f64::from(window.1) / 2.0));
+    let (px, py) = (
+        ((cx * f64::from(ss)) as u32).min(cam.width - 1),
+        ((cy * f64::from(ss)) as u32).min(cam.height - 1),
+    );
+    let t = ws.color.t_hit_at(px, py)?;
+    (t > 0.0)
+        .then(|| cam.eye + cam.dir_f64(f64::from(px) + 0.5, f64::from(py) + 0.5) * f64::from(t))
+}
+
+/// `heightcast-<unix ms>.png`.
+fn screenshot_name() -> String {
+    let ms = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_millis());
+    format!("heightcast-{ms}.png")
+}
+
+/// The PNG, and beside it (`.toml`) the camera and switches it was cast with, in the terms of
+/// `render`'s options (`--pos`, `--yaw`, `--pitch`, `--fov`, `--size`, `--method`, `--level`).
+fn write_screenshot(path: &Path, w: u32, h: u32, rgba: &[u8], view: &View) -> std::io::Result<()> {
+    hc_pipeline::write_png(path, w, h, rgba)?;
+    let c = &view.camera;
+    let effects: Vec<String> = view
+        .effects
+        .list()
+        .map(|e| format!("\"{}\"", e.name()))
+        .collect();
+    let text = format!(
+        "# The camera of {}: heightcast render PACK --pos X,Y,Z --yaw YAW --pitch PITCH --fov FOV --size WxH --method M --level L --effects ...\neye = [{:?}, {:?}, {:?}]\nyaw = {:?}\npitch = {:?}\nfov = {:?}\nsize = [{w}, {h}]\nmethod = \"{}\"\nlevel = {}\neffects = [{}]\n",
+        path.file_name()
+            .map(|n| n.to_string_lossy())
+            .unwrap_or_default(),
+        c.eye.x,
+        c.eye.y,
+        c.eye.z,
+        c.yaw.to_degrees(),
+        c.pitch.to_degrees(),
+        c.fov_y.to_degrees(),
+        view.method.name(),
+        view.level,
+        effects.join(", "),
+    );
+    hc_field::write_atomically(&path.with_extension("toml"), |f| {
+        std::io::Write::write_all(f, text.as_bytes())
+    })
+}
+
+/// Keeps the statistics the title and overlay show.
+pub struct StatsObserver {
+    shared: Arc<Shared>,
+}
+
+impl StatsObserver {
+    /// An observer writing into `shared`.
+    pub fn new(shared: Arc<Shared>) -> Self {
+        StatsObserver { shared }
+    }
+}
+
+impl Observer for StatsObserver {
+    fn frame(&mut self, st: &FrameStats<'_>) -> Result<(), StageError> {
+        let t = st.timings;
+        let (mut rays, mut cells) = (0u64, 0u64);
+        for tb in st.tiles {
+            rays += tb.stats.rays;
+            cells += tb.stats.work.cells;
+        }
+        let mut s = self.shared.lock();
+        let l = &mut s.stats;
+        let inst = if st.interval_ns > 0 {
+            1e9 / st.interval_ns as f64
+        } else {
+            0.0
+        };
+        l.fps = if l.frames == 0 {
+            inst
+        } else {
+            0.8 * l.fps + 0.2 * inst
+        };
+        l.frames += 1;
+        l.distance_ms = t.distance.ms();
+        l.cast_ms = t.cast.ms();
+        l.display_ms = t.display.ms();
+        l.bound = st.bound().name();
+        l.cells_per_ray = if rays > 0 {
+            cells as f64 / rays as f64
+        } else {
+            0.0
+        };
+        l.source = st.distance_source;
+        l.method = st.view.method.name();
+        l.level = st.view.level;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    fn state() -> State {
+        let cam = Camera::look_at(
+            DVec3::new(0.0, 50.0, 0.0),
+            DVec3::new(0.0, 0.0, 100.0),
+            45.0,
+            8,
+            6,
+        )
+        .unwrap();
+        State {
+            controller: Controller::new(&cam, 1000.0, 1.0),
+            window: (8, 6),
+            minimised: false,
+            quit: false,
+            method: Method::Raster,
+            level: LevelChoice::Auto,
+            levels: (3, 6),
+            effects: Effects::BASIC,
+            available: vec![
+                Effect::Normals,
+                Effect::TracedShadows,
+                Effect::Fog,
+                Effect::Sky,
+            ],
+            fog_distance: 500.0,
+            screenshots: Vec::new(),
+            orbit: false,
+            cursor: None,
+            looking: false,
+            follow: false,
+            stats: LiveStats::default(),
+            first_shown: None,
+            written: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn switches_act_on_the_press_and_stay_valid() {
+        let mut s = state();
+        s.key(Key::Digit(4), true);
+        assert_eq!(s.method, Method::Raster);
+        s.key(Key::Digit(1), true);
+        assert_eq!(s.method, Method::Naive);
+        s.key(Key::Digit(2), false);
+        assert_eq!(s.method, Method::Naive, "a release switches nothing");
+        s.key(Key::Plus, true);
+        assert_eq!(s.level, LevelChoice::Fixed(2));
+        for _ in 0..10 {
+            s.key(Key::Minus, true);
+        }
+        assert_eq!(s.level, LevelChoice::Fixed(6), "never past the top level");
+        s.key(Key::L, true);
+        assert_eq!(s.level, LevelChoice::Auto);
+        // Shadows bring normals; normals off takes shadows with them.
+        s.key(Key::F(2), true);
+        assert!(!s.effects.normals);
+        s.key(Key::F(5), true);
+        assert!(s.effects.traced_shadows && s.effects.normals);
+        s.key(Key::F(2), true);
+        assert!(!s.effects.normals && !s.effects.traced_shadows);
+        // Not in the pack: refused, nothing changes.
+        let before = s.effects;
+        let said = s.key(Key::F(3), true).unwrap();
+        assert!(said.contains("not available"), "{said}");
+        assert_eq!(s.effects, before);
+        s.key(Key::F(7), true);
+        assert_eq!(s.effects.fog, Some(500.0));
+        s.key(Key::F(12), true);
+        assert_eq!(s.screenshots, vec![None]);
+        s.key(Key::Escape, true);
+        assert!(s.quit);
+    }
+}
