@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The main job on a fresh machine: set up, build in release, preprocess the bundled Puget
 # Sound DEM into a pack, show what is in it, render a first image with the CPU caster, then fly
-# the benchmark camera path through the pipeline, writing the frames and their statistics.
+# the benchmark camera path through the pipeline, writing the frames and their statistics;
+# then open the viewer when a display is present.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . tools/setup.sh
@@ -24,3 +25,12 @@ mkdir -p out/puget_flyover
   --out-dir out/puget_flyover --stats-jsonl out/puget_flyover/stats.jsonl --stats-json out/puget_flyover/summary.json
 echo "image: out/puget_sound.png, timings: out/puget_sound.json"
 echo "flight: out/puget_flyover/frame_000NN.png, per-frame statistics: out/puget_flyover/stats.jsonl"
+# The viewer: fly over the scene in a window when there is a display (F1 lists the keys).
+if [ -n "${DISPLAY:-}" ]; then
+  echo "opening the viewer on configs/puget_sound.toml (F1: keys, Escape: quit)"
+  "$bin" view configs/puget_sound.toml --method raster
+else
+  echo "no display (DISPLAY is unset): to fly over Puget Sound, run on a desktop"
+  echo "  $bin view configs/puget_sound.toml --method raster"
+  echo "or under a virtual display: Xvfb :99 & DISPLAY=:99 $bin view configs/puget_sound.toml --script SCRIPT"
+fi

@@ -6,9 +6,9 @@ set -euo pipefail
 # System packages the project needs at build, test or run time (Debian names): the Vulkan
 # loader, Mesa's lavapipe (a Vulkan device on the CPU, so the GPU module runs and is tested
 # without a GPU) and the Khronos validation layer the tests run under; DejaVu Sans, the font
-# of `heightcast bench`'s plots (read at run time, so no font library is linked). The viewer
-# will add a virtual display (xvfb) here.
-HEIGHTCAST_APT_PACKAGES=(libvulkan1 mesa-vulkan-drivers vulkan-validationlayers fonts-dejavu-core)
+# of `heightcast bench`'s plots (read at run time, so no font library is linked); a virtual X
+# display (xvfb) and xwd (x11-apps), with which the viewer is tested for real.
+HEIGHTCAST_APT_PACKAGES=(libvulkan1 mesa-vulkan-drivers vulkan-validationlayers fonts-dejavu-core xvfb x11-apps)
 
 hc_need_cargo() {
   if ! command -v cargo >/dev/null 2>&1 && [ -x "$HOME/.cargo/bin/cargo" ]; then

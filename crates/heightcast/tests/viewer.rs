@@ -1,0 +1,344 @@
+//! The viewer for real: under a virtual X display (Xvfb) on lavapipe with the validation layer
+//! on, a script flies forward, turns, switches method and level, resizes, takes two
+//! screenshots and quits; the first screenshot equals a headless `render` of its camera, the
+//! second differs; the window is checked from outside (an X screenshot that is not blank).
+//! Outside CI a machine without Xvfb skips, saying why; in CI that is a failure.
+#![allow(clippy::unwrap_used)] // test code: a failed step should stop the test on the spot
+
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// A virtual display for one test, killed on drop. The tests of this file take turns (one X
+/// server and one viewer at a time: they would compete for the two cores anyway).
+struct Xvfb {
+    child: Child,
+    display: String,
+    _turn: std::sync::MutexGuard<'static, ()>,
+}
+
+static TURN: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+impl Xvfb {
+    fn start() -> Option<Xvfb> {
+        let turn = TURN
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        if Command::new("Xvfb").arg("-help").output().is_err() {
+            let why = "Xvfb is not installed (tools/setup.sh installs xvfb)";
+            assert!(
+                std::env::var_os("CI").is_none(),
+                "{why}: a skipped viewer test in CI is a failure"
+            );
+            println!("skipped: {why}");
+            return None;
+        }
+        // A display number of our own: the process id keeps parallel test binaries apart.
+        for n in (std::process::id() % 400 + 100)..600 {
+            if Path::new(&format!("/tmp/.X11-unix/X{n}")).exists()
+                || Path::new(&format!("/tmp/.X{n}-lock")).exists()
+            {
+                continue;
+            }
+            let display = format!(":{n}");
+            let mut child = Command::new("Xvfb")
+                .args([&display, "-screen", "0", "1024x768x24", "-nolisten", "tcp"])
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .spawn()
+                .unwrap();
+            let t0 = Instant::now();
+            while t0.elapsed() < Duration::from_secs(10) {
+                if let Ok(Some(_)) = child.try_wait() {
+                    break; // taken meanwhile by another server: try the next number
+                }
+                if Path::new(&format!("/tmp/.X11-unix/X{n}")).exists() {
+                    return Some(Xvfb {
+                        child,
+                        display,
+                        _turn: turn,
+                    });
+                }
+                std::thread::sleep(Duration::from_millis(50));
+            }
+            if child.try_wait().ok().flatten().is_none() {
+                panic!("Xvfb {display} did not start");
+            }
+        }
+        panic!("no free X display number");
+    }
+}
+
+impl Drop for Xvfb {
+    fn drop(&mut self) {
+        // SIGTERM lets the server remove its socket and lock file (SIGKILL would leave them).
+        // SAFETY: signalling our own child process.
+        unsafe { libc::kill(self.child.id() as libc::pid_t, libc::SIGTERM) };
+        let _ = self.child.wait();
+    }
+}
+
+fn heightcast(dir: &Path) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_heightcast"));
+    c.current_dir(dir);
+    c
+}
+
+fn decode(path: &Path) -> (u32, u32, Vec<u8>) {
+    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut r = dec.read_info().unwrap();
+    let mut buf = vec![0; r.output_buffer_size().unwrap()];
+    let info = r.next_frame(&mut buf).unwrap();
+    buf.truncate(info.buffer_size());
+    (info.width, info.height, buf)
+}
+
+/// Distinct pixel values of an XWD dump (`xwd -root`), 24/32-bit ZPixmap.
+fn xwd_colours(bytes: &[u8]) -> usize {
+    let be = |i: usize| u32::from_be_bytes(bytes[4 * i..4 * i + 4].try_into().unwrap()) as usize;
+    let (header, width, height) = (be(0), be(4), be(5));
+    let (bits_per_pixel, bytes_per_line, ncolors) = (be(11), be(12), be(19));
+    assert_eq!(bits_per_pixel, 32, "a 24-bit screen dumps 32 bits a pixel");
+    let data = &bytes[header + 12 * ncolors..];
+    let mut seen = std::collections::HashSet::new();
+    for y in (0..height).step_by(3) {
+        for x in (0..width).step_by(3) {
+            let i = y * bytes_per_line + 4 * x;
+            seen.insert(&data[i..i + 3]);
+        }
+    }
+    seen.len()
+}
+
+fn wait_for(path: &Path, child: &mut Child, secs: u64) -> bool {
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_secs(secs) {
+        if path.exists() {
+            return true;
+        }
+        if let Ok(Some(_)) = child.try_wait() {
+            return path.exists();
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    false
+}
+
+#[test]
+fn a_scripted_flight_opens_flies_switches_resizes_shoots_and_quits() {
+    let Some(x) = Xvfb::start() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let made = heightcast(d)
+        .args([
+            "gen", "--size", "257", "--kind", "fbm", "--seed", "3", "-o", "t.hcf",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        made.status.success(),
+        "{}",
+        String::from_utf8_lossy(&made.stderr)
+    );
+    std::fs::write(
+        d.join("fly.txt"),
+        "# the acceptance's flight\n\
+         0.0 screenshot first.png\n\
+         0.3 key down W\n\
+         1.3 key up W\n\
+         1.4 look 150 20\n\
+         1.5 key press 4          # raster\n\
+         1.6 key press Minus      # a coarser bounding level\n\
+         1.8 resize 400x300\n\
+         3.0 screenshot second.png\n\
+         4.5 quit\n",
+    )
+    .unwrap();
+    let mut viewer = heightcast(d)
+        .args([
+            "view", "t.hcf", "--size", "320x240", "--method", "hybrid", "--script", "fly.txt",
+        ])
+        .env("DISPLAY", &x.display)
+        .env("WINIT_X11_SCALE_FACTOR", "1")
+        .env("HEIGHTCAST_VALIDATION", "1")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The window from outside, while it shows frames.
+    assert!(
+        wait_for(&d.join("first.png"), &mut viewer, 120),
+        "no first screenshot"
+    );
+    std::thread::sleep(Duration::from_millis(500));
+    let xwd = Command::new("xwd")
+        .args(["-root", "-silent", "-display", &x.display])
+        .output()
+        .unwrap();
+    assert!(xwd.status.success(), "xwd failed");
+    let colours = xwd_colours(&xwd.stdout);
+    let out = viewer.wait_with_output().unwrap();
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert!(out.status.success(), "viewer failed:\n{stdout}\n{stderr}");
+    assert!(
+        !stderr.contains("validation"),
+        "validation messages:\n{stderr}"
+    );
+    assert!(
+        colours > 50,
+        "the X screen looks blank: {colours} colours\n{stdout}"
+    );
+    assert!(stdout.contains("method raster"), "{stdout}");
+    assert!(stdout.contains("bounding level"), "{stdout}");
+    println!("{stdout}");
+
+    // The first screenshot equals a headless render of its camera.
+    let cam: toml::Table =
+        toml::from_str(&std::fs::read_to_string(d.join("first.toml")).unwrap()).unwrap();
+    let f = |k: &str| cam[k].as_float().unwrap();
+    let eye: Vec<f64> = cam["eye"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_float().unwrap())
+        .collect();
+    let effects: Vec<&str> = cam["effects"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    let render = heightcast(d)
+        .args([
+            "render",
+            "t.hcf",
+            "--pos",
+            &format!("{:?},{:?},{:?}", eye[0], eye[1], eye[2]),
+            "--yaw",
+            &format!("{:?}", f("yaw")),
+            "--pitch",
+            &format!("{:?}", f("pitch")),
+            "--fov",
+            &format!("{:?}", f("fov")),
+            "--size",
+            "320x240",
+            "--method",
+            cam["method"].as_str().unwrap(),
+            "--level",
+            &cam["level"].as_integer().unwrap().to_string(),
+            "--effects",
+            &effects.join(","),
+            "-o",
+            "ref.png",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        render.status.success(),
+        "{}",
+        String::from_utf8_lossy(&render.stderr)
+    );
+    let (w1, h1, a) = decode(&d.join("first.png"));
+    let (wr, hr, r) = decode(&d.join("ref.png"));
+    assert_eq!((w1, h1), (wr, hr));
+    let off = a
+        .chunks_exact(4)
+        .zip(r.chunks_exact(4))
+        .filter(|(p, q)| p.iter().zip(q.iter()).any(|(x, y)| x.abs_diff(*y) > 2))
+        .count();
+    assert!(
+        off * 1000 <= a.len() / 4,
+        "first screenshot and render differ in {off} of {} pixels",
+        a.len() / 4
+    );
+    // The second shows another view, at the new size.
+    let (w2, h2, b) = decode(&d.join("second.png"));
+    assert_eq!((w2, h2), (400, 300));
+    assert!(
+        b.chunks_exact(4)
+            .collect::<std::collections::HashSet<_>>()
+            .len()
+            > 50
+    );
+    let cam2 = std::fs::read_to_string(d.join("second.toml")).unwrap();
+    assert!(cam2.contains("method = \"raster\""), "{cam2}");
+    assert_ne!(
+        cam2.lines().nth(1),
+        std::fs::read_to_string(d.join("first.toml"))
+            .unwrap()
+            .lines()
+            .nth(1),
+        "the eye moved"
+    );
+}
+
+#[test]
+fn bad_viewer_input_gets_one_line_and_the_viewer_runs_where_it_can() {
+    let Some(x) = Xvfb::start() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // An unknown pack, and a scene naming a missing pack: one line, exit 1, no window needed.
+    for (args, needle) in [
+        (vec!["view", "nope.hcf"], "nope.hcf"),
+        (vec!["view", "scene.toml"], "missing.hcf"),
+    ] {
+        std::fs::write(
+            d.join("scene.toml"),
+            "pack = \"missing.hcf\"\neffects = [\"normals\"]\n",
+        )
+        .unwrap();
+        let out = heightcast(d)
+            .args(&args)
+            .env("DISPLAY", &x.display)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} succeeded");
+        assert_eq!(stderr.trim_end().lines().count(), 1, "{args:?}: {stderr}");
+        assert!(stderr.contains(needle), "{args:?}: {stderr}");
+    }
+    // A garbage script line and an unwritable screenshot folder: said, and the viewer runs on.
+    let made = heightcast(d)
+        .args(["gen", "--size", "65", "--kind", "fbm", "-o", "s.hcf"])
+        .output()
+        .unwrap();
+    assert!(made.status.success());
+    std::fs::write(
+        d.join("bad.txt"),
+        "0.2 screenshot\nbanana split\n0.5 key press 3\n1.0 quit\n",
+    )
+    .unwrap();
+    let out = heightcast(d)
+        .args([
+            "view",
+            "s.hcf",
+            "--size",
+            "160x120",
+            "--script",
+            "bad.txt",
+            "--screenshots",
+            "no/such/dir",
+        ])
+        .env("DISPLAY", &x.display)
+        .env("WINIT_X11_SCALE_FACTOR", "1")
+        .output()
+        .unwrap();
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert!(out.status.success(), "{stdout}\n{stderr}");
+    assert!(
+        stderr.contains("bad.txt:2:") && stderr.contains("line skipped"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("no/such/dir"), "{stderr}");
+    assert!(stderr.contains("cannot write screenshot"), "{stderr}");
+    assert!(
+        stdout.contains("method quadtree"),
+        "the line after the garbage still played: {stdout}"
+    );
+}
