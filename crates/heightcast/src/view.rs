@@ -24,6 +24,13 @@ pub(crate) struct ViewArgs {
     /// Folder for screenshots (F12): PNG and the camera beside it.
     #[arg(long, default_value = ".")]
     screenshots: PathBuf,
+    /// Write the flown camera as a camera path (configs/paths format) when the viewer closes;
+    /// `view --path` and `render --path` replay it frame for frame (with the same --method).
+    #[arg(long)]
+    record: Option<PathBuf>,
+    /// Fly a camera path frame for frame (as `render --path`), then close.
+    #[arg(long)]
+    path: Option<PathBuf>,
 }
 
 pub(crate) fn run(a: &ViewArgs) -> Result<()> {
@@ -45,6 +52,20 @@ pub(crate) fn run(a: &ViewArgs) -> Result<()> {
         }
         None => None,
     };
+    if let Some(out) = &a.record
+        && let Some(dir) = out.parent().filter(|p| !p.as_os_str().is_empty())
+        && !dir.is_dir()
+    {
+        bail!(
+            "{}: cannot write: output directory does not exist (--record)",
+            out.display()
+        );
+    }
+    let path = a
+        .path
+        .as_ref()
+        .map(|p| hc_pipeline::CameraPath::load(p))
+        .transpose()?;
     let pack = hc_field::Pack::open(&cfg.pack)?;
     let report = hc_viewer::run(
         &cfg,
@@ -54,6 +75,8 @@ pub(crate) fn run(a: &ViewArgs) -> Result<()> {
             allow_below: a.allow_below,
             script,
             screenshot_dir: a.screenshots.clone(),
+            record: a.record.clone(),
+            path,
         },
     )?;
     let s = &report.stats;

@@ -157,6 +157,7 @@ fn a_scripted_flight_opens_flies_switches_resizes_shoots_and_quits() {
     let mut viewer = heightcast(d)
         .args([
             "view", "t.hcf", "--size", "320x240", "--method", "hybrid", "--script", "fly.txt",
+            "--record", "rec.toml",
         ])
         .env("DISPLAY", &x.display)
         .env("WINIT_X11_SCALE_FACTOR", "1")
@@ -265,6 +266,44 @@ fn a_scripted_flight_opens_flies_switches_resizes_shoots_and_quits() {
     );
     let cam2 = std::fs::read_to_string(d.join("second.toml")).unwrap();
     assert!(cam2.contains("method = \"raster\""), "{cam2}");
+    // The recorded path, replayed by render, gives the frame the second screenshot shows.
+    let frame_of = |t: &str| -> u64 {
+        let c: toml::Table = toml::from_str(t).unwrap();
+        c["frame"].as_integer().unwrap() as u64
+    };
+    let k2 = frame_of(&cam2);
+    std::fs::create_dir(d.join("replay")).unwrap();
+    let replay = heightcast(d)
+        .args([
+            "render",
+            "t.hcf",
+            "--path",
+            "rec.toml",
+            "--size",
+            "400x300",
+            "--method",
+            "raster",
+            "--out-dir",
+            "replay",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        replay.status.success(),
+        "{}",
+        String::from_utf8_lossy(&replay.stderr)
+    );
+    let (_, _, rb) = decode(&d.join(format!("replay/frame_{k2:05}.png")));
+    let off = b
+        .chunks_exact(4)
+        .zip(rb.chunks_exact(4))
+        .filter(|(p, q)| p.iter().zip(q.iter()).any(|(x, y)| x.abs_diff(*y) > 2))
+        .count();
+    assert!(
+        off * 1000 <= b.len() / 4,
+        "replayed frame {k2} and the second screenshot differ in {off} of {} pixels",
+        b.len() / 4
+    );
     assert_ne!(
         cam2.lines().nth(1),
         std::fs::read_to_string(d.join("first.toml"))

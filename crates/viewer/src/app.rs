@@ -27,6 +27,7 @@ use winit::window::{Window, WindowId};
 use crate::controller::Controller;
 use crate::input::Key;
 use crate::live::{LevelChoice, LiveSource, LiveStats, Shared, State, StatsObserver, WindowSink};
+use crate::record::PathRecorder;
 use crate::script::{Event, Script};
 
 /// How the viewer runs, beyond the session's configuration.
@@ -40,6 +41,10 @@ pub struct ViewerOptions {
     pub script: Option<Script>,
     /// Where screenshots named by time go.
     pub screenshot_dir: PathBuf,
+    /// Write the flown camera as a camera path here when the viewer closes.
+    pub record: Option<PathBuf>,
+    /// Fly this camera path (frame for frame, as `render --path`), then close.
+    pub path: Option<hc_pipeline::CameraPath>,
 }
 
 /// What a viewer run did.
@@ -80,6 +85,14 @@ pub enum ViewerError {
     /// The GPU/display thread panicked.
     #[error("the GPU/display thread stopped: {0}")]
     Thread(String),
+    /// The recorded path could not be written.
+    #[error("{}: cannot write the recorded path: {cause}", path.display())]
+    Record {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        cause: std::io::Error,
+    },
 }
 
 /// Wakes the main thread from the GPU/display thread.
@@ -266,12 +279,14 @@ impl App {
             self.shared.clone(),
             self.proxy.clone(),
         );
-        let (vsync, dir, ss) = (
-            self.opts.vsync,
-            self.opts.screenshot_dir.clone(),
-            self.supersample,
-        );
-        let win_size = (size.width, size.height);
+        let plan = Plan {
+            vsync: self.opts.vsync,
+            screenshot_dir: self.opts.screenshot_dir.clone(),
+            supersample: self.supersample,
+            window: (size.width, size.height),
+            record: self.opts.record.clone(),
+            path: self.opts.path.clone(),
+        };
         let thread = std::thread::Builder::new()
             .name("gpu-display".into())
             .spawn(move || {
@@ -282,10 +297,7 @@ impl App {
                     surface,
                     shared.clone(),
                     proxy.clone(),
-                    vsync,
-                    dir,
-                    ss,
-                    win_size,
+                    plan,
                 );
                 // Whatever happened, the window's thread must hear that the pipeline ended.
                 shared.lock().quit = true;
@@ -368,7 +380,16 @@ impl App {
     }
 }
 
-#[allow(clippy::too_many_arguments)]
+/// What the GPU/display thread is to do, besides the session.
+struct Plan {
+    vsync: bool,
+    screenshot_dir: PathBuf,
+    supersample: u32,
+    window: (u32, u32),
+    record: Option<PathBuf>,
+    path: Option<hc_pipeline::CameraPath>,
+}
+
 fn render_thread(
     cfg: &RenderConfig,
     pack: &Pack,
@@ -376,11 +397,9 @@ fn render_thread(
     surface: Surface,
     shared: Arc<Shared>,
     proxy: EventLoopProxy<Wake>,
-    vsync: bool,
-    screenshot_dir: PathBuf,
-    ss: u32,
-    window: (u32, u32),
+    plan: Plan,
 ) -> RenderResult {
+    let (vsync, ss, window) = (plan.vsync, plan.supersample, plan.window);
     let mut session = Session::new(cfg, pack, GpuAccess::Shared(Some(gpu)))?;
     for n in session.notices() {
         eprintln!("heightcast: notice: {n}");
@@ -396,24 +415,50 @@ fn render_thread(
             "never throttled below the pipeline's rate"
         }
     );
-    let mut source = LiveSource::new(shared.clone(), pack.field(), session.view(), ss);
+    let mut source: Box<dyn hc_pipeline::FrameSource> = match &plan.path {
+        Some(p) => Box::new(session.path_source(p, None)?),
+        None => Box::new(LiveSource::new(
+            shared.clone(),
+            pack.field(),
+            session.view(),
+            ss,
+        )),
+    };
     let wake = proxy.clone();
     let mut sink = WindowSink::new(
         presenter,
         shared.clone(),
         ss,
-        screenshot_dir,
+        plan.screenshot_dir,
         Box::new(move || {
             let _ = wake.send_event(Wake::Shown);
         }),
     );
     let mut stats = StatsObserver::new(shared);
-    let summary = session.run(
-        &mut source,
-        &mut sink,
-        &mut [&mut stats],
-        RunMode::Pipelined { workspaces: 3 },
-    )?;
+    let mut recorder = PathRecorder::default();
+    let summary = {
+        let mut observers: Vec<&mut dyn hc_pipeline::Observer> = vec![&mut stats];
+        if plan.record.is_some() {
+            observers.push(&mut recorder);
+        }
+        session.run(
+            source.as_mut(),
+            &mut sink,
+            &mut observers,
+            RunMode::Pipelined { workspaces: 3 },
+        )?
+    };
+    if let Some(path) = &plan.record {
+        recorder.write(path).map_err(|cause| ViewerError::Record {
+            path: path.clone(),
+            cause,
+        })?;
+        println!(
+            "heightcast: recorded {} frames into {}",
+            recorder.frames(),
+            path.display()
+        );
+    }
     Ok((summary, mode))
 }
 

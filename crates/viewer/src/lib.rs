@@ -24,12 +24,14 @@ mod app;
 mod controller;
 mod input;
 mod live;
+mod record;
 mod script;
 
 pub use app::{ViewerError, ViewerOptions, ViewerReport, run};
 pub use controller::{Controller, Ground, Mode, Move};
 pub use input::Key;
 pub use live::{EFFECT_KEYS, LevelChoice, LiveStats};
+pub use record::PathRecorder;
 pub use script::{Event, Script, ScriptError};
 
 /// Every key the viewer knows, one line each (F1 prints it).

@@ -391,7 +391,7 @@ impl Sink for WindowSink {
         let mut written = Vec::new();
         for shot in shots {
             let path = shot.unwrap_or_else(|| self.screenshot_dir.join(screenshot_name()));
-            match write_screenshot(&path, w, h, rgba, &ws.view) {
+            match write_screenshot(&path, w, h, rgba, &ws.view, ws.frame) {
                 Ok(()) => {
                     println!("heightcast: screenshot {}", path.display());
                     written.push(path);
@@ -465,7 +465,14 @@ fn screenshot_name() -> String {
 
 /// The PNG, and beside it (`.toml`) the camera and switches it was cast with, in the terms of
 /// `render`'s options (`--pos`, `--yaw`, `--pitch`, `--fov`, `--size`, `--method`, `--level`).
-fn write_screenshot(path: &Path, w: u32, h: u32, rgba: &[u8], view: &View) -> std::io::Result<()> {
+fn write_screenshot(
+    path: &Path,
+    w: u32,
+    h: u32,
+    rgba: &[u8],
+    view: &View,
+    frame: u64,
+) -> std::io::Result<()> {
     hc_pipeline::write_png(path, w, h, rgba)?;
     let c = &view.camera;
     let effects: Vec<String> = view
@@ -474,7 +481,7 @@ fn write_screenshot(path: &Path, w: u32, h: u32, rgba: &[u8], view: &View) -> st
         .map(|e| format!("\"{}\"", e.name()))
         .collect();
     let text = format!(
-        "# The camera of {}: heightcast render PACK --pos X,Y,Z --yaw YAW --pitch PITCH --fov FOV --size WxH --method M --level L --effects ...\neye = [{:?}, {:?}, {:?}]\nyaw = {:?}\npitch = {:?}\nfov = {:?}\nsize = [{w}, {h}]\nmethod = \"{}\"\nlevel = {}\neffects = [{}]\n",
+        "# The camera of {}: heightcast render PACK --pos X,Y,Z --yaw YAW --pitch PITCH --fov FOV --size WxH --method M --level L --effects ...\neye = [{:?}, {:?}, {:?}]\nyaw = {:?}\npitch = {:?}\nfov = {:?}\nsize = [{w}, {h}]\nmethod = \"{}\"\nlevel = {}\neffects = [{}]\nframe = {frame}\n",
         path.file_name()
             .map(|n| n.to_string_lossy())
             .unwrap_or_default(),
