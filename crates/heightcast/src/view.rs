@@ -31,6 +31,11 @@ pub(crate) struct ViewArgs {
     /// Fly a camera path frame for frame (as `render --path`), then close.
     #[arg(long)]
     path: Option<PathBuf>,
+    /// Stream every frame's statistics (the --stats-jsonl schema) to the clients of a Unix
+    /// socket at this path, and take their commands (method, level, effect, pause, resume,
+    /// screenshot): the terminal profiler's attach point.
+    #[arg(long)]
+    stats_socket: Option<PathBuf>,
 }
 
 pub(crate) fn run(a: &ViewArgs) -> Result<()> {
@@ -77,6 +82,7 @@ pub(crate) fn run(a: &ViewArgs) -> Result<()> {
             screenshot_dir: a.screenshots.clone(),
             record: a.record.clone(),
             path,
+            stats_socket: a.stats_socket.clone(),
         },
     )?;
     let s = &report.stats;

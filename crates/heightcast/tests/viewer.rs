@@ -156,8 +156,18 @@ fn a_scripted_flight_opens_flies_switches_resizes_shoots_and_quits() {
     .unwrap();
     let mut viewer = heightcast(d)
         .args([
-            "view", "t.hcf", "--size", "320x240", "--method", "hybrid", "--script", "fly.txt",
-            "--record", "rec.toml",
+            "view",
+            "t.hcf",
+            "--size",
+            "320x240",
+            "--method",
+            "hybrid",
+            "--script",
+            "fly.txt",
+            "--record",
+            "rec.toml",
+            "--stats-socket",
+            "stats.sock",
         ])
         .env("DISPLAY", &x.display)
         .env("WINIT_X11_SCALE_FACTOR", "1")
@@ -166,6 +176,42 @@ fn a_scripted_flight_opens_flies_switches_resizes_shoots_and_quits() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
+    // A profiler attached to the socket: it gets frames, and its command changes the method;
+    // a client that vanishes and one that sends garbage disturb nothing.
+    let sock = d.join("stats.sock");
+    let client = std::thread::spawn(move || {
+        use std::io::{BufRead, Write};
+        let t0 = Instant::now();
+        while !sock.exists() {
+            assert!(t0.elapsed() < Duration::from_secs(60), "no socket");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        drop(std::os::unix::net::UnixStream::connect(&sock).unwrap());
+        let mut junk = std::os::unix::net::UnixStream::connect(&sock).unwrap();
+        junk.write_all(b"\xff\xfe banana\nlevel 999\n").unwrap();
+        let mut s = std::os::unix::net::UnixStream::connect(&sock).unwrap();
+        let mut r = std::io::BufReader::new(s.try_clone().unwrap());
+        let (mut frames, mut answered, mut switched) = (0, String::new(), false);
+        let mut line = String::new();
+        while r.read_line(&mut line).unwrap_or(0) > 0 {
+            if line.starts_with('{') {
+                let v: serde_json::Value = serde_json::from_str(&line).unwrap();
+                assert!(v["frame"].is_u64() && v["cast_ms"].is_f64(), "{line}");
+                frames += 1;
+                if frames == 1 {
+                    s.write_all(b"method quadtree\n").unwrap();
+                }
+                if v["method"] == "quadtree" {
+                    switched = true;
+                    break;
+                }
+            } else if answered.is_empty() {
+                answered = line.clone();
+            }
+            line.clear();
+        }
+        (frames, answered, switched)
+    });
     // The window from outside, while it shows frames.
     assert!(
         wait_for(&d.join("first.png"), &mut viewer, 120),
@@ -184,6 +230,16 @@ fn a_scripted_flight_opens_flies_switches_resizes_shoots_and_quits() {
         String::from_utf8_lossy(&out.stderr),
     );
     assert!(out.status.success(), "viewer failed:\n{stdout}\n{stderr}");
+    let (frames, answered, switched) = client.join().unwrap();
+    assert!(
+        frames >= 1 && switched,
+        "socket: {frames} frames, switched {switched}"
+    );
+    assert_eq!(answered, "ok: method quadtree\n");
+    assert!(
+        !d.join("stats.sock").exists(),
+        "the socket is removed at the end"
+    );
     assert!(
         !stderr.contains("validation"),
         "validation messages:\n{stderr}"
@@ -345,6 +401,7 @@ fn bad_viewer_input_gets_one_line_and_the_viewer_runs_where_it_can() {
         .output()
         .unwrap();
     assert!(made.status.success());
+    std::fs::write(d.join("taken.sock"), "not a socket").unwrap();
     std::fs::write(
         d.join("bad.txt"),
         "0.2 screenshot\nbanana split\n0.5 key press 3\n1.0 quit\n",
@@ -360,6 +417,8 @@ fn bad_viewer_input_gets_one_line_and_the_viewer_runs_where_it_can() {
             "bad.txt",
             "--screenshots",
             "no/such/dir",
+            "--stats-socket",
+            "taken.sock",
         ])
         .env("DISPLAY", &x.display)
         .env("WINIT_X11_SCALE_FACTOR", "1")
@@ -376,6 +435,7 @@ fn bad_viewer_input_gets_one_line_and_the_viewer_runs_where_it_can() {
     );
     assert!(stderr.contains("no/such/dir"), "{stderr}");
     assert!(stderr.contains("cannot write screenshot"), "{stderr}");
+    assert!(stderr.contains("taken.sock: exists"), "{stderr}");
     assert!(
         stdout.contains("method quadtree"),
         "the line after the garbage still played: {stdout}"

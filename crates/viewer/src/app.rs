@@ -29,6 +29,7 @@ use crate::input::Key;
 use crate::live::{LevelChoice, LiveSource, LiveStats, Shared, State, StatsObserver, WindowSink};
 use crate::record::PathRecorder;
 use crate::script::{Event, Script};
+use crate::socket::{LineCast, StatsSocket};
 
 /// How the viewer runs, beyond the session's configuration.
 #[derive(Clone, Debug, Default)]
@@ -45,6 +46,8 @@ pub struct ViewerOptions {
     pub record: Option<PathBuf>,
     /// Fly this camera path (frame for frame, as `render --path`), then close.
     pub path: Option<hc_pipeline::CameraPath>,
+    /// Stream statistics to, and take commands from, clients of a Unix socket here.
+    pub stats_socket: Option<PathBuf>,
 }
 
 /// What a viewer run did.
@@ -159,6 +162,7 @@ pub fn run(
         window: cfg.size,
         minimised: false,
         quit: false,
+        paused: false,
         method: view.method,
         level: match cfg.level {
             Some(l) => LevelChoice::Fixed(l),
@@ -177,7 +181,15 @@ pub fn run(
         first_shown: None,
         written: Vec::new(),
     });
+    // The profiler's attach point: a failure is said in one line and the viewer runs without.
+    let socket = opts.stats_socket.as_ref().and_then(|p| {
+        StatsSocket::bind(p, shared.clone())
+            .map_err(|e| eprintln!("heightcast: error: {e}"))
+            .ok()
+    });
+    let cast = socket.as_ref().map(StatsSocket::writer);
     let mut app = App {
+        cast,
         cfg: cfg.clone(),
         pack: Some(pack),
         gpu: gpu.clone(),
@@ -216,6 +228,7 @@ pub fn run(
         },
         None => None,
     };
+    drop(socket);
     if let Some(e) = app.error.take() {
         return Err(e);
     }
@@ -232,6 +245,8 @@ pub fn run(
 type RenderResult = Result<(RunSummary, &'static str), ViewerError>;
 
 struct App {
+    /// The socket's line writer, handed to the GPU/display thread.
+    cast: Option<LineCast>,
     cfg: RenderConfig,
     pack: Option<Pack>,
     gpu: Arc<Gpu>,
@@ -286,6 +301,7 @@ impl App {
             window: (size.width, size.height),
             record: self.opts.record.clone(),
             path: self.opts.path.clone(),
+            cast: self.cast.take(),
         };
         let thread = std::thread::Builder::new()
             .name("gpu-display".into())
@@ -388,6 +404,7 @@ struct Plan {
     window: (u32, u32),
     record: Option<PathBuf>,
     path: Option<hc_pipeline::CameraPath>,
+    cast: Option<LineCast>,
 }
 
 fn render_thread(
@@ -436,10 +453,14 @@ fn render_thread(
     );
     let mut stats = StatsObserver::new(shared);
     let mut recorder = PathRecorder::default();
+    let mut stream = plan.cast.map(hc_pipeline::JsonLines::new);
     let summary = {
         let mut observers: Vec<&mut dyn hc_pipeline::Observer> = vec![&mut stats];
         if plan.record.is_some() {
             observers.push(&mut recorder);
+        }
+        if let Some(s) = stream.as_mut() {
+            observers.push(s);
         }
         session.run(
             source.as_mut(),

@@ -26,6 +26,7 @@ mod input;
 mod live;
 mod record;
 mod script;
+mod socket;
 
 pub use app::{ViewerError, ViewerOptions, ViewerReport, run};
 pub use controller::{Controller, Ground, Mode, Move};
@@ -33,6 +34,7 @@ pub use input::Key;
 pub use live::{EFFECT_KEYS, LevelChoice, LiveStats};
 pub use record::PathRecorder;
 pub use script::{Event, Script, ScriptError};
+pub use socket::{LineCast, SocketError, StatsSocket, command};
 
 /// Every key the viewer knows, one line each (F1 prints it).
 pub fn help() -> String {

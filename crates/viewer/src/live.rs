@@ -89,6 +89,8 @@ pub struct State {
     pub minimised: bool,
     /// The viewer is closing.
     pub quit: bool,
+    /// No frames are made while paused (a profiler's `pause`).
+    pub paused: bool,
     /// Traversal method.
     pub method: Method,
     /// Bounding level.
@@ -208,7 +210,7 @@ impl State {
 
     /// Turns `effect` on or off, keeping the list valid (shadows need normals, mip needs the
     /// texture) and within what the pack has.
-    fn toggle(&mut self, effect: Effect) -> String {
+    pub(crate) fn toggle(&mut self, effect: Effect) -> String {
         if !self.available.contains(&effect) {
             return format!("effect {} is not available for this pack", effect.name());
         }
@@ -289,7 +291,7 @@ impl<'a> LiveSource<'a> {
 impl FrameSource for LiveSource<'_> {
     fn next_view(&mut self, _frame: u64) -> Result<Option<View>, StageError> {
         let mut st = self.shared.lock();
-        while !st.quit && st.minimised {
+        while !st.quit && (st.minimised || st.paused) {
             st = self
                 .shared
                 .wake
@@ -549,12 +551,18 @@ impl Observer for StatsObserver {
     }
 }
 
+/// A small state for tests of the modules that change it.
+#[cfg(test)]
+pub(crate) fn test_state() -> State {
+    tests::state()
+}
+
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
 
-    fn state() -> State {
+    pub(super) fn state() -> State {
         let cam = Camera::look_at(
             DVec3::new(0.0, 50.0, 0.0),
             DVec3::new(0.0, 0.0, 100.0),
@@ -568,6 +576,7 @@ mod tests {
             window: (8, 6),
             minimised: false,
             quit: false,
+            paused: false,
             method: Method::Raster,
             level: LevelChoice::Auto,
             levels: (3, 6),
