@@ -16,7 +16,8 @@ pub struct TileCaster<'a> {
     cell: f32,
     extent: [f32; 2],
     jobs: JobSystem,
-    params: RenderParams,
+    /// Render profiles by index (`View::profile`); the first is the one it was made with.
+    profiles: Vec<RenderParams>,
     shading: Shading,
     texture: Option<&'a Texture>,
     shadow_mask: Option<&'a ShadowMask>,
@@ -39,7 +40,7 @@ impl<'a> TileCaster<'a> {
                 (field.depth().max(2) - 1) as f32,
             ],
             jobs: JobSystem::new("cast", threads)?,
-            params,
+            profiles: vec![params],
             shading: Shading::for_range(h_min, h_max),
             texture: None,
             shadow_mask: None,
@@ -60,14 +61,21 @@ impl<'a> TileCaster<'a> {
         self
     }
 
+    /// More profiles, indexed by `View::profile` from 1 on (a view naming an index past the
+    /// table takes the first).
+    pub fn with_profiles(mut self, more: impl IntoIterator<Item = RenderParams>) -> Self {
+        self.profiles.extend(more);
+        self
+    }
+
     /// The number of worker threads.
     pub fn threads(&self) -> usize {
         self.jobs.threads()
     }
 
-    /// The render parameters.
+    /// The render parameters it was made with (profile 0).
     pub fn params(&self) -> &RenderParams {
-        &self.params
+        &self.profiles[0]
     }
 }
 
@@ -75,6 +83,10 @@ impl CastStage for TileCaster<'_> {
     fn cast(&mut self, ws: &mut Workspace) -> Result<(), StageError> {
         let view = ws.view;
         let cam = &ws.view.camera;
+        let params = self
+            .profiles
+            .get(usize::from(view.profile))
+            .unwrap_or(&self.profiles[0]);
         if view.effects.texture && self.texture.is_none() {
             return Err("effect 'texture' is on but the caster has no texture".into());
         }
@@ -84,19 +96,17 @@ impl CastStage for TileCaster<'_> {
         ws.color.layout(
             cam.width,
             cam.height,
-            self.params.tile,
+            params.tile,
             view.method == Method::Coherence,
         );
-        let surface = self
-            .params
-            .recon(view.surface, cam.fov_y, cam.height, self.cell);
+        let surface = params.recon(view.surface, cam.fov_y, cam.height, self.cell);
         let drape = match (view.effects.texture, self.texture) {
             (true, Some(texture)) => Some(Drape {
                 texture,
                 extent: self.extent,
                 pixel_angle: (2.0 * (cam.fov_y * 0.5).tan() / f64::from(cam.height)) as f32,
                 cell: self.cell,
-                mip_bias: self.params.mip_bias,
+                mip_bias: params.mip_bias,
             }),
             _ => None,
         };

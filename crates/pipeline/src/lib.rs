@@ -21,7 +21,7 @@
 //! ).unwrap();
 //! let view = View {
 //!     camera, method: Method::Raster, level: 1, effects: Effects::BASIC,
-//!     surface: SurfaceKind::Bilinear,
+//!     surface: SurfaceKind::Bilinear, profile: 0, supersample: 1,
 //! };
 //! let mut caster = TileCaster::new(&field, &mipmap, RenderParams::exact(), 2).unwrap();
 //! let mut distance = CpuDistanceStage::new(&pyramid, 10.0, 0.0, 1.0);

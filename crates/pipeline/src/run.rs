@@ -343,6 +343,8 @@ fn placeholder_view() -> View {
         level: 1,
         effects: hc_cast::Effects::BASIC,
         surface: hc_cast::SurfaceKind::Bilinear,
+        profile: 0,
+        supersample: 1,
     }
 }
 

@@ -17,6 +17,12 @@ pub struct View {
     pub effects: Effects,
     /// Surface between samples.
     pub surface: SurfaceKind,
+    /// The render profile: an index into the cast stage's table (0: the one it was made
+    /// with; `TileCaster::with_profiles` adds others).
+    pub profile: u8,
+    /// Rays a pixel along each axis: the camera's viewport is the image's this many times
+    /// each way, and a sink box-filters it back.
+    pub supersample: u8,
 }
 
 /// What differs from the previous frame's [`View`] (bit set).
@@ -38,8 +44,10 @@ impl Changes {
     pub const EFFECTS: Changes = Changes(16);
     /// The surface.
     pub const SURFACE: Changes = Changes(32);
+    /// The render profile or the supersampling.
+    pub const PROFILE: Changes = Changes(64);
     /// The first frame: everything is new.
-    pub const ALL: Changes = Changes(63);
+    pub const ALL: Changes = Changes(127);
 
     /// What changed from `prev` to `next` (`prev = None`: the first frame).
     pub fn between(prev: Option<&View>, next: &View) -> Changes {
@@ -66,6 +74,9 @@ impl Changes {
         if p.surface != next.surface {
             c |= Self::SURFACE.0;
         }
+        if (p.profile, p.supersample) != (next.profile, next.supersample) {
+            c |= Self::PROFILE.0;
+        }
         Changes(c)
     }
 
@@ -83,6 +94,7 @@ impl Changes {
             (Self::LEVEL, "level"),
             (Self::EFFECTS, "effects"),
             (Self::SURFACE, "surface"),
+            (Self::PROFILE, "profile"),
         ]
         .into_iter()
         .filter(move |(c, _)| self.contains(*c) && c.0 != 0)

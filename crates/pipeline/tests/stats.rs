@@ -45,6 +45,8 @@ fn view() -> View {
         level: 1,
         effects: Effects::BASIC,
         surface: SurfaceKind::Bilinear,
+        profile: 0,
+        supersample: 1,
     }
 }
 

@@ -68,6 +68,8 @@ fn view_of(k: u64, w: u32, h: u32) -> View {
         level: 1 + (k % 4) as usize,
         effects: Effects::BASIC,
         surface: SurfaceKind::Bilinear,
+        profile: 0,
+        supersample: 1,
     }
 }
 

@@ -40,4 +40,6 @@ pub use args::{DistanceArg, SessionArgs, SurfaceArg, VariantArg, parse_size, par
 pub use config::{CameraSpec, DepthChoice, DistanceChoice, GpuChoice, RenderConfig, load_profile};
 pub use error::SessionError;
 pub use scene::{SceneCamera, SceneFile};
-pub use session::{GpuAccess, Recorder, RunMode, Session, SessionDistance, variant_name};
+pub use session::{
+    DistanceSwitch, GpuAccess, Recorder, RunMode, Session, SessionDistance, variant_name,
+};

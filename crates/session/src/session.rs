@@ -3,6 +3,7 @@
 
 use std::path::PathBuf;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use glam::DVec3;
 use hc_cast::{Camera, Effect, Effects, Method, RenderParams};
@@ -38,6 +39,16 @@ pub enum RunMode {
     },
 }
 
+/// Distance-stage switches that may change while the pipeline runs: read by the stage at each
+/// frame's distance pass, so a change lands on the next frame to enter the pipeline.
+#[derive(Debug, Default)]
+pub struct DistanceSwitch {
+    /// Use the `cpu` source even where the GPU module runs.
+    pub cpu: AtomicBool,
+    /// The GPU module's single-pass variant instead of two-pass.
+    pub single_pass: AtomicBool,
+}
+
 /// The distance stage a session hands the pipeline: per frame, the `exact` source for
 /// `oracle`, else the GPU module where it runs and is chosen, else the `cpu` source. It
 /// dispatches on each frame's own view, so a method switched mid-run (the viewer) takes the
@@ -49,6 +60,8 @@ pub struct SessionDistance<'p> {
     exact: Option<ExactDistance<'p>>,
     /// The GPU module is used when it runs (else the `cpu` source).
     use_vulkan: bool,
+    /// Switches another thread may flip while the pipeline runs (the viewer's keys).
+    live: Arc<DistanceSwitch>,
     params: RenderParams,
     /// The stage that served the last frame.
     last: &'static str,
@@ -63,8 +76,17 @@ impl<'p> SessionDistance<'p> {
                 ExactDistance::new(field, pack.mipmap(), pack.pyramid(), params.clone())
             });
         }
+        let cpu = self.live.cpu.load(Ordering::Relaxed);
         match &mut self.vulkan {
-            Some(v) if self.use_vulkan => v,
+            Some(v) if self.use_vulkan && !cpu => {
+                v.module
+                    .set_variant(if self.live.single_pass.load(Ordering::Relaxed) {
+                        Variant::SinglePass
+                    } else {
+                        Variant::TwoPass
+                    });
+                v
+            }
             _ => &mut self.cpu,
         }
     }
@@ -163,6 +185,8 @@ impl<'p> Session<'p> {
             level,
             effects,
             surface: cfg.surface,
+            profile: 0,
+            supersample: cfg.supersample as u8,
         };
         let threads = match (cfg.threads, params.threads) {
             (Some(n), _) => n,
@@ -216,6 +240,7 @@ impl<'p> Session<'p> {
                 pack,
                 cpu,
                 use_vulkan: vulkan.is_some(),
+                live: Arc::new(DistanceSwitch::default()),
                 vulkan,
                 exact: None,
                 params: params.clone(),
@@ -307,7 +332,12 @@ impl<'p> Session<'p> {
         match method {
             m if !m.needs_distance() => "none",
             Method::Oracle => "exact",
-            _ if self.distance.use_vulkan && self.distance.vulkan.is_some() => "vulkan",
+            _ if self.distance.use_vulkan
+                && self.distance.vulkan.is_some()
+                && !self.distance.live.cpu.load(Ordering::Relaxed) =>
+            {
+                "vulkan"
+            }
             _ => "cpu",
         }
     }
@@ -321,6 +351,10 @@ impl<'p> Session<'p> {
     /// The GPU module's variant and depth mode for later runs.
     pub fn set_gpu(&mut self, gpu: &GpuChoice) {
         let (near, far) = (self.near, self.far);
+        self.distance
+            .live
+            .single_pass
+            .store(gpu.variant == Variant::SinglePass, Ordering::Relaxed);
         if let Some(v) = &mut self.distance.vulkan {
             v.module.set_variant(gpu.variant);
             v.module.set_mode(match gpu.depth {
@@ -369,6 +403,20 @@ impl<'p> Session<'p> {
         }
         self.cfg.params = params;
         Ok(())
+    }
+
+    /// The switches of the distance stage that may be flipped while [`Session::run`] runs.
+    pub fn distance_switch(&self) -> Arc<DistanceSwitch> {
+        self.distance.live.clone()
+    }
+
+    /// The names of the render profiles `View::profile` indexes (0: the session's own, then
+    /// the presets it is not).
+    pub fn profile_names(&self) -> Vec<String> {
+        profile_table(&self.cfg.params)
+            .into_iter()
+            .map(|p| p.name)
+            .collect()
     }
 
     /// The level a config's default size rule picks for this pack.
@@ -449,11 +497,14 @@ fn build_caster<'p>(
     threads: usize,
     baked_shadows: bool,
 ) -> Result<TileCaster<'p>, SessionError> {
-    let mut caster = TileCaster::new(pack.field(), pack.mipmap(), params.clone(), threads)
+    let mut table = profile_table(params);
+    let own = table.remove(0);
+    let mut caster = TileCaster::new(pack.field(), pack.mipmap(), own, threads)
         .map_err(|cause| SessionError::Threads {
             what: "casting",
             cause,
-        })?;
+        })?
+        .with_profiles(table);
     // The texture is handed over whenever the pack has one: frames that do not list it never
     // touch its mapped pages. The shadow mask changes the sun, so only when it is used.
     if let Some(t) = pack.texture() {
@@ -463,6 +514,17 @@ fn build_caster<'p>(
         caster = caster.with_shadow_mask(m);
     }
     Ok(caster)
+}
+
+/// The profiles frames may switch between: `own` first, then the presets of another name.
+fn profile_table(own: &RenderParams) -> Vec<RenderParams> {
+    let mut t = vec![own.clone()];
+    t.extend(
+        RenderParams::presets()
+            .into_iter()
+            .filter(|p| p.name != own.name),
+    );
+    t
 }
 
 /// Opens the GPU module's device as `cfg.distance` asks; `auto` notes a failure and goes on.

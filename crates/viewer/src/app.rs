@@ -139,6 +139,7 @@ pub fn run(
     let view = probe.view();
     let auto_level = probe.view().level;
     let fog_distance = probe.fog_distance();
+    let profiles = probe.profile_names();
     drop(probe);
     let ss = cfg.supersample;
     let mut controller = Controller::new(&view.camera, ex.max(ez), field.cell());
@@ -180,6 +181,10 @@ pub fn run(
         stats: LiveStats::default(),
         first_shown: None,
         written: Vec::new(),
+        profile: 0,
+        profiles,
+        supersample: ss,
+        switch: None,
     });
     // The profiler's attach point: a failure is said in one line and the viewer runs without.
     let socket = opts.stats_socket.as_ref().and_then(|p| {
@@ -200,7 +205,6 @@ pub fn run(
         render: None,
         error: None,
         next_event: 0,
-        supersample: ss,
         present_mode: None,
     };
     event_loop.set_control_flow(ControlFlow::Wait);
@@ -258,7 +262,6 @@ struct App {
     error: Option<ViewerError>,
     /// The next script event to play.
     next_event: usize,
-    supersample: u32,
     present_mode: Option<&'static str>,
 }
 
@@ -297,7 +300,6 @@ impl App {
         let plan = Plan {
             vsync: self.opts.vsync,
             screenshot_dir: self.opts.screenshot_dir.clone(),
-            supersample: self.supersample,
             window: (size.width, size.height),
             record: self.opts.record.clone(),
             path: self.opts.path.clone(),
@@ -400,7 +402,6 @@ impl App {
 struct Plan {
     vsync: bool,
     screenshot_dir: PathBuf,
-    supersample: u32,
     window: (u32, u32),
     record: Option<PathBuf>,
     path: Option<hc_pipeline::CameraPath>,
@@ -416,8 +417,9 @@ fn render_thread(
     proxy: EventLoopProxy<Wake>,
     plan: Plan,
 ) -> RenderResult {
-    let (vsync, ss, window) = (plan.vsync, plan.supersample, plan.window);
+    let (vsync, window) = (plan.vsync, plan.window);
     let mut session = Session::new(cfg, pack, GpuAccess::Shared(Some(gpu)))?;
+    shared.lock().switch = Some((session.distance_switch(), session.has_gpu()));
     for n in session.notices() {
         eprintln!("heightcast: notice: {n}");
     }
@@ -438,14 +440,12 @@ fn render_thread(
             shared.clone(),
             pack.field(),
             session.view(),
-            ss,
         )),
     };
     let wake = proxy.clone();
     let mut sink = WindowSink::new(
         presenter,
         shared.clone(),
-        ss,
         plan.screenshot_dir,
         Box::new(move || {
             let _ = wake.send_event(Wake::Shown);

@@ -60,6 +60,10 @@ pub struct LiveStats {
     pub method: &'static str,
     /// Its bounding level.
     pub level: usize,
+    /// Its profile's index.
+    pub profile: u8,
+    /// Rays a pixel along each axis.
+    pub supersample: u8,
 }
 
 impl LiveStats {
@@ -115,6 +119,14 @@ pub struct State {
     pub follow: bool,
     /// Statistics of the frames shown.
     pub stats: LiveStats,
+    /// Render profile (index into `profiles`).
+    pub profile: u8,
+    /// The profiles' names, as the cast stage's table has them.
+    pub profiles: Vec<String>,
+    /// Rays a pixel along each axis (1..=3 from the X key).
+    pub supersample: u32,
+    /// The distance stage's live switches, once the session runs (and the GPU module with it).
+    pub switch: Option<(Arc<hc_session::DistanceSwitch>, bool)>,
     /// When the first frame was shown.
     pub first_shown: Option<Instant>,
     /// Screenshots written.
@@ -176,6 +188,44 @@ impl State {
                 }
                 let (_, effect) = EFFECT_KEYS.iter().find(|(k, _)| *k == n)?;
                 Some(self.toggle(*effect))
+            }
+            Key::P => {
+                let n = self.profiles.len().max(1) as u8;
+                self.profile = (self.profile + 1) % n;
+                Some(format!(
+                    "profile {}",
+                    self.profiles
+                        .get(usize::from(self.profile))
+                        .map_or("?", String::as_str)
+                ))
+            }
+            Key::X => {
+                self.supersample = self.supersample % 3 + 1;
+                Some(format!(
+                    "supersampling {0}x{0} rays a pixel",
+                    self.supersample
+                ))
+            }
+            Key::G | Key::C => {
+                use std::sync::atomic::Ordering::Relaxed;
+                let Some((sw, true)) = &self.switch else {
+                    return Some("no GPU module in this session: the cpu source only".into());
+                };
+                if key == Key::G {
+                    let single = !sw.single_pass.load(Relaxed);
+                    sw.single_pass.store(single, Relaxed);
+                    Some(format!(
+                        "GPU module {}",
+                        if single { "single-pass" } else { "two-pass" }
+                    ))
+                } else {
+                    let cpu = !sw.cpu.load(Relaxed);
+                    sw.cpu.store(cpu, Relaxed);
+                    Some(format!(
+                        "distance source {}",
+                        if cpu { "cpu" } else { "GPU module" }
+                    ))
+                }
             }
             Key::Home => {
                 self.controller.reset();
@@ -271,18 +321,16 @@ pub struct LiveSource<'a> {
     shared: Arc<Shared>,
     ground: &'a HeightField,
     base: View,
-    supersample: u32,
     last: Option<Instant>,
 }
 
 impl<'a> LiveSource<'a> {
-    /// The source over `ground` with `base`'s surface, casting `supersample`^2 rays a pixel.
-    pub fn new(shared: Arc<Shared>, ground: &'a HeightField, base: View, supersample: u32) -> Self {
+    /// The source over `ground` with `base`'s surface.
+    pub fn new(shared: Arc<Shared>, ground: &'a HeightField, base: View) -> Self {
         LiveSource {
             shared,
             ground,
             base,
-            supersample,
             last: None,
         }
     }
@@ -311,7 +359,7 @@ impl FrameSource for LiveSource<'_> {
         }
         st.controller.update(dt, self.ground);
         let (w, h) = st.window;
-        let ss = self.supersample;
+        let ss = st.supersample.clamp(1, 4);
         let level = match st.level {
             LevelChoice::Auto => st.levels.0,
             LevelChoice::Fixed(l) => l,
@@ -322,6 +370,8 @@ impl FrameSource for LiveSource<'_> {
             level,
             effects: st.effects,
             surface: self.base.surface,
+            profile: st.profile,
+            supersample: ss as u8,
         }))
     }
 }
@@ -338,7 +388,6 @@ impl State {
 pub struct WindowSink {
     presenter: Presenter,
     shared: Arc<Shared>,
-    supersample: u32,
     screenshot_dir: PathBuf,
     full: Vec<u8>,
     small: Vec<u8>,
@@ -352,14 +401,12 @@ impl WindowSink {
     pub fn new(
         presenter: Presenter,
         shared: Arc<Shared>,
-        supersample: u32,
         screenshot_dir: PathBuf,
         shown: Box<dyn Fn() + Send>,
     ) -> Self {
         WindowSink {
             presenter,
             shared,
-            supersample: supersample.max(1),
             screenshot_dir,
             full: Vec::new(),
             small: Vec::new(),
@@ -370,7 +417,7 @@ impl WindowSink {
 
 impl Sink for WindowSink {
     fn show(&mut self, ws: &Workspace) -> Result<(), StageError> {
-        let ss = self.supersample;
+        let ss = u32::from(ws.view.supersample.max(1));
         let (fw, fh) = (ws.color.width, ws.color.height);
         self.full.resize(4 * fw as usize * fh as usize, 0);
         ws.color.write_rgba(&mut self.full);
@@ -547,6 +594,8 @@ impl Observer for StatsObserver {
         l.source = st.distance_source;
         l.method = st.view.method.name();
         l.level = st.view.level;
+        l.profile = st.view.profile;
+        l.supersample = st.view.supersample;
         Ok(())
     }
 }
@@ -596,6 +645,10 @@ mod tests {
             stats: LiveStats::default(),
             first_shown: None,
             written: Vec::new(),
+            profile: 0,
+            profiles: vec!["exact".into(), "balanced".into(), "fast".into()],
+            supersample: 1,
+            switch: None,
         }
     }
 
@@ -632,6 +685,18 @@ mod tests {
         assert_eq!(s.effects.fog, Some(500.0));
         s.key(Key::F(12), true);
         assert_eq!(s.screenshots, vec![None]);
+        s.key(Key::P, true);
+        s.key(Key::P, true);
+        assert_eq!(s.profile, 2);
+        s.key(Key::P, true);
+        assert_eq!(s.profile, 0, "the profiles cycle");
+        s.key(Key::X, true);
+        assert_eq!(s.supersample, 2);
+        assert!(s.key(Key::G, true).unwrap().contains("cpu source only"));
+        let sw = Arc::new(hc_session::DistanceSwitch::default());
+        s.switch = Some((sw.clone(), true));
+        s.key(Key::C, true);
+        assert!(sw.cpu.load(std::sync::atomic::Ordering::Relaxed));
         s.key(Key::Escape, true);
         assert!(s.quit);
     }

@@ -5,6 +5,7 @@
 //! ```text
 //! method raster            # any method name
 //! level 3 | level auto | level finer | level coarser
+//! profile balanced       # one of the session's profiles (exact, balanced, fast, a file's)
 //! effect fog on|off|toggle # any effect the pack supports
 //! pause | resume           # stop making frames / go on
 //! screenshot [PATH]
@@ -207,6 +208,13 @@ pub fn command(line: &str, shared: &Shared) -> Result<String, String> {
                     )
                 }
             }
+            ("profile", Some(name)) => {
+                let k = st.profiles.iter().position(|p| p == name).ok_or_else(|| {
+                    format!("profile '{name}': not one of {}", st.profiles.join(", "))
+                })?;
+                st.profile = k as u8;
+                format!("profile {name}")
+            }
             ("pause", None) => {
                 st.paused = true;
                 "paused".into()
@@ -221,7 +229,7 @@ pub fn command(line: &str, shared: &Shared) -> Result<String, String> {
             }
             _ => {
                 return Err(format!(
-                    "unknown command '{}' (method NAME, level N|auto|finer|coarser, effect NAME on|off|toggle, pause, resume, screenshot [PATH])",
+                    "unknown command '{}' (method NAME, level N|auto|finer|coarser, profile NAME, effect NAME on|off|toggle, pause, resume, screenshot [PATH])",
                     line.chars().take(80).collect::<String>()
                 ));
             }
@@ -321,6 +329,9 @@ mod tests {
         );
         command("effect fog toggle", &shared).unwrap();
         assert!(shared.lock().effects.fog.is_none());
+        command("profile fast", &shared).unwrap();
+        assert_eq!(shared.lock().profile, 2);
+        assert!(command("profile turbo", &shared).is_err());
         command("pause", &shared).unwrap();
         assert!(shared.lock().paused);
         command("resume", &shared).unwrap();

@@ -257,6 +257,8 @@ fn path_camera(plan: &Plan, pack: &Pack, level: usize, w: u32, h: u32) -> Result
         level,
         effects: hc_cast::Effects::BASIC,
         surface: SurfaceKind::Bilinear,
+        profile: 0,
+        supersample: 1,
     };
     let src = PathSource::new(
         plan.path.clone(),

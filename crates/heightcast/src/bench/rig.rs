@@ -174,6 +174,8 @@ impl<'a> Rig<'a> {
             level: job.level,
             effects: job.effects,
             surface: job.surface,
+            profile: 0,
+            supersample: 1,
         });
         let mut source: Box<dyn FrameSource> = match job.views {
             Views::Path(p) => Box::new(s.path_source(p, Some(job.frames))?),

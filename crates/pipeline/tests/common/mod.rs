@@ -61,6 +61,8 @@ pub fn base_view(method: Method, w: u32, h: u32) -> View {
         level: 1,
         effects: Effects::BASIC,
         surface: SurfaceKind::Bilinear,
+        profile: 0,
+        supersample: 1,
     }
 }
 
