@@ -47,6 +47,8 @@ pub struct DistanceSwitch {
     pub cpu: AtomicBool,
     /// The GPU module's single-pass variant instead of two-pass.
     pub single_pass: AtomicBool,
+    /// Triangles the GPU module drew for the last frame it made (0 for the `cpu` source).
+    pub triangles: std::sync::atomic::AtomicU64,
 }
 
 /// The distance stage a session hands the pipeline: per frame, the `exact` source for
@@ -120,6 +122,11 @@ impl DistanceStage for SessionDistance<'_> {
         let name = s.name();
         s.collect(view, out)?;
         self.last = name;
+        let triangles = match (&self.vulkan, name) {
+            (Some(v), "vulkan") => v.module.last.triangles as u64,
+            _ => 0,
+        };
+        self.live.triangles.store(triangles, Ordering::Relaxed);
         Ok(())
     }
 }

@@ -184,6 +184,8 @@ pub fn run(
         profile: 0,
         profiles,
         supersample: ss,
+        overlay: true,
+        help: false,
         switch: None,
     });
     // The profiler's attach point: a failure is said in one line and the viewer runs without.
@@ -331,7 +333,6 @@ impl App {
     fn key(&mut self, key: Key, pressed: bool) {
         if pressed && key == Key::F(1) {
             println!("{}", crate::help());
-            return;
         }
         let said = self.shared.lock().key(key, pressed);
         if let Some(s) = said {

@@ -24,6 +24,7 @@ mod app;
 mod controller;
 mod input;
 mod live;
+mod overlay;
 mod record;
 mod script;
 mod socket;
@@ -32,6 +33,7 @@ pub use app::{ViewerError, ViewerOptions, ViewerReport, run};
 pub use controller::{Controller, Ground, Mode, Move};
 pub use input::Key;
 pub use live::{EFFECT_KEYS, LevelChoice, LiveStats};
+pub use overlay::{TextPainter, system_font};
 pub use record::PathRecorder;
 pub use script::{Event, Script, ScriptError};
 pub use socket::{LineCast, SocketError, StatsSocket, command};
@@ -44,8 +46,9 @@ pub fn help() -> String {
     for (k, e) in EFFECT_KEYS {
         s.push_str(&format!("  F{k} effect {}\n", e.name()));
     }
-    s.push_str(
-        "  F12 screenshot (PNG and camera), Home: the scene's camera, F1 this help, Escape quit",
-    );
+    s.push_str("  P next render profile, X supersampling 1x1/2x2/3x3\n");
+    s.push_str("  G GPU module two-pass/single-pass, C distance source GPU module/cpu\n");
+    s.push_str("  Tab statistics overlay, F1 this help, F12 screenshot (PNG and its camera)\n");
+    s.push_str("  Home the scene's camera, Escape quit");
     s
 }

@@ -125,6 +125,10 @@ pub struct State {
     pub profiles: Vec<String>,
     /// Rays a pixel along each axis (1..=3 from the X key).
     pub supersample: u32,
+    /// The statistics overlay (Tab).
+    pub overlay: bool,
+    /// The help overlay (F1).
+    pub help: bool,
     /// The distance stage's live switches, once the session runs (and the GPU module with it).
     pub switch: Option<(Arc<hc_session::DistanceSwitch>, bool)>,
     /// When the first frame was shown.
@@ -182,6 +186,10 @@ impl State {
                 Some(format!("bounding level auto ({})", self.levels.0))
             }
             Key::F(n) => {
+                if n == 1 {
+                    self.help = !self.help;
+                    return None;
+                }
                 if n == 12 {
                     self.screenshots.push(None);
                     return None;
@@ -226,6 +234,10 @@ impl State {
                         if cpu { "cpu" } else { "GPU module" }
                     ))
                 }
+            }
+            Key::Tab => {
+                self.overlay = !self.overlay;
+                None
             }
             Key::Home => {
                 self.controller.reset();
@@ -391,6 +403,7 @@ pub struct WindowSink {
     screenshot_dir: PathBuf,
     full: Vec<u8>,
     small: Vec<u8>,
+    painter: Option<crate::overlay::TextPainter>,
     /// Called after each frame shown (wakes the window's thread to update the title).
     shown: Box<dyn Fn() + Send>,
 }
@@ -404,12 +417,16 @@ impl WindowSink {
         screenshot_dir: PathBuf,
         shown: Box<dyn Fn() + Send>,
     ) -> Self {
+        let painter = crate::overlay::TextPainter::new()
+            .map_err(|e| eprintln!("heightcast: notice: {e}; no overlays"))
+            .ok();
         WindowSink {
             presenter,
             shared,
             screenshot_dir,
             full: Vec::new(),
             small: Vec::new(),
+            painter,
             shown,
         }
     }
@@ -422,21 +439,22 @@ impl Sink for WindowSink {
         self.full.resize(4 * fw as usize * fh as usize, 0);
         ws.color.write_rgba(&mut self.full);
         let (w, h) = (fw / ss, fh / ss);
-        let rgba: &[u8] = if ss > 1 {
+        if ss > 1 {
             hc_pipeline::downsample_into(&self.full, fw, ss, &mut self.small);
-            &self.small
-        } else {
-            &self.full
-        };
-        let (shots, orbit, cursor, window) = {
+            std::mem::swap(&mut self.full, &mut self.small);
+        }
+        let (shots, orbit, cursor, window, text) = {
             let mut st = self.shared.lock();
+            let text = overlay_lines(&st, self.presenter.mode().name());
             (
                 std::mem::take(&mut st.screenshots),
                 std::mem::take(&mut st.orbit),
                 st.cursor,
                 st.window,
+                text,
             )
         };
+        let rgba = &mut self.full[..4 * w as usize * h as usize];
         let mut written = Vec::new();
         for shot in shots {
             let path = shot.unwrap_or_else(|| self.screenshot_dir.join(screenshot_name()));
@@ -460,6 +478,11 @@ impl Sink for WindowSink {
                 None => eprintln!("heightcast: notice: nothing under the cursor to orbit"),
             }
         }
+        // The overlays go on the shown picture only, after the screenshots.
+        if let (Some(p), false) = (&self.painter, text.is_empty()) {
+            p.draw(rgba, w, h, &text, if h >= 400 { 15.0 } else { 11.0 });
+        }
+        let rgba: &[u8] = rgba;
         self.presenter.resize(window);
         let order = self.presenter.byte_order();
         let shown = self.presenter.present(w, h, |dst| match order {
@@ -479,6 +502,41 @@ impl Sink for WindowSink {
         (self.shown)();
         Ok(())
     }
+}
+
+/// The overlays' lines: the statistics (Tab) and the help (F1), as they are on.
+fn overlay_lines(st: &State, present: &str) -> Vec<String> {
+    let mut v = Vec::new();
+    if st.overlay {
+        let s = &st.stats;
+        let triangles = st.switch.as_ref().map_or(0, |(sw, _)| {
+            sw.triangles.load(std::sync::atomic::Ordering::Relaxed)
+        });
+        let profile = st
+            .profiles
+            .get(usize::from(s.profile))
+            .map_or("?", String::as_str);
+        v.push(format!(
+            "{:.1} fps · {}-bound · present {present}",
+            s.fps, s.bound
+        ));
+        v.push(format!(
+            "distance {:.1} ms ({}) · cast {:.1} ms · display {:.1} ms",
+            s.distance_ms, s.source, s.cast_ms, s.display_ms
+        ));
+        v.push(format!(
+            "{} · level {} · {} triangles · {:.1} cells/ray",
+            s.method, s.level, triangles, s.cells_per_ray
+        ));
+        v.push(format!(
+            "profile {profile} · {0}x{0} rays a pixel · Tab hides, F1 keys",
+            s.supersample
+        ));
+    }
+    if st.help {
+        v.extend(crate::help().lines().map(str::to_string));
+    }
+    v
 }
 
 /// The world point under the cursor in the frame just cast (the screen centre when the cursor
@@ -648,6 +706,8 @@ mod tests {
             profile: 0,
             profiles: vec!["exact".into(), "balanced".into(), "fast".into()],
             supersample: 1,
+            overlay: true,
+            help: false,
             switch: None,
         }
     }

@@ -1,6 +1,7 @@
 //! PNG plots with plotters: drawn into an RGB buffer and encoded by the `png` crate, text
 //! through ab_glyph with DejaVu Sans from the system (`fonts-dejavu-core`, which
-//! `tools/setup.sh` installs), so no fontconfig or font-kit is needed.
+//! `tools/setup.sh` installs; found by `hc_viewer::system_font`), so no fontconfig or
+//! font-kit is needed.
 
 use std::path::Path;
 
@@ -15,23 +16,12 @@ use plotters::prelude::{
 };
 use plotters::style::{FontStyle, IntoFont};
 
-const FONTS: [&str; 3] = [
-    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
-    "/usr/share/fonts/TTF/DejaVuSans.ttf",
-];
-
 /// Registers the plots' font (once per process).
 pub(crate) fn register_font() -> Result<()> {
     static DONE: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
     DONE.get_or_init(|| {
-        let Some(bytes) = FONTS.iter().find_map(|p| std::fs::read(p).ok()) else {
-            return Err(format!(
-                "no font for the plots: none of {} exists (install fonts-dejavu-core; tools/setup.sh does)",
-                FONTS.join(", ")
-            ));
-        };
-        let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+        // The one system-font lookup (the viewer's overlays use it too).
+        let bytes = hc_viewer::system_font().map_err(|e| format!("the plots: {e}"))?;
         plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
             .map_err(|_| "the DejaVu Sans font file is not a font".to_string())
     })
