@@ -98,6 +98,9 @@ pub(crate) fn run(a: &ViewArgs) -> Result<()> {
         s.bound,
         report.screenshots.len()
     );
+    if let Some((frames, ms)) = s.latency {
+        println!("last switch: on screen {frames} frames ({ms:.0} ms) after its key");
+    }
     if !report.validation.is_empty() {
         for m in &report.validation {
             eprintln!("heightcast: validation: {m}");

@@ -179,6 +179,7 @@ pub fn run(
         looking: false,
         follow: false,
         stats: LiveStats::default(),
+        pending: None,
         first_shown: None,
         written: Vec::new(),
         profile: 0,

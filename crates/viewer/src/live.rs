@@ -64,6 +64,9 @@ pub struct LiveStats {
     pub profile: u8,
     /// Rays a pixel along each axis.
     pub supersample: u8,
+    /// The last switch's way to the screen: frames shown after it until one carried it, and
+    /// milliseconds.
+    pub latency: Option<(u64, f64)>,
 }
 
 impl LiveStats {
@@ -119,6 +122,8 @@ pub struct State {
     pub follow: bool,
     /// Statistics of the frames shown.
     pub stats: LiveStats,
+    /// A switch waiting to reach the screen: frames shown when it was made, and when.
+    pub pending: Option<(u64, Instant)>,
     /// Render profile (index into `profiles`).
     pub profile: u8,
     /// The profiles' names, as the cast stage's table has them.
@@ -160,6 +165,15 @@ impl State {
         }
         if !pressed {
             return None;
+        }
+        if matches!(
+            key,
+            Key::Digit(_) | Key::Plus | Key::Minus | Key::L | Key::P | Key::X
+        ) || matches!(key, Key::F(n) if (2..=8).contains(&n))
+        {
+            // Timed to the first shown frame that carries a change (the latency the paper's
+            // pipeline adds: two cycles).
+            self.pending = Some((self.stats.frames, Instant::now()));
         }
         match key {
             Key::Digit(n) => {
@@ -654,6 +668,22 @@ impl Observer for StatsObserver {
         l.level = st.view.level;
         l.profile = st.view.profile;
         l.supersample = st.view.supersample;
+        let switched = [
+            hc_pipeline::Changes::METHOD,
+            hc_pipeline::Changes::LEVEL,
+            hc_pipeline::Changes::EFFECTS,
+            hc_pipeline::Changes::PROFILE,
+        ]
+        .into_iter()
+        .any(|c| st.changes.contains(c));
+        if switched && let Some((at, t0)) = s.pending.take() {
+            let frames = s.stats.frames - at;
+            let ms = t0.elapsed().as_secs_f64() * 1e3;
+            s.stats.latency = Some((frames, ms));
+            println!(
+                "heightcast: the switch reached the screen {frames} frames ({ms:.0} ms) after the key"
+            );
+        }
         Ok(())
     }
 }
@@ -701,6 +731,7 @@ mod tests {
             looking: false,
             follow: false,
             stats: LiveStats::default(),
+            pending: None,
             first_shown: None,
             written: Vec::new(),
             profile: 0,
