@@ -491,6 +491,12 @@ impl Gpu {
         &self.driver
     }
 
+    /// Whether windows can be shown through this device (it was opened for a display whose
+    /// surface extensions the instance has, and the device has VK_KHR_swapchain).
+    pub fn can_present(&self) -> bool {
+        self.present.is_some()
+    }
+
     /// Whether the validation layer is on.
     pub fn validating(&self) -> bool {
         self.debug.is_some()

@@ -36,6 +36,10 @@ pub(crate) struct ViewArgs {
     /// screenshot): the terminal profiler's attach point.
     #[arg(long)]
     stats_socket: Option<PathBuf>,
+    /// Show frames with a CPU blit and the cpu distance source instead of a Vulkan swapchain
+    /// (what the viewer falls back to, saying so, where Vulkan cannot present).
+    #[arg(long)]
+    cpu_blit: bool,
 }
 
 pub(crate) fn run(a: &ViewArgs) -> Result<()> {
@@ -83,6 +87,7 @@ pub(crate) fn run(a: &ViewArgs) -> Result<()> {
             record: a.record.clone(),
             path,
             stats_socket: a.stats_socket.clone(),
+            cpu_blit: a.cpu_blit,
         },
     )?;
     let s = &report.stats;

@@ -441,3 +441,58 @@ fn bad_viewer_input_gets_one_line_and_the_viewer_runs_where_it_can() {
         "the line after the garbage still played: {stdout}"
     );
 }
+
+#[test]
+fn the_cpu_blit_shows_frames_where_vulkan_cannot_present() {
+    let Some(x) = Xvfb::start() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let made = heightcast(d)
+        .args(["gen", "--size", "129", "--kind", "ridged", "-o", "b.hcf"])
+        .output()
+        .unwrap();
+    assert!(made.status.success());
+    std::fs::write(
+        d.join("b.txt"),
+        "0.0 screenshot shot.png\n0.2 key press 3\n3.0 quit\n",
+    )
+    .unwrap();
+    let mut viewer = heightcast(d)
+        .args([
+            "view",
+            "b.hcf",
+            "--size",
+            "200x150",
+            "--cpu-blit",
+            "--script",
+            "b.txt",
+        ])
+        .env("DISPLAY", &x.display)
+        .env("WINIT_X11_SCALE_FACTOR", "1")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    assert!(
+        wait_for(&d.join("shot.png"), &mut viewer, 120),
+        "no screenshot"
+    );
+    std::thread::sleep(Duration::from_millis(400));
+    let xwd = Command::new("xwd")
+        .args(["-root", "-silent", "-display", &x.display])
+        .output()
+        .unwrap();
+    let colours = xwd_colours(&xwd.stdout);
+    let out = viewer.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("cpu blit") && stdout.contains("(cpu)"),
+        "{stdout}"
+    );
+    assert!(colours > 50, "the X screen looks blank: {colours} colours");
+}

@@ -6,8 +6,10 @@
 //! GPU/display thread builds the [`Session`] and runs it with a [`LiveSource`] and a
 //! [`WindowSink`] until the state says quit.
 
+use std::num::NonZeroU32;
 use std::path::PathBuf;
-use std::sync::Arc;
+use std::rc::Rc;
+use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -26,7 +28,9 @@ use winit::window::{Window, WindowId};
 
 use crate::controller::Controller;
 use crate::input::Key;
-use crate::live::{LevelChoice, LiveSource, LiveStats, Shared, State, StatsObserver, WindowSink};
+use crate::live::{
+    BlitFrame, LevelChoice, LiveSource, LiveStats, Screen, Shared, State, StatsObserver, WindowSink,
+};
 use crate::record::PathRecorder;
 use crate::script::{Event, Script};
 use crate::socket::{LineCast, StatsSocket};
@@ -48,6 +52,9 @@ pub struct ViewerOptions {
     pub path: Option<hc_pipeline::CameraPath>,
     /// Stream statistics to, and take commands from, clients of a Unix socket here.
     pub stats_socket: Option<PathBuf>,
+    /// Show frames with a CPU blit (and the `cpu` distance source), as where Vulkan cannot
+    /// present.
+    pub cpu_blit: bool,
 }
 
 /// What a viewer run did.
@@ -125,13 +132,35 @@ pub fn run(
         .display_handle()
         .map_err(|e| no_display(e.to_string()))?
         .as_raw();
-    let gpu = Gpu::new(&GpuOptions {
-        device: cfg.gpu.device.clone(),
-        display: Some(display),
-        ..GpuOptions::from_env()
-    })
-    .map_err(ViewerError::Present)?;
-    let gpu = Arc::new(gpu);
+    let mut cfg = cfg.clone();
+    let gpu = if opts.cpu_blit {
+        None
+    } else {
+        match Gpu::new(&GpuOptions {
+            device: cfg.gpu.device.clone(),
+            display: Some(display),
+            ..GpuOptions::from_env()
+        }) {
+            Ok(g) if g.can_present() => Some(Arc::new(g)),
+            Ok(g) => {
+                eprintln!(
+                    "heightcast: notice: Vulkan device '{}' cannot present to this display; showing frames with a CPU blit and the cpu distance source",
+                    g.name()
+                );
+                None
+            }
+            Err(e) => {
+                eprintln!(
+                    "heightcast: notice: {e}; showing frames with a CPU blit and the cpu distance source"
+                );
+                None
+            }
+        }
+    };
+    if gpu.is_none() {
+        cfg.distance = hc_session::DistanceChoice::Cpu;
+    }
+    let cfg = &cfg;
     let field = pack.field();
     let (ex, ez) = field.extent_xz();
     // The first view, as `render` would make it: the session says which camera and level.
@@ -198,6 +227,7 @@ pub fn run(
     let cast = socket.as_ref().map(StatsSocket::writer);
     let mut app = App {
         cast,
+        blit: None,
         cfg: cfg.clone(),
         pack: Some(pack),
         gpu: gpu.clone(),
@@ -245,22 +275,31 @@ pub fn run(
         screenshots: st.written.clone(),
         stats: st.stats.clone(),
         present_mode: app.present_mode,
-        validation: gpu.validation_messages(),
+        validation: gpu.map(|g| g.validation_messages()).unwrap_or_default(),
     })
 }
 
 type RenderResult = Result<(RunSummary, &'static str), ViewerError>;
 
+/// The CPU fallback's window side: softbuffer's context and surface, and the frame to blit.
+struct Blit {
+    _context: softbuffer::Context<Rc<Window>>,
+    surface: softbuffer::Surface<Rc<Window>, Rc<Window>>,
+    frame: Arc<Mutex<BlitFrame>>,
+}
+
 struct App {
     /// The socket's line writer, handed to the GPU/display thread.
     cast: Option<LineCast>,
+    /// The CPU fallback, when frames are blitted.
+    blit: Option<Blit>,
     cfg: RenderConfig,
     pack: Option<Pack>,
-    gpu: Arc<Gpu>,
+    gpu: Option<Arc<Gpu>>,
     shared: Arc<Shared>,
     opts: ViewerOptions,
     proxy: EventLoopProxy<Wake>,
-    window: Option<Window>,
+    window: Option<Rc<Window>>,
     render: Option<JoinHandle<RenderResult>>,
     error: Option<ViewerError>,
     /// The next script event to play.
@@ -277,18 +316,49 @@ impl App {
         let window = el
             .create_window(attrs)
             .map_err(|e| ViewerError::Window(e.to_string()))?;
-        let display = window
-            .display_handle()
-            .map_err(|e| ViewerError::Window(e.to_string()))?
-            .as_raw();
-        let handle = window
-            .window_handle()
-            .map_err(|e| ViewerError::Window(e.to_string()))?
-            .as_raw();
-        // SAFETY: the handles are the live window's, which outlives the surface: the window
-        // is dropped only after the GPU/display thread (which owns the surface) has ended.
-        let surface =
-            unsafe { Surface::new(&self.gpu, display, handle) }.map_err(ViewerError::Present)?;
+        let window = Rc::new(window);
+        let vulkan = match &self.gpu {
+            Some(gpu) => {
+                let display = window
+                    .display_handle()
+                    .map_err(|e| ViewerError::Window(e.to_string()))?
+                    .as_raw();
+                let handle = window
+                    .window_handle()
+                    .map_err(|e| ViewerError::Window(e.to_string()))?
+                    .as_raw();
+                // SAFETY: the handles are the live window's, which outlives the surface: the
+                // window is dropped only after the GPU/display thread (which owns the surface)
+                // has ended.
+                match unsafe { Surface::new(gpu, display, handle) } {
+                    Ok(s) => Some(s),
+                    Err(e) => {
+                        eprintln!(
+                            "heightcast: notice: {e}; showing frames with a CPU blit and the cpu distance source"
+                        );
+                        self.cfg.distance = hc_session::DistanceChoice::Cpu;
+                        None
+                    }
+                }
+            }
+            None => None,
+        };
+        let screen = match vulkan {
+            Some(s) => ScreenPlan::Vulkan(s),
+            None => {
+                let context = softbuffer::Context::new(window.clone())
+                    .map_err(|e| ViewerError::Window(format!("CPU blit: {e}")))?;
+                let surface = softbuffer::Surface::new(&context, window.clone())
+                    .map_err(|e| ViewerError::Window(format!("CPU blit: {e}")))?;
+                let frame = Arc::new(Mutex::new(BlitFrame::default()));
+                self.blit = Some(Blit {
+                    _context: context,
+                    surface,
+                    frame: frame.clone(),
+                });
+                ScreenPlan::Blit(frame)
+            }
+        };
         let size = window.inner_size();
         self.shared.lock().window = (size.width, size.height);
         let Some(pack) = self.pack.take() else {
@@ -304,6 +374,7 @@ impl App {
             vsync: self.opts.vsync,
             screenshot_dir: self.opts.screenshot_dir.clone(),
             window: (size.width, size.height),
+            screen,
             record: self.opts.record.clone(),
             path: self.opts.path.clone(),
             cast: self.cast.take(),
@@ -311,15 +382,7 @@ impl App {
         let thread = std::thread::Builder::new()
             .name("gpu-display".into())
             .spawn(move || {
-                let r = render_thread(
-                    &cfg,
-                    &pack,
-                    gpu,
-                    surface,
-                    shared.clone(),
-                    proxy.clone(),
-                    plan,
-                );
+                let r = render_thread(&cfg, &pack, gpu, shared.clone(), proxy.clone(), plan);
                 // Whatever happened, the window's thread must hear that the pipeline ended.
                 shared.lock().quit = true;
                 let _ = proxy.send_event(Wake::Finished);
@@ -401,8 +464,17 @@ impl App {
 }
 
 /// What the GPU/display thread is to do, besides the session.
+/// How the GPU/display thread reaches the window.
+enum ScreenPlan {
+    /// Through a swapchain on this surface.
+    Vulkan(Surface),
+    /// Through a frame the window's thread blits.
+    Blit(Arc<Mutex<BlitFrame>>),
+}
+
 struct Plan {
     vsync: bool,
+    screen: ScreenPlan,
     screenshot_dir: PathBuf,
     window: (u32, u32),
     record: Option<PathBuf>,
@@ -413,20 +485,24 @@ struct Plan {
 fn render_thread(
     cfg: &RenderConfig,
     pack: &Pack,
-    gpu: Arc<Gpu>,
-    surface: Surface,
+    gpu: Option<Arc<Gpu>>,
     shared: Arc<Shared>,
     proxy: EventLoopProxy<Wake>,
     plan: Plan,
 ) -> RenderResult {
     let (vsync, window) = (plan.vsync, plan.window);
-    let mut session = Session::new(cfg, pack, GpuAccess::Shared(Some(gpu)))?;
+    let mut session = Session::new(cfg, pack, GpuAccess::Shared(gpu))?;
     shared.lock().switch = Some((session.distance_switch(), session.has_gpu()));
     for n in session.notices() {
         eprintln!("heightcast: notice: {n}");
     }
-    let presenter = Presenter::new(surface, window, vsync).map_err(ViewerError::Present)?;
-    let mode = presenter.mode().name();
+    let screen = match plan.screen {
+        ScreenPlan::Vulkan(surface) => {
+            Screen::Vulkan(Presenter::new(surface, window, vsync).map_err(ViewerError::Present)?)
+        }
+        ScreenPlan::Blit(frame) => Screen::Blit(frame),
+    };
+    let mode = screen.name();
     println!(
         "heightcast: presenting {} ({})",
         mode,
@@ -446,7 +522,7 @@ fn render_thread(
     };
     let wake = proxy.clone();
     let mut sink = WindowSink::new(
-        presenter,
+        screen,
         shared.clone(),
         plan.screenshot_dir,
         Box::new(move || {
@@ -598,6 +674,11 @@ impl ApplicationHandler<Wake> for App {
     fn user_event(&mut self, el: &ActiveEventLoop, event: Wake) {
         match event {
             Wake::Shown => {
+                if let Some(b) = &mut self.blit
+                    && let Err(e) = blit(b)
+                {
+                    eprintln!("heightcast: error: CPU blit: {e}");
+                }
                 let title = self.shared.lock().stats.title();
                 if let Some(w) = &self.window {
                     w.set_title(&title);
@@ -611,6 +692,26 @@ impl ApplicationHandler<Wake> for App {
     fn about_to_wait(&mut self, el: &ActiveEventLoop) {
         self.play_script(el);
     }
+}
+
+/// Copies the newest frame into the window (the CPU fallback).
+fn blit(b: &mut Blit) -> Result<(), softbuffer::SoftBufferError> {
+    let mut f = b
+        .frame
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    if !f.fresh {
+        return Ok(());
+    }
+    f.fresh = false;
+    let (Some(w), Some(h)) = (NonZeroU32::new(f.size.0), NonZeroU32::new(f.size.1)) else {
+        return Ok(());
+    };
+    b.surface.resize(w, h)?;
+    let mut buf = b.surface.buffer_mut()?;
+    let n = buf.len().min(f.pixels.len());
+    buf[..n].copy_from_slice(&f.pixels[..n]);
+    buf.present()
 }
 
 fn is_movement(k: Key) -> bool {

@@ -408,11 +408,42 @@ impl State {
     }
 }
 
+/// A frame for the window's thread to blit (the CPU fallback): 0RGB pixels, row 0 at the top.
+#[derive(Default)]
+pub struct BlitFrame {
+    /// Width and height.
+    pub size: (u32, u32),
+    /// Pixels, `0x00RRGGBB`.
+    pub pixels: Vec<u32>,
+    /// Not yet blitted.
+    pub fresh: bool,
+}
+
+/// Where the sink's frames go.
+pub enum Screen {
+    /// A Vulkan swapchain on the distance stage's device.
+    Vulkan(Presenter),
+    /// A frame the window's thread copies into the window with a CPU blit (softbuffer), for
+    /// machines where Vulkan cannot present.
+    Blit(Arc<Mutex<BlitFrame>>),
+}
+
+impl Screen {
+    /// How frames reach the window, for messages.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Screen::Vulkan(p) => p.mode().name(),
+            Screen::Blit(_) => "cpu blit",
+        }
+    }
+}
+
 /// Shows frames in the window: the colour buffer (box-filtered when supersampled) into the
-/// presenter's staging buffer in the swapchain's byte order, then presented; screenshots and
+/// presenter's staging buffer in the swapchain's byte order and presented, or handed to the
+/// window's thread for a CPU blit; screenshots and
 /// the orbit pivot from the same buffers.
 pub struct WindowSink {
-    presenter: Presenter,
+    screen: Screen,
     shared: Arc<Shared>,
     screenshot_dir: PathBuf,
     full: Vec<u8>,
@@ -426,7 +457,7 @@ impl WindowSink {
     /// The sink presenting through `presenter`; screenshots named by time go to
     /// `screenshot_dir`.
     pub fn new(
-        presenter: Presenter,
+        screen: Screen,
         shared: Arc<Shared>,
         screenshot_dir: PathBuf,
         shown: Box<dyn Fn() + Send>,
@@ -435,7 +466,7 @@ impl WindowSink {
             .map_err(|e| eprintln!("heightcast: notice: {e}; no overlays"))
             .ok();
         WindowSink {
-            presenter,
+            screen,
             shared,
             screenshot_dir,
             full: Vec::new(),
@@ -459,7 +490,7 @@ impl Sink for WindowSink {
         }
         let (shots, orbit, cursor, window, text) = {
             let mut st = self.shared.lock();
-            let text = overlay_lines(&st, self.presenter.mode().name());
+            let text = overlay_lines(&st, self.screen.name());
             (
                 std::mem::take(&mut st.screenshots),
                 std::mem::take(&mut st.orbit),
@@ -497,16 +528,31 @@ impl Sink for WindowSink {
             p.draw(rgba, w, h, &text, if h >= 400 { 15.0 } else { 11.0 });
         }
         let rgba: &[u8] = rgba;
-        self.presenter.resize(window);
-        let order = self.presenter.byte_order();
-        let shown = self.presenter.present(w, h, |dst| match order {
-            ByteOrder::Rgba => dst.copy_from_slice(rgba),
-            ByteOrder::Bgra => {
-                for (d, s) in dst.chunks_exact_mut(4).zip(rgba.chunks_exact(4)) {
-                    d.copy_from_slice(&[s[2], s[1], s[0], s[3]]);
+        let shown =
+            match &mut self.screen {
+                Screen::Vulkan(presenter) => {
+                    presenter.resize(window);
+                    let order = presenter.byte_order();
+                    presenter.present(w, h, |dst| match order {
+                        ByteOrder::Rgba => dst.copy_from_slice(rgba),
+                        ByteOrder::Bgra => {
+                            for (d, s) in dst.chunks_exact_mut(4).zip(rgba.chunks_exact(4)) {
+                                d.copy_from_slice(&[s[2], s[1], s[0], s[3]]);
+                            }
+                        }
+                    })?
                 }
-            }
-        })?;
+                Screen::Blit(frame) => {
+                    let mut f = frame.lock().unwrap_or_else(PoisonError::into_inner);
+                    f.size = (w, h);
+                    f.pixels.clear();
+                    f.pixels.extend(rgba.chunks_exact(4).map(|p| {
+                        (u32::from(p[0]) << 16) | (u32::from(p[1]) << 8) | u32::from(p[2])
+                    }));
+                    f.fresh = true;
+                    Presented::Shown
+                }
+            };
         let mut st = self.shared.lock();
         st.written.extend(written);
         if shown == Presented::Shown && st.first_shown.is_none() {
