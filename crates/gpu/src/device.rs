@@ -45,6 +45,60 @@ pub enum GpuError {
     NoValidationLayer,
 }
 
+/// A primary command buffer from `gpu`'s pool and a fence created signalled: what a frame
+/// slot (the distance stage's, the presenter's) records and waits on.
+pub(crate) fn command_buffer_and_fence(
+    gpu: &Gpu,
+) -> Result<(vk::CommandBuffer, vk::Fence), GpuError> {
+    let d = &gpu.device;
+    // SAFETY: valid device and pool; the caller frees both.
+    unsafe {
+        let cb = d
+            .allocate_command_buffers(
+                &vk::CommandBufferAllocateInfo::default()
+                    .command_pool(gpu.pool)
+                    .level(vk::CommandBufferLevel::PRIMARY)
+                    .command_buffer_count(1),
+            )
+            .map_err(vk_err("vkAllocateCommandBuffers"))?[0];
+        let fence = match d.create_fence(
+            &vk::FenceCreateInfo::default().flags(vk::FenceCreateFlags::SIGNALED),
+            None,
+        ) {
+            Ok(f) => f,
+            Err(code) => {
+                d.free_command_buffers(gpu.pool, &[cb]);
+                return Err(GpuError::Vk {
+                    what: "vkCreateFence",
+                    code,
+                });
+            }
+        };
+        Ok((cb, fence))
+    }
+}
+
+/// Resets `cb` and begins it for one submission.
+///
+/// # Safety
+/// `cb` is not in use by the device (its fence has signalled).
+pub(crate) unsafe fn begin_one_time(
+    d: &ash::Device,
+    cb: vk::CommandBuffer,
+) -> Result<(), GpuError> {
+    // SAFETY: as the caller promises.
+    unsafe {
+        d.reset_command_buffer(cb, vk::CommandBufferResetFlags::empty())
+            .map_err(vk_err("vkResetCommandBuffer"))?;
+        d.begin_command_buffer(
+            cb,
+            &vk::CommandBufferBeginInfo::default()
+                .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
+        )
+        .map_err(vk_err("vkBeginCommandBuffer"))
+    }
+}
+
 /// `map_err` helper: a failed call named.
 pub(crate) fn vk_err(what: &'static str) -> impl Fn(vk::Result) -> GpuError {
     move |code| GpuError::Vk { what, code }

@@ -9,7 +9,7 @@ use std::sync::Arc;
 use ash::vk;
 use raw_window_handle::{RawDisplayHandle, RawWindowHandle};
 
-use crate::device::{Gpu, GpuError, vk_err};
+use crate::device::{Gpu, GpuError, begin_one_time, command_buffer_and_fence, vk_err};
 use crate::sync::{ImageUse, transition};
 
 /// A window's Vulkan surface. Made on the thread that owns the window (its handles are only
@@ -168,27 +168,23 @@ impl Presenter {
     pub fn new(surface: Surface, size: (u32, u32), vsync: bool) -> Result<Presenter, GpuError> {
         let gpu = surface.gpu.clone();
         let d = &gpu.device;
-        // SAFETY: valid device and pool; objects destroyed in Drop.
-        let (acquired, fence, cb) = unsafe {
-            let acquired = d
-                .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)
-                .map_err(vk_err("vkCreateSemaphore"))?;
-            let fence = d
-                .create_fence(
-                    &vk::FenceCreateInfo::default().flags(vk::FenceCreateFlags::SIGNALED),
-                    None,
-                )
-                .map_err(vk_err("vkCreateFence"))?;
-            let cb = d
-                .allocate_command_buffers(
-                    &vk::CommandBufferAllocateInfo::default()
-                        .command_pool(gpu.pool)
-                        .level(vk::CommandBufferLevel::PRIMARY)
-                        .command_buffer_count(1),
-                )
-                .map_err(vk_err("vkAllocateCommandBuffers"))?[0];
-            (acquired, fence, cb)
-        };
+        let (cb, fence) = command_buffer_and_fence(&gpu)?;
+        // SAFETY: valid device; destroyed in Drop.
+        let acquired =
+            match unsafe { d.create_semaphore(&vk::SemaphoreCreateInfo::default(), None) } {
+                Ok(s) => s,
+                Err(code) => {
+                    // SAFETY: unused yet.
+                    unsafe {
+                        d.destroy_fence(fence, None);
+                        d.free_command_buffers(gpu.pool, &[cb]);
+                    }
+                    return Err(GpuError::Vk {
+                        what: "vkCreateSemaphore",
+                        code,
+                    });
+                }
+            };
         let mut p = Presenter {
             gpu,
             surface,
@@ -473,14 +469,7 @@ impl Presenter {
         unsafe {
             d.reset_fences(&[self.fence])
                 .map_err(vk_err("vkResetFences"))?;
-            d.reset_command_buffer(cb, vk::CommandBufferResetFlags::empty())
-                .map_err(vk_err("vkResetCommandBuffer"))?;
-            d.begin_command_buffer(
-                cb,
-                &vk::CommandBufferBeginInfo::default()
-                    .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
-            )
-            .map_err(vk_err("vkBeginCommandBuffer"))?;
+            begin_one_time(d, cb)?;
             let to_dst = [transition(
                 image,
                 colour,

@@ -170,7 +170,6 @@ pub fn run(
     let fog_distance = probe.fog_distance();
     let profiles = probe.profile_names();
     drop(probe);
-    let ss = cfg.supersample;
     let mut controller = Controller::new(&view.camera, ex.max(ez), field.cell());
     controller.allow_below(opts.allow_below);
     let mut available = vec![
@@ -187,37 +186,19 @@ pub fn run(
         // scene lists baked shadows from the start.
         available.push(Effect::BakedShadows);
     }
-    let shared = Shared::new(State {
+    let mut state = State::new(
         controller,
-        window: cfg.size,
-        minimised: false,
-        quit: false,
-        paused: false,
-        method: view.method,
-        level: match cfg.level {
-            Some(l) => LevelChoice::Fixed(l),
-            None => LevelChoice::Auto,
-        },
-        levels: (auto_level, pack.pyramid().len()),
-        effects: view.effects,
+        &view,
+        (auto_level, pack.pyramid().len()),
         available,
         fog_distance,
-        screenshots: Vec::new(),
-        orbit: false,
-        cursor: None,
-        looking: false,
-        follow: false,
-        stats: LiveStats::default(),
-        pending: None,
-        first_shown: None,
-        written: Vec::new(),
-        profile: 0,
         profiles,
-        supersample: ss,
-        overlay: true,
-        help: false,
-        switch: None,
-    });
+    );
+    state.window = cfg.size;
+    if let Some(l) = cfg.level {
+        state.level = LevelChoice::Fixed(l);
+    }
+    let shared = Shared::new(state);
     // The profiler's attach point: a failure is said in one line and the viewer runs without.
     let socket = opts.stats_socket.as_ref().and_then(|p| {
         StatsSocket::bind(p, shared.clone())

@@ -143,6 +143,48 @@ pub struct State {
 }
 
 impl State {
+    /// The state of a viewer starting at `view` (its camera in `controller`), with the size
+    /// rule's level and the pack's levels, the effects the pack allows, the fog distance and
+    /// the cast stage's profile names: the level automatic, the overlay on.
+    pub fn new(
+        controller: Controller,
+        view: &View,
+        levels: (usize, usize),
+        available: Vec<Effect>,
+        fog_distance: f32,
+        profiles: Vec<String>,
+    ) -> State {
+        let ss = u32::from(view.supersample.max(1));
+        State {
+            controller,
+            window: (view.camera.width / ss, view.camera.height / ss),
+            minimised: false,
+            quit: false,
+            paused: false,
+            method: view.method,
+            level: LevelChoice::Auto,
+            levels,
+            effects: view.effects,
+            available,
+            fog_distance,
+            screenshots: Vec::new(),
+            orbit: false,
+            cursor: None,
+            looking: false,
+            follow: false,
+            stats: LiveStats::default(),
+            pending: None,
+            first_shown: None,
+            written: Vec::new(),
+            profile: view.profile,
+            profiles,
+            supersample: ss,
+            overlay: true,
+            help: false,
+            switch: None,
+        }
+    }
+
     /// A key went down (`pressed`) or up. Movement keys act while held; switches act on the
     /// press. Returns a line to tell the user, if any.
     pub fn key(&mut self, key: Key, pressed: bool) -> Option<String> {
@@ -754,39 +796,28 @@ mod tests {
             6,
         )
         .unwrap();
-        State {
-            controller: Controller::new(&cam, 1000.0, 1.0),
-            window: (8, 6),
-            minimised: false,
-            quit: false,
-            paused: false,
+        let view = View {
+            camera: cam,
             method: Method::Raster,
-            level: LevelChoice::Auto,
-            levels: (3, 6),
+            level: 3,
             effects: Effects::BASIC,
-            available: vec![
+            surface: hc_cast::SurfaceKind::Bilinear,
+            profile: 0,
+            supersample: 1,
+        };
+        State::new(
+            Controller::new(&cam, 1000.0, 1.0),
+            &view,
+            (3, 6),
+            vec![
                 Effect::Normals,
                 Effect::TracedShadows,
                 Effect::Fog,
                 Effect::Sky,
             ],
-            fog_distance: 500.0,
-            screenshots: Vec::new(),
-            orbit: false,
-            cursor: None,
-            looking: false,
-            follow: false,
-            stats: LiveStats::default(),
-            pending: None,
-            first_shown: None,
-            written: Vec::new(),
-            profile: 0,
-            profiles: vec!["exact".into(), "balanced".into(), "fast".into()],
-            supersample: 1,
-            overlay: true,
-            help: false,
-            switch: None,
-        }
+            500.0,
+            vec!["exact".into(), "balanced".into(), "fast".into()],
+        )
     }
 
     #[test]

@@ -4,7 +4,7 @@
 
 use ash::vk;
 
-use crate::device::{Gpu, GpuError, vk_err};
+use crate::device::{Gpu, GpuError, command_buffer_and_fence, vk_err};
 use crate::distance::pipelines::Pipelines;
 
 pub(super) struct Img {
@@ -106,22 +106,9 @@ impl Slot {
             readback(gpu, 4 * bytes)?,
         );
         let d = &gpu.device;
+        let (cb, fence) = command_buffer_and_fence(gpu)?;
         // SAFETY: valid pool and layouts; freed with the slot.
-        let (cb, fence, set) = unsafe {
-            let cb = d
-                .allocate_command_buffers(
-                    &vk::CommandBufferAllocateInfo::default()
-                        .command_pool(gpu.pool)
-                        .level(vk::CommandBufferLevel::PRIMARY)
-                        .command_buffer_count(1),
-                )
-                .map_err(vk_err("vkAllocateCommandBuffers"))?[0];
-            let fence = d
-                .create_fence(
-                    &vk::FenceCreateInfo::default().flags(vk::FenceCreateFlags::SIGNALED),
-                    None,
-                )
-                .map_err(vk_err("vkCreateFence"))?;
+        let set = unsafe {
             let layouts = [pipes.dist_set_layout];
             let set = d
                 .allocate_descriptor_sets(
@@ -155,7 +142,7 @@ impl Slot {
                     .image_info(&sampler_info),
             ];
             d.update_descriptor_sets(&writes, &[]);
-            (cb, fence, set)
+            set
         };
         Ok(Slot {
             depth,

@@ -4,7 +4,7 @@
 
 use ash::vk;
 
-use crate::device::{GpuError, vk_err};
+use crate::device::{GpuError, begin_one_time, vk_err};
 use crate::distance::frames::Slot;
 use crate::distance::pipelines::Pipelines;
 use crate::sync::{ImageUse, transition};
@@ -62,14 +62,7 @@ pub(super) unsafe fn record_frame(
     };
     // SAFETY: as the caller promises; barriers order the passes, the copies and the host read.
     unsafe {
-        d.reset_command_buffer(cb, vk::CommandBufferResetFlags::empty())
-            .map_err(vk_err("vkResetCommandBuffer"))?;
-        d.begin_command_buffer(
-            cb,
-            &vk::CommandBufferBeginInfo::default()
-                .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
-        )
-        .map_err(vk_err("vkBeginCommandBuffer"))?;
+        begin_one_time(d, cb)?;
         let before = [
             transition(
                 slot.depth.image,
