@@ -7,8 +7,10 @@ set -euo pipefail
 # loader, Mesa's lavapipe (a Vulkan device on the CPU, so the GPU module runs and is tested
 # without a GPU) and the Khronos validation layer the tests run under; DejaVu Sans, the font
 # of `heightcast bench`'s plots (read at run time, so no font library is linked); a virtual X
-# display (xvfb) and xwd (x11-apps), with which the viewer is tested for real.
-HEIGHTCAST_APT_PACKAGES=(libvulkan1 mesa-vulkan-drivers vulkan-validationlayers fonts-dejavu-core xvfb x11-apps)
+# display (xvfb) and xwd (x11-apps), with which the viewer is tested for real; and the X
+# libraries the viewer's window (winit) opens at run time.
+HEIGHTCAST_APT_PACKAGES=(libvulkan1 mesa-vulkan-drivers vulkan-validationlayers fonts-dejavu-core xvfb x11-apps
+  libx11-6 libx11-xcb1 libxcursor1 libxrandr2 libxi6 libxkbcommon-x11-0)
 
 hc_need_cargo() {
   if ! command -v cargo >/dev/null 2>&1 && [ -x "$HOME/.cargo/bin/cargo" ]; then

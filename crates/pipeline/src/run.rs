@@ -264,7 +264,12 @@ fn end_frame(
         start_ns: start,
         end_ns: end,
     };
-    let name = st.distance.name();
+    // A frame whose method reads no distance buffer had no distance stage.
+    let name = if ws.view.method.needs_distance() {
+        st.distance.name()
+    } else {
+        "none"
+    };
     let stats = FrameStats::of(ws, pipelined, end - *last_display_end, name);
     *last_display_end = end;
     summary.add(&stats);
