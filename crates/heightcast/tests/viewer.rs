@@ -454,7 +454,7 @@ fn the_cpu_blit_shows_frames_where_vulkan_cannot_present() {
     assert!(made.status.success());
     std::fs::write(
         d.join("b.txt"),
-        "0.0 screenshot shot.png\n0.2 key press 3\n3.0 quit\n",
+        "0.0 screenshot shot.png\n0.2 key press 4\n3.0 quit\n",
     )
     .unwrap();
     let mut viewer = heightcast(d)

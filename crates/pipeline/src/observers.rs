@@ -108,13 +108,8 @@ struct Line<'a> {
 
 impl<W: Write> Observer for JsonLines<W> {
     fn frame(&mut self, st: &FrameStats<'_>) -> Result<(), StageError> {
-        let (mut rays, mut hits, mut cells, mut tests) = (0, 0, 0, 0);
-        for tb in st.tiles {
-            rays += tb.stats.rays;
-            hits += tb.stats.hits;
-            cells += tb.stats.work.cells;
-            tests += tb.stats.work.tests;
-        }
+        let sum = st.totals();
+        let (rays, hits, cells, tests) = (sum.rays, sum.hits, sum.work.cells, sum.work.tests);
         let t = st.timings;
         let line = Line {
             frame: st.frame,

@@ -75,6 +75,11 @@ impl<'a> FrameStats<'a> {
         }
     }
 
+    /// Sums of the frame's tile statistics (rays, hits, cells, tests, effects, time).
+    pub fn totals(&self) -> hc_cast::TileStats {
+        crate::workspace::sum_tiles(self.tiles)
+    }
+
     /// The stage that bounds the frame rate. Pipelined, the distance and display stages share
     /// the GPU/display thread and the cast stage runs beside it, so the frame takes the longer
     /// of cast and distance + display; run one after the other, the longest stage.

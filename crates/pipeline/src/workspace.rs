@@ -142,20 +142,25 @@ impl TiledImage {
 
     /// Sums of the tiles' statistics.
     pub fn totals(&self) -> TileStats {
-        let mut s = TileStats::default();
-        for tb in &self.tiles {
-            let t = &tb.stats;
-            s.rays += t.rays;
-            s.hits += t.hits;
-            s.work.cells += t.work.cells;
-            s.work.tests += t.work.tests;
-            s.effects.texels += t.effects.texels;
-            s.effects.shadow_rays += t.effects.shadow_rays;
-            s.effects.mask_reads += t.effects.mask_reads;
-            s.nanos += t.nanos;
-        }
-        s
+        sum_tiles(&self.tiles)
     }
+}
+
+/// Sums of the statistics of `tiles` (a frame's, in any order).
+pub fn sum_tiles(tiles: &[TileBuf]) -> TileStats {
+    let mut s = TileStats::default();
+    for tb in tiles {
+        let t = &tb.stats;
+        s.rays += t.rays;
+        s.hits += t.hits;
+        s.work.cells += t.work.cells;
+        s.work.tests += t.work.tests;
+        s.effects.texels += t.effects.texels;
+        s.effects.shadow_rays += t.effects.shadow_rays;
+        s.effects.mask_reads += t.effects.mask_reads;
+        s.nanos += t.nanos;
+    }
+    s
 }
 
 /// One frame's data as it moves through the pipeline: {frame id, camera and the rest of the

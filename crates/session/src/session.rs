@@ -636,12 +636,8 @@ impl Observer for Recorder {
         self.interval.push(st.interval_ns as f64 * 1e-6);
         self.latency
             .push(t.display.end_ns.saturating_sub(t.distance.start_ns) as f64 * 1e-6);
-        (self.rays, self.hits, self.cells) = (0, 0, 0);
-        for tb in st.tiles {
-            self.rays += tb.stats.rays;
-            self.hits += tb.stats.hits;
-            self.cells += tb.stats.work.cells;
-        }
+        let sum = st.totals();
+        (self.rays, self.hits, self.cells) = (sum.rays, sum.hits, sum.work.cells);
         Ok(())
     }
 }

@@ -724,11 +724,8 @@ impl StatsObserver {
 impl Observer for StatsObserver {
     fn frame(&mut self, st: &FrameStats<'_>) -> Result<(), StageError> {
         let t = st.timings;
-        let (mut rays, mut cells) = (0u64, 0u64);
-        for tb in st.tiles {
-            rays += tb.stats.rays;
-            cells += tb.stats.work.cells;
-        }
+        let sum = st.totals();
+        let (rays, cells) = (sum.rays, sum.work.cells);
         let mut s = self.shared.lock();
         let l = &mut s.stats;
         let inst = if st.interval_ns > 0 {
