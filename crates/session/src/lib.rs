@@ -41,5 +41,5 @@ pub use config::{CameraSpec, DepthChoice, DistanceChoice, GpuChoice, RenderConfi
 pub use error::SessionError;
 pub use scene::{SceneCamera, SceneFile};
 pub use session::{
-    DistanceSwitch, GpuAccess, Recorder, RunMode, Session, SessionDistance, variant_name,
+    DistanceSwitch, GpuAccess, Recorder, Resolved, RunMode, Session, SessionDistance, variant_name,
 };

@@ -131,6 +131,21 @@ impl DistanceStage for SessionDistance<'_> {
     }
 }
 
+/// What a configuration resolves to for a pack ([`Session::resolve`]).
+#[derive(Clone, Debug)]
+pub struct Resolved {
+    /// The first frame's view.
+    pub view: View,
+    /// The fog distance the effects use.
+    pub fog_distance: f32,
+    /// The render profile, its level resolved.
+    pub params: RenderParams,
+    /// The level the size rule gives this pack (the viewer's "auto").
+    pub auto_level: usize,
+    /// The names of the profiles `View::profile` indexes.
+    pub profiles: Vec<String>,
+}
+
 /// A pack made ready to render: the caster on its threads, the distance stages, the first
 /// frame's view. `render`, `bench`, `view` and `profile` all build one.
 pub struct Session<'p> {
@@ -148,12 +163,13 @@ pub struct Session<'p> {
 }
 
 impl<'p> Session<'p> {
-    /// Builds the session `cfg` describes for `pack` (opened from `cfg.pack`).
-    pub fn new(cfg: &RenderConfig, pack: &'p Pack, gpu: GpuAccess) -> Result<Self, SessionError> {
+    /// What `cfg` makes of `pack` before anything is started (no threads, no device): the
+    /// first frame's view, the fog distance and the profile with its level resolved. Errors
+    /// are those [`Session::new`] would give.
+    pub fn resolve(cfg: &RenderConfig, pack: &Pack) -> Result<Resolved, SessionError> {
         cfg.validate()?;
         let field = pack.field();
         let (ex, ez) = field.extent_xz();
-        let hdr = pack.header();
         let fog_distance = cfg
             .fog_distance
             .unwrap_or((5.0 * ex.max(ez)).max(1.0) as f32);
@@ -176,7 +192,8 @@ impl<'p> Session<'p> {
             params.level = l;
         }
         let levels = pack.pyramid().len();
-        let level = params.level_for(field.width().max(field.depth()), levels);
+        let side = field.width().max(field.depth());
+        let level = params.level_for(side, levels);
         if cfg.method.needs_distance() && (level == 0 || level > levels) {
             return Err(SessionError::NoLevel {
                 pack: cfg.pack.clone(),
@@ -195,6 +212,28 @@ impl<'p> Session<'p> {
             profile: 0,
             supersample: cfg.supersample as u8,
         };
+        let profiles = profile_table(&params).into_iter().map(|p| p.name).collect();
+        Ok(Resolved {
+            view,
+            fog_distance,
+            auto_level: RenderParams::exact().level_for(side, levels),
+            params,
+            profiles,
+        })
+    }
+
+    /// Builds the session `cfg` describes for `pack` (opened from `cfg.pack`).
+    pub fn new(cfg: &RenderConfig, pack: &'p Pack, gpu: GpuAccess) -> Result<Self, SessionError> {
+        let Resolved {
+            view,
+            fog_distance,
+            params,
+            ..
+        } = Self::resolve(cfg, pack)?;
+        let field = pack.field();
+        let (ex, ez) = field.extent_xz();
+        let hdr = pack.header();
+        let effects = view.effects;
         let threads = match (cfg.threads, params.threads) {
             (Some(n), _) => n,
             (None, 0) => hc_jobs::available_threads(),

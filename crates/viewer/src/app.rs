@@ -164,12 +164,13 @@ pub fn run(
     let field = pack.field();
     let (ex, ez) = field.extent_xz();
     // The first view, as `render` would make it: the session says which camera and level.
-    let probe = Session::new(cfg, &pack, GpuAccess::Shared(None))?;
-    let view = probe.view();
-    let auto_level = probe.view().level;
-    let fog_distance = probe.fog_distance();
-    let profiles = probe.profile_names();
-    drop(probe);
+    let first = Session::resolve(cfg, &pack)?;
+    let (view, auto_level, fog_distance, profiles) = (
+        first.view,
+        first.auto_level,
+        first.fog_distance,
+        first.profiles,
+    );
     let mut controller = Controller::new(&view.camera, ex.max(ez), field.cell());
     controller.allow_below(opts.allow_below);
     let mut available = vec![
@@ -402,7 +403,7 @@ impl App {
                 .collect();
             self.next_event = next;
             for e in due {
-                self.apply(e, el);
+                self.apply(e);
             }
             match script.events.get(self.next_event) {
                 Some((at, _)) => {
@@ -420,7 +421,7 @@ impl App {
         self.opts.script = Some(script);
     }
 
-    fn apply(&mut self, e: Event, el: &ActiveEventLoop) {
+    fn apply(&mut self, e: Event) {
         match e {
             Event::Key(k, down) => self.key(k, down),
             Event::Press(k) => {
@@ -438,7 +439,6 @@ impl App {
             Event::Quit => {
                 self.shared.lock().quit = true;
                 self.shared.notify();
-                let _ = el;
             }
         }
     }

@@ -224,16 +224,7 @@ impl State {
                 Some(format!("method {}", m.name()))
             }
             Key::Plus | Key::Minus => {
-                let (auto, top) = self.levels;
-                let now = match self.level {
-                    LevelChoice::Auto => auto,
-                    LevelChoice::Fixed(l) => l,
-                };
-                let next = if key == Key::Plus {
-                    now.saturating_sub(1).max(1)
-                } else {
-                    (now + 1).min(top.max(1))
-                };
+                let next = self.next_level(key == Key::Plus);
                 self.level = LevelChoice::Fixed(next);
                 Some(format!("bounding level {next} (finer is lower)"))
             }
@@ -323,6 +314,21 @@ impl State {
                 None
             }
             _ => None,
+        }
+    }
+
+    /// The level one step finer (`true`, a lower level) or coarser than the one in use,
+    /// within the pack's levels.
+    pub fn next_level(&self, finer: bool) -> usize {
+        let (auto, top) = self.levels;
+        let now = match self.level {
+            LevelChoice::Auto => auto,
+            LevelChoice::Fixed(l) => l,
+        };
+        if finer {
+            now.saturating_sub(1).max(1)
+        } else {
+            (now + 1).min(top.max(1))
         }
     }
 
@@ -421,7 +427,7 @@ impl FrameSource for LiveSource<'_> {
         let now = Instant::now();
         let dt = self.last.map_or(0.0, |l| (now - l).as_secs_f64());
         self.last = Some(now);
-        if st.follow != st.controller_follows() {
+        if st.follow != st.controller.following() {
             let on = st.follow;
             st.controller.follow_terrain(on, self.ground);
         }
@@ -441,12 +447,6 @@ impl FrameSource for LiveSource<'_> {
             profile: st.profile,
             supersample: ss as u8,
         }))
-    }
-}
-
-impl State {
-    fn controller_follows(&self) -> bool {
-        self.controller.following()
     }
 }
 

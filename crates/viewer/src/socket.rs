@@ -154,29 +154,24 @@ fn serve(reader: UnixStream, mut reply: UnixStream, shared: &Shared) {
 
 /// Applies one command to the live state.
 pub fn command(line: &str, shared: &Shared) -> Result<String, String> {
-    let mut w = line.split_whitespace();
-    let verb = w.next().ok_or("empty command")?;
-    let arg = w.next();
+    let words: Vec<&str> = line.split_whitespace().collect();
+    // The whole line is read before anything changes: a bad one changes nothing.
     let said = {
         let mut st = shared.lock();
-        match (verb, arg) {
-            ("method", Some(m)) => {
+        match words.as_slice() {
+            ["method", m] => {
                 let m: Method = m
                     .parse()
                     .map_err(|e: hc_cast::UnknownMethod| e.to_string())?;
                 st.method = m;
                 format!("method {}", m.name())
             }
-            ("level", Some(l)) => {
-                let (auto, top) = st.levels;
-                let now = match st.level {
-                    LevelChoice::Auto => auto,
-                    LevelChoice::Fixed(l) => l,
-                };
-                st.level = match l {
+            ["level", l] => {
+                let top = st.levels.1;
+                let level = match *l {
                     "auto" => LevelChoice::Auto,
-                    "finer" => LevelChoice::Fixed(now.saturating_sub(1).max(1)),
-                    "coarser" => LevelChoice::Fixed((now + 1).min(top.max(1))),
+                    "finer" => LevelChoice::Fixed(st.next_level(true)),
+                    "coarser" => LevelChoice::Fixed(st.next_level(false)),
                     n => match n.parse::<usize>() {
                         Ok(n) if (1..=top).contains(&n) => LevelChoice::Fixed(n),
                         _ => {
@@ -186,16 +181,17 @@ pub fn command(line: &str, shared: &Shared) -> Result<String, String> {
                         }
                     },
                 };
+                st.level = level;
                 format!("level {l}")
             }
-            ("effect", Some(e)) => {
+            ["effect", e, how @ ..] if how.len() <= 1 => {
                 let e: Effect = e
                     .parse()
                     .map_err(|e: hc_cast::EffectsError| e.to_string())?;
-                let want = match w.next() {
-                    Some("on") => Some(true),
-                    Some("off") => Some(false),
-                    Some("toggle") | None => None,
+                let want = match how.first() {
+                    Some(&"on") => Some(true),
+                    Some(&"off") => Some(false),
+                    Some(&"toggle") | None => None,
                     Some(x) => return Err(format!("effect: '{x}' is not on, off or toggle")),
                 };
                 if want.is_none_or(|on| on != st.effects.has(e)) {
@@ -208,36 +204,34 @@ pub fn command(line: &str, shared: &Shared) -> Result<String, String> {
                     )
                 }
             }
-            ("profile", Some(name)) => {
+            ["profile", name] => {
                 let k = st.profiles.iter().position(|p| p == name).ok_or_else(|| {
                     format!("profile '{name}': not one of {}", st.profiles.join(", "))
                 })?;
                 st.profile = k as u8;
                 format!("profile {name}")
             }
-            ("pause", None) => {
+            ["pause"] => {
                 st.paused = true;
                 "paused".into()
             }
-            ("resume", None) => {
+            ["resume"] => {
                 st.paused = false;
                 "resumed".into()
             }
-            ("screenshot", p) => {
-                st.screenshots.push(p.map(PathBuf::from));
+            ["screenshot", p @ ..] if p.len() <= 1 => {
+                st.screenshots.push(p.first().map(PathBuf::from));
                 "screenshot asked for".into()
             }
+            [] => return Err("empty command".into()),
             _ => {
                 return Err(format!(
-                    "unknown command '{}' (method NAME, level N|auto|finer|coarser, profile NAME, effect NAME on|off|toggle, pause, resume, screenshot [PATH])",
+                    "unknown command '{}' (method NAME, level N|auto|finer|coarser, profile NAME, effect NAME [on|off|toggle], pause, resume, screenshot [PATH])",
                     line.chars().take(80).collect::<String>()
                 ));
             }
         }
     };
-    if w.next().is_some() && !said.starts_with("effect") {
-        return Err(format!("unexpected words after '{verb}'"));
-    }
     shared.notify();
     Ok(said)
 }
