@@ -182,6 +182,31 @@ impl Effects {
         }
     }
 
+    /// Turns `effect` on if it is off and off if it is on, keeping the set valid (shadows need
+    /// normals, mip needs the texture: turning one on or the other off follows); whether it
+    /// is on now.
+    pub fn toggle(&mut self, effect: Effect, fog_distance: f32) -> bool {
+        let on = !self.has(effect);
+        self.set(effect, on, fog_distance);
+        if on {
+            if effect == Effect::Mip {
+                self.texture = true;
+            }
+            if matches!(effect, Effect::TracedShadows | Effect::BakedShadows) {
+                self.normals = true;
+            }
+        } else {
+            if effect == Effect::Texture {
+                self.mip = false;
+            }
+            if effect == Effect::Normals {
+                self.traced_shadows = false;
+                self.baked_shadows = false;
+            }
+        }
+        on
+    }
+
     /// Whether `effect` is on.
     pub fn has(&self, effect: Effect) -> bool {
         match effect {

@@ -12,6 +12,7 @@ use hc_jobs::{JobError, JobLog, JobSystem};
 
 use crate::stages::{DistanceStage, StageError};
 use crate::view::View;
+use crate::workspace::DistanceDetail;
 
 /// The `cpu` distance source over every level of a pyramid; a frame's view picks the level.
 /// Levels are opened on first use (opening one reads its highest vertex once).
@@ -254,5 +255,17 @@ impl DistanceStage for VulkanStage<'_> {
     fn collect(&mut self, _view: &View, out: &mut DistanceBuffer) -> Result<(), StageError> {
         self.module.collect(out)?;
         Ok(())
+    }
+    fn detail(&self) -> DistanceDetail {
+        let t = &self.module.last;
+        DistanceDetail {
+            wait_ns: (t.wait_ms * 1e6) as u64,
+            readback_ns: (t.readback_ms * 1e6) as u64,
+            triangles: t.triangles as u64,
+        }
+    }
+    fn device(&self) -> Option<(&str, bool)> {
+        let gpu = self.module.gpu();
+        Some((gpu.name(), gpu.kind() == hc_gpu::DeviceKind::Cpu))
     }
 }

@@ -220,6 +220,10 @@ fn start_frame(
     if view.method.needs_distance() {
         let dist = &mut *st.distance;
         guarded(Some(Stage::Distance), frame, || dist.submit(&view))?;
+        ws.timings.submit = Span {
+            start_ns: start,
+            end_ns: ns(epoch),
+        };
     }
     Ok(Some(start))
 }
@@ -234,12 +238,20 @@ fn finish_frame(
     epoch: Instant,
 ) -> Result<(), PipelineError> {
     let view = ws.view;
+    let collect_start = ns(epoch);
     if view.method.needs_distance() {
         let dist = &mut *st.distance;
         let out = &mut ws.distance;
         guarded(Some(Stage::Distance), ws.frame, || dist.collect(&view, out))?;
+        ws.timings.detail = dist.detail();
     }
     let end = ns(epoch);
+    if view.method.needs_distance() {
+        ws.timings.collect = Span {
+            start_ns: collect_start,
+            end_ns: end,
+        };
+    }
     ws.timings.distance = Span {
         start_ns: (start + away_ns).min(end),
         end_ns: end,
@@ -265,12 +277,12 @@ fn end_frame(
         end_ns: end,
     };
     // A frame whose method reads no distance buffer had no distance stage.
-    let name = if ws.view.method.needs_distance() {
-        st.distance.name()
+    let (name, device) = if ws.view.method.needs_distance() {
+        (st.distance.name(), st.distance.device())
     } else {
-        "none"
+        ("none", None)
     };
-    let stats = FrameStats::of(ws, pipelined, end - *last_display_end, name);
+    let stats = FrameStats::of(ws, pipelined, end - *last_display_end, name, device);
     *last_display_end = end;
     summary.add(&stats);
     summary.wall_ns = end;

@@ -6,7 +6,7 @@ use hc_cast::DistanceBuffer;
 
 use crate::stats::FrameStats;
 use crate::view::View;
-use crate::workspace::Workspace;
+use crate::workspace::{DistanceDetail, Workspace};
 
 /// A stage's failure, as the stage reports it.
 pub type StageError = Box<dyn std::error::Error + Send + Sync>;
@@ -39,6 +39,17 @@ pub trait DistanceStage {
     /// Finishes what [`DistanceStage::submit`] started for `view`, into `out`.
     fn collect(&mut self, view: &View, out: &mut DistanceBuffer) -> Result<(), StageError> {
         self.fill(view, out)
+    }
+
+    /// What the last `collect` (or `fill`) spent waiting and reading back, and what it drew.
+    fn detail(&self) -> DistanceDetail {
+        DistanceDetail::default()
+    }
+
+    /// The device the last frame's work ran on, and whether it is a CPU implementation
+    /// (lavapipe: it shares the cores with the casters); `None` for work on this thread.
+    fn device(&self) -> Option<(&str, bool)> {
+        None
     }
 }
 

@@ -2,14 +2,14 @@
 //! and which stage bounds the frame rate; and the one median every command reports. The
 //! observers that consume it are in `observers.rs`.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::view::{Changes, View};
 use crate::workspace::{StageTimings, TileBuf, Workspace};
-use hc_jobs::{JobLog, JobRecord, WorkerRecord};
+use hc_jobs::JobLog;
 
 /// A stage of the pipeline.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Stage {
     /// Distance buffer (GPU module or `cpu` source).
@@ -52,6 +52,8 @@ pub struct FrameStats<'a> {
     pub tiles: &'a [TileBuf],
     /// Name of the distance source.
     pub distance_source: &'static str,
+    /// The device the distance stage ran on and whether it is a CPU implementation.
+    pub device: Option<(&'a str, bool)>,
 }
 
 impl<'a> FrameStats<'a> {
@@ -61,6 +63,7 @@ impl<'a> FrameStats<'a> {
         pipelined: bool,
         interval_ns: u64,
         distance_source: &'static str,
+        device: Option<(&'a str, bool)>,
     ) -> Self {
         FrameStats {
             frame: ws.frame,
@@ -72,6 +75,7 @@ impl<'a> FrameStats<'a> {
             jobs: &ws.jobs,
             tiles: &ws.color.tiles,
             distance_source,
+            device,
         }
     }
 
@@ -80,51 +84,29 @@ impl<'a> FrameStats<'a> {
         crate::workspace::sum_tiles(self.tiles)
     }
 
-    /// The stage that bounds the frame rate. Pipelined, the distance and display stages share
-    /// the GPU/display thread and the cast stage runs beside it, so the frame takes the longer
-    /// of cast and distance + display; run one after the other, the longest stage.
+    /// The stage that bounds the frame rate ([`bound_of`] on this frame's times).
     pub fn bound(&self) -> Stage {
-        let (d, c, s) = (
-            self.timings.distance.ms(),
-            self.timings.cast.ms(),
-            self.timings.display.ms(),
-        );
-        let gpu_side = if d >= s {
-            Stage::Distance
-        } else {
-            Stage::Display
-        };
-        if self.pipelined {
-            if c >= d + s { Stage::Cast } else { gpu_side }
-        } else if c >= d.max(s) {
-            Stage::Cast
-        } else {
-            gpu_side
-        }
+        let t = self.timings;
+        bound_of(t.distance.ms(), t.cast.ms(), t.display.ms(), self.pipelined)
     }
 }
 
-/// An owned copy of a frame's statistics, for another thread (the terminal profiler).
-#[derive(Clone, Debug, PartialEq)]
-pub struct FrameReport {
-    /// Frame number.
-    pub frame: u64,
-    /// Its scene state.
-    pub view: View,
-    /// What changed since the frame before.
-    pub changes: Changes,
-    /// Stage spans and waits.
-    pub timings: StageTimings,
-    /// Time since the previous frame's display.
-    pub interval_ns: u64,
-    /// The bounding stage.
-    pub bound: Stage,
-    /// Per-tile records, in job order.
-    pub jobs: Vec<JobRecord>,
-    /// Per-worker totals.
-    pub workers: Vec<WorkerRecord>,
-    /// Per-tile rectangles and work, in job order.
-    pub tiles: Vec<(hc_cast::Tile, hc_cast::TileStats)>,
+/// The stage that bounds the frame rate, given each stage's time. Pipelined, the distance and
+/// display stages share the GPU/display thread and the cast stage runs beside it, so a frame
+/// takes the longer of cast and distance + display; run one after the other, the longest
+/// stage. The one rule for single frames (the stream's `bound`) and for a profiler's medians.
+pub fn bound_of(distance: f64, cast: f64, display: f64, pipelined: bool) -> Stage {
+    let gpu_side = if distance >= display {
+        Stage::Distance
+    } else {
+        Stage::Display
+    };
+    let cast_bound = if pipelined {
+        cast >= distance + display
+    } else {
+        cast >= distance.max(display)
+    };
+    if cast_bound { Stage::Cast } else { gpu_side }
 }
 
 /// The median of `v`: the middle value, or the mean of the middle two for an even count; 0
@@ -137,6 +119,18 @@ pub fn median(v: &[f64]) -> f64 {
         n if n % 2 == 1 => s[n / 2],
         n => 0.5 * (s[n / 2 - 1] + s[n / 2]),
     }
+}
+
+/// The `p`-th percentile of `v` (0..=100), nearest rank: the smallest value with at least
+/// `p`% of the series at or below it; 0 when empty. `percentile(v, 99.0)` is a p99.
+pub fn percentile(v: &[f64], p: f64) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    if s.is_empty() {
+        return 0.0;
+    }
+    let rank = ((p.clamp(0.0, 100.0) / 100.0) * s.len() as f64).ceil() as usize;
+    s[rank.clamp(1, s.len()) - 1]
 }
 
 /// Minimum, median and maximum of a series (0 each when empty).
@@ -163,7 +157,7 @@ impl Summary {
 
 #[cfg(test)]
 mod tests {
-    use super::{Summary, median};
+    use super::{Summary, median, percentile};
 
     #[test]
     fn median_of_odd_even_and_empty_series() {
@@ -172,5 +166,11 @@ mod tests {
         assert_eq!(median(&[4.0, 1.0, 3.0, 2.0]), 2.5);
         let s = Summary::of(&[5.0, -1.0, 2.0, 7.0]);
         assert_eq!((s.min, s.median, s.max), (-1.0, 3.5, 7.0));
+        let v: Vec<f64> = (1..=200).map(f64::from).collect();
+        assert_eq!(percentile(&v, 99.0), 198.0);
+        assert_eq!(percentile(&v, 100.0), 200.0);
+        assert_eq!(percentile(&v, 0.0), 1.0);
+        assert_eq!(percentile(&[], 50.0), 0.0);
+        assert_eq!(percentile(&[4.0, 1.0, 3.0], 50.0), 3.0);
     }
 }

@@ -36,6 +36,25 @@ pub struct StageTimings {
     pub cast_idle_ns: u64,
     /// How long the GPU/display thread waited for a cast frame before displaying this one.
     pub gpu_thread_idle_ns: u64,
+    /// The distance stage's `submit` call (recording and submitting device work).
+    pub submit: Span,
+    /// Its `collect` call (waiting for the device, reading the buffer back). Pipelined, the
+    /// GPU/display thread shows another frame between the two.
+    pub collect: Span,
+    /// What the distance stage reported of its work.
+    pub detail: DistanceDetail,
+}
+
+/// What a distance stage did inside a frame besides its span, as far as it knows (zero where
+/// it does not: the `cpu` source waits for no device).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct DistanceDetail {
+    /// Waiting for the device's fence inside `collect`.
+    pub wait_ns: u64,
+    /// Copying the device's result into the distance buffer.
+    pub readback_ns: u64,
+    /// Triangles drawn.
+    pub triangles: u64,
 }
 
 /// One tile's pixels, in the tile's own row-major order, owned by the tile so that a worker

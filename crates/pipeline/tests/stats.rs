@@ -54,7 +54,7 @@ fn run(
     dist_ms: u64,
     cast_ms: u64,
     pipelined: bool,
-) -> (Vec<hc_pipeline::FrameReport>, Vec<serde_json::Value>) {
+) -> (Vec<hc_pipeline::FrameRecord>, Vec<serde_json::Value>) {
     let mut source = FixedSource {
         view: view(),
         frames: 12,
@@ -83,6 +83,13 @@ fn run(
     }
     let reports: Vec<_> = rx.try_iter().collect();
     let text = String::from_utf8(lines.finish().unwrap()).unwrap();
+    // The owned records and the written lines are one schema: every line parses back into
+    // exactly the record the channel carried.
+    let parsed: Vec<hc_pipeline::FrameRecord> = text
+        .lines()
+        .map(|l| hc_pipeline::FrameRecord::parse(l).unwrap())
+        .collect();
+    assert_eq!(parsed, reports);
     let json = text
         .lines()
         .map(|l| serde_json::from_str(l).unwrap())
@@ -100,6 +107,21 @@ fn the_stream_names_the_stage_that_bounds_the_frame_rate() {
         for r in &reports[2..] {
             assert_eq!(r.bound, Stage::Distance, "pipelined {pipelined}: {r:?}");
         }
+        // The spans order the stages of each frame: submit, collect (ending the distance
+        // stage), cast, display.
+        for r in &reports {
+            let sp = r.spans;
+            assert!(
+                sp.submit[0] <= sp.submit[1] && sp.submit[1] <= sp.collect[0],
+                "{sp:?}"
+            );
+            assert!((sp.collect[1] - sp.distance[1]).abs() < 1e-9, "{sp:?}");
+            assert!(
+                sp.distance[1] <= sp.cast[0] && sp.cast[1] <= sp.display[0],
+                "{sp:?}"
+            );
+            assert!(r.spans.collect[1] - r.spans.collect[0] >= 24.0, "{sp:?}");
+        }
         for (k, j) in json.iter().enumerate() {
             assert_eq!(j["frame"], k);
             assert_eq!(j["distance_source"], "slow");
@@ -111,23 +133,16 @@ fn the_stream_names_the_stage_that_bounds_the_frame_rate() {
         }
         if pipelined {
             // The caster never waits for a slow-cast pipeline; the GPU/display thread does.
-            let idle: u64 = reports[2..].iter().map(|r| r.timings.cast_idle_ns).sum();
-            let gpu_idle: u64 = reports[2..]
-                .iter()
-                .map(|r| r.timings.gpu_thread_idle_ns)
-                .sum();
+            let idle: f64 = reports[2..].iter().map(|r| r.cast_idle_ms).sum();
+            let gpu_idle: f64 = reports[2..].iter().map(|r| r.gpu_thread_idle_ms).sum();
             assert!(
                 idle < gpu_idle,
-                "cast idle {idle} ns, gpu thread idle {gpu_idle} ns"
+                "cast idle {idle} ms, gpu thread idle {gpu_idle} ms"
             );
             // Frames come one cast time apart, not distance + cast.
-            let mut iv: Vec<u64> = reports[2..].iter().map(|r| r.interval_ns).collect();
-            iv.sort_unstable();
-            assert!(
-                iv[iv.len() / 2] < 40_000_000,
-                "median interval {} ns",
-                iv[iv.len() / 2]
-            );
+            let iv: Vec<f64> = reports[2..].iter().map(|r| r.interval_ms).collect();
+            let m = hc_pipeline::median(&iv);
+            assert!(m < 40.0, "median interval {m} ms");
         }
     }
 }

@@ -10,9 +10,9 @@ use hc_cast::{Camera, Effect, Effects, Method, RenderParams};
 use hc_field::Pack;
 use hc_gpu::{DepthMode, Gpu, GpuOptions, Variant, VulkanDistance};
 use hc_pipeline::{
-    CameraPath, CpuDistanceStage, DistanceStage, ExactDistance, Extent, FixedSource, FrameStats,
-    Observer, PathSource, PipelineConfig, RunSummary, Sink, StageError, Stages, TileCaster, View,
-    VulkanStage, run_pipelined, run_sequential,
+    CameraPath, CpuDistanceStage, DistanceDetail, DistanceStage, ExactDistance, Extent,
+    FixedSource, FrameStats, Observer, PathSource, PipelineConfig, RunSummary, Sink, StageError,
+    Stages, TileCaster, View, VulkanStage, run_pipelined, run_sequential,
 };
 
 use crate::config::{CameraSpec, DepthChoice, DistanceChoice, GpuChoice, RenderConfig};
@@ -129,6 +129,18 @@ impl DistanceStage for SessionDistance<'_> {
         self.live.triangles.store(triangles, Ordering::Relaxed);
         Ok(())
     }
+    fn detail(&self) -> DistanceDetail {
+        match (&self.vulkan, self.last) {
+            (Some(v), "vulkan") => v.detail(),
+            _ => DistanceDetail::default(),
+        }
+    }
+    fn device(&self) -> Option<(&str, bool)> {
+        match (&self.vulkan, self.last) {
+            (Some(v), "vulkan") => v.device(),
+            _ => None,
+        }
+    }
 }
 
 /// What a configuration resolves to for a pack ([`Session::resolve`]).
@@ -144,6 +156,8 @@ pub struct Resolved {
     pub auto_level: usize,
     /// The names of the profiles `View::profile` indexes.
     pub profiles: Vec<String>,
+    /// The effects frames may switch on for this pack (what it has data for).
+    pub available: Vec<Effect>,
 }
 
 /// A pack made ready to render: the caster on its threads, the distance stages, the first
@@ -213,12 +227,27 @@ impl<'p> Session<'p> {
             supersample: cfg.supersample as u8,
         };
         let profiles = profile_table(&params).into_iter().map(|p| p.name).collect();
+        let mut available = vec![
+            Effect::Normals,
+            Effect::TracedShadows,
+            Effect::Fog,
+            Effect::Sky,
+        ];
+        if pack.texture().is_some() {
+            available.extend([Effect::Texture, Effect::Mip]);
+        }
+        if pack.shadows().is_some() && view.effects.baked_shadows {
+            // The mask holds for the sun it was baked for, which the caster takes only when
+            // the scene lists baked shadows from the start.
+            available.push(Effect::BakedShadows);
+        }
         Ok(Resolved {
             view,
             fog_distance,
             auto_level: RenderParams::exact().level_for(side, levels),
             params,
             profiles,
+            available,
         })
     }
 

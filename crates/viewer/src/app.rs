@@ -13,7 +13,6 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use hc_cast::Effect;
 use hc_field::Pack;
 use hc_gpu::{Gpu, GpuOptions, Presenter, Surface};
 use hc_pipeline::RunSummary;
@@ -165,28 +164,15 @@ pub fn run(
     let (ex, ez) = field.extent_xz();
     // The first view, as `render` would make it: the session says which camera and level.
     let first = Session::resolve(cfg, &pack)?;
-    let (view, auto_level, fog_distance, profiles) = (
+    let (view, auto_level, fog_distance, profiles, available) = (
         first.view,
         first.auto_level,
         first.fog_distance,
         first.profiles,
+        first.available,
     );
     let mut controller = Controller::new(&view.camera, ex.max(ez), field.cell());
     controller.allow_below(opts.allow_below);
-    let mut available = vec![
-        Effect::Normals,
-        Effect::TracedShadows,
-        Effect::Fog,
-        Effect::Sky,
-    ];
-    if pack.texture().is_some() {
-        available.extend([Effect::Texture, Effect::Mip]);
-    }
-    if pack.shadows().is_some() && view.effects.baked_shadows {
-        // The mask holds for the sun it was baked for, which the caster takes only when the
-        // scene lists baked shadows from the start.
-        available.push(Effect::BakedShadows);
-    }
     let mut state = State::new(
         controller,
         &view,

@@ -338,25 +338,8 @@ impl State {
         if !self.available.contains(&effect) {
             return format!("effect {} is not available for this pack", effect.name());
         }
-        let on = !self.effects.has(effect);
         let mut e = self.effects;
-        e.set(effect, on, self.fog_distance);
-        if on {
-            if effect == Effect::Mip {
-                e.texture = true;
-            }
-            if matches!(effect, Effect::TracedShadows | Effect::BakedShadows) {
-                e.normals = true;
-            }
-        } else {
-            if effect == Effect::Texture {
-                e.mip = false;
-            }
-            if effect == Effect::Normals {
-                e.traced_shadows = false;
-                e.baked_shadows = false;
-            }
-        }
+        let on = e.toggle(effect, self.fog_distance);
         debug_assert!(e.check().is_ok());
         self.effects = e;
         format!("effect {} {}", effect.name(), if on { "on" } else { "off" })

@@ -45,6 +45,8 @@ pub struct FrameTiming {
     /// From the start of recording to the fence (recording, submission, the device's work,
     /// and whatever the thread did between `submit` and `collect`), milliseconds.
     pub gpu_ms: f64,
+    /// Of `gpu_ms`, how long `collect` blocked on the fence, milliseconds.
+    pub wait_ms: f64,
     /// Copying the mapped readback buffer into the distance buffer, milliseconds.
     pub readback_ms: f64,
 }
@@ -378,6 +380,7 @@ impl<'a> VulkanDistance<'a> {
         };
         let slot = &self.slots[slot_index];
         let d = &self.gpu.device;
+        let waiting = std::time::Instant::now();
         // SAFETY: the fence belongs to this slot and was submitted with its work.
         unsafe {
             d.wait_for_fences(&[slot.fence], true, u64::MAX)
@@ -400,6 +403,7 @@ impl<'a> VulkanDistance<'a> {
         self.last = FrameTiming {
             triangles,
             gpu_ms: (t1 - t0).as_secs_f64() * 1e3,
+            wait_ms: (t1 - waiting).as_secs_f64() * 1e3,
             readback_ms: t1.elapsed().as_secs_f64() * 1e3,
         };
         Ok(())

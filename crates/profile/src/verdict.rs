@@ -1,0 +1,239 @@
+//! Which stage bounds the frame rate, in plain words, and what to change.
+//!
+//! The rule is the stream's own ([`hc_pipeline::bound_of`]) applied to the window's medians:
+//! pipelined, the distance and display stages share the GPU/display thread while the cast
+//! stage runs beside it (paper section 6.2, Table 1), so the frame takes the longer of cast
+//! and distance + display. The slack of the other side says how far the balance could move:
+//! a cast-bound frame could give the GPU module `cast / (distance + display)` times more work
+//! (a finer bounding level: more triangles, shorter rays); a distance-bound frame could give
+//! the casters that much more (a coarser level).
+
+use hc_pipeline::{FrameRecord, Stage, bound_of, median};
+use serde::{Deserialize, Serialize};
+
+/// The verdict over a window of frames.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Verdict {
+    /// The bounding stage.
+    pub bound: Stage,
+    /// `cast-bound`, `distance-bound (GPU)`, `distance-bound (cpu source)`, `display-bound`.
+    pub label: String,
+    /// The headline: label and the numbers behind it.
+    pub headline: String,
+    /// What to change.
+    pub advice: String,
+    /// The distance stage ran on a CPU implementation of the device (it shares the cores).
+    pub device_cpu: bool,
+    /// Medians: distance, cast, display, frame interval (ms).
+    pub medians: [f64; 4],
+    /// Frames the verdict is over.
+    pub frames: usize,
+}
+
+/// A number of milliseconds, short.
+pub fn ms(v: f64) -> String {
+    if v >= 100.0 {
+        format!("{v:.0} ms")
+    } else if v >= 10.0 {
+        format!("{v:.1} ms")
+    } else {
+        format!("{v:.2} ms")
+    }
+}
+
+/// A count, short (`1.2M`, `35k`).
+pub fn count(n: u64) -> String {
+    match n {
+        n if n >= 10_000_000 => format!("{:.0}M", n as f64 * 1e-6),
+        n if n >= 1_000_000 => format!("{:.1}M", n as f64 * 1e-6),
+        n if n >= 10_000 => format!("{:.0}k", n as f64 * 1e-3),
+        n => n.to_string(),
+    }
+}
+
+impl Verdict {
+    /// The verdict over `frames` (one configuration); `top_level` is the coarsest bounding
+    /// level the pack has, where known. `None` without frames.
+    pub fn of(frames: &[&FrameRecord], top_level: Option<usize>) -> Option<Verdict> {
+        let last = *frames.last()?;
+        let m =
+            |f: fn(&FrameRecord) -> f64| median(&frames.iter().map(|r| f(r)).collect::<Vec<_>>());
+        let (d, c, s) = (m(|f| f.distance_ms), m(|f| f.cast_ms), m(|f| f.display_ms));
+        let interval = m(|f| f.interval_ms);
+        let pipelined = last.pipelined;
+        let bound = bound_of(d, c, s, pipelined);
+        let level = last.level;
+        let finer = level.checked_sub(1).filter(|&l| l >= 1);
+        let coarser = Some(level + 1).filter(|&l| top_level.is_none_or(|t| l <= t));
+        let source = last.distance_source.as_str();
+        let gpu = source == "vulkan";
+        let device = last.device.as_deref().unwrap_or("the device");
+        let cpu_note = if gpu && last.device_cpu {
+            format!(
+                "; the device ({device}) is a CPU implementation: it runs on the casters' cores, so its time is taken from theirs"
+            )
+        } else {
+            String::new()
+        };
+        let other = if pipelined { d + s } else { d.max(s) };
+        let (label, headline, advice) = match bound {
+            Stage::Cast => {
+                let label = "cast-bound".to_string();
+                let headline = format!(
+                    "{label}: cast {} vs distance {} + display {}",
+                    ms(c),
+                    ms(d),
+                    ms(s)
+                );
+                let advice = if source == "none" {
+                    format!(
+                        "{} reads no distance buffer: raster or hybrid would start rays at the bounding mesh",
+                        last.method
+                    )
+                } else {
+                    let room = if other > 0.0 {
+                        c / other
+                    } else {
+                        f64::INFINITY
+                    };
+                    let what = if gpu {
+                        "the GPU module"
+                    } else {
+                        "the distance stage"
+                    };
+                    let tri = if last.triangles > 0 {
+                        format!(" than its {} triangles", count(last.triangles))
+                    } else {
+                        String::new()
+                    };
+                    match finer {
+                        Some(l) => format!(
+                            "{what} could take {}x more work{tri}: a finer bounding level ({l}) shortens the rays",
+                            ratio(room)
+                        ),
+                        None => "already the finest bounding level: more casting threads, a cheaper profile or method".to_string(),
+                    }
+                };
+                (label, headline, advice)
+            }
+            Stage::Distance => {
+                let label = if gpu {
+                    "distance-bound (GPU)".to_string()
+                } else {
+                    format!("distance-bound ({source} source)")
+                };
+                let headline = format!(
+                    "{label}: distance {} vs cast {}{}",
+                    ms(d),
+                    ms(c),
+                    if s > 0.05 {
+                        format!(" (display {})", ms(s))
+                    } else {
+                        String::new()
+                    }
+                );
+                let room = if c > 0.0 { (d + s) / c } else { f64::INFINITY };
+                let tri = if last.triangles > 0 {
+                    format!(" ({} triangles now)", count(last.triangles))
+                } else {
+                    String::new()
+                };
+                let more = if source == "cpu" {
+                    ", or --distance-threads"
+                } else {
+                    ""
+                };
+                let advice = match coarser {
+                    Some(l) => format!(
+                        "the casters could take {}x more work: a coarser bounding level ({l}) gives the distance stage less{tri}{more}",
+                        ratio(room)
+                    ),
+                    None => format!("already the coarsest bounding level{more}"),
+                };
+                (label, headline, advice)
+            }
+            Stage::Display => {
+                let label = "display-bound".to_string();
+                let headline = format!(
+                    "{label}: display {} vs cast {}, distance {}",
+                    ms(s),
+                    ms(c),
+                    ms(d)
+                );
+                let advice = "showing the frame is the limit: vsync, the window's size, or the CPU blit (--cpu-blit)".to_string();
+                (label, headline, advice)
+            }
+        };
+        let advice = advice + &cpu_note;
+        Some(Verdict {
+            bound,
+            label,
+            headline,
+            advice,
+            device_cpu: gpu && last.device_cpu,
+            medians: [d, c, s, interval],
+            frames: frames.len(),
+        })
+    }
+}
+
+fn ratio(r: f64) -> String {
+    if r.is_finite() {
+        format!("{r:.1}")
+    } else {
+        "many".into()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Verdict;
+    use crate::synthetic::stream;
+    use hc_pipeline::Stage;
+
+    fn verdict(d: f64, c: f64, s: f64) -> Verdict {
+        let frames = stream(20, d, c, s);
+        let refs: Vec<_> = frames.iter().collect();
+        Verdict::of(&refs, Some(8)).unwrap()
+    }
+
+    #[test]
+    fn cast_bound_says_how_much_more_the_gpu_could_take() {
+        let v = verdict(61.0, 88.0, 0.5);
+        assert_eq!(v.bound, Stage::Cast);
+        assert_eq!(
+            v.headline,
+            "cast-bound: cast 88.0 ms vs distance 61.0 ms + display 0.50 ms"
+        );
+        assert!(
+            v.advice
+                .starts_with("the GPU module could take 1.4x more work than its 120k triangles: a finer bounding level (3)"),
+            "{}",
+            v.advice
+        );
+    }
+
+    #[test]
+    fn distance_bound_on_a_cpu_device_says_so() {
+        let v = verdict(95.0, 40.0, 1.0);
+        assert_eq!(v.bound, Stage::Distance);
+        assert_eq!(v.label, "distance-bound (GPU)");
+        assert!(
+            v.advice.contains("coarser bounding level (5)"),
+            "{}",
+            v.advice
+        );
+        assert!(v.advice.contains("is a CPU implementation"), "{}", v.advice);
+        assert!(v.device_cpu);
+    }
+
+    #[test]
+    fn display_bound_names_the_display() {
+        let v = verdict(5.0, 20.0, 50.0);
+        assert_eq!(v.bound, Stage::Display);
+        assert_eq!(
+            v.headline,
+            "display-bound: display 50.0 ms vs cast 20.0 ms, distance 5.00 ms"
+        );
+    }
+}
