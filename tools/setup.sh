@@ -7,10 +7,11 @@ set -euo pipefail
 # loader, Mesa's lavapipe (a Vulkan device on the CPU, so the GPU module runs and is tested
 # without a GPU) and the Khronos validation layer the tests run under; DejaVu Sans, the font
 # of `heightcast bench`'s plots (read at run time, so no font library is linked); a virtual X
-# display (xvfb) and xwd (x11-apps), with which the viewer is tested for real; and the X
-# libraries the viewer's window (winit) opens at run time.
+# display (xvfb) and xwd (x11-apps), with which the viewer is tested for real; the X
+# libraries the viewer's window (winit) opens at run time; and tmux, the terminal the
+# profiler's UI is tested in.
 HEIGHTCAST_APT_PACKAGES=(libvulkan1 mesa-vulkan-drivers vulkan-validationlayers fonts-dejavu-core xvfb x11-apps
-  libx11-6 libx11-xcb1 libxcursor1 libxrandr2 libxi6 libxkbcommon-x11-0)
+  libx11-6 libx11-xcb1 libxcursor1 libxrandr2 libxi6 libxkbcommon-x11-0 tmux)
 
 hc_need_cargo() {
   if ! command -v cargo >/dev/null 2>&1 && [ -x "$HOME/.cargo/bin/cargo" ]; then

@@ -2,12 +2,13 @@
 //!
 //! Subcommands: `prep` (offline preprocessing into a pack), `gen` (synthetic terrains),
 //! `info` (what a pack holds), `render` (headless rendering), `view` (the interactive
-//! viewer), `bench` (the measurements).
+//! viewer), `profile` (the terminal profiler), `bench` (the measurements).
 
 mod bench;
 mod gen_cmd;
 mod info;
 mod prep;
+mod profile;
 mod render;
 mod view;
 
@@ -39,6 +40,11 @@ enum Command {
     Render(Box<render::RenderArgs>),
     /// Fly over a pack in a window: keys switch method, level and effects; F1 lists them.
     View(Box<view::ViewArgs>),
+    /// The terminal profiler: which stage bounds the frame rate (GPU module, casters,
+    /// display), which tiles cost most, and what to change; over its own pipeline, an
+    /// attached viewer (--attach) or a stats file (--replay).
+    #[command(mut_arg("pack", |a| a.required(false).required_unless_present_any(["attach", "replay"])))]
+    Profile(Box<profile::ProfileArgs>),
     /// Measure every method, the GPU module, accuracy against time, memory and preprocessing;
     /// writes results.json, CSV tables, PNG plots and report.md.
     Bench(Box<bench::BenchArgs>),
@@ -59,6 +65,7 @@ fn main() -> ExitCode {
         Command::Render(a) => render::run(&a),
         Command::Bench(a) => bench::run(&a),
         Command::View(a) => view::run(&a),
+        Command::Profile(a) => profile::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

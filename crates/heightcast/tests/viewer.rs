@@ -496,3 +496,83 @@ fn the_cpu_blit_shows_frames_where_vulkan_cannot_present() {
     );
     assert!(colours > 50, "the X screen looks blank: {colours} colours");
 }
+
+#[test]
+fn the_profiler_attaches_to_a_viewer_sees_its_frames_and_sweeps_its_levels() {
+    let Some(x) = Xvfb::start() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let made = heightcast(d)
+        .args(["gen", "--size", "129", "--kind", "fbm", "-o", "a.hcf"])
+        .output()
+        .unwrap();
+    assert!(made.status.success());
+    // The script keeps the viewer up long enough; the test stops it once the profiler is done.
+    std::fs::write(d.join("a.txt"), "300.0 quit\n").unwrap();
+    let mut viewer = heightcast(d)
+        .args([
+            "view",
+            "a.hcf",
+            "--size",
+            "160x120",
+            "--method",
+            "raster",
+            "--script",
+            "a.txt",
+            "--stats-socket",
+            "a.sock",
+        ])
+        .env("DISPLAY", &x.display)
+        .env("WINIT_X11_SCALE_FACTOR", "1")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let sock = d.join("a.sock");
+    assert!(wait_for(&sock, &mut viewer, 120), "no stats socket");
+    let prof = heightcast(d)
+        .args([
+            "profile",
+            "--attach",
+            "a.sock",
+            "--headless",
+            "--json",
+            "att.json",
+            "--frames",
+            "5",
+            "--sweep",
+            "--timeout",
+            "240",
+        ])
+        .output()
+        .unwrap();
+    let _ = viewer.kill();
+    let _ = viewer.wait();
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&prof.stdout),
+        String::from_utf8_lossy(&prof.stderr),
+    );
+    assert!(prof.status.success(), "{stdout}\n{stderr}");
+    let r: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.join("att.json")).unwrap()).unwrap();
+    assert!(
+        r["source"].as_str().unwrap().starts_with("attached to"),
+        "{r}"
+    );
+    assert_eq!(r["frames"], 5, "{r}");
+    assert_eq!(r["config"]["method"], "raster", "{r}");
+    assert!(
+        r["bottleneck"].as_str().unwrap().ends_with("-bound")
+            || r["bottleneck"].as_str().unwrap().contains("-bound ("),
+        "{r}"
+    );
+    // The sweep switched the viewer's level through the socket: at least two levels measured.
+    let rows = r["sweep"]["rows"].as_array().unwrap();
+    let levels: std::collections::BTreeSet<u64> = rows
+        .iter()
+        .map(|row| row["level"].as_u64().unwrap())
+        .collect();
+    assert!(levels.len() >= 2, "{r}");
+    assert!(r["sweep"]["best"]["fps"].as_f64().unwrap() > 0.0, "{r}");
+    assert!(stdout.contains("best: level"), "{stdout}");
+}

@@ -113,7 +113,7 @@ impl App {
             mode: Mode::Live,
             right: Right::Tiles,
             sweep: None,
-            status: "? lists the keys".into(),
+            status: String::new(),
             ended: None,
             quit: false,
             events,
@@ -422,10 +422,10 @@ impl App {
             .ended
             .as_deref()
             .map_or(String::new(), |e| format!(" [{e}]"));
-        let status_text = if ended.contains(&self.status) {
-            format!("{ended} · ? keys")
+        let status_text = if self.status.is_empty() || ended.contains(&self.status) {
+            format!("{ended} · ? lists the keys")
         } else {
-            format!("{}{ended} · ? keys", self.status)
+            format!("{}{ended} · ? lists the keys", self.status)
         };
         frame.render_widget(
             Paragraph::new(Line::styled(status_text, Style::new().fg(Color::Gray))),
@@ -644,7 +644,7 @@ mod tests {
         let s = screen(&a, 100, 30);
         assert!(s[0].contains("waiting for frames"), "{}", s[0]);
         assert!(
-            s[29].starts_with(" [sock: the viewer went away (socket closed)] · ? keys"),
+            s[29].starts_with(" [sock: the viewer went away (socket closed)] · ? lists the keys"),
             "{}",
             s[29]
         );

@@ -182,6 +182,13 @@ impl Own {
     }
 }
 
+impl Own {
+    /// The controls it changes (to stop the pipeline when the profiler ends).
+    pub fn live(&self) -> Arc<Live> {
+        self.live.clone()
+    }
+}
+
 impl Control for Own {
     fn send(&mut self, cmd: &Command) -> Result<Option<String>, String> {
         let mut c = self.live.lock();

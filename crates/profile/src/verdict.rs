@@ -79,12 +79,21 @@ impl Verdict {
         let (label, headline, advice) = match bound {
             Stage::Cast => {
                 let label = "cast-bound".to_string();
-                let headline = format!(
-                    "{label}: cast {} vs distance {} + display {}",
-                    ms(c),
-                    ms(d),
-                    ms(s)
-                );
+                let headline = if source == "none" {
+                    format!(
+                        "{label}: cast {} ({} has no distance stage), display {}",
+                        ms(c),
+                        last.method,
+                        ms(s)
+                    )
+                } else {
+                    format!(
+                        "{label}: cast {} vs distance {} + display {}",
+                        ms(c),
+                        ms(d),
+                        ms(s)
+                    )
+                };
                 let advice = if source == "none" {
                     format!(
                         "{} reads no distance buffer: raster or hybrid would start rays at the bounding mesh",

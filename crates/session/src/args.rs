@@ -17,7 +17,8 @@ use crate::error::SessionError;
 #[derive(clap::Args, Clone, Debug)]
 pub struct SessionArgs {
     /// The pack to render, or a scene file (.toml) naming one.
-    pub pack: PathBuf,
+    #[arg(required = true)]
+    pub pack: Option<PathBuf>,
     /// Eye position X,Y,Z (world units); with --target.
     #[arg(long, value_parser = parse_vec3, requires = "target", allow_hyphen_values = true)]
     pub eye: Option<DVec3>,
@@ -122,7 +123,8 @@ fn effect_parser() -> impl TypedValueParser<Value = Effect> {
 impl SessionArgs {
     /// The typed configuration: the scene file's settings, then these options over them.
     pub fn config(&self) -> Result<RenderConfig, SessionError> {
-        let mut c = RenderConfig::for_input(&self.pack)?;
+        let input = self.pack.as_deref().ok_or(SessionError::NoInput)?;
+        let mut c = RenderConfig::for_input(input)?;
         c.method = self.method;
         let mut params = load_profile(&self.profile)?;
         if let Some(t) = self.tile {

@@ -6,6 +6,9 @@ use std::path::PathBuf;
 /// A session that cannot be built or run.
 #[derive(Debug, thiserror::Error)]
 pub enum SessionError {
+    /// No pack or scene was given.
+    #[error("no pack or scene file given")]
+    NoInput,
     /// The scene file cannot be read.
     #[error("{}: cannot read: {cause}", path.display())]
     Scene {

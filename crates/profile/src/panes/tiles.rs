@@ -1,5 +1,5 @@
 //! Tiles: a heat map of cast time per tile over the selected frame's image (` ░▒▓█` and
-//! colour, darkest = slowest), its slowest tiles with their cells per ray, and each casting
+//! colour, densest = slowest, scaled to the 95th percentile of the frame's tile times), its slowest tiles with their cells per ray, and each casting
 //! worker's busy, idle and steal shares.
 
 use ratatui::buffer::Buffer;
@@ -77,6 +77,9 @@ impl Widget for TilesPane<'_> {
         }
         let rows = rows.max(1);
         let slowest = f.tiles.iter().map(TileRecord::ms).fold(0.0, f64::max);
+        // Shades up to the 95th percentile, so that one slow tile does not blank the rest.
+        let times: Vec<f64> = f.tiles.iter().map(TileRecord::ms).collect();
+        let top = hc_pipeline::percentile(&times, 95.0).max(1e-9);
         for r in 0..rows {
             for c in 0..cols {
                 let px = ((f64::from(c) + 0.5) * f64::from(w) / f64::from(cols)) as u32;
@@ -84,7 +87,7 @@ impl Widget for TilesPane<'_> {
                 let Some(t) = tile_at(&f.tiles, px, py) else {
                     continue;
                 };
-                let x = if slowest > 0.0 { t.ms() / slowest } else { 0.0 };
+                let x = (t.ms() / top).min(1.0);
                 let k = (x * (SHADES.len() - 1) as f64).round() as usize;
                 let cell = &mut buf[(inner.x + c, inner.y + r)];
                 cell.set_char(SHADES[k]);
