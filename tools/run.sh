@@ -2,7 +2,8 @@
 # The main job on a fresh machine: set up, build in release, preprocess the bundled Puget
 # Sound DEM into a pack, show what is in it, render a first image with the CPU caster, then fly
 # the benchmark camera path through the pipeline, writing the frames and their statistics;
-# then open the viewer when a display is present.
+# then ask the profiler which stage bounds the frame rate, and open the viewer when a display
+# is present.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . tools/setup.sh
@@ -25,6 +26,9 @@ mkdir -p out/puget_flyover
   --out-dir out/puget_flyover --stats-jsonl out/puget_flyover/stats.jsonl --stats-json out/puget_flyover/summary.json
 echo "image: out/puget_sound.png, timings: out/puget_sound.json"
 echo "flight: out/puget_flyover/frame_000NN.png, per-frame statistics: out/puget_flyover/stats.jsonl"
+# The profiler over that flight's statistics, headless: which stage bounds the frame rate.
+"$bin" profile --replay out/puget_flyover/stats.jsonl --headless --json out/puget_flyover/profile.json
+echo "verdict: out/puget_flyover/profile.json; in a terminal, watch it live: $bin profile configs/puget_sound.toml --method raster"
 # The viewer: fly over the scene in a window when there is a display (F1 lists the keys).
 if [ -n "${DISPLAY:-}" ]; then
   echo "opening the viewer on configs/puget_sound.toml (F1: keys, Escape: quit)"

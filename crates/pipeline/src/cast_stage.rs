@@ -18,6 +18,8 @@ pub struct TileCaster<'a> {
     jobs: JobSystem,
     /// Render profiles by index (`View::profile`); the first is the one it was made with.
     profiles: Vec<RenderParams>,
+    /// Their names, shared with the workspaces that were cast by them.
+    names: Vec<std::sync::Arc<str>>,
     shading: Shading,
     texture: Option<&'a Texture>,
     shadow_mask: Option<&'a ShadowMask>,
@@ -40,6 +42,7 @@ impl<'a> TileCaster<'a> {
                 (field.depth().max(2) - 1) as f32,
             ],
             jobs: JobSystem::new("cast", threads)?,
+            names: vec![params.name.as_str().into()],
             profiles: vec![params],
             shading: Shading::for_range(h_min, h_max),
             texture: None,
@@ -64,7 +67,10 @@ impl<'a> TileCaster<'a> {
     /// More profiles, indexed by `View::profile` from 1 on (a view naming an index past the
     /// table takes the first).
     pub fn with_profiles(mut self, more: impl IntoIterator<Item = RenderParams>) -> Self {
-        self.profiles.extend(more);
+        for p in more {
+            self.names.push(p.name.as_str().into());
+            self.profiles.push(p);
+        }
         self
     }
 
@@ -83,10 +89,11 @@ impl CastStage for TileCaster<'_> {
     fn cast(&mut self, ws: &mut Workspace) -> Result<(), StageError> {
         let view = ws.view;
         let cam = &ws.view.camera;
-        let params = self
-            .profiles
-            .get(usize::from(view.profile))
-            .unwrap_or(&self.profiles[0]);
+        let k = usize::from(view.profile);
+        let k = if k < self.profiles.len() { k } else { 0 };
+        let params = &self.profiles[k];
+        // A shared name, not a copy: nothing is allocated per frame.
+        ws.profile_name = Some(self.names[k].clone());
         if view.effects.texture && self.texture.is_none() {
             return Err("effect 'texture' is on but the caster has no texture".into());
         }

@@ -33,6 +33,9 @@ pub struct FrameRecord {
     /// Render profile (index into the session's profiles).
     #[serde(default)]
     pub profile: u8,
+    /// Its name, where the cast stage said.
+    #[serde(default)]
+    pub profile_name: Option<String>,
     /// Image size (the buffers: supersampled).
     pub size: [u32; 2],
     /// What changed since the frame before.
@@ -222,6 +225,7 @@ impl FrameRecord {
             method: l.method.into(),
             level: l.level,
             profile: l.profile,
+            profile_name: l.profile_name.map(String::from),
             size: l.size,
             changes: st.changes.names().map(String::from).collect(),
             effects: st.view.effects.list().map(|e| e.name().into()).collect(),
@@ -329,6 +333,7 @@ pub(crate) struct Line<'a> {
     method: &'static str,
     level: usize,
     profile: u8,
+    profile_name: Option<&'a str>,
     size: [u32; 2],
     changes: Names,
     effects: EffectNames,
@@ -367,6 +372,7 @@ impl<'a> Line<'a> {
             method: st.view.method.name(),
             level: st.view.level,
             profile: st.view.profile,
+            profile_name: st.profile_name,
             size: [st.view.camera.width, st.view.camera.height],
             changes: Names(st.changes),
             effects: EffectNames(st.view.effects),

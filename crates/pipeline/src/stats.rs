@@ -54,6 +54,8 @@ pub struct FrameStats<'a> {
     pub distance_source: &'static str,
     /// The device the distance stage ran on and whether it is a CPU implementation.
     pub device: Option<(&'a str, bool)>,
+    /// The render profile's name, as the cast stage said.
+    pub profile_name: Option<&'a str>,
 }
 
 impl<'a> FrameStats<'a> {
@@ -76,6 +78,7 @@ impl<'a> FrameStats<'a> {
             tiles: &ws.color.tiles,
             distance_source,
             device,
+            profile_name: ws.profile_name.as_deref(),
         }
     }
 

@@ -200,6 +200,8 @@ pub struct Workspace {
     pub timings: StageTimings,
     /// Per-tile timing of the cast stage.
     pub jobs: JobLog,
+    /// The name of the render profile the cast stage used.
+    pub profile_name: Option<std::sync::Arc<str>>,
 }
 
 impl Workspace {
@@ -217,6 +219,7 @@ impl Workspace {
             color: TiledImage::default(),
             timings: StageTimings::default(),
             jobs: JobLog::default(),
+            profile_name: None,
         }
     }
 

@@ -265,8 +265,12 @@ impl App {
                 if names.is_empty() {
                     self.status = "error: this source has no profiles to switch".into();
                 } else {
-                    let now = sel.as_ref().map_or(0, |f| f.profile as usize);
-                    let name = names[(now + 1) % names.len()].clone();
+                    // By name: a viewer's table may order its profiles otherwise.
+                    let now = sel
+                        .as_ref()
+                        .and_then(|f| f.profile_name.as_ref())
+                        .and_then(|n| names.iter().position(|x| x == n));
+                    let name = names[now.map_or(0, |i| (i + 1) % names.len())].clone();
                     self.send(Command::Profile(name));
                 }
             }
@@ -454,10 +458,9 @@ impl App {
         } else {
             "live".into()
         };
-        let profiles = self.control.profiles();
-        let profile = profiles
-            .get(f.profile as usize)
-            .cloned()
+        let profile = f
+            .profile_name
+            .clone()
             .unwrap_or_else(|| format!("profile {}", f.profile));
         let fps = self.model.stat(crate::model::Series::Interval).median;
         let fps = if fps > 0.0 { 1000.0 / fps } else { 0.0 };

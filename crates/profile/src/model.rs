@@ -280,6 +280,17 @@ mod tests {
     }
 
     #[test]
+    fn a_stat_is_min_median_p99_max() {
+        let mut m = Model::new();
+        for k in 0..102 {
+            // Frames 2..=101 cast in 1..=100 ms (frames 0 and 1 fill the pipeline).
+            m.push(frame(k, 1.0, k.saturating_sub(1).max(1) as f64, 0.0));
+        }
+        let s = m.stat(Series::Cast);
+        assert_eq!((s.min, s.median, s.p99, s.max), (1.0, 50.5, 99.0, 100.0));
+    }
+
+    #[test]
     fn statistics_cover_one_configuration_past_the_fill() {
         let mut m = Model::new();
         for k in 0..6 {

@@ -1,5 +1,5 @@
-//! Stage balance: per stage its time per frame over the statistics window (median, p99, max,
-//! and its history as bars on one scale), a histogram of frame times, each thread's idle
+//! Stage balance: per stage its time per frame over the statistics window (min, median, p99,
+//! max, and its history as bars on one scale), a histogram of frame times, each thread's idle
 //! share, and the verdict: which stage bounds the frame rate and what to change.
 
 use ratatui::buffer::Buffer;
@@ -66,7 +66,7 @@ impl Widget for BalancePane<'_> {
             buf.set_string(inner.x, inner.y, "no frames yet", Style::new().fg(WAIT));
             return;
         }
-        let hist_w = inner.width.saturating_sub(42) as usize;
+        let hist_w = inner.width.saturating_sub(52) as usize;
         let series: Vec<Vec<f64>> = Series::ALL
             .iter()
             .map(|s| window.iter().map(|f| s.of(f)).collect())
@@ -75,8 +75,9 @@ impl Widget for BalancePane<'_> {
         let head = Style::new().fg(Color::Gray).add_modifier(Modifier::BOLD);
         let mut lines = vec![Line::styled(
             format!(
-                "{:<10}{:>10}{:>10}{:>10}  history ({} frames)",
+                "{:<10}{:>10}{:>10}{:>10}{:>10}  history ({} frames)",
                 "stage",
+                "min",
                 "median",
                 "p99",
                 "max",
@@ -97,7 +98,8 @@ impl Widget for BalancePane<'_> {
             lines.push(Line::from(vec![
                 Span::styled(format!("{:<10}", s.label()), Style::new().fg(colour)),
                 Span::raw(format!(
-                    "{:>10}{:>10}{:>10}  ",
+                    "{:>10}{:>10}{:>10}{:>10}  ",
+                    ms(st.min),
                     ms(st.median),
                     ms(st.p99),
                     ms(st.max)
@@ -177,13 +179,13 @@ mod tests {
         let got = draw(30.0, 60.0, 1.0);
         let expected = [
             "┌ stage balance ───────────────────────────────────────────────────────────────────────────────────┐",
-            "│stage         median       p99       max  history (10 frames)                                     │",
-            "│distance     30.0 ms   30.0 ms   30.0 ms  ▄▄▄▄▄▄▄▄▄▄                                              │",
-            "│cast         60.0 ms   60.0 ms   60.0 ms  ██████████                                              │",
-            "│display      1.00 ms   1.00 ms   1.00 ms  ▁▁▁▁▁▁▁▁▁▁                                              │",
-            "│frame        60.0 ms   60.0 ms   60.0 ms  ██████████                                              │",
-            "│cast idle    0.00 ms   0.00 ms   0.00 ms                                                          │",
-            "│gpu idle     29.0 ms   29.0 ms   29.0 ms  ▄▄▄▄▄▄▄▄▄▄                                              │",
+            "│stage            min    median       p99       max  history (10 frames)                           │",
+            "│distance     30.0 ms   30.0 ms   30.0 ms   30.0 ms  ▄▄▄▄▄▄▄▄▄▄                                    │",
+            "│cast         60.0 ms   60.0 ms   60.0 ms   60.0 ms  ██████████                                    │",
+            "│display      1.00 ms   1.00 ms   1.00 ms   1.00 ms  ▁▁▁▁▁▁▁▁▁▁                                    │",
+            "│frame        60.0 ms   60.0 ms   60.0 ms   60.0 ms  ██████████                                    │",
+            "│cast idle    0.00 ms   0.00 ms   0.00 ms   0.00 ms                                                │",
+            "│gpu idle     29.0 ms   29.0 ms   29.0 ms   29.0 ms  ▄▄▄▄▄▄▄▄▄▄                                    │",
             "│histogram frame time 60.0 ms .. 60.0 ms  █                                                        │",
             "│idle      cast-0 10%, cast-1 0%, cast-stage 0%, gpu/display 48%                                   │",
             "│cast-bound: cast 60.0 ms vs distance 30.0 ms + display 1.00 ms                                    │",
