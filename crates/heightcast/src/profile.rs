@@ -46,7 +46,8 @@ pub(crate) struct ProfileArgs {
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     frames: Option<u32>,
     /// Measure a few bounding levels (and thread counts, in the own pipeline) and name the
-    /// best and the balanced level; in the terminal UI the `w` key does it.
+    /// best and the balanced level: in the terminal UI at the start (the `w` key does it any
+    /// time), with --headless after the statistics' frames.
     #[arg(long)]
     sweep: bool,
     /// Where `s` saves captures and `c` looks for them.
@@ -197,6 +198,7 @@ fn drive(
             captures: a.captures.clone(),
             sweep_frames: step,
             thread_counts: thread_counts(),
+            sweep_at_start: a.sweep,
         },
     );
     ratatui::run(|t| app.run(t)).context("the terminal")?;

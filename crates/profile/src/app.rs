@@ -82,6 +82,8 @@ pub struct AppOptions {
     pub sweep_frames: usize,
     /// Thread counts the sweep tries (own pipeline).
     pub thread_counts: Vec<usize>,
+    /// Start a sweep as soon as frames arrive (`--sweep`).
+    pub sweep_at_start: bool,
 }
 
 /// The profiler's state.
@@ -156,6 +158,9 @@ impl App {
                     s.frame(&f, self.control.as_mut());
                 }
                 self.model.push(*f);
+                if std::mem::take(&mut self.opts.sweep_at_start) {
+                    self.toggle_sweep();
+                }
             }
             Event::Reply(r) => {
                 if r.starts_with("error:")
@@ -537,6 +542,7 @@ mod tests {
                 captures: dir.to_path_buf(),
                 sweep_frames: 4,
                 thread_counts: vec![1, 2],
+                sweep_at_start: false,
             },
         );
         (a, tx, sent)
@@ -623,6 +629,29 @@ mod tests {
         key(&mut a, KeyCode::Char('x'));
         key(&mut a, KeyCode::Char('q'));
         assert!(a.quit);
+    }
+
+    #[test]
+    fn sweep_at_start_begins_with_the_first_frame_and_fills_the_right_pane() {
+        let dir = tempfile::tempdir().unwrap();
+        let (mut a, tx, sent) = app(dir.path());
+        a.opts.sweep_at_start = true;
+        tx.send(Event::Frame(Box::new(frame(0, 20.0, 60.0, 1.0))))
+            .unwrap();
+        a.drain();
+        assert!(a.sweep.is_some());
+        assert_eq!(a.right, super::Right::Sweep);
+        // Level 4 first (the frame's own), each step on the same frames.
+        let sent = sent.lock().unwrap().clone();
+        assert_eq!(sent[0], Command::Level(4));
+        assert!(sent.contains(&Command::Rewind), "{sent:?}");
+        let s = screen(&a, 120, 36);
+        assert!(
+            s.iter()
+                .any(|l| l.contains("sweep: level 4, 2 threads: 0/4 frames")),
+            "\n{}",
+            s.join("\n")
+        );
     }
 
     #[test]
