@@ -42,7 +42,8 @@ pub(crate) struct ProfileArgs {
     #[arg(long, requires = "headless")]
     json: Option<PathBuf>,
     /// Frames the statistics cover with --headless, and frames each sweep step measures
-    /// (default: one pass of the camera path; 60 attached; a replay's every frame).
+    /// (default: one pass of the camera path; 60 attached; for a replay, its last configuration
+    /// up to 120 frames).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     frames: Option<u32>,
     /// Measure a few bounding levels (and thread counts, in the own pipeline) and name the
