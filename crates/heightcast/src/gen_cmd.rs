@@ -60,14 +60,7 @@ pub(crate) fn run(a: &GenArgs) -> Result<()> {
             a.output.display()
         );
     }
-    if let Some(dir) = a.output.parent().filter(|p| !p.as_os_str().is_empty())
-        && !dir.is_dir()
-    {
-        bail!(
-            "{}: cannot write: output directory does not exist",
-            a.output.display()
-        );
-    }
+    crate::check_out_dir(&a.output, "")?;
     let t = Instant::now();
     let terrain = generate(kind, w, d, a.seed);
     let gen_s = t.elapsed().as_secs_f64();

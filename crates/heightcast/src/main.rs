@@ -76,6 +76,25 @@ fn main() -> ExitCode {
     }
 }
 
+/// Refuses an output path whose folder does not exist, before any work is done (`what`: the
+/// option named in the message, or empty).
+pub(crate) fn check_out_dir(out: &std::path::Path, what: &str) -> anyhow::Result<()> {
+    if let Some(dir) = out.parent().filter(|p| !p.as_os_str().is_empty())
+        && !dir.is_dir()
+    {
+        let what = if what.is_empty() {
+            String::new()
+        } else {
+            format!(" ({what})")
+        };
+        anyhow::bail!(
+            "{}: cannot write: output directory does not exist{what}",
+            out.display()
+        );
+    }
+    Ok(())
+}
+
 /// `1536` -> `"1.5 KiB"`.
 pub(crate) fn bytes(n: u64) -> String {
     const UNITS: [&str; 5] = ["B", "KiB", "MiB", "GiB", "TiB"];

@@ -63,14 +63,8 @@ pub(crate) fn run(a: &ProfileArgs) -> Result<()> {
     if !a.headless && !std::io::stdout().is_terminal() {
         bail!("standard output is not a terminal: run in one, or use --headless --json FILE");
     }
-    if let Some(j) = &a.json
-        && let Some(dir) = j.parent().filter(|d| !d.as_os_str().is_empty())
-        && !dir.is_dir()
-    {
-        bail!(
-            "{}: cannot write: output directory does not exist (--json)",
-            j.display()
-        );
+    if let Some(j) = &a.json {
+        crate::check_out_dir(j, "--json")?;
     }
     let (tx, rx) = mpsc::channel();
     if let Some(sock) = &a.attach {

@@ -66,14 +66,7 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
     .into_iter()
     .flatten()
     {
-        if let Some(dir) = out.parent().filter(|p| !p.as_os_str().is_empty())
-            && !dir.is_dir()
-        {
-            bail!(
-                "{}: cannot write: output directory does not exist",
-                out.display()
-            );
-        }
+        crate::check_out_dir(out, "")?;
     }
     if let Some(dir) = &a.out_dir
         && !dir.is_dir()

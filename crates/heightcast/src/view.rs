@@ -61,14 +61,8 @@ pub(crate) fn run(a: &ViewArgs) -> Result<()> {
         }
         None => None,
     };
-    if let Some(out) = &a.record
-        && let Some(dir) = out.parent().filter(|p| !p.as_os_str().is_empty())
-        && !dir.is_dir()
-    {
-        bail!(
-            "{}: cannot write: output directory does not exist (--record)",
-            out.display()
-        );
+    if let Some(out) = &a.record {
+        crate::check_out_dir(out, "--record")?;
     }
     let path = a
         .path

@@ -10,23 +10,16 @@ use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-fn heightcast(dir: &Path) -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_heightcast"));
-    c.current_dir(dir);
-    c
-}
+mod common;
+
+use common::heightcast;
 
 fn pack(dir: &Path) {
-    let made = heightcast(dir)
-        .args([
-            "gen", "--size", "129", "--kind", "fbm", "--seed", "5", "-o", "t.hcf",
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        made.status.success(),
-        "{}",
-        String::from_utf8_lossy(&made.stderr)
+    common::generate(
+        dir,
+        &[
+            "--size", "129", "--kind", "fbm", "--seed", "5", "-o", "t.hcf",
+        ],
     );
 }
 

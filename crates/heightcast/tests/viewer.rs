@@ -78,11 +78,9 @@ impl Drop for Xvfb {
     }
 }
 
-fn heightcast(dir: &Path) -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_heightcast"));
-    c.current_dir(dir);
-    c
-}
+mod common;
+
+use common::heightcast;
 
 fn decode(path: &Path) -> (u32, u32, Vec<u8>) {
     let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
@@ -502,11 +500,7 @@ fn the_profiler_attaches_to_a_viewer_sees_its_frames_and_sweeps_its_levels() {
     let Some(x) = Xvfb::start() else { return };
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let made = heightcast(d)
-        .args(["gen", "--size", "129", "--kind", "fbm", "-o", "a.hcf"])
-        .output()
-        .unwrap();
-    assert!(made.status.success());
+    common::generate(d, &["--size", "129", "--kind", "fbm", "-o", "a.hcf"]);
     // The script keeps the viewer up long enough; the test stops it once the profiler is done.
     std::fs::write(d.join("a.txt"), "300.0 quit\n").unwrap();
     let mut viewer = heightcast(d)

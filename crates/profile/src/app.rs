@@ -23,7 +23,7 @@ use crate::model::Model;
 use crate::panes::{
     BalancePane, ComparePane, HelpPane, PickPane, SweepPane, TilesPane, TimelinePane,
 };
-use crate::sweep::Sweep;
+use crate::sweep::{Left, Sweep, take_event};
 use crate::verdict::Verdict;
 
 /// The smallest terminal the panes fit in.
@@ -152,26 +152,15 @@ impl App {
 
     /// One event of the source.
     pub fn on_event(&mut self, ev: Event) {
-        match ev {
-            Event::Frame(f) => {
-                if let Some(s) = &mut self.sweep {
-                    s.frame(&f, self.control.as_mut());
-                }
-                self.model.push(*f);
+        match take_event(ev, &mut self.model, &mut self.sweep, self.control.as_mut()) {
+            Left::Frame => {
                 if std::mem::take(&mut self.opts.sweep_at_start) {
                     self.toggle_sweep();
                 }
             }
-            Event::Reply(r) => {
-                if r.starts_with("error:")
-                    && let Some(s) = self.sweep.as_mut().filter(|s| !s.done())
-                {
-                    s.refused(&r, self.control.as_mut());
-                }
-                self.status = r;
-            }
-            Event::Notice(n) => self.status = n,
-            Event::Ended(why) => {
+            Left::Reply(r) => self.status = r,
+            Left::Notice(n) => self.status = n,
+            Left::Ended(why) => {
                 self.status = why.clone();
                 self.ended = Some(why);
             }
@@ -324,18 +313,11 @@ impl App {
             self.status = "error: no frames to sweep from yet".into();
             return;
         };
-        let own = self.control.owns_pipeline();
-        let mut s = Sweep::new(
-            f.level,
-            f.workers.len(),
-            self.control.top_level(),
-            if own {
-                self.opts.thread_counts.clone()
-            } else {
-                Vec::new()
-            },
+        let mut s = Sweep::from_frame(
+            f,
+            self.control.as_ref(),
+            &self.opts.thread_counts,
             self.opts.sweep_frames,
-            own,
         );
         s.next(self.control.as_mut());
         self.status = s.progress();

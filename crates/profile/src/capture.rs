@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use hc_pipeline::FrameRecord;
 use serde::{Deserialize, Serialize};
 
-use crate::model::{Config, Model, Series, Stat};
+use crate::model::{Config, Model, Series, Stat, cells_per_ray};
 use crate::sweep::SweepRow;
 use crate::verdict::Verdict;
 
@@ -70,22 +70,15 @@ impl Capture {
     /// The model's statistics window as a capture.
     pub fn of(model: &Model, source: &str, top_level: Option<usize>, sweep: &[SweepRow]) -> Self {
         let window = model.window();
-        let (cells, rays) = window
-            .iter()
-            .fold((0u64, 0u64), |(c, r), f| (c + f.cells, r + f.rays));
         Capture {
             version: VERSION,
             source: source.into(),
             config: window.last().map(|f| Config::of(f)),
             stats: Series::ALL
                 .iter()
-                .map(|&s| (s.label().to_string(), model.stat(s)))
+                .map(|&s| (s.label().to_string(), Stat::over(&window, s)))
                 .collect(),
-            cells_per_ray: if rays == 0 {
-                0.0
-            } else {
-                cells as f64 / rays as f64
-            },
+            cells_per_ray: cells_per_ray(window.iter().copied()),
             verdict: Verdict::of(&window, top_level),
             sweep: sweep.to_vec(),
             frames: window.into_iter().cloned().collect(),

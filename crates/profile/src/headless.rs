@@ -9,7 +9,7 @@ use serde::Serialize;
 use crate::capture::Capture;
 use crate::feed::{Control, Event};
 use crate::model::{Config, Model, Stat};
-use crate::sweep::{Sweep, SweepRow};
+use crate::sweep::{Left, Sweep, SweepRow, take_event};
 use crate::verdict::Verdict;
 
 /// What a headless run found.
@@ -78,24 +78,13 @@ pub fn run(events: &Receiver<Event>, control: &mut dyn Control, opts: &HeadlessO
         while !done(model, sweep) {
             let left = deadline.saturating_duration_since(Instant::now());
             match events.recv_timeout(left) {
-                Ok(Event::Frame(f)) => {
-                    if let Some(s) = sweep.as_mut() {
-                        s.frame(&f, control);
-                    }
-                    model.push(*f);
-                }
-                Ok(Event::Reply(r)) => {
-                    if r.starts_with("error:")
-                        && let Some(s) = sweep.as_mut()
-                    {
-                        s.refused(&r, control);
-                    }
-                    if r.starts_with("error:") {
-                        notices.push(r);
-                    }
-                }
-                Ok(Event::Notice(n)) => notices.push(n),
-                Ok(Event::Ended(why)) => return Some(why),
+                Ok(ev) => match take_event(ev, model, sweep, control) {
+                    Left::Frame => {}
+                    Left::Reply(r) if r.starts_with("error:") => notices.push(r),
+                    Left::Reply(_) => {}
+                    Left::Notice(n) => notices.push(n),
+                    Left::Ended(why) => return Some(why),
+                },
                 Err(RecvTimeoutError::Timeout) => {
                     return Some(format!(
                         "timed out after {:.0} s",
@@ -120,15 +109,7 @@ pub fn run(events: &Receiver<Event>, control: &mut dyn Control, opts: &HeadlessO
     if let (Some((per_step, counts)), None) = (&opts.sweep, &ended)
         && let Some(f) = model.selected()
     {
-        let own = control.owns_pipeline();
-        let mut s = Some(Sweep::new(
-            f.level,
-            f.workers.len(),
-            top,
-            if own { counts.clone() } else { Vec::new() },
-            *per_step,
-            own,
-        ));
+        let mut s = Some(Sweep::from_frame(f, control, counts, *per_step));
         if let Some(sw) = s.as_mut() {
             sw.next(control);
         }

@@ -28,6 +28,11 @@ pub struct Stat {
 }
 
 impl Stat {
+    /// The statistic of one series over `frames`.
+    pub fn over(frames: &[&FrameRecord], s: Series) -> Self {
+        Stat::of(&frames.iter().map(|f| s.of(f)).collect::<Vec<_>>())
+    }
+
     /// The statistic of `v`.
     pub fn of(v: &[f64]) -> Self {
         Stat {
@@ -109,6 +114,34 @@ pub struct Config {
     pub threads: usize,
     /// Effects.
     pub effects: Vec<String>,
+}
+
+/// Whether two frames were made with the same configuration ([`Config`], compared in place).
+pub fn same_config(a: &FrameRecord, b: &FrameRecord) -> bool {
+    a.method == b.method
+        && a.level == b.level
+        && a.profile == b.profile
+        && a.size == b.size
+        && a.distance_source == b.distance_source
+        && a.workers.len() == b.workers.len()
+        && a.effects == b.effects
+}
+
+/// The median of one series over `frames`.
+pub fn median_of<'a>(frames: impl IntoIterator<Item = &'a FrameRecord>, s: Series) -> f64 {
+    median(&frames.into_iter().map(|f| s.of(f)).collect::<Vec<_>>())
+}
+
+/// Cells visited per primary ray over `frames` (0 without rays).
+pub fn cells_per_ray<'a>(frames: impl IntoIterator<Item = &'a FrameRecord>) -> f64 {
+    let (cells, rays) = frames
+        .into_iter()
+        .fold((0u64, 0u64), |(c, r), f| (c + f.cells, r + f.rays));
+    if rays == 0 {
+        0.0
+    } else {
+        cells as f64 / rays as f64
+    }
 }
 
 impl Config {
@@ -230,11 +263,10 @@ impl Model {
         let Some(sel) = self.selected() else {
             return Vec::new();
         };
-        let key = Config::of(sel);
         let mut w: Vec<&FrameRecord> = self
             .up_to_selected()
             .rev()
-            .take_while(|f| Config::of(f) == key)
+            .take_while(|f| same_config(f, sel))
             .filter(|f| f.frame >= FILL)
             .take(WINDOW)
             .collect();
@@ -247,14 +279,13 @@ impl Model {
 
     /// The statistic of one series over the window.
     pub fn stat(&self, s: Series) -> Stat {
-        let v: Vec<f64> = self.window().iter().map(|f| s.of(f)).collect();
-        Stat::of(&v)
+        Stat::over(&self.window(), s)
     }
 }
 
 #[cfg(test)]
 mod tests {
-    use super::{Model, Series};
+    use super::{Config, Model, Series};
     use crate::synthetic::frame;
 
     #[test]
@@ -288,6 +319,15 @@ mod tests {
         }
         let s = m.stat(Series::Cast);
         assert_eq!((s.min, s.median, s.p99, s.max), (1.0, 50.5, 99.0, 100.0));
+    }
+
+    #[test]
+    fn same_config_agrees_with_config() {
+        let a = frame(3, 1.0, 2.0, 0.0);
+        let mut b = frame(4, 5.0, 6.0, 0.0);
+        assert!(super::same_config(&a, &b) && Config::of(&a) == Config::of(&b));
+        b.effects.pop();
+        assert!(!super::same_config(&a, &b) && Config::of(&a) != Config::of(&b));
     }
 
     #[test]

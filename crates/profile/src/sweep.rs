@@ -14,7 +14,8 @@ use std::collections::VecDeque;
 use hc_pipeline::{FrameRecord, Stage, bound_of, median};
 use serde::{Deserialize, Serialize};
 
-use crate::feed::{Command, Control};
+use crate::feed::{Command, Control, Event};
+use crate::model::{Model, Series, cells_per_ray, median_of};
 
 /// Frames skipped after a step's commands (those in flight: the ring holds three).
 const SETTLE: usize = 3;
@@ -102,6 +103,29 @@ impl Sweep {
             rewind,
             start_threads: threads,
         }
+    }
+
+    /// A sweep from the configuration of frame `f`, as far as `ctl` can change it: thread
+    /// counts and rewinding only where it owns the pipeline.
+    pub fn from_frame(
+        f: &FrameRecord,
+        ctl: &dyn Control,
+        thread_counts: &[usize],
+        per_step: usize,
+    ) -> Sweep {
+        let own = ctl.owns_pipeline();
+        Sweep::new(
+            f.level,
+            f.workers.len(),
+            ctl.top_level(),
+            if own {
+                thread_counts.to_vec()
+            } else {
+                Vec::new()
+            },
+            per_step,
+            own,
+        )
     }
 
     /// Whether every step is done.
@@ -241,35 +265,69 @@ impl Sweep {
     }
 }
 
+/// What an event leaves to say once its frame has gone to the model and the sweep.
+pub(crate) enum Left {
+    /// A frame was taken.
+    Frame,
+    /// A command's answer (an `error:` one has also refused a sweep's step).
+    Reply(String),
+    /// A notice of the source.
+    Notice(String),
+    /// The source ended.
+    Ended(String),
+}
+
+/// Hands one event to the model and the running sweep: the one way the live view and
+/// `--headless` take a source's events.
+pub(crate) fn take_event(
+    ev: Event,
+    model: &mut Model,
+    sweep: &mut Option<Sweep>,
+    ctl: &mut dyn Control,
+) -> Left {
+    match ev {
+        Event::Frame(f) => {
+            if let Some(s) = sweep.as_mut() {
+                s.frame(&f, ctl);
+            }
+            model.push(*f);
+            Left::Frame
+        }
+        Event::Reply(r) => {
+            if r.starts_with("error:")
+                && let Some(s) = sweep.as_mut()
+            {
+                s.refused(&r, ctl);
+            }
+            Left::Reply(r)
+        }
+        Event::Notice(n) => Left::Notice(n),
+        Event::Ended(why) => Left::Ended(why),
+    }
+}
+
 fn imbalance(r: &SweepRow) -> f64 {
     let gpu = r.distance_ms + r.display_ms;
     (r.cast_ms - gpu).abs() / r.cast_ms.max(gpu).max(1e-9)
 }
 
 fn row_of(level: usize, threads: usize, got: &[FrameRecord]) -> SweepRow {
-    let m = |f: fn(&FrameRecord) -> f64| median(&got.iter().map(f).collect::<Vec<_>>());
-    let (d, c, s) = (m(|f| f.distance_ms), m(|f| f.cast_ms), m(|f| f.display_ms));
-    let interval = m(|f| f.interval_ms);
-    let (cells, rays) = got
-        .iter()
-        .fold((0u64, 0u64), |(c, r), f| (c + f.cells, r + f.rays));
+    let m = |s: Series| median_of(got, s);
+    let (d, c, s) = (m(Series::Distance), m(Series::Cast), m(Series::Display));
+    let interval = m(Series::Interval);
     SweepRow {
         level,
         threads,
         distance_ms: d,
         cast_ms: c,
         display_ms: s,
-        cells_per_ray: if rays == 0 {
-            0.0
-        } else {
-            cells as f64 / rays as f64
-        },
+        cells_per_ray: cells_per_ray(got),
         fps: if interval > 0.0 {
             1000.0 / interval
         } else {
             0.0
         },
-        triangles: m(|f| f.triangles as f64) as u64,
+        triangles: median(&got.iter().map(|f| f.triangles as f64).collect::<Vec<_>>()) as u64,
         bound: bound_of(d, c, s, got.first().is_none_or(|f| f.pipelined)),
         frames: got.len(),
     }
@@ -310,6 +368,17 @@ mod tests {
         }
     }
 
+    /// Feeds the fake's frames to the sweep until it is done (at most 1000).
+    fn drive(s: &mut Sweep, ctl: &mut Fake) {
+        s.next(ctl);
+        let mut k = 0;
+        while !s.done() && k < 1000 {
+            let f = frame_of(k, ctl.level, ctl.threads);
+            s.frame(&f, ctl);
+            k += 1;
+        }
+    }
+
     fn frame_of(k: u64, level: usize, threads: usize) -> hc_pipeline::FrameRecord {
         let l = level as f64;
         let cast = 10.0 * l * if threads == 1 { 1.8 } else { 1.0 };
@@ -327,13 +396,7 @@ mod tests {
             sent: Vec::new(),
         };
         let mut s = Sweep::new(1, 2, None, vec![1, 2], 5, true);
-        s.next(&mut ctl);
-        let mut k = 0;
-        while !s.done() && k < 1000 {
-            let f = frame_of(k, ctl.level, ctl.threads);
-            s.frame(&f, &mut ctl);
-            k += 1;
-        }
+        drive(&mut s, &mut ctl);
         assert!(s.done(), "{}", s.progress());
         let levels: Vec<(usize, usize)> = s.rows.iter().map(|r| (r.level, r.threads)).collect();
         // 1 (start), 2 (its coarser neighbour), on to 3 and 4 (slower: stop), then one thread
@@ -357,13 +420,7 @@ mod tests {
             sent: Vec::new(),
         };
         let mut s = Sweep::new(6, 2, None, vec![], 3, false);
-        s.next(&mut ctl);
-        let mut k = 0;
-        while !s.done() && k < 1000 {
-            let f = frame_of(k, ctl.level, ctl.threads);
-            s.frame(&f, &mut ctl);
-            k += 1;
-        }
+        drive(&mut s, &mut ctl);
         assert!(s.done());
         assert!(
             s.skipped.iter().any(|m| m.contains("level 7")),

@@ -8,8 +8,10 @@
 //! (a finer bounding level: more triangles, shorter rays); a distance-bound frame could give
 //! the casters that much more (a coarser level).
 
-use hc_pipeline::{FrameRecord, Stage, bound_of, median};
+use hc_pipeline::{FrameRecord, Stage, bound_of};
 use serde::{Deserialize, Serialize};
+
+use crate::model::{Series, median_of};
 
 /// The verdict over a window of frames.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -56,10 +58,9 @@ impl Verdict {
     /// level the pack has, where known. `None` without frames.
     pub fn of(frames: &[&FrameRecord], top_level: Option<usize>) -> Option<Verdict> {
         let last = *frames.last()?;
-        let m =
-            |f: fn(&FrameRecord) -> f64| median(&frames.iter().map(|r| f(r)).collect::<Vec<_>>());
-        let (d, c, s) = (m(|f| f.distance_ms), m(|f| f.cast_ms), m(|f| f.display_ms));
-        let interval = m(|f| f.interval_ms);
+        let m = |s: Series| median_of(frames.iter().copied(), s);
+        let (d, c, s) = (m(Series::Distance), m(Series::Cast), m(Series::Display));
+        let interval = m(Series::Interval);
         let pipelined = last.pipelined;
         let bound = bound_of(d, c, s, pipelined);
         let level = last.level;

@@ -10,8 +10,8 @@ use ratatui::widgets::{Paragraph, Widget, Wrap};
 
 use hc_pipeline::{FrameRecord, Stage, median};
 
-use super::{CAST, DISPLAY, DISTANCE, WAIT, block, spark};
-use crate::model::{Model, Series};
+use super::{CAST, DISPLAY, DISTANCE, WAIT, framed, no_frames, spark};
+use crate::model::{Model, Series, Stat};
 use crate::verdict::{Verdict, ms};
 
 /// The balance of the model's window.
@@ -59,11 +59,9 @@ fn histogram(v: &[f64], bins: usize) -> (String, f64, f64) {
 impl Widget for BalancePane<'_> {
     fn render(self, area: Rect, buf: &mut Buffer) {
         let window = self.model.window();
-        let b = block(" stage balance ");
-        let inner = b.inner(area);
-        b.render(area, buf);
+        let inner = framed(" stage balance ", area, buf);
         if window.is_empty() {
-            buf.set_string(inner.x, inner.y, "no frames yet", Style::new().fg(WAIT));
+            no_frames(inner, buf);
             return;
         }
         let hist_w = inner.width.saturating_sub(52) as usize;
@@ -86,7 +84,7 @@ impl Widget for BalancePane<'_> {
             head,
         )];
         for (s, v) in Series::ALL.iter().zip(&series) {
-            let st = self.model.stat(*s);
+            let st = Stat::over(&window, *s);
             let colour = match s {
                 Series::Distance => DISTANCE,
                 Series::Cast => CAST,

@@ -8,7 +8,7 @@ use ratatui::layout::Rect;
 use ratatui::style::{Color, Modifier, Style};
 use ratatui::widgets::{Clear, Widget};
 
-use super::{WAIT, block};
+use super::{WAIT, framed};
 use crate::capture::{Capture, compare};
 use crate::verdict::ms;
 
@@ -39,9 +39,7 @@ fn config_line(c: &Capture) -> String {
 impl Widget for ComparePane<'_> {
     fn render(self, area: Rect, buf: &mut Buffer) {
         Clear.render(area, buf);
-        let b = block(" compare (Esc closes) ");
-        let inner = b.inner(area);
-        b.render(area, buf);
+        let inner = framed(" compare (Esc closes) ", area, buf);
         let w = inner.width as usize;
         let mut lines: Vec<(String, Style)> = vec![
             (format!("A: {}", self.names.0), Style::new()),
@@ -90,8 +88,7 @@ impl Widget for ComparePane<'_> {
             }
         }
         for (y, (l, st)) in lines.iter().enumerate().take(inner.height as usize) {
-            let l: String = l.chars().take(w).collect();
-            buf.set_string(inner.x, inner.y + y as u16, l, *st);
+            buf.set_stringn(inner.x, inner.y + y as u16, l, w, *st);
         }
     }
 }
@@ -112,9 +109,7 @@ impl<'a> PickPane<'a> {
 impl Widget for PickPane<'_> {
     fn render(self, area: Rect, buf: &mut Buffer) {
         Clear.render(area, buf);
-        let b = block(" compare with (↑ ↓ Enter, Esc) ");
-        let inner = b.inner(area);
-        b.render(area, buf);
+        let inner = framed(" compare with (↑ ↓ Enter, Esc) ", area, buf);
         if self.files.is_empty() {
             buf.set_string(
                 inner.x,
@@ -140,8 +135,7 @@ impl Widget for PickPane<'_> {
             } else {
                 Style::new()
             };
-            let l: String = name.chars().take(inner.width as usize).collect();
-            buf.set_string(inner.x, inner.y + y as u16, l, st);
+            buf.set_stringn(inner.x, inner.y + y as u16, name, inner.width as usize, st);
         }
     }
 }

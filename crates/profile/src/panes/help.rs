@@ -5,7 +5,7 @@ use ratatui::layout::Rect;
 use ratatui::style::Style;
 use ratatui::widgets::{Clear, Widget};
 
-use super::block;
+use super::framed;
 
 /// Every key, one a line.
 pub const KEYS: [(&str, &str); 17] = [
@@ -43,15 +43,15 @@ pub struct HelpPane;
 impl Widget for HelpPane {
     fn render(self, area: Rect, buf: &mut Buffer) {
         Clear.render(area, buf);
-        let b = block(" keys ");
-        let inner = b.inner(area);
-        b.render(area, buf);
+        let inner = framed(" keys ", area, buf);
         for (y, (k, what)) in KEYS.iter().enumerate().take(inner.height as usize) {
-            let line: String = format!("{k:<11}{what}")
-                .chars()
-                .take(inner.width as usize)
-                .collect();
-            buf.set_string(inner.x, inner.y + y as u16, line, Style::new());
+            buf.set_stringn(
+                inner.x,
+                inner.y + y as u16,
+                format!("{k:<11}{what}"),
+                inner.width as usize,
+                Style::new(),
+            );
         }
     }
 }

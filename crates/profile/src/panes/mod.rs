@@ -15,8 +15,10 @@ pub use sweep::SweepPane;
 pub use tiles::TilesPane;
 pub use timeline::TimelinePane;
 
+use ratatui::buffer::Buffer;
+use ratatui::layout::Rect;
 use ratatui::style::{Color, Style};
-use ratatui::widgets::Block;
+use ratatui::widgets::{Block, Widget};
 
 /// The distance stage's colour.
 pub const DISTANCE: Color = Color::LightBlue;
@@ -29,11 +31,25 @@ pub const WAIT: Color = Color::DarkGray;
 /// Stolen tiles.
 pub const STOLEN: Color = Color::Magenta;
 
-/// A pane's frame with its title.
-fn block(title: &str) -> Block<'_> {
-    Block::bordered()
+/// Draws a pane's frame with its title; the area inside it.
+fn framed(title: &str, area: Rect, buf: &mut Buffer) -> Rect {
+    let b = Block::bordered()
         .title(title)
-        .border_style(Style::new().fg(Color::Gray))
+        .border_style(Style::new().fg(Color::Gray));
+    let inner = b.inner(area);
+    b.render(area, buf);
+    inner
+}
+
+/// The line a pane shows before its first frame.
+fn no_frames(inner: Rect, buf: &mut Buffer) {
+    buf.set_stringn(
+        inner.x,
+        inner.y,
+        "no frames yet",
+        inner.width as usize,
+        Style::new().fg(WAIT),
+    );
 }
 
 /// Eight-step bars of `v` scaled to `top` (at least one step where `v` > 0).

@@ -7,7 +7,7 @@ use ratatui::layout::Rect;
 use ratatui::style::{Color, Modifier, Style};
 use ratatui::widgets::Widget;
 
-use super::{WAIT, block};
+use super::{WAIT, framed};
 use crate::sweep::Sweep;
 
 /// The sweep's table.
@@ -24,9 +24,7 @@ impl<'a> SweepPane<'a> {
 
 impl Widget for SweepPane<'_> {
     fn render(self, area: Rect, buf: &mut Buffer) {
-        let b = block(" what to change: sweep ");
-        let inner = b.inner(area);
-        b.render(area, buf);
+        let inner = framed(" what to change: sweep ", area, buf);
         let Some(s) = self.sweep else {
             buf.set_string(
                 inner.x,
@@ -42,8 +40,7 @@ impl Widget for SweepPane<'_> {
         let end = inner.y + inner.height;
         let mut put = |y: &mut u16, text: String, style: Style| {
             if *y < end {
-                let t: String = text.chars().take(inner.width as usize).collect();
-                buf.set_string(inner.x, *y, t, style);
+                buf.set_stringn(inner.x, *y, text, inner.width as usize, style);
                 *y += 1;
             }
         };

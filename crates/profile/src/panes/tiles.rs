@@ -9,7 +9,7 @@ use ratatui::widgets::Widget;
 
 use hc_pipeline::{FrameRecord, TileRecord};
 
-use super::{WAIT, block};
+use super::{WAIT, framed, no_frames};
 use crate::verdict::ms;
 
 /// Shades from fastest to slowest.
@@ -54,11 +54,9 @@ impl Widget for TilesPane<'_> {
             Some(f) => format!(" tiles of frame {} ", f.frame),
             None => " tiles ".into(),
         };
-        let b = block(&title);
-        let inner = b.inner(area);
-        b.render(area, buf);
+        let inner = framed(&title, area, buf);
         let Some(f) = self.frame else {
-            buf.set_string(inner.x, inner.y, "no frames yet", Style::new().fg(WAIT));
+            no_frames(inner, buf);
             return;
         };
         if f.tiles.is_empty() || inner.width < 20 || inner.height < 2 {
@@ -131,8 +129,7 @@ impl Widget for TilesPane<'_> {
             ));
         }
         for (y, l) in lines.iter().take(inner.height as usize).enumerate() {
-            let l: String = l.chars().take(tw).collect();
-            buf.set_string(tx, inner.y + y as u16, l, Style::new());
+            buf.set_stringn(tx, inner.y + y as u16, l, tw, Style::new());
         }
     }
 }

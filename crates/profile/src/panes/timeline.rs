@@ -15,7 +15,7 @@ use ratatui::widgets::Widget;
 
 use hc_pipeline::FrameRecord;
 
-use super::{CAST, DISPLAY, DISTANCE, STOLEN, WAIT, block};
+use super::{CAST, DISPLAY, DISTANCE, STOLEN, WAIT, framed, no_frames};
 use crate::model::Model;
 
 /// Frames on either side of the selected one that may appear.
@@ -104,11 +104,9 @@ impl Widget for TimelinePane<'_> {
             Some(f) => format!(" pipeline timeline: frame {} and its neighbours ", f.frame),
             None => " pipeline timeline ".into(),
         };
-        let b = block(&title);
-        let inner = b.inner(area);
-        b.render(area, buf);
+        let inner = framed(&title, area, buf);
         let Some(sel) = self.selected else {
-            buf.set_string(inner.x, inner.y, "no frames yet", Style::new().fg(WAIT));
+            no_frames(inner, buf);
             return;
         };
         if inner.width <= LABEL + 4 || inner.height < 3 {
@@ -213,11 +211,13 @@ impl Widget for TimelinePane<'_> {
             Style::new().fg(WAIT),
         );
         if axis_y + 1 < inner.y + inner.height {
-            let legend: String = "= distance  ~ device/fence  r readback  # display  - cast  █ tile  ▒ stolen  (digit: frame mod 10)"
-                .chars()
-                .take(inner.width as usize)
-                .collect();
-            buf.set_string(inner.x, axis_y + 1, legend, Style::new().fg(WAIT));
+            buf.set_stringn(
+                inner.x,
+                axis_y + 1,
+                "= distance  ~ device/fence  r readback  # display  - cast  █ tile  ▒ stolen  (digit: frame mod 10)",
+                inner.width as usize,
+                Style::new().fg(WAIT),
+            );
         }
     }
 }
