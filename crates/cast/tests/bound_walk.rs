@@ -1,13 +1,15 @@
 //! The `cpu` distance source's hierarchical walk over the pyramid finds the same entry into
 //! the bounding volume as its exact twin, the cell-by-cell DDA over the level, on every pixel
 //! of random cameras over random terrains and levels. (That the entry is at or before the
-//! surface's hit is `agree.rs`'s check.)
+//! surface's hit is `agree.rs`'s check.) Both walks run in f32, so a ray that grazes a ridge
+//! of the level within rounding may touch it in one and pass it in the other: such pixels are
+//! accepted only when a ray moved by rounding's size makes the two agree, and counted.
 #![allow(clippy::unwrap_used)]
 
 mod common;
 
-use common::terrain;
-use glam::DVec3;
+use common::{AMBIGUITY_REL, terrain};
+use glam::{DVec3, Vec3};
 use hc_cast::{BoundLevel, Camera};
 use proptest::prelude::*;
 
@@ -30,6 +32,7 @@ proptest! {
         };
         let extent = f64::from(w.max(d) - 1) * hc_gen::CELL_METRES;
         let top = f64::from(top).max(1.0);
+        let (mut pixels, mut grazing) = (0u32, 0u32);
         for ((ex, ez, ey), (tx, tz), fov) in eyes {
             let eye = DVec3::new(ex * extent, ey * top, ez * extent);
             let target = DVec3::new(tx * extent, 0.2 * top, tz * extent);
@@ -38,14 +41,31 @@ proptest! {
                 for px in 0..cam.width {
                     let ray = cam.ray(px, py);
                     let (walk, dda) = (b.entry(ray.o, ray.d), b.entry_dda(ray.o, ray.d));
-                    let ok = match (walk, dda) {
-                        (None, None) => true,
-                        (Some(a), Some(e)) => (a - e).abs() <= 1e-4 * e.abs().max(1.0),
-                        _ => false,
-                    };
-                    prop_assert!(ok, "pixel ({px}, {py}) of {cam:?}, level {level}: walk {walk:?}, dda {dda:?}");
+                    pixels += 1;
+                    if same(walk, dda) {
+                        continue;
+                    }
+                    // Either walk over a nearby ray giving the other's answer.
+                    let scale = AMBIGUITY_REL as f32
+                        * (ray.o.length() + walk.or(dda).unwrap_or(0.0) + 100.0 * t.field.cell() as f32);
+                    let near = [Vec3::X, Vec3::Y, Vec3::Z, -Vec3::X, -Vec3::Y, -Vec3::Z].iter().any(|&a| {
+                        let o = ray.o + a * scale;
+                        same(b.entry_dda(o, ray.d), walk) || same(b.entry(o, ray.d), dda)
+                    });
+                    prop_assert!(near, "pixel ({px}, {py}) of {cam:?}, level {level}: walk {walk:?}, dda {dda:?}");
+                    grazing += 1;
                 }
             }
         }
+        // Grazing rays are rare: a walk that disagrees often is wrong, not unlucky.
+        prop_assert!(grazing * 100 <= pixels.max(100), "{grazing} of {pixels} pixels disagree within rounding");
+    }
+}
+
+fn same(a: Option<f32>, b: Option<f32>) -> bool {
+    match (a, b) {
+        (None, None) => true,
+        (Some(a), Some(e)) => (a - e).abs() <= 1e-4 * e.abs().max(1.0),
+        _ => false,
     }
 }

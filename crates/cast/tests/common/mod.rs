@@ -40,7 +40,7 @@ pub fn same(want: Option<f64>, got: Option<f64>) -> bool {
 }
 
 /// Relative size of the ray perturbation within which an f32 result may match the exact one.
-const AMBIGUITY_REL: f64 = 1e-6;
+pub const AMBIGUITY_REL: f64 = 1e-6;
 
 /// Whether `got` is the exact answer for a ray within [`AMBIGUITY_REL`] of `ray`: the fast
 /// methods compute in f32, so a ray passing within rounding distance of a decision boundary
