@@ -151,6 +151,67 @@ impl RayGen {
     }
 }
 
+impl RayGen {
+    /// The same rays computed in f32 (see [`RayGen32`]).
+    pub fn f32(&self) -> RayGen32 {
+        RayGen32 {
+            eye: self.eye.as_vec3().to_array(),
+            forward: self.forward.as_vec3().to_array(),
+            right: self.right.as_vec3().to_array(),
+            up: self.up.as_vec3().to_array(),
+            two_inv_w: (2.0 * self.inv_w) as f32,
+            two_inv_h: (2.0 * self.inv_h) as f32,
+        }
+    }
+}
+
+/// Primary rays in f32: what the casters cast. The basis is the f64 one rounded once per frame;
+/// each direction is `forward + right x + up y` evaluated and normalised in f32 — a handful of
+/// operations and no f64 a pixel. The SIMD packet kernels evaluate exactly these operations in
+/// this order, lane by lane, so a scalar and a packet cast of one pixel see the same bits.
+/// Within a few units of 2^-24 of the f64 ray rounded (a test keeps it so).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RayGen32 {
+    /// Eye.
+    pub eye: [f32; 3],
+    /// Forward unit vector.
+    pub forward: [f32; 3],
+    /// Right, scaled by `tan(fov/2) * aspect`.
+    pub right: [f32; 3],
+    /// Up, scaled by `tan(fov/2)`.
+    pub up: [f32; 3],
+    /// `2 / width`.
+    pub two_inv_w: f32,
+    /// `2 / height`.
+    pub two_inv_h: f32,
+}
+
+impl RayGen32 {
+    /// Unit direction through the centre of pixel `(px, py)`.
+    #[inline(always)]
+    pub fn dir(&self, px: u32, py: u32) -> [f32; 3] {
+        let x = (px as f32 + 0.5) * self.two_inv_w - 1.0;
+        let y = 1.0 - (py as f32 + 0.5) * self.two_inv_h;
+        let (f, r, u) = (self.forward, self.right, self.up);
+        let d = [
+            f[0] + r[0] * x + u[0] * y,
+            f[1] + r[1] * x + u[1] * y,
+            f[2] + r[2] * x + u[2] * y,
+        ];
+        let inv = 1.0 / (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        [d[0] * inv, d[1] * inv, d[2] * inv]
+    }
+
+    /// The ray through the centre of pixel `(px, py)`.
+    #[inline(always)]
+    pub fn ray(&self, px: u32, py: u32) -> Ray {
+        Ray {
+            o: Vec3::from_array(self.eye),
+            d: Vec3::from_array(self.dir(px, py)),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -180,6 +241,41 @@ mod tests {
             // Right-handed: right x up = -forward (looking along +z, right is -x).
             assert!((r.cross(u) + f).length() < 1e-12);
             assert!(r.y.abs() < 1e-12, "no roll");
+        }
+    }
+
+    #[test]
+    fn f32_rays_are_the_f64_rays_rounded() {
+        // Wide, narrow, tilted and straight-down cameras; every pixel of a small image and the
+        // corners of a large one.
+        for &(yaw, pitch, fov, w, h) in &[
+            (0.3, -0.4, 1.0, 64, 48),
+            (2.5, -std::f64::consts::FRAC_PI_2, 1.6, 33, 17),
+            (-1.0, 0.2, 0.05, 40, 40),
+            (0.0, -0.01, 1.2, 3840, 2160),
+        ] {
+            let cam = Camera {
+                eye: DVec3::new(1e4, 2e3, -3e3),
+                yaw,
+                pitch,
+                fov_y: fov,
+                width: w,
+                height: h,
+            };
+            let (g, g32) = (cam.rays(), cam.rays().f32());
+            let step = if w > 100 { w - 1 } else { 1 };
+            for py in (0..h).step_by(if h > 100 { (h - 1) as usize } else { 1 }) {
+                for px in (0..w).step_by(step as usize) {
+                    let want = g.ray_f64(px, py).d;
+                    let got = g32.ray(px, py);
+                    let err = (got.d.as_dvec3() - want).length();
+                    assert!(
+                        err < 4e-7,
+                        "pixel ({px}, {py}) of {cam:?}: direction off by {err}"
+                    );
+                    assert_eq!(got.o, cam.eye.as_vec3());
+                }
+            }
         }
     }
 

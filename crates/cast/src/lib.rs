@@ -23,6 +23,7 @@
 mod camera;
 pub mod distance;
 pub mod methods;
+pub mod packet;
 mod params;
 mod reference;
 mod render;
@@ -30,9 +31,10 @@ pub mod shade;
 pub mod surface;
 mod traverse;
 
-pub use camera::{Camera, Ray, RayD, RayGen};
+pub use camera::{Camera, Ray, RayD, RayGen, RayGen32};
 pub use distance::{BYPASS, BoundLevel, DistanceBuffer, INSIDE, fill_cpu};
 pub use methods::{naive, quadtree, raster};
+pub use packet::{Kernel, avx512_available};
 pub use params::{ParamsError, Recon, RenderParams};
 pub use reference::cast_reference;
 pub use render::{Frame, Method, Tile, TileStats, UnknownMethod, tiles, tiles_for};

@@ -3,9 +3,10 @@
 
 use hc_field::Sample;
 
-use crate::camera::Camera;
+use crate::camera::{Camera, Ray, RayGen32};
 use crate::distance::DistanceBuffer;
 use crate::methods::{naive, quadtree, raster};
+use crate::packet::Kernel;
 use crate::params::Recon;
 use crate::reference::cast_reference;
 use crate::shade::{Drape, EffectStats, Effects, Shading, shade_hit, sky, to_srgb8};
@@ -142,14 +143,27 @@ pub struct Frame<'a, S: Sample> {
     pub drape: Option<Drape<'a>>,
     /// The baked shadow mask, present only when the `baked-shadows` effect is on.
     pub shadow_mask: Option<&'a hc_field::ShadowMask>,
+    /// Which kernel casts the primary rays (never changes the image).
+    pub kernel: Kernel,
 }
 
 impl<S: Sample> Frame<'_, S> {
-    /// First hit of pixel `(px, py)`'s ray.
+    /// First hit of pixel `(px, py)`'s ray (the frame's [`RayGen32`] ray), one ray at a time.
     #[inline]
     pub fn cast(&self, px: u32, py: u32, work: &mut RayStats) -> (Option<Hit>, GridRay<f32>, bool) {
-        let ray = self.rays.ray(px, py);
-        let g = GridRay::new(&ray, self.field.cell);
+        self.cast_ray(px, py, &self.rays.f32().ray(px, py), work)
+    }
+
+    /// [`Frame::cast`] of a given ray.
+    #[inline]
+    fn cast_ray(
+        &self,
+        px: u32,
+        py: u32,
+        ray: &Ray,
+        work: &mut RayStats,
+    ) -> (Option<Hit>, GridRay<f32>, bool) {
+        let g = GridRay::new(ray, self.field.cell);
         let f = self.field;
         let k = self.surface;
         let dist = || self.dist.map_or(0.0, |d| d.get(px, py));
@@ -201,7 +215,9 @@ impl<S: Sample> Frame<'_, S> {
     }
 
     /// The tile kernel: casts and shades every pixel of `tile` and hands each result to `put`
-    /// (pixel, RGBA8, hit distance or -1). No allocation, no locking.
+    /// (pixel, RGBA8, hit distance or -1). No allocation, no locking. `raster` and `oracle`
+    /// run in SIMD packets where the frame's [`Kernel`] and the CPU allow
+    /// ([`crate::packet`]), every other method (and the scalar kernel) one ray at a time.
     pub fn render_tile_with(
         &self,
         tile: Tile,
@@ -209,6 +225,42 @@ impl<S: Sample> Frame<'_, S> {
     ) -> TileStats {
         let start = std::time::Instant::now();
         let mut st = TileStats::default();
+        let rays = self.rays.f32();
+        let packets = matches!(self.method, Method::Raster | Method::Oracle)
+            && self.kernel.resolve() == Kernel::Avx512
+            && crate::packet::supports(self.field);
+        match self.dist {
+            Some(dist) if packets => {
+                let mut work = RayStats::default();
+                crate::packet::cast_tile(
+                    self.field,
+                    self.surface,
+                    &rays,
+                    dist,
+                    tile,
+                    &mut work,
+                    &mut |px, py, hit, g, cast| {
+                        st.rays += u64::from(cast);
+                        self.finish(px, py, hit.as_ref(), g, &mut st, &mut put);
+                    },
+                );
+                st.work.cells += work.cells;
+                st.work.tests += work.tests;
+            }
+            _ => self.tile_scalar(tile, &rays, &mut st, &mut put),
+        }
+        st.nanos = start.elapsed().as_nanos() as u64;
+        st
+    }
+
+    /// The scalar kernel over a tile.
+    fn tile_scalar(
+        &self,
+        tile: Tile,
+        rays: &RayGen32,
+        st: &mut TileStats,
+        put: &mut impl FnMut(u32, u32, [u8; 4], f32),
+    ) {
         // Coherence walks each column of the tile bottom to top, carrying its state.
         let coherent = self.method == Method::Coherence;
         for px in tile.x0..tile.x0 + tile.w {
@@ -220,7 +272,7 @@ impl<S: Sample> Frame<'_, S> {
                     tile.y0 + k
                 };
                 let (hit, g, cast) = if coherent {
-                    let g = GridRay::new(&self.rays.ray(px, py), self.field.cell);
+                    let g = GridRay::new(&rays.ray(px, py), self.field.cell);
                     (
                         crate::methods::coherence::cast_coherent(
                             self.field,
@@ -233,49 +285,61 @@ impl<S: Sample> Frame<'_, S> {
                         true,
                     )
                 } else {
-                    self.cast(px, py, &mut st.work)
+                    self.cast_ray(px, py, &rays.ray(px, py), &mut st.work)
                 };
                 st.rays += u64::from(cast);
-                let colour = match &hit {
-                    Some(h) => {
-                        st.hits += 1;
-                        let work = &mut st.work;
-                        let shadowed = |n: glam::Vec3| self.in_shadow(&g, h, n, work);
-                        shade_hit(
-                            self.field,
-                            &self.shading,
-                            &self.effects,
-                            self.drape.as_ref(),
-                            self.shadow_mask,
-                            &g,
-                            h,
-                            &mut st.effects,
-                            shadowed,
-                        )
-                    }
-                    None => {
-                        if self.effects.sky {
-                            sky(glam::Vec3::new(
-                                g.d[0] * self.field.cell,
-                                g.d[1],
-                                g.d[2] * self.field.cell,
-                            ))
-                        } else {
-                            glam::Vec3::ZERO
-                        }
-                    }
-                };
-                let rgba = [
-                    to_srgb8(colour.x),
-                    to_srgb8(colour.y),
-                    to_srgb8(colour.z),
-                    255,
-                ];
-                put(px, py, rgba, hit.map_or(-1.0, |h| h.t));
+                self.finish(px, py, hit.as_ref(), &g, st, put);
             }
         }
-        st.nanos = start.elapsed().as_nanos() as u64;
-        st
+    }
+
+    /// Shades one pixel's result and hands it to `put`.
+    #[inline]
+    fn finish(
+        &self,
+        px: u32,
+        py: u32,
+        hit: Option<&Hit>,
+        g: &GridRay<f32>,
+        st: &mut TileStats,
+        put: &mut impl FnMut(u32, u32, [u8; 4], f32),
+    ) {
+        let colour = match hit {
+            Some(h) => {
+                st.hits += 1;
+                let work = &mut st.work;
+                let shadowed = |n: glam::Vec3| self.in_shadow(g, h, n, work);
+                shade_hit(
+                    self.field,
+                    &self.shading,
+                    &self.effects,
+                    self.drape.as_ref(),
+                    self.shadow_mask,
+                    g,
+                    h,
+                    &mut st.effects,
+                    shadowed,
+                )
+            }
+            None => {
+                if self.effects.sky {
+                    sky(glam::Vec3::new(
+                        g.d[0] * self.field.cell,
+                        g.d[1],
+                        g.d[2] * self.field.cell,
+                    ))
+                } else {
+                    glam::Vec3::ZERO
+                }
+            }
+        };
+        let rgba = [
+            to_srgb8(colour.x),
+            to_srgb8(colour.y),
+            to_srgb8(colour.z),
+            255,
+        ];
+        put(px, py, rgba, hit.map_or(-1.0, |h| h.t));
     }
 
     /// Whether the sun is hidden from hit `h`: a secondary ray from just above the surface
@@ -285,7 +349,7 @@ impl<S: Sample> Frame<'_, S> {
         let cell = self.field.cell;
         let lift = 1e-3 * cell + 1e-5 * p[1].abs();
         let o = glam::Vec3::new(p[0] * cell, p[1], p[2] * cell) + n * lift;
-        let ray = crate::camera::Ray {
+        let ray = Ray {
             o,
             d: self.shading.sun,
         };

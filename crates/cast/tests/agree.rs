@@ -62,6 +62,6 @@ proptest! {
             }
         }
         let seen = SEEN.lock().unwrap();
-        println!("agreement so far: {} pixels, {} hits, {} f32-ambiguous method results", seen.pixels, seen.hits, seen.ambiguous);
+        println!("agreement so far ({}): {} pixels, {} hits, {} f32-ambiguous method results", common::kernels_covered(), seen.pixels, seen.hits, seen.ambiguous);
     }
 }

@@ -529,6 +529,17 @@ impl<'a, S: Sample> TypedView<'a, S> {
     pub fn quant(&self) -> Quant {
         self.quant
     }
+    /// The stored samples in layout order, padding included (`layout().storage_len()` of
+    /// them): for kernels that compute [`TileLayout::index`] themselves (SIMD gathers).
+    #[inline(always)]
+    pub fn storage(&self) -> &'a [S] {
+        self.data
+    }
+    /// The storage layout.
+    #[inline(always)]
+    pub fn layout(&self) -> TileLayout {
+        self.layout
+    }
     /// Stored sample at `(col, row)`.
     #[inline(always)]
     pub fn raw(&self, col: u32, row: u32) -> S {

@@ -1,7 +1,7 @@
 //! The cast stage: a frame's tiles on the job system, each cast and shaded by
 //! `hc_cast::Frame::render_tile_local` into the tile's own buffer.
 
-use hc_cast::{AnyField, Drape, Frame, Method, RenderParams, Shading, with_field};
+use hc_cast::{AnyField, Drape, Frame, Kernel, Method, RenderParams, Shading, with_field};
 use hc_field::{CellMipmap, HeightField, ShadowMask, Texture};
 use hc_jobs::{JobError, JobSystem};
 
@@ -23,6 +23,7 @@ pub struct TileCaster<'a> {
     shading: Shading,
     texture: Option<&'a Texture>,
     shadow_mask: Option<&'a ShadowMask>,
+    kernel: Kernel,
 }
 
 impl<'a> TileCaster<'a> {
@@ -47,6 +48,7 @@ impl<'a> TileCaster<'a> {
             shading: Shading::for_range(h_min, h_max),
             texture: None,
             shadow_mask: None,
+            kernel: Kernel::Auto,
         })
     }
 
@@ -62,6 +64,18 @@ impl<'a> TileCaster<'a> {
         self.shading.sun = glam::Vec3::from(mask.sun().dir());
         self.shadow_mask = Some(mask);
         self
+    }
+
+    /// Casts primary rays with `kernel` (the default, [`Kernel::Auto`], is the fastest this
+    /// CPU runs; the image is the same).
+    pub fn with_kernel(mut self, kernel: Kernel) -> Self {
+        self.kernel = kernel;
+        self
+    }
+
+    /// The kernel that casts, as resolved on this CPU.
+    pub fn kernel(&self) -> Kernel {
+        self.kernel.resolve()
     }
 
     /// More profiles, indexed by `View::profile` from 1 on (a view naming an index past the
@@ -131,6 +145,7 @@ impl CastStage for TileCaster<'_> {
                 effects: view.effects,
                 drape,
                 shadow_mask,
+                kernel: self.kernel,
             };
             self.jobs.run(&mut ws.color.tiles, &mut ws.jobs, |_, tb| {
                 tb.stats = frame.render_tile_local(tb.tile, &mut tb.rgba, &mut tb.t_hit);

@@ -218,6 +218,7 @@ impl DistanceStage for ExactDistance<'_> {
                 effects: Effects::BASIC,
                 drape: None,
                 shadow_mask: None,
+                kernel: hc_cast::Kernel::Auto,
             };
             let mut work = RayStats::default();
             let exact = &mut self.scratch;

@@ -71,6 +71,7 @@ fn pipelined_equals_sequential_equals_the_kernel() {
                     effects: v.effects,
                     drape: None,
                     shadow_mask: None,
+                    kernel: hc_cast::Kernel::Auto,
                 };
                 for tile in hc_cast::tiles_for(method, 96, 64, 12) {
                     frame.render_tile(tile, &mut want, &mut want_t);

@@ -4,8 +4,8 @@
 
 use glam::DVec3;
 use hc_cast::{
-    AnyField, BoundLevel, Camera, DistanceBuffer, GridRay, RayStats, SurfaceKind, cast_reference,
-    fill_cpu, naive, quadtree, raster, with_field,
+    AnyField, BoundLevel, Camera, DistanceBuffer, GridRay, Hit, RayStats, SurfaceKind, Tile,
+    cast_reference, fill_cpu, naive, packet, quadtree, raster, with_field,
 };
 use hc_field::{CellMipmap, Grid, HeightField, Quant};
 
@@ -98,6 +98,7 @@ pub fn compare(
         dist.t.fill(0.0);
     }
     with_field!(&any, f => {
+        let packets = packet_hits(f, kind.into(), cam, &dist);
         for py in 0..cam.height {
             for px in 0..cam.width {
                 let want = cast_reference(f, kind, &cam.ray_f64(px, py));
@@ -119,7 +120,8 @@ pub fn compare(
                 ];
                 seen.pixels += 1;
                 seen.hits += u64::from(want.is_some());
-                for (name, got) in methods {
+                let packet = packets.as_ref().map(|p| ("raster, AVX-512 packets", p[(py * cam.width + px) as usize]));
+                for (name, got) in methods.into_iter().chain(packet) {
                     let got = got.map(|h| f64::from(h.t));
                     if same(want, got) {
                         continue;
@@ -134,6 +136,48 @@ pub fn compare(
         }
         Ok(())
     })
+}
+
+/// `raster`'s hits over the whole image from `dist` by the AVX-512 packet kernel (one tile),
+/// or `None` where this CPU or field cannot run it.
+pub fn packet_hits<S: hc_field::Sample>(
+    f: &hc_cast::CastField<'_, S>,
+    recon: hc_cast::Recon,
+    cam: &Camera,
+    dist: &DistanceBuffer,
+) -> Option<Vec<Option<Hit>>> {
+    if !(hc_cast::avx512_available() && packet::supports(f)) {
+        return None;
+    }
+    let mut out = vec![None; (cam.width * cam.height) as usize];
+    let tile = Tile {
+        x0: 0,
+        y0: 0,
+        w: cam.width,
+        h: cam.height,
+    };
+    let mut st = RayStats::default();
+    packet::cast_tile(
+        f,
+        recon,
+        &cam.rays().f32(),
+        dist,
+        tile,
+        &mut st,
+        &mut |px, py, hit, _, _| {
+            out[(py * cam.width + px) as usize] = hit;
+        },
+    );
+    Some(out)
+}
+
+/// Which kernels these tests cover on this machine (printed by the agreement tests).
+pub fn kernels_covered() -> &'static str {
+    if hc_cast::avx512_available() {
+        "scalar and AVX-512 packets"
+    } else {
+        "scalar only: this CPU has no AVX-512, the packet kernel is not exercised"
+    }
 }
 
 /// A terrain from any field (builds its pyramid and mipmap).

@@ -1,0 +1,811 @@
+//! SIMD ray packets: `raster`'s walk (paper section 6.4, Eq. 2: each ray starts at the
+//! distance buffer's `t_start`, then a cell DDA with the exact surface test) over 16 rays at
+//! once in AVX-512 registers, chosen at run time.
+//!
+//! Each lane runs exactly the scalar [`crate::naive::cast_dda`] on the ray
+//! [`crate::RayGen32::ray`] gives its pixel: the same operations in the same order (no fused
+//! multiply-add, IEEE division and square root), so a lane's hit is bit for bit the scalar
+//! twin's, and `crates/cast/tests/packet.rs` holds them equal on every pixel. What the packet
+//! adds is memory-level parallelism: the four corner fetches of 16 cells go out as four
+//! gathers, so the misses of 16 rays overlap instead of queueing behind one another. A lane
+//! whose ray has finished (hit, left the field, or never entered it) is refilled from the
+//! tile's next pixels once a quarter of the packet is idle, so the packet stays full while a
+//! tile has rays left.
+
+use hc_field::Sample;
+
+use crate::camera::RayGen32;
+use crate::distance::DistanceBuffer;
+use crate::params::Recon;
+use crate::render::Tile;
+use crate::traverse::{CastField, GridRay, Hit, RayStats};
+
+/// Which kernel casts the primary rays of a frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Kernel {
+    /// One ray at a time (every method; the twin of the packet kernels).
+    Scalar,
+    /// 16-ray AVX-512 packets for `raster` and `oracle` (other methods run scalar).
+    Avx512,
+    /// The best this CPU runs: [`Kernel::Avx512`] where available, else scalar.
+    #[default]
+    Auto,
+}
+
+impl Kernel {
+    /// The kernel that runs for this setting on this CPU.
+    pub fn resolve(self) -> Kernel {
+        match self {
+            Kernel::Scalar => Kernel::Scalar,
+            Kernel::Avx512 | Kernel::Auto => {
+                if avx512_available() {
+                    Kernel::Avx512
+                } else {
+                    Kernel::Scalar
+                }
+            }
+        }
+    }
+    /// The kernel's name (`scalar`, `avx512`, `auto`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Kernel::Scalar => "scalar",
+            Kernel::Avx512 => "avx512",
+            Kernel::Auto => "auto",
+        }
+    }
+    /// From a name.
+    pub fn from_name(s: &str) -> Option<Kernel> {
+        [Kernel::Scalar, Kernel::Avx512, Kernel::Auto]
+            .into_iter()
+            .find(|k| k.name() == s)
+    }
+}
+
+/// Whether this CPU runs the AVX-512 packets.
+pub fn avx512_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx512f")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Lanes per packet.
+pub const LANES: usize = 16;
+
+/// What the packet kernel hands back per pixel: the pixel, its hit, its ray (grid units) and
+/// whether it was cast at all (BYPASS pixels are not).
+pub type Emit<'e> = dyn FnMut(u32, u32, Option<Hit>, &GridRay<f32>, bool) + 'e;
+
+/// Whether [`cast_tile`] can run this field: cells to walk, and sample indices whose byte
+/// offsets fit the gathers' signed 32-bit offsets (fields up to 2^29 samples, 23170^2).
+pub fn supports<S: Sample>(f: &CastField<'_, S>) -> bool {
+    f.h.width() >= 2 && f.h.depth() >= 2 && f.h.storage().len() < (1usize << 29)
+}
+
+/// Casts every pixel of `tile` with `raster` from `dist` in AVX-512 packets, calling `emit`
+/// for each pixel as its ray finishes (in no particular order). Work counters go to `stats`.
+///
+/// # Panics
+/// If the CPU lacks AVX-512F, or [`supports`] is false for `f`, or `dist` is not the camera's
+/// size (all callers' bugs: check [`Kernel::resolve`] and [`supports`] first).
+#[allow(clippy::too_many_arguments)]
+pub fn cast_tile<S: Sample>(
+    f: &CastField<'_, S>,
+    recon: Recon,
+    rays: &RayGen32,
+    dist: &DistanceBuffer,
+    tile: Tile,
+    stats: &mut RayStats,
+    emit: &mut Emit<'_>,
+) {
+    assert!(
+        avx512_available() && supports(f),
+        "packet kernel unsupported here"
+    );
+    assert!(tile.x0 + tile.w <= dist.width && tile.y0 + tile.h <= dist.height);
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: AVX-512F is present (asserted above); the field, tile and buffer invariants the
+    // kernel relies on are the ones just asserted.
+    unsafe {
+        avx512::cast_tile(f, recon, rays, dist, tile, stats, emit);
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx512 {
+    use std::arch::x86_64::{
+        __m512, __m512i, __mmask16, _CMP_EQ_OQ, _CMP_GE_OQ, _CMP_GT_OQ, _CMP_LE_OQ, _CMP_LT_OQ,
+        _CMP_NGT_UQ, _MM_FROUND_NO_EXC, _MM_FROUND_TO_NEG_INF, _mm512_abs_ps, _mm512_add_epi32,
+        _mm512_add_ps, _mm512_and_si512, _mm512_andnot_si512, _mm512_castps_si512,
+        _mm512_castsi512_ps, _mm512_cmp_ps_mask, _mm512_cmpge_epi32_mask, _mm512_cmplt_epi32_mask,
+        _mm512_cvtepi32_ps, _mm512_cvttps_epi32, _mm512_div_ps, _mm512_mask_add_epi32,
+        _mm512_mask_add_ps, _mm512_mask_blend_ps, _mm512_mask_i32gather_epi32,
+        _mm512_mask_i32gather_ps, _mm512_mask_mov_epi32, _mm512_maskz_expand_epi32, _mm512_max_ps,
+        _mm512_min_epi32, _mm512_min_ps, _mm512_mul_ps, _mm512_mullo_epi32, _mm512_or_si512,
+        _mm512_roundscale_ps, _mm512_set1_epi32, _mm512_set1_ps, _mm512_setr_epi32,
+        _mm512_setzero_ps, _mm512_setzero_si512, _mm512_slli_epi32, _mm512_sllv_epi32,
+        _mm512_sqrt_ps, _mm512_srlv_epi32, _mm512_storeu_ps, _mm512_storeu_si512, _mm512_sub_epi32,
+        _mm512_sub_ps, _mm512_xor_si512,
+    };
+
+    use hc_field::{Sample, SampleKind};
+
+    use super::{Emit, LANES};
+    use crate::camera::RayGen32;
+    use crate::distance::{BYPASS, DistanceBuffer, INSIDE};
+    use crate::params::Recon;
+    use crate::render::Tile;
+    use crate::surface::SurfaceKind;
+    use crate::traverse::{CastField, GridRay, Hit, RayStats, y_slack};
+
+    /// Refill idle lanes once at least this many are idle.
+    const REFILL_AT: u32 = 4;
+
+    /// One packet's per-lane state: the ray (grid units; the origin is the eye, shared) and
+    /// the DDA of [`crate::traverse::Dda`].
+    struct Lanes {
+        pix: __m512i,
+        dx: __m512,
+        dy: __m512,
+        dz: __m512,
+        c: __m512i,
+        r: __m512i,
+        sx: __m512i,
+        sz: __m512i,
+        t: __m512,
+        tmx: __m512,
+        tmz: __m512,
+        tdx: __m512,
+        tdz: __m512,
+        tend: __m512,
+        active: __mmask16,
+    }
+
+    /// What is the same for every lane of a tile.
+    struct Ctx<'a, S> {
+        data: *const S,
+        quant: hc_field::Quant,
+        /// Index of the last pair of 16-bit samples (`storage().len() - 2`).
+        last_pair: __m512i,
+        shift: __m512i,
+        shift2: __m512i,
+        low: __m512i,
+        tiles_x: __m512i,
+        cells_x: __m512i,
+        cells_z: __m512i,
+        o: [f32; 3],
+        lo: [f32; 3],
+        hi: [f32; 3],
+        inv_cell: f32,
+        recon: Recon,
+        rays: &'a RayGen32,
+        dist: &'a DistanceBuffer,
+        tile: Tile,
+    }
+
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    fn splat(x: f32) -> __m512 {
+        _mm512_set1_ps(x)
+    }
+    /// `-x` (the sign flipped, as Rust's `-` does; not `0 - x`, which differs on zeros).
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    fn neg(x: __m512) -> __m512 {
+        _mm512_castsi512_ps(_mm512_xor_si512(
+            _mm512_castps_si512(x),
+            _mm512_set1_epi32(i32::MIN),
+        ))
+    }
+
+    /// `a < b`, ordered.
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    fn lt(a: __m512, b: __m512) -> __mmask16 {
+        _mm512_cmp_ps_mask::<_CMP_LT_OQ>(a, b)
+    }
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    fn le(a: __m512, b: __m512) -> __mmask16 {
+        _mm512_cmp_ps_mask::<_CMP_LE_OQ>(a, b)
+    }
+    /// `k ? b : a`.
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    fn sel(k: __mmask16, a: __m512, b: __m512) -> __m512 {
+        _mm512_mask_blend_ps(k, a, b)
+    }
+    /// Floor (exact, no exceptions).
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    fn floor(a: __m512) -> __m512 {
+        _mm512_roundscale_ps::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(a)
+    }
+
+    impl<S: Sample> Ctx<'_, S> {
+        /// [`hc_field::TileLayout::index`] of `(c, r)`, lane by lane.
+        #[target_feature(enable = "avx512f")]
+        #[inline]
+        fn index(&self, c: __m512i, r: __m512i) -> __m512i {
+            let tile = _mm512_add_epi32(
+                _mm512_mullo_epi32(_mm512_srlv_epi32(r, self.shift), self.tiles_x),
+                _mm512_srlv_epi32(c, self.shift),
+            );
+            let within = _mm512_or_si512(
+                _mm512_sllv_epi32(_mm512_and_si512(r, self.low), self.shift),
+                _mm512_and_si512(c, self.low),
+            );
+            _mm512_or_si512(_mm512_sllv_epi32(tile, self.shift2), within)
+        }
+
+        /// Heights at `idx` for the lanes of `k` (0 elsewhere), decoded as `Sample::decode`.
+        #[target_feature(enable = "avx512f")]
+        #[inline]
+        unsafe fn fetch(&self, k: __mmask16, idx: __m512i) -> __m512 {
+            match S::KIND {
+                // SAFETY (both arms): every index is of a sample inside the grid (the DDA
+                // keeps c < W-1, r < D-1), so inside `storage()`, which holds at least two.
+                SampleKind::F32 => unsafe {
+                    _mm512_mask_i32gather_ps::<4>(_mm512_setzero_ps(), k, idx, self.data.cast())
+                },
+                SampleKind::U16 => {
+                    // The 32-bit word at sample min(idx, n - 2) holds the sample (low half) or,
+                    // for the last sample only, its predecessor and it (high half): never a
+                    // byte outside the storage, and no alignment needed.
+                    let at = _mm512_min_epi32(idx, self.last_pair);
+                    let words = unsafe {
+                        _mm512_mask_i32gather_epi32::<2>(
+                            _mm512_setzero_si512(),
+                            k,
+                            at,
+                            self.data.cast(),
+                        )
+                    };
+                    let half = _mm512_slli_epi32::<4>(_mm512_sub_epi32(idx, at));
+                    let q =
+                        _mm512_and_si512(_mm512_srlv_epi32(words, half), _mm512_set1_epi32(0xffff));
+                    _mm512_add_ps(
+                        splat(self.quant.offset),
+                        _mm512_mul_ps(splat(self.quant.scale), _mm512_cvtepi32_ps(q)),
+                    )
+                }
+            }
+        }
+    }
+
+    /// Stores the lanes of `k` and hands each to `emit`.
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    fn emit_lanes<S: Sample>(
+        ctx: &Ctx<'_, S>,
+        l: &Lanes,
+        k: __mmask16,
+        hit_t: Option<__m512>,
+        cast: bool,
+        emit: &mut Emit<'_>,
+    ) {
+        if k == 0 {
+            return;
+        }
+        let mut pix = [0i32; LANES];
+        let (mut c, mut r) = ([0i32; LANES], [0i32; LANES]);
+        let (mut dx, mut dy, mut dz, mut t) =
+            ([0f32; LANES], [0f32; LANES], [0f32; LANES], [0f32; LANES]);
+        // SAFETY: stores of whole registers into arrays of their size.
+        unsafe {
+            _mm512_storeu_si512(pix.as_mut_ptr().cast(), l.pix);
+            _mm512_storeu_si512(c.as_mut_ptr().cast(), l.c);
+            _mm512_storeu_si512(r.as_mut_ptr().cast(), l.r);
+            _mm512_storeu_ps(dx.as_mut_ptr(), l.dx);
+            _mm512_storeu_ps(dy.as_mut_ptr(), l.dy);
+            _mm512_storeu_ps(dz.as_mut_ptr(), l.dz);
+            if let Some(h) = hit_t {
+                _mm512_storeu_ps(t.as_mut_ptr(), h);
+            }
+        }
+        let tw = ctx.tile.w;
+        let o = [ctx.o[0] * ctx.inv_cell, ctx.o[1], ctx.o[2] * ctx.inv_cell];
+        let mut bits = k;
+        while bits != 0 {
+            let i = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            let id = pix[i] as u32;
+            let (px, py) = (ctx.tile.x0 + id % tw, ctx.tile.y0 + id / tw);
+            let g = GridRay {
+                o,
+                d: [dx[i], dy[i], dz[i]],
+            };
+            let hit = hit_t.map(|_| Hit {
+                t: t[i],
+                c: c[i] as u32,
+                r: r[i] as u32,
+            });
+            emit(px, py, hit, &g, cast);
+        }
+    }
+
+    /// See [`super::cast_tile`].
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn cast_tile<S: Sample>(
+        f: &CastField<'_, S>,
+        recon: Recon,
+        rays: &RayGen32,
+        dist: &DistanceBuffer,
+        tile: Tile,
+        stats: &mut RayStats,
+        emit: &mut Emit<'_>,
+    ) {
+        let (w, d) = (f.h.width(), f.h.depth());
+        let layout = f.h.layout();
+        let s = layout.shift() as i32;
+        let slack = y_slack(f.h_min, f.h_max);
+        let ctx = Ctx {
+            data: f.h.storage().as_ptr(),
+            quant: f.h.quant(),
+            last_pair: _mm512_set1_epi32(f.h.storage().len() as i32 - 2),
+            shift: _mm512_set1_epi32(s),
+            shift2: _mm512_set1_epi32(2 * s),
+            low: _mm512_set1_epi32((1 << s) - 1),
+            tiles_x: _mm512_set1_epi32(layout.tiles_x() as i32),
+            cells_x: _mm512_set1_epi32(w as i32 - 1),
+            cells_z: _mm512_set1_epi32(d as i32 - 1),
+            o: rays.eye,
+            lo: [0.0, f.h_min - slack, 0.0],
+            hi: [(w - 1) as f32, f.h_max + slack, (d - 1) as f32],
+            inv_cell: 1.0 / f.cell,
+            recon,
+            rays,
+            dist,
+            tile,
+        };
+        let n = (tile.w * tile.h) as i32;
+        let iota = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+        let z = _mm512_setzero_ps();
+        let zi = _mm512_setzero_si512();
+        let mut l = Lanes {
+            pix: zi,
+            dx: z,
+            dy: z,
+            dz: z,
+            c: zi,
+            r: zi,
+            sx: zi,
+            sz: zi,
+            t: z,
+            tmx: z,
+            tmz: z,
+            tdx: z,
+            tdz: z,
+            tend: z,
+            active: 0,
+        };
+        let mut next = 0i32;
+        loop {
+            let idle = !l.active;
+            if next < n && (idle.count_ones() >= REFILL_AT || l.active == 0) {
+                let ids = _mm512_maskz_expand_epi32(
+                    idle,
+                    _mm512_add_epi32(iota, _mm512_set1_epi32(next)),
+                );
+                let fresh = idle & _mm512_cmplt_epi32_mask(ids, _mm512_set1_epi32(n));
+                next = (next + idle.count_ones() as i32).min(n);
+                // SAFETY: the lanes of `fresh` hold pixels of the tile.
+                unsafe { setup(&ctx, &mut l, fresh, ids, emit) };
+            }
+            if l.active == 0 {
+                if next >= n {
+                    break;
+                }
+                continue;
+            }
+            // SAFETY: active lanes are in cells of the grid.
+            unsafe { step(&ctx, &mut l, stats, emit) };
+        }
+    }
+
+    /// Starts the rays of pixels `ids` in the lanes of `fresh`: direction, `t_start`, the clip
+    /// to the field's box and the DDA's set-up, as `RayGen32::ray`, `raster::start_of`,
+    /// `CastField::clip` and `Dda::new` do. Rays that are not cast or miss the box are emitted.
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    unsafe fn setup<S: Sample>(
+        ctx: &Ctx<'_, S>,
+        l: &mut Lanes,
+        fresh: __mmask16,
+        ids: __m512i,
+        emit: &mut Emit<'_>,
+    ) {
+        if fresh == 0 {
+            return;
+        }
+        let tile = ctx.tile;
+        // Pixel of each id: row = floor((id + 0.5) / tw), exact for ids far below 2^22.
+        let fid = _mm512_cvtepi32_ps(ids);
+        let row = _mm512_cvttps_epi32(floor(_mm512_mul_ps(
+            _mm512_add_ps(fid, splat(0.5)),
+            splat(1.0 / tile.w as f32),
+        )));
+        let col = _mm512_sub_epi32(
+            ids,
+            _mm512_mullo_epi32(row, _mm512_set1_epi32(tile.w as i32)),
+        );
+        let gx = _mm512_add_epi32(col, _mm512_set1_epi32(tile.x0 as i32));
+        let gy = _mm512_add_epi32(row, _mm512_set1_epi32(tile.y0 as i32));
+        // t_start from the distance buffer.
+        let di = _mm512_add_epi32(
+            _mm512_mullo_epi32(gy, _mm512_set1_epi32(ctx.dist.width as i32)),
+            gx,
+        );
+        // SAFETY: gx < width and gy < height (the tile lies in the buffer, asserted by the
+        // caller), so every index is inside `dist.t`.
+        let ts = unsafe { _mm512_mask_i32gather_ps::<4>(z(), fresh, di, ctx.dist.t.as_ptr()) };
+        let bypass = fresh & _mm512_cmp_ps_mask::<_CMP_EQ_OQ>(ts, splat(BYPASS));
+        let inside = _mm512_cmp_ps_mask::<_CMP_EQ_OQ>(ts, splat(INSIDE));
+        let t_from = sel(inside, ts, z());
+        // The direction, as RayGen32::dir.
+        let g = ctx.rays;
+        let x = _mm512_sub_ps(
+            _mm512_mul_ps(
+                _mm512_add_ps(_mm512_cvtepi32_ps(gx), splat(0.5)),
+                splat(g.two_inv_w),
+            ),
+            splat(1.0),
+        );
+        let y = _mm512_sub_ps(
+            splat(1.0),
+            _mm512_mul_ps(
+                _mm512_add_ps(_mm512_cvtepi32_ps(gy), splat(0.5)),
+                splat(g.two_inv_h),
+            ),
+        );
+        let comp = |k: usize| {
+            _mm512_add_ps(
+                _mm512_add_ps(splat(g.forward[k]), _mm512_mul_ps(splat(g.right[k]), x)),
+                _mm512_mul_ps(splat(g.up[k]), y),
+            )
+        };
+        let (d0, d1, d2) = (comp(0), comp(1), comp(2));
+        let len2 = _mm512_add_ps(
+            _mm512_add_ps(_mm512_mul_ps(d0, d0), _mm512_mul_ps(d1, d1)),
+            _mm512_mul_ps(d2, d2),
+        );
+        let inv = _mm512_div_ps(splat(1.0), _mm512_sqrt_ps(len2));
+        // Grid units, as GridRay::new.
+        let ic = splat(ctx.inv_cell);
+        let dg = [
+            _mm512_mul_ps(_mm512_mul_ps(d0, inv), ic),
+            _mm512_mul_ps(d1, inv),
+            _mm512_mul_ps(_mm512_mul_ps(d2, inv), ic),
+        ];
+        let og = [ctx.o[0] * ctx.inv_cell, ctx.o[1], ctx.o[2] * ctx.inv_cell];
+        l.pix = _mm512_mask_mov_epi32(l.pix, fresh, ids);
+        l.dx = sel(fresh, l.dx, dg[0]);
+        l.dy = sel(fresh, l.dy, dg[1]);
+        l.dz = sel(fresh, l.dz, dg[2]);
+        // clip_box from max(t_from, 0).
+        let mut t0 = _mm512_max_ps(t_from, z());
+        let mut t1 = splat(f32::INFINITY);
+        let mut out: __mmask16 = 0;
+        for k in 0..3 {
+            let dk = dg[k];
+            let zero = _mm512_cmp_ps_mask::<_CMP_EQ_OQ>(dk, z());
+            if og[k] < ctx.lo[k] || og[k] > ctx.hi[k] {
+                out |= zero;
+            }
+            let a = _mm512_div_ps(_mm512_sub_ps(splat(ctx.lo[k]), splat(og[k])), dk);
+            let b = _mm512_div_ps(_mm512_sub_ps(splat(ctx.hi[k]), splat(og[k])), dk);
+            let ab = lt(a, b);
+            let (amin, amax) = (sel(ab, b, a), sel(ab, a, b));
+            let amin = sel(zero, amin, splat(f32::NEG_INFINITY));
+            let amax = sel(zero, amax, splat(f32::INFINITY));
+            t0 = _mm512_max_ps(t0, amin);
+            t1 = _mm512_min_ps(t1, amax);
+        }
+        let cast = fresh & !bypass;
+        let start = cast & !out & le(t0, t1);
+        // Dda::new.
+        let cx = _mm512_cvtepi32_ps(ctx.cells_x);
+        let cz = _mm512_cvtepi32_ps(ctx.cells_z);
+        let cell_of = |o: f32, dk: __m512, n: __m512| {
+            let p = _mm512_add_ps(splat(o), _mm512_mul_ps(dk, t0));
+            _mm512_cvttps_epi32(_mm512_min_ps(
+                _mm512_max_ps(floor(p), z()),
+                _mm512_sub_ps(n, splat(1.0)),
+            ))
+        };
+        let c = cell_of(og[0], dg[0], cx);
+        let r = cell_of(og[2], dg[2], cz);
+        let axis = |o: f32, dk: __m512, cell: __m512i| {
+            let pos = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(dk, z());
+            let neg = _mm512_cmp_ps_mask::<_CMP_LT_OQ>(dk, z());
+            let face = sel(
+                pos,
+                _mm512_cvtepi32_ps(cell),
+                _mm512_cvtepi32_ps(_mm512_add_epi32(cell, _mm512_set1_epi32(1))),
+            );
+            let tmax = _mm512_div_ps(_mm512_sub_ps(face, splat(o)), dk);
+            let one = sel(pos, splat(-1.0), splat(1.0));
+            let tdelta = _mm512_div_ps(one, dk);
+            let inf = splat(f32::INFINITY);
+            let moving = pos | neg;
+            let step = _mm512_mask_mov_epi32(
+                _mm512_mask_mov_epi32(_mm512_setzero_si512(), pos, _mm512_set1_epi32(1)),
+                neg,
+                _mm512_set1_epi32(-1),
+            );
+            (step, sel(moving, inf, tmax), sel(moving, inf, tdelta))
+        };
+        let (sx, tmx, tdx) = axis(og[0], dg[0], c);
+        let (sz, tmz, tdz) = axis(og[2], dg[2], r);
+        l.c = _mm512_mask_mov_epi32(l.c, start, c);
+        l.r = _mm512_mask_mov_epi32(l.r, start, r);
+        l.sx = _mm512_mask_mov_epi32(l.sx, start, sx);
+        l.sz = _mm512_mask_mov_epi32(l.sz, start, sz);
+        l.t = sel(start, l.t, t0);
+        l.tend = sel(start, l.tend, t1);
+        l.tmx = sel(start, l.tmx, tmx);
+        l.tmz = sel(start, l.tmz, tmz);
+        l.tdx = sel(start, l.tdx, tdx);
+        l.tdz = sel(start, l.tdz, tdz);
+        l.active |= start;
+        emit_lanes(ctx, l, bypass, None, false, emit);
+        emit_lanes(ctx, l, cast & !start, None, true, emit);
+    }
+
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    fn z() -> __m512 {
+        _mm512_setzero_ps()
+    }
+
+    /// One DDA step of every active lane: the cell test of `cast_dda`, the hits emitted, then
+    /// the advance of `Dda::next`, rays that leave emitted as misses.
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    unsafe fn step<S: Sample>(
+        ctx: &Ctx<'_, S>,
+        l: &mut Lanes,
+        stats: &mut RayStats,
+        emit: &mut Emit<'_>,
+    ) {
+        let a = l.active;
+        let one = _mm512_set1_epi32(1);
+        let (c1, r1) = (_mm512_add_epi32(l.c, one), _mm512_add_epi32(l.r, one));
+        // SAFETY: active lanes have 0 <= c < W-1 and 0 <= r < D-1.
+        let (h00, h10, h01, h11) = unsafe {
+            (
+                ctx.fetch(a, ctx.index(l.c, l.r)),
+                ctx.fetch(a, ctx.index(c1, l.r)),
+                ctx.fetch(a, ctx.index(l.c, r1)),
+                ctx.fetch(a, ctx.index(c1, r1)),
+            )
+        };
+        let tb = _mm512_min_ps(_mm512_min_ps(l.tmx, l.tmz), l.tend);
+        let seg_end = _mm512_max_ps(tb, l.t);
+        let top = _mm512_max_ps(_mm512_max_ps(h00, h10), _mm512_max_ps(h01, h11));
+        let oy = splat(ctx.o[1]);
+        let ya = _mm512_add_ps(oy, _mm512_mul_ps(l.dy, l.t));
+        let yb = _mm512_add_ps(oy, _mm512_mul_ps(l.dy, seg_end));
+        let need = a & _mm512_cmp_ps_mask::<_CMP_NGT_UQ>(_mm512_min_ps(ya, yb), top);
+        stats.cells += u64::from(a.count_ones());
+        stats.tests += u64::from(need.count_ones());
+        if need != 0 {
+            let ta = l.t;
+            let ic = ctx.inv_cell;
+            let px = _mm512_add_ps(splat(ctx.o[0] * ic), _mm512_mul_ps(l.dx, ta));
+            let pz = _mm512_add_ps(splat(ctx.o[2] * ic), _mm512_mul_ps(l.dz, ta));
+            let seg = Seg {
+                u0: _mm512_sub_ps(px, _mm512_cvtepi32_ps(l.c)),
+                v0: _mm512_sub_ps(pz, _mm512_cvtepi32_ps(l.r)),
+                y0: ya,
+                du: l.dx,
+                dv: l.dz,
+                dy: l.dy,
+                s_max: _mm512_sub_ps(seg_end, ta),
+            };
+            let h = [h00, h10, h01, h11];
+            let (mut found, mut s) = match ctx.recon.kind {
+                SurfaceKind::Triangles => triangles(h, &seg),
+                SurfaceKind::Bilinear => bilinear(h, &seg),
+            };
+            if ctx.recon.plane_beyond < f32::INFINITY {
+                let far = _mm512_cmp_ps_mask::<_CMP_GE_OQ>(ta, splat(ctx.recon.plane_beyond));
+                if far & need != 0 {
+                    let (pf, ps) = plane(h, &seg);
+                    found = (found & !far) | (pf & far);
+                    s = sel(far, s, ps);
+                }
+            }
+            let hit = need & found;
+            if hit != 0 {
+                emit_lanes(ctx, l, hit, Some(_mm512_add_ps(ta, s)), true, emit);
+                l.active &= !hit;
+            }
+        }
+        // Dda::next for the lanes still walking.
+        let a = l.active;
+        let inf = splat(f32::INFINITY);
+        let mx = a & lt(l.tmx, l.tmz);
+        let mz = a & !mx & lt(l.tmz, inf);
+        let none = a & !mx & !mz;
+        l.c = _mm512_mask_add_epi32(l.c, mx, l.c, l.sx);
+        l.t = sel(mx, l.t, l.tmx);
+        l.tmx = _mm512_mask_add_ps(l.tmx, mx, l.tmx, l.tdx);
+        l.r = _mm512_mask_add_epi32(l.r, mz, l.r, l.sz);
+        l.t = sel(mz, l.t, l.tmz);
+        l.tmz = _mm512_mask_add_ps(l.tmz, mz, l.tmz, l.tdz);
+        let ended = none | (a & _mm512_cmp_ps_mask::<_CMP_GE_OQ>(tb, l.tend));
+        l.t = sel(ended, l.t, inf);
+        let zi = _mm512_setzero_si512();
+        let left = _mm512_cmplt_epi32_mask(l.c, zi)
+            | _mm512_cmplt_epi32_mask(l.r, zi)
+            | _mm512_cmpge_epi32_mask(l.c, ctx.cells_x)
+            | _mm512_cmpge_epi32_mask(l.r, ctx.cells_z)
+            | _mm512_cmp_ps_mask::<_CMP_GT_OQ>(l.t, l.tend);
+        let done = a & left;
+        if done != 0 {
+            emit_lanes(ctx, l, done, None, true, emit);
+            l.active &= !done;
+        }
+    }
+
+    /// A ray segment in a cell's frame, lane by lane (`surface::CellRay`).
+    struct Seg {
+        u0: __m512,
+        v0: __m512,
+        y0: __m512,
+        du: __m512,
+        dv: __m512,
+        dy: __m512,
+        s_max: __m512,
+    }
+
+    /// `surface::hit_triangles`, lane by lane: (found, s).
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    fn triangles(h: [__m512; 4], r: &Seg) -> (__mmask16, __m512) {
+        let plane = |pu: __m512, pv: __m512| {
+            (
+                _mm512_sub_ps(
+                    r.y0,
+                    _mm512_add_ps(
+                        _mm512_add_ps(h[0], _mm512_mul_ps(pu, r.u0)),
+                        _mm512_mul_ps(pv, r.v0),
+                    ),
+                ),
+                _mm512_sub_ps(
+                    _mm512_sub_ps(r.dy, _mm512_mul_ps(pu, r.du)),
+                    _mm512_mul_ps(pv, r.dv),
+                ),
+            )
+        };
+        let lower = plane(_mm512_sub_ps(h[1], h[0]), _mm512_sub_ps(h[3], h[1]));
+        let upper = plane(_mm512_sub_ps(h[3], h[2]), _mm512_sub_ps(h[2], h[0]));
+        let w0 = _mm512_sub_ps(r.u0, r.v0);
+        let dw = _mm512_sub_ps(r.du, r.dv);
+        let zero = z();
+        let dw_zero = _mm512_cmp_ps_mask::<_CMP_EQ_OQ>(dw, zero);
+        let s_cross = sel(dw_zero, _mm512_div_ps(neg(w0), dw), splat(f32::INFINITY));
+        let w0_zero = _mm512_cmp_ps_mask::<_CMP_EQ_OQ>(w0, zero);
+        let first_lower = (!w0_zero & _mm512_cmp_ps_mask::<_CMP_GT_OQ>(w0, zero))
+            | (w0_zero & _mm512_cmp_ps_mask::<_CMP_GE_OQ>(dw, zero));
+        let split = lt(zero, s_cross) & lt(s_cross, r.s_max);
+        // Piece 1: [0, split ? s_cross : s_max] on the first triangle.
+        let sb1 = sel(split, r.s_max, s_cross);
+        let f0_1 = sel(first_lower, upper.0, lower.0);
+        let g_1 = sel(first_lower, upper.1, lower.1);
+        let (k1, s1) = piece(f0_1, g_1, zero, sb1);
+        // Piece 2 (split only): [s_cross, s_max] on the other.
+        let f0_2 = sel(first_lower, lower.0, upper.0);
+        let g_2 = sel(first_lower, lower.1, upper.1);
+        let (k2, s2) = piece(f0_2, g_2, s_cross, r.s_max);
+        let k2 = k2 & split & !k1;
+        (k1 | k2, sel(k2, s1, s2))
+    }
+
+    /// One piece of `hit_triangles`: `f(s) = f0 + g s` over `[sa, sb]`.
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    fn piece(f0: __m512, g: __m512, sa: __m512, sb: __m512) -> (__mmask16, __m512) {
+        let zero = z();
+        let fa = _mm512_add_ps(f0, _mm512_mul_ps(g, sa));
+        let at_start = le(fa, zero);
+        let s = _mm512_div_ps(neg(f0), g);
+        let crossing = !at_start & lt(g, zero) & le(s, sb);
+        (at_start | crossing, sel(crossing, sa, _mm512_max_ps(s, sa)))
+    }
+
+    /// `surface::hit_bilinear`, lane by lane: (found, s).
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    fn bilinear(h: [__m512; 4], r: &Seg) -> (__mmask16, __m512) {
+        let zero = z();
+        let (a, b, c) = (h[0], _mm512_sub_ps(h[1], h[0]), _mm512_sub_ps(h[2], h[0]));
+        let e = _mm512_add_ps(_mm512_sub_ps(_mm512_sub_ps(h[0], h[1]), h[2]), h[3]);
+        let surf = |u: __m512, v: __m512| {
+            _mm512_add_ps(
+                _mm512_add_ps(_mm512_add_ps(a, _mm512_mul_ps(b, u)), _mm512_mul_ps(c, v)),
+                _mm512_mul_ps(_mm512_mul_ps(e, u), v),
+            )
+        };
+        let f0 = _mm512_sub_ps(r.y0, surf(r.u0, r.v0));
+        let at_start = le(f0, zero);
+        let qa = _mm512_mul_ps(_mm512_mul_ps(neg(e), r.du), r.dv);
+        let qb = _mm512_sub_ps(
+            _mm512_sub_ps(
+                _mm512_sub_ps(r.dy, _mm512_mul_ps(b, r.du)),
+                _mm512_mul_ps(c, r.dv),
+            ),
+            _mm512_mul_ps(
+                e,
+                _mm512_add_ps(_mm512_mul_ps(r.u0, r.dv), _mm512_mul_ps(r.v0, r.du)),
+            ),
+        );
+        // first_root(qa, qb, f0, s_max).
+        let s_max = r.s_max;
+        let abs = |x: __m512| _mm512_abs_ps(x);
+        let linear = le(
+            _mm512_mul_ps(_mm512_mul_ps(abs(qa), s_max), s_max),
+            _mm512_mul_ps(
+                splat(1e-7),
+                _mm512_add_ps(_mm512_mul_ps(abs(qb), s_max), abs(f0)),
+            ),
+        );
+        let s_lin = _mm512_div_ps(neg(f0), qb);
+        let k_lin = linear & lt(qb, zero) & le(s_lin, s_max);
+        let disc = _mm512_sub_ps(
+            _mm512_mul_ps(qb, qb),
+            _mm512_mul_ps(_mm512_mul_ps(splat(4.0), qa), f0),
+        );
+        let real = !linear & !lt(disc, zero);
+        let sign = _mm512_set1_epi32(i32::MIN);
+        let root = _mm512_castsi512_ps(_mm512_or_si512(
+            _mm512_andnot_si512(sign, _mm512_castps_si512(_mm512_sqrt_ps(disc))),
+            _mm512_and_si512(sign, _mm512_castps_si512(qb)),
+        ));
+        let q = _mm512_mul_ps(splat(-0.5), _mm512_add_ps(qb, root));
+        let r1 = _mm512_div_ps(q, qa);
+        let q_zero = _mm512_cmp_ps_mask::<_CMP_EQ_OQ>(q, zero);
+        let r2 = sel(q_zero, _mm512_div_ps(f0, q), splat(f32::INFINITY));
+        let ordered = lt(r1, r2);
+        let (lo, hi) = (sel(ordered, r2, r1), sel(ordered, r1, r2));
+        let in_range = |x: __m512| _mm512_cmp_ps_mask::<_CMP_GE_OQ>(x, zero) & le(x, s_max);
+        let k_lo = real & in_range(lo);
+        let k_hi = real & !k_lo & in_range(hi);
+        let s_quad = sel(k_lo, hi, lo);
+        let k_root = k_lin | k_lo | k_hi;
+        let s_root = sel(k_lin, s_quad, s_lin);
+        // No root: rounding may still leave the end below the surface.
+        let u1 = _mm512_add_ps(r.u0, _mm512_mul_ps(r.du, s_max));
+        let v1 = _mm512_add_ps(r.v0, _mm512_mul_ps(r.dv, s_max));
+        let f1 = _mm512_sub_ps(
+            _mm512_add_ps(r.y0, _mm512_mul_ps(r.dy, s_max)),
+            surf(u1, v1),
+        );
+        let k_end = !k_root & le(f1, zero);
+        let found = at_start | (k_root | k_end);
+        let s = sel(at_start, sel(k_root, s_max, s_root), zero);
+        (found, s)
+    }
+
+    /// `surface::hit_plane`, lane by lane: (found, s).
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    fn plane(h: [__m512; 4], r: &Seg) -> (__mmask16, __m512) {
+        let zero = z();
+        let level = _mm512_mul_ps(
+            splat(0.25),
+            _mm512_add_ps(_mm512_add_ps(_mm512_add_ps(h[0], h[1]), h[2]), h[3]),
+        );
+        let f0 = _mm512_sub_ps(r.y0, level);
+        let at_start = le(f0, zero);
+        let s = _mm512_div_ps(neg(f0), r.dy);
+        let falling = !at_start & lt(r.dy, zero) & le(s, r.s_max);
+        (at_start | falling, sel(at_start, s, zero))
+    }
+}

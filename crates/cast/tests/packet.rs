@@ -1,0 +1,207 @@
+//! The AVX-512 packet kernel against its scalar twin: on every pixel of random cameras, tiles,
+//! terrains (16-bit in every tile layout, and f32), surfaces, bounding levels and plane
+//! distances, each lane's hit is the scalar `raster` walk's on the same f32 ray, bit for bit,
+//! and a tile's work counters are the scalar walk's sum. (That both agree with the f64
+//! reference is `agree.rs`'s check, which covers the packets too.) Outside a CPU with AVX-512
+//! the test says so and checks nothing; CI's machines have it, and a run there that skipped
+//! would fail.
+#![allow(clippy::unwrap_used)]
+
+mod common;
+
+use common::{Terrain, from_heights, terrain};
+use glam::DVec3;
+use hc_cast::{
+    AnyField, BoundLevel, Camera, DistanceBuffer, GridRay, Hit, RayStats, Recon, SurfaceKind,
+    fill_cpu, packet, raster, with_field,
+};
+use proptest::prelude::*;
+
+fn skip() -> bool {
+    if hc_cast::avx512_available() {
+        return false;
+    }
+    assert!(
+        std::env::var_os("CI").is_none(),
+        "CI runs on AVX-512 machines: the packet kernel must be tested there"
+    );
+    println!("skipped: this CPU has no AVX-512F, so the packet kernel cannot run here");
+    true
+}
+
+/// What the kernel emitted for a pixel: hit, whether it was cast, the ray's direction.
+type Emitted = (Option<Hit>, bool, [f32; 3]);
+
+/// Compares the packet kernel with the scalar walk on every pixel of `cam`, in tiles of
+/// `tile_w x tile_h`, with the distance buffer `dist`.
+fn check(
+    t: &Terrain,
+    cam: &Camera,
+    recon: Recon,
+    dist: &DistanceBuffer,
+    tile_w: u32,
+    tile_h: u32,
+) -> Result<u64, String> {
+    let any = AnyField::new(&t.field, &t.mipmap);
+    let rays = cam.rays().f32();
+    with_field!(&any, f => {
+        if !packet::supports(f) {
+            return Err("field unsupported".into());
+        }
+        let mut hits = 0;
+        for tile in hc_cast::tiles(cam.width, cam.height, tile_w.max(1)).into_iter().map(|mut tl| {
+            tl.h = tl.h.min(tile_h);
+            tl
+        }) {
+            let mut got: Vec<Option<Emitted>> = vec![None; (tile.w * tile.h) as usize];
+            let mut st = RayStats::default();
+            packet::cast_tile(f, recon, &rays, dist, tile, &mut st, &mut |px, py, hit, g, cast| {
+                let i = ((py - tile.y0) * tile.w + (px - tile.x0)) as usize;
+                assert!(got[i].is_none(), "pixel ({px}, {py}) emitted twice");
+                got[i] = Some((hit, cast, g.d));
+            });
+            let mut want_st = RayStats::default();
+            for py in tile.y0..tile.y0 + tile.h {
+                for px in tile.x0..tile.x0 + tile.w {
+                    let g = GridRay::new(&rays.ray(px, py), f.cell);
+                    let v = dist.get(px, py);
+                    let cast = raster::start_of(v).is_some();
+                    let want = raster::cast_raster(f, recon, &g, v, &mut want_st);
+                    let i = ((py - tile.y0) * tile.w + (px - tile.x0)) as usize;
+                    let Some((hit, was_cast, d)) = got[i] else {
+                        return Err(format!("pixel ({px}, {py}) of {tile:?} never emitted"));
+                    };
+                    if (hit, was_cast) != (want, cast) || d != g.d {
+                        return Err(format!(
+                            "pixel ({px}, {py}) of {cam:?}, {recon:?}, t_start {v}: scalar {want:?} (cast {cast}), packet {hit:?} (cast {was_cast}); ray {:?} vs {d:?}",
+                            g.d
+                        ));
+                    }
+                    hits += u64::from(hit.is_some());
+                }
+            }
+            if st != want_st {
+                return Err(format!("tile {tile:?} of {cam:?}: work {st:?}, scalar {want_st:?}"));
+            }
+        }
+        Ok(hits)
+    })
+}
+
+/// The cpu distance source's buffer at `level`, with a few pixels forced to `INSIDE` and
+/// `BYPASS` (a bypassed pixel that hits is the caller's loss, but the kernel must still skip
+/// it exactly as the scalar walk does).
+fn distances(t: &Terrain, cam: &Camera, level: usize, salt: u64) -> DistanceBuffer {
+    let mut dist = DistanceBuffer::new(cam.width, cam.height);
+    let (h_min, _) = t.field.grid().min_max();
+    match BoundLevel::new(&t.pyramid, level, t.field.cell() as f32, h_min) {
+        Some(b) => fill_cpu(&mut dist, cam, &b),
+        None => dist.t.fill(0.0),
+    }
+    for (i, v) in dist.t.iter_mut().enumerate() {
+        match (i as u64 ^ salt) % 29 {
+            0 => *v = hc_cast::INSIDE,
+            1 => *v = hc_cast::BYPASS,
+            _ => {}
+        }
+    }
+    dist
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: common::cases(48), ..ProptestConfig::default() })]
+
+    #[test]
+    fn packets_equal_the_scalar_walk(
+        kind in prop::sample::select(hc_gen::Kind::ALL.to_vec()),
+        (w, d) in (2u32..90, 2u32..90),
+        seed in 0u64..1000,
+        shift in 0u32..5,
+        float in any::<bool>(),
+        level in 1usize..5,
+        triangles in any::<bool>(),
+        plane_beyond in prop::option::of(1.0f32..400.0),
+        (tile_w, tile_h) in (1u32..40, 1u32..40),
+        ((ex, ez, ey), (tx, tz), fov) in ((-0.5f64..1.5, -0.5f64..1.5, -0.2f64..3.0), (0.0f64..1.0, 0.0f64..1.0), 10.0f64..100.0),
+    ) {
+        if skip() {
+            return Ok(());
+        }
+        let mut t = terrain(kind, w, d, seed, shift);
+        if float {
+            let h = t.field.grid().to_row_major_f32();
+            t = from_heights(w, d, &h, t.field.cell());
+        }
+        let extent = f64::from(w.max(d) - 1) * hc_gen::CELL_METRES;
+        let (_, top) = t.field.grid().min_max();
+        let top = f64::from(top).max(1.0);
+        let eye = DVec3::new(ex * extent, ey * top, ez * extent);
+        let target = DVec3::new(tx * extent, 0.2 * top, tz * extent);
+        let Some(cam) = Camera::look_at(eye, target, fov, 37, 23) else { return Ok(()) };
+        let recon = Recon {
+            kind: if triangles { SurfaceKind::Triangles } else { SurfaceKind::Bilinear },
+            plane_beyond: plane_beyond.unwrap_or(f32::INFINITY),
+        };
+        let dist = distances(&t, &cam, level, seed);
+        let r = check(&t, &cam, recon, &dist, tile_w, tile_h);
+        prop_assert!(r.is_ok(), "{}", r.unwrap_err());
+    }
+}
+
+#[test]
+fn straight_down_level_and_from_below() {
+    if skip() {
+        return;
+    }
+    // Axis-aligned rays (zero direction components, exactly), a flat field seen level (the
+    // grazing limit), and an eye under the terrain looking up.
+    let flat = from_heights(40, 40, &[50.0; 1600], 10.0);
+    let hills = terrain(hc_gen::Kind::Fbm, 64, 48, 7, 2);
+    let cams = [
+        Camera {
+            eye: DVec3::new(200.0, 300.0, 200.0),
+            yaw: 0.0,
+            pitch: -std::f64::consts::FRAC_PI_2,
+            fov_y: 0.6,
+            width: 31,
+            height: 21,
+        },
+        Camera {
+            eye: DVec3::new(5.0, 50.01, 5.0),
+            yaw: 0.0,
+            pitch: 0.0,
+            fov_y: 0.5,
+            width: 31,
+            height: 21,
+        },
+        Camera {
+            eye: DVec3::new(5.0, 50.01, 5.0),
+            yaw: std::f64::consts::FRAC_PI_2,
+            pitch: 0.0,
+            fov_y: 0.5,
+            width: 31,
+            height: 21,
+        },
+        Camera {
+            eye: DVec3::new(300.0, -20.0, 200.0),
+            yaw: 1.0,
+            pitch: 0.8,
+            fov_y: 1.2,
+            width: 31,
+            height: 21,
+        },
+    ];
+    let mut hits = 0;
+    for t in [&flat, &hills] {
+        for cam in &cams {
+            for kind in [SurfaceKind::Bilinear, SurfaceKind::Triangles] {
+                let dist = distances(t, cam, 1, 3);
+                hits += check(t, cam, kind.into(), &dist, 16, 16).unwrap();
+            }
+        }
+    }
+    assert!(
+        hits > 1000,
+        "{hits} hits: the cameras should see the ground"
+    );
+}
