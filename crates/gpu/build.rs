@@ -6,7 +6,11 @@
 use std::path::{Path, PathBuf};
 
 fn main() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shaders");
+    // The manifest directory as cargo passes it when the script runs (not as it was when the
+    // script was compiled: a build-script binary reused from another checkout would look there).
+    let manifest =
+        std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| env!("CARGO_MANIFEST_DIR").into());
+    let dir = Path::new(&manifest).join("../../shaders");
     let out = PathBuf::from(std::env::var("OUT_DIR").unwrap_or_else(|_| ".".into()));
     println!("cargo:rerun-if-changed={}", dir.display());
     let mut entries: Vec<PathBuf> = match std::fs::read_dir(&dir) {

@@ -35,7 +35,7 @@ pub use camera::{Camera, Ray, RayD, RayGen, RayGen32};
 pub use distance::{BYPASS, BoundLevel, DistanceBuffer, INSIDE, fill_cpu};
 pub use methods::{naive, quadtree, raster};
 pub use packet::{Kernel, avx512_available};
-pub use params::{ParamsError, Recon, RenderParams};
+pub use params::{NormalSource, ParamsError, Recon, RenderParams};
 pub use reference::cast_reference;
 pub use render::{Frame, Method, Tile, TileStats, UnknownMethod, tiles, tiles_for};
 pub use shade::{Drape, Effect, EffectStats, Effects, EffectsError, Shading};

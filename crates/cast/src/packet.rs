@@ -78,8 +78,10 @@ pub fn avx512_available() -> bool {
 pub const LANES: usize = 16;
 
 /// What the packet kernel hands back per pixel: the pixel, its hit, its ray (grid units) and
-/// whether it was cast at all (BYPASS pixels are not).
-pub type Emit<'e> = dyn FnMut(u32, u32, Option<Hit>, &GridRay<f32>, bool) + 'e;
+/// whether it was cast at all (BYPASS pixels are not). Generic, so the caller's shading is
+/// inlined into the kernel.
+pub trait Emit: FnMut(u32, u32, Option<Hit>, &GridRay<f32>, bool) {}
+impl<F: FnMut(u32, u32, Option<Hit>, &GridRay<f32>, bool)> Emit for F {}
 
 /// Whether [`cast_tile`] can run this field: cells to walk, and sample indices whose byte
 /// offsets fit the gathers' signed 32-bit offsets (fields up to 2^29 samples, 23170^2).
@@ -87,12 +89,19 @@ pub fn supports<S: Sample>(f: &CastField<'_, S>) -> bool {
     f.h.width() >= 2 && f.h.depth() >= 2 && f.h.storage().len() < (1usize << 29)
 }
 
+/// Whether [`cast_tile`] can run an image of this size (a lane holds its pixel in 16 bits a
+/// coordinate).
+pub fn fits(width: u32, height: u32) -> bool {
+    width <= 0xffff && height <= 0xffff
+}
+
 /// Casts every pixel of `tile` with `raster` from `dist` in AVX-512 packets, calling `emit`
 /// for each pixel as its ray finishes (in no particular order). Work counters go to `stats`.
 ///
 /// # Panics
-/// If the CPU lacks AVX-512F, or [`supports`] is false for `f`, or `dist` is not the camera's
-/// size (all callers' bugs: check [`Kernel::resolve`] and [`supports`] first).
+/// If the CPU lacks AVX-512F, or [`supports`] is false for `f`, or [`fits`] for `dist`, or
+/// `tile` is not inside `dist` (all callers' bugs: check [`Kernel::resolve`], [`supports`] and
+/// [`fits`] first).
 #[allow(clippy::too_many_arguments)]
 pub fn cast_tile<S: Sample>(
     f: &CastField<'_, S>,
@@ -101,13 +110,17 @@ pub fn cast_tile<S: Sample>(
     dist: &DistanceBuffer,
     tile: Tile,
     stats: &mut RayStats,
-    emit: &mut Emit<'_>,
+    emit: &mut impl Emit,
 ) {
     assert!(
         avx512_available() && supports(f),
         "packet kernel unsupported here"
     );
     assert!(tile.x0 + tile.w <= dist.width && tile.y0 + tile.h <= dist.height);
+    assert!(
+        fits(dist.width, dist.height),
+        "image too large for the packet kernel"
+    );
     #[cfg(target_arch = "x86_64")]
     // SAFETY: AVX-512F is present (asserted above); the field, tile and buffer invariants the
     // kernel relies on are the ones just asserted.
@@ -145,9 +158,12 @@ mod avx512 {
 
     /// Refill idle lanes once at least this many are idle.
     const REFILL_AT: u32 = 4;
+    /// Packets in flight per thread: their gathers overlap.
+    const PACKETS: usize = 2;
 
     /// One packet's per-lane state: the ray (grid units; the origin is the eye, shared) and
     /// the DDA of [`crate::traverse::Dda`].
+    #[derive(Clone, Copy)]
     struct Lanes {
         pix: __m512i,
         dx: __m512,
@@ -287,7 +303,7 @@ mod avx512 {
         k: __mmask16,
         hit_t: Option<__m512>,
         cast: bool,
-        emit: &mut Emit<'_>,
+        emit: &mut impl Emit,
     ) {
         if k == 0 {
             return;
@@ -308,14 +324,12 @@ mod avx512 {
                 _mm512_storeu_ps(t.as_mut_ptr(), h);
             }
         }
-        let tw = ctx.tile.w;
         let o = [ctx.o[0] * ctx.inv_cell, ctx.o[1], ctx.o[2] * ctx.inv_cell];
         let mut bits = k;
         while bits != 0 {
             let i = bits.trailing_zeros() as usize;
             bits &= bits - 1;
-            let id = pix[i] as u32;
-            let (px, py) = (ctx.tile.x0 + id % tw, ctx.tile.y0 + id / tw);
+            let (px, py) = (pix[i] as u32 & 0xffff, pix[i] as u32 >> 16);
             let g = GridRay {
                 o,
                 d: [dx[i], dy[i], dz[i]],
@@ -338,7 +352,7 @@ mod avx512 {
         dist: &DistanceBuffer,
         tile: Tile,
         stats: &mut RayStats,
-        emit: &mut Emit<'_>,
+        emit: &mut impl Emit,
     ) {
         let (w, d) = (f.h.width(), f.h.depth());
         let layout = f.h.layout();
@@ -367,7 +381,7 @@ mod avx512 {
         let iota = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
         let z = _mm512_setzero_ps();
         let zi = _mm512_setzero_si512();
-        let mut l = Lanes {
+        let empty = Lanes {
             pix: zi,
             dx: z,
             dy: z,
@@ -384,27 +398,31 @@ mod avx512 {
             tend: z,
             active: 0,
         };
+        let mut packets = [empty; PACKETS];
         let mut next = 0i32;
         loop {
-            let idle = !l.active;
-            if next < n && (idle.count_ones() >= REFILL_AT || l.active == 0) {
-                let ids = _mm512_maskz_expand_epi32(
-                    idle,
-                    _mm512_add_epi32(iota, _mm512_set1_epi32(next)),
-                );
-                let fresh = idle & _mm512_cmplt_epi32_mask(ids, _mm512_set1_epi32(n));
-                next = (next + idle.count_ones() as i32).min(n);
-                // SAFETY: the lanes of `fresh` hold pixels of the tile.
-                unsafe { setup(&ctx, &mut l, fresh, ids, emit) };
-            }
-            if l.active == 0 {
-                if next >= n {
-                    break;
+            let mut any = false;
+            for l in &mut packets {
+                let idle = !l.active;
+                if next < n && idle.count_ones() >= REFILL_AT {
+                    let ids = _mm512_maskz_expand_epi32(
+                        idle,
+                        _mm512_add_epi32(iota, _mm512_set1_epi32(next)),
+                    );
+                    let fresh = idle & _mm512_cmplt_epi32_mask(ids, _mm512_set1_epi32(n));
+                    next = (next + idle.count_ones() as i32).min(n);
+                    // SAFETY: the lanes of `fresh` hold pixels of the tile.
+                    unsafe { setup(&ctx, l, fresh, ids, emit) };
                 }
-                continue;
+                if l.active != 0 {
+                    any = true;
+                    // SAFETY: active lanes are in cells of the grid.
+                    unsafe { step(&ctx, l, stats, emit) };
+                }
             }
-            // SAFETY: active lanes are in cells of the grid.
-            unsafe { step(&ctx, &mut l, stats, emit) };
+            if !any && next >= n {
+                break;
+            }
         }
     }
 
@@ -418,7 +436,7 @@ mod avx512 {
         l: &mut Lanes,
         fresh: __mmask16,
         ids: __m512i,
-        emit: &mut Emit<'_>,
+        emit: &mut impl Emit,
     ) {
         if fresh == 0 {
             return;
@@ -483,7 +501,9 @@ mod avx512 {
             _mm512_mul_ps(_mm512_mul_ps(d2, inv), ic),
         ];
         let og = [ctx.o[0] * ctx.inv_cell, ctx.o[1], ctx.o[2] * ctx.inv_cell];
-        l.pix = _mm512_mask_mov_epi32(l.pix, fresh, ids);
+        // The lane's pixel, packed as (y << 16) | x (image sides are below 2^16).
+        let packed = _mm512_or_si512(_mm512_slli_epi32::<16>(gy), gx);
+        l.pix = _mm512_mask_mov_epi32(l.pix, fresh, packed);
         l.dx = sel(fresh, l.dx, dg[0]);
         l.dy = sel(fresh, l.dy, dg[1]);
         l.dz = sel(fresh, l.dz, dg[2]);
@@ -571,7 +591,7 @@ mod avx512 {
         ctx: &Ctx<'_, S>,
         l: &mut Lanes,
         stats: &mut RayStats,
-        emit: &mut Emit<'_>,
+        emit: &mut impl Emit,
     ) {
         let a = l.active;
         let one = _mm512_set1_epi32(1);

@@ -32,6 +32,23 @@ pub struct RenderParams {
     /// image.
     #[serde(default)]
     pub threads: usize,
+    /// Shading normals (with the `normals` effect): `smooth`, the exact option (gradients at
+    /// the hit cell's four samples by central differences, 12 samples, blended), or `cell`,
+    /// the bilinear patch's own normal from the hit cell's four corners (a third of the reads;
+    /// facets show up close). Changes the image (measured by `heightcast bench`).
+    #[serde(default)]
+    pub normals: NormalSource,
+}
+
+/// Where shading normals come from (see [`RenderParams::normals`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum NormalSource {
+    /// Central-difference gradients at the cell's samples, interpolated: smooth across cells.
+    #[default]
+    Smooth,
+    /// The hit cell's bilinear patch normal.
+    Cell,
 }
 
 impl RenderParams {
@@ -45,9 +62,10 @@ impl RenderParams {
             mip_bias: 0.0,
             margin_scale: 1.0,
             threads: 0,
+            normals: NormalSource::Smooth,
         }
     }
-    /// Height planes where a cell is a quarter of a pixel or smaller.
+    /// Height planes where a cell is a quarter of a pixel or smaller, cell normals.
     pub fn balanced() -> Self {
         RenderParams {
             name: "balanced".into(),
@@ -57,10 +75,11 @@ impl RenderParams {
             mip_bias: 0.0,
             margin_scale: 1.0,
             threads: 0,
+            normals: NormalSource::Cell,
         }
     }
     /// Height planes from where a cell is a pixel, textures one mip level blurrier, bigger
-    /// tiles.
+    /// tiles, cell normals.
     pub fn fast() -> Self {
         RenderParams {
             name: "fast".into(),
@@ -70,6 +89,7 @@ impl RenderParams {
             mip_bias: 1.0,
             margin_scale: 1.0,
             threads: 0,
+            normals: NormalSource::Cell,
         }
     }
     /// The presets, exact first.

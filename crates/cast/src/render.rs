@@ -9,7 +9,9 @@ use crate::methods::{naive, quadtree, raster};
 use crate::packet::Kernel;
 use crate::params::Recon;
 use crate::reference::cast_reference;
-use crate::shade::{Drape, EffectStats, Effects, Shading, shade_hit, sky, to_srgb8};
+use crate::shade::{
+    Drape, EffectStats, Effects, Shading, flat_rgba, shade_hit, sky, sky_rgba, srgb8,
+};
 use crate::traverse::{CastField, GridRay, Hit, RayStats};
 
 /// Traversal methods selectable by name.
@@ -228,7 +230,8 @@ impl<S: Sample> Frame<'_, S> {
         let rays = self.rays.f32();
         let packets = matches!(self.method, Method::Raster | Method::Oracle)
             && self.kernel.resolve() == Kernel::Avx512
-            && crate::packet::supports(self.field);
+            && crate::packet::supports(self.field)
+            && crate::packet::fits(self.cam.width, self.cam.height);
         match self.dist {
             Some(dist) if packets => {
                 let mut work = RayStats::default();
@@ -304,6 +307,26 @@ impl<S: Sample> Frame<'_, S> {
         st: &mut TileStats,
         put: &mut impl FnMut(u32, u32, [u8; 4], f32),
     ) {
+        if self.effects == Effects::NONE {
+            // Distances only: no colour work at all.
+            st.hits += u64::from(hit.is_some());
+            put(px, py, [0, 0, 0, 255], hit.map_or(-1.0, |h| h.t));
+            return;
+        }
+        let fx = &self.effects;
+        if !fx.normals && !fx.texture && fx.fog.is_none() {
+            // Flat albedo and sky: one table entry a pixel.
+            let rgba = match hit {
+                Some(h) => {
+                    st.hits += 1;
+                    flat_rgba(&self.shading, g.o[1] + g.d[1] * h.t)
+                }
+                None if fx.sky => sky_rgba(g.d[1]),
+                None => [0, 0, 0, 255],
+            };
+            put(px, py, rgba, hit.map_or(-1.0, |h| h.t));
+            return;
+        }
         let colour = match hit {
             Some(h) => {
                 st.hits += 1;
@@ -333,13 +356,7 @@ impl<S: Sample> Frame<'_, S> {
                 }
             }
         };
-        let rgba = [
-            to_srgb8(colour.x),
-            to_srgb8(colour.y),
-            to_srgb8(colour.z),
-            255,
-        ];
-        put(px, py, rgba, hit.map_or(-1.0, |h| h.t));
+        put(px, py, srgb8(colour), hit.map_or(-1.0, |h| h.t));
     }
 
     /// Whether the sun is hidden from hit `h`: a secondary ray from just above the surface

@@ -4,6 +4,7 @@
 use glam::Vec3;
 use hc_field::Sample;
 
+use crate::params::NormalSource;
 use crate::traverse::{CastField, GridRay, Hit};
 
 /// How to colour a frame.
@@ -17,6 +18,8 @@ pub struct Shading {
     pub ramp: (f32, f32),
     /// Heights at or below this are water (when the field reaches sea level).
     pub sea_level: Option<f32>,
+    /// Where normals come from.
+    pub normals: NormalSource,
 }
 
 impl Shading {
@@ -28,6 +31,7 @@ impl Shading {
             ambient: 0.25,
             ramp: (h_min.max(0.0).min(h_max), h_max.max(h_min + 1.0)),
             sea_level: (h_min <= 0.0 && h_max > 0.0).then_some(0.0),
+            normals: NormalSource::Smooth,
         }
     }
 }
@@ -56,6 +60,66 @@ fn ramp(x: f32) -> Vec3 {
 pub fn sky(d: Vec3) -> Vec3 {
     let k = d.y.clamp(0.0, 1.0).sqrt();
     Vec3::new(0.60, 0.72, 0.85).lerp(Vec3::new(0.18, 0.32, 0.62), k)
+}
+
+/// Entries of the colour tables below, over [0, 1].
+const COLOUR_LUT: usize = 4096;
+
+/// A table of `COLOUR_LUT` RGBA8 colours of `f` over [0, 1] (entry `i` at `i / (n - 1)`).
+fn colour_table(f: impl Fn(f32) -> Vec3) -> Box<[[u8; 4]]> {
+    (0..COLOUR_LUT)
+        .map(|i| {
+            let c = f(i as f32 / (COLOUR_LUT - 1) as f32);
+            [
+                to_srgb8_exact(c.x),
+                to_srgb8_exact(c.y),
+                to_srgb8_exact(c.z),
+                255,
+            ]
+        })
+        .collect()
+}
+
+/// The entry of a [`colour_table`] nearest `x` (clamped into [0, 1]).
+#[inline(always)]
+fn lookup(table: &[[u8; 4]], x: f32) -> [u8; 4] {
+    let i = (x.clamp(0.0, 1.0) * (COLOUR_LUT - 1) as f32 + 0.5) as usize;
+    table[i.min(COLOUR_LUT - 1)]
+}
+
+/// [`sky`] as RGBA8 from a table over `d.y` (the sky depends on nothing else): one load a
+/// pixel instead of a square root, a blend and three sRGB encodings. Within one step of the
+/// exact colour (a test keeps it so).
+#[inline]
+pub fn sky_rgba(dy: f32) -> [u8; 4] {
+    static LUT: std::sync::OnceLock<Box<[[u8; 4]]>> = std::sync::OnceLock::new();
+    lookup(
+        LUT.get_or_init(|| colour_table(|y| sky(Vec3::new(0.0, y, 0.0)))),
+        dy,
+    )
+}
+
+/// The colour of a hit at height `y` without normals, texture or fog (flat albedo: the ramp,
+/// or water) as RGBA8 from a table over the ramp: within one step of the exact colour.
+#[inline]
+pub fn flat_rgba(s: &Shading, y: f32) -> [u8; 4] {
+    static LUT: std::sync::OnceLock<Box<[[u8; 4]]>> = std::sync::OnceLock::new();
+    if s.sea_level.is_some_and(|sea| y <= sea + 0.05) {
+        return srgb8(WATER);
+    }
+    lookup(
+        LUT.get_or_init(|| colour_table(ramp)),
+        (y - s.ramp.0) / (s.ramp.1 - s.ramp.0),
+    )
+}
+
+/// Water's albedo (linear light).
+const WATER: Vec3 = Vec3::new(0.03, 0.09, 0.16);
+
+/// Linear light to opaque RGBA8 through [`to_srgb8`].
+#[inline]
+pub fn srgb8(c: Vec3) -> [u8; 4] {
+    [to_srgb8(c.x), to_srgb8(c.y), to_srgb8(c.z), 255]
 }
 
 /// World-space unit normal of the bilinear patch of the hit's cell at the hit point.
@@ -135,7 +199,8 @@ impl Effects {
         sky: true,
     };
 
-    /// No effect at all (flat albedo, black sky).
+    /// No effect at all (`--effects none`, or an empty list): distances only, no colour work;
+    /// the image is black.
     pub const NONE: Effects = Effects {
         normals: false,
         texture: false,
@@ -428,11 +493,14 @@ pub fn shade_hit<S: Sample>(
     let y = p[1];
     let albedo = match drape.filter(|_| fx.texture) {
         Some(d) => d.sample(p[0], p[2], hit.t, fx.mip, stats),
-        None if s.sea_level.is_some_and(|sea| y <= sea + 0.05) => Vec3::new(0.03, 0.09, 0.16),
+        None if s.sea_level.is_some_and(|sea| y <= sea + 0.05) => WATER,
         None => ramp((y - s.ramp.0) / (s.ramp.1 - s.ramp.0)),
     };
     let mut colour = if fx.normals {
-        let n = smooth_normal(f, g, hit);
+        let n = match s.normals {
+            NormalSource::Smooth => smooth_normal(f, g, hit),
+            NormalSource::Cell => normal(f, g, hit),
+        };
         let mut diffuse = n.dot(s.sun).max(0.0);
         if fx.traced_shadows && diffuse > 0.0 {
             stats.shadow_rays += 1;
@@ -488,6 +556,45 @@ pub fn to_srgb8(x: f32) -> u8 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn colour_tables_are_within_one_step() {
+        let s = Shading::for_range(-20.0, 300.0);
+        let cases = [0.0f32, 1e-4, 0.5, 0.9999, 1.0, -3.0, 7.0];
+        for i in 0..=20000 {
+            let x = if i < cases.len() {
+                cases[i]
+            } else {
+                (i as f32 - 1000.0) / 18000.0
+            };
+            let d = Vec3::new(0.3, x, -0.2);
+            let (want, got) = (sky(d), sky_rgba(x));
+            for k in 0..3 {
+                assert!(
+                    to_srgb8_exact(want[k]).abs_diff(got[k]) <= 1,
+                    "sky at {x}: {want:?} vs {got:?}"
+                );
+            }
+            let y = -20.0 + 320.0 * x;
+            let want = shade_hit_flat(&s, y);
+            let got = flat_rgba(&s, y);
+            for k in 0..3 {
+                assert!(
+                    to_srgb8_exact(want[k]).abs_diff(got[k]) <= 1,
+                    "flat at {y}: {want:?} vs {got:?}"
+                );
+            }
+        }
+    }
+
+    /// The exact flat colour, as `shade_hit` computes it without normals, texture or fog.
+    fn shade_hit_flat(s: &Shading, y: f32) -> Vec3 {
+        if s.sea_level.is_some_and(|sea| y <= sea + 0.05) {
+            WATER
+        } else {
+            ramp((y - s.ramp.0) / (s.ramp.1 - s.ramp.0))
+        }
+    }
 
     #[test]
     fn srgb_table_is_within_one_step() {

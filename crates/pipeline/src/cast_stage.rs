@@ -140,7 +140,10 @@ impl CastStage for TileCaster<'_> {
                 method: view.method,
                 surface,
                 dist,
-                shading: self.shading,
+                shading: Shading {
+                    normals: params.normals,
+                    ..self.shading
+                },
                 rays: cam.rays(),
                 effects: view.effects,
                 drape,

@@ -74,10 +74,15 @@ pub struct SessionArgs {
     #[arg(long, value_parser = clap::value_parser!(u16).range(1..=256))]
     pub threads: Option<u16>,
     /// Effects, comma-separated (normals, texture, mip, traced-shadows, baked-shadows, fog,
-    /// sky); overrides the scene's list. Default for a pack: normals and sky, plus texture and
-    /// mip if it has one.
+    /// sky), or `none`: hit distances only, no colour work (the image is black); overrides the
+    /// scene's list. Default for a pack: normals and sky, plus texture and mip if it has one.
     #[arg(long, value_delimiter = ',', value_parser = effect_parser())]
-    pub effects: Option<Vec<Effect>>,
+    pub effects: Option<Vec<EffectArg>>,
+    /// The kernel that casts primary rays: `auto` (the fastest this CPU runs: AVX-512 packets
+    /// for raster and oracle where available), `avx512`, or `scalar` (one ray at a time, the
+    /// packets' twin). Never changes the image.
+    #[arg(long, default_value = "auto", value_parser = kernel_parser())]
+    pub kernel: hc_cast::Kernel,
     /// Anti-aliasing: cast N x N rays per pixel (the distance buffer N times larger each way).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=4))]
     pub supersample: u32,
@@ -116,8 +121,41 @@ fn method_parser() -> impl TypedValueParser<Value = Method> {
     PossibleValuesParser::new(Method::NAMES).try_map(|s| s.parse::<Method>())
 }
 
-fn effect_parser() -> impl TypedValueParser<Value = Effect> {
-    PossibleValuesParser::new(Effect::NAMES).try_map(|s| s.parse::<Effect>())
+fn kernel_parser() -> impl TypedValueParser<Value = hc_cast::Kernel> {
+    PossibleValuesParser::new(["auto", "avx512", "scalar"])
+        .try_map(|s| hc_cast::Kernel::from_name(&s).ok_or("unknown kernel"))
+}
+
+/// One item of `--effects`: an effect, or `none`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EffectArg {
+    /// An effect.
+    On(Effect),
+    /// No effect (only alone in the list).
+    None,
+}
+
+fn effect_parser() -> impl TypedValueParser<Value = EffectArg> {
+    let names = Effect::NAMES.into_iter().chain(["none"]);
+    PossibleValuesParser::new(names).try_map(|s| match s.as_str() {
+        "none" => Ok(EffectArg::None),
+        s => s.parse::<Effect>().map(EffectArg::On),
+    })
+}
+
+/// The effects of an `--effects` list: `none` stands alone.
+fn effect_list(args: &[EffectArg]) -> Result<Vec<Effect>, SessionError> {
+    let on: Vec<Effect> = args
+        .iter()
+        .filter_map(|a| match a {
+            EffectArg::On(e) => Some(*e),
+            EffectArg::None => None,
+        })
+        .collect();
+    if on.len() != args.len() && !on.is_empty() {
+        return Err(SessionError::EffectsNone);
+    }
+    Ok(on)
 }
 
 impl SessionArgs {
@@ -137,10 +175,11 @@ impl SessionArgs {
             SurfaceArg::Triangles => SurfaceKind::Triangles,
         };
         if let Some(e) = &self.effects {
-            c.effects = Some(e.clone());
+            c.effects = Some(effect_list(e)?);
         }
         c.size = self.size;
         c.supersample = self.supersample;
+        c.kernel = self.kernel;
         let scene_fov = match c.camera {
             CameraSpec::LookAt { fov, .. }
             | CameraSpec::Default { fov }
@@ -252,12 +291,28 @@ mod tests {
         ])
         .unwrap();
         assert_eq!(c.s.method, Method::Raster);
-        assert_eq!(c.s.effects, Some(vec![Effect::Normals, Effect::Fog]));
+        assert_eq!(
+            c.s.effects,
+            Some(vec![
+                EffectArg::On(Effect::Normals),
+                EffectArg::On(Effect::Fog)
+            ])
+        );
         let e = Cli::try_parse_from(["x", "p.hcf", "--method", "fastest"])
             .err()
             .unwrap()
             .to_string();
         assert!(e.contains("raster") && e.contains("hybrid"), "{e}");
         assert!(Cli::try_parse_from(["x", "p.hcf", "--effects", "sparkles"]).is_err());
+        let none = Cli::try_parse_from(["x", "p.hcf", "--effects", "none"]).unwrap();
+        assert_eq!(
+            effect_list(none.s.effects.as_deref().unwrap()).unwrap(),
+            vec![]
+        );
+        let mixed = Cli::try_parse_from(["x", "p.hcf", "--effects", "none,sky"]).unwrap();
+        assert!(matches!(
+            effect_list(mixed.s.effects.as_deref().unwrap()),
+            Err(SessionError::EffectsNone)
+        ));
     }
 }

@@ -116,6 +116,8 @@ pub struct RenderConfig {
     pub threads: Option<usize>,
     /// Threads of the `cpu` distance source (1: on the GPU/display thread).
     pub distance_threads: usize,
+    /// The kernel that casts primary rays (never changes the image).
+    pub kernel: hc_cast::Kernel,
 }
 
 impl RenderConfig {
@@ -138,6 +140,7 @@ impl RenderConfig {
             gpu: GpuChoice::default(),
             threads: None,
             distance_threads: 1,
+            kernel: hc_cast::Kernel::Auto,
         }
     }
 

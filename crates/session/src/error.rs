@@ -57,6 +57,9 @@ pub enum SessionError {
     /// Effects that do not go together.
     #[error(transparent)]
     Effects(#[from] hc_cast::EffectsError),
+    /// `--effects none` together with effects.
+    #[error("--effects: 'none' stands alone, not with other effects")]
+    EffectsNone,
     /// `texture` listed for a pack without one.
     #[error("{}: effect 'texture' listed but the pack has no texture", .0.display())]
     NoTexture(PathBuf),

@@ -268,7 +268,7 @@ impl<'p> Session<'p> {
             (None, 0) => hc_jobs::available_threads(),
             (None, n) => n,
         };
-        let caster = build_caster(pack, &params, threads, effects.baked_shadows)?;
+        let caster = build_caster(pack, &params, threads, effects.baked_shadows, cfg.kernel)?;
         let cpu = CpuDistanceStage::new(
             pack.pyramid(),
             field.cell() as f32,
@@ -450,8 +450,13 @@ impl<'p> Session<'p> {
                 cause,
             })?;
         if params != self.cfg.params || threads != self.threads {
-            self.caster =
-                build_caster(self.pack, &params, threads, self.view.effects.baked_shadows)?;
+            self.caster = build_caster(
+                self.pack,
+                &params,
+                threads,
+                self.view.effects.baked_shadows,
+                self.cfg.kernel,
+            )?;
             self.threads = threads;
         }
         if params.margin_scale != self.cfg.params.margin_scale {
@@ -571,6 +576,7 @@ fn build_caster<'p>(
     params: &RenderParams,
     threads: usize,
     baked_shadows: bool,
+    kernel: hc_cast::Kernel,
 ) -> Result<TileCaster<'p>, SessionError> {
     let mut table = profile_table(params);
     let own = table.remove(0);
@@ -579,7 +585,8 @@ fn build_caster<'p>(
             what: "casting",
             cause,
         })?
-        .with_profiles(table);
+        .with_profiles(table)
+        .with_kernel(kernel);
     // The texture is handed over whenever the pack has one: frames that do not list it never
     // touch its mapped pages. The shadow mask changes the sun, so only when it is used.
     if let Some(t) = pack.texture() {

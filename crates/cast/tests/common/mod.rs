@@ -146,7 +146,8 @@ pub fn packet_hits<S: hc_field::Sample>(
     cam: &Camera,
     dist: &DistanceBuffer,
 ) -> Option<Vec<Option<Hit>>> {
-    if !(hc_cast::avx512_available() && packet::supports(f)) {
+    if !(hc_cast::avx512_available() && packet::supports(f) && packet::fits(cam.width, cam.height))
+    {
         return None;
     }
     let mut out = vec![None; (cam.width * cam.height) as usize];
