@@ -77,11 +77,27 @@ pub fn avx512_available() -> bool {
 /// Lanes per packet.
 pub const LANES: usize = 16;
 
-/// What the packet kernel hands back per pixel: the pixel, its hit, its ray (grid units) and
-/// whether it was cast at all (BYPASS pixels are not). Generic, so the caller's shading is
-/// inlined into the kernel.
-pub trait Emit: FnMut(u32, u32, Option<Hit>, &GridRay<f32>, bool) {}
-impl<F: FnMut(u32, u32, Option<Hit>, &GridRay<f32>, bool)> Emit for F {}
+/// What the packet kernel hands back per pixel: the pixel, its hit, its ray (grid units),
+/// whether it was cast at all (BYPASS pixels are not) and, when the kernel shaded it
+/// ([`PacketShade`]), its colour. Generic, so the caller's code is inlined into the kernel.
+pub trait Emit: FnMut(u32, u32, Option<Hit>, &GridRay<f32>, bool, Option<[u8; 4]>) {}
+impl<F: FnMut(u32, u32, Option<Hit>, &GridRay<f32>, bool, Option<[u8; 4]>)> Emit for F {}
+
+/// Shading the packets do themselves, 16 pixels at a time, exactly as the scalar
+/// `Frame` shading does for the same effects (bit for bit; `tests/packet.rs`): flat albedo or
+/// the hit cell's patch normal lit by the sun (`NormalSource::Cell`), and the sky. Anything
+/// more (smooth normals, texture, fog, shadows) is shaded by the caller.
+#[derive(Clone, Copy, Debug)]
+pub struct PacketShade {
+    /// Sky behind the terrain (else black).
+    pub sky: bool,
+    /// Sun shading from the hit cell's patch normal (else flat albedo).
+    pub normals: bool,
+    /// Colours.
+    pub shading: crate::shade::Shading,
+    /// The field's cell size.
+    pub cell: f32,
+}
 
 /// Whether [`cast_tile`] can run this field: cells to walk, and sample indices whose byte
 /// offsets fit the gathers' signed 32-bit offsets (fields up to 2^29 samples, 23170^2).
@@ -96,7 +112,8 @@ pub fn fits(width: u32, height: u32) -> bool {
 }
 
 /// Casts every pixel of `tile` with `raster` from `dist` in AVX-512 packets, calling `emit`
-/// for each pixel as its ray finishes (in no particular order). Work counters go to `stats`.
+/// for each pixel as its ray finishes (in no particular order), shaded when `shade` says how.
+/// Work counters go to `stats`.
 ///
 /// # Panics
 /// If the CPU lacks AVX-512F, or [`supports`] is false for `f`, or [`fits`] for `dist`, or
@@ -109,6 +126,7 @@ pub fn cast_tile<S: Sample>(
     rays: &RayGen32,
     dist: &DistanceBuffer,
     tile: Tile,
+    shade: Option<&PacketShade>,
     stats: &mut RayStats,
     emit: &mut impl Emit,
 ) {
@@ -125,7 +143,7 @@ pub fn cast_tile<S: Sample>(
     // SAFETY: AVX-512F is present (asserted above); the field, tile and buffer invariants the
     // kernel relies on are the ones just asserted.
     unsafe {
-        avx512::cast_tile(f, recon, rays, dist, tile, stats, emit);
+        avx512::cast_tile(f, recon, rays, dist, tile, shade, stats, emit);
     }
 }
 
@@ -148,7 +166,7 @@ mod avx512 {
 
     use hc_field::{Sample, SampleKind};
 
-    use super::{Emit, LANES};
+    use super::{Emit, LANES, PacketShade};
     use crate::camera::RayGen32;
     use crate::distance::{BYPASS, DistanceBuffer, INSIDE};
     use crate::params::Recon;
@@ -202,6 +220,9 @@ mod avx512 {
         rays: &'a RayGen32,
         dist: &'a DistanceBuffer,
         tile: Tile,
+        shade: Option<&'a PacketShade>,
+        /// Water's RGBA8 when flat, and albedo.
+        water_rgba: u32,
     }
 
     #[target_feature(enable = "avx512f")]
@@ -294,14 +315,141 @@ mod avx512 {
         }
     }
 
-    /// Stores the lanes of `k` and hands each to `emit`.
+    /// The RGBA8 colours of the lanes as `Frame`'s scalar shading makes them (see
+    /// [`PacketShade`]): misses (`hit` none) the sky or black, hits at `t` in cells with
+    /// corners `h` flat or lit by the patch normal.
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    unsafe fn colours<S: Sample>(
+        ctx: &Ctx<'_, S>,
+        sh: &PacketShade,
+        l: &Lanes,
+        k: __mmask16,
+        hit: Option<(__m512, [__m512; 4])>,
+    ) -> __m512i {
+        let tb = crate::shade::tables();
+        let black = _mm512_set1_epi32(u32::from_le_bytes([0, 0, 0, 255]) as i32);
+        let lut = |x: __m512| {
+            // shade::lut_index
+            let i = _mm512_cvttps_epi32(_mm512_add_ps(
+                _mm512_mul_ps(clamp01(x), splat((crate::shade::COLOUR_LUT - 1) as f32)),
+                splat(0.5),
+            ));
+            _mm512_min_epi32(i, _mm512_set1_epi32(crate::shade::COLOUR_LUT as i32 - 1))
+        };
+        // SAFETY (every gather): indices are table entries (clamped into 0..COLOUR_LUT, times
+        // 3 plus 0..3 for the albedo's three channels).
+        let Some((t, h)) = hit else {
+            if !sh.sky {
+                return black;
+            }
+            return unsafe {
+                _mm512_mask_i32gather_epi32::<4>(black, k, lut(l.dy), tb.sky.as_ptr().cast())
+            };
+        };
+        let s = &sh.shading;
+        let y = _mm512_add_ps(splat(ctx.o[1]), _mm512_mul_ps(l.dy, t));
+        let water = match s.sea_level {
+            Some(sea) => le(y, splat(sea + 0.05)),
+            None => 0,
+        };
+        let idx = lut(_mm512_div_ps(
+            _mm512_sub_ps(y, splat(s.ramp.0)),
+            splat(s.ramp.1 - s.ramp.0),
+        ));
+        if !sh.normals {
+            let flat =
+                unsafe { _mm512_mask_i32gather_epi32::<4>(black, k, idx, tb.flat.as_ptr().cast()) };
+            return _mm512_mask_mov_epi32(flat, water, _mm512_set1_epi32(ctx.water_rgba as i32));
+        }
+        // shade::normal: the patch's gradient at the hit point.
+        let ic = ctx.inv_cell;
+        let px = _mm512_add_ps(splat(ctx.o[0] * ic), _mm512_mul_ps(l.dx, t));
+        let pz = _mm512_add_ps(splat(ctx.o[2] * ic), _mm512_mul_ps(l.dz, t));
+        let u = clamp01(_mm512_sub_ps(px, _mm512_cvtepi32_ps(l.c)));
+        let v = clamp01(_mm512_sub_ps(pz, _mm512_cvtepi32_ps(l.r)));
+        let b = _mm512_sub_ps(h[1], h[0]);
+        let c = _mm512_sub_ps(h[2], h[0]);
+        let e = _mm512_add_ps(_mm512_sub_ps(_mm512_sub_ps(h[0], h[1]), h[2]), h[3]);
+        let cell = splat(sh.cell);
+        let nx = neg(_mm512_div_ps(_mm512_add_ps(b, _mm512_mul_ps(e, v)), cell));
+        let nz = neg(_mm512_div_ps(_mm512_add_ps(c, _mm512_mul_ps(e, u)), cell));
+        let one = splat(1.0);
+        let len = _mm512_sqrt_ps(_mm512_add_ps(
+            _mm512_add_ps(_mm512_mul_ps(nx, nx), _mm512_mul_ps(one, one)),
+            _mm512_mul_ps(nz, nz),
+        ));
+        let inv = _mm512_div_ps(one, len);
+        let (nx, ny, nz) = (
+            _mm512_mul_ps(nx, inv),
+            _mm512_mul_ps(one, inv),
+            _mm512_mul_ps(nz, inv),
+        );
+        let diffuse = _mm512_max_ps(
+            _mm512_add_ps(
+                _mm512_add_ps(
+                    _mm512_mul_ps(nx, splat(s.sun.x)),
+                    _mm512_mul_ps(ny, splat(s.sun.y)),
+                ),
+                _mm512_mul_ps(nz, splat(s.sun.z)),
+            ),
+            z(),
+        );
+        let light = _mm512_add_ps(
+            splat(s.ambient),
+            _mm512_mul_ps(splat(1.0 - s.ambient), diffuse),
+        );
+        let water_albedo = crate::shade::WATER.to_array();
+        let idx3 = _mm512_mullo_epi32(idx, _mm512_set1_epi32(3));
+        let mut out = _mm512_set1_epi32(i32::from_le_bytes([0, 0, 0, 255]));
+        for (ch, &w) in water_albedo.iter().enumerate() {
+            let a = unsafe {
+                _mm512_mask_i32gather_ps::<4>(
+                    z(),
+                    k,
+                    _mm512_add_epi32(idx3, _mm512_set1_epi32(ch as i32)),
+                    tb.albedo.as_ptr().cast(),
+                )
+            };
+            let a = sel(water, a, splat(w));
+            // shade::to_srgb8
+            let lin = _mm512_mul_ps(a, light);
+            let si = _mm512_cvttps_epi32(_mm512_mul_ps(
+                clamp01(lin),
+                splat(crate::shade::COLOUR_LUT as f32 - 1.0),
+            ));
+            let byte = unsafe {
+                _mm512_mask_i32gather_epi32::<4>(
+                    _mm512_setzero_si512(),
+                    k,
+                    si,
+                    tb.srgb.as_ptr().cast(),
+                )
+            };
+            out = _mm512_or_si512(
+                out,
+                _mm512_sllv_epi32(byte, _mm512_set1_epi32(8 * ch as i32)),
+            );
+        }
+        out
+    }
+
+    /// `x.clamp(0.0, 1.0)`.
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    fn clamp01(x: __m512) -> __m512 {
+        _mm512_min_ps(_mm512_max_ps(x, z()), splat(1.0))
+    }
+
+    /// Stores the lanes of `k` (shaded when the kernel shades) and hands each to `emit`; `hit`
+    /// holds the hit distances and the hit cells' corner heights for hits.
     #[target_feature(enable = "avx512f")]
     #[inline]
     fn emit_lanes<S: Sample>(
         ctx: &Ctx<'_, S>,
         l: &Lanes,
         k: __mmask16,
-        hit_t: Option<__m512>,
+        hit: Option<(__m512, [__m512; 4])>,
         cast: bool,
         emit: &mut impl Emit,
     ) {
@@ -312,7 +460,9 @@ mod avx512 {
         let (mut c, mut r) = ([0i32; LANES], [0i32; LANES]);
         let (mut dx, mut dy, mut dz, mut t) =
             ([0f32; LANES], [0f32; LANES], [0f32; LANES], [0f32; LANES]);
-        // SAFETY: stores of whole registers into arrays of their size.
+        let mut rgba = [0i32; LANES];
+        // SAFETY: stores of whole registers into arrays of their size; `colours`' gathers are
+        // of table entries.
         unsafe {
             _mm512_storeu_si512(pix.as_mut_ptr().cast(), l.pix);
             _mm512_storeu_si512(c.as_mut_ptr().cast(), l.c);
@@ -320,11 +470,15 @@ mod avx512 {
             _mm512_storeu_ps(dx.as_mut_ptr(), l.dx);
             _mm512_storeu_ps(dy.as_mut_ptr(), l.dy);
             _mm512_storeu_ps(dz.as_mut_ptr(), l.dz);
-            if let Some(h) = hit_t {
+            if let Some((h, _)) = hit {
                 _mm512_storeu_ps(t.as_mut_ptr(), h);
+            }
+            if let Some(sh) = ctx.shade {
+                _mm512_storeu_si512(rgba.as_mut_ptr().cast(), colours(ctx, sh, l, k, hit));
             }
         }
         let o = [ctx.o[0] * ctx.inv_cell, ctx.o[1], ctx.o[2] * ctx.inv_cell];
+        let shaded = ctx.shade.is_some();
         let mut bits = k;
         while bits != 0 {
             let i = bits.trailing_zeros() as usize;
@@ -334,16 +488,17 @@ mod avx512 {
                 o,
                 d: [dx[i], dy[i], dz[i]],
             };
-            let hit = hit_t.map(|_| Hit {
+            let h = hit.map(|_| Hit {
                 t: t[i],
                 c: c[i] as u32,
                 r: r[i] as u32,
             });
-            emit(px, py, hit, &g, cast);
+            emit(px, py, h, &g, cast, shaded.then(|| rgba[i].to_le_bytes()));
         }
     }
 
     /// See [`super::cast_tile`].
+    #[allow(clippy::too_many_arguments)] // the public function's, passed through
     #[target_feature(enable = "avx512f")]
     pub(super) unsafe fn cast_tile<S: Sample>(
         f: &CastField<'_, S>,
@@ -351,6 +506,7 @@ mod avx512 {
         rays: &RayGen32,
         dist: &DistanceBuffer,
         tile: Tile,
+        shade: Option<&PacketShade>,
         stats: &mut RayStats,
         emit: &mut impl Emit,
     ) {
@@ -376,6 +532,8 @@ mod avx512 {
             rays,
             dist,
             tile,
+            shade,
+            water_rgba: u32::from_le_bytes(crate::shade::srgb8(crate::shade::WATER)),
         };
         let n = (tile.w * tile.h) as i32;
         let iota = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
@@ -643,7 +801,7 @@ mod avx512 {
             }
             let hit = need & found;
             if hit != 0 {
-                emit_lanes(ctx, l, hit, Some(_mm512_add_ps(ta, s)), true, emit);
+                emit_lanes(ctx, l, hit, Some((_mm512_add_ps(ta, s), h)), true, emit);
                 l.active &= !hit;
             }
         }

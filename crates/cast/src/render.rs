@@ -235,16 +235,24 @@ impl<S: Sample> Frame<'_, S> {
         match self.dist {
             Some(dist) if packets => {
                 let mut work = RayStats::default();
+                let shade = self.packet_shade();
                 crate::packet::cast_tile(
                     self.field,
                     self.surface,
                     &rays,
                     dist,
                     tile,
+                    shade.as_ref(),
                     &mut work,
-                    &mut |px, py, hit, g, cast| {
+                    &mut |px, py, hit, g, cast, rgba| {
                         st.rays += u64::from(cast);
-                        self.finish(px, py, hit.as_ref(), g, &mut st, &mut put);
+                        match rgba {
+                            Some(c) => {
+                                st.hits += u64::from(hit.is_some());
+                                put(px, py, c, hit.map_or(-1.0, |h| h.t));
+                            }
+                            None => self.finish(px, py, hit.as_ref(), g, &mut st, &mut put),
+                        }
                     },
                 );
                 st.work.cells += work.cells;
@@ -254,6 +262,20 @@ impl<S: Sample> Frame<'_, S> {
         }
         st.nanos = start.elapsed().as_nanos() as u64;
         st
+    }
+
+    /// What the packets can shade themselves for this frame's effects (the same colours as
+    /// [`Frame::finish`]): flat or cell-normal sun shading and the sky, nothing else.
+    fn packet_shade(&self) -> Option<crate::packet::PacketShade> {
+        let fx = &self.effects;
+        let simple = !fx.texture && fx.fog.is_none() && !fx.traced_shadows && !fx.baked_shadows;
+        let normals_ok = !fx.normals || self.shading.normals == crate::params::NormalSource::Cell;
+        (simple && normals_ok && *fx != Effects::NONE).then_some(crate::packet::PacketShade {
+            sky: fx.sky,
+            normals: fx.normals,
+            shading: self.shading,
+            cell: self.field.cell,
+        })
     }
 
     /// The scalar kernel over a tile.

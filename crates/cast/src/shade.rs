@@ -62,29 +62,53 @@ pub fn sky(d: Vec3) -> Vec3 {
     Vec3::new(0.60, 0.72, 0.85).lerp(Vec3::new(0.18, 0.32, 0.62), k)
 }
 
-/// Entries of the colour tables below, over [0, 1].
-const COLOUR_LUT: usize = 4096;
+/// Entries of the colour tables, over [0, 1].
+pub const COLOUR_LUT: usize = 4096;
 
-/// A table of `COLOUR_LUT` RGBA8 colours of `f` over [0, 1] (entry `i` at `i / (n - 1)`).
-fn colour_table(f: impl Fn(f32) -> Vec3) -> Box<[[u8; 4]]> {
-    (0..COLOUR_LUT)
-        .map(|i| {
-            let c = f(i as f32 / (COLOUR_LUT - 1) as f32);
-            [
+/// The colour tables shading reads instead of computing (each built once, on first use): RGBA8
+/// entries are packed little-endian in a `u32` (`[r, g, b, a]` in memory), so the SIMD packets
+/// can gather them.
+pub struct ColourTables {
+    /// [`to_srgb8`]'s table: the sRGB byte of linear `(i + 0.5) / COLOUR_LUT`.
+    pub srgb: Box<[u32]>,
+    /// The ramp's linear albedo at `i / (COLOUR_LUT - 1)`.
+    pub albedo: Box<[[f32; 3]]>,
+    /// The ramp's RGBA8 at `i / (COLOUR_LUT - 1)`: the flat colour of a hit.
+    pub flat: Box<[u32]>,
+    /// The sky's RGBA8 for a direction with `y = i / (COLOUR_LUT - 1)`.
+    pub sky: Box<[u32]>,
+}
+
+/// The tables.
+pub fn tables() -> &'static ColourTables {
+    static T: std::sync::OnceLock<ColourTables> = std::sync::OnceLock::new();
+    T.get_or_init(|| {
+        let at = |i: usize| i as f32 / (COLOUR_LUT - 1) as f32;
+        let pack = |c: Vec3| {
+            u32::from_le_bytes([
                 to_srgb8_exact(c.x),
                 to_srgb8_exact(c.y),
                 to_srgb8_exact(c.z),
                 255,
-            ]
-        })
-        .collect()
+            ])
+        };
+        ColourTables {
+            srgb: (0..COLOUR_LUT)
+                .map(|i| u32::from(to_srgb8_exact((i as f32 + 0.5) / COLOUR_LUT as f32)))
+                .collect(),
+            albedo: (0..COLOUR_LUT).map(|i| ramp(at(i)).to_array()).collect(),
+            flat: (0..COLOUR_LUT).map(|i| pack(ramp(at(i)))).collect(),
+            sky: (0..COLOUR_LUT)
+                .map(|i| pack(sky(Vec3::new(0.0, at(i), 0.0))))
+                .collect(),
+        }
+    })
 }
 
-/// The entry of a [`colour_table`] nearest `x` (clamped into [0, 1]).
+/// The entry of a table over [0, 1] nearest `x` (clamped into [0, 1]).
 #[inline(always)]
-fn lookup(table: &[[u8; 4]], x: f32) -> [u8; 4] {
-    let i = (x.clamp(0.0, 1.0) * (COLOUR_LUT - 1) as f32 + 0.5) as usize;
-    table[i.min(COLOUR_LUT - 1)]
+pub fn lut_index(x: f32) -> usize {
+    ((x.clamp(0.0, 1.0) * (COLOUR_LUT - 1) as f32 + 0.5) as usize).min(COLOUR_LUT - 1)
 }
 
 /// [`sky`] as RGBA8 from a table over `d.y` (the sky depends on nothing else): one load a
@@ -92,29 +116,43 @@ fn lookup(table: &[[u8; 4]], x: f32) -> [u8; 4] {
 /// exact colour (a test keeps it so).
 #[inline]
 pub fn sky_rgba(dy: f32) -> [u8; 4] {
-    static LUT: std::sync::OnceLock<Box<[[u8; 4]]>> = std::sync::OnceLock::new();
-    lookup(
-        LUT.get_or_init(|| colour_table(|y| sky(Vec3::new(0.0, y, 0.0)))),
-        dy,
-    )
+    tables().sky[lut_index(dy)].to_le_bytes()
+}
+
+/// Where a height falls on the colour ramp (0 at its bottom, 1 at its top; not clamped).
+#[inline(always)]
+pub fn ramp_x(s: &Shading, y: f32) -> f32 {
+    (y - s.ramp.0) / (s.ramp.1 - s.ramp.0)
+}
+
+/// Whether a hit at height `y` is water.
+#[inline(always)]
+pub fn is_water(s: &Shading, y: f32) -> bool {
+    s.sea_level.is_some_and(|sea| y <= sea + 0.05)
 }
 
 /// The colour of a hit at height `y` without normals, texture or fog (flat albedo: the ramp,
 /// or water) as RGBA8 from a table over the ramp: within one step of the exact colour.
 #[inline]
 pub fn flat_rgba(s: &Shading, y: f32) -> [u8; 4] {
-    static LUT: std::sync::OnceLock<Box<[[u8; 4]]>> = std::sync::OnceLock::new();
-    if s.sea_level.is_some_and(|sea| y <= sea + 0.05) {
+    if is_water(s, y) {
         return srgb8(WATER);
     }
-    lookup(
-        LUT.get_or_init(|| colour_table(ramp)),
-        (y - s.ramp.0) / (s.ramp.1 - s.ramp.0),
-    )
+    tables().flat[lut_index(ramp_x(s, y))].to_le_bytes()
+}
+
+/// The ramp's albedo at height `y` (linear light), from the table.
+#[inline]
+pub fn albedo(s: &Shading, y: f32) -> Vec3 {
+    if is_water(s, y) {
+        WATER
+    } else {
+        Vec3::from_array(tables().albedo[lut_index(ramp_x(s, y))])
+    }
 }
 
 /// Water's albedo (linear light).
-const WATER: Vec3 = Vec3::new(0.03, 0.09, 0.16);
+pub const WATER: Vec3 = Vec3::new(0.03, 0.09, 0.16);
 
 /// Linear light to opaque RGBA8 through [`to_srgb8`].
 #[inline]
@@ -493,8 +531,7 @@ pub fn shade_hit<S: Sample>(
     let y = p[1];
     let albedo = match drape.filter(|_| fx.texture) {
         Some(d) => d.sample(p[0], p[2], hit.t, fx.mip, stats),
-        None if s.sea_level.is_some_and(|sea| y <= sea + 0.05) => WATER,
-        None => ramp((y - s.ramp.0) / (s.ramp.1 - s.ramp.0)),
+        None => albedo(s, y),
     };
     let mut colour = if fx.normals {
         let n = match s.normals {
@@ -536,21 +573,17 @@ pub fn to_srgb8_exact(x: f32) -> u8 {
     (c * 255.0 + 0.5) as u8
 }
 
-const SRGB_LUT_BITS: u32 = 12;
-
 /// Linear light to an 8-bit sRGB channel through a 4096-entry table (three `powf` a pixel
 /// cost as much as casting a short ray). Within one step of [`to_srgb8_exact`].
 #[inline]
 pub fn to_srgb8(x: f32) -> u8 {
-    static LUT: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
-    let lut = LUT.get_or_init(|| {
-        let n = 1usize << SRGB_LUT_BITS;
-        (0..n)
-            .map(|i| to_srgb8_exact((i as f32 + 0.5) / n as f32))
-            .collect()
-    });
-    let i = (x.clamp(0.0, 1.0) * ((1u32 << SRGB_LUT_BITS) as f32 - 1.0)) as usize;
-    lut[i]
+    tables().srgb[srgb_index(x)] as u8
+}
+
+/// The entry of [`ColourTables::srgb`] for linear `x`.
+#[inline(always)]
+pub fn srgb_index(x: f32) -> usize {
+    (x.clamp(0.0, 1.0) * (COLOUR_LUT as f32 - 1.0)) as usize
 }
 
 #[cfg(test)]
@@ -587,12 +620,12 @@ mod tests {
         }
     }
 
-    /// The exact flat colour, as `shade_hit` computes it without normals, texture or fog.
+    /// The exact flat colour, without normals, texture or fog.
     fn shade_hit_flat(s: &Shading, y: f32) -> Vec3 {
-        if s.sea_level.is_some_and(|sea| y <= sea + 0.05) {
+        if is_water(s, y) {
             WATER
         } else {
-            ramp((y - s.ramp.0) / (s.ramp.1 - s.ramp.0))
+            ramp(ramp_x(s, y))
         }
     }
 

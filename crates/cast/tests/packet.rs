@@ -12,8 +12,9 @@ mod common;
 use common::{Terrain, from_heights, terrain};
 use glam::DVec3;
 use hc_cast::{
-    AnyField, BoundLevel, Camera, DistanceBuffer, GridRay, Hit, RayStats, Recon, SurfaceKind,
-    fill_cpu, packet, raster, with_field,
+    AnyField, BoundLevel, Camera, DistanceBuffer, Effects, Frame, GridRay, Hit, Kernel, Method,
+    NormalSource, RayStats, Recon, Shading, SurfaceKind, TileStats, fill_cpu, packet, raster,
+    with_field,
 };
 use proptest::prelude::*;
 
@@ -55,7 +56,7 @@ fn check(
         }) {
             let mut got: Vec<Option<Emitted>> = vec![None; (tile.w * tile.h) as usize];
             let mut st = RayStats::default();
-            packet::cast_tile(f, recon, &rays, dist, tile, &mut st, &mut |px, py, hit, g, cast| {
+            packet::cast_tile(f, recon, &rays, dist, tile, None, &mut st, &mut |px, py, hit, g, cast, _| {
                 let i = ((py - tile.y0) * tile.w + (px - tile.x0)) as usize;
                 assert!(got[i].is_none(), "pixel ({px}, {py}) emitted twice");
                 got[i] = Some((hit, cast, g.d));
@@ -145,6 +146,90 @@ proptest! {
         let dist = distances(&t, &cam, level, seed);
         let r = check(&t, &cam, recon, &dist, tile_w, tile_h);
         prop_assert!(r.is_ok(), "{}", r.unwrap_err());
+    }
+}
+
+#[allow(clippy::too_many_arguments)] // test helper: every axis the property varies
+/// Renders `cam` over `t` with `kernel` as the cast stage does (tiles of `tile`), returning
+/// the image, the hit distances and the summed tile counters (time left out).
+fn render(
+    t: &Terrain,
+    cam: &Camera,
+    method: Method,
+    fx: Effects,
+    normals: NormalSource,
+    dist: &DistanceBuffer,
+    kernel: Kernel,
+    tile: u32,
+) -> (Vec<u8>, Vec<f32>, Vec<TileStats>) {
+    let any = AnyField::new(&t.field, &t.mipmap);
+    with_field!(&any, f => {
+        let frame = Frame {
+            field: f,
+            cam,
+            method,
+            surface: SurfaceKind::Bilinear.into(),
+            dist: Some(dist),
+            shading: Shading { normals, ..Shading::for_range(f.h_min, f.h_max) },
+            rays: cam.rays(),
+            effects: fx,
+            drape: None,
+            shadow_mask: None,
+            kernel,
+        };
+        let n = (cam.width * cam.height) as usize;
+        let (mut rgba, mut t_hit) = (vec![0u8; 4 * n], vec![0f32; n]);
+        let stats = hc_cast::tiles(cam.width, cam.height, tile)
+            .into_iter()
+            .map(|tl| TileStats { nanos: 0, ..frame.render_tile(tl, &mut rgba, &mut t_hit) })
+            .collect();
+        (rgba, t_hit, stats)
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: common::cases(24), ..ProptestConfig::default() })]
+
+    /// Whole frames through `Frame`: the packets (which shade flat albedo, cell normals and the
+    /// sky themselves and hand everything else to the scalar shading) give the scalar
+    /// kernel's image, distances and counters exactly, for every set of effects without data.
+    #[test]
+    fn packet_frames_equal_scalar_frames(
+        kind in prop::sample::select(hc_gen::Kind::ALL.to_vec()),
+        (w, d) in (2u32..80, 2u32..80),
+        seed in 0u64..1000,
+        level in 1usize..4,
+        oracle in any::<bool>(),
+        (normals, sky, fog, shadows, cell) in (any::<bool>(), any::<bool>(), any::<bool>(), any::<bool>(), any::<bool>()),
+        tile in 1u32..40,
+        ((ex, ez, ey), (tx, tz), fov) in ((-0.5f64..1.5, -0.5f64..1.5, 0.0f64..3.0), (0.0f64..1.0, 0.0f64..1.0), 20.0f64..90.0),
+    ) {
+        if skip() {
+            return Ok(());
+        }
+        let t = terrain(kind, w, d, seed, 2);
+        let extent = f64::from(w.max(d) - 1) * hc_gen::CELL_METRES;
+        let (lo, top) = t.field.grid().min_max();
+        let top = f64::from(top).max(1.0);
+        let eye = DVec3::new(ex * extent, f64::from(lo) + ey * top, ez * extent);
+        let target = DVec3::new(tx * extent, 0.2 * top, tz * extent);
+        let Some(cam) = Camera::look_at(eye, target, fov, 29, 19) else { return Ok(()) };
+        let mut fx = Effects::NONE;
+        fx.normals = normals || shadows;
+        fx.sky = sky;
+        fx.fog = fog.then_some(300.0);
+        fx.traced_shadows = shadows;
+        let source = if cell { NormalSource::Cell } else { NormalSource::Smooth };
+        let dist = distances(&t, &cam, level, seed);
+        let method = if oracle { Method::Oracle } else { Method::Raster };
+        let want = render(&t, &cam, method, fx, source, &dist, Kernel::Scalar, tile);
+        let got = render(&t, &cam, method, fx, source, &dist, Kernel::Avx512, tile);
+        prop_assert!(want.1 == got.1, "{fx:?} {source:?}: hit distances differ");
+        if let Some(i) = (0..want.0.len()).find(|&i| want.0[i] != got.0[i]) {
+            let p = i / 4;
+            prop_assert!(false, "{fx:?} {source:?}: pixel ({}, {}) channel {}: scalar {} packets {}", p as u32 % cam.width, p as u32 / cam.width, i % 4, want.0[i], got.0[i]);
+        }
+        prop_assert_eq!(want.2, got.2);
     }
 }
 

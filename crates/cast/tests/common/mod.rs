@@ -164,8 +164,9 @@ pub fn packet_hits<S: hc_field::Sample>(
         &cam.rays().f32(),
         dist,
         tile,
+        None,
         &mut st,
-        &mut |px, py, hit, _, _| {
+        &mut |px, py, hit, _, _, _| {
             out[(py * cam.width + px) as usize] = hit;
         },
     );

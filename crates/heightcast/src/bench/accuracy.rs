@@ -147,6 +147,17 @@ fn variants(default_level: usize, levels: usize, gpu: bool) -> Vec<Variant> {
             out.push(x);
         }
     }
+    // Shading normals at a bounded cost: the hit cell's patch normal (4 reads, shaded in the
+    // packets) against the smooth default (12 reads), to set beside the `raster` row.
+    let mut cell = exact();
+    cell.normals = hc_cast::NormalSource::Cell;
+    cell.name = "cell normals".into();
+    out.push(v(
+        "raster, cell normals".into(),
+        "normals",
+        Method::Raster,
+        cell,
+    ));
     for scale in [2.0f32, 8.0] {
         let mut p = exact();
         p.margin_scale = scale;

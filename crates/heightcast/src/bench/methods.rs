@@ -36,8 +36,11 @@ pub(crate) struct MethodRow {
     pub level: usize,
     /// Distance source of the runs (`vulkan`, `cpu`, `exact` or `none`).
     pub source: &'static str,
-    /// Median casting time per frame, sequential run.
+    /// Median casting time per frame, sequential run (normals and sky).
     pub cast_ms: f64,
+    /// The same, distances only (`--effects none`: no colour work), the work other casters
+    /// time.
+    pub distance_only_ms: f64,
     /// 1000 / cast_ms.
     pub cast_fps: f64,
     /// Median distance-stage time per frame, sequential run.
@@ -54,8 +57,8 @@ pub(crate) struct MethodRow {
 }
 
 /// One round of one method: cast ms, distance ms, pipelined fps, cells/ray, source, terrain
-/// fraction.
-type Round = (f64, f64, f64, f64, &'static str, f64);
+/// fraction, distance-only cast ms.
+type Round = (f64, f64, f64, f64, &'static str, f64, f64);
 
 /// Progress steps of this section.
 pub(crate) fn steps(plan: &Plan, terrains: usize) -> u64 {
@@ -91,9 +94,17 @@ pub(crate) fn run(
                 let pipe = rig
                     .run(&Job {
                         pipelined: true,
-                        ..job
+                        ..job.clone()
                     })
                     .with_context(|| format!("{} on {} (pipelined)", method.name(), info.name))?;
+                let bare = rig
+                    .run(&Job {
+                        effects: hc_cast::Effects::NONE,
+                        ..job
+                    })
+                    .with_context(|| {
+                        format!("{} on {} (distances only)", method.name(), info.name)
+                    })?;
                 got[k].push((
                     seq.cast_ms,
                     seq.distance_ms,
@@ -101,6 +112,7 @@ pub(crate) fn run(
                     seq.cells_per_ray,
                     seq.source,
                     seq.hits as f64 / f64::from(plan.image.0 * plan.image.1),
+                    bare.cast_ms,
                 ));
                 progress.done();
             }
@@ -119,6 +131,7 @@ pub(crate) fn run(
                 source: r.first().map_or("none", |x| x.4),
                 cast_ms,
                 cast_fps: 1e3 / cast_ms.max(1e-9),
+                distance_only_ms: col(|x| x.6),
                 distance_ms: col(|x| x.1),
                 pipelined_fps: col(|x| x.2),
                 cells_per_ray: col(|x| x.3),

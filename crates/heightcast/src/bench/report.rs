@@ -319,6 +319,7 @@ fn markdown(plan: &Plan, r: &Results) -> String {
             "source",
             "cast ms",
             "cast fps",
+            "distances only, cast ms",
             "distance ms",
             "pipelined fps",
             "cells/ray",
@@ -332,6 +333,7 @@ fn markdown(plan: &Plan, r: &Results) -> String {
                 m.source.into(),
                 f1(m.cast_ms),
                 f2(m.cast_fps),
+                f1(m.distance_only_ms),
                 f1(m.distance_ms),
                 f2(m.pipelined_fps),
                 f1(m.cells_per_ray),
@@ -532,8 +534,13 @@ pub(crate) fn print_summary(plan: &Plan, r: &Results) {
             .filter(|m| m.kind == "generated" && m.width == side)
         {
             println!(
-                "  {:<10} cast {:8.1} ms ({:6.2} fps)  pipelined {:6.2} fps  {:6.1} cells/ray",
-                m.method, m.cast_ms, m.cast_fps, m.pipelined_fps, m.cells_per_ray
+                "  {:<10} cast {:8.1} ms ({:6.2} fps; distances only {:8.1} ms)  pipelined {:6.2} fps  {:6.1} cells/ray",
+                m.method,
+                m.cast_ms,
+                m.cast_fps,
+                m.distance_only_ms,
+                m.pipelined_fps,
+                m.cells_per_ray
             );
         }
     }
