@@ -85,14 +85,14 @@ impl<F: FnMut(u32, u32, Option<Hit>, &GridRay<f32>, bool, Option<[u8; 4]>)> Emit
 
 /// Shading the packets do themselves, 16 pixels at a time, exactly as the scalar
 /// `Frame` shading does for the same effects (bit for bit; `tests/packet.rs`): flat albedo or
-/// the hit cell's patch normal lit by the sun (`NormalSource::Cell`), and the sky. Anything
-/// more (smooth normals, texture, fog, shadows) is shaded by the caller.
+/// either kind of normal lit by the sun, and the sky. Anything more (texture, fog, shadows) is
+/// shaded by the caller.
 #[derive(Clone, Copy, Debug)]
 pub struct PacketShade {
     /// Sky behind the terrain (else black).
     pub sky: bool,
-    /// Sun shading from the hit cell's patch normal (else flat albedo).
-    pub normals: bool,
+    /// Sun shading from these normals (`None`: flat albedo).
+    pub normals: Option<crate::params::NormalSource>,
     /// Colours.
     pub shading: crate::shade::Shading,
     /// The field's cell size.
@@ -156,12 +156,12 @@ mod avx512 {
         _mm512_castsi512_ps, _mm512_cmp_ps_mask, _mm512_cmpge_epi32_mask, _mm512_cmplt_epi32_mask,
         _mm512_cvtepi32_ps, _mm512_cvttps_epi32, _mm512_div_ps, _mm512_mask_add_epi32,
         _mm512_mask_add_ps, _mm512_mask_blend_ps, _mm512_mask_i32gather_epi32,
-        _mm512_mask_i32gather_ps, _mm512_mask_mov_epi32, _mm512_maskz_expand_epi32, _mm512_max_ps,
-        _mm512_min_epi32, _mm512_min_ps, _mm512_mul_ps, _mm512_mullo_epi32, _mm512_or_si512,
-        _mm512_roundscale_ps, _mm512_set1_epi32, _mm512_set1_ps, _mm512_setr_epi32,
-        _mm512_setzero_ps, _mm512_setzero_si512, _mm512_slli_epi32, _mm512_sllv_epi32,
-        _mm512_sqrt_ps, _mm512_srlv_epi32, _mm512_storeu_ps, _mm512_storeu_si512, _mm512_sub_epi32,
-        _mm512_sub_ps, _mm512_xor_si512,
+        _mm512_mask_i32gather_ps, _mm512_mask_mov_epi32, _mm512_maskz_expand_epi32,
+        _mm512_max_epi32, _mm512_max_ps, _mm512_min_epi32, _mm512_min_ps, _mm512_mul_ps,
+        _mm512_mullo_epi32, _mm512_or_si512, _mm512_roundscale_ps, _mm512_set1_epi32,
+        _mm512_set1_ps, _mm512_setr_epi32, _mm512_setzero_ps, _mm512_setzero_si512,
+        _mm512_slli_epi32, _mm512_sllv_epi32, _mm512_sqrt_ps, _mm512_srlv_epi32, _mm512_storeu_ps,
+        _mm512_storeu_si512, _mm512_sub_epi32, _mm512_sub_ps, _mm512_xor_si512,
     };
 
     use hc_field::{Sample, SampleKind};
@@ -357,23 +357,46 @@ mod avx512 {
             _mm512_sub_ps(y, splat(s.ramp.0)),
             splat(s.ramp.1 - s.ramp.0),
         ));
-        if !sh.normals {
+        let Some(source) = sh.normals else {
             let flat =
                 unsafe { _mm512_mask_i32gather_epi32::<4>(black, k, idx, tb.flat.as_ptr().cast()) };
             return _mm512_mask_mov_epi32(flat, water, _mm512_set1_epi32(ctx.water_rgba as i32));
-        }
-        // shade::normal: the patch's gradient at the hit point.
+        };
         let ic = ctx.inv_cell;
         let px = _mm512_add_ps(splat(ctx.o[0] * ic), _mm512_mul_ps(l.dx, t));
         let pz = _mm512_add_ps(splat(ctx.o[2] * ic), _mm512_mul_ps(l.dz, t));
         let u = clamp01(_mm512_sub_ps(px, _mm512_cvtepi32_ps(l.c)));
         let v = clamp01(_mm512_sub_ps(pz, _mm512_cvtepi32_ps(l.r)));
-        let b = _mm512_sub_ps(h[1], h[0]);
-        let c = _mm512_sub_ps(h[2], h[0]);
-        let e = _mm512_add_ps(_mm512_sub_ps(_mm512_sub_ps(h[0], h[1]), h[2]), h[3]);
         let cell = splat(sh.cell);
-        let nx = neg(_mm512_div_ps(_mm512_add_ps(b, _mm512_mul_ps(e, v)), cell));
-        let nz = neg(_mm512_div_ps(_mm512_add_ps(c, _mm512_mul_ps(e, u)), cell));
+        let (nx, nz) = match source {
+            crate::params::NormalSource::Cell => {
+                // shade::normal: the patch's gradient at the hit point.
+                let b = _mm512_sub_ps(h[1], h[0]);
+                let c = _mm512_sub_ps(h[2], h[0]);
+                let e = _mm512_add_ps(_mm512_sub_ps(_mm512_sub_ps(h[0], h[1]), h[2]), h[3]);
+                (
+                    neg(_mm512_div_ps(_mm512_add_ps(b, _mm512_mul_ps(e, v)), cell)),
+                    neg(_mm512_div_ps(_mm512_add_ps(c, _mm512_mul_ps(e, u)), cell)),
+                )
+            }
+            crate::params::NormalSource::Smooth => {
+                // shade::smooth_normal: central-difference gradients at the four corners,
+                // blended.
+                let one = _mm512_set1_epi32(1);
+                let (c1, r1) = (_mm512_add_epi32(l.c, one), _mm512_add_epi32(l.r, one));
+                // SAFETY: every sample is clamped into the grid.
+                let g00 = unsafe { vertex_gradient(ctx, k, l.c, l.r, cell) };
+                let g10 = unsafe { vertex_gradient(ctx, k, c1, l.r, cell) };
+                let g01 = unsafe { vertex_gradient(ctx, k, l.c, r1, cell) };
+                let g11 = unsafe { vertex_gradient(ctx, k, c1, r1, cell) };
+                let lerp = |a: __m512, b: __m512, t: __m512| {
+                    _mm512_add_ps(a, _mm512_mul_ps(_mm512_sub_ps(b, a), t))
+                };
+                let gx = lerp(lerp(g00.0, g10.0, u), lerp(g01.0, g11.0, u), v);
+                let gz = lerp(lerp(g00.1, g10.1, u), lerp(g01.1, g11.1, u), v);
+                (neg(gx), neg(gz))
+            }
+        };
         let one = splat(1.0);
         let len = _mm512_sqrt_ps(_mm512_add_ps(
             _mm512_add_ps(_mm512_mul_ps(nx, nx), _mm512_mul_ps(one, one)),
@@ -432,6 +455,45 @@ mod avx512 {
             );
         }
         out
+    }
+
+    /// `shade::vertex_gradient` at samples `(c, r)`, lane by lane: `(dy/dx, dy/dz)` by central
+    /// differences, one-sided at the field's edges.
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    unsafe fn vertex_gradient<S: Sample>(
+        ctx: &Ctx<'_, S>,
+        k: __mmask16,
+        c: __m512i,
+        r: __m512i,
+        cell: __m512,
+    ) -> (__m512, __m512) {
+        let one = _mm512_set1_epi32(1);
+        let zero = _mm512_setzero_si512();
+        // The last sample's column and row: W-1 and D-1, the DDA's cell counts.
+        let c0 = _mm512_max_epi32(_mm512_sub_epi32(c, one), zero);
+        let c1 = _mm512_min_epi32(_mm512_add_epi32(c, one), ctx.cells_x);
+        let r0 = _mm512_max_epi32(_mm512_sub_epi32(r, one), zero);
+        let r1 = _mm512_min_epi32(_mm512_add_epi32(r, one), ctx.cells_z);
+        // SAFETY: 0 <= c0..c1 <= W-1 and 0 <= r0..r1 <= D-1: samples of the grid.
+        let (hx1, hx0, hz1, hz0) = unsafe {
+            (
+                ctx.fetch(k, ctx.index(c1, r)),
+                ctx.fetch(k, ctx.index(c0, r)),
+                ctx.fetch(k, ctx.index(c, r1)),
+                ctx.fetch(k, ctx.index(c, r0)),
+            )
+        };
+        let span = |a: __m512i, b: __m512i| {
+            _mm512_mul_ps(
+                _mm512_cvtepi32_ps(_mm512_max_epi32(_mm512_sub_epi32(b, a), one)),
+                cell,
+            )
+        };
+        (
+            _mm512_div_ps(_mm512_sub_ps(hx1, hx0), span(c0, c1)),
+            _mm512_div_ps(_mm512_sub_ps(hz1, hz0), span(r0, r1)),
+        )
     }
 
     /// `x.clamp(0.0, 1.0)`.

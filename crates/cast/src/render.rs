@@ -9,9 +9,7 @@ use crate::methods::{naive, quadtree, raster};
 use crate::packet::Kernel;
 use crate::params::Recon;
 use crate::reference::cast_reference;
-use crate::shade::{
-    Drape, EffectStats, Effects, Shading, flat_rgba, shade_hit, sky, sky_rgba, srgb8,
-};
+use crate::shade::{Drape, EffectStats, Effects, Shading, flat_rgba, shade_hit, sky_rgba, srgb8};
 use crate::traverse::{CastField, GridRay, Hit, RayStats};
 
 /// Traversal methods selectable by name.
@@ -265,14 +263,13 @@ impl<S: Sample> Frame<'_, S> {
     }
 
     /// What the packets can shade themselves for this frame's effects (the same colours as
-    /// [`Frame::finish`]): flat or cell-normal sun shading and the sky, nothing else.
+    /// [`Frame::finish`]): flat or sun shading from either normals, and the sky.
     fn packet_shade(&self) -> Option<crate::packet::PacketShade> {
         let fx = &self.effects;
         let simple = !fx.texture && fx.fog.is_none() && !fx.traced_shadows && !fx.baked_shadows;
-        let normals_ok = !fx.normals || self.shading.normals == crate::params::NormalSource::Cell;
-        (simple && normals_ok && *fx != Effects::NONE).then_some(crate::packet::PacketShade {
+        (simple && *fx != Effects::NONE).then_some(crate::packet::PacketShade {
             sky: fx.sky,
-            normals: fx.normals,
+            normals: fx.normals.then_some(self.shading.normals),
             shading: self.shading,
             cell: self.field.cell,
         })
@@ -336,49 +333,35 @@ impl<S: Sample> Frame<'_, S> {
             return;
         }
         let fx = &self.effects;
-        if !fx.normals && !fx.texture && fx.fog.is_none() {
-            // Flat albedo and sky: one table entry a pixel.
-            let rgba = match hit {
-                Some(h) => {
-                    st.hits += 1;
-                    flat_rgba(&self.shading, g.o[1] + g.d[1] * h.t)
-                }
-                None if fx.sky => sky_rgba(g.d[1]),
-                None => [0, 0, 0, 255],
+        let Some(h) = hit else {
+            let rgba = if fx.sky {
+                sky_rgba(g.d[1])
+            } else {
+                [0, 0, 0, 255]
             };
-            put(px, py, rgba, hit.map_or(-1.0, |h| h.t));
+            put(px, py, rgba, -1.0);
             return;
-        }
-        let colour = match hit {
-            Some(h) => {
-                st.hits += 1;
-                let work = &mut st.work;
-                let shadowed = |n: glam::Vec3| self.in_shadow(g, h, n, work);
-                shade_hit(
-                    self.field,
-                    &self.shading,
-                    &self.effects,
-                    self.drape.as_ref(),
-                    self.shadow_mask,
-                    g,
-                    h,
-                    &mut st.effects,
-                    shadowed,
-                )
-            }
-            None => {
-                if self.effects.sky {
-                    sky(glam::Vec3::new(
-                        g.d[0] * self.field.cell,
-                        g.d[1],
-                        g.d[2] * self.field.cell,
-                    ))
-                } else {
-                    glam::Vec3::ZERO
-                }
-            }
         };
-        put(px, py, srgb8(colour), hit.map_or(-1.0, |h| h.t));
+        st.hits += 1;
+        let rgba = if !fx.normals && !fx.texture && fx.fog.is_none() {
+            // Flat albedo: one table entry a pixel.
+            flat_rgba(&self.shading, g.o[1] + g.d[1] * h.t)
+        } else {
+            let work = &mut st.work;
+            let shadowed = |n: glam::Vec3| self.in_shadow(g, h, n, work);
+            srgb8(shade_hit(
+                self.field,
+                &self.shading,
+                fx,
+                self.drape.as_ref(),
+                self.shadow_mask,
+                g,
+                h,
+                &mut st.effects,
+                shadowed,
+            ))
+        };
+        put(px, py, rgba, h.t);
     }
 
     /// Whether the sun is hidden from hit `h`: a secondary ray from just above the surface
