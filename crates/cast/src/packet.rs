@@ -163,6 +163,10 @@ mod avx512 {
         _mm512_slli_epi32, _mm512_sllv_epi32, _mm512_sqrt_ps, _mm512_srlv_epi32, _mm512_storeu_ps,
         _mm512_storeu_si512, _mm512_sub_epi32, _mm512_sub_ps, _mm512_xor_si512,
     };
+    use std::arch::x86_64::{
+        _mm512_loadu_ps, _mm512_loadu_si512, _mm512_mask_compressstoreu_epi32,
+        _mm512_mask_compressstoreu_ps,
+    };
 
     use hc_field::{Sample, SampleKind};
 
@@ -176,8 +180,9 @@ mod avx512 {
 
     /// Refill idle lanes once at least this many are idle.
     const REFILL_AT: u32 = 4;
-    /// Packets in flight per thread: their gathers overlap.
-    const PACKETS: usize = 2;
+    /// Packets in flight per thread (1, 2 and 4 measured the same: the gathers' latency is
+    /// already overlapped within one).
+    const PACKETS: usize = 1;
 
     /// One packet's per-lane state: the ray (grid units; the origin is the eye, shared) and
     /// the DDA of [`crate::traverse::Dda`].
@@ -503,6 +508,123 @@ mod avx512 {
         _mm512_min_ps(_mm512_max_ps(x, z()), splat(1.0))
     }
 
+    /// Hits waiting to be shaded: lanes hit a few at a time, and shading 16 lanes costs the
+    /// same as shading two, so hits are queued and shaded in full vectors.
+    struct HitQueue {
+        n: usize,
+        pix: [i32; 2 * LANES],
+        c: [i32; 2 * LANES],
+        r: [i32; 2 * LANES],
+        t: [f32; 2 * LANES],
+        d: [[f32; 2 * LANES]; 3],
+        h: [[f32; 2 * LANES]; 4],
+    }
+
+    impl HitQueue {
+        fn new() -> Self {
+            HitQueue {
+                n: 0,
+                pix: [0; 2 * LANES],
+                c: [0; 2 * LANES],
+                r: [0; 2 * LANES],
+                t: [0.0; 2 * LANES],
+                d: [[0.0; 2 * LANES]; 3],
+                h: [[0.0; 2 * LANES]; 4],
+            }
+        }
+
+        /// Appends the hit lanes `k` of `l` (at `t`, in cells with corners `h`); shades and
+        /// emits 16 once 16 are queued.
+        #[target_feature(enable = "avx512f")]
+        #[inline]
+        fn push<S: Sample>(
+            &mut self,
+            ctx: &Ctx<'_, S>,
+            l: &Lanes,
+            k: __mmask16,
+            t: __m512,
+            h: [__m512; 4],
+            emit: &mut impl Emit,
+        ) {
+            let n = self.n;
+            // SAFETY: n < 16 before a push and a push adds at most 16: inside the 32 entries.
+            unsafe {
+                _mm512_mask_compressstoreu_epi32(self.pix.as_mut_ptr().add(n).cast(), k, l.pix);
+                _mm512_mask_compressstoreu_epi32(self.c.as_mut_ptr().add(n).cast(), k, l.c);
+                _mm512_mask_compressstoreu_epi32(self.r.as_mut_ptr().add(n).cast(), k, l.r);
+                _mm512_mask_compressstoreu_ps(self.t.as_mut_ptr().add(n), k, t);
+                for (dst, v) in self.d.iter_mut().zip([l.dx, l.dy, l.dz]) {
+                    _mm512_mask_compressstoreu_ps(dst.as_mut_ptr().add(n), k, v);
+                }
+                for (dst, v) in self.h.iter_mut().zip(h) {
+                    _mm512_mask_compressstoreu_ps(dst.as_mut_ptr().add(n), k, v);
+                }
+            }
+            self.n += k.count_ones() as usize;
+            if self.n >= LANES {
+                self.flush(ctx, emit);
+            }
+        }
+
+        /// Shades and emits the first (up to) 16 queued hits, moving the rest up.
+        #[target_feature(enable = "avx512f")]
+        #[inline]
+        fn flush<S: Sample>(&mut self, ctx: &Ctx<'_, S>, emit: &mut impl Emit) {
+            let m = self.n.min(LANES);
+            if m == 0 {
+                return;
+            }
+            let k = if m == LANES {
+                u16::MAX
+            } else {
+                (1u16 << m) - 1
+            };
+            // SAFETY: loads of 16 entries from arrays of 32.
+            let (l, t, h) = unsafe {
+                let li = |a: &[i32; 2 * LANES]| _mm512_loadu_si512(a.as_ptr().cast());
+                let lf = |a: &[f32; 2 * LANES]| _mm512_loadu_ps(a.as_ptr());
+                let z = _mm512_setzero_ps();
+                let zi = _mm512_setzero_si512();
+                (
+                    Lanes {
+                        pix: li(&self.pix),
+                        dx: lf(&self.d[0]),
+                        dy: lf(&self.d[1]),
+                        dz: lf(&self.d[2]),
+                        c: li(&self.c),
+                        r: li(&self.r),
+                        sx: zi,
+                        sz: zi,
+                        t: z,
+                        tmx: z,
+                        tmz: z,
+                        tdx: z,
+                        tdz: z,
+                        tend: z,
+                        active: 0,
+                    },
+                    lf(&self.t),
+                    [
+                        lf(&self.h[0]),
+                        lf(&self.h[1]),
+                        lf(&self.h[2]),
+                        lf(&self.h[3]),
+                    ],
+                )
+            };
+            emit_lanes(ctx, &l, k, Some((t, h)), true, emit);
+            let rest = self.n - m;
+            self.pix.copy_within(m..self.n, 0);
+            self.c.copy_within(m..self.n, 0);
+            self.r.copy_within(m..self.n, 0);
+            self.t.copy_within(m..self.n, 0);
+            for a in self.d.iter_mut().chain(self.h.iter_mut()) {
+                a.copy_within(m..m + rest, 0);
+            }
+            self.n = rest;
+        }
+    }
+
     /// Stores the lanes of `k` (shaded when the kernel shades) and hands each to `emit`; `hit`
     /// holds the hit distances and the hit cells' corner heights for hits.
     #[target_feature(enable = "avx512f")]
@@ -619,6 +741,7 @@ mod avx512 {
             active: 0,
         };
         let mut packets = [empty; PACKETS];
+        let mut queue = HitQueue::new();
         let mut next = 0i32;
         loop {
             let mut any = false;
@@ -637,13 +760,14 @@ mod avx512 {
                 if l.active != 0 {
                     any = true;
                     // SAFETY: active lanes are in cells of the grid.
-                    unsafe { step(&ctx, l, stats, emit) };
+                    unsafe { step(&ctx, l, &mut queue, stats, emit) };
                 }
             }
             if !any && next >= n {
                 break;
             }
         }
+        queue.flush(&ctx, emit);
     }
 
     /// Starts the rays of pixels `ids` in the lanes of `fresh`: direction, `t_start`, the clip
@@ -810,6 +934,7 @@ mod avx512 {
     unsafe fn step<S: Sample>(
         ctx: &Ctx<'_, S>,
         l: &mut Lanes,
+        q: &mut HitQueue,
         stats: &mut RayStats,
         emit: &mut impl Emit,
     ) {
@@ -863,7 +988,12 @@ mod avx512 {
             }
             let hit = need & found;
             if hit != 0 {
-                emit_lanes(ctx, l, hit, Some((_mm512_add_ps(ta, s), h)), true, emit);
+                let t_hit = _mm512_add_ps(ta, s);
+                if ctx.shade.is_some() {
+                    q.push(ctx, l, hit, t_hit, h, emit);
+                } else {
+                    emit_lanes(ctx, l, hit, Some((t_hit, h)), true, emit);
+                }
                 l.active &= !hit;
             }
         }
