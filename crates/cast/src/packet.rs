@@ -105,10 +105,11 @@ pub fn supports<S: Sample>(f: &CastField<'_, S>) -> bool {
     f.h.width() >= 2 && f.h.depth() >= 2 && f.h.storage().len() < (1usize << 29)
 }
 
-/// Whether [`cast_tile`] can run an image of this size (a lane holds its pixel in 16 bits a
-/// coordinate).
+/// Whether [`cast_tile`] can run an image of this size: a lane holds its pixel in 16 bits a
+/// coordinate, and the distance buffer's byte offsets must fit the gathers' signed 32 bits
+/// (at most 2^29 pixels: 23170^2; larger supersampled frames cast one ray at a time).
 pub fn fits(width: u32, height: u32) -> bool {
-    width <= 0xffff && height <= 0xffff
+    width <= 0xffff && height <= 0xffff && u64::from(width) * u64::from(height) < (1 << 29)
 }
 
 /// Casts every pixel of `tile` with `raster` from `dist` in AVX-512 packets, calling `emit`
@@ -1177,5 +1178,18 @@ mod avx512 {
         let s = _mm512_div_ps(neg(f0), r.dy);
         let falling = !at_start & lt(r.dy, zero) & le(s, r.s_max);
         (at_start | falling, sel(at_start, s, zero))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn image_limits_keep_offsets_in_32_bits() {
+        assert!(fits(800, 600) && fits(16384, 16384) && fits(23170, 23170) && fits(65535, 1));
+        assert!(!fits(65536, 1) && !fits(1, 65536) && !fits(32768, 32768) && !fits(23171, 23171));
+        // The largest pixel index's byte offset in the distance buffer stays below 2^31.
+        assert!((23170u64 * 23170 - 1) * 4 < 1 << 31);
     }
 }
