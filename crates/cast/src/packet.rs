@@ -1189,7 +1189,5 @@ mod tests {
     fn image_limits_keep_offsets_in_32_bits() {
         assert!(fits(800, 600) && fits(16384, 16384) && fits(23170, 23170) && fits(65535, 1));
         assert!(!fits(65536, 1) && !fits(1, 65536) && !fits(32768, 32768) && !fits(23171, 23171));
-        // The largest pixel index's byte offset in the distance buffer stays below 2^31.
-        assert!((23170u64 * 23170 - 1) * 4 < 1 << 31);
     }
 }
