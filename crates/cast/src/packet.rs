@@ -206,6 +206,32 @@ mod avx512 {
         active: __mmask16,
     }
 
+    impl Lanes {
+        /// No lane active, everything zero.
+        #[target_feature(enable = "avx512f")]
+        #[inline]
+        fn empty() -> Self {
+            let (z, zi) = (_mm512_setzero_ps(), _mm512_setzero_si512());
+            Lanes {
+                pix: zi,
+                dx: z,
+                dy: z,
+                dz: z,
+                c: zi,
+                r: zi,
+                sx: zi,
+                sz: zi,
+                t: z,
+                tmx: z,
+                tmz: z,
+                tdx: z,
+                tdz: z,
+                tend: z,
+                active: 0,
+            }
+        }
+    }
+
     /// What is the same for every lane of a tile.
     struct Ctx<'a, S> {
         data: *const S,
@@ -218,7 +244,8 @@ mod avx512 {
         tiles_x: __m512i,
         cells_x: __m512i,
         cells_z: __m512i,
-        o: [f32; 3],
+        /// The eye in grid units (`GridRay::new`'s origin): the origin of every lane's ray.
+        og: [f32; 3],
         lo: [f32; 3],
         hi: [f32; 3],
         inv_cell: f32,
@@ -354,7 +381,7 @@ mod avx512 {
             };
         };
         let s = &sh.shading;
-        let y = _mm512_add_ps(splat(ctx.o[1]), _mm512_mul_ps(l.dy, t));
+        let y = _mm512_add_ps(splat(ctx.og[1]), _mm512_mul_ps(l.dy, t));
         let water = match s.sea_level {
             Some(sea) => le(y, splat(sea + 0.05)),
             None => 0,
@@ -368,9 +395,8 @@ mod avx512 {
                 unsafe { _mm512_mask_i32gather_epi32::<4>(black, k, idx, tb.flat.as_ptr().cast()) };
             return _mm512_mask_mov_epi32(flat, water, _mm512_set1_epi32(ctx.water_rgba as i32));
         };
-        let ic = ctx.inv_cell;
-        let px = _mm512_add_ps(splat(ctx.o[0] * ic), _mm512_mul_ps(l.dx, t));
-        let pz = _mm512_add_ps(splat(ctx.o[2] * ic), _mm512_mul_ps(l.dz, t));
+        let px = _mm512_add_ps(splat(ctx.og[0]), _mm512_mul_ps(l.dx, t));
+        let pz = _mm512_add_ps(splat(ctx.og[2]), _mm512_mul_ps(l.dz, t));
         let u = clamp01(_mm512_sub_ps(px, _mm512_cvtepi32_ps(l.c)));
         let v = clamp01(_mm512_sub_ps(pz, _mm512_cvtepi32_ps(l.r)));
         let cell = splat(sh.cell);
@@ -584,8 +610,6 @@ mod avx512 {
             let (l, t, h) = unsafe {
                 let li = |a: &[i32; 2 * LANES]| _mm512_loadu_si512(a.as_ptr().cast());
                 let lf = |a: &[f32; 2 * LANES]| _mm512_loadu_ps(a.as_ptr());
-                let z = _mm512_setzero_ps();
-                let zi = _mm512_setzero_si512();
                 (
                     Lanes {
                         pix: li(&self.pix),
@@ -594,15 +618,7 @@ mod avx512 {
                         dz: lf(&self.d[2]),
                         c: li(&self.c),
                         r: li(&self.r),
-                        sx: zi,
-                        sz: zi,
-                        t: z,
-                        tmx: z,
-                        tmz: z,
-                        tdx: z,
-                        tdz: z,
-                        tend: z,
-                        active: 0,
+                        ..Lanes::empty()
                     },
                     lf(&self.t),
                     [
@@ -662,7 +678,7 @@ mod avx512 {
                 _mm512_storeu_si512(rgba.as_mut_ptr().cast(), colours(ctx, sh, l, k, hit));
             }
         }
-        let o = [ctx.o[0] * ctx.inv_cell, ctx.o[1], ctx.o[2] * ctx.inv_cell];
+        let o = ctx.og;
         let shaded = ctx.shade.is_some();
         let mut bits = k;
         while bits != 0 {
@@ -709,9 +725,12 @@ mod avx512 {
             tiles_x: _mm512_set1_epi32(layout.tiles_x() as i32),
             cells_x: _mm512_set1_epi32(w as i32 - 1),
             cells_z: _mm512_set1_epi32(d as i32 - 1),
-            o: rays.eye,
             lo: [0.0, f.h_min - slack, 0.0],
             hi: [(w - 1) as f32, f.h_max + slack, (d - 1) as f32],
+            og: {
+                let inv = 1.0 / f.cell;
+                [rays.eye[0] * inv, rays.eye[1], rays.eye[2] * inv]
+            },
             inv_cell: 1.0 / f.cell,
             recon,
             rays,
@@ -722,26 +741,7 @@ mod avx512 {
         };
         let n = (tile.w * tile.h) as i32;
         let iota = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-        let z = _mm512_setzero_ps();
-        let zi = _mm512_setzero_si512();
-        let empty = Lanes {
-            pix: zi,
-            dx: z,
-            dy: z,
-            dz: z,
-            c: zi,
-            r: zi,
-            sx: zi,
-            sz: zi,
-            t: z,
-            tmx: z,
-            tmz: z,
-            tdx: z,
-            tdz: z,
-            tend: z,
-            active: 0,
-        };
-        let mut packets = [empty; PACKETS];
+        let mut packets = [Lanes::empty(); PACKETS];
         let mut queue = HitQueue::new();
         let mut next = 0i32;
         loop {
@@ -845,7 +845,7 @@ mod avx512 {
             _mm512_mul_ps(d1, inv),
             _mm512_mul_ps(_mm512_mul_ps(d2, inv), ic),
         ];
-        let og = [ctx.o[0] * ctx.inv_cell, ctx.o[1], ctx.o[2] * ctx.inv_cell];
+        let og = ctx.og;
         // The lane's pixel, packed as (y << 16) | x (image sides are below 2^16).
         let packed = _mm512_or_si512(_mm512_slli_epi32::<16>(gy), gx);
         l.pix = _mm512_mask_mov_epi32(l.pix, fresh, packed);
@@ -954,7 +954,7 @@ mod avx512 {
         let tb = _mm512_min_ps(_mm512_min_ps(l.tmx, l.tmz), l.tend);
         let seg_end = _mm512_max_ps(tb, l.t);
         let top = _mm512_max_ps(_mm512_max_ps(h00, h10), _mm512_max_ps(h01, h11));
-        let oy = splat(ctx.o[1]);
+        let oy = splat(ctx.og[1]);
         let ya = _mm512_add_ps(oy, _mm512_mul_ps(l.dy, l.t));
         let yb = _mm512_add_ps(oy, _mm512_mul_ps(l.dy, seg_end));
         let need = a & _mm512_cmp_ps_mask::<_CMP_NGT_UQ>(_mm512_min_ps(ya, yb), top);
@@ -962,9 +962,8 @@ mod avx512 {
         stats.tests += u64::from(need.count_ones());
         if need != 0 {
             let ta = l.t;
-            let ic = ctx.inv_cell;
-            let px = _mm512_add_ps(splat(ctx.o[0] * ic), _mm512_mul_ps(l.dx, ta));
-            let pz = _mm512_add_ps(splat(ctx.o[2] * ic), _mm512_mul_ps(l.dz, ta));
+            let px = _mm512_add_ps(splat(ctx.og[0]), _mm512_mul_ps(l.dx, ta));
+            let pz = _mm512_add_ps(splat(ctx.og[2]), _mm512_mul_ps(l.dz, ta));
             let seg = Seg {
                 u0: _mm512_sub_ps(px, _mm512_cvtepi32_ps(l.c)),
                 v0: _mm512_sub_ps(pz, _mm512_cvtepi32_ps(l.r)),

@@ -148,15 +148,10 @@ pub struct Frame<'a, S: Sample> {
 }
 
 impl<S: Sample> Frame<'_, S> {
-    /// First hit of pixel `(px, py)`'s ray (the frame's [`RayGen32`] ray), one ray at a time.
+    /// First hit of pixel `(px, py)`'s ray `ray` (the frame's [`RayGen32`] ray: build that
+    /// once a frame with `rays.f32()`), one ray at a time.
     #[inline]
-    pub fn cast(&self, px: u32, py: u32, work: &mut RayStats) -> (Option<Hit>, GridRay<f32>, bool) {
-        self.cast_ray(px, py, &self.rays.f32().ray(px, py), work)
-    }
-
-    /// [`Frame::cast`] of a given ray.
-    #[inline]
-    fn cast_ray(
+    pub fn cast_ray(
         &self,
         px: u32,
         py: u32,

@@ -190,7 +190,7 @@ fn render(
 proptest! {
     #![proptest_config(ProptestConfig { cases: common::cases(24), ..ProptestConfig::default() })]
 
-    /// Whole frames through `Frame`: the packets (which shade flat albedo, cell normals and the
+    /// Whole frames through `Frame`: the packets (which shade flat albedo, either normal and the
     /// sky themselves and hand everything else to the scalar shading) give the scalar
     /// kernel's image, distances and counters exactly, for every set of effects without data.
     #[test]

@@ -223,9 +223,10 @@ impl DistanceStage for ExactDistance<'_> {
             let mut work = RayStats::default();
             let exact = &mut self.scratch;
             exact.clear();
+            let rays = frame.rays.f32();
             for py in 0..cam.height {
                 for px in 0..cam.width {
-                    let (hit, _, _) = frame.cast(px, py, &mut work);
+                    let (hit, _, _) = frame.cast_ray(px, py, &rays.ray(px, py), &mut work);
                     exact.push(hit.map_or(BYPASS, |h| (h.t - margin(h.t, cell)).max(0.0)));
                 }
             }
