@@ -85,14 +85,19 @@ impl<F: FnMut(u32, u32, Option<Hit>, &GridRay<f32>, bool, Option<[u8; 4]>)> Emit
 
 /// Shading the packets do themselves, 16 pixels at a time, exactly as the scalar
 /// `Frame` shading does for the same effects (bit for bit; `tests/packet.rs`): flat albedo or
-/// either kind of normal lit by the sun, and the sky. Anything more (texture, fog, shadows) is
-/// shaded by the caller.
+/// either kind of normal lit by the sun, shadow rays towards it, fog, and the sky. Anything
+/// more (texture, baked shadows) is shaded by the caller.
 #[derive(Clone, Copy, Debug)]
 pub struct PacketShade {
     /// Sky behind the terrain (else black).
     pub sky: bool,
     /// Sun shading from these normals (`None`: flat albedo).
     pub normals: Option<crate::params::NormalSource>,
+    /// A shadow ray from every hit that faces the sun (`quadtree::occluded`, 16 at a time;
+    /// needs `normals`).
+    pub traced_shadows: bool,
+    /// Fog of this distance ([`crate::shade::fog_amount`]).
+    pub fog: Option<f32>,
     /// Colours.
     pub shading: crate::shade::Shading,
     /// The field's cell size.
@@ -114,7 +119,7 @@ pub fn fits(width: u32, height: u32) -> bool {
 
 /// Casts every pixel of `tile` with `raster` from `dist` in AVX-512 packets, calling `emit`
 /// for each pixel as its ray finishes (in no particular order), shaded when `shade` says how.
-/// Work counters go to `stats`.
+/// Work counters go to `stats` (shadow rays' walks included) and `effects`.
 ///
 /// # Panics
 /// If the CPU lacks AVX-512F, or [`supports`] is false for `f`, or [`fits`] for `dist`, or
@@ -129,6 +134,7 @@ pub fn cast_tile<S: Sample>(
     tile: Tile,
     shade: Option<&PacketShade>,
     stats: &mut RayStats,
+    effects: &mut crate::shade::EffectStats,
     emit: &mut impl Emit,
 ) {
     assert!(
@@ -144,7 +150,7 @@ pub fn cast_tile<S: Sample>(
     // SAFETY: AVX-512F is present (asserted above); the field, tile and buffer invariants the
     // kernel relies on are the ones just asserted.
     unsafe {
-        avx512::cast_tile(f, recon, rays, dist, tile, shade, stats, emit);
+        avx512::cast_tile(f, recon, rays, dist, tile, shade, stats, effects, emit);
     }
 }
 
@@ -164,6 +170,7 @@ mod avx512 {
         _mm512_slli_epi32, _mm512_sllv_epi32, _mm512_sqrt_ps, _mm512_srlv_epi32, _mm512_storeu_ps,
         _mm512_storeu_si512, _mm512_sub_epi32, _mm512_sub_ps, _mm512_xor_si512,
     };
+    use std::arch::x86_64::{_mm512_cmpeq_epi32_mask, _mm512_mask_sub_epi32, _mm512_srav_epi32};
     use std::arch::x86_64::{
         _mm512_loadu_ps, _mm512_loadu_si512, _mm512_mask_compressstoreu_epi32,
         _mm512_mask_compressstoreu_ps,
@@ -232,16 +239,50 @@ mod avx512 {
         }
     }
 
-    /// What is the same for every lane of a tile.
-    struct Ctx<'a, S> {
+    /// One stored grid as the gathers read it: its samples, their quantization and the
+    /// layout's constants in every lane.
+    struct Level<S> {
         data: *const S,
         quant: hc_field::Quant,
-        /// Index of the last pair of 16-bit samples (`storage().len() - 2`).
+        /// Index of the last pair of 16-bit samples (`storage().len() - 2`, at least 0).
         last_pair: __m512i,
+        /// The only sample of a 16-bit grid that stores one (no pair to gather a word of).
+        single: Option<f32>,
         shift: __m512i,
         shift2: __m512i,
         low: __m512i,
         tiles_x: __m512i,
+    }
+
+    impl<S: Sample> Level<S> {
+        /// The gather state of `v`.
+        #[target_feature(enable = "avx512f")]
+        #[inline]
+        fn of(v: &hc_field::TypedView<'_, S>) -> Self {
+            let layout = v.layout();
+            let s = layout.shift() as i32;
+            let n = v.storage().len();
+            Level {
+                data: v.storage().as_ptr(),
+                quant: v.quant(),
+                last_pair: _mm512_set1_epi32(n.saturating_sub(2) as i32),
+                single: (n < 2 && S::KIND == SampleKind::U16).then(|| v.get(0, 0)),
+                shift: _mm512_set1_epi32(s),
+                shift2: _mm512_set1_epi32(2 * s),
+                low: _mm512_set1_epi32((1 << s) - 1),
+                tiles_x: _mm512_set1_epi32(layout.tiles_x() as i32),
+            }
+        }
+    }
+
+    /// What is the same for every lane of a tile.
+    struct Ctx<'a, S> {
+        /// The heights.
+        h: Level<S>,
+        /// The cell mipmap's levels 1.. (`CastField::mips`), when shadow rays are cast.
+        mips: Vec<Level<S>>,
+        /// Shadow rays' work: cells or nodes visited, surface tests, rays.
+        shadow_work: std::cell::Cell<[u64; 3]>,
         cells_x: __m512i,
         cells_z: __m512i,
         /// The eye in grid units (`GridRay::new`'s origin): the origin of every lane's ray.
@@ -297,7 +338,7 @@ mod avx512 {
         _mm512_roundscale_ps::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(a)
     }
 
-    impl<S: Sample> Ctx<'_, S> {
+    impl<S: Sample> Level<S> {
         /// [`hc_field::TileLayout::index`] of `(c, r)`, lane by lane.
         #[target_feature(enable = "avx512f")]
         #[inline]
@@ -318,11 +359,14 @@ mod avx512 {
         #[inline]
         unsafe fn fetch(&self, k: __mmask16, idx: __m512i) -> __m512 {
             match S::KIND {
-                // SAFETY (both arms): every index is of a sample inside the grid (the DDA
-                // keeps c < W-1, r < D-1), so inside `storage()`, which holds at least two.
+                // SAFETY (every arm): the caller's indices are of samples inside the grid, so
+                // inside `storage()`; a 16-bit grid of one sample is not read at all.
                 SampleKind::F32 => unsafe {
                     _mm512_mask_i32gather_ps::<4>(_mm512_setzero_ps(), k, idx, self.data.cast())
                 },
+                SampleKind::U16 if self.single.is_some() => {
+                    _mm512_mask_blend_ps(k, z(), splat(self.single.unwrap_or(0.0)))
+                }
                 SampleKind::U16 => {
                     // The 32-bit word at sample min(idx, n - 2) holds the sample (low half) or,
                     // for the last sample only, its predecessor and it (high half): never a
@@ -390,16 +434,136 @@ mod avx512 {
             _mm512_sub_ps(y, splat(s.ramp.0)),
             splat(s.ramp.1 - s.ramp.0),
         ));
-        let Some(source) = sh.normals else {
-            let flat =
-                unsafe { _mm512_mask_i32gather_epi32::<4>(black, k, idx, tb.flat.as_ptr().cast()) };
-            return _mm512_mask_mov_epi32(flat, water, _mm512_set1_epi32(ctx.water_rgba as i32));
-        };
         let px = _mm512_add_ps(splat(ctx.og[0]), _mm512_mul_ps(l.dx, t));
         let pz = _mm512_add_ps(splat(ctx.og[2]), _mm512_mul_ps(l.dz, t));
+        // The light a hit's albedo is multiplied by (none without normals: shade_hit's albedo
+        // alone).
+        let light = match sh.normals {
+            None if sh.fog.is_none() => {
+                // Flat albedo: one table entry a pixel (Frame::finish's flat_rgba).
+                let flat = unsafe {
+                    _mm512_mask_i32gather_epi32::<4>(black, k, idx, tb.flat.as_ptr().cast())
+                };
+                return _mm512_mask_mov_epi32(
+                    flat,
+                    water,
+                    _mm512_set1_epi32(ctx.water_rgba as i32),
+                );
+            }
+            None => None,
+            Some(source) => {
+                // SAFETY: the hit lanes' cells are cells of the grid.
+                let n = unsafe { normal(ctx, source, l, k, px, pz, h, splat(sh.cell)) };
+                let mut diffuse = _mm512_max_ps(
+                    _mm512_add_ps(
+                        _mm512_add_ps(
+                            _mm512_mul_ps(n[0], splat(s.sun.x)),
+                            _mm512_mul_ps(n[1], splat(s.sun.y)),
+                        ),
+                        _mm512_mul_ps(n[2], splat(s.sun.z)),
+                    ),
+                    z(),
+                );
+                if sh.traced_shadows {
+                    // Frame::in_shadow: from just above the hit (along the normal) to the sun.
+                    let lit = k & lt(z(), diffuse);
+                    if lit != 0 {
+                        let cell = sh.cell;
+                        let lift = _mm512_add_ps(
+                            splat(1e-3 * cell),
+                            _mm512_mul_ps(splat(1e-5), _mm512_abs_ps(y)),
+                        );
+                        let inv = splat(1.0 / cell);
+                        let world = |p: __m512, scale: f32, n: __m512| {
+                            _mm512_add_ps(_mm512_mul_ps(p, splat(scale)), _mm512_mul_ps(n, lift))
+                        };
+                        let o = [
+                            _mm512_mul_ps(world(px, cell, n[0]), inv),
+                            _mm512_add_ps(y, _mm512_mul_ps(n[1], lift)),
+                            _mm512_mul_ps(world(pz, cell, n[2]), inv),
+                        ];
+                        let sun = [s.sun.x * (1.0 / cell), s.sun.y, s.sun.z * (1.0 / cell)];
+                        // SAFETY: `mips` holds the field's levels (traced shadows are on).
+                        let hidden = unsafe { occluded(ctx, lit, o, sun) };
+                        diffuse = sel(hidden, diffuse, z());
+                        let mut w = ctx.shadow_work.get();
+                        w[2] += u64::from(lit.count_ones());
+                        ctx.shadow_work.set(w);
+                    }
+                }
+                Some(_mm512_add_ps(
+                    splat(s.ambient),
+                    _mm512_mul_ps(splat(1.0 - s.ambient), diffuse),
+                ))
+            }
+        };
+        // shade::fog_amount, and the lerp towards the fog's colour.
+        let fog = sh.fog.map(|fog| {
+            let k = _mm512_sub_ps(splat(1.0), exp_neg(_mm512_div_ps(t, splat(fog))));
+            (k, _mm512_sub_ps(splat(1.0), k))
+        });
+        let water_albedo = crate::shade::WATER.to_array();
+        let fog_colour = crate::shade::FOG.to_array();
+        let idx3 = _mm512_mullo_epi32(idx, _mm512_set1_epi32(3));
+        let mut out = _mm512_set1_epi32(i32::from_le_bytes([0, 0, 0, 255]));
+        for (ch, &w) in water_albedo.iter().enumerate() {
+            let a = unsafe {
+                _mm512_mask_i32gather_ps::<4>(
+                    z(),
+                    k,
+                    _mm512_add_epi32(idx3, _mm512_set1_epi32(ch as i32)),
+                    tb.albedo.as_ptr().cast(),
+                )
+            };
+            let a = sel(water, a, splat(w));
+            let mut lin = match light {
+                Some(light) => _mm512_mul_ps(a, light),
+                None => a,
+            };
+            if let Some((k, keep)) = fog {
+                lin = _mm512_add_ps(
+                    _mm512_mul_ps(lin, keep),
+                    _mm512_mul_ps(splat(fog_colour[ch]), k),
+                );
+            }
+            // shade::to_srgb8
+            let si = _mm512_cvttps_epi32(_mm512_mul_ps(
+                clamp01(lin),
+                splat(crate::shade::COLOUR_LUT as f32 - 1.0),
+            ));
+            let byte = unsafe {
+                _mm512_mask_i32gather_epi32::<4>(
+                    _mm512_setzero_si512(),
+                    k,
+                    si,
+                    tb.srgb.as_ptr().cast(),
+                )
+            };
+            out = _mm512_or_si512(
+                out,
+                _mm512_sllv_epi32(byte, _mm512_set1_epi32(8 * ch as i32)),
+            );
+        }
+        out
+    }
+
+    /// The unit normal at the hit lanes `k` (hit points `px, pz` in grid units, in cells with
+    /// corners `h`) from `source`: `shade::normal` or `shade::smooth_normal`.
+    #[allow(clippy::too_many_arguments)]
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    unsafe fn normal<S: Sample>(
+        ctx: &Ctx<'_, S>,
+        source: crate::params::NormalSource,
+        l: &Lanes,
+        k: __mmask16,
+        px: __m512,
+        pz: __m512,
+        h: [__m512; 4],
+        cell: __m512,
+    ) -> [__m512; 3] {
         let u = clamp01(_mm512_sub_ps(px, _mm512_cvtepi32_ps(l.c)));
         let v = clamp01(_mm512_sub_ps(pz, _mm512_cvtepi32_ps(l.r)));
-        let cell = splat(sh.cell);
         let (nx, nz) = match source {
             crate::params::NormalSource::Cell => {
                 // shade::normal: the patch's gradient at the hit point.
@@ -435,58 +599,236 @@ mod avx512 {
             _mm512_mul_ps(nz, nz),
         ));
         let inv = _mm512_div_ps(one, len);
-        let (nx, ny, nz) = (
+        [
             _mm512_mul_ps(nx, inv),
             _mm512_mul_ps(one, inv),
             _mm512_mul_ps(nz, inv),
+        ]
+    }
+
+    /// `shade::exp_neg`, lane by lane (the same operations in the same order).
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    fn exp_neg(x: __m512) -> __m512 {
+        use crate::shade::{EXP_P, LN2_HI, LN2_LO};
+        const LOG2E: f32 = std::f32::consts::LOG2_E;
+        let v = _mm512_min_ps(_mm512_max_ps(neg(x), splat(-87.0)), z());
+        let n = floor(_mm512_add_ps(_mm512_mul_ps(v, splat(LOG2E)), splat(0.5)));
+        let r = _mm512_sub_ps(
+            _mm512_sub_ps(v, _mm512_mul_ps(n, splat(LN2_HI))),
+            _mm512_mul_ps(n, splat(LN2_LO)),
         );
-        let diffuse = _mm512_max_ps(
-            _mm512_add_ps(
-                _mm512_add_ps(
-                    _mm512_mul_ps(nx, splat(s.sun.x)),
-                    _mm512_mul_ps(ny, splat(s.sun.y)),
-                ),
-                _mm512_mul_ps(nz, splat(s.sun.z)),
-            ),
-            z(),
-        );
-        let light = _mm512_add_ps(
-            splat(s.ambient),
-            _mm512_mul_ps(splat(1.0 - s.ambient), diffuse),
-        );
-        let water_albedo = crate::shade::WATER.to_array();
-        let idx3 = _mm512_mullo_epi32(idx, _mm512_set1_epi32(3));
-        let mut out = _mm512_set1_epi32(i32::from_le_bytes([0, 0, 0, 255]));
-        for (ch, &w) in water_albedo.iter().enumerate() {
-            let a = unsafe {
-                _mm512_mask_i32gather_ps::<4>(
-                    z(),
-                    k,
-                    _mm512_add_epi32(idx3, _mm512_set1_epi32(ch as i32)),
-                    tb.albedo.as_ptr().cast(),
-                )
-            };
-            let a = sel(water, a, splat(w));
-            // shade::to_srgb8
-            let lin = _mm512_mul_ps(a, light);
-            let si = _mm512_cvttps_epi32(_mm512_mul_ps(
-                clamp01(lin),
-                splat(crate::shade::COLOUR_LUT as f32 - 1.0),
-            ));
-            let byte = unsafe {
-                _mm512_mask_i32gather_epi32::<4>(
-                    _mm512_setzero_si512(),
-                    k,
-                    si,
-                    tb.srgb.as_ptr().cast(),
-                )
-            };
-            out = _mm512_or_si512(
-                out,
-                _mm512_sllv_epi32(byte, _mm512_set1_epi32(8 * ch as i32)),
-            );
+        let zz = _mm512_mul_ps(r, r);
+        let mut p = splat(EXP_P[0]);
+        for &c in &EXP_P[1..] {
+            p = _mm512_add_ps(_mm512_mul_ps(p, r), splat(c));
         }
-        out
+        let scale = _mm512_castsi512_ps(_mm512_slli_epi32::<23>(_mm512_add_epi32(
+            _mm512_cvttps_epi32(n),
+            _mm512_set1_epi32(127),
+        )));
+        let e = _mm512_mul_ps(
+            _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(p, zz), r), splat(1.0)),
+            scale,
+        );
+        sel(_mm512_cmp_ps_mask::<_CMP_GT_OQ>(x, splat(87.0)), e, z())
+    }
+
+    /// Which of the shadow rays of lanes `k` — origins `o` and the shared direction `d`, grid
+    /// units — something hides: `quadtree::occluded` lane by lane (the clip to the field's
+    /// box, then the max-mipmap walk from each origin's own cell, climbing a level with every
+    /// node skipped and descending into every node the ray dips below the top of; the exact
+    /// surface test in cells). Lanes at different levels fetch their nodes' maxima with one
+    /// gather per level present.
+    ///
+    /// # Safety
+    /// `ctx.mips` must hold the field's mipmap levels.
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    unsafe fn occluded<S: Sample>(
+        ctx: &Ctx<'_, S>,
+        k: __mmask16,
+        o: [__m512; 3],
+        d: [f32; 3],
+    ) -> __mmask16 {
+        // CastField::clip from 0.
+        let mut t0 = z();
+        let mut t1 = splat(f32::INFINITY);
+        let mut a = k;
+        for i in 0..3 {
+            let (lo, hi) = (splat(ctx.lo[i]), splat(ctx.hi[i]));
+            if d[i] == 0.0 {
+                a &= !(lt(o[i], lo) | lt(hi, o[i]));
+                continue;
+            }
+            let dk = splat(d[i]);
+            let p = _mm512_div_ps(_mm512_sub_ps(lo, o[i]), dk);
+            let q = _mm512_div_ps(_mm512_sub_ps(hi, o[i]), dk);
+            let pq = lt(p, q);
+            t0 = _mm512_max_ps(t0, sel(pq, q, p));
+            t1 = _mm512_min_ps(t1, sel(pq, p, q));
+        }
+        a &= le(t0, t1);
+        if a == 0 {
+            return 0;
+        }
+        let (cells_x, cells_z) = (ctx.cells_x, ctx.cells_z);
+        // NodeWalk::new, begun at level 0.
+        let cell_of = |i: usize, n: __m512i| {
+            let p = _mm512_add_ps(o[i], _mm512_mul_ps(splat(d[i]), t0));
+            _mm512_cvttps_epi32(_mm512_min_ps(
+                _mm512_max_ps(floor(p), z()),
+                _mm512_sub_ps(_mm512_cvtepi32_ps(n), splat(1.0)),
+            ))
+        };
+        let (mut c, mut r) = (cell_of(0, cells_x), cell_of(2, cells_z));
+        let mut m = _mm512_setzero_si512();
+        let mut t = t0;
+        let tend = t1;
+        let top = _mm512_set1_epi32(ctx.mips.len() as i32);
+        let inv = |x: f32| if x != 0.0 { 1.0 / x } else { 0.0 };
+        let (inv_x, inv_z) = (splat(inv(d[0])), splat(inv(d[2])));
+        let (one, zi) = (_mm512_set1_epi32(1), _mm512_setzero_si512());
+        let dy = splat(d[1]);
+        let mut hidden: __mmask16 = 0;
+        let mut work = ctx.shadow_work.get();
+        while a != 0 {
+            // NodeWalk::done.
+            let done = _mm512_cmplt_epi32_mask(c, zi)
+                | _mm512_cmplt_epi32_mask(r, zi)
+                | _mm512_cmpge_epi32_mask(c, cells_x)
+                | _mm512_cmpge_epi32_mask(r, cells_z)
+                | _mm512_cmp_ps_mask::<_CMP_GT_OQ>(t, tend);
+            a &= !done;
+            if a == 0 {
+                break;
+            }
+            work[0] += u64::from(a.count_ones());
+            // NodeWalk::node: the node and the planes of its far faces.
+            let (nc, nr) = (_mm512_srav_epi32(c, m), _mm512_srav_epi32(r, m));
+            let face = |n: __m512i, di: f32, oi: __m512, inv: __m512| {
+                if di == 0.0 {
+                    return splat(f32::INFINITY);
+                }
+                let n = if di > 0.0 {
+                    _mm512_add_epi32(n, one)
+                } else {
+                    n
+                };
+                _mm512_mul_ps(
+                    _mm512_sub_ps(_mm512_cvtepi32_ps(_mm512_sllv_epi32(n, m)), oi),
+                    inv,
+                )
+            };
+            let t_x = face(nc, d[0], o[0], inv_x);
+            let t_z = face(nr, d[2], o[2], inv_z);
+            let t_exit = _mm512_max_ps(_mm512_min_ps(_mm512_min_ps(t_x, t_z), tend), t);
+            // The node's maximum: the cell's corners at level 0, the stored levels above.
+            let cells = a & _mm512_cmpeq_epi32_mask(m, zi);
+            let mut node_max = z();
+            let mut h = [z(); 4];
+            if cells != 0 {
+                let (c1, r1) = (_mm512_add_epi32(c, one), _mm512_add_epi32(r, one));
+                // SAFETY: the walk's cells are cells of the grid (not done).
+                h = unsafe {
+                    [
+                        ctx.h.fetch(cells, ctx.h.index(c, r)),
+                        ctx.h.fetch(cells, ctx.h.index(c1, r)),
+                        ctx.h.fetch(cells, ctx.h.index(c, r1)),
+                        ctx.h.fetch(cells, ctx.h.index(c1, r1)),
+                    ]
+                };
+                node_max = _mm512_max_ps(_mm512_max_ps(h[0], h[1]), _mm512_max_ps(h[2], h[3]));
+            }
+            let mut nodes = a & !cells;
+            for (i, level) in ctx.mips.iter().enumerate() {
+                if nodes == 0 {
+                    break;
+                }
+                let at = nodes & _mm512_cmpeq_epi32_mask(m, _mm512_set1_epi32(i as i32 + 1));
+                if at != 0 {
+                    // SAFETY: a node of level i + 1 containing a cell of the grid is a sample
+                    // of that level.
+                    let v = unsafe { level.fetch(at, level.index(nc, nr)) };
+                    node_max = sel(at, node_max, v);
+                    nodes &= !at;
+                }
+            }
+            let oy = o[1];
+            let y_low = _mm512_min_ps(
+                _mm512_add_ps(oy, _mm512_mul_ps(dy, t)),
+                _mm512_add_ps(oy, _mm512_mul_ps(dy, t_exit)),
+            );
+            let below = a & le(y_low, node_max);
+            let down = below & !cells;
+            m = _mm512_mask_sub_epi32(m, down, m, one);
+            let test = below & cells;
+            let mut hit: __mmask16 = 0;
+            if test != 0 {
+                work[1] += u64::from(test.count_ones());
+                let seg = Seg {
+                    u0: _mm512_sub_ps(
+                        _mm512_add_ps(o[0], _mm512_mul_ps(splat(d[0]), t)),
+                        _mm512_cvtepi32_ps(c),
+                    ),
+                    v0: _mm512_sub_ps(
+                        _mm512_add_ps(o[2], _mm512_mul_ps(splat(d[2]), t)),
+                        _mm512_cvtepi32_ps(r),
+                    ),
+                    y0: _mm512_add_ps(oy, _mm512_mul_ps(dy, t)),
+                    du: splat(d[0]),
+                    dv: splat(d[2]),
+                    dy,
+                    s_max: _mm512_sub_ps(t_exit, t),
+                };
+                let (mut found, _) = match ctx.recon.kind {
+                    SurfaceKind::Triangles => triangles(h, &seg),
+                    SurfaceKind::Bilinear => bilinear(h, &seg),
+                };
+                if ctx.recon.plane_beyond < f32::INFINITY {
+                    let far = _mm512_cmp_ps_mask::<_CMP_GE_OQ>(t, splat(ctx.recon.plane_beyond));
+                    if far & test != 0 {
+                        found = (found & !far) | (plane(h, &seg).0 & far);
+                    }
+                }
+                hit = test & found;
+                hidden |= hit;
+            }
+            // Past the hits and descents: lanes whose node ends the ray are done (lit), the
+            // rest skip it (NodeWalk::skip).
+            let rest = a & !down & !hit;
+            let sk = rest & !_mm512_cmp_ps_mask::<_CMP_GE_OQ>(t_exit, tend);
+            if sk != 0 {
+                let span = _mm512_sub_epi32(_mm512_sllv_epi32(one, m), one);
+                let (bc, br) = (_mm512_sllv_epi32(nc, m), _mm512_sllv_epi32(nr, m));
+                let across = |n: __m512i, b: __m512i, di: f32| {
+                    if di > 0.0 {
+                        _mm512_sllv_epi32(_mm512_add_epi32(n, one), m)
+                    } else {
+                        _mm512_sub_epi32(b, one)
+                    }
+                };
+                let along = |i: usize, b: __m512i, n: __m512i| {
+                    let p = _mm512_add_ps(o[i], _mm512_mul_ps(splat(d[i]), t_exit));
+                    let f = _mm512_cvttps_epi32(floor(p));
+                    _mm512_min_epi32(
+                        _mm512_min_epi32(_mm512_max_epi32(f, b), _mm512_add_epi32(b, span)),
+                        _mm512_sub_epi32(n, one),
+                    )
+                };
+                let xf = sk & le(t_x, t_z);
+                let zf = sk & !xf;
+                c = _mm512_mask_mov_epi32(c, xf, across(nc, bc, d[0]));
+                r = _mm512_mask_mov_epi32(r, xf, along(2, br, cells_z));
+                r = _mm512_mask_mov_epi32(r, zf, across(nr, br, d[2]));
+                c = _mm512_mask_mov_epi32(c, zf, along(0, bc, cells_x));
+                t = sel(sk, t, t_exit);
+                m = _mm512_mask_mov_epi32(m, sk, _mm512_min_epi32(_mm512_add_epi32(m, one), top));
+            }
+            a = sk | down;
+        }
+        ctx.shadow_work.set(work);
+        hidden
     }
 
     /// `shade::vertex_gradient` at samples `(c, r)`, lane by lane: `(dy/dx, dy/dz)` by central
@@ -510,10 +852,10 @@ mod avx512 {
         // SAFETY: 0 <= c0..c1 <= W-1 and 0 <= r0..r1 <= D-1: samples of the grid.
         let (hx1, hx0, hz1, hz0) = unsafe {
             (
-                ctx.fetch(k, ctx.index(c1, r)),
-                ctx.fetch(k, ctx.index(c0, r)),
-                ctx.fetch(k, ctx.index(c, r1)),
-                ctx.fetch(k, ctx.index(c, r0)),
+                ctx.h.fetch(k, ctx.h.index(c1, r)),
+                ctx.h.fetch(k, ctx.h.index(c0, r)),
+                ctx.h.fetch(k, ctx.h.index(c, r1)),
+                ctx.h.fetch(k, ctx.h.index(c, r0)),
             )
         };
         let span = |a: __m512i, b: __m512i| {
@@ -709,20 +1051,18 @@ mod avx512 {
         tile: Tile,
         shade: Option<&PacketShade>,
         stats: &mut RayStats,
+        effects: &mut crate::shade::EffectStats,
         emit: &mut impl Emit,
     ) {
         let (w, d) = (f.h.width(), f.h.depth());
-        let layout = f.h.layout();
-        let s = layout.shift() as i32;
         let slack = y_slack(f.h_min, f.h_max);
         let ctx = Ctx {
-            data: f.h.storage().as_ptr(),
-            quant: f.h.quant(),
-            last_pair: _mm512_set1_epi32(f.h.storage().len() as i32 - 2),
-            shift: _mm512_set1_epi32(s),
-            shift2: _mm512_set1_epi32(2 * s),
-            low: _mm512_set1_epi32((1 << s) - 1),
-            tiles_x: _mm512_set1_epi32(layout.tiles_x() as i32),
+            h: Level::of(&f.h),
+            mips: match shade {
+                Some(sh) if sh.traced_shadows => f.mips.iter().map(|v| Level::of(v)).collect(),
+                _ => Vec::new(),
+            },
+            shadow_work: std::cell::Cell::new([0; 3]),
             cells_x: _mm512_set1_epi32(w as i32 - 1),
             cells_z: _mm512_set1_epi32(d as i32 - 1),
             lo: [0.0, f.h_min - slack, 0.0],
@@ -769,6 +1109,10 @@ mod avx512 {
             }
         }
         queue.flush(&ctx, emit);
+        let [cells, tests, rays] = ctx.shadow_work.get();
+        stats.cells += cells;
+        stats.tests += tests;
+        effects.shadow_rays += rays;
     }
 
     /// Starts the rays of pixels `ids` in the lanes of `fresh`: direction, `t_start`, the clip
@@ -945,10 +1289,10 @@ mod avx512 {
         // SAFETY: active lanes have 0 <= c < W-1 and 0 <= r < D-1.
         let (h00, h10, h01, h11) = unsafe {
             (
-                ctx.fetch(a, ctx.index(l.c, l.r)),
-                ctx.fetch(a, ctx.index(c1, l.r)),
-                ctx.fetch(a, ctx.index(l.c, r1)),
-                ctx.fetch(a, ctx.index(c1, r1)),
+                ctx.h.fetch(a, ctx.h.index(l.c, l.r)),
+                ctx.h.fetch(a, ctx.h.index(c1, l.r)),
+                ctx.h.fetch(a, ctx.h.index(l.c, r1)),
+                ctx.h.fetch(a, ctx.h.index(c1, r1)),
             )
         };
         let tb = _mm512_min_ps(_mm512_min_ps(l.tmx, l.tmz), l.tend);

@@ -228,6 +228,7 @@ impl<S: Sample> Frame<'_, S> {
         match self.dist {
             Some(dist) if packets => {
                 let mut work = RayStats::default();
+                let mut effects = EffectStats::default();
                 let shade = self.packet_shade();
                 crate::packet::cast_tile(
                     self.field,
@@ -237,6 +238,7 @@ impl<S: Sample> Frame<'_, S> {
                     tile,
                     shade.as_ref(),
                     &mut work,
+                    &mut effects,
                     &mut |px, py, hit, g, cast, rgba| {
                         st.rays += u64::from(cast);
                         match rgba {
@@ -250,6 +252,7 @@ impl<S: Sample> Frame<'_, S> {
                 );
                 st.work.cells += work.cells;
                 st.work.tests += work.tests;
+                st.effects.shadow_rays += effects.shadow_rays;
             }
             _ => self.tile_scalar(tile, &rays, &mut st, &mut put),
         }
@@ -258,13 +261,16 @@ impl<S: Sample> Frame<'_, S> {
     }
 
     /// What the packets can shade themselves for this frame's effects (the same colours as
-    /// [`Frame::finish`]): flat or sun shading from either normals, and the sky.
+    /// [`Frame::finish`]): flat or sun shading from either normals, traced shadows, fog and
+    /// the sky — everything but the texture and the baked shadow mask.
     fn packet_shade(&self) -> Option<crate::packet::PacketShade> {
         let fx = &self.effects;
-        let simple = !fx.texture && fx.fog.is_none() && !fx.traced_shadows && !fx.baked_shadows;
+        let simple = !fx.texture && !fx.baked_shadows;
         (simple && *fx != Effects::NONE).then_some(crate::packet::PacketShade {
             sky: fx.sky,
             normals: fx.normals.then_some(self.shading.normals),
+            traced_shadows: fx.traced_shadows && fx.normals,
+            fog: fx.fog,
             shading: self.shading,
             cell: self.field.cell,
         })
@@ -371,7 +377,7 @@ impl<S: Sample> Frame<'_, S> {
             d: self.shading.sun,
         };
         let sg = GridRay::new(&ray, cell);
-        quadtree::cast_quadtree(self.field, self.surface, &sg, 0.0, work).is_some()
+        quadtree::occluded(self.field, self.surface, &sg, work)
     }
 }
 

@@ -556,10 +556,51 @@ pub fn shade_hit<S: Sample>(
         albedo
     };
     if let Some(fog) = fx.fog {
-        let k = 1.0 - (-hit.t / fog).exp();
-        colour = colour.lerp(Vec3::new(0.60, 0.72, 0.85), k);
+        colour = colour.lerp(FOG, fog_amount(hit.t, fog));
     }
     colour
+}
+
+/// The fog's colour (linear light): the sky at the horizon.
+pub const FOG: Vec3 = Vec3::new(0.60, 0.72, 0.85);
+
+/// How much of a hit `t` away is fog, for fog of distance `fog`: `1 - e^(-t / fog)`.
+#[inline(always)]
+pub fn fog_amount(t: f32, fog: f32) -> f32 {
+    1.0 - exp_neg(t / fog)
+}
+
+/// `ln 2` in two parts for [`exp_neg`]'s reduction (the high part exact in few bits).
+pub(crate) const LN2_HI: f32 = 0.693_359_4;
+/// The low part.
+pub(crate) const LN2_LO: f32 = -2.121_944_4e-4;
+/// Cephes' `expf` polynomial, highest degree first.
+pub(crate) const EXP_P: [f32; 6] = [
+    1.987_569_1e-4,
+    1.398_199_9e-3,
+    8.333_452e-3,
+    4.166_579_6e-2,
+    1.666_666_5e-1,
+    0.5,
+];
+
+/// `e^(-x)` for `x >= 0`, within 2 ulp of the exact value (0 past `x = 87`, where it would be
+/// subnormal): Cody and Waite's reduction by `ln 2` in two parts and Cephes' degree-7
+/// polynomial for `expf`. Written as plain f32 operations in a fixed order (no fused
+/// multiply-add, no library call), so the SIMD packets' fog (`crate::packet`) is its exact
+/// twin, where `f32::exp` is whatever the platform's libm does.
+#[inline(always)]
+pub fn exp_neg(x: f32) -> f32 {
+    let v = (-x).clamp(-87.0, 0.0);
+    let n = (v * std::f32::consts::LOG2_E + 0.5).floor();
+    let r = (v - n * LN2_HI) - n * LN2_LO;
+    let z = r * r;
+    let mut p = EXP_P[0];
+    for c in &EXP_P[1..] {
+        p = p * r + c;
+    }
+    let e = ((p * z + r) + 1.0) * f32::from_bits(((n as i32 + 127) as u32) << 23);
+    if x > 87.0 { 0.0 } else { e }
 }
 
 /// Linear light to an 8-bit sRGB channel, exactly (slow: `powf`).
@@ -627,6 +668,22 @@ mod tests {
         } else {
             ramp(ramp_x(s, y))
         }
+    }
+
+    #[test]
+    fn exp_neg_is_within_two_ulp() {
+        let ulp = |a: f32, b: f32| (a.to_bits() as i64 - b.to_bits() as i64).abs();
+        let mut x = 0.0f32;
+        while x < 87.0 {
+            let want = (-f64::from(x)).exp() as f32;
+            let got = exp_neg(x);
+            assert!(ulp(want, got) <= 2, "e^-{x}: {want} vs {got}");
+            x = (x * 1.0007).max(x + 1e-6);
+        }
+        assert_eq!(exp_neg(0.0), 1.0);
+        assert_eq!(exp_neg(88.0), 0.0);
+        assert_eq!(exp_neg(f32::INFINITY), 0.0);
+        assert!(fog_amount(0.0, 5.0) == 0.0 && (fog_amount(5.0, 5.0) - 0.632_120_5).abs() < 1e-6);
     }
 
     #[test]

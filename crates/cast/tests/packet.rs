@@ -56,7 +56,7 @@ fn check(
         }) {
             let mut got: Vec<Option<Emitted>> = vec![None; (tile.w * tile.h) as usize];
             let mut st = RayStats::default();
-            packet::cast_tile(f, recon, &rays, dist, tile, None, &mut st, &mut |px, py, hit, g, cast, _| {
+            packet::cast_tile(f, recon, &rays, dist, tile, None, &mut st, &mut Default::default(), &mut |px, py, hit, g, cast, _| {
                 let i = ((py - tile.y0) * tile.w + (px - tile.x0)) as usize;
                 assert!(got[i].is_none(), "pixel ({px}, {py}) emitted twice");
                 got[i] = Some((hit, cast, g.d));

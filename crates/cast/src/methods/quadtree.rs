@@ -22,10 +22,39 @@ pub fn cast_quadtree<S: Sample>(
     t_from: f32,
     stats: &mut RayStats,
 ) -> Option<Hit> {
-    let recon: Recon = recon.into();
+    walk_from(f, recon.into(), g, t_from, f.mips.len(), stats)
+}
+
+/// Whether anything hides the end of `g` — a shadow ray's origin just above the surface: the
+/// same walk as [`cast_quadtree`], begun in the origin's own cell (level 0) instead of the
+/// root. A ray that starts on the surface is inside every node above its cell, so a walk from
+/// the root would descend the whole pyramid only to reach the cell it started in; from the
+/// cell it climbs a level with every node it skips. The verdict is exact either way (every
+/// cell the ray dips into is tested); only rounding of where the segments begin can differ.
+#[inline]
+pub fn occluded<S: Sample>(
+    f: &CastField<'_, S>,
+    recon: Recon,
+    g: &GridRay<f32>,
+    stats: &mut RayStats,
+) -> bool {
+    walk_from(f, recon, g, 0.0, 0, stats).is_some()
+}
+
+/// The max-mipmap walk from `t_from`, begun at level `start`.
+#[inline(always)]
+fn walk_from<S: Sample>(
+    f: &CastField<'_, S>,
+    recon: Recon,
+    g: &GridRay<f32>,
+    t_from: f32,
+    start: usize,
+    stats: &mut RayStats,
+) -> Option<Hit> {
     let (t0, t_end) = f.clip(g, t_from)?;
     let (w, d) = (f.h.width(), f.h.depth());
     let mut walk = NodeWalk::new(g, t0, i64::from(w - 1), i64::from(d - 1), f.mips.len());
+    walk.m = start.min(f.mips.len());
     loop {
         if walk.done(t_end) {
             return None;

@@ -166,6 +166,7 @@ pub fn packet_hits<S: hc_field::Sample>(
         tile,
         None,
         &mut st,
+        &mut Default::default(),
         &mut |px, py, hit, _, _, _| {
             out[(py * cam.width + px) as usize] = hit;
         },
