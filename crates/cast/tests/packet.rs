@@ -190,9 +190,10 @@ fn render(
 proptest! {
     #![proptest_config(ProptestConfig { cases: common::cases(24), ..ProptestConfig::default() })]
 
-    /// Whole frames through `Frame`: the packets (which shade flat albedo, either normal and the
-    /// sky themselves and hand everything else to the scalar shading) give the scalar
-    /// kernel's image, distances and counters exactly, for every set of effects without data.
+    /// Whole frames through `Frame`: the packets (which shade flat albedo, either normal, traced
+    /// shadows, fog and the sky themselves) give the scalar kernel's image, distances and
+    /// counters (shadow rays' walks included) exactly, for every set of effects without data,
+    /// on 16-bit and f32 fields in every tile layout (shift 0 leaves one-sample mip levels).
     #[test]
     fn packet_frames_equal_scalar_frames(
         kind in prop::sample::select(hc_gen::Kind::ALL.to_vec()),
@@ -202,35 +203,106 @@ proptest! {
         oracle in any::<bool>(),
         (normals, sky, fog, shadows, cell) in (any::<bool>(), any::<bool>(), any::<bool>(), any::<bool>(), any::<bool>()),
         tile in 1u32..40,
+        (shift, f32_samples) in (0u32..5, any::<bool>()),
         ((ex, ez, ey), (tx, tz), fov) in ((-0.5f64..1.5, -0.5f64..1.5, 0.0f64..3.0), (0.0f64..1.0, 0.0f64..1.0), 20.0f64..90.0),
     ) {
         if skip() {
             return Ok(());
         }
-        let t = terrain(kind, w, d, seed, 2);
-        let extent = f64::from(w.max(d) - 1) * hc_gen::CELL_METRES;
-        let (lo, top) = t.field.grid().min_max();
-        let top = f64::from(top).max(1.0);
-        let eye = DVec3::new(ex * extent, f64::from(lo) + ey * top, ez * extent);
-        let target = DVec3::new(tx * extent, 0.2 * top, tz * extent);
-        let Some(cam) = Camera::look_at(eye, target, fov, 29, 19) else { return Ok(()) };
-        let mut fx = Effects::NONE;
-        fx.normals = normals || shadows;
-        fx.sky = sky;
-        fx.fog = fog.then_some(300.0);
-        fx.traced_shadows = shadows;
-        let source = if cell { NormalSource::Cell } else { NormalSource::Smooth };
-        let dist = distances(&t, &cam, level, seed);
-        let method = if oracle { Method::Oracle } else { Method::Raster };
-        let want = render(&t, &cam, method, fx, source, &dist, Kernel::Scalar, tile);
-        let got = render(&t, &cam, method, fx, source, &dist, Kernel::Avx512, tile);
-        prop_assert!(want.1 == got.1, "{fx:?} {source:?}: hit distances differ");
-        if let Some(i) = (0..want.0.len()).find(|&i| want.0[i] != got.0[i]) {
-            let p = i / 4;
-            prop_assert!(false, "{fx:?} {source:?}: pixel ({}, {}) channel {}: scalar {} packets {}", p as u32 % cam.width, p as u32 / cam.width, i % 4, want.0[i], got.0[i]);
-        }
-        prop_assert_eq!(want.2, got.2);
+        let t = stored(kind, w, d, seed, shift, f32_samples);
+        frames_agree(&t, (ex, ey, ez), (tx, tz), fov, (normals, sky, fog, shadows, cell), level, oracle, tile, seed)?;
     }
+
+    /// The same on larger fields (more mipmap levels for the shadow rays' walk), shadows on.
+    #[test]
+    fn packet_shadows_equal_scalar_shadows_on_larger_fields(
+        kind in prop::sample::select(hc_gen::Kind::ALL.to_vec()),
+        (w, d) in (80u32..400, 80u32..400),
+        seed in 0u64..1000,
+        (shift, f32_samples, fog, cell) in (0u32..5, any::<bool>(), any::<bool>(), any::<bool>()),
+        ((ex, ez, ey), (tx, tz), fov) in ((-0.5f64..1.5, -0.5f64..1.5, 0.0f64..3.0), (0.0f64..1.0, 0.0f64..1.0), 20.0f64..90.0),
+    ) {
+        if skip() {
+            return Ok(());
+        }
+        let t = stored(kind, w, d, seed, shift, f32_samples);
+        frames_agree(&t, (ex, ey, ez), (tx, tz), fov, (true, true, fog, true, cell), 2, false, 16, seed)?;
+    }
+}
+
+/// A generated terrain stored with tile shift `shift`, as 16-bit or f32 samples.
+fn stored(kind: hc_gen::Kind, w: u32, d: u32, seed: u64, shift: u32, f32_samples: bool) -> Terrain {
+    if !f32_samples {
+        return terrain(kind, w, d, seed, shift);
+    }
+    let g = hc_gen::generate(kind, w, d, seed);
+    let h: Vec<f32> = g
+        .decimetres
+        .iter()
+        .map(|&v| f32::from(v) * hc_gen::Z_SCALE as f32)
+        .collect();
+    common::from_field(hc_field::HeightField::new(
+        hc_field::Grid::from_row_major_f32(w, d, &h, shift),
+        hc_gen::CELL_METRES,
+    ))
+}
+
+/// Renders one camera (eye and target in extent units, as the properties draw them) with
+/// the scalar kernel and the packets and checks that image, distances and counters agree.
+#[allow(clippy::too_many_arguments)] // test helper: every axis the properties vary
+fn frames_agree(
+    t: &Terrain,
+    (ex, ey, ez): (f64, f64, f64),
+    (tx, tz): (f64, f64),
+    fov: f64,
+    (normals, sky, fog, shadows, cell): (bool, bool, bool, bool, bool),
+    level: usize,
+    oracle: bool,
+    tile: u32,
+    seed: u64,
+) -> Result<(), TestCaseError> {
+    let (w, d) = (t.field.width(), t.field.depth());
+    let extent = f64::from(w.max(d) - 1) * hc_gen::CELL_METRES;
+    let (lo, top) = t.field.grid().min_max();
+    let top = f64::from(top).max(1.0);
+    let eye = DVec3::new(ex * extent, f64::from(lo) + ey * top, ez * extent);
+    let target = DVec3::new(tx * extent, 0.2 * top, tz * extent);
+    let Some(cam) = Camera::look_at(eye, target, fov, 29, 19) else {
+        return Ok(());
+    };
+    let mut fx = Effects::NONE;
+    fx.normals = normals || shadows;
+    fx.sky = sky;
+    fx.fog = fog.then_some(300.0);
+    fx.traced_shadows = shadows;
+    let source = if cell {
+        NormalSource::Cell
+    } else {
+        NormalSource::Smooth
+    };
+    let dist = distances(t, &cam, level, seed);
+    let method = if oracle {
+        Method::Oracle
+    } else {
+        Method::Raster
+    };
+    let want = render(t, &cam, method, fx, source, &dist, Kernel::Scalar, tile);
+    let got = render(t, &cam, method, fx, source, &dist, Kernel::Avx512, tile);
+    prop_assert!(want.1 == got.1, "{fx:?} {source:?}: hit distances differ");
+    if let Some(i) = (0..want.0.len()).find(|&i| want.0[i] != got.0[i]) {
+        let p = i / 4;
+        prop_assert!(
+            false,
+            "{fx:?} {source:?}: pixel ({}, {}) channel {}: scalar {} packets {}",
+            p as u32 % cam.width,
+            p as u32 / cam.width,
+            i % 4,
+            want.0[i],
+            got.0[i]
+        );
+    }
+    prop_assert_eq!(want.2, got.2);
+    Ok(())
 }
 
 #[test]
