@@ -279,8 +279,8 @@ mod avx512 {
     struct Ctx<'a, S> {
         /// The heights.
         h: Level<S>,
-        /// The cell mipmap's levels 1.. (`CastField::mips`), when shadow rays are cast.
-        mips: Vec<Level<S>>,
+        /// The cell mipmap's levels 1.. (`CastField::mips`), read by shadow rays.
+        mips: &'a [hc_field::TypedView<'a, S>],
         /// Shadow rays' work: cells or nodes visited, surface tests, rays.
         shadow_work: std::cell::Cell<[u64; 3]>,
         cells_x: __m512i,
@@ -483,8 +483,7 @@ mod avx512 {
                             _mm512_mul_ps(world(pz, cell, n[2]), inv),
                         ];
                         let sun = [s.sun.x * (1.0 / cell), s.sun.y, s.sun.z * (1.0 / cell)];
-                        // SAFETY: `mips` holds the field's levels (traced shadows are on).
-                        let hidden = unsafe { occluded(ctx, lit, o, sun) };
+                        let hidden = occluded(ctx, lit, o, sun);
                         diffuse = sel(hidden, diffuse, z());
                         let mut w = ctx.shadow_work.get();
                         w[2] += u64::from(lit.count_ones());
@@ -640,12 +639,9 @@ mod avx512 {
     /// node skipped and descending into every node the ray dips below the top of; the exact
     /// surface test in cells). Lanes at different levels fetch their nodes' maxima with one
     /// gather per level present.
-    ///
-    /// # Safety
-    /// `ctx.mips` must hold the field's mipmap levels.
     #[target_feature(enable = "avx512f")]
     #[inline]
-    unsafe fn occluded<S: Sample>(
+    fn occluded<S: Sample>(
         ctx: &Ctx<'_, S>,
         k: __mmask16,
         o: [__m512; 3],
@@ -747,6 +743,7 @@ mod avx512 {
                 }
                 let at = nodes & _mm512_cmpeq_epi32_mask(m, _mm512_set1_epi32(i as i32 + 1));
                 if at != 0 {
+                    let level = Level::of(level);
                     // SAFETY: a node of level i + 1 containing a cell of the grid is a sample
                     // of that level.
                     let v = unsafe { level.fetch(at, level.index(nc, nr)) };
@@ -1058,10 +1055,7 @@ mod avx512 {
         let slack = y_slack(f.h_min, f.h_max);
         let ctx = Ctx {
             h: Level::of(&f.h),
-            mips: match shade {
-                Some(sh) if sh.traced_shadows => f.mips.iter().map(|v| Level::of(v)).collect(),
-                _ => Vec::new(),
-            },
+            mips: &f.mips,
             shadow_work: std::cell::Cell::new([0; 3]),
             cells_x: _mm512_set1_epi32(w as i32 - 1),
             cells_z: _mm512_set1_epi32(d as i32 - 1),

@@ -11,8 +11,8 @@ use crate::surface::SurfaceKind;
 pub struct RenderParams {
     /// Name of the preset.
     pub name: String,
-    /// Pyramid level of the bounding volume (`0` = choose from the field size: the level
-    /// nearest 512 vertices a side). Finer levels start rays closer to their hits but cost the
+    /// Pyramid level of the bounding volume (`0` = choose from the field size:
+    /// [`RenderParams::level_for`]). Finer levels start rays closer to their hits but cost the
     /// distance stage more; never changes the image.
     pub level: usize,
     /// Reconstruction level of detail (paper section 6.4): cells farther than this many times
@@ -120,13 +120,18 @@ impl RenderParams {
         Ok(())
     }
     /// The bounding level for a field of `side` samples along its longer side, with
-    /// `levels` pyramid levels: the profile's own when it names one, else the level nearest 512
-    /// vertices a side (at most the top).
+    /// `levels` pyramid levels: the profile's own when it names one, else the level whose
+    /// mesh has about `4 sqrt(side)` vertices a side (1024 -> level 3, 128 a side; 4096 -> 4,
+    /// 256; 8192 -> 5; 16384 -> 5, 512), at most the top. Chosen from the pipelined frame rate
+    /// with lavapipe on a 2-core machine (ARCHITECTURE.md, "Default bounding level"): with
+    /// the cast in SIMD packets a coarser mesh costs the cast less than it saves the
+    /// distance stage, the more so on small fields.
     pub fn level_for(&self, side: u32, levels: usize) -> usize {
         if self.level > 0 {
             return self.level; // as asked: a level the pyramid lacks is the caller's error to report
         }
-        ((f64::from(side) / 512.0).log2().round().max(1.0) as usize).min(levels.max(1))
+        let side = f64::from(side.max(1));
+        ((side.log2() / 2.0 - 2.0).round().max(1.0) as usize).min(levels.max(1))
     }
     /// The reconstruction for a frame: world distance beyond which planes are used, from the
     /// camera's vertical field of view, image height and the field's cell size.

@@ -127,7 +127,7 @@ impl<'a> Rig<'a> {
         self.session.has_gpu()
     }
 
-    /// The default bounding level for this pack (the level nearest 512 vertices a side).
+    /// The default bounding level for this pack (`RenderParams::level_for`).
     pub(crate) fn default_level(&self) -> usize {
         self.session.default_level()
     }
