@@ -117,7 +117,17 @@ pub fn fits(width: u32, height: u32) -> bool {
     width <= 0xffff && height <= 0xffff && u64::from(width) * u64::from(height) < (1 << 29)
 }
 
-/// Casts every pixel of `tile` with `raster` from `dist` in AVX-512 packets, calling `emit`
+/// How the packets walk from each ray's start.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Walk {
+    /// Cell by cell (`raster`, `oracle`).
+    Cells,
+    /// Through the max mipmap (`hybrid`).
+    Mipmap,
+}
+
+/// Casts every pixel of `tile` with `raster` (or `hybrid`, by `walk`) from `dist` in AVX-512
+/// packets, calling `emit`
 /// for each pixel as its ray finishes (in no particular order), shaded when `shade` says how.
 /// Work counters go to `stats` (shadow rays' walks included) and `effects`.
 ///
@@ -131,6 +141,7 @@ pub fn cast_tile<S: Sample>(
     recon: Recon,
     rays: &RayGen32,
     dist: &DistanceBuffer,
+    walk: Walk,
     tile: Tile,
     shade: Option<&PacketShade>,
     stats: &mut RayStats,
@@ -150,7 +161,9 @@ pub fn cast_tile<S: Sample>(
     // SAFETY: AVX-512F is present (asserted above); the field, tile and buffer invariants the
     // kernel relies on are the ones just asserted.
     unsafe {
-        avx512::cast_tile(f, recon, rays, dist, tile, shade, stats, effects, emit);
+        avx512::cast_tile(
+            f, recon, rays, dist, walk, tile, shade, stats, effects, emit,
+        );
     }
 }
 
@@ -178,7 +191,7 @@ mod avx512 {
 
     use hc_field::{Sample, SampleKind};
 
-    use super::{Emit, LANES, PacketShade};
+    use super::{Emit, LANES, PacketShade, Walk};
     use crate::camera::RayGen32;
     use crate::distance::{BYPASS, DistanceBuffer, INSIDE};
     use crate::params::Recon;
@@ -281,8 +294,10 @@ mod avx512 {
         h: Level<S>,
         /// The cell mipmap's levels 1.. (`CastField::mips`), read by shadow rays.
         mips: &'a [hc_field::TypedView<'a, S>],
-        /// Shadow rays' work: cells or nodes visited, surface tests, rays.
-        shadow_work: std::cell::Cell<[u64; 3]>,
+        /// Max-mipmap walks' work (shadow rays, `hybrid`): nodes visited, surface tests.
+        walk_work: std::cell::Cell<[u64; 2]>,
+        /// Shadow rays cast.
+        shadow_rays: std::cell::Cell<u64>,
         cells_x: __m512i,
         cells_z: __m512i,
         /// The eye in grid units (`GridRay::new`'s origin): the origin of every lane's ray.
@@ -485,9 +500,8 @@ mod avx512 {
                         let sun = [s.sun.x * (1.0 / cell), s.sun.y, s.sun.z * (1.0 / cell)];
                         let hidden = occluded(ctx, lit, o, sun);
                         diffuse = sel(hidden, diffuse, z());
-                        let mut w = ctx.shadow_work.get();
-                        w[2] += u64::from(lit.count_ones());
-                        ctx.shadow_work.set(w);
+                        ctx.shadow_rays
+                            .set(ctx.shadow_rays.get() + u64::from(lit.count_ones()));
                     }
                 }
                 Some(_mm512_add_ps(
@@ -635,10 +649,7 @@ mod avx512 {
 
     /// Which of the shadow rays of lanes `k` — origins `o` and the shared direction `d`, grid
     /// units — something hides: `quadtree::occluded` lane by lane (the clip to the field's
-    /// box, then the max-mipmap walk from each origin's own cell, climbing a level with every
-    /// node skipped and descending into every node the ray dips below the top of; the exact
-    /// surface test in cells). Lanes at different levels fetch their nodes' maxima with one
-    /// gather per level present.
+    /// box, then [`mip_walk`] from each origin's own cell).
     #[target_feature(enable = "avx512f")]
     #[inline]
     fn occluded<S: Sample>(
@@ -668,26 +679,88 @@ mod avx512 {
         if a == 0 {
             return 0;
         }
+        mip_walk(
+            ctx,
+            a,
+            o,
+            [splat(d[0]), splat(d[1]), splat(d[2])],
+            t0,
+            t1,
+            0,
+        )
+        .hit
+    }
+
+    /// Where [`mip_walk`]'s rays hit.
+    struct WalkHits {
+        /// The lanes that hit.
+        hit: __mmask16,
+        /// Their distances.
+        t: __m512,
+        /// Their cells.
+        c: __m512i,
+        r: __m512i,
+        /// Their cells' corner heights.
+        h: [__m512; 4],
+    }
+
+    /// The max-mipmap walk of `quadtree`'s `walk_from` for the rays of lanes `a` (origins `o`,
+    /// directions `d`, grid units) over `[t0, t1]` (already clipped to the field's box),
+    /// begun at level `start` (at most the top): each lane's node is skipped (the walk moves
+    /// into its neighbour across the exit face and up a level) where the ray stays above the
+    /// node's maximum, else entered (down a level), and cells get the exact surface test.
+    /// The same operations in the same order as `NodeWalk`, so a lane's hit is the scalar
+    /// walk's bit for bit. Lanes at different levels fetch their nodes' maxima with one gather
+    /// per level present (each level has its own layout). Nodes visited and tests go to
+    /// `ctx.walk_work`.
+    #[allow(clippy::too_many_arguments)]
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    fn mip_walk<S: Sample>(
+        ctx: &Ctx<'_, S>,
+        mut a: __mmask16,
+        o: [__m512; 3],
+        d: [__m512; 3],
+        t0: __m512,
+        t1: __m512,
+        start: usize,
+    ) -> WalkHits {
         let (cells_x, cells_z) = (ctx.cells_x, ctx.cells_z);
-        // NodeWalk::new, begun at level 0.
+        let (one, zi) = (_mm512_set1_epi32(1), _mm512_setzero_si512());
+        // NodeWalk::new.
         let cell_of = |i: usize, n: __m512i| {
-            let p = _mm512_add_ps(o[i], _mm512_mul_ps(splat(d[i]), t0));
+            let p = _mm512_add_ps(o[i], _mm512_mul_ps(d[i], t0));
             _mm512_cvttps_epi32(_mm512_min_ps(
                 _mm512_max_ps(floor(p), z()),
                 _mm512_sub_ps(_mm512_cvtepi32_ps(n), splat(1.0)),
             ))
         };
         let (mut c, mut r) = (cell_of(0, cells_x), cell_of(2, cells_z));
-        let mut m = _mm512_setzero_si512();
+        let top = ctx.mips.len();
+        let mut m = _mm512_set1_epi32(start.min(top) as i32);
+        let top = _mm512_set1_epi32(top as i32);
         let mut t = t0;
         let tend = t1;
-        let top = _mm512_set1_epi32(ctx.mips.len() as i32);
-        let inv = |x: f32| if x != 0.0 { 1.0 / x } else { 0.0 };
-        let (inv_x, inv_z) = (splat(inv(d[0])), splat(inv(d[2])));
-        let (one, zi) = (_mm512_set1_epi32(1), _mm512_setzero_si512());
-        let dy = splat(d[1]);
-        let mut hidden: __mmask16 = 0;
-        let mut work = ctx.shadow_work.get();
+        // Per axis: moving (d != 0), forward (d > 0), and 1/d (0 when not moving).
+        let axis = |di: __m512| {
+            let moving = !_mm512_cmp_ps_mask::<_CMP_EQ_OQ>(di, z());
+            let forward = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(di, z());
+            (
+                moving,
+                forward,
+                sel(moving, z(), _mm512_div_ps(splat(1.0), di)),
+            )
+        };
+        let (mx, fx, inv_x) = axis(d[0]);
+        let (mz, fz, inv_z) = axis(d[2]);
+        let mut out = WalkHits {
+            hit: 0,
+            t: z(),
+            c: zi,
+            r: zi,
+            h: [z(); 4],
+        };
+        let mut work = ctx.walk_work.get();
         while a != 0 {
             // NodeWalk::done.
             let done = _mm512_cmplt_epi32_mask(c, zi)
@@ -702,22 +775,16 @@ mod avx512 {
             work[0] += u64::from(a.count_ones());
             // NodeWalk::node: the node and the planes of its far faces.
             let (nc, nr) = (_mm512_srav_epi32(c, m), _mm512_srav_epi32(r, m));
-            let face = |n: __m512i, di: f32, oi: __m512, inv: __m512| {
-                if di == 0.0 {
-                    return splat(f32::INFINITY);
-                }
-                let n = if di > 0.0 {
-                    _mm512_add_epi32(n, one)
-                } else {
-                    n
-                };
-                _mm512_mul_ps(
+            let face = |n: __m512i, moving: __mmask16, forward: __mmask16, oi: __m512, inv| {
+                let n = _mm512_mask_add_epi32(n, forward, n, one);
+                let t = _mm512_mul_ps(
                     _mm512_sub_ps(_mm512_cvtepi32_ps(_mm512_sllv_epi32(n, m)), oi),
                     inv,
-                )
+                );
+                sel(moving, splat(f32::INFINITY), t)
             };
-            let t_x = face(nc, d[0], o[0], inv_x);
-            let t_z = face(nr, d[2], o[2], inv_z);
+            let t_x = face(nc, mx, fx, o[0], inv_x);
+            let t_z = face(nr, mz, fz, o[2], inv_z);
             let t_exit = _mm512_max_ps(_mm512_min_ps(_mm512_min_ps(t_x, t_z), tend), t);
             // The node's maximum: the cell's corners at level 0, the stored levels above.
             let cells = a & _mm512_cmpeq_epi32_mask(m, zi);
@@ -751,11 +818,8 @@ mod avx512 {
                     nodes &= !at;
                 }
             }
-            let oy = o[1];
-            let y_low = _mm512_min_ps(
-                _mm512_add_ps(oy, _mm512_mul_ps(dy, t)),
-                _mm512_add_ps(oy, _mm512_mul_ps(dy, t_exit)),
-            );
+            let ya = _mm512_add_ps(o[1], _mm512_mul_ps(d[1], t));
+            let y_low = _mm512_min_ps(ya, _mm512_add_ps(o[1], _mm512_mul_ps(d[1], t_exit)));
             let below = a & le(y_low, node_max);
             let down = below & !cells;
             m = _mm512_mask_sub_epi32(m, down, m, one);
@@ -765,48 +829,58 @@ mod avx512 {
                 work[1] += u64::from(test.count_ones());
                 let seg = Seg {
                     u0: _mm512_sub_ps(
-                        _mm512_add_ps(o[0], _mm512_mul_ps(splat(d[0]), t)),
+                        _mm512_add_ps(o[0], _mm512_mul_ps(d[0], t)),
                         _mm512_cvtepi32_ps(c),
                     ),
                     v0: _mm512_sub_ps(
-                        _mm512_add_ps(o[2], _mm512_mul_ps(splat(d[2]), t)),
+                        _mm512_add_ps(o[2], _mm512_mul_ps(d[2], t)),
                         _mm512_cvtepi32_ps(r),
                     ),
-                    y0: _mm512_add_ps(oy, _mm512_mul_ps(dy, t)),
-                    du: splat(d[0]),
-                    dv: splat(d[2]),
-                    dy,
+                    y0: ya,
+                    du: d[0],
+                    dv: d[2],
+                    dy: d[1],
                     s_max: _mm512_sub_ps(t_exit, t),
                 };
-                let (mut found, _) = match ctx.recon.kind {
+                let (mut found, mut s) = match ctx.recon.kind {
                     SurfaceKind::Triangles => triangles(h, &seg),
                     SurfaceKind::Bilinear => bilinear(h, &seg),
                 };
                 if ctx.recon.plane_beyond < f32::INFINITY {
                     let far = _mm512_cmp_ps_mask::<_CMP_GE_OQ>(t, splat(ctx.recon.plane_beyond));
                     if far & test != 0 {
-                        found = (found & !far) | (plane(h, &seg).0 & far);
+                        let (pf, ps) = plane(h, &seg);
+                        found = (found & !far) | (pf & far);
+                        s = sel(far, s, ps);
                     }
                 }
                 hit = test & found;
-                hidden |= hit;
+                if hit != 0 {
+                    out.hit |= hit;
+                    out.t = sel(hit, out.t, _mm512_add_ps(t, s));
+                    out.c = _mm512_mask_mov_epi32(out.c, hit, c);
+                    out.r = _mm512_mask_mov_epi32(out.r, hit, r);
+                    for (dst, v) in out.h.iter_mut().zip(h) {
+                        *dst = sel(hit, *dst, v);
+                    }
+                }
             }
-            // Past the hits and descents: lanes whose node ends the ray are done (lit), the
-            // rest skip it (NodeWalk::skip).
+            // Past the hits and descents: lanes whose node ends the ray are done, the rest
+            // skip it (NodeWalk::skip).
             let rest = a & !down & !hit;
             let sk = rest & !_mm512_cmp_ps_mask::<_CMP_GE_OQ>(t_exit, tend);
             if sk != 0 {
                 let span = _mm512_sub_epi32(_mm512_sllv_epi32(one, m), one);
                 let (bc, br) = (_mm512_sllv_epi32(nc, m), _mm512_sllv_epi32(nr, m));
-                let across = |n: __m512i, b: __m512i, di: f32| {
-                    if di > 0.0 {
-                        _mm512_sllv_epi32(_mm512_add_epi32(n, one), m)
-                    } else {
-                        _mm512_sub_epi32(b, one)
-                    }
+                let across = |n: __m512i, b: __m512i, forward: __mmask16| {
+                    _mm512_mask_mov_epi32(
+                        _mm512_sub_epi32(b, one),
+                        forward,
+                        _mm512_sllv_epi32(_mm512_add_epi32(n, one), m),
+                    )
                 };
                 let along = |i: usize, b: __m512i, n: __m512i| {
-                    let p = _mm512_add_ps(o[i], _mm512_mul_ps(splat(d[i]), t_exit));
+                    let p = _mm512_add_ps(o[i], _mm512_mul_ps(d[i], t_exit));
                     let f = _mm512_cvttps_epi32(floor(p));
                     _mm512_min_epi32(
                         _mm512_min_epi32(_mm512_max_epi32(f, b), _mm512_add_epi32(b, span)),
@@ -815,17 +889,17 @@ mod avx512 {
                 };
                 let xf = sk & le(t_x, t_z);
                 let zf = sk & !xf;
-                c = _mm512_mask_mov_epi32(c, xf, across(nc, bc, d[0]));
+                c = _mm512_mask_mov_epi32(c, xf, across(nc, bc, fx));
                 r = _mm512_mask_mov_epi32(r, xf, along(2, br, cells_z));
-                r = _mm512_mask_mov_epi32(r, zf, across(nr, br, d[2]));
+                r = _mm512_mask_mov_epi32(r, zf, across(nr, br, fz));
                 c = _mm512_mask_mov_epi32(c, zf, along(0, bc, cells_x));
                 t = sel(sk, t, t_exit);
                 m = _mm512_mask_mov_epi32(m, sk, _mm512_min_epi32(_mm512_add_epi32(m, one), top));
             }
             a = sk | down;
         }
-        ctx.shadow_work.set(work);
-        hidden
+        ctx.walk_work.set(work);
+        out
     }
 
     /// `shade::vertex_gradient` at samples `(c, r)`, lane by lane: `(dy/dx, dy/dz)` by central
@@ -1045,6 +1119,7 @@ mod avx512 {
         recon: Recon,
         rays: &RayGen32,
         dist: &DistanceBuffer,
+        walk: Walk,
         tile: Tile,
         shade: Option<&PacketShade>,
         stats: &mut RayStats,
@@ -1056,7 +1131,8 @@ mod avx512 {
         let ctx = Ctx {
             h: Level::of(&f.h),
             mips: &f.mips,
-            shadow_work: std::cell::Cell::new([0; 3]),
+            walk_work: std::cell::Cell::new([0; 2]),
+            shadow_rays: std::cell::Cell::new(0),
             cells_x: _mm512_set1_epi32(w as i32 - 1),
             cells_z: _mm512_set1_epi32(d as i32 - 1),
             lo: [0.0, f.h_min - slack, 0.0],
@@ -1078,6 +1154,40 @@ mod avx512 {
         let mut packets = [Lanes::empty(); PACKETS];
         let mut queue = HitQueue::new();
         let mut next = 0i32;
+        if walk == Walk::Mipmap {
+            // `hybrid`: 16 rays set up together walk the max mipmap from their starts until
+            // all have finished (no refill: a lane's walk has no step to refill between).
+            while next < n {
+                let l = &mut packets[0];
+                *l = Lanes::empty();
+                let ids = _mm512_add_epi32(iota, _mm512_set1_epi32(next));
+                let fresh = _mm512_cmplt_epi32_mask(ids, _mm512_set1_epi32(n));
+                next = (next + LANES as i32).min(n);
+                // SAFETY: the lanes of `fresh` hold pixels of the tile.
+                unsafe { setup(&ctx, l, fresh, ids, emit) };
+                if l.active != 0 {
+                    let og = ctx.og;
+                    let w = mip_walk(
+                        &ctx,
+                        l.active,
+                        [splat(og[0]), splat(og[1]), splat(og[2])],
+                        [l.dx, l.dy, l.dz],
+                        l.t,
+                        l.tend,
+                        f.mips.len(),
+                    );
+                    l.c = _mm512_mask_mov_epi32(l.c, w.hit, w.c);
+                    l.r = _mm512_mask_mov_epi32(l.r, w.hit, w.r);
+                    if ctx.shade.is_some() {
+                        queue.push(&ctx, l, w.hit, w.t, w.h, emit);
+                    } else {
+                        emit_lanes(&ctx, l, w.hit, Some((w.t, w.h)), true, emit);
+                    }
+                    emit_lanes(&ctx, l, l.active & !w.hit, None, true, emit);
+                    l.active = 0;
+                }
+            }
+        }
         loop {
             let mut any = false;
             for l in &mut packets {
@@ -1103,10 +1213,10 @@ mod avx512 {
             }
         }
         queue.flush(&ctx, emit);
-        let [cells, tests, rays] = ctx.shadow_work.get();
+        let [cells, tests] = ctx.walk_work.get();
         stats.cells += cells;
         stats.tests += tests;
-        effects.shadow_rays += rays;
+        effects.shadow_rays += ctx.shadow_rays.get();
     }
 
     /// Starts the rays of pixels `ids` in the lanes of `fresh`: direction, `t_start`, the clip

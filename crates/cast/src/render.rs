@@ -210,8 +210,8 @@ impl<S: Sample> Frame<'_, S> {
     }
 
     /// The tile kernel: casts and shades every pixel of `tile` and hands each result to `put`
-    /// (pixel, RGBA8, hit distance or -1). No allocation, no locking. `raster` and `oracle`
-    /// run in SIMD packets where the frame's [`Kernel`] and the CPU allow
+    /// (pixel, RGBA8, hit distance or -1). No allocation, no locking. `raster`, `oracle` and
+    /// `hybrid` run in SIMD packets where the frame's [`Kernel`] and the CPU allow
     /// ([`crate::packet`]), every other method (and the scalar kernel) one ray at a time.
     pub fn render_tile_with(
         &self,
@@ -221,8 +221,10 @@ impl<S: Sample> Frame<'_, S> {
         let start = std::time::Instant::now();
         let mut st = TileStats::default();
         let rays = self.rays.f32();
-        let packets = matches!(self.method, Method::Raster | Method::Oracle)
-            && self.kernel.resolve() == Kernel::Avx512
+        let packets = matches!(
+            self.method,
+            Method::Raster | Method::Oracle | Method::Hybrid
+        ) && self.kernel.resolve() == Kernel::Avx512
             && crate::packet::supports(self.field)
             && crate::packet::fits(self.cam.width, self.cam.height);
         match self.dist {
@@ -235,6 +237,11 @@ impl<S: Sample> Frame<'_, S> {
                     self.surface,
                     &rays,
                     dist,
+                    if self.method == Method::Hybrid {
+                        crate::packet::Walk::Mipmap
+                    } else {
+                        crate::packet::Walk::Cells
+                    },
                     tile,
                     shade.as_ref(),
                     &mut work,

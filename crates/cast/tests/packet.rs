@@ -40,6 +40,7 @@ fn check(
     cam: &Camera,
     recon: Recon,
     dist: &DistanceBuffer,
+    walk: packet::Walk,
     tile_w: u32,
     tile_h: u32,
 ) -> Result<u64, String> {
@@ -56,7 +57,7 @@ fn check(
         }) {
             let mut got: Vec<Option<Emitted>> = vec![None; (tile.w * tile.h) as usize];
             let mut st = RayStats::default();
-            packet::cast_tile(f, recon, &rays, dist, tile, None, &mut st, &mut Default::default(), &mut |px, py, hit, g, cast, _| {
+            packet::cast_tile(f, recon, &rays, dist, walk, tile, None, &mut st, &mut Default::default(), &mut |px, py, hit, g, cast, _| {
                 let i = ((py - tile.y0) * tile.w + (px - tile.x0)) as usize;
                 assert!(got[i].is_none(), "pixel ({px}, {py}) emitted twice");
                 got[i] = Some((hit, cast, g.d));
@@ -67,14 +68,17 @@ fn check(
                     let g = GridRay::new(&rays.ray(px, py), f.cell);
                     let v = dist.get(px, py);
                     let cast = raster::start_of(v).is_some();
-                    let want = raster::cast_raster(f, recon, &g, v, &mut want_st);
+                    let want = match walk {
+                        packet::Walk::Cells => raster::cast_raster(f, recon, &g, v, &mut want_st),
+                        packet::Walk::Mipmap => raster::cast_hybrid(f, recon, &g, v, &mut want_st),
+                    };
                     let i = ((py - tile.y0) * tile.w + (px - tile.x0)) as usize;
                     let Some((hit, was_cast, d)) = got[i] else {
                         return Err(format!("pixel ({px}, {py}) of {tile:?} never emitted"));
                     };
                     if (hit, was_cast) != (want, cast) || d != g.d {
                         return Err(format!(
-                            "pixel ({px}, {py}) of {cam:?}, {recon:?}, t_start {v}: scalar {want:?} (cast {cast}), packet {hit:?} (cast {was_cast}); ray {:?} vs {d:?}",
+                            "pixel ({px}, {py}) of {cam:?}, {recon:?}, {walk:?}, t_start {v}: scalar {want:?} (cast {cast}), packet {hit:?} (cast {was_cast}); ray {:?} vs {d:?}",
                             g.d
                         ));
                     }
@@ -120,7 +124,7 @@ proptest! {
         shift in 0u32..5,
         float in any::<bool>(),
         level in 1usize..5,
-        triangles in any::<bool>(),
+        (triangles, hybrid) in (any::<bool>(), any::<bool>()),
         plane_beyond in prop::option::of(1.0f32..400.0),
         (tile_w, tile_h) in (1u32..40, 1u32..40),
         ((ex, ez, ey), (tx, tz), fov) in ((-0.5f64..1.5, -0.5f64..1.5, -0.2f64..3.0), (0.0f64..1.0, 0.0f64..1.0), 10.0f64..100.0),
@@ -128,11 +132,7 @@ proptest! {
         if skip() {
             return Ok(());
         }
-        let mut t = terrain(kind, w, d, seed, shift);
-        if float {
-            let h = t.field.grid().to_row_major_f32();
-            t = from_heights(w, d, &h, t.field.cell());
-        }
+        let t = stored(kind, w, d, seed, shift, float);
         let extent = f64::from(w.max(d) - 1) * hc_gen::CELL_METRES;
         let (_, top) = t.field.grid().min_max();
         let top = f64::from(top).max(1.0);
@@ -144,7 +144,8 @@ proptest! {
             plane_beyond: plane_beyond.unwrap_or(f32::INFINITY),
         };
         let dist = distances(&t, &cam, level, seed);
-        let r = check(&t, &cam, recon, &dist, tile_w, tile_h);
+        let walk = if hybrid { packet::Walk::Mipmap } else { packet::Walk::Cells };
+        let r = check(&t, &cam, recon, &dist, walk, tile_w, tile_h);
         prop_assert!(r.is_ok(), "{}", r.unwrap_err());
     }
 }
@@ -200,7 +201,7 @@ proptest! {
         (w, d) in (2u32..80, 2u32..80),
         seed in 0u64..1000,
         level in 1usize..4,
-        oracle in any::<bool>(),
+        method in prop::sample::select(vec![Method::Raster, Method::Oracle, Method::Hybrid]),
         (normals, sky, fog, shadows, cell) in (any::<bool>(), any::<bool>(), any::<bool>(), any::<bool>(), any::<bool>()),
         tile in 1u32..40,
         (shift, f32_samples) in (0u32..5, any::<bool>()),
@@ -210,7 +211,7 @@ proptest! {
             return Ok(());
         }
         let t = stored(kind, w, d, seed, shift, f32_samples);
-        frames_agree(&t, (ex, ey, ez), (tx, tz), fov, (normals, sky, fog, shadows, cell), level, oracle, tile, seed)?;
+        frames_agree(&t, (ex, ey, ez), (tx, tz), fov, (normals, sky, fog, shadows, cell), level, method, tile, seed)?;
     }
 
     /// The same on larger fields (more mipmap levels for the shadow rays' walk), shadows on.
@@ -220,13 +221,14 @@ proptest! {
         (w, d) in (80u32..400, 80u32..400),
         seed in 0u64..1000,
         (shift, f32_samples, fog, cell) in (0u32..5, any::<bool>(), any::<bool>(), any::<bool>()),
+        method in prop::sample::select(vec![Method::Raster, Method::Hybrid]),
         ((ex, ez, ey), (tx, tz), fov) in ((-0.5f64..1.5, -0.5f64..1.5, 0.0f64..3.0), (0.0f64..1.0, 0.0f64..1.0), 20.0f64..90.0),
     ) {
         if skip() {
             return Ok(());
         }
         let t = stored(kind, w, d, seed, shift, f32_samples);
-        frames_agree(&t, (ex, ey, ez), (tx, tz), fov, (true, true, fog, true, cell), 2, false, 16, seed)?;
+        frames_agree(&t, (ex, ey, ez), (tx, tz), fov, (true, true, fog, true, cell), 2, method, 16, seed)?;
     }
 }
 
@@ -257,7 +259,7 @@ fn frames_agree(
     fov: f64,
     (normals, sky, fog, shadows, cell): (bool, bool, bool, bool, bool),
     level: usize,
-    oracle: bool,
+    method: Method,
     tile: u32,
     seed: u64,
 ) -> Result<(), TestCaseError> {
@@ -281,11 +283,6 @@ fn frames_agree(
         NormalSource::Smooth
     };
     let dist = distances(t, &cam, level, seed);
-    let method = if oracle {
-        Method::Oracle
-    } else {
-        Method::Raster
-    };
     let want = render(t, &cam, method, fx, source, &dist, Kernel::Scalar, tile);
     let got = render(t, &cam, method, fx, source, &dist, Kernel::Avx512, tile);
     prop_assert!(want.1 == got.1, "{fx:?} {source:?}: hit distances differ");
@@ -353,7 +350,9 @@ fn straight_down_level_and_from_below() {
         for cam in &cams {
             for kind in [SurfaceKind::Bilinear, SurfaceKind::Triangles] {
                 let dist = distances(t, cam, 1, 3);
-                hits += check(t, cam, kind.into(), &dist, 16, 16).unwrap();
+                for walk in [packet::Walk::Cells, packet::Walk::Mipmap] {
+                    hits += check(t, cam, kind.into(), &dist, walk, 16, 16).unwrap();
+                }
             }
         }
     }

@@ -98,7 +98,8 @@ pub fn compare(
         dist.t.fill(0.0);
     }
     with_field!(&any, f => {
-        let packets = packet_hits(f, kind.into(), cam, &dist);
+        let packets = packet_hits(f, kind.into(), cam, &dist, packet::Walk::Cells);
+        let hybrid_packets = packet_hits(f, kind.into(), cam, &dist, packet::Walk::Mipmap);
         for py in 0..cam.height {
             for px in 0..cam.width {
                 let want = cast_reference(f, kind, &cam.ray_f64(px, py));
@@ -120,8 +121,10 @@ pub fn compare(
                 ];
                 seen.pixels += 1;
                 seen.hits += u64::from(want.is_some());
-                let packet = packets.as_ref().map(|p| ("raster, AVX-512 packets", p[(py * cam.width + px) as usize]));
-                for (name, got) in methods.into_iter().chain(packet) {
+                let i = (py * cam.width + px) as usize;
+                let packet = packets.as_ref().map(|p| ("raster, AVX-512 packets", p[i]));
+                let hybrid_packet = hybrid_packets.as_ref().map(|p| ("hybrid, AVX-512 packets", p[i]));
+                for (name, got) in methods.into_iter().chain(packet).chain(hybrid_packet) {
                     let got = got.map(|h| f64::from(h.t));
                     if same(want, got) {
                         continue;
@@ -138,13 +141,14 @@ pub fn compare(
     })
 }
 
-/// `raster`'s hits over the whole image from `dist` by the AVX-512 packet kernel (one tile),
-/// or `None` where this CPU or field cannot run it.
+/// `raster`'s (`walk` cells) or `hybrid`'s (mipmap) hits over the whole image from `dist` by
+/// the AVX-512 packet kernel (one tile), or `None` where this CPU or field cannot run it.
 pub fn packet_hits<S: hc_field::Sample>(
     f: &hc_cast::CastField<'_, S>,
     recon: hc_cast::Recon,
     cam: &Camera,
     dist: &DistanceBuffer,
+    walk: packet::Walk,
 ) -> Option<Vec<Option<Hit>>> {
     if !(hc_cast::avx512_available() && packet::supports(f) && packet::fits(cam.width, cam.height))
     {
@@ -163,6 +167,7 @@ pub fn packet_hits<S: hc_field::Sample>(
         recon,
         &cam.rays().f32(),
         dist,
+        walk,
         tile,
         None,
         &mut st,
