@@ -223,6 +223,8 @@ mod avx512 {
         tdx: __m512,
         tdz: __m512,
         tend: __m512,
+        /// Cells walked.
+        n: __m512i,
         active: __mmask16,
     }
 
@@ -247,6 +249,7 @@ mod avx512 {
                 tdx: z,
                 tdz: z,
                 tend: z,
+                n: zi,
                 active: 0,
             }
         }
@@ -1055,6 +1058,113 @@ mod avx512 {
         }
     }
 
+    /// Rays that walked `raster::CELLS_BEFORE_MIPMAP` cells without a hit, waiting to go on
+    /// through the max mipmap 16 at a time: their pixels, directions and where they stand.
+    struct MipQueue {
+        n: usize,
+        pix: [i32; 2 * LANES],
+        d: [[f32; 2 * LANES]; 3],
+        t: [f32; 2 * LANES],
+        tend: [f32; 2 * LANES],
+    }
+
+    impl MipQueue {
+        fn new() -> Self {
+            MipQueue {
+                n: 0,
+                pix: [0; 2 * LANES],
+                d: [[0.0; 2 * LANES]; 3],
+                t: [0.0; 2 * LANES],
+                tend: [0.0; 2 * LANES],
+            }
+        }
+
+        /// Appends the lanes `k` of `l`; walks 16 once 16 are queued.
+        #[target_feature(enable = "avx512f")]
+        #[inline]
+        fn push<S: Sample>(
+            &mut self,
+            ctx: &Ctx<'_, S>,
+            l: &Lanes,
+            k: __mmask16,
+            q: &mut HitQueue,
+            emit: &mut impl Emit,
+        ) {
+            let n = self.n;
+            // SAFETY: n < 16 before a push and a push adds at most 16: inside the 32 entries.
+            unsafe {
+                _mm512_mask_compressstoreu_epi32(self.pix.as_mut_ptr().add(n).cast(), k, l.pix);
+                for (dst, v) in self.d.iter_mut().zip([l.dx, l.dy, l.dz]) {
+                    _mm512_mask_compressstoreu_ps(dst.as_mut_ptr().add(n), k, v);
+                }
+                _mm512_mask_compressstoreu_ps(self.t.as_mut_ptr().add(n), k, l.t);
+                _mm512_mask_compressstoreu_ps(self.tend.as_mut_ptr().add(n), k, l.tend);
+            }
+            self.n += k.count_ones() as usize;
+            if self.n >= LANES {
+                self.run(ctx, q, emit);
+            }
+        }
+
+        /// Walks the first (up to) 16 queued rays to their ends (`mip_walk` from
+        /// `raster::MIPMAP_FROM_LEVEL`), hands hits to `q` (or emits them unshaded) and emits
+        /// misses, moving the rest up.
+        #[target_feature(enable = "avx512f")]
+        #[inline]
+        fn run<S: Sample>(&mut self, ctx: &Ctx<'_, S>, q: &mut HitQueue, emit: &mut impl Emit) {
+            let m = self.n.min(LANES);
+            if m == 0 {
+                return;
+            }
+            let k = if m == LANES {
+                u16::MAX
+            } else {
+                (1u16 << m) - 1
+            };
+            // SAFETY: loads of 16 entries from arrays of 32.
+            let (mut l, t, tend) = unsafe {
+                let lf = |a: &[f32; 2 * LANES]| _mm512_loadu_ps(a.as_ptr());
+                (
+                    Lanes {
+                        pix: _mm512_loadu_si512(self.pix.as_ptr().cast()),
+                        dx: lf(&self.d[0]),
+                        dy: lf(&self.d[1]),
+                        dz: lf(&self.d[2]),
+                        ..Lanes::empty()
+                    },
+                    lf(&self.t),
+                    lf(&self.tend),
+                )
+            };
+            let og = ctx.og;
+            let w = mip_walk(
+                ctx,
+                k,
+                [splat(og[0]), splat(og[1]), splat(og[2])],
+                [l.dx, l.dy, l.dz],
+                t,
+                tend,
+                crate::raster::MIPMAP_FROM_LEVEL,
+            );
+            l.c = w.c;
+            l.r = w.r;
+            if ctx.shade.is_some() {
+                q.push(ctx, &l, w.hit, w.t, w.h, emit);
+            } else {
+                emit_lanes(ctx, &l, w.hit, Some((w.t, w.h)), true, emit);
+            }
+            emit_lanes(ctx, &l, k & !w.hit, None, true, emit);
+            let rest = self.n - m;
+            self.pix.copy_within(m..self.n, 0);
+            for a in self.d.iter_mut() {
+                a.copy_within(m..m + rest, 0);
+            }
+            self.t.copy_within(m..self.n, 0);
+            self.tend.copy_within(m..self.n, 0);
+            self.n = rest;
+        }
+    }
+
     /// Stores the lanes of `k` (shaded when the kernel shades) and hands each to `emit`; `hit`
     /// holds the hit distances and the hit cells' corner heights for hits.
     #[target_feature(enable = "avx512f")]
@@ -1153,6 +1263,7 @@ mod avx512 {
         let iota = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
         let mut packets = [Lanes::empty(); PACKETS];
         let mut queue = HitQueue::new();
+        let mut mip_queue = MipQueue::new();
         let mut next = 0i32;
         if walk == Walk::Mipmap {
             // `hybrid`: 16 rays set up together walk the max mipmap from their starts until
@@ -1205,12 +1316,15 @@ mod avx512 {
                 if l.active != 0 {
                     any = true;
                     // SAFETY: active lanes are in cells of the grid.
-                    unsafe { step(&ctx, l, &mut queue, stats, emit) };
+                    unsafe { step(&ctx, l, &mut queue, &mut mip_queue, stats, emit) };
                 }
             }
             if !any && next >= n {
                 break;
             }
+        }
+        while mip_queue.n > 0 {
+            mip_queue.run(&ctx, &mut queue, emit);
         }
         queue.flush(&ctx, emit);
         let [cells, tests] = ctx.walk_work.get();
@@ -1365,6 +1479,7 @@ mod avx512 {
         l.tmz = sel(start, l.tmz, tmz);
         l.tdx = sel(start, l.tdx, tdx);
         l.tdz = sel(start, l.tdz, tdz);
+        l.n = _mm512_mask_mov_epi32(l.n, start, _mm512_setzero_si512());
         l.active |= start;
         emit_lanes(ctx, l, bypass, None, false, emit);
         emit_lanes(ctx, l, cast & !start, None, true, emit);
@@ -1384,6 +1499,7 @@ mod avx512 {
         ctx: &Ctx<'_, S>,
         l: &mut Lanes,
         q: &mut HitQueue,
+        mq: &mut MipQueue,
         stats: &mut RayStats,
         emit: &mut impl Emit,
     ) {
@@ -1408,6 +1524,7 @@ mod avx512 {
         let need = a & _mm512_cmp_ps_mask::<_CMP_NGT_UQ>(_mm512_min_ps(ya, yb), top);
         stats.cells += u64::from(a.count_ones());
         stats.tests += u64::from(need.count_ones());
+        l.n = _mm512_mask_add_epi32(l.n, a, l.n, one);
         if need != 0 {
             let ta = l.t;
             let px = _mm512_add_ps(splat(ctx.og[0]), _mm512_mul_ps(l.dx, ta));
@@ -1469,6 +1586,17 @@ mod avx512 {
         if done != 0 {
             emit_lanes(ctx, l, done, None, true, emit);
             l.active &= !done;
+        }
+        // raster::cast_raster: rays still walking after CELLS_BEFORE_MIPMAP cells go on
+        // through the max mipmap, 16 at a time.
+        let long = l.active
+            & _mm512_cmpge_epi32_mask(
+                l.n,
+                _mm512_set1_epi32(crate::raster::CELLS_BEFORE_MIPMAP as i32),
+            );
+        if long != 0 {
+            mq.push(ctx, l, long, q, emit);
+            l.active &= !long;
         }
     }
 

@@ -219,18 +219,25 @@ impl<R: Real> Dda<R> {
     }
 }
 
+impl<R: Real> Dda<R> {
+    /// Where the next cell begins, or `None` when the walk is over (the next [`Iterator::next`]
+    /// would return `None`).
+    #[inline]
+    pub fn next_start(&self) -> Option<R> {
+        let done = self.c < 0
+            || self.r < 0
+            || self.c >= self.cells[0]
+            || self.r >= self.cells[1]
+            || self.t > self.t_end;
+        (!done).then_some(self.t)
+    }
+}
+
 impl<R: Real> Iterator for Dda<R> {
     type Item = (u32, u32, R, R);
     #[inline]
     fn next(&mut self) -> Option<Self::Item> {
-        if self.c < 0
-            || self.r < 0
-            || self.c >= self.cells[0]
-            || self.r >= self.cells[1]
-            || self.t > self.t_end
-        {
-            return None;
-        }
+        self.next_start()?;
         let tb = self.t_max[0].min(self.t_max[1]).min(self.t_end);
         let item = (self.c as u32, self.r as u32, self.t, tb.max(self.t));
         if self.t_max[0] < self.t_max[1] {

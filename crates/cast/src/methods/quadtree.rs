@@ -43,7 +43,7 @@ pub fn occluded<S: Sample>(
 
 /// The max-mipmap walk from `t_from`, begun at level `start`.
 #[inline(always)]
-fn walk_from<S: Sample>(
+pub(crate) fn walk_from<S: Sample>(
     f: &CastField<'_, S>,
     recon: Recon,
     g: &GridRay<f32>,

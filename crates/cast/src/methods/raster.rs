@@ -1,14 +1,16 @@
 //! `raster` (the paper) and `hybrid`: start each primary ray at the distance buffer's
 //! `t_start` (paper section 6.4, Eq. 2: `origin = camera + direction * dist`), then walk the
-//! rest cell by cell (`raster`) or through the max mipmap (`hybrid`). [`BYPASS`] pixels are not
+//! rest cell by cell (`raster`; through the max mipmap after [`CELLS_BEFORE_MIPMAP`] cells,
+//! past the paper) or through the max mipmap from the start (`hybrid`). [`BYPASS`] pixels are not
 //! cast at all; [`INSIDE`] pixels start at 0.
 
 use hc_field::Sample;
 
 use crate::distance::{BYPASS, INSIDE};
-use crate::methods::{naive::cast_dda, quadtree::cast_quadtree};
+use crate::methods::naive::test_cell;
+use crate::methods::quadtree::{cast_quadtree, walk_from};
 use crate::params::Recon;
-use crate::traverse::{CastField, GridRay, Hit, RayStats};
+use crate::traverse::{CastField, Dda, GridRay, Hit, RayStats};
 
 /// `t` to start from for a distance-buffer value, or `None` for BYPASS.
 #[inline(always)]
@@ -22,7 +24,19 @@ pub fn start_of(v: f32) -> Option<f32> {
     }
 }
 
-/// `raster`: DDA from `t_start`.
+/// Cells `raster` walks one by one from `t_start` before the rest of a ray that has not hit
+/// goes through the max mipmap: most rays hit within a few cells of their start (the distance
+/// buffer's point), where the DDA is the cheapest walk, but rays that graze the bounding
+/// volume walk tens of cells, where the mipmap skips whole nodes (measured: see
+/// ARCHITECTURE.md, "Kernels").
+pub const CELLS_BEFORE_MIPMAP: u32 = 16;
+
+/// The mipmap level the rest of such a ray's walk begins at: its own cell, climbing a level
+/// with every node skipped (the ray is still close to the surface).
+pub const MIPMAP_FROM_LEVEL: usize = 0;
+
+/// `raster`: DDA from `t_start` (paper section 6.4), through the max mipmap after
+/// [`CELLS_BEFORE_MIPMAP`] cells.
 #[inline]
 pub fn cast_raster<S: Sample>(
     f: &CastField<'_, S>,
@@ -31,7 +45,16 @@ pub fn cast_raster<S: Sample>(
     dist: f32,
     stats: &mut RayStats,
 ) -> Option<Hit> {
-    cast_dda(f, recon, g, start_of(dist)?, stats)
+    let recon: Recon = recon.into();
+    let (t0, t1) = f.clip(g, start_of(dist)?)?;
+    let mut dda = Dda::new(g, t0, t1, f.h.width() - 1, f.h.depth() - 1);
+    for _ in 0..CELLS_BEFORE_MIPMAP {
+        let (c, r, ta, tb) = dda.next()?;
+        if let Some(hit) = test_cell(f, recon, g, c, r, ta, tb, stats) {
+            return Some(hit);
+        }
+    }
+    walk_from(f, recon, g, dda.next_start()?, MIPMAP_FROM_LEVEL, stats)
 }
 
 /// `hybrid`: max-mipmap traversal from `t_start`.
