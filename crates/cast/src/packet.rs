@@ -1,8 +1,11 @@
 //! SIMD ray packets: `raster`'s walk (paper section 6.4, Eq. 2: each ray starts at the
-//! distance buffer's `t_start`, then a cell DDA with the exact surface test) over 16 rays at
-//! once in AVX-512 registers, chosen at run time.
+//! distance buffer's `t_start`, then a cell DDA with the exact surface test, through the max
+//! mipmap after `raster::CELLS_BEFORE_MIPMAP` cells), `hybrid`'s (the max mipmap from
+//! `t_start`) and the shadow rays' (the max mipmap from the hit's cell) over 16 rays at once
+//! in AVX-512 registers, chosen at run time.
 //!
-//! Each lane runs exactly the scalar [`crate::naive::cast_dda`] on the ray
+//! Each lane runs exactly the scalar [`crate::raster::cast_raster`] (or `cast_hybrid`,
+//! `quadtree::occluded`) on the ray
 //! [`crate::RayGen32::ray`] gives its pixel: the same operations in the same order (no fused
 //! multiply-add, IEEE division and square root), so a lane's hit is bit for bit the scalar
 //! twin's, and `crates/cast/tests/packet.rs` holds them equal on every pixel. What the packet
@@ -25,7 +28,7 @@ use crate::traverse::{CastField, GridRay, Hit, RayStats};
 pub enum Kernel {
     /// One ray at a time (every method; the twin of the packet kernels).
     Scalar,
-    /// 16-ray AVX-512 packets for `raster` and `oracle` (other methods run scalar).
+    /// 16-ray AVX-512 packets for `raster`, `oracle` and `hybrid` (other methods run scalar).
     Avx512,
     /// The best this CPU runs: [`Kernel::Avx512`] where available, else scalar.
     #[default]

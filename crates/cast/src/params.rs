@@ -121,17 +121,18 @@ impl RenderParams {
     }
     /// The bounding level for a field of `side` samples along its longer side, with
     /// `levels` pyramid levels: the profile's own when it names one, else the level whose
-    /// mesh has about `4 sqrt(side)` vertices a side (1024 -> level 3, 128 a side; 4096 -> 4,
-    /// 256; 8192 -> 5; 16384 -> 5, 512), at most the top. Chosen from the pipelined frame rate
-    /// with lavapipe on a 2-core machine (ARCHITECTURE.md, "Default bounding level"): with
-    /// the cast in SIMD packets a coarser mesh costs the cast less than it saves the
-    /// distance stage, the more so on small fields.
+    /// mesh has about `4 sqrt(side)` vertices a side but not more than about 256 (1024 ->
+    /// level 3, 128 a side; 4096 -> 4, 256; 8192 -> 5, 256; 16384 -> 6, 256), at most the top.
+    /// Chosen from the pipelined frame rate with lavapipe on a 2-core machine
+    /// (ARCHITECTURE.md, "Default bounding level"): with the cast in SIMD packets a coarser
+    /// mesh costs the cast less than it saves the distance stage, the more so on small fields.
     pub fn level_for(&self, side: u32, levels: usize) -> usize {
         if self.level > 0 {
             return self.level; // as asked: a level the pyramid lacks is the caller's error to report
         }
-        let side = f64::from(side.max(1));
-        ((side.log2() / 2.0 - 2.0).round().max(1.0) as usize).min(levels.max(1))
+        let l = f64::from(side.max(1)).log2();
+        let level = (l / 2.0 - 2.0).round().max((l - 8.0).round()).max(1.0);
+        (level as usize).min(levels.max(1))
     }
     /// The reconstruction for a frame: world distance beyond which planes are used, from the
     /// camera's vertical field of view, image height and the field's cell size.
@@ -181,5 +182,26 @@ impl From<SurfaceKind> for Recon {
             kind,
             plane_beyond: f32::INFINITY,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_levels_follow_the_measured_rule() {
+        let p = RenderParams::exact();
+        let got: Vec<usize> = [2, 64, 512, 1024, 2048, 4096, 8192, 16384, 65536]
+            .into_iter()
+            .map(|side| p.level_for(side, 20))
+            .collect();
+        assert_eq!(got, [1, 1, 3, 3, 4, 4, 5, 6, 8]);
+        assert_eq!(p.level_for(16384, 4), 4, "at most the top level");
+        let named = RenderParams {
+            level: 2,
+            ..RenderParams::exact()
+        };
+        assert_eq!(named.level_for(16384, 20), 2, "a profile's own level wins");
     }
 }

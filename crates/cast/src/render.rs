@@ -73,6 +73,11 @@ impl Method {
     pub fn needs_distance(self) -> bool {
         matches!(self, Method::Raster | Method::Hybrid | Method::Oracle)
     }
+    /// Whether the method runs in SIMD packets where the kernel and the CPU allow
+    /// ([`crate::packet`]); the others cast one ray at a time.
+    pub fn has_packets(self) -> bool {
+        matches!(self, Method::Raster | Method::Oracle | Method::Hybrid)
+    }
 }
 
 impl std::str::FromStr for Method {
@@ -221,10 +226,8 @@ impl<S: Sample> Frame<'_, S> {
         let start = std::time::Instant::now();
         let mut st = TileStats::default();
         let rays = self.rays.f32();
-        let packets = matches!(
-            self.method,
-            Method::Raster | Method::Oracle | Method::Hybrid
-        ) && self.kernel.resolve() == Kernel::Avx512
+        let packets = self.method.has_packets()
+            && self.kernel.resolve() == Kernel::Avx512
             && crate::packet::supports(self.field)
             && crate::packet::fits(self.cam.width, self.cam.height);
         match self.dist {

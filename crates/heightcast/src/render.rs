@@ -171,8 +171,8 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
             "workspaces": a.workspaces,
             "distance_source": session.distance_name(method),
             "gpu_variant": variant_name(cfg.gpu.variant),
-            // What cast the primary rays: the packets run raster and oracle only.
-            "kernel": if matches!(method, hc_cast::Method::Raster | hc_cast::Method::Oracle) { cfg.kernel.resolve().name() } else { "scalar" },
+            // What cast the primary rays (the packets run some methods only).
+            "kernel": if method.has_packets() { cfg.kernel.resolve().name() } else { "scalar" },
             "device": session.device().unwrap_or("none"),
             "gpu_last_frame": session.gpu_module().filter(|_| session.distance_name(method) == "vulkan").map(|m| serde_json::json!({
                 "triangles": m.last.triangles,

@@ -79,7 +79,7 @@ pub struct SessionArgs {
     #[arg(long, value_delimiter = ',', value_parser = effect_parser())]
     pub effects: Option<Vec<EffectArg>>,
     /// The kernel that casts primary rays: `auto` (the fastest this CPU runs: AVX-512 packets
-    /// for raster and oracle where available), `avx512`, or `scalar` (one ray at a time, the
+    /// for raster, oracle and hybrid where available), `avx512`, or `scalar` (one ray at a time, the
     /// packets' twin). Never changes the image.
     #[arg(long, default_value = "auto", value_parser = kernel_parser())]
     pub kernel: hc_cast::Kernel,

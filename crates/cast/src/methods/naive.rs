@@ -1,6 +1,6 @@
 //! `naive`: a cell-by-cell 2D DDA (Amanatides & Woo 1987) over the whole grid from where the
 //! ray enters the field's bounding box, with an exact surface test in every cell whose corner
-//! maximum the ray segment does not clear. [`test_cell`] is also `raster`'s first cells, which
+//! maximum the ray segment does not clear. `test_cell` is also `raster`'s first cells, which
 //! it walks from the distance buffer's `t_start` instead (paper section 6.4, Eq. 2).
 
 use hc_field::Sample;
