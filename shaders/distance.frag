@@ -11,7 +11,7 @@
 // -> BYPASS (+inf); a back face first at this pixel -> INSIDE (-1); geometry nearer than the
 // near plane (depth clamped) in the neighbourhood -> 0.
 // CPU twin: `hc_gpu::twin::distance_frag` (same f32 arithmetic, same order).
-layout(set = 0, binding = 0) uniform texture2D depth_tex;
+// Binding 0 (the depth buffer itself) was read here once; pass 1's alpha carries its value.
 layout(set = 0, binding = 1) uniform texture2D surface_tex;
 layout(set = 0, binding = 2) uniform sampler nearest;
 layout(push_constant) uniform Push {
@@ -32,8 +32,8 @@ void main() {
     float far = pc.margin.z;
     bool eq1 = pc.lens.w > 0.5;
     vec4 s0 = texelFetch(sampler2D(surface_tex, nearest), p, 0);
-    // Coverage from pass 1's alpha, not from the depth's clear value (see bound.frag).
-    if (s0.a > 0.5 && s0.r > 0.5) {
+    // Coverage and facing from pass 1's red, not from the depth's clear value (bound.frag).
+    if (s0.r > 1.5) {
         dist = -1.0;
         return;
     }
@@ -44,8 +44,8 @@ void main() {
         for (int dx = -1; dx <= 1; dx++) {
             ivec2 q = clamp(p + ivec2(dx, dy), ivec2(0, 0), ivec2(int(pc.pixel.z), int(pc.pixel.w)));
             vec4 s = texelFetch(sampler2D(surface_tex, nearest), q, 0);
-            if (s.a > 0.5) {
-                float d = texelFetch(sampler2D(depth_tex, nearest), q, 0).r;
+            if (s.r > 0.5) {
+                float d = s.a;
                 any = true;
                 clamped = clamped || (eq1 ? d <= 0.0 : d >= 1.0);
                 // paper Eq. 1: z = near * far / (far - depth * (far - near)); reverse-Z: near / depth.

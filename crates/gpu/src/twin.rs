@@ -68,11 +68,17 @@ pub fn bound_vert(pos: Vec3, clip_from_mesh: &Mat4) -> (Vec4, f32) {
     (c, c.w)
 }
 
-/// `bound.frag`: the surface image's texel — 1 where the frontmost surface is a back face
-/// (the eye is inside the volume), the screen-space gradient of the view depth, and 1 for
-/// "covered" (the image is cleared to 0).
-pub fn bound_frag(front_facing: bool, dz_dx: f32, dz_dy: f32) -> [f32; 4] {
-    [if front_facing { 0.0 } else { 1.0 }, dz_dx, dz_dy, 1.0]
+/// `bound.frag`: the surface image's texel — 1 where the frontmost surface is a front face, 2
+/// a back face (the eye is inside the volume; the image is cleared to 0, "not covered"), the
+/// screen-space gradient of the view depth, and the fragment's depth `frag_z` as the depth
+/// buffer stores it (clamped to [0, 1]).
+pub fn bound_frag(front_facing: bool, dz_dx: f32, dz_dy: f32, frag_z: f32) -> [f32; 4] {
+    [
+        if front_facing { 1.0 } else { 2.0 },
+        dz_dx,
+        dz_dy,
+        frag_z.clamp(0.0, 1.0),
+    ]
 }
 
 /// `fullscreen.vert`: vertex `i` (0..3) of the triangle covering the viewport.
@@ -136,16 +142,9 @@ impl DistancePush {
     }
 }
 
-/// `distance.frag`: the start distance of pixel `(px, py)` from the depth image and pass 1's
-/// surface image (RGBA: facing, dz/dx, dz/dy, unused), row-major, `width` wide.
-pub fn distance_frag(
-    depth: &[f32],
-    surface: &[[f32; 4]],
-    width: u32,
-    px: u32,
-    py: u32,
-    pc: &DistancePush,
-) -> f32 {
+/// `distance.frag`: the start distance of pixel `(px, py)` from pass 1's surface image (RGBA:
+/// coverage and facing, dz/dx, dz/dy, depth; [`bound_frag`]), row-major, `width` wide.
+pub fn distance_frag(surface: &[[f32; 4]], width: u32, px: u32, py: u32, pc: &DistancePush) -> f32 {
     let near = pc.lens[2];
     let far = pc.margin[2];
     let eq1 = pc.lens[3] > 0.5;
@@ -158,7 +157,7 @@ pub fn distance_frag(
     };
     let (x0, y0) = (px as i32, py as i32);
     let s0 = surface[at(x0, y0)];
-    if s0[3] > 0.5 && s0[0] > 0.5 {
+    if s0[0] > 1.5 {
         return -1.0;
     }
     let (mut z_lo, mut any, mut clamped) = (f32::INFINITY, false, false);
@@ -166,8 +165,8 @@ pub fn distance_frag(
         for dx in -1..=1 {
             let i = at(x0 + dx, y0 + dy);
             let s = surface[i];
-            if s[3] > 0.5 {
-                let d = depth[i];
+            if s[0] > 0.5 {
+                let d = s[3];
                 any = true;
                 clamped = clamped || if eq1 { d <= 0.0 } else { d >= 1.0 };
                 let z = if eq1 {

@@ -154,8 +154,17 @@ fn t_start_never_passes_the_hit_and_the_twin_matches() {
                 for py in (0..cam.height).filter(|_| on_device) {
                     for px in 0..cam.width {
                         let i = (py * cam.width + px) as usize;
-                        let want =
-                            twin::distance_frag(depth, facing, cam.width, px, py, &m.last_push);
+                        // Pass 1's copy of the depth is the depth buffer's, bit for bit.
+                        if facing[i][0] > 0.5 {
+                            assert_eq!(
+                                facing[i][3].to_bits(),
+                                depth[i].to_bits(),
+                                "pixel ({px}, {py}): surface depth {} against the depth buffer's {}",
+                                facing[i][3],
+                                depth[i]
+                            );
+                        }
+                        let want = twin::distance_frag(facing, cam.width, px, py, &m.last_push);
                         let got = dist.t[i];
                         let same =
                             want == got || (want - got).abs() <= 4.0 * f32::EPSILON * want.abs();
@@ -331,7 +340,7 @@ fn pass_one_shaders_match_their_twins() {
             );
             assert_eq!(
                 surface[i][0],
-                twin::bound_frag(true, 0.0, 0.0)[0],
+                twin::bound_frag(true, 0.0, 0.0, 0.5)[0],
                 "pixel ({px}, {py}) faces away"
             );
             // The gradient of view z across one pixel, against the neighbours' depths.

@@ -79,7 +79,7 @@ impl Slot {
             w,
             h,
             vk::Format::D32_SFLOAT,
-            U::DEPTH_STENCIL_ATTACHMENT | U::SAMPLED | U::TRANSFER_SRC,
+            U::DEPTH_STENCIL_ATTACHMENT | U::TRANSFER_SRC,
             vk::ImageAspectFlags::DEPTH,
         )?;
         let facing = image(
@@ -117,19 +117,11 @@ impl Slot {
                         .set_layouts(&layouts),
                 )
                 .map_err(vk_err("vkAllocateDescriptorSets"))?[0];
-            let depth_info = [vk::DescriptorImageInfo::default()
-                .image_view(depth.view)
-                .image_layout(vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL)];
             let facing_info = [vk::DescriptorImageInfo::default()
                 .image_view(facing.view)
                 .image_layout(vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL)];
             let sampler_info = [vk::DescriptorImageInfo::default().sampler(pipes.sampler)];
             let writes = [
-                vk::WriteDescriptorSet::default()
-                    .dst_set(set)
-                    .dst_binding(0)
-                    .descriptor_type(vk::DescriptorType::SAMPLED_IMAGE)
-                    .image_info(&depth_info),
                 vk::WriteDescriptorSet::default()
                     .dst_set(set)
                     .dst_binding(1)

@@ -69,7 +69,8 @@ pub struct VulkanDistance<'a> {
     frame: u64,
     /// Also read back depth and facing (for the CPU twins' tests).
     capture: bool,
-    /// The last frame's depth and surface (facing, dz/dx, dz/dy, 0) images, when capturing.
+    /// The last frame's depth and surface (coverage and facing, dz/dx, dz/dy, depth) images,
+    /// when capturing.
     pub captured: (Vec<f32>, Vec<[f32; 4]>),
     /// The last frame's push constants of pass 2.
     pub last_push: DistancePush,

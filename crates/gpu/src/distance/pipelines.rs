@@ -29,7 +29,7 @@ pub(super) struct Pipelines {
     pub depth_pipes: [vk::Pipeline; 2],
     /// Pass 1, single-pass variant: the same two depth tests.
     pub single_pipes: [vk::Pipeline; 2],
-    /// Pass 2's descriptor set layout (depth, surface, sampler).
+    /// Pass 2's descriptor set layout (surface, sampler).
     pub dist_set_layout: vk::DescriptorSetLayout,
     /// Pass 2's layout.
     pub dist_layout: vk::PipelineLayout,
@@ -69,12 +69,8 @@ impl Pipelines {
                     None,
                 )
                 .map_err(vk_err("vkCreatePipelineLayout"))?;
+            // Pass 1's surface target (which carries the depth too) and the sampler.
             let bindings = [
-                vk::DescriptorSetLayoutBinding::default()
-                    .binding(0)
-                    .descriptor_type(vk::DescriptorType::SAMPLED_IMAGE)
-                    .descriptor_count(1)
-                    .stage_flags(vk::ShaderStageFlags::FRAGMENT),
                 vk::DescriptorSetLayoutBinding::default()
                     .binding(1)
                     .descriptor_type(vk::DescriptorType::SAMPLED_IMAGE)
@@ -131,7 +127,7 @@ impl Pipelines {
             let sizes = [
                 vk::DescriptorPoolSize::default()
                     .ty(vk::DescriptorType::SAMPLED_IMAGE)
-                    .descriptor_count(4),
+                    .descriptor_count(2),
                 vk::DescriptorPoolSize::default()
                     .ty(vk::DescriptorType::SAMPLER)
                     .descriptor_count(2),

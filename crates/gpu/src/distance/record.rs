@@ -139,20 +139,13 @@ pub(super) unsafe fn record_frame(
         d.cmd_draw_indexed(cb, count, 1, 0, 0, 0);
         d.cmd_end_rendering(cb);
         if !f.single {
-            let mid = [
-                transition(
-                    slot.depth.image,
-                    depth,
-                    ImageUse::DEPTH_TARGET,
-                    ImageUse::SAMPLED,
-                ),
-                transition(
-                    slot.facing.image,
-                    colour,
-                    ImageUse::COLOUR_TARGET,
-                    ImageUse::SAMPLED,
-                ),
-            ];
+            // The depth buffer stays a depth target: pass 2 reads pass 1's copy of it.
+            let mid = [transition(
+                slot.facing.image,
+                colour,
+                ImageUse::COLOUR_TARGET,
+                ImageUse::SAMPLED,
+            )];
             d.cmd_pipeline_barrier2(
                 cb,
                 &vk::DependencyInfo::default().image_memory_barriers(&mid),
@@ -204,7 +197,7 @@ pub(super) unsafe fn record_frame(
             transition(
                 slot.depth.image,
                 depth,
-                ImageUse::SAMPLED,
+                ImageUse::DEPTH_TARGET,
                 ImageUse::COPY_SRC,
             ),
             transition(
