@@ -153,7 +153,7 @@ fn the_profiler_runs_in_tmux_shows_changing_numbers_and_switches_the_method() {
     );
     let s = t.capture();
     assert!(
-        s.contains("-bound: ") && s.contains("-> "),
+        (s.contains("-bound: ") || s.contains("-bound (")) && s.contains("-> "),
         "after quitting the shell shows the verdict (normal screen restored):\n{s}"
     );
     let caps: Vec<_> = std::fs::read_dir(d.join("caps")).unwrap().collect();
