@@ -848,18 +848,7 @@ mod avx512 {
                     dy: d[1],
                     s_max: _mm512_sub_ps(t_exit, t),
                 };
-                let (mut found, mut s) = match ctx.recon.kind {
-                    SurfaceKind::Triangles => triangles(h, &seg),
-                    SurfaceKind::Bilinear => bilinear(h, &seg),
-                };
-                if ctx.recon.plane_beyond < f32::INFINITY {
-                    let far = _mm512_cmp_ps_mask::<_CMP_GE_OQ>(t, splat(ctx.recon.plane_beyond));
-                    if far & test != 0 {
-                        let (pf, ps) = plane(h, &seg);
-                        found = (found & !far) | (pf & far);
-                        s = sel(far, s, ps);
-                    }
-                }
+                let (found, s) = surface_hit(ctx.recon, h, &seg, t, test);
                 hit = test & found;
                 if hit != 0 {
                     out.hit |= hit;
@@ -1542,18 +1531,7 @@ mod avx512 {
                 s_max: _mm512_sub_ps(seg_end, ta),
             };
             let h = [h00, h10, h01, h11];
-            let (mut found, mut s) = match ctx.recon.kind {
-                SurfaceKind::Triangles => triangles(h, &seg),
-                SurfaceKind::Bilinear => bilinear(h, &seg),
-            };
-            if ctx.recon.plane_beyond < f32::INFINITY {
-                let far = _mm512_cmp_ps_mask::<_CMP_GE_OQ>(ta, splat(ctx.recon.plane_beyond));
-                if far & need != 0 {
-                    let (pf, ps) = plane(h, &seg);
-                    found = (found & !far) | (pf & far);
-                    s = sel(far, s, ps);
-                }
-            }
+            let (found, s) = surface_hit(ctx.recon, h, &seg, ta, need);
             let hit = need & found;
             if hit != 0 {
                 let t_hit = _mm512_add_ps(ta, s);
@@ -1612,6 +1590,33 @@ mod avx512 {
         dv: __m512,
         dy: __m512,
         s_max: __m512,
+    }
+
+    /// The exact test of a cell's surface for the segments `seg` that begin at `ta` (lanes
+    /// `k`): the triangles or the bilinear patch, a height plane from `recon.plane_beyond`
+    /// (`surface::hit_cell` and `hit_plane`, as `naive::test_cell` chooses): (found, s).
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    fn surface_hit(
+        recon: Recon,
+        h: [__m512; 4],
+        seg: &Seg,
+        ta: __m512,
+        k: __mmask16,
+    ) -> (__mmask16, __m512) {
+        let (mut found, mut s) = match recon.kind {
+            SurfaceKind::Triangles => triangles(h, seg),
+            SurfaceKind::Bilinear => bilinear(h, seg),
+        };
+        if recon.plane_beyond < f32::INFINITY {
+            let far = _mm512_cmp_ps_mask::<_CMP_GE_OQ>(ta, splat(recon.plane_beyond));
+            if far & k != 0 {
+                let (pf, ps) = plane(h, seg);
+                found = (found & !far) | (pf & far);
+                s = sel(far, s, ps);
+            }
+        }
+        (found, s)
     }
 
     /// `surface::hit_triangles`, lane by lane: (found, s).

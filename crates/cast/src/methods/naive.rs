@@ -6,7 +6,7 @@
 use hc_field::Sample;
 
 use crate::params::Recon;
-use crate::surface::{hit_cell, hit_plane};
+use crate::surface::{CellRay, hit_cell, hit_plane};
 use crate::traverse::{CastField, Dda, GridRay, Hit, RayStats};
 
 /// Walks cells from `t_from` (clamped into the field's box) to the far side; first hit.
@@ -51,11 +51,16 @@ pub(crate) fn test_cell<S: Sample>(
         return None;
     }
     stats.tests += 1;
-    let seg = g.in_cell(c, r, ta, tb);
-    let s = if ta >= recon.plane_beyond {
-        hit_plane(h, &seg)
+    surface_hit(recon, h, &g.in_cell(c, r, ta, tb), ta).map(|s| Hit { t: ta + s, c, r })
+}
+
+/// The exact test of a cell with corners `h` for the segment `seg` that begins at `ta`: the
+/// surface `recon.kind`, or a height plane from `recon.plane_beyond` on.
+#[inline(always)]
+pub(crate) fn surface_hit(recon: Recon, h: [f32; 4], seg: &CellRay<f32>, ta: f32) -> Option<f32> {
+    if ta >= recon.plane_beyond {
+        hit_plane(h, seg)
     } else {
-        hit_cell(recon.kind, h, &seg)
-    };
-    s.map(|s| Hit { t: ta + s, c, r })
+        hit_cell(recon.kind, h, seg)
+    }
 }

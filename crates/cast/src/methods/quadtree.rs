@@ -9,8 +9,8 @@
 
 use hc_field::{Sample, cell_max};
 
+use crate::methods::naive::surface_hit;
 use crate::params::Recon;
-use crate::surface::{hit_cell, hit_plane};
 use crate::traverse::{CastField, GridRay, Hit, NodeWalk, RayStats};
 
 /// First hit of `g` from `t_from`, by max-mipmap traversal.
@@ -76,12 +76,7 @@ pub(crate) fn walk_from<S: Sample>(
             stats.tests += 1;
             let (cu, ru) = (walk.c as u32, walk.r as u32);
             let (h, seg) = (f.h.cell_corners(cu, ru), g.in_cell(cu, ru, t, t_exit));
-            let s = if t >= recon.plane_beyond {
-                hit_plane(h, &seg)
-            } else {
-                hit_cell(recon.kind, h, &seg)
-            };
-            if let Some(s) = s {
+            if let Some(s) = surface_hit(recon, h, &seg, t) {
                 return Some(Hit {
                     t: t + s,
                     c: cu,
