@@ -13,7 +13,7 @@ mod sync;
 pub mod twin;
 
 pub use device::{DeviceKind, Gpu, GpuError, GpuOptions, gpu_for_tests, gpu_for_tests_with};
-pub use distance::{FrameTiming, Margin, Variant, VulkanDistance};
+pub use distance::{FrameTiming, Margin, Pass2, Variant, VulkanDistance};
 pub use mesh::BoundMesh;
 pub use precision::{
     StartError, measure_start_error, precision_cameras, precision_configs, precision_far,

@@ -144,6 +144,27 @@ fn t_start_never_passes_the_hit_and_the_twin_matches() {
                 m.set_variant(hc_gpu::Variant::SinglePass);
                 m.fill(&cam, level, &mut single).unwrap();
                 m.set_variant(hc_gpu::Variant::TwoPass);
+                // Pass 2 on the host (lavapipe's default): the twin's arithmetic bit for bit,
+                // from the surface image the device wrote.
+                m.set_pass2(hc_gpu::Pass2::Host);
+                let mut host = DistanceBuffer::new(cam.width, cam.height);
+                m.fill(&cam, level, &mut host).unwrap();
+                if m.last.triangles > 0 {
+                    let facing = &m.captured.1;
+                    for py in 0..cam.height {
+                        for px in 0..cam.width {
+                            let want = twin::distance_frag(facing, cam.width, px, py, &m.last_push);
+                            let got = host.get(px, py);
+                            assert_eq!(
+                                got.to_bits(),
+                                want.to_bits(),
+                                "host pass 2: pixel ({px}, {py}) {got}, twin {want}"
+                            );
+                        }
+                    }
+                }
+                // Pass 2 on the device: the shader itself.
+                m.set_pass2(hc_gpu::Pass2::Device);
                 let mut dist = DistanceBuffer::new(cam.width, cam.height);
                 m.fill(&cam, level, &mut dist).unwrap();
                 // The twin, from the device's own depth and facing (unless the eye was inside
@@ -218,6 +239,9 @@ fn t_start_never_passes_the_hit_and_the_twin_matches() {
                             checked.0 += 1;
                             if let Some(th) = hit {
                                 checked.1 += 1;
+                                let h2 = host.get(px, py);
+                                assert!(h2 == INSIDE || (h2 != BYPASS && f64::from(h2) <= th),
+                                    "seed {seed} {kind:?} level {level} pixel ({px}, {py}) of {cam:?}: host pass 2's t_start {h2} past the hit {th}");
                                 let s1 = single.get(px, py);
                                 single_late += u64::from(s1 == BYPASS || (s1 != INSIDE && f64::from(s1) > th));
                                 if ts == BYPASS {
@@ -540,7 +564,11 @@ fn eq1_surfaces_beyond_the_far_plane_are_not_lost() {
     .unwrap();
     let far = 0.5 * ex; // the nearest surface is well over one extent away
     let any = AnyField::new(&t.field, &t.mipmap);
-    for variant in [hc_gpu::Variant::TwoPass, hc_gpu::Variant::SinglePass] {
+    for (variant, pass2) in [
+        (hc_gpu::Variant::TwoPass, hc_gpu::Pass2::Device),
+        (hc_gpu::Variant::TwoPass, hc_gpu::Pass2::Host),
+        (hc_gpu::Variant::SinglePass, hc_gpu::Pass2::Auto),
+    ] {
         let mut m = VulkanDistance::new(
             gpu.clone(),
             &t.pyramid,
@@ -554,6 +582,7 @@ fn eq1_surfaces_beyond_the_far_plane_are_not_lost() {
         )
         .unwrap();
         m.set_variant(variant);
+        m.set_pass2(pass2);
         let mut dist = DistanceBuffer::new(cam.width, cam.height);
         m.fill(&cam, 2, &mut dist).unwrap();
         let (mut hits, mut started) = (0, 0);

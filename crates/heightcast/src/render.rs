@@ -178,6 +178,9 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
                 "triangles": m.last.triangles,
                 "submit_to_fence_ms": m.last.gpu_ms,
                 "readback_ms": m.last.readback_ms,
+                // Where the two-pass variant's pass 2 ran (none for the single pass).
+                "pass2": (cfg.gpu.variant == hc_gpu::Variant::TwoPass)
+                    .then(|| if m.pass2_on_host() { "host" } else { "device" }),
             })),
             "level": level,
             "profile": session.params().name,

@@ -50,6 +50,12 @@ pub struct SessionArgs {
     /// 3x3 neighbourhood; the default) or `single-pass` (paper section 6.3.3, for comparison).
     #[arg(long, value_enum, default_value_t = VariantArg::TwoPass)]
     pub gpu_variant: VariantArg,
+    /// Where the two-pass variant's pass 2 runs: `auto` (on the host where the Vulkan device is
+    /// a CPU implementation such as lavapipe, whose pass 2 would take the casters' cores at
+    /// several times the cost; else on the device), `device` or `host`. The same distances
+    /// either way.
+    #[arg(long, value_enum, default_value_t = Pass2Arg::Auto)]
+    pub pass2: Pass2Arg,
     /// The Vulkan device: one whose name contains this (default: discrete, then integrated,
     /// then a CPU implementation). `HEIGHTCAST_VALIDATION=1` turns the validation layer on.
     #[arg(long)]
@@ -106,6 +112,17 @@ pub enum VariantArg {
     TwoPass,
     /// The mesh's fragment shader writes the distance (paper 6.3.3).
     SinglePass,
+}
+
+/// `--pass2`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Pass2Arg {
+    /// On the host for a CPU implementation of Vulkan, else on the device.
+    Auto,
+    /// On the device (the full-screen pass).
+    Device,
+    /// On the host, from pass 1's surface image.
+    Host,
 }
 
 /// `--surface`.
@@ -210,6 +227,11 @@ impl SessionArgs {
                 VariantArg::SinglePass => hc_gpu::Variant::SinglePass,
             },
             depth: DepthChoice::ReverseZ,
+            pass2: match self.pass2 {
+                Pass2Arg::Auto => hc_gpu::Pass2::Auto,
+                Pass2Arg::Device => hc_gpu::Pass2::Device,
+                Pass2Arg::Host => hc_gpu::Pass2::Host,
+            },
             device: self.device.clone(),
         };
         c.threads = self.threads.map(usize::from);

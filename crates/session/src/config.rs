@@ -36,6 +36,8 @@ pub struct GpuChoice {
     pub variant: hc_gpu::Variant,
     /// Depth mode.
     pub depth: DepthChoice,
+    /// Where pass 2 of the two-pass variant runs (host or device; `Auto`: by device kind).
+    pub pass2: hc_gpu::Pass2,
     /// A device whose name contains this; `None`: discrete, integrated, then CPU.
     pub device: Option<String>,
 }
@@ -45,6 +47,7 @@ impl Default for GpuChoice {
         GpuChoice {
             variant: hc_gpu::Variant::TwoPass,
             depth: DepthChoice::ReverseZ,
+            pass2: hc_gpu::Pass2::Auto,
             device: None,
         }
     }

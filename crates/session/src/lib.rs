@@ -36,7 +36,9 @@ mod error;
 mod scene;
 mod session;
 
-pub use args::{DistanceArg, SessionArgs, SurfaceArg, VariantArg, parse_size, parse_vec3};
+pub use args::{
+    DistanceArg, Pass2Arg, SessionArgs, SurfaceArg, VariantArg, parse_size, parse_vec3,
+};
 pub use config::{CameraSpec, DepthChoice, DistanceChoice, GpuChoice, RenderConfig, load_profile};
 pub use error::SessionError;
 pub use scene::{SceneCamera, SceneFile};

@@ -300,7 +300,10 @@ impl<'p> Session<'p> {
                     DepthMode::ReverseZ { near },
                     f64::from(params.margin_scale),
                 )
-                .map(|module| VulkanStage { module })
+                .map(|mut module| {
+                    module.set_pass2(cfg.gpu.pass2);
+                    VulkanStage { module }
+                })
             })
             .transpose()
             .map_err(SessionError::GpuModule)?;
@@ -432,6 +435,7 @@ impl<'p> Session<'p> {
             .store(gpu.variant == Variant::SinglePass, Ordering::Relaxed);
         if let Some(v) = &mut self.distance.vulkan {
             v.module.set_variant(gpu.variant);
+            v.module.set_pass2(gpu.pass2);
             v.module.set_mode(match gpu.depth {
                 DepthChoice::ReverseZ => DepthMode::ReverseZ { near },
                 DepthChoice::Eq1 => DepthMode::Eq1 { near, far },

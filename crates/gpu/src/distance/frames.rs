@@ -42,16 +42,18 @@ pub(super) enum Pending {
         n: usize,
         triangles: usize,
         single: bool,
+        /// Pass 2 runs on the host in `collect`.
+        host_pass2: bool,
         t0: std::time::Instant,
     },
 }
 
 impl Readback {
-    /// Copies the first `dst.len()` floats of the buffer (written by a copy whose fence the
-    /// caller waited for) into `dst`.
-    pub(super) fn read_into(&self, d: &ash::Device, dst: &mut [f32]) -> Result<(), GpuError> {
+    /// The first `n` floats of the buffer (written by a copy whose fence the caller waited
+    /// for), made visible to the host.
+    pub(super) fn floats(&self, d: &ash::Device, n: usize) -> Result<&[f32], GpuError> {
         assert!(
-            4 * dst.len() as u64 <= self.bytes,
+            4 * n as u64 <= self.bytes,
             "readback larger than its buffer"
         );
         if !self.coherent {
@@ -62,10 +64,15 @@ impl Readback {
             unsafe { d.invalidate_mapped_memory_ranges(&[range]) }
                 .map_err(vk_err("vkInvalidateMappedMemoryRanges"))?;
         }
-        // SAFETY: the buffer holds `dst.len()` f32 written by the copy the fence waited
-        // for; the mapping is aligned for f32 (Vulkan maps at least 64-byte aligned).
-        let src = unsafe { std::slice::from_raw_parts(self.ptr.cast::<f32>(), dst.len()) };
-        dst.copy_from_slice(src);
+        // SAFETY: the buffer holds `n` f32 written by the copy the fence waited for, mapped
+        // for the buffer's life (which the borrow of `self` bounds); the mapping is aligned
+        // for f32 (Vulkan maps at least 64-byte aligned).
+        Ok(unsafe { std::slice::from_raw_parts(self.ptr.cast::<f32>(), n) })
+    }
+
+    /// Copies the first `dst.len()` floats of the buffer into `dst` (as [`Readback::floats`]).
+    pub(super) fn read_into(&self, d: &ash::Device, dst: &mut [f32]) -> Result<(), GpuError> {
+        dst.copy_from_slice(self.floats(d, dst.len())?);
         Ok(())
     }
 }

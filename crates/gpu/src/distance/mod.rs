@@ -2,13 +2,16 @@
 //! only (reverse-Z, float32 depth, infinite far plane by default; depth clamping instead of
 //! near-plane clipping) plus a facing flag; pass 2, a full-screen triangle, turns depth into
 //! the distance along each pixel's ray less the margin, into an R32F image, which is copied
-//! into a host-visible buffer and read back. Two sets of per-frame resources alternate.
+//! into a host-visible buffer and read back. Two sets of per-frame resources alternate. On a
+//! CPU implementation of Vulkan pass 2 runs on the host instead (`host.rs`: the shader's
+//! arithmetic bit for bit), from pass 1's surface image read back.
 //!
 //! By responsibility: `margin.rs` derives the safety margin, `pipelines.rs` builds the
-//! pipelines once, `frames.rs` holds the per-frame resources, `record.rs` records a frame;
-//! this file keeps the meshes and the submit/collect protocol.
+//! pipelines once, `frames.rs` holds the per-frame resources, `record.rs` records a frame,
+//! `host.rs` is pass 2 on the host; this file keeps the meshes and the submit/collect protocol.
 
 mod frames;
+mod host;
 mod margin;
 mod pipelines;
 mod record;
@@ -18,7 +21,7 @@ use glam::DVec3;
 use hc_cast::{BoundLevel, Camera, DistanceBuffer, INSIDE};
 use hc_field::MaxPyramid;
 
-use crate::device::{Gpu, GpuError, vk_err};
+use crate::device::{DeviceKind, Gpu, GpuError, vk_err};
 use crate::mesh::BoundMesh;
 use crate::twin::{DepthMode, DistancePush, clip_from_mesh};
 use frames::{Pending, Slot};
@@ -47,8 +50,11 @@ pub struct FrameTiming {
     pub gpu_ms: f64,
     /// Of `gpu_ms`, how long `collect` blocked on the fence, milliseconds.
     pub wait_ms: f64,
-    /// Copying the mapped readback buffer into the distance buffer, milliseconds.
+    /// Copying the mapped readback buffer into the distance buffer (or, where pass 2 runs on
+    /// the host, computing it there from the surface image), milliseconds.
     pub readback_ms: f64,
+    /// Whether pass 2 ran on the host (the readback is then pass 2's time).
+    pub host_pass2: bool,
 }
 
 /// The GPU module as a distance source: bounding meshes resident by level, the two passes,
@@ -64,6 +70,8 @@ pub struct VulkanDistance<'a> {
     margin_scale: f64,
     pipes: Pipelines,
     variant: Variant,
+    /// Pass 2 of the two-pass variant runs on the host (`host.rs`) instead of the device.
+    host_pass2: bool,
     slots: Vec<Slot>,
     size: (u32, u32),
     frame: u64,
@@ -81,6 +89,41 @@ pub struct VulkanDistance<'a> {
     /// A submitted frame not yet collected.
     pending: Option<Pending>,
     gpu: std::sync::Arc<Gpu>,
+}
+
+/// Where pass 2 of the two-pass variant runs. The distances are the same either way: the
+/// host's are [`crate::twin::distance_frag`]'s bit for bit, which the tests hold within 4 ulp
+/// of the device's.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Pass2 {
+    /// On the host where the device is a CPU implementation (lavapipe: its pass 2 would take
+    /// the casters' cores at several times the cost), else on the device.
+    #[default]
+    Auto,
+    /// On the device: the full-screen pass `distance.frag`.
+    Device,
+    /// On the host, from pass 1's surface image read back (`host.rs`).
+    Host,
+}
+
+impl Pass2 {
+    /// Whether pass 2 runs on the host for a device of kind `kind`.
+    pub fn on_host(self, kind: DeviceKind) -> bool {
+        match self {
+            Pass2::Auto => kind == DeviceKind::Cpu,
+            Pass2::Device => false,
+            Pass2::Host => true,
+        }
+    }
+
+    /// The name `--pass2` takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            Pass2::Auto => "auto",
+            Pass2::Device => "device",
+            Pass2::Host => "host",
+        }
+    }
 }
 
 /// How the distance buffer is made.
@@ -107,6 +150,7 @@ impl<'a> VulkanDistance<'a> {
         margin_scale: f64,
     ) -> Result<Self, GpuError> {
         let pipes = Pipelines::new(&gpu.device)?;
+        let host_pass2 = Pass2::Auto.on_host(gpu.kind());
         Ok(VulkanDistance {
             meshes: (0..=pyramid.len()).map(|_| None).collect(),
             pyramid,
@@ -117,6 +161,7 @@ impl<'a> VulkanDistance<'a> {
             margin_scale,
             pipes,
             variant: Variant::TwoPass,
+            host_pass2,
             slots: Vec::new(),
             size: (0, 0),
             frame: 0,
@@ -143,6 +188,16 @@ impl<'a> VulkanDistance<'a> {
     /// Switches between the two-pass default and the single-pass variant.
     pub fn set_variant(&mut self, variant: Variant) {
         self.variant = variant;
+    }
+
+    /// Where pass 2 of the two-pass variant runs from the next frame on ([`Pass2`]).
+    pub fn set_pass2(&mut self, pass2: Pass2) {
+        self.host_pass2 = pass2.on_host(self.gpu.kind());
+    }
+
+    /// Whether pass 2 of the two-pass variant runs on the host.
+    pub fn pass2_on_host(&self) -> bool {
+        self.host_pass2
     }
 
     /// Switches the depth mode (reverse-Z or Eq. 1).
@@ -306,6 +361,7 @@ impl<'a> VulkanDistance<'a> {
         self.last_push = push;
         self.last_clip = (clip, origin);
         let single = self.variant == Variant::SinglePass;
+        let host_pass2 = self.host_pass2 && !single;
         let k = usize::from(matches!(mode, DepthMode::Eq1 { .. }));
         let clear = if k == 0 { 0.0 } else { 1.0 };
         let pipe = if single {
@@ -326,6 +382,7 @@ impl<'a> VulkanDistance<'a> {
             clear_depth: clear,
             single,
             capture: self.capture,
+            host_pass2,
             push1,
             push2: push.bytes(),
             mesh: (vbuf, ibuf, count),
@@ -351,6 +408,7 @@ impl<'a> VulkanDistance<'a> {
             n: w as usize * h as usize,
             triangles,
             single,
+            host_pass2,
             t0,
         });
         Ok(())
@@ -359,7 +417,7 @@ impl<'a> VulkanDistance<'a> {
     /// Waits for the submitted frame and reads its distance buffer into `out` (sized to the
     /// camera's viewport); an error if nothing was submitted.
     pub fn collect(&mut self, out: &mut DistanceBuffer) -> Result<(), GpuError> {
-        let (slot_index, n, triangles, single, t0) = match self.pending.take() {
+        let (slot_index, n, triangles, single, host_pass2, t0) = match self.pending.take() {
             None => {
                 return Err(GpuError::Vk {
                     what: "collect without submit",
@@ -376,8 +434,9 @@ impl<'a> VulkanDistance<'a> {
                 n,
                 triangles,
                 single,
+                host_pass2,
                 t0,
-            }) => (slot, n, triangles, single, t0),
+            }) => (slot, n, triangles, single, host_pass2, t0),
         };
         let slot = &self.slots[slot_index];
         let d = &self.gpu.device;
@@ -389,23 +448,25 @@ impl<'a> VulkanDistance<'a> {
         }
         let t1 = std::time::Instant::now();
         debug_assert_eq!(out.t.len(), n);
-        slot.read_dist.read_into(d, &mut out.t)?;
+        if host_pass2 {
+            let (texels, _) = slot.read_facing.floats(d, 4 * n)?.as_chunks::<4>();
+            let (w, h) = (out.width, out.height);
+            host::distance_image(texels, w, h, &self.last_push, &mut out.t);
+        } else {
+            slot.read_dist.read_into(d, &mut out.t)?;
+        }
         if self.capture && !single {
-            let (mut dep, mut fac) = (vec![0f32; n], vec![0f32; 4 * n]);
+            let mut dep = vec![0f32; n];
             slot.read_depth.read_into(d, &mut dep)?;
-            slot.read_facing.read_into(d, &mut fac)?;
-            self.captured = (
-                dep,
-                fac.chunks_exact(4)
-                    .map(|c| [c[0], c[1], c[2], c[3]])
-                    .collect(),
-            );
+            let (texels, _) = slot.read_facing.floats(d, 4 * n)?.as_chunks::<4>();
+            self.captured = (dep, texels.to_vec());
         }
         self.last = FrameTiming {
             triangles,
             gpu_ms: (t1 - t0).as_secs_f64() * 1e3,
             wait_ms: (t1 - waiting).as_secs_f64() * 1e3,
             readback_ms: t1.elapsed().as_secs_f64() * 1e3,
+            host_pass2,
         };
         Ok(())
     }

@@ -1,6 +1,7 @@
 //! Recording one frame of the GPU module into its slot's command buffer: pass 1 (the bounding
-//! mesh), pass 2 (depth to distance; not for the single-pass variant), the copies into the
-//! host-visible readback buffers, and the barriers between them (paper section 6.3).
+//! mesh), pass 2 (depth to distance; not for the single-pass variant, nor where pass 2 runs on
+//! the host), the copies into the host-visible readback buffers, and the barriers between them
+//! (paper section 6.3).
 
 use ash::vk;
 
@@ -19,6 +20,9 @@ pub(super) struct FrameDraw {
     pub single: bool,
     /// Also copy depth and surface out (two-pass only).
     pub capture: bool,
+    /// Pass 2 runs on the host (two-pass only): no pass 2 here, the surface image is copied
+    /// out instead of the distance image.
+    pub host_pass2: bool,
     /// Pass 1's push constants: `clip_from_mesh` then pass 2's constants.
     pub push1: [u8; 128],
     /// Pass 2's push constants.
@@ -138,7 +142,8 @@ pub(super) unsafe fn record_frame(
         d.cmd_bind_index_buffer(cb, ibuf, 0, vk::IndexType::UINT32);
         d.cmd_draw_indexed(cb, count, 1, 0, 0, 0);
         d.cmd_end_rendering(cb);
-        if !f.single {
+        let device_pass2 = !f.single && !f.host_pass2;
+        if device_pass2 {
             // The depth buffer stays a depth target: pass 2 reads pass 1's copy of it.
             let mid = [transition(
                 slot.facing.image,
@@ -185,30 +190,49 @@ pub(super) unsafe fn record_frame(
             d.cmd_end_rendering(cb);
         }
         // Copies into the host-visible buffers; barriers in a fixed array (no allocation per
-        // frame), the last two only when capturing depth and surface (the single pass has no
+        // frame): the distance image unless pass 2 runs on the host, the surface image when
+        // it does or when capturing, the depth buffer when capturing (the single pass has no
         // surface image, so it captures only the distance).
-        let to_copy = [
-            transition(
-                slot.dist.image,
-                colour,
-                ImageUse::COLOUR_TARGET,
-                ImageUse::COPY_SRC,
+        let capture = f.capture && !f.single;
+        let copy_dist = !f.host_pass2 || f.single;
+        let copy_surface = !f.single && (f.host_pass2 || capture);
+        let surface_was = if device_pass2 {
+            ImageUse::SAMPLED
+        } else {
+            ImageUse::COLOUR_TARGET
+        };
+        let candidates = [
+            (
+                copy_dist,
+                transition(
+                    slot.dist.image,
+                    colour,
+                    ImageUse::COLOUR_TARGET,
+                    ImageUse::COPY_SRC,
+                ),
             ),
-            transition(
-                slot.depth.image,
-                depth,
-                ImageUse::DEPTH_TARGET,
-                ImageUse::COPY_SRC,
+            (
+                capture,
+                transition(
+                    slot.depth.image,
+                    depth,
+                    ImageUse::DEPTH_TARGET,
+                    ImageUse::COPY_SRC,
+                ),
             ),
-            transition(
-                slot.facing.image,
-                colour,
-                ImageUse::SAMPLED,
-                ImageUse::COPY_SRC,
+            (
+                copy_surface,
+                transition(slot.facing.image, colour, surface_was, ImageUse::COPY_SRC),
             ),
         ];
-        let capture = f.capture && !f.single;
-        let n_barriers = if capture { 3 } else { 1 };
+        let mut to_copy = [candidates[0].1; 3];
+        let mut n_barriers = 0;
+        for (wanted, b) in candidates {
+            if wanted {
+                to_copy[n_barriers] = b;
+                n_barriers += 1;
+            }
+        }
         d.cmd_pipeline_barrier2(
             cb,
             &vk::DependencyInfo::default().image_memory_barriers(&to_copy[..n_barriers]),
@@ -227,13 +251,15 @@ pub(super) unsafe fn record_frame(
                 })
         };
         let src = vk::ImageLayout::TRANSFER_SRC_OPTIMAL;
-        d.cmd_copy_image_to_buffer(
-            cb,
-            slot.dist.image,
-            src,
-            slot.read_dist.buf,
-            &[region(colour)],
-        );
+        if copy_dist {
+            d.cmd_copy_image_to_buffer(
+                cb,
+                slot.dist.image,
+                src,
+                slot.read_dist.buf,
+                &[region(colour)],
+            );
+        }
         if capture {
             d.cmd_copy_image_to_buffer(
                 cb,
@@ -242,6 +268,8 @@ pub(super) unsafe fn record_frame(
                 slot.read_depth.buf,
                 &[region(depth)],
             );
+        }
+        if copy_surface {
             d.cmd_copy_image_to_buffer(
                 cb,
                 slot.facing.image,

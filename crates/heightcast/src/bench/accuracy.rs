@@ -173,10 +173,12 @@ fn variants(default_level: usize, levels: usize, gpu: bool) -> Vec<Variant> {
     let two_pass_eq1 = Dist::Gpu {
         variant: hc_gpu::Variant::TwoPass,
         eq1: true,
+        pass2: hc_gpu::Pass2::Auto,
     };
     let single = Dist::Gpu {
         variant: hc_gpu::Variant::SinglePass,
         eq1: false,
+        pass2: hc_gpu::Pass2::Auto,
     };
     for (label, group, dist, needs_gpu) in [
         ("raster, Eq. 1 depth", "depth", two_pass_eq1, true),

@@ -30,8 +30,15 @@ pub(crate) struct GpuRow {
     pub level: usize,
     pub triangles: usize,
     pub mesh_bytes: usize,
-    /// Distance stage, two-pass (default), median ms per frame.
+    /// Distance stage, two-pass (default), median ms per frame: pass 2 where `--pass2 auto`
+    /// puts it on this device (`pass2_default`).
     pub two_pass_ms: f64,
+    /// `auto`'s choice: "host" or "device".
+    pub pass2_default: &'static str,
+    /// The two-pass distance stage with pass 2 on the device (the full-screen pass).
+    pub pass2_device_ms: f64,
+    /// ... and on the host (from pass 1's surface image read back).
+    pub pass2_host_ms: f64,
     /// Its submit-to-fence time (the device's work and the copy into the readback buffer).
     pub fence_ms: f64,
     /// Copying the mapped readback buffer into the distance buffer.
@@ -116,8 +123,10 @@ pub(crate) fn run(
     let mut rig = Rig::new(&pack, Some(gpu))?;
     let levels = levels_for(info.width.max(info.depth));
     let rounds = plan.rounds.min(2);
-    // Per level: two-pass (ms, fence, readback, raster cast), single-pass ms, cpu ms per round.
-    let mut got: Vec<Vec<[f64; 6]>> = vec![Vec::new(); levels.len()];
+    // Per level: two-pass (ms, fence, readback, raster cast), single-pass ms, cpu ms, two-pass
+    // with pass 2 on the device and on the host, per round.
+    let mut got: Vec<Vec<[f64; 8]>> = vec![Vec::new(); levels.len()];
+    let host_default = hc_gpu::Pass2::Auto.on_host(gpu.kind());
     for round in 0..rounds {
         for (k, &level) in levels.iter().enumerate() {
             progress.step(format!(
@@ -128,11 +137,23 @@ pub(crate) fn run(
                 dist,
                 ..Job::new(plan, Method::Raster, level, Views::Path(&plan.path))
             };
-            let two = rig.run(&job(Dist::GPU)).context("GPU module, two-pass")?;
+            let placed = |pass2| Dist::Gpu {
+                variant: hc_gpu::Variant::TwoPass,
+                eq1: false,
+                pass2,
+            };
+            let (on_device, on_host) = (
+                rig.run(&job(placed(hc_gpu::Pass2::Device)))
+                    .context("GPU module, pass 2 on the device")?,
+                rig.run(&job(placed(hc_gpu::Pass2::Host)))
+                    .context("GPU module, pass 2 on the host")?,
+            );
+            let two = if host_default { &on_host } else { &on_device };
             let one = rig
                 .run(&job(Dist::Gpu {
                     variant: hc_gpu::Variant::SinglePass,
                     eq1: false,
+                    pass2: hc_gpu::Pass2::Auto,
                 }))
                 .context("GPU module, single-pass")?;
             let cpu = rig.run(&job(Dist::Cpu)).context("cpu distance source")?;
@@ -144,6 +165,8 @@ pub(crate) fn run(
                 two.cast_ms,
                 one.distance_ms,
                 cpu.distance_ms,
+                on_device.distance_ms,
+                on_host.distance_ms,
             ]);
             progress.done();
         }
@@ -158,6 +181,9 @@ pub(crate) fn run(
             triangles,
             mesh_bytes,
             two_pass_ms: two,
+            pass2_default: if host_default { "host" } else { "device" },
+            pass2_device_ms: col(6),
+            pass2_host_ms: col(7),
             fence_ms: col(1),
             readback_ms: col(2),
             single_pass_ms: col(4),

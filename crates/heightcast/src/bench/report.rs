@@ -358,6 +358,7 @@ fn markdown(plan: &Plan, r: &Results) -> String {
                 "triangles",
                 "mesh bytes",
                 "two-pass ms",
+                "pass 2 on device / host ms",
                 "fence ms",
                 "readback ms",
                 "single-pass ms",
@@ -371,6 +372,12 @@ fn markdown(plan: &Plan, r: &Results) -> String {
                     g.triangles.to_string(),
                     bytes(g.mesh_bytes as u64),
                     f1(g.two_pass_ms),
+                    format!(
+                        "{} / {} ({} by default)",
+                        f1(g.pass2_device_ms),
+                        f1(g.pass2_host_ms),
+                        g.pass2_default
+                    ),
                     f1(g.fence_ms),
                     f2(g.readback_ms),
                     f1(g.single_pass_ms),

@@ -21,6 +21,8 @@ pub(crate) enum Dist {
         variant: hc_gpu::Variant,
         /// Paper Eq. 1 with a finite far plane instead of reverse-Z.
         eq1: bool,
+        /// Where the two-pass variant's pass 2 runs.
+        pass2: hc_gpu::Pass2,
     },
     /// The `cpu` source (exact entry into the level's bounding volume, one thread).
     Cpu,
@@ -31,6 +33,7 @@ impl Dist {
     pub(crate) const GPU: Dist = Dist::Gpu {
         variant: hc_gpu::Variant::TwoPass,
         eq1: false,
+        pass2: hc_gpu::Pass2::Auto,
     };
 }
 
@@ -145,7 +148,11 @@ impl<'a> Rig<'a> {
         params.level = job.level;
         s.set_params(params, job.threads)?;
         match job.dist {
-            Dist::Gpu { variant, eq1 } => {
+            Dist::Gpu {
+                variant,
+                eq1,
+                pass2,
+            } => {
                 s.set_distance(DistanceChoice::Vulkan);
                 s.set_gpu(&GpuChoice {
                     variant,
@@ -154,6 +161,7 @@ impl<'a> Rig<'a> {
                     } else {
                         DepthChoice::ReverseZ
                     },
+                    pass2,
                     device: None,
                 });
             }
