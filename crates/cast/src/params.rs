@@ -121,17 +121,17 @@ impl RenderParams {
     }
     /// The bounding level for a field of `side` samples along its longer side, with
     /// `levels` pyramid levels: the profile's own when it names one, else the level whose
-    /// mesh has about `4 sqrt(side)` vertices a side but not more than about 256 (1024 ->
-    /// level 3, 128 a side; 4096 -> 4, 256; 8192 -> 5, 256; 16384 -> 6, 256), at most the top.
-    /// Chosen from the pipelined frame rate with lavapipe on a 2-core machine
-    /// (ARCHITECTURE.md, "Default bounding level"): with the cast in SIMD packets a coarser
-    /// mesh costs the cast less than it saves the distance stage, the more so on small fields.
+    /// mesh has about 64 vertices a side (1024 -> level 4, 4096 -> 6, 8192 -> 7, 16384 -> 8),
+    /// at least 1 and at most the top. Chosen from the pipelined frame rate with lavapipe on a
+    /// 2-core machine with pass 2 on the host (ARCHITECTURE.md, "Default bounding level"):
+    /// lavapipe's pass 1 costs about its triangles, the cast in SIMD packets pays little for a
+    /// longer walk, and the frame rate is flat from about 128 vertices a side down to 32.
     pub fn level_for(&self, side: u32, levels: usize) -> usize {
         if self.level > 0 {
             return self.level; // as asked: a level the pyramid lacks is the caller's error to report
         }
         let l = f64::from(side.max(1)).log2();
-        let level = (l / 2.0 - 2.0).round().max((l - 8.0).round()).max(1.0);
+        let level = (l - 6.0).round().max(1.0);
         (level as usize).min(levels.max(1))
     }
     /// The reconstruction for a frame: world distance beyond which planes are used, from the
@@ -196,8 +196,9 @@ mod tests {
             .into_iter()
             .map(|side| p.level_for(side, 20))
             .collect();
-        assert_eq!(got, [1, 1, 3, 3, 4, 4, 5, 6, 8]);
+        assert_eq!(got, [1, 1, 3, 4, 5, 6, 7, 8, 10]);
         assert_eq!(p.level_for(16384, 4), 4, "at most the top level");
+        assert_eq!(p.level_for(1000, 20), 4, "rounded in log2: 1000 is about 1024");
         let named = RenderParams {
             level: 2,
             ..RenderParams::exact()
