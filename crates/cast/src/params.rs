@@ -198,7 +198,11 @@ mod tests {
             .collect();
         assert_eq!(got, [1, 1, 3, 4, 5, 6, 7, 8, 10]);
         assert_eq!(p.level_for(16384, 4), 4, "at most the top level");
-        assert_eq!(p.level_for(1000, 20), 4, "rounded in log2: 1000 is about 1024");
+        assert_eq!(
+            p.level_for(1000, 20),
+            4,
+            "rounded in log2: 1000 is about 1024"
+        );
         let named = RenderParams {
             level: 2,
             ..RenderParams::exact()

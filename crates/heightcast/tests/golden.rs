@@ -23,12 +23,18 @@ fn run(args: &[&str]) {
 }
 
 fn read_rgba(path: &Path) -> (u32, u32, Vec<u8>) {
-    let mut reader = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()))
-        .read_info()
-        .unwrap();
+    let mut dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    // Opaque images are written as RGB: decode every image as RGBA.
+    dec.set_transformations(png::Transformations::ALPHA);
+    let mut reader = dec.read_info().unwrap();
     let mut buf = vec![0; reader.output_buffer_size().unwrap()];
     let info = reader.next_frame(&mut buf).unwrap();
     buf.truncate(info.buffer_size());
+    assert_eq!(
+        buf.len(),
+        4 * info.width as usize * info.height as usize,
+        "{path:?} as RGBA"
+    );
     (info.width, info.height, buf)
 }
 

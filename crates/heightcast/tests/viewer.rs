@@ -83,7 +83,9 @@ mod common;
 use common::heightcast;
 
 fn decode(path: &Path) -> (u32, u32, Vec<u8>) {
-    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    // Opaque frames are written as RGB: decode every image as RGBA.
+    dec.set_transformations(png::Transformations::ALPHA);
     let mut r = dec.read_info().unwrap();
     let mut buf = vec![0; r.output_buffer_size().unwrap()];
     let info = r.next_frame(&mut buf).unwrap();
