@@ -187,6 +187,7 @@ mod avx512 {
         _mm512_storeu_si512, _mm512_sub_epi32, _mm512_sub_ps, _mm512_xor_si512,
     };
     use std::arch::x86_64::{_mm512_cmpeq_epi32_mask, _mm512_mask_sub_epi32, _mm512_srav_epi32};
+    use std::arch::x86_64::{_mm512_cvtepi32_epi16, _mm512_cvtph_ps, _mm512_srli_epi32};
     use std::arch::x86_64::{
         _mm512_loadu_ps, _mm512_loadu_si512, _mm512_mask_compressstoreu_epi32,
         _mm512_mask_compressstoreu_ps,
@@ -318,6 +319,9 @@ mod avx512 {
         shade: Option<&'a PacketShade>,
         /// Water's RGBA8 when flat, and albedo.
         water_rgba: u32,
+        /// The baked normals (`CastField::normals`), row-major, `width` words a row.
+        normals: Option<&'a [u32]>,
+        width: __m512i,
     }
 
     #[target_feature(enable = "avx512f")]
@@ -594,16 +598,22 @@ mod avx512 {
                     neg(_mm512_div_ps(_mm512_add_ps(c, _mm512_mul_ps(e, u)), cell)),
                 )
             }
-            crate::params::NormalSource::Smooth => {
+            source => {
                 // shade::smooth_normal: central-difference gradients at the four corners,
-                // blended.
+                // blended; shade::baked_normal: the same blend of the baked gradients.
                 let one = _mm512_set1_epi32(1);
                 let (c1, r1) = (_mm512_add_epi32(l.c, one), _mm512_add_epi32(l.r, one));
-                // SAFETY: every sample is clamped into the grid.
-                let g00 = unsafe { vertex_gradient(ctx, k, l.c, l.r, cell) };
-                let g10 = unsafe { vertex_gradient(ctx, k, c1, l.r, cell) };
-                let g01 = unsafe { vertex_gradient(ctx, k, l.c, r1, cell) };
-                let g11 = unsafe { vertex_gradient(ctx, k, c1, r1, cell) };
+                let corners = [(l.c, l.r), (c1, l.r), (l.c, r1), (c1, r1)];
+                let g = match (source, ctx.normals) {
+                    (crate::params::NormalSource::Baked, Some(words)) => corners.map(|(c, r)| {
+                        // SAFETY: a hit cell's corners are samples of the grid, and the map
+                        // has one word a sample, `width` a row.
+                        unsafe { baked_gradient(ctx, words, k, c, r) }
+                    }),
+                    // SAFETY: every sample is clamped into the grid.
+                    _ => corners.map(|(c, r)| unsafe { vertex_gradient(ctx, k, c, r, cell) }),
+                };
+                let [g00, g10, g01, g11] = g;
                 let lerp = |a: __m512, b: __m512, t: __m512| {
                     _mm512_add_ps(a, _mm512_mul_ps(_mm512_sub_ps(b, a), t))
                 };
@@ -936,6 +946,35 @@ mod avx512 {
         )
     }
 
+    /// `hc_field::decode_gradient` of the baked word at sample `(c, r)`, lanes `k`: the two
+    /// half floats widened exactly, each clamped with `max` then `min` (a NaN to the low end),
+    /// as the scalar decoder does.
+    ///
+    /// # Safety
+    /// Every lane of `k` is a sample of the grid; `words` has one word a sample, `ctx.width` a
+    /// row.
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    unsafe fn baked_gradient<S: Sample>(
+        ctx: &Ctx<'_, S>,
+        words: &[u32],
+        k: __mmask16,
+        c: __m512i,
+        r: __m512i,
+    ) -> (__m512, __m512) {
+        let idx = _mm512_add_epi32(_mm512_mullo_epi32(r, ctx.width), c);
+        // SAFETY: as the caller promises, every index of `k` is inside `words`.
+        let w = unsafe {
+            _mm512_mask_i32gather_epi32::<4>(_mm512_setzero_si512(), k, idx, words.as_ptr().cast())
+        };
+        let m = hc_field::MAX_GRADIENT;
+        let widen = |halves: __m512i| {
+            let x = _mm512_cvtph_ps(_mm512_cvtepi32_epi16(halves));
+            _mm512_min_ps(_mm512_max_ps(x, splat(-m)), splat(m))
+        };
+        (widen(w), widen(_mm512_srli_epi32::<16>(w)))
+    }
+
     /// `x.clamp(0.0, 1.0)`.
     #[target_feature(enable = "avx512f")]
     #[inline]
@@ -1250,6 +1289,8 @@ mod avx512 {
             tile,
             shade,
             water_rgba: u32::from_le_bytes(crate::shade::srgb8(crate::shade::WATER)),
+            normals: f.normals,
+            width: _mm512_set1_epi32(w as i32),
         };
         let n = (tile.w * tile.h) as i32;
         let iota = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);

@@ -35,7 +35,8 @@ pub struct RenderParams {
     /// Shading normals (with the `normals` effect): `smooth`, the exact option (gradients at
     /// the hit cell's four samples by central differences, 12 samples, blended), or `cell`,
     /// the bilinear patch's own normal from the hit cell's four corners (a third of the reads;
-    /// facets show up close). Changes the image (measured by `heightcast bench`).
+    /// facets show up close), or `baked`, `smooth` from gradients `prep --normals` stored as
+    /// half floats (four reads). Changes the image (measured by `heightcast bench`).
     #[serde(default)]
     pub normals: NormalSource,
 }
@@ -49,6 +50,9 @@ pub enum NormalSource {
     Smooth,
     /// The hit cell's bilinear patch normal.
     Cell,
+    /// `smooth`'s blend from gradients baked by `prep --normals` (half floats: one fetch a
+    /// corner instead of four); `smooth` itself where the field has none.
+    Baked,
 }
 
 impl RenderParams {

@@ -174,17 +174,6 @@ pub fn normal<S: Sample>(f: &CastField<'_, S>, g: &GridRay<f32>, hit: &Hit) -> V
     Vec3::new(-dx, 1.0, -dz).normalize()
 }
 
-/// Gradient `(dy/dx, dy/dz)` at sample `(c, r)` by central differences (one-sided at edges).
-#[inline]
-fn vertex_gradient<S: Sample>(f: &CastField<'_, S>, c: u32, r: u32) -> (f32, f32) {
-    let (w, d) = (f.h.width(), f.h.depth());
-    let (c0, c1) = (c.saturating_sub(1), (c + 1).min(w - 1));
-    let (r0, r1) = (r.saturating_sub(1), (r + 1).min(d - 1));
-    let gx = (f.h.get(c1, r) - f.h.get(c0, r)) / ((c1 - c0).max(1) as f32 * f.cell);
-    let gz = (f.h.get(c, r1) - f.h.get(c, r0)) / ((r1 - r0).max(1) as f32 * f.cell);
-    (gx, gz)
-}
-
 /// Smooth shading normal at a hit: the gradients at the cell's four samples (central
 /// differences), interpolated bilinearly. Continuous across cells, unlike [`normal`], whose
 /// patch normals show each cell's facet up close.
@@ -195,10 +184,46 @@ pub fn smooth_normal<S: Sample>(f: &CastField<'_, S>, g: &GridRay<f32>, hit: &Hi
         (p[2] - hit.r as f32).clamp(0.0, 1.0),
     );
     let (c, r) = (hit.c, hit.r);
-    let g00 = vertex_gradient(f, c, r);
-    let g10 = vertex_gradient(f, c + 1, r);
-    let g01 = vertex_gradient(f, c, r + 1);
-    let g11 = vertex_gradient(f, c + 1, r + 1);
+    let grad = |c, r| hc_field::vertex_gradient(&f.h, c, r, f.cell);
+    blend_gradients(
+        [
+            grad(c, r),
+            grad(c + 1, r),
+            grad(c, r + 1),
+            grad(c + 1, r + 1),
+        ],
+        u,
+        v,
+    )
+}
+
+/// [`smooth_normal`] from the gradients baked into the field (`CastField::normals`): the same
+/// blend of the four corners' gradients, each a half float's rounding of what `smooth` computes
+/// (`hc_field::NormalMap`); `smooth_normal` itself where the field has none.
+pub fn baked_normal<S: Sample>(f: &CastField<'_, S>, g: &GridRay<f32>, hit: &Hit) -> Vec3 {
+    let Some(words) = f.normals else {
+        return smooth_normal(f, g, hit);
+    };
+    let p = g.at(hit.t);
+    let (u, v) = (
+        (p[0] - hit.c as f32).clamp(0.0, 1.0),
+        (p[2] - hit.r as f32).clamp(0.0, 1.0),
+    );
+    let w = f.h.width() as usize;
+    let (c, r) = (hit.c as usize, hit.r as usize);
+    let at = |c: usize, r: usize| hc_field::decode_gradient(words[r * w + c]);
+    blend_gradients(
+        [at(c, r), at(c + 1, r), at(c, r + 1), at(c + 1, r + 1)],
+        u,
+        v,
+    )
+}
+
+/// The unit normal of the gradient blended bilinearly from the corners' `[g00, g10, g01, g11]`
+/// at `(u, v)` in the cell.
+#[inline]
+fn blend_gradients(g: [(f32, f32); 4], u: f32, v: f32) -> Vec3 {
+    let [g00, g10, g01, g11] = g;
     let lerp = |a: f32, b: f32, t: f32| a + (b - a) * t;
     let gx = lerp(lerp(g00.0, g10.0, u), lerp(g01.0, g11.0, u), v);
     let gz = lerp(lerp(g00.1, g10.1, u), lerp(g01.1, g11.1, u), v);
@@ -537,6 +562,7 @@ pub fn shade_hit<S: Sample>(
         let n = match s.normals {
             NormalSource::Smooth => smooth_normal(f, g, hit),
             NormalSource::Cell => normal(f, g, hit),
+            NormalSource::Baked => baked_normal(f, g, hit),
         };
         let mut diffuse = n.dot(s.sun).max(0.0);
         if fx.traced_shadows && diffuse > 0.0 {

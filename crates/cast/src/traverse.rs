@@ -22,6 +22,9 @@ pub struct CastField<'a, S: Sample> {
     pub h_min: f32,
     /// Highest height.
     pub h_max: f32,
+    /// Baked normals (`hc_field::NormalMap::words`, row-major, `h.width()` a row), when the
+    /// pack has them: what the `baked` normal source reads.
+    pub normals: Option<&'a [u32]>,
 }
 
 impl<S: Sample> CastField<'_, S> {
@@ -68,12 +71,29 @@ impl<'a> AnyField<'a> {
                 cell: field.cell() as f32,
                 h_min,
                 h_max,
+                normals: None,
             }
         }
         match field.grid().view() {
             GridView::U16(h) => AnyField::U16(typed(h, field, mipmap)),
             GridView::F32(h) => AnyField::F32(typed(h, field, mipmap)),
         }
+    }
+}
+
+impl<'a> AnyField<'a> {
+    /// The same field with its baked normals (the pack's `normals` section).
+    ///
+    /// # Panics
+    /// If the map's size differs from the field's (the pack reader checks it).
+    pub fn with_normals(mut self, map: &'a hc_field::NormalMap) -> Self {
+        let (w, d, normals) = match &mut self {
+            AnyField::U16(f) => (f.h.width(), f.h.depth(), &mut f.normals),
+            AnyField::F32(f) => (f.h.width(), f.h.depth(), &mut f.normals),
+        };
+        assert_eq!((map.width(), map.depth()), (w, d), "normal map size");
+        *normals = Some(map.words());
+        self
     }
 }
 

@@ -129,3 +129,57 @@ fn unlisted_effects_do_no_work() {
     assert!(Effects::from_names(["mip"], 1.0).is_err());
     assert!(Effects::from_names(["baked-shadows"], 1.0).is_err());
 }
+
+/// Baked normals are smooth normals from half-float gradients: within a few 1e-4 rad of them
+/// at random points of random cells, on every terrain kind; without a map, smooth exactly.
+#[test]
+fn baked_normals_are_smooth_normals_within_half_precision() {
+    let seed = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(5, |d| d.as_nanos() as u64)
+        | 1;
+    println!("seed {seed}");
+    let mut s = seed;
+    let mut rnd = move || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 11) as f32 / (1u64 << 53) as f32
+    };
+    let mut worst = 0f32;
+    for (k, kind) in hc_gen::Kind::ALL.into_iter().enumerate() {
+        let t = terrain(kind, 57 + k as u32, 45, seed.wrapping_add(k as u64), 3);
+        let map = hc_prep::bake_normals(&t.field);
+        let plain = AnyField::new(&t.field, &t.mipmap);
+        let baked = AnyField::new(&t.field, &t.mipmap).with_normals(&map);
+        let (AnyField::U16(p), AnyField::U16(b)) = (&plain, &baked) else {
+            panic!("16-bit terrain")
+        };
+        for _ in 0..2000 {
+            let (c, r) = (
+                (rnd() * (t.field.width() - 1) as f32) as u32,
+                (rnd() * (t.field.depth() - 1) as f32) as u32,
+            );
+            let (x, z) = (c as f32 + rnd(), r as f32 + rnd());
+            let g = hc_cast::GridRay {
+                o: [x, 1e4, z],
+                d: [0.0, -1.0, 0.0],
+            };
+            let hit = hc_cast::Hit { t: 1e4, c, r };
+            let smooth = hc_cast::shade::smooth_normal(p, &g, &hit);
+            assert_eq!(
+                hc_cast::shade::baked_normal(p, &g, &hit),
+                smooth,
+                "no map: smooth"
+            );
+            let n = hc_cast::shade::baked_normal(b, &g, &hit);
+            let angle = n.dot(smooth).clamp(-1.0, 1.0).acos();
+            worst = worst.max(angle);
+            assert!(
+                angle < 2e-3,
+                "seed {seed} {kind:?} ({x}, {z}): baked {n} smooth {smooth}, {angle} rad"
+            );
+        }
+    }
+    println!("largest angle between baked and smooth normals: {worst:.2e} rad");
+}

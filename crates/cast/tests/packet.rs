@@ -163,7 +163,12 @@ fn render(
     kernel: Kernel,
     tile: u32,
 ) -> (Vec<u8>, Vec<f32>, Vec<TileStats>) {
-    let any = AnyField::new(&t.field, &t.mipmap);
+    // Baked normals: the map `prep --normals` writes, attached as the session attaches it.
+    let map = (normals == NormalSource::Baked).then(|| hc_prep::bake_normals(&t.field));
+    let mut any = AnyField::new(&t.field, &t.mipmap);
+    if let Some(m) = &map {
+        any = any.with_normals(m);
+    }
     with_field!(&any, f => {
         let frame = Frame {
             field: f,
@@ -191,7 +196,8 @@ fn render(
 proptest! {
     #![proptest_config(ProptestConfig { cases: common::cases(24), ..ProptestConfig::default() })]
 
-    /// Whole frames through `Frame`: the packets (which shade flat albedo, either normal, traced
+    /// Whole frames through `Frame`: the packets (which shade flat albedo, any of the three
+    /// normals (smooth, the cell's patch, baked), traced
     /// shadows, fog and the sky themselves) give the scalar kernel's image, distances and
     /// counters (shadow rays' walks included) exactly, for every set of effects without data,
     /// on 16-bit and f32 fields in every tile layout (shift 0 leaves one-sample mip levels).
@@ -202,7 +208,7 @@ proptest! {
         seed in 0u64..1000,
         level in 1usize..4,
         method in prop::sample::select(vec![Method::Raster, Method::Oracle, Method::Hybrid]),
-        (normals, sky, fog, shadows, cell) in (any::<bool>(), any::<bool>(), any::<bool>(), any::<bool>(), any::<bool>()),
+        (normals, sky, fog, shadows, cell) in (any::<bool>(), any::<bool>(), any::<bool>(), any::<bool>(), 0u8..3),
         tile in 1u32..40,
         (shift, f32_samples) in (0u32..5, any::<bool>()),
         ((ex, ez, ey), (tx, tz), fov) in ((-0.5f64..1.5, -0.5f64..1.5, 0.0f64..3.0), (0.0f64..1.0, 0.0f64..1.0), 20.0f64..90.0),
@@ -220,7 +226,7 @@ proptest! {
         kind in prop::sample::select(hc_gen::Kind::ALL.to_vec()),
         (w, d) in (80u32..400, 80u32..400),
         seed in 0u64..1000,
-        (shift, f32_samples, fog, cell) in (0u32..5, any::<bool>(), any::<bool>(), any::<bool>()),
+        (shift, f32_samples, fog, cell) in (0u32..5, any::<bool>(), any::<bool>(), 0u8..3),
         method in prop::sample::select(vec![Method::Raster, Method::Hybrid]),
         ((ex, ez, ey), (tx, tz), fov) in ((-0.5f64..1.5, -0.5f64..1.5, 0.0f64..3.0), (0.0f64..1.0, 0.0f64..1.0), 20.0f64..90.0),
     ) {
@@ -257,7 +263,7 @@ fn frames_agree(
     (ex, ey, ez): (f64, f64, f64),
     (tx, tz): (f64, f64),
     fov: f64,
-    (normals, sky, fog, shadows, cell): (bool, bool, bool, bool, bool),
+    (normals, sky, fog, shadows, source): (bool, bool, bool, bool, u8),
     level: usize,
     method: Method,
     tile: u32,
@@ -277,11 +283,12 @@ fn frames_agree(
     fx.sky = sky;
     fx.fog = fog.then_some(300.0);
     fx.traced_shadows = shadows;
-    let source = if cell {
-        NormalSource::Cell
-    } else {
-        NormalSource::Smooth
-    };
+    // 0 smooth, 1 the cell's patch, 2 baked.
+    let source = [
+        NormalSource::Smooth,
+        NormalSource::Cell,
+        NormalSource::Baked,
+    ][usize::from(source)];
     let dist = distances(t, &cam, level, seed);
     let want = render(t, &cam, method, fx, source, &dist, Kernel::Scalar, tile);
     let got = render(t, &cam, method, fx, source, &dist, Kernel::Avx512, tile);

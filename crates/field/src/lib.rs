@@ -13,7 +13,7 @@
 //! let dir = tempfile::tempdir()?;
 //! let path = dir.path().join("tiny.hcf");
 //! let (pyramid, mipmap) = (MaxPyramid::default(), CellMipmap::default());
-//! let contents = PackContents { field: &field, pyramid: &pyramid, mipmap: &mipmap, texture: None, shadows: None, source: "doc".into() };
+//! let contents = PackContents { field: &field, pyramid: &pyramid, mipmap: &mipmap, texture: None, shadows: None, normals: None, source: "doc".into() };
 //! write_pack(&path, &contents)?;
 //! let pack = Pack::open(&path)?; // maps the file; reads only the header
 //! assert_eq!(pack.field().grid().get(1, 0), 100.5);
@@ -32,6 +32,7 @@ mod field;
 mod grid;
 pub mod import;
 mod layout;
+mod normals;
 pub mod pack;
 mod pyramid;
 mod shadow;
@@ -43,6 +44,9 @@ pub use field::HeightField;
 pub use grid::{Grid, GridView, Quant, Sample, SampleKind, TypedView, padded_capacity};
 pub use import::{ImportOptions, ImportReport, NoDataPolicy, RawSpec, RawType, import_heights};
 pub use layout::{DEFAULT_TILE_SHIFT, MAX_TILE_SHIFT, TileLayout};
+pub use normals::{
+    MAX_GRADIENT, NormalMap, decode_gradient, decode_half, encode_gradient, vertex_gradient,
+};
 pub use pack::{Pack, PackContents, write_pack};
 pub use pyramid::{
     CellMipmap, MaxPyramid, PYRAMID_MIN_SIDE, cell_max, mip_len, mipmap_sizes, pyramid_sizes,

@@ -53,13 +53,14 @@ pub(crate) fn run(a: &InfoArgs) -> Result<()> {
         "sections  {:<14} {:>13} {:>6} {:>12}",
         "name", "size", "type", "bytes"
     );
-    let mut totals = [0u64; 5];
+    let mut totals = [0u64; 6];
     for e in &h.sections {
         let ty = match e.sample {
             0 => "u16",
             1 => "f32",
             2 => "rgba8",
-            _ => "u8",
+            3 => "u8",
+            _ => "2xf16",
         };
         println!(
             "          {:<14} {:>13} {:>6} {:>12}",
@@ -74,6 +75,7 @@ pub(crate) fn run(a: &InfoArgs) -> Result<()> {
             SectionKind::CellMip => 2,
             SectionKind::Texture => 3,
             SectionKind::ShadowMask => 4,
+            SectionKind::Normals => 5,
         };
         totals[i] += e.length;
     }
@@ -84,6 +86,7 @@ pub(crate) fn run(a: &InfoArgs) -> Result<()> {
         "cell mipmap",
         "texture",
         "shadow mask",
+        "normals",
     ];
     for (name, t) in names.iter().zip(totals) {
         if t > 0 {
@@ -101,6 +104,9 @@ pub(crate) fn run(a: &InfoArgs) -> Result<()> {
             "shadows   baked for the sun at azimuth {} deg, elevation {} deg",
             sun.azimuth_deg, sun.elevation_deg
         );
+    }
+    if pack.normals().is_some() {
+        println!("normals   baked: gradients as half floats, read by `normals = \"baked\"`");
     }
     if pack.unknown_sections() > 0 {
         println!(

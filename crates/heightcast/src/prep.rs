@@ -51,6 +51,10 @@ pub(crate) struct PrepArgs {
     /// Bake shadows for a sun at AZIMUTH,ELEVATION degrees (compass azimuth: 0 north, 90 east).
     #[arg(long, value_parser = parse_sun)]
     bake_shadows: Option<hc_field::Sun>,
+    /// Bake normals: per sample the gradient smooth shading blends, two half floats (4 bytes a
+    /// sample), read by the `baked` normal source (a profile's `normals = "baked"`).
+    #[arg(long)]
+    normals: bool,
     /// Print nothing but errors.
     #[arg(short, long)]
     quiet: bool,
@@ -94,6 +98,7 @@ pub(crate) fn run(a: &PrepArgs) -> Result<()> {
         max_texture_side: Some(a.max_texture_side),
         progress: !a.quiet,
         bake_shadows: a.bake_shadows,
+        bake_normals: a.normals,
     };
     let r = prepare(&a.input, &a.output, &opts)?;
     if a.quiet {

@@ -435,6 +435,19 @@ fn render_refuses_bad_scenes_and_options() {
         &["render", "good.hcf", "--profile", "p.toml", "-o", "a.png"],
         &["margin_scale"],
     );
+    c.write("baked.toml", b"name = 'b'\nlevel = 0\nplane_beyond_px = inf\ntile = 16\nmip_bias = 0.0\nmargin_scale = 1.0\nnormals = 'baked'\n");
+    c.fails(
+        &[
+            "render",
+            "good.hcf",
+            "--profile",
+            "baked.toml",
+            "-o",
+            "a.png",
+        ],
+        &["good.hcf", "normals", "prep --normals"],
+    );
+    assert!(!c.path("a.png").exists(), "no image from a failed render");
     c.fails(
         &["render", "good.hcf", "-o", "no/dir/a.png"],
         &["no/dir/a.png", "does not exist"],

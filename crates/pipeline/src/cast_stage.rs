@@ -58,6 +58,13 @@ impl<'a> TileCaster<'a> {
         self
     }
 
+    /// Hands the casters the pack's baked normals (read by the `baked` normal source; other
+    /// sources never touch their pages).
+    pub fn with_normals(mut self, normals: &'a hc_field::NormalMap) -> Self {
+        self.field = self.field.with_normals(normals);
+        self
+    }
+
     /// Uses a baked shadow mask (frames listing `baked-shadows`); shading then takes the sun it
     /// was baked for, since the mask holds for that sun only.
     pub fn with_shadow_mask(mut self, mask: &'a ShadowMask) -> Self {

@@ -66,6 +66,9 @@ pub enum SessionError {
     /// `baked-shadows` listed for a pack without a shadow mask.
     #[error("{}: effect 'baked-shadows' listed but the pack has none (prep --bake-shadows)", .0.display())]
     NoShadowMask(PathBuf),
+    /// A profile asks for baked normals of a pack without them.
+    #[error("{}: the profile's normals = \"baked\" but the pack has none (prep --normals)", .0.display())]
+    NoNormals(PathBuf),
     /// A bounding level the pack's pyramid lacks.
     #[error("{}: no pyramid level {level} (the pack has {levels})", pack.display())]
     NoLevel {

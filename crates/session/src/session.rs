@@ -205,6 +205,9 @@ impl<'p> Session<'p> {
         if let Some(l) = cfg.level {
             params.level = l;
         }
+        if params.normals == hc_cast::NormalSource::Baked && pack.normals().is_none() {
+            return Err(SessionError::NoNormals(cfg.pack.clone()));
+        }
         let levels = pack.pyramid().len();
         let side = field.width().max(field.depth());
         let level = params.level_for(side, levels);
@@ -598,6 +601,9 @@ fn build_caster<'p>(
     }
     if baked_shadows && let Some(m) = pack.shadows() {
         caster = caster.with_shadow_mask(m);
+    }
+    if let Some(n) = pack.normals() {
+        caster = caster.with_normals(n);
     }
     Ok(caster)
 }

@@ -18,6 +18,7 @@
 //! ```
 
 pub mod mipmap;
+pub mod normals;
 pub mod pyramid;
 pub mod shadows;
 
@@ -31,6 +32,7 @@ use hc_field::{
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 pub use mipmap::build_cell_mipmap;
+pub use normals::bake_normals;
 pub use pyramid::build_max_pyramid;
 pub use shadows::bake_shadows;
 
@@ -50,6 +52,8 @@ pub struct PrepOptions {
     pub progress: bool,
     /// Bake shadows for this sun into the pack.
     pub bake_shadows: Option<hc_field::Sun>,
+    /// Bake normals (per-sample gradients as half floats) into the pack.
+    pub bake_normals: bool,
 }
 
 /// What [`prepare`] did, with timings.
@@ -101,6 +105,7 @@ pub fn prepare(input: &Path, output: &Path, opts: &PrepOptions) -> Result<PrepRe
         &field,
         texture.as_ref(),
         opts.bake_shadows,
+        opts.bake_normals,
         source,
         output,
         opts.progress,
@@ -118,6 +123,7 @@ pub fn build_and_write(
     field: &HeightField,
     texture: Option<&Texture>,
     sun: Option<hc_field::Sun>,
+    normals: bool,
     source: String,
     output: &Path,
     progress: bool,
@@ -153,6 +159,12 @@ pub fn build_and_write(
         stages.push(("shadows", t.elapsed()));
         m
     });
+    let normals = normals.then(|| {
+        let t = Instant::now();
+        let m = bake_normals(field);
+        stages.push(("normals", t.elapsed()));
+        m
+    });
     let t = Instant::now();
     let contents = PackContents {
         field,
@@ -160,6 +172,7 @@ pub fn build_and_write(
         mipmap: &mipmap,
         texture,
         shadows: shadows.as_ref(),
+        normals: normals.as_ref(),
         source,
     };
     let pack_bytes = write_pack(output, &contents)?;

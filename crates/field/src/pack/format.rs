@@ -19,7 +19,8 @@
 //! A section entry: `kind u16, level u16, sample u8, tile_shift u8, reserved u16, width u32,
 //! depth u32, quant_scale f32, quant_offset f32, offset u64, length u64, crc32 u32,
 //! reserved 20 bytes`. Grids are stored in their tile layout with padding; the texture's
-//! levels row-major RGBA8; a shadow mask one byte per sample, row-major.
+//! levels row-major RGBA8; a shadow mask one byte per sample, row-major; baked normals two
+//! half floats a sample, row-major.
 
 /// First bytes of every pack.
 pub const MAGIC: [u8; 8] = *b"HCFPACK\x1a";
@@ -50,6 +51,9 @@ pub enum SectionKind {
     /// Baked shadows: one byte per sample, row-major; the entry's `quant_scale` and
     /// `quant_offset` hold the sun's azimuth and elevation in degrees.
     ShadowMask,
+    /// Baked normals: per sample the height gradient as two half floats in a little-endian
+    /// `u32` (`dy/dx` low), row-major (`hc_field::NormalMap`).
+    Normals,
 }
 
 impl SectionKind {
@@ -60,6 +64,7 @@ impl SectionKind {
             SectionKind::CellMip => 3,
             SectionKind::Texture => 4,
             SectionKind::ShadowMask => 5,
+            SectionKind::Normals => 6,
         }
     }
     pub(crate) fn from_code(c: u16) -> Option<Self> {
@@ -69,6 +74,7 @@ impl SectionKind {
             3 => SectionKind::CellMip,
             4 => SectionKind::Texture,
             5 => SectionKind::ShadowMask,
+            6 => SectionKind::Normals,
             _ => return None,
         })
     }
@@ -80,6 +86,7 @@ impl SectionKind {
             SectionKind::CellMip => "cell-mipmap",
             SectionKind::Texture => "texture",
             SectionKind::ShadowMask => "shadow-mask",
+            SectionKind::Normals => "normals",
         }
     }
 }
@@ -89,6 +96,8 @@ pub(crate) const SAMPLE_U16: u8 = 0;
 pub(crate) const SAMPLE_F32: u8 = 1;
 pub(crate) const SAMPLE_RGBA8: u8 = 2;
 pub(crate) const SAMPLE_U8: u8 = 3;
+/// Two half floats a sample (baked normals).
+pub(crate) const SAMPLE_F16X2: u8 = 4;
 
 /// One entry of the section table.
 #[derive(Clone, Debug, PartialEq)]
@@ -97,7 +106,7 @@ pub struct SectionEntry {
     pub kind: SectionKind,
     /// Pyramid, mipmap or texture level.
     pub level: u16,
-    /// Sample encoding (0 u16, 1 f32, 2 RGBA8).
+    /// Sample encoding (0 u16, 1 f32, 2 RGBA8, 3 u8, 4 two half floats).
     pub sample: u8,
     /// Tile shift of a grid section (0 for textures).
     pub tile_shift: u8,

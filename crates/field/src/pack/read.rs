@@ -7,14 +7,15 @@ use std::sync::Arc;
 use memmap2::Mmap;
 
 use super::format::{
-    FIXED_HEADER, MAGIC, MAX_SECTIONS, PackHeader, SAMPLE_F32, SAMPLE_RGBA8, SAMPLE_U8, SAMPLE_U16,
-    SECTION_ALIGN, SECTION_ENTRY, SOURCE_BYTES, SectionEntry, SectionKind, VERSION, f32_at, f64_at,
-    u32_at,
+    FIXED_HEADER, MAGIC, MAX_SECTIONS, PackHeader, SAMPLE_F16X2, SAMPLE_F32, SAMPLE_RGBA8,
+    SAMPLE_U8, SAMPLE_U16, SECTION_ALIGN, SECTION_ENTRY, SOURCE_BYTES, SectionEntry, SectionKind,
+    VERSION, f32_at, f64_at, u32_at,
 };
 use crate::error::{FieldError, Result};
 use crate::field::HeightField;
 use crate::grid::{Grid, Quant, SampleKind, Store};
 use crate::layout::{MAX_TILE_SHIFT, TileLayout};
+use crate::normals::NormalMap;
 use crate::pyramid::{CellMipmap, MaxPyramid, mipmap_sizes, pyramid_sizes};
 use crate::shadow::{ShadowMask, Sun};
 use crate::texture::{MipLevel, Texture};
@@ -34,6 +35,7 @@ pub struct Pack {
     mipmap: CellMipmap,
     texture: Option<Texture>,
     shadows: Option<ShadowMask>,
+    normals: Option<NormalMap>,
     unknown_sections: usize,
 }
 
@@ -185,7 +187,7 @@ impl Pack {
                     TileLayout::new(e.width, e.depth, e.tile_shift.into()).storage_len() as u64
                         * per
                 }
-                SAMPLE_RGBA8 => 4 * u64::from(e.width) * u64::from(e.depth),
+                SAMPLE_RGBA8 | SAMPLE_F16X2 => 4 * u64::from(e.width) * u64::from(e.depth),
                 SAMPLE_U8 => u64::from(e.width) * u64::from(e.depth),
                 s => return Err(bad(format!("unknown sample encoding {s}"))),
             };
@@ -205,6 +207,7 @@ impl Pack {
             }
             if (e.kind == SectionKind::Texture) != (e.sample == SAMPLE_RGBA8)
                 || (e.kind == SectionKind::ShadowMask) != (e.sample == SAMPLE_U8)
+                || (e.kind == SectionKind::Normals) != (e.sample == SAMPLE_F16X2)
             {
                 return Err(bad("sample encoding does not fit the section kind".into()));
             }
@@ -346,6 +349,28 @@ impl Pack {
             }
             _ => return Err(FieldError::malformed(path, "more than one shadow mask")),
         };
+        let normal_entries = of_kind(SectionKind::Normals);
+        let normals = match normal_entries.as_slice() {
+            [] => None,
+            [e] => {
+                if (e.width, e.depth) != (width, depth) {
+                    return Err(FieldError::malformed(
+                        path,
+                        "normals section size differs from the field".to_string(),
+                    ));
+                }
+                let range = e.offset as usize..(e.offset + e.length) as usize;
+                Some(NormalMap::from_store(
+                    width,
+                    depth,
+                    Store::Mapped {
+                        map: Arc::clone(&map),
+                        bytes: range,
+                    },
+                ))
+            }
+            _ => return Err(FieldError::malformed(path, "more than one normals section")),
+        };
         let pyramid = MaxPyramid::new(pyr.iter().map(|e| grid_of(e)).collect());
         let mipmap = CellMipmap::new(mip.iter().map(|e| grid_of(e)).collect());
         Ok(Pack {
@@ -357,6 +382,7 @@ impl Pack {
             mipmap,
             texture,
             shadows,
+            normals,
             unknown_sections,
         })
     }
@@ -407,6 +433,10 @@ impl Pack {
     /// The baked shadow mask, if the pack has one (mapped).
     pub fn shadows(&self) -> Option<&ShadowMask> {
         self.shadows.as_ref()
+    }
+    /// The baked normals, if the pack has them (mapped).
+    pub fn normals(&self) -> Option<&NormalMap> {
+        self.normals.as_ref()
     }
     /// Sections of kinds this build does not know (written by a later build), skipped.
     pub fn unknown_sections(&self) -> usize {

@@ -4,12 +4,13 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use super::format::{
-    PackHeader, SAMPLE_F32, SAMPLE_RGBA8, SAMPLE_U8, SAMPLE_U16, SECTION_ALIGN, SectionEntry,
-    SectionKind, VERSION,
+    PackHeader, SAMPLE_F16X2, SAMPLE_F32, SAMPLE_RGBA8, SAMPLE_U8, SAMPLE_U16, SECTION_ALIGN,
+    SectionEntry, SectionKind, VERSION,
 };
 use crate::error::{FieldError, Result};
 use crate::field::HeightField;
 use crate::grid::{Grid, SampleKind};
+use crate::normals::NormalMap;
 use crate::pyramid::{CellMipmap, MaxPyramid};
 use crate::shadow::ShadowMask;
 use crate::texture::Texture;
@@ -26,6 +27,8 @@ pub struct PackContents<'a> {
     pub texture: Option<&'a Texture>,
     /// Baked shadows, if any.
     pub shadows: Option<&'a ShadowMask>,
+    /// Baked normals, if any.
+    pub normals: Option<&'a NormalMap>,
     /// What the pack was made from (file name, format, options), shown by `info`.
     pub source: String,
 }
@@ -108,6 +111,24 @@ pub fn write_pack(path: &Path, contents: &PackContents<'_>) -> Result<u64> {
                 depth: m.depth(),
                 quant_scale: sun.azimuth_deg,
                 quant_offset: sun.elevation_deg,
+                offset: 0,
+                length: m.as_bytes().len() as u64,
+                crc32: 0,
+            },
+            m.as_bytes(),
+        ));
+    }
+    if let Some(m) = contents.normals {
+        parts.push((
+            SectionEntry {
+                kind: SectionKind::Normals,
+                level: 0,
+                sample: SAMPLE_F16X2,
+                tile_shift: 0,
+                width: m.width(),
+                depth: m.depth(),
+                quant_scale: 1.0,
+                quant_offset: 0.0,
                 offset: 0,
                 length: m.as_bytes().len() as u64,
                 crc32: 0,

@@ -42,6 +42,9 @@ pub(crate) struct AccuracyRow {
     pub max_rel_error: f64,
     /// PSNR of the image against the supersampled reference (dB; capped at 99 when equal).
     pub psnr_db: f64,
+    /// PSNR against the reference at one ray a pixel (exact hits, smooth normals): what the
+    /// variant changes in the image, sampling aside.
+    pub psnr_one_db: f64,
     /// On the Pareto front of (frame time, PSNR).
     pub pareto: bool,
     /// A preset of `profiles/` (marked on the plot).
@@ -198,7 +201,8 @@ fn variants(default_level: usize, levels: usize, gpu: bool) -> Vec<Variant> {
 pub(crate) fn steps(plan: &Plan) -> u64 {
     let _ = plan;
     // References, variants; the texture, its references and its seven variants.
-    2 + variants(3, 6, true).len() as u64 + 1 + 2 + 7
+    // ... and the baked normals' bake and variant.
+    2 + variants(3, 6, true).len() as u64 + 2 + 1 + 2 + 7
 }
 
 /// PSNR of RGB between two RGBA8 images (99 dB when equal).
@@ -240,8 +244,11 @@ pub(crate) fn run(
     let basic = hc_cast::Effects::BASIC;
     let refs = references(plan, &mut rig, level, &cam, &cam_ss, basic, progress)?;
     let vars = variants(level, pack.pyramid().len(), rig.has_gpu());
-    let rows = measure(plan, &mut rig, level, &cam, &refs, vars, progress)?;
+    let mut rows = measure(plan, &mut rig, level, &cam, &refs, vars, progress)?;
     drop(rig);
+    rows.extend(baked_normals(
+        plan, info, &pack, gpu, level, &cam, &refs, progress,
+    )?);
     let texture = textured(plan, info, &pack, gpu, level, &cam, &cam_ss, progress)?;
     Ok(AccuracySection {
         terrain: info.name.clone(),
@@ -397,6 +404,7 @@ fn measure(
             median_rel_error: hc_pipeline::median(&rel),
             max_rel_error: rel.last().copied().unwrap_or(0.0),
             psnr_db: psnr(&cap.rgba, &refs.ss_rgba),
+            psnr_one_db: psnr(&cap.rgba, &refs.one.rgba),
             pareto: false,
             preset: var.preset,
         });
@@ -454,6 +462,54 @@ fn texture_rgba(field: &hc_field::HeightField, side_x: u32, side_z: u32) -> Vec<
     out
 }
 
+/// The `baked` normal source against the same references: on a copy of the pack with normals
+/// baked (`prep --normals`; the field, hence every reference, is the same), removed after.
+#[allow(clippy::too_many_arguments)]
+fn baked_normals(
+    plan: &Plan,
+    info: &PackInfo,
+    pack: &Pack,
+    gpu: Option<&Arc<hc_gpu::Gpu>>,
+    level: usize,
+    cam: &Camera,
+    refs: &References,
+    progress: &Progress,
+) -> Result<Vec<AccuracyRow>> {
+    progress.step("accuracy: baking normals".to_string());
+    let path = info.path.with_extension("normals.hcf");
+    hc_prep::build_and_write(
+        pack.field(),
+        None,
+        None,
+        true,
+        format!("{} with baked normals", info.name),
+        &path,
+        false,
+    )?;
+    progress.done();
+    let result = (|| {
+        let npack = Pack::open(&path)?;
+        let mut rig = Rig::new(&npack, gpu)?;
+        let mut p = RenderParams::exact();
+        p.normals = hc_cast::NormalSource::Baked;
+        p.name = "baked normals".into();
+        let var = Variant {
+            label: "raster, baked normals".into(),
+            group: "normals",
+            method: Method::Raster,
+            params: p,
+            level,
+            surface: SurfaceKind::Bilinear,
+            effects: hc_cast::Effects::BASIC,
+            dist: Dist::GPU,
+            preset: false,
+        };
+        measure(plan, &mut rig, level, cam, refs, vec![var], progress)
+    })();
+    let _ = std::fs::remove_file(&path);
+    result
+}
+
 /// Mip bias and texture filtering on the terrain draped with a generated texture (built in
 /// memory with its mips): the pack is rebuilt with it (beside the others, removed with them), and compared with a textured
 /// reference sampled at level 0 (2x2 supersampled).
@@ -487,6 +543,7 @@ fn textured(
         field,
         Some(&tex),
         None,
+        false,
         format!("{} with a generated texture ({tw} x {td})", info.name),
         &tex_pack_path,
         false,

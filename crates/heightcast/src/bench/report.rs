@@ -249,6 +249,7 @@ fn accuracy_table(o: &mut String, rows: &[super::accuracy::AccuracyRow]) {
             "median rel. error",
             "max rel. error",
             "PSNR dB",
+            "PSNR vs 1-ray ref.",
             "front",
         ],
         rows.iter().map(|x| {
@@ -263,6 +264,7 @@ fn accuracy_table(o: &mut String, rows: &[super::accuracy::AccuracyRow]) {
                 format!("{:.2e}", x.median_rel_error),
                 format!("{:.2e}", x.max_rel_error),
                 f1(x.psnr_db),
+                f1(x.psnr_one_db),
                 if x.pareto { "yes" } else { "" }.into(),
             ]
         }),
