@@ -61,6 +61,12 @@ impl ImageUse {
         stage: S::COPY,
         access: A::TRANSFER_WRITE,
     };
+    /// Read by the host through a mapping (a linear image in host-visible memory).
+    pub const HOST_READ: ImageUse = ImageUse {
+        layout: L::GENERAL,
+        stage: S::HOST,
+        access: A::HOST_READ,
+    };
     /// Handed to the presentation engine (the present's semaphore orders it).
     pub const PRESENT: ImageUse = ImageUse {
         layout: L::PRESENT_SRC_KHR,

@@ -163,6 +163,26 @@ fn t_start_never_passes_the_hit_and_the_twin_matches() {
                         }
                     }
                 }
+                // Without capturing, pass 2 on the host reads the surface image in place where
+                // it is linear in host-visible memory (lavapipe): the same distances.
+                m.set_capture(false);
+                let mut mapped = DistanceBuffer::new(cam.width, cam.height);
+                m.fill(&cam, level, &mut mapped).unwrap();
+                if m.last.triangles > 0 && gpu.kind() == hc_gpu::DeviceKind::Cpu {
+                    assert!(
+                        m.last.surface_mapped,
+                        "lavapipe's surface image is read in place"
+                    );
+                }
+                assert!(
+                    mapped
+                        .t
+                        .iter()
+                        .zip(&host.t)
+                        .all(|(a, b)| a.to_bits() == b.to_bits()),
+                    "pass 2 on the host: the mapped surface image gives other distances than the copied one"
+                );
+                m.set_capture(true);
                 // Pass 2 on the device: the shader itself.
                 m.set_pass2(hc_gpu::Pass2::Device);
                 let mut dist = DistanceBuffer::new(cam.width, cam.height);

@@ -21,10 +21,19 @@ pub(super) struct Readback {
     pub(super) bytes: u64,
 }
 
+/// The surface image's own mapping, where it is linear in host-visible memory (CPU
+/// implementations): the host reads pass 1's texels there, without a copy.
+pub(super) struct HostImage {
+    pub(super) ptr: *const u8,
+    pub(super) coherent: bool,
+}
+
 /// One frame's resources: attachments, readback buffers, command buffer, fence, descriptors.
 pub(super) struct Slot {
     pub(super) depth: Img,
     pub(super) facing: Img,
+    /// Set when `facing` is linear and mapped (rows packed: `16 * width` bytes a row).
+    pub(super) facing_host: Option<HostImage>,
     pub(super) dist: Img,
     pub(super) read_dist: Readback,
     pub(super) read_depth: Readback,
@@ -44,6 +53,8 @@ pub(super) enum Pending {
         single: bool,
         /// Pass 2 runs on the host in `collect`.
         host_pass2: bool,
+        /// ... reading the surface image through its own mapping (no copy).
+        surface_mapped: bool,
         t0: std::time::Instant,
     },
 }
@@ -78,8 +89,15 @@ impl Readback {
 }
 
 impl Slot {
-    /// A slot for a `w x h` viewport.
-    pub(super) fn new(gpu: &Gpu, pipes: &Pipelines, w: u32, h: u32) -> Result<Slot, GpuError> {
+    /// A slot for a `w x h` viewport; with `linear_surface`, its surface image is linear in
+    /// host-visible memory and mapped where the device allows it (else as usual).
+    pub(super) fn new(
+        gpu: &Gpu,
+        pipes: &Pipelines,
+        w: u32,
+        h: u32,
+        linear_surface: bool,
+    ) -> Result<Slot, GpuError> {
         use vk::ImageUsageFlags as U;
         let depth = image(
             gpu,
@@ -89,14 +107,26 @@ impl Slot {
             U::DEPTH_STENCIL_ATTACHMENT | U::TRANSFER_SRC,
             vk::ImageAspectFlags::DEPTH,
         )?;
-        let facing = image(
-            gpu,
-            w,
-            h,
-            vk::Format::R32G32B32A32_SFLOAT,
-            U::COLOR_ATTACHMENT | U::SAMPLED | U::TRANSFER_SRC,
-            vk::ImageAspectFlags::COLOR,
-        )?;
+        let surface_usage = U::COLOR_ATTACHMENT | U::SAMPLED | U::TRANSFER_SRC;
+        let linear = if linear_surface {
+            linear_host_image(gpu, w, h, vk::Format::R32G32B32A32_SFLOAT, surface_usage)?
+        } else {
+            None
+        };
+        let (facing, facing_host) = match linear {
+            Some((img, host)) => (img, Some(host)),
+            None => (
+                image(
+                    gpu,
+                    w,
+                    h,
+                    vk::Format::R32G32B32A32_SFLOAT,
+                    surface_usage,
+                    vk::ImageAspectFlags::COLOR,
+                )?,
+                None,
+            ),
+        };
         let dist = image(
             gpu,
             w,
@@ -146,6 +176,7 @@ impl Slot {
         Ok(Slot {
             depth,
             facing,
+            facing_host,
             dist,
             read_dist,
             read_depth,
@@ -154,6 +185,32 @@ impl Slot {
             fence,
             set,
         })
+    }
+
+    /// The first `4 * n` floats of pass 1's surface image through its own mapping, when it has
+    /// one (`facing_host`), made visible to the host; the caller waited for the fence of a
+    /// frame that left the image in the host-read use.
+    pub(super) fn mapped_surface(
+        &self,
+        d: &ash::Device,
+        n: usize,
+    ) -> Result<Option<&[f32]>, GpuError> {
+        let Some(host) = &self.facing_host else {
+            return Ok(None);
+        };
+        if !host.coherent {
+            let range = vk::MappedMemoryRange::default()
+                .memory(self.facing.mem)
+                .size(vk::WHOLE_SIZE);
+            // SAFETY: mapped memory of this slot.
+            unsafe { d.invalidate_mapped_memory_ranges(&[range]) }
+                .map_err(vk_err("vkInvalidateMappedMemoryRanges"))?;
+        }
+        // SAFETY: the image is `n` texels of 16 bytes, rows packed from offset 0 (checked when
+        // it was made), mapped for the slot's life, which the borrow of `self` bounds.
+        Ok(Some(unsafe {
+            std::slice::from_raw_parts(host.ptr.cast::<f32>(), 4 * n)
+        }))
     }
 
     /// Destroys the slot's objects.
@@ -243,6 +300,123 @@ pub(super) fn image(
             )
             .map_err(vk_err("vkCreateImageView"))?;
         Ok(Img { image, mem, view })
+    }
+}
+
+/// A `w x h` colour image of `format` (16 bytes a texel), linear in host-visible memory,
+/// mapped, whose rows are packed (`16 * w` bytes apart from offset 0): `None` where the
+/// device's linear tiling lacks `usage`'s features or lays the rows out otherwise.
+fn linear_host_image(
+    gpu: &Gpu,
+    w: u32,
+    h: u32,
+    format: vk::Format,
+    usage: vk::ImageUsageFlags,
+) -> Result<Option<(Img, HostImage)>, GpuError> {
+    use vk::FormatFeatureFlags as F;
+    use vk::MemoryPropertyFlags as M;
+    let d = &gpu.device;
+    // SAFETY: valid instance and physical device.
+    let features = unsafe {
+        gpu.instance
+            .get_physical_device_format_properties(gpu.physical, format)
+            .linear_tiling_features
+    };
+    if !features.contains(F::COLOR_ATTACHMENT | F::SAMPLED_IMAGE | F::TRANSFER_SRC) {
+        return Ok(None);
+    }
+    let info = vk::ImageCreateInfo::default()
+        .image_type(vk::ImageType::TYPE_2D)
+        .format(format)
+        .extent(vk::Extent3D {
+            width: w,
+            height: h,
+            depth: 1,
+        })
+        .mip_levels(1)
+        .array_layers(1)
+        .samples(vk::SampleCountFlags::TYPE_1)
+        .tiling(vk::ImageTiling::LINEAR)
+        .usage(usage)
+        .initial_layout(vk::ImageLayout::UNDEFINED);
+    // SAFETY: valid device and create infos; every object is destroyed on the way out unless
+    // returned.
+    unsafe {
+        let image = d
+            .create_image(&info, None)
+            .map_err(vk_err("vkCreateImage"))?;
+        let layout = d.get_image_subresource_layout(
+            image,
+            vk::ImageSubresource {
+                aspect_mask: vk::ImageAspectFlags::COLOR,
+                mip_level: 0,
+                array_layer: 0,
+            },
+        );
+        let req = d.get_image_memory_requirements(image);
+        let ty = gpu
+            .memory_type(req.memory_type_bits, M::HOST_VISIBLE | M::HOST_COHERENT)
+            .map(|t| (t, true))
+            .or_else(|| {
+                gpu.memory_type(req.memory_type_bits, M::HOST_VISIBLE)
+                    .map(|t| (t, false))
+            });
+        let (Some((ty, coherent)), true, 0) =
+            (ty, layout.row_pitch == 16 * u64::from(w), layout.offset)
+        else {
+            d.destroy_image(image, None);
+            return Ok(None);
+        };
+        let mem = match d.allocate_memory(
+            &vk::MemoryAllocateInfo::default()
+                .allocation_size(req.size)
+                .memory_type_index(ty),
+            None,
+        ) {
+            Ok(m) => m,
+            Err(e) => {
+                d.destroy_image(image, None);
+                return Err(vk_err("vkAllocateMemory")(e));
+            }
+        };
+        let mapped = d
+            .bind_image_memory(image, mem, 0)
+            .and_then(|()| d.map_memory(mem, 0, vk::WHOLE_SIZE, vk::MemoryMapFlags::empty()));
+        let ptr = match mapped {
+            Ok(p) => p,
+            Err(e) => {
+                d.destroy_image(image, None);
+                d.free_memory(mem, None);
+                return Err(vk_err("vkMapMemory")(e));
+            }
+        };
+        let view = match d.create_image_view(
+            &vk::ImageViewCreateInfo::default()
+                .image(image)
+                .view_type(vk::ImageViewType::TYPE_2D)
+                .format(format)
+                .subresource_range(
+                    vk::ImageSubresourceRange::default()
+                        .aspect_mask(vk::ImageAspectFlags::COLOR)
+                        .level_count(1)
+                        .layer_count(1),
+                ),
+            None,
+        ) {
+            Ok(v) => v,
+            Err(e) => {
+                d.destroy_image(image, None);
+                d.free_memory(mem, None);
+                return Err(vk_err("vkCreateImageView")(e));
+            }
+        };
+        Ok(Some((
+            Img { image, mem, view },
+            HostImage {
+                ptr: ptr.cast::<u8>(),
+                coherent,
+            },
+        )))
     }
 }
 

@@ -55,6 +55,8 @@ pub struct FrameTiming {
     pub readback_ms: f64,
     /// Whether pass 2 ran on the host (the readback is then pass 2's time).
     pub host_pass2: bool,
+    /// ... from the surface image's own mapping (linear, host-visible), without a copy.
+    pub surface_mapped: bool,
 }
 
 /// The GPU module as a distance source: bounding meshes resident by level, the two passes,
@@ -288,7 +290,10 @@ impl<'a> VulkanDistance<'a> {
         }
         self.destroy_slots();
         for _ in 0..2 {
-            let slot = Slot::new(&self.gpu, &self.pipes, w, h)?;
+            // A CPU implementation renders into plain memory: a linear surface image there is
+            // read in place by pass 2 on the host.
+            let linear = self.gpu.kind() == DeviceKind::Cpu;
+            let slot = Slot::new(&self.gpu, &self.pipes, w, h, linear)?;
             self.slots.push(slot);
         }
         self.size = (w, h);
@@ -371,6 +376,7 @@ impl<'a> VulkanDistance<'a> {
         };
         let slot_index = (self.frame % 2) as usize;
         let slot = &self.slots[slot_index];
+        let surface_mapped = host_pass2 && !self.capture && slot.facing_host.is_some();
         self.frame += 1;
         let mut push1 = [0u8; 128];
         for (k, v) in clip.to_cols_array().iter().enumerate() {
@@ -383,6 +389,7 @@ impl<'a> VulkanDistance<'a> {
             single,
             capture: self.capture,
             host_pass2,
+            surface_mapped,
             push1,
             push2: push.bytes(),
             mesh: (vbuf, ibuf, count),
@@ -409,6 +416,7 @@ impl<'a> VulkanDistance<'a> {
             triangles,
             single,
             host_pass2,
+            surface_mapped,
             t0,
         });
         Ok(())
@@ -417,27 +425,29 @@ impl<'a> VulkanDistance<'a> {
     /// Waits for the submitted frame and reads its distance buffer into `out` (sized to the
     /// camera's viewport); an error if nothing was submitted.
     pub fn collect(&mut self, out: &mut DistanceBuffer) -> Result<(), GpuError> {
-        let (slot_index, n, triangles, single, host_pass2, t0) = match self.pending.take() {
-            None => {
-                return Err(GpuError::Vk {
-                    what: "collect without submit",
-                    code: vk::Result::ERROR_UNKNOWN,
-                });
-            }
-            Some(Pending::Inside) => {
-                out.t.fill(INSIDE);
-                self.last = FrameTiming::default();
-                return Ok(());
-            }
-            Some(Pending::Device {
-                slot,
-                n,
-                triangles,
-                single,
-                host_pass2,
-                t0,
-            }) => (slot, n, triangles, single, host_pass2, t0),
-        };
+        let (slot_index, n, triangles, single, host_pass2, surface_mapped, t0) =
+            match self.pending.take() {
+                None => {
+                    return Err(GpuError::Vk {
+                        what: "collect without submit",
+                        code: vk::Result::ERROR_UNKNOWN,
+                    });
+                }
+                Some(Pending::Inside) => {
+                    out.t.fill(INSIDE);
+                    self.last = FrameTiming::default();
+                    return Ok(());
+                }
+                Some(Pending::Device {
+                    slot,
+                    n,
+                    triangles,
+                    single,
+                    host_pass2,
+                    surface_mapped,
+                    t0,
+                }) => (slot, n, triangles, single, host_pass2, surface_mapped, t0),
+            };
         let slot = &self.slots[slot_index];
         let d = &self.gpu.device;
         let waiting = std::time::Instant::now();
@@ -449,7 +459,11 @@ impl<'a> VulkanDistance<'a> {
         let t1 = std::time::Instant::now();
         debug_assert_eq!(out.t.len(), n);
         if host_pass2 {
-            let (texels, _) = slot.read_facing.floats(d, 4 * n)?.as_chunks::<4>();
+            let floats = match slot.mapped_surface(d, n)?.filter(|_| surface_mapped) {
+                Some(f) => f,
+                None => slot.read_facing.floats(d, 4 * n)?,
+            };
+            let (texels, _) = floats.as_chunks::<4>();
             let (w, h) = (out.width, out.height);
             host::distance_image(texels, w, h, &self.last_push, &mut out.t);
         } else {
@@ -467,6 +481,7 @@ impl<'a> VulkanDistance<'a> {
             wait_ms: (t1 - waiting).as_secs_f64() * 1e3,
             readback_ms: t1.elapsed().as_secs_f64() * 1e3,
             host_pass2,
+            surface_mapped,
         };
         Ok(())
     }

@@ -23,6 +23,9 @@ pub(super) struct FrameDraw {
     /// Pass 2 runs on the host (two-pass only): no pass 2 here, the surface image is copied
     /// out instead of the distance image.
     pub host_pass2: bool,
+    /// ... and the host reads the surface image through its own mapping (linear,
+    /// host-visible): no copy, the image left in the host-read use.
+    pub surface_mapped: bool,
     /// Pass 1's push constants: `clip_from_mesh` then pass 2's constants.
     pub push1: [u8; 128],
     /// Pass 2's push constants.
@@ -195,7 +198,7 @@ pub(super) unsafe fn record_frame(
         // surface image, so it captures only the distance).
         let capture = f.capture && !f.single;
         let copy_dist = !f.host_pass2 || f.single;
-        let copy_surface = !f.single && (f.host_pass2 || capture);
+        let copy_surface = !f.single && ((f.host_pass2 && !f.surface_mapped) || capture);
         let surface_was = if device_pass2 {
             ImageUse::SAMPLED
         } else {
@@ -276,6 +279,18 @@ pub(super) unsafe fn record_frame(
                 src,
                 slot.read_facing.buf,
                 &[region(colour)],
+            );
+        }
+        if f.surface_mapped {
+            let to_host = [transition(
+                slot.facing.image,
+                colour,
+                ImageUse::COLOUR_TARGET,
+                ImageUse::HOST_READ,
+            )];
+            d.cmd_pipeline_barrier2(
+                cb,
+                &vk::DependencyInfo::default().image_memory_barriers(&to_host),
             );
         }
         let host = [vk::MemoryBarrier2::default()
