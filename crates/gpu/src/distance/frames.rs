@@ -238,16 +238,16 @@ impl Slot {
     }
 }
 
-pub(super) fn image(
-    gpu: &Gpu,
+/// A one-level, one-layer 2D image of `w x h` `format` texels for `usage`, laid out by
+/// `tiling`, its contents undefined at first.
+fn image_info(
     w: u32,
     h: u32,
     format: vk::Format,
     usage: vk::ImageUsageFlags,
-    aspect: vk::ImageAspectFlags,
-) -> Result<Img, GpuError> {
-    let d = &gpu.device;
-    let info = vk::ImageCreateInfo::default()
+    tiling: vk::ImageTiling,
+) -> vk::ImageCreateInfo<'static> {
+    vk::ImageCreateInfo::default()
         .image_type(vk::ImageType::TYPE_2D)
         .format(format)
         .extent(vk::Extent3D {
@@ -258,9 +258,39 @@ pub(super) fn image(
         .mip_levels(1)
         .array_layers(1)
         .samples(vk::SampleCountFlags::TYPE_1)
-        .tiling(vk::ImageTiling::OPTIMAL)
+        .tiling(tiling)
         .usage(usage)
-        .initial_layout(vk::ImageLayout::UNDEFINED);
+        .initial_layout(vk::ImageLayout::UNDEFINED)
+}
+
+/// The view of all of `image` (one level, one layer) as `format`, `aspect`.
+fn view_info(
+    image: vk::Image,
+    format: vk::Format,
+    aspect: vk::ImageAspectFlags,
+) -> vk::ImageViewCreateInfo<'static> {
+    vk::ImageViewCreateInfo::default()
+        .image(image)
+        .view_type(vk::ImageViewType::TYPE_2D)
+        .format(format)
+        .subresource_range(
+            vk::ImageSubresourceRange::default()
+                .aspect_mask(aspect)
+                .level_count(1)
+                .layer_count(1),
+        )
+}
+
+pub(super) fn image(
+    gpu: &Gpu,
+    w: u32,
+    h: u32,
+    format: vk::Format,
+    usage: vk::ImageUsageFlags,
+    aspect: vk::ImageAspectFlags,
+) -> Result<Img, GpuError> {
+    let d = &gpu.device;
+    let info = image_info(w, h, format, usage, vk::ImageTiling::OPTIMAL);
     // SAFETY: valid device and create infos; the caller destroys the result.
     unsafe {
         let image = d
@@ -285,19 +315,7 @@ pub(super) fn image(
         d.bind_image_memory(image, mem, 0)
             .map_err(vk_err("vkBindImageMemory"))?;
         let view = d
-            .create_image_view(
-                &vk::ImageViewCreateInfo::default()
-                    .image(image)
-                    .view_type(vk::ImageViewType::TYPE_2D)
-                    .format(format)
-                    .subresource_range(
-                        vk::ImageSubresourceRange::default()
-                            .aspect_mask(aspect)
-                            .level_count(1)
-                            .layer_count(1),
-                    ),
-                None,
-            )
+            .create_image_view(&view_info(image, format, aspect), None)
             .map_err(vk_err("vkCreateImageView"))?;
         Ok(Img { image, mem, view })
     }
@@ -325,20 +343,7 @@ fn linear_host_image(
     if !features.contains(F::COLOR_ATTACHMENT | F::SAMPLED_IMAGE | F::TRANSFER_SRC) {
         return Ok(None);
     }
-    let info = vk::ImageCreateInfo::default()
-        .image_type(vk::ImageType::TYPE_2D)
-        .format(format)
-        .extent(vk::Extent3D {
-            width: w,
-            height: h,
-            depth: 1,
-        })
-        .mip_levels(1)
-        .array_layers(1)
-        .samples(vk::SampleCountFlags::TYPE_1)
-        .tiling(vk::ImageTiling::LINEAR)
-        .usage(usage)
-        .initial_layout(vk::ImageLayout::UNDEFINED);
+    let info = image_info(w, h, format, usage, vk::ImageTiling::LINEAR);
     // SAFETY: valid device and create infos; every object is destroyed on the way out unless
     // returned.
     unsafe {
@@ -390,19 +395,9 @@ fn linear_host_image(
                 return Err(vk_err("vkMapMemory")(e));
             }
         };
-        let view = match d.create_image_view(
-            &vk::ImageViewCreateInfo::default()
-                .image(image)
-                .view_type(vk::ImageViewType::TYPE_2D)
-                .format(format)
-                .subresource_range(
-                    vk::ImageSubresourceRange::default()
-                        .aspect_mask(vk::ImageAspectFlags::COLOR)
-                        .level_count(1)
-                        .layer_count(1),
-                ),
-            None,
-        ) {
+        let view = match d
+            .create_image_view(&view_info(image, format, vk::ImageAspectFlags::COLOR), None)
+        {
             Ok(v) => v,
             Err(e) => {
                 d.destroy_image(image, None);

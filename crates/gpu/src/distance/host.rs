@@ -25,6 +25,7 @@ use crate::twin::{DistancePush, distance_frag};
 /// One row of the surface image, laid out for the 3x3 minimum: per texel the view depth
 /// lowered by its snapping guard (`z - snap`, +inf where not covered) split as `z` and
 /// `snap`, the gradient, and flags (bit 0 covered, bit 1 covered with a clamped depth).
+#[derive(Default)]
 struct Row {
     z: Vec<f32>,
     snap: Vec<f32>,
@@ -39,14 +40,13 @@ const CLAMPED: u8 = 2;
 const BACK: u8 = 4;
 
 impl Row {
-    fn new(w: usize) -> Self {
-        Row {
-            z: vec![0.0; w],
-            snap: vec![0.0; w],
-            gx: vec![0.0; w],
-            gy: vec![0.0; w],
-            flags: vec![0; w],
-        }
+    /// Makes the row `w` texels long.
+    fn fit(&mut self, w: usize) {
+        self.z.resize(w, 0.0);
+        self.snap.resize(w, 0.0);
+        self.gx.resize(w, 0.0);
+        self.gy.resize(w, 0.0);
+        self.flags.resize(w, 0);
     }
 
     /// Fills the row from `texels` (one image row) as `distance.frag` reads them.
@@ -125,6 +125,19 @@ fn fold_row(r: &Row, oy: f32, lo: &mut [f32], fl: &mut [u8]) {
     }
 }
 
+/// The buffers [`distance_image`] works in, kept from frame to frame by its caller (sized on
+/// first use and when the width changes: no allocation a frame).
+#[derive(Default)]
+pub struct Scratch {
+    /// Rows y - 1, y and y + 1 of the surface image, rolling.
+    rows: [Row; 3],
+    /// `x tan_x` of each interior column's ray direction.
+    xs: Vec<f32>,
+    /// The 3x3 minimum and the or-ed flags of one row's interior pixels.
+    lo: Vec<f32>,
+    fl: Vec<u8>,
+}
+
 /// `distance.frag` for every pixel of a `width x height` frame from pass 1's `surface`
 /// image (row-major), into `out`: bit for bit what [`distance_frag`] gives each pixel.
 pub fn distance_image(
@@ -133,6 +146,7 @@ pub fn distance_image(
     height: u32,
     pc: &DistancePush,
     out: &mut [f32],
+    scratch: &mut Scratch,
 ) {
     assert!(
         surface.len() >= width as usize * height as usize
@@ -145,30 +159,51 @@ pub fn distance_image(
     {
         if std::is_x86_feature_detected!("avx512f") {
             // SAFETY: the CPU has AVX-512F.
-            return unsafe { image_avx512(surface, width, height, pc, out) };
+            return unsafe { image_avx512(surface, width, height, pc, out, scratch) };
         }
         if std::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2.
-            return unsafe { image_avx2(surface, width, height, pc, out) };
+            return unsafe { image_avx2(surface, width, height, pc, out, scratch) };
         }
     }
-    image(surface, width, height, pc, out);
+    image(surface, width, height, pc, out, scratch);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn image_avx512(s: &[[f32; 4]], w: u32, h: u32, pc: &DistancePush, out: &mut [f32]) {
-    image(s, w, h, pc, out);
+fn image_avx512(
+    s: &[[f32; 4]],
+    w: u32,
+    h: u32,
+    pc: &DistancePush,
+    out: &mut [f32],
+    scratch: &mut Scratch,
+) {
+    image(s, w, h, pc, out, scratch);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn image_avx2(s: &[[f32; 4]], w: u32, h: u32, pc: &DistancePush, out: &mut [f32]) {
-    image(s, w, h, pc, out);
+fn image_avx2(
+    s: &[[f32; 4]],
+    w: u32,
+    h: u32,
+    pc: &DistancePush,
+    out: &mut [f32],
+    scratch: &mut Scratch,
+) {
+    image(s, w, h, pc, out, scratch);
 }
 
 #[inline(always)]
-fn image(surface: &[[f32; 4]], width: u32, height: u32, pc: &DistancePush, out: &mut [f32]) {
+fn image(
+    surface: &[[f32; 4]],
+    width: u32,
+    height: u32,
+    pc: &DistancePush,
+    out: &mut [f32],
+    scratch: &mut Scratch,
+) {
     let (w, h) = (width as usize, height as usize);
     let twin = |out: &mut [f32], x: usize, y: usize| {
         out[y * w + x] = distance_frag(surface, width, x as u32, y as u32, pc);
@@ -193,24 +228,26 @@ fn image(surface: &[[f32; 4]], width: u32, height: u32, pc: &DistancePush, out: 
     let n = w - 2;
     // `x tan_x` of each interior column's ray direction `(x tan_x, y tan_y, 1)`, as the
     // shader forms it.
-    let xs: Vec<f32> = (1..=n)
-        .map(|px| ((px as f32 + 0.5) * pc.pixel[0] - 1.0) * pc.lens[0])
-        .collect();
-    let mut rows = [Row::new(w), Row::new(w), Row::new(w)];
+    let Scratch { rows, xs, lo, fl } = scratch;
+    xs.clear();
+    xs.extend((1..=n).map(|px| ((px as f32 + 0.5) * pc.pixel[0] - 1.0) * pc.lens[0]));
+    lo.resize(n, 0.0);
+    fl.resize(n, 0);
+    for r in rows.iter_mut() {
+        r.fit(w);
+    }
     let texels = |y: usize| &surface[y * w..(y + 1) * w];
     rows[0].fill(texels(0), pc);
     rows[1].fill(texels(1), pc);
-    let mut lo = vec![0f32; n];
-    let mut fl = vec![0u8; n];
     let (m_rel, m_abs, m_quad) = (pc.margin[0], pc.margin[1], pc.margin[3]);
     for y in 1..h - 1 {
         // rows[(y - 1) % 3], rows[y % 3] and rows[(y + 1) % 3] hold rows y - 1, y, y + 1.
         rows[(y + 1) % 3].fill(texels(y + 1), pc);
         lo.fill(f32::INFINITY);
         fl.fill(0);
-        fold_row(&rows[(y - 1) % 3], 1.0, &mut lo, &mut fl);
-        fold_row(&rows[y % 3], 0.0, &mut lo, &mut fl);
-        fold_row(&rows[(y + 1) % 3], -1.0, &mut lo, &mut fl);
+        fold_row(&rows[(y - 1) % 3], 1.0, lo, fl);
+        fold_row(&rows[y % 3], 0.0, lo, fl);
+        fold_row(&rows[(y + 1) % 3], -1.0, lo, fl);
         let yv = ((y as f32 + 0.5) * pc.pixel[1] - 1.0) * pc.lens[1];
         let own = &rows[y % 3].flags[1..=n];
         let dst = &mut out[y * w + 1..y * w + 1 + n];
@@ -292,6 +329,8 @@ mod tests {
         println!("seed {seed}");
         let mut rng = Rng(seed);
         let mut checked = 0usize;
+        // One scratch for every frame size, as the module keeps one.
+        let mut scratch = super::Scratch::default();
         for round in 0..60 {
             let (w, h) = (1 + (rng.next() % 70) as u32, 1 + (rng.next() % 50) as u32);
             let eq1 = round % 3 == 2;
@@ -315,7 +354,7 @@ mod tests {
             pc.margin[3] = 1e-7 * rng.unit();
             let s = surface(&mut rng, w as usize, h as usize, eq1);
             let mut out = vec![f32::NAN; (w * h) as usize];
-            distance_image(&s, w, h, &pc, &mut out);
+            distance_image(&s, w, h, &pc, &mut out, &mut scratch);
             for py in 0..h {
                 for px in 0..w {
                     let want = distance_frag(&s, w, px, py, &pc);

@@ -74,6 +74,8 @@ pub struct VulkanDistance<'a> {
     variant: Variant,
     /// Pass 2 of the two-pass variant runs on the host (`host.rs`) instead of the device.
     host_pass2: bool,
+    /// Its buffers, kept from frame to frame.
+    scratch: host::Scratch,
     slots: Vec<Slot>,
     size: (u32, u32),
     frame: u64,
@@ -164,6 +166,7 @@ impl<'a> VulkanDistance<'a> {
             pipes,
             variant: Variant::TwoPass,
             host_pass2,
+            scratch: host::Scratch::default(),
             slots: Vec::new(),
             size: (0, 0),
             frame: 0,
@@ -465,7 +468,7 @@ impl<'a> VulkanDistance<'a> {
             };
             let (texels, _) = floats.as_chunks::<4>();
             let (w, h) = (out.width, out.height);
-            host::distance_image(texels, w, h, &self.last_push, &mut out.t);
+            host::distance_image(texels, w, h, &self.last_push, &mut out.t, &mut self.scratch);
         } else {
             slot.read_dist.read_into(d, &mut out.t)?;
         }
