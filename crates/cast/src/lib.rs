@@ -34,7 +34,7 @@ mod traverse;
 pub use camera::{Camera, Ray, RayD, RayGen, RayGen32};
 pub use distance::{BYPASS, BoundLevel, DistanceBuffer, INSIDE, fill_cpu};
 pub use methods::{naive, quadtree, raster};
-pub use packet::{Kernel, avx512_available};
+pub use packet::{Kernel, avx2_available, avx512_available};
 pub use params::{NormalSource, ParamsError, Recon, RenderParams};
 pub use reference::cast_reference;
 pub use render::{Frame, Method, Tile, TileStats, UnknownMethod, tiles, tiles_for};

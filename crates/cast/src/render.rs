@@ -226,8 +226,9 @@ impl<S: Sample> Frame<'_, S> {
         let start = std::time::Instant::now();
         let mut st = TileStats::default();
         let rays = self.rays.f32();
+        let kernel = self.kernel.resolve();
         let packets = self.method.has_packets()
-            && self.kernel.resolve() == Kernel::Avx512
+            && kernel.is_packet()
             && crate::packet::supports(self.field)
             && crate::packet::fits(self.cam.width, self.cam.height);
         match self.dist {
@@ -236,6 +237,7 @@ impl<S: Sample> Frame<'_, S> {
                 let mut effects = EffectStats::default();
                 let shade = self.packet_shade();
                 crate::packet::cast_tile(
+                    kernel,
                     self.field,
                     self.surface,
                     &rays,

@@ -1,10 +1,10 @@
-//! The AVX-512 packet kernel against its scalar twin: on every pixel of random cameras, tiles,
+//! The packet kernels (AVX-512 and AVX2) against their scalar twin: on every pixel of random cameras, tiles,
 //! terrains (16-bit in every tile layout, and f32), surfaces, bounding levels and plane
 //! distances, each lane's hit is the scalar `raster` walk's on the same f32 ray, bit for bit,
 //! and a tile's work counters are the scalar walk's sum. (That both agree with the f64
-//! reference is `agree.rs`'s check, which covers the packets too.) Outside a CPU with AVX-512
-//! the test says so and checks nothing; CI's machines have it, and a run there that skipped
-//! would fail.
+//! reference is `agree.rs`'s check, which covers the packets too.) Every packet kernel the CPU
+//! runs is checked, and the tests print which; on a CPU with neither they say so and check
+//! nothing, and in CI that is a failure.
 #![allow(clippy::unwrap_used)]
 
 mod common;
@@ -18,16 +18,24 @@ use hc_cast::{
 };
 use proptest::prelude::*;
 
-fn skip() -> bool {
-    if hc_cast::avx512_available() {
-        return false;
+/// The packet kernels this CPU runs (none: the caller skips, which CI refuses).
+fn kernels() -> Vec<Kernel> {
+    let k = Kernel::packets_here();
+    if k.is_empty() {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI's machines run AVX2 at least: the packet kernels must be tested there"
+        );
     }
-    assert!(
-        std::env::var_os("CI").is_none(),
-        "CI runs on AVX-512 machines: the packet kernel must be tested there"
-    );
-    println!("skipped: this CPU has no AVX-512F, so the packet kernel cannot run here");
-    true
+    static SAID: std::sync::Once = std::sync::Once::new();
+    SAID.call_once(|| {
+        if k.is_empty() {
+            println!("skipped: this CPU has neither AVX-512F nor AVX2 with F16C, so no packet kernel runs here");
+        } else {
+            println!("packet kernels checked: {}", common::kernels_covered());
+        }
+    });
+    k
 }
 
 /// What the kernel emitted for a pixel: hit, whether it was cast, the ray's direction.
@@ -35,7 +43,9 @@ type Emitted = (Option<Hit>, bool, [f32; 3]);
 
 /// Compares the packet kernel with the scalar walk on every pixel of `cam`, in tiles of
 /// `tile_w x tile_h`, with the distance buffer `dist`.
+#[allow(clippy::too_many_arguments)] // test helper: the kernel and every axis the property varies
 fn check(
+    kernel: Kernel,
     t: &Terrain,
     cam: &Camera,
     recon: Recon,
@@ -57,7 +67,7 @@ fn check(
         }) {
             let mut got: Vec<Option<Emitted>> = vec![None; (tile.w * tile.h) as usize];
             let mut st = RayStats::default();
-            packet::cast_tile(f, recon, &rays, dist, walk, tile, None, &mut st, &mut Default::default(), &mut |px, py, hit, g, cast, _| {
+            packet::cast_tile(kernel, f, recon, &rays, dist, walk, tile, None, &mut st, &mut Default::default(), &mut |px, py, hit, g, cast, _| {
                 let i = ((py - tile.y0) * tile.w + (px - tile.x0)) as usize;
                 assert!(got[i].is_none(), "pixel ({px}, {py}) emitted twice");
                 got[i] = Some((hit, cast, g.d));
@@ -78,15 +88,15 @@ fn check(
                     };
                     if (hit, was_cast) != (want, cast) || d != g.d {
                         return Err(format!(
-                            "pixel ({px}, {py}) of {cam:?}, {recon:?}, {walk:?}, t_start {v}: scalar {want:?} (cast {cast}), packet {hit:?} (cast {was_cast}); ray {:?} vs {d:?}",
-                            g.d
+                            "{}: pixel ({px}, {py}) of {cam:?}, {recon:?}, {walk:?}, t_start {v}: scalar {want:?} (cast {cast}), packet {hit:?} (cast {was_cast}); ray {:?} vs {d:?}",
+                            kernel.name(), g.d
                         ));
                     }
                     hits += u64::from(hit.is_some());
                 }
             }
             if st != want_st {
-                return Err(format!("tile {tile:?} of {cam:?}: work {st:?}, scalar {want_st:?}"));
+                return Err(format!("{}: tile {tile:?} of {cam:?}: work {st:?}, scalar {want_st:?}", kernel.name()));
             }
         }
         Ok(hits)
@@ -129,9 +139,7 @@ proptest! {
         (tile_w, tile_h) in (1u32..40, 1u32..40),
         ((ex, ez, ey), (tx, tz), fov) in ((-0.5f64..1.5, -0.5f64..1.5, -0.2f64..3.0), (0.0f64..1.0, 0.0f64..1.0), 10.0f64..100.0),
     ) {
-        if skip() {
-            return Ok(());
-        }
+        let kernels = kernels();
         let t = stored(kind, w, d, seed, shift, float);
         let extent = f64::from(w.max(d) - 1) * hc_gen::CELL_METRES;
         let (_, top) = t.field.grid().min_max();
@@ -145,8 +153,10 @@ proptest! {
         };
         let dist = distances(&t, &cam, level, seed);
         let walk = if hybrid { packet::Walk::Mipmap } else { packet::Walk::Cells };
-        let r = check(&t, &cam, recon, &dist, walk, tile_w, tile_h);
-        prop_assert!(r.is_ok(), "{}", r.unwrap_err());
+        for k in kernels {
+            let r = check(k, &t, &cam, recon, &dist, walk, tile_w, tile_h);
+            prop_assert!(r.is_ok(), "{}", r.unwrap_err());
+        }
     }
 }
 
@@ -213,9 +223,6 @@ proptest! {
         (shift, f32_samples) in (0u32..5, any::<bool>()),
         ((ex, ez, ey), (tx, tz), fov) in ((-0.5f64..1.5, -0.5f64..1.5, 0.0f64..3.0), (0.0f64..1.0, 0.0f64..1.0), 20.0f64..90.0),
     ) {
-        if skip() {
-            return Ok(());
-        }
         let t = stored(kind, w, d, seed, shift, f32_samples);
         frames_agree(&t, (ex, ey, ez), (tx, tz), fov, (normals, sky, fog, shadows, cell), level, method, tile, seed)?;
     }
@@ -230,9 +237,6 @@ proptest! {
         method in prop::sample::select(vec![Method::Raster, Method::Hybrid]),
         ((ex, ez, ey), (tx, tz), fov) in ((-0.5f64..1.5, -0.5f64..1.5, 0.0f64..3.0), (0.0f64..1.0, 0.0f64..1.0), 20.0f64..90.0),
     ) {
-        if skip() {
-            return Ok(());
-        }
         let t = stored(kind, w, d, seed, shift, f32_samples);
         frames_agree(&t, (ex, ey, ez), (tx, tz), fov, (true, true, fog, true, cell), 2, method, 16, seed)?;
     }
@@ -291,27 +295,31 @@ fn frames_agree(
     ][usize::from(source)];
     let dist = distances(t, &cam, level, seed);
     let want = render(t, &cam, method, fx, source, &dist, Kernel::Scalar, tile);
-    let got = render(t, &cam, method, fx, source, &dist, Kernel::Avx512, tile);
-    prop_assert!(want.1 == got.1, "{fx:?} {source:?}: hit distances differ");
-    if let Some(i) = (0..want.0.len()).find(|&i| want.0[i] != got.0[i]) {
-        let p = i / 4;
-        prop_assert!(
-            false,
-            "{fx:?} {source:?}: pixel ({}, {}) channel {}: scalar {} packets {}",
-            p as u32 % cam.width,
-            p as u32 / cam.width,
-            i % 4,
-            want.0[i],
-            got.0[i]
-        );
+    for kernel in kernels() {
+        let got = render(t, &cam, method, fx, source, &dist, kernel, tile);
+        let k = kernel.name();
+        prop_assert!(want.1 == got.1, "{k} {fx:?} {source:?}: hit distances differ");
+        if let Some(i) = (0..want.0.len()).find(|&i| want.0[i] != got.0[i]) {
+            let p = i / 4;
+            prop_assert!(
+                false,
+                "{k} {fx:?} {source:?}: pixel ({}, {}) channel {}: scalar {} packets {}",
+                p as u32 % cam.width,
+                p as u32 / cam.width,
+                i % 4,
+                want.0[i],
+                got.0[i]
+            );
+        }
+        prop_assert!(want.2 == got.2, "{k}: tile counters differ");
     }
-    prop_assert_eq!(want.2, got.2);
     Ok(())
 }
 
 #[test]
 fn straight_down_level_and_from_below() {
-    if skip() {
+    let kernels = kernels();
+    if kernels.is_empty() {
         return;
     }
     // Axis-aligned rays (zero direction components, exactly), a flat field seen level (the
@@ -358,7 +366,9 @@ fn straight_down_level_and_from_below() {
             for kind in [SurfaceKind::Bilinear, SurfaceKind::Triangles] {
                 let dist = distances(t, cam, 1, 3);
                 for walk in [packet::Walk::Cells, packet::Walk::Mipmap] {
-                    hits += check(t, cam, kind.into(), &dist, walk, 16, 16).unwrap();
+                    for &k in &kernels {
+                        hits += check(k, t, cam, kind.into(), &dist, walk, 16, 16).unwrap();
+                    }
                 }
             }
         }

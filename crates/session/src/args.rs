@@ -84,9 +84,10 @@ pub struct SessionArgs {
     /// scene's list. Default for a pack: normals and sky, plus texture and mip if it has one.
     #[arg(long, value_delimiter = ',', value_parser = effect_parser())]
     pub effects: Option<Vec<EffectArg>>,
-    /// The kernel that casts primary rays: `auto` (the fastest this CPU runs: AVX-512 packets
-    /// for raster, oracle and hybrid where available), `avx512`, or `scalar` (one ray at a time, the
-    /// packets' twin). Never changes the image.
+    /// The kernel that casts primary rays: `auto` (the fastest this CPU runs: 16-ray AVX-512
+    /// packets for raster, oracle and hybrid where available, else 8-ray AVX2 packets), `avx512`,
+    /// `avx2` (an error where the CPU lacks it), or `scalar` (one ray at a time, the packets'
+    /// twin). Never changes the image.
     #[arg(long, default_value = "auto", value_parser = kernel_parser())]
     pub kernel: hc_cast::Kernel,
     /// Anti-aliasing: cast N x N rays per pixel (the distance buffer N times larger each way).
@@ -139,8 +140,17 @@ fn method_parser() -> impl TypedValueParser<Value = Method> {
 }
 
 fn kernel_parser() -> impl TypedValueParser<Value = hc_cast::Kernel> {
-    PossibleValuesParser::new(["auto", "avx512", "scalar"])
-        .try_map(|s| hc_cast::Kernel::from_name(&s).ok_or("unknown kernel"))
+    PossibleValuesParser::new(hc_cast::Kernel::ALL.map(|k| k.name())).try_map(|s| {
+        let k = hc_cast::Kernel::from_name(&s).ok_or_else(|| format!("unknown kernel {s}"))?;
+        if k.available() {
+            Ok(k)
+        } else {
+            Err(format!(
+                "this CPU does not run the {s} packets (it lacks {}); `auto` picks the best it runs",
+                if k == hc_cast::Kernel::Avx512 { "AVX-512F" } else { "AVX2 or F16C" }
+            ))
+        }
+    })
 }
 
 /// One item of `--effects`: an effect, or `none`.

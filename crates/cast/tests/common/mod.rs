@@ -98,8 +98,14 @@ pub fn compare(
         dist.t.fill(0.0);
     }
     with_field!(&any, f => {
-        let packets = packet_hits(f, kind.into(), cam, &dist, packet::Walk::Cells);
-        let hybrid_packets = packet_hits(f, kind.into(), cam, &dist, packet::Walk::Mipmap);
+        // Every packet kernel this CPU runs, both walks.
+        let packets: Vec<(String, Vec<Option<Hit>>)> = hc_cast::Kernel::packets_here()
+            .into_iter()
+            .flat_map(|k| [("raster", packet::Walk::Cells), ("hybrid", packet::Walk::Mipmap)].map(|(m, w)| (k, m, w)))
+            .filter_map(|(k, m, w)| {
+                packet_hits(k, f, kind.into(), cam, &dist, w).map(|hits| (format!("{m}, {} packets", k.name()), hits))
+            })
+            .collect();
         for py in 0..cam.height {
             for px in 0..cam.width {
                 let want = cast_reference(f, kind, &cam.ray_f64(px, py));
@@ -122,9 +128,8 @@ pub fn compare(
                 seen.pixels += 1;
                 seen.hits += u64::from(want.is_some());
                 let i = (py * cam.width + px) as usize;
-                let packet = packets.as_ref().map(|p| ("raster, AVX-512 packets", p[i]));
-                let hybrid_packet = hybrid_packets.as_ref().map(|p| ("hybrid, AVX-512 packets", p[i]));
-                for (name, got) in methods.into_iter().chain(packet).chain(hybrid_packet) {
+                let packet = packets.iter().map(|(name, p)| (name.as_str(), p[i]));
+                for (name, got) in methods.into_iter().chain(packet) {
                     let got = got.map(|h| f64::from(h.t));
                     if same(want, got) {
                         continue;
@@ -142,15 +147,16 @@ pub fn compare(
 }
 
 /// `raster`'s (`walk` cells) or `hybrid`'s (mipmap) hits over the whole image from `dist` by
-/// the AVX-512 packet kernel (one tile), or `None` where this CPU or field cannot run it.
+/// the packet kernel `kernel` (one tile), or `None` where this CPU or field cannot run it.
 pub fn packet_hits<S: hc_field::Sample>(
+    kernel: hc_cast::Kernel,
     f: &hc_cast::CastField<'_, S>,
     recon: hc_cast::Recon,
     cam: &Camera,
     dist: &DistanceBuffer,
     walk: packet::Walk,
 ) -> Option<Vec<Option<Hit>>> {
-    if !(hc_cast::avx512_available() && packet::supports(f) && packet::fits(cam.width, cam.height))
+    if !(kernel.is_packet() && kernel.available() && packet::supports(f) && packet::fits(cam.width, cam.height))
     {
         return None;
     }
@@ -163,6 +169,7 @@ pub fn packet_hits<S: hc_field::Sample>(
     };
     let mut st = RayStats::default();
     packet::cast_tile(
+        kernel,
         f,
         recon,
         &cam.rays().f32(),
@@ -180,11 +187,12 @@ pub fn packet_hits<S: hc_field::Sample>(
 }
 
 /// Which kernels these tests cover on this machine (printed by the agreement tests).
-pub fn kernels_covered() -> &'static str {
-    if hc_cast::avx512_available() {
-        "scalar and AVX-512 packets"
+pub fn kernels_covered() -> String {
+    let packets: Vec<&str> = hc_cast::Kernel::packets_here().iter().map(|k| k.name()).collect();
+    if packets.is_empty() {
+        "scalar only: this CPU runs neither AVX-512 nor AVX2, the packet kernels are not exercised".into()
     } else {
-        "scalar only: this CPU has no AVX-512, the packet kernel is not exercised"
+        format!("scalar and {} packets", packets.join(" and "))
     }
 }
 
