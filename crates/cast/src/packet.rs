@@ -223,11 +223,11 @@ pub fn cast_tile<S: Sample>(
 }
 
 #[cfg(target_arch = "x86_64")]
-mod kernel;
-#[cfg(target_arch = "x86_64")]
 mod avx2;
 #[cfg(target_arch = "x86_64")]
 mod avx512;
+#[cfg(target_arch = "x86_64")]
+mod kernel;
 
 #[cfg(test)]
 mod tests {

@@ -298,7 +298,10 @@ fn frames_agree(
     for kernel in kernels() {
         let got = render(t, &cam, method, fx, source, &dist, kernel, tile);
         let k = kernel.name();
-        prop_assert!(want.1 == got.1, "{k} {fx:?} {source:?}: hit distances differ");
+        prop_assert!(
+            want.1 == got.1,
+            "{k} {fx:?} {source:?}: hit distances differ"
+        );
         if let Some(i) = (0..want.0.len()).find(|&i| want.0[i] != got.0[i]) {
             let p = i / 4;
             prop_assert!(

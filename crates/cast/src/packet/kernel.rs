@@ -146,10 +146,7 @@ macro_rules! packet_kernel {
         #[target_feature(enable = $feat)]
         #[inline]
         fn neg(x: F) -> F {
-            ffrom_bits(ixor(
-                fbits(x),
-                iset(i32::MIN),
-            ))
+            ffrom_bits(ixor(fbits(x), iset(i32::MIN)))
         }
 
         /// `a < b`, ordered.
@@ -173,10 +170,7 @@ macro_rules! packet_kernel {
                     imul(isrlv(r, self.shift), self.tiles_x),
                     isrlv(c, self.shift),
                 );
-                let within = ior(
-                    isllv(iand(r, self.low), self.shift),
-                    iand(c, self.low),
-                );
+                let within = ior(isllv(iand(r, self.low), self.shift), iand(c, self.low));
                 ior(isllv(tile, self.shift2), within)
             }
 
@@ -187,9 +181,7 @@ macro_rules! packet_kernel {
                 match S::KIND {
                     // SAFETY (every arm): the caller's indices are of samples inside the grid, so
                     // inside `storage()`; a 16-bit grid of one sample is not read at all.
-                    SampleKind::F32 => unsafe {
-                        gather_f(fzero(), k, idx, self.data.cast())
-                    },
+                    SampleKind::F32 => unsafe { gather_f(fzero(), k, idx, self.data.cast()) },
                     SampleKind::U16 if self.single.is_some() => {
                         sel(k, z(), splat(self.single.unwrap_or(0.0)))
                     }
@@ -198,17 +190,9 @@ macro_rules! packet_kernel {
                         // for the last sample only, its predecessor and it (high half): never a
                         // byte outside the storage, and no alignment needed.
                         let at = imin(idx, self.last_pair);
-                        let words = unsafe {
-                            gather_i::<2>(
-                                izero(),
-                                k,
-                                at,
-                                self.data.cast(),
-                            )
-                        };
+                        let words = unsafe { gather_i::<2>(izero(), k, at, self.data.cast()) };
                         let half = islli::<4>(isub(idx, at));
-                        let q =
-                            iand(isrlv(words, half), iset(0xffff));
+                        let q = iand(isrlv(words, half), iset(0xffff));
                         fadd(
                             splat(self.quant.offset),
                             fmul(splat(self.quant.scale), itof(q)),
@@ -246,9 +230,7 @@ macro_rules! packet_kernel {
                 if !sh.sky {
                     return black;
                 }
-                return unsafe {
-                    gather_i::<4>(black, k, lut(l.dy), tb.sky.as_ptr().cast())
-                };
+                return unsafe { gather_i::<4>(black, k, lut(l.dy), tb.sky.as_ptr().cast()) };
             };
             let s = &sh.shading;
             let y = fadd(splat(ctx.og[1]), fmul(l.dy, t));
@@ -256,10 +238,7 @@ macro_rules! packet_kernel {
                 Some(sea) => le(y, splat(sea + 0.05)),
                 None => 0,
             };
-            let idx = lut(fdiv(
-                fsub(y, splat(s.ramp.0)),
-                splat(s.ramp.1 - s.ramp.0),
-            ));
+            let idx = lut(fdiv(fsub(y, splat(s.ramp.0)), splat(s.ramp.1 - s.ramp.0)));
             let px = fadd(splat(ctx.og[0]), fmul(l.dx, t));
             let pz = fadd(splat(ctx.og[2]), fmul(l.dz, t));
             // The light a hit's albedo is multiplied by (none without normals: shade_hit's albedo
@@ -267,14 +246,8 @@ macro_rules! packet_kernel {
             let light = match sh.normals {
                 None if sh.fog.is_none() => {
                     // Flat albedo: one table entry a pixel (Frame::finish's flat_rgba).
-                    let flat = unsafe {
-                        gather_i::<4>(black, k, idx, tb.flat.as_ptr().cast())
-                    };
-                    return imov(
-                        flat,
-                        water,
-                        iset(ctx.water_rgba as i32),
-                    );
+                    let flat = unsafe { gather_i::<4>(black, k, idx, tb.flat.as_ptr().cast()) };
+                    return imov(flat, water, iset(ctx.water_rgba as i32));
                 }
                 None => None,
                 Some(source) => {
@@ -282,10 +255,7 @@ macro_rules! packet_kernel {
                     let n = unsafe { normal(ctx, source, l, k, px, pz, h, splat(sh.cell)) };
                     let mut diffuse = fmax(
                         fadd(
-                            fadd(
-                                fmul(n[0], splat(s.sun.x)),
-                                fmul(n[1], splat(s.sun.y)),
-                            ),
+                            fadd(fmul(n[0], splat(s.sun.x)), fmul(n[1], splat(s.sun.y))),
                             fmul(n[2], splat(s.sun.z)),
                         ),
                         z(),
@@ -295,14 +265,10 @@ macro_rules! packet_kernel {
                         let lit = k & lt(z(), diffuse);
                         if lit != 0 {
                             let cell = sh.cell;
-                            let lift = fadd(
-                                splat(1e-3 * cell),
-                                fmul(splat(1e-5), fabs(y)),
-                            );
+                            let lift = fadd(splat(1e-3 * cell), fmul(splat(1e-5), fabs(y)));
                             let inv = splat(1.0 / cell);
-                            let world = |p: F, scale: f32, n: F| {
-                                fadd(fmul(p, splat(scale)), fmul(n, lift))
-                            };
+                            let world =
+                                |p: F, scale: f32, n: F| fadd(fmul(p, splat(scale)), fmul(n, lift));
                             let o = [
                                 fmul(world(px, cell, n[0]), inv),
                                 fadd(y, fmul(n[1], lift)),
@@ -345,28 +311,15 @@ macro_rules! packet_kernel {
                     None => a,
                 };
                 if let Some((k, keep)) = fog {
-                    lin = fadd(
-                        fmul(lin, keep),
-                        fmul(splat(fog_colour[ch]), k),
-                    );
+                    lin = fadd(fmul(lin, keep), fmul(splat(fog_colour[ch]), k));
                 }
                 // shade::to_srgb8
                 let si = ftoi(fmul(
                     clamp01(lin),
                     splat(crate::shade::COLOUR_LUT as f32 - 1.0),
                 ));
-                let byte = unsafe {
-                    gather_i::<4>(
-                        izero(),
-                        k,
-                        si,
-                        tb.srgb.as_ptr().cast(),
-                    )
-                };
-                out = ior(
-                    out,
-                    isllv(byte, iset(8 * ch as i32)),
-                );
+                let byte = unsafe { gather_i::<4>(izero(), k, si, tb.srgb.as_ptr().cast()) };
+                out = ior(out, isllv(byte, iset(8 * ch as i32)));
             }
             out
         }
@@ -406,34 +359,27 @@ macro_rules! packet_kernel {
                     let (c1, r1) = (iadd(l.c, one), iadd(l.r, one));
                     let corners = [(l.c, l.r), (c1, l.r), (l.c, r1), (c1, r1)];
                     let g = match (source, ctx.normals) {
-                        (crate::params::NormalSource::Baked, Some(words)) => corners.map(|(c, r)| {
-                            // SAFETY: a hit cell's corners are samples of the grid, and the map
-                            // has one word a sample, `width` a row.
-                            unsafe { baked_gradient(ctx, words, k, c, r) }
-                        }),
+                        (crate::params::NormalSource::Baked, Some(words)) => {
+                            corners.map(|(c, r)| {
+                                // SAFETY: a hit cell's corners are samples of the grid, and the map
+                                // has one word a sample, `width` a row.
+                                unsafe { baked_gradient(ctx, words, k, c, r) }
+                            })
+                        }
                         // SAFETY: every sample is clamped into the grid.
                         _ => corners.map(|(c, r)| unsafe { vertex_gradient(ctx, k, c, r, cell) }),
                     };
                     let [g00, g10, g01, g11] = g;
-                    let lerp = |a: F, b: F, t: F| {
-                        fadd(a, fmul(fsub(b, a), t))
-                    };
+                    let lerp = |a: F, b: F, t: F| fadd(a, fmul(fsub(b, a), t));
                     let gx = lerp(lerp(g00.0, g10.0, u), lerp(g01.0, g11.0, u), v);
                     let gz = lerp(lerp(g00.1, g10.1, u), lerp(g01.1, g11.1, u), v);
                     (neg(gx), neg(gz))
                 }
             };
             let one = splat(1.0);
-            let len = fsqrt(fadd(
-                fadd(fmul(nx, nx), fmul(one, one)),
-                fmul(nz, nz),
-            ));
+            let len = fsqrt(fadd(fadd(fmul(nx, nx), fmul(one, one)), fmul(nz, nz)));
             let inv = fdiv(one, len);
-            [
-                fmul(nx, inv),
-                fmul(one, inv),
-                fmul(nz, inv),
-            ]
+            [fmul(nx, inv), fmul(one, inv), fmul(nz, inv)]
         }
 
         /// `shade::exp_neg`, lane by lane (the same operations in the same order).
@@ -444,23 +390,14 @@ macro_rules! packet_kernel {
             const LOG2E: f32 = std::f32::consts::LOG2_E;
             let v = fmin(fmax(neg(x), splat(-87.0)), z());
             let n = floor(fadd(fmul(v, splat(LOG2E)), splat(0.5)));
-            let r = fsub(
-                fsub(v, fmul(n, splat(LN2_HI))),
-                fmul(n, splat(LN2_LO)),
-            );
+            let r = fsub(fsub(v, fmul(n, splat(LN2_HI))), fmul(n, splat(LN2_LO)));
             let zz = fmul(r, r);
             let mut p = splat(EXP_P[0]);
             for &c in &EXP_P[1..] {
                 p = fadd(fmul(p, r), splat(c));
             }
-            let scale = ffrom_bits(islli::<23>(iadd(
-                ftoi(n),
-                iset(127),
-            )));
-            let e = fmul(
-                fadd(fadd(fmul(p, zz), r), splat(1.0)),
-                scale,
-            );
+            let scale = ffrom_bits(islli::<23>(iadd(ftoi(n), iset(127))));
+            let e = fmul(fadd(fadd(fmul(p, zz), r), splat(1.0)), scale);
             sel(fcmp::<_CMP_GT_OQ>(x, splat(87.0)), e, z())
         }
 
@@ -469,12 +406,7 @@ macro_rules! packet_kernel {
         /// box, then [`mip_walk`] from each origin's own cell).
         #[target_feature(enable = $feat)]
         #[inline]
-        fn occluded<S: Sample>(
-            ctx: &Ctx<'_, S>,
-            k: M,
-            o: [F; 3],
-            d: [f32; 3],
-        ) -> M {
+        fn occluded<S: Sample>(ctx: &Ctx<'_, S>, k: M, o: [F; 3], d: [f32; 3]) -> M {
             // CastField::clip from 0.
             let mut t0 = z();
             let mut t1 = splat(f32::INFINITY);
@@ -547,10 +479,7 @@ macro_rules! packet_kernel {
             // NodeWalk::new.
             let cell_of = |i: usize, n: I| {
                 let p = fadd(o[i], fmul(d[i], t0));
-                ftoi(fmin(
-                    fmax(floor(p), z()),
-                    fsub(itof(n), splat(1.0)),
-                ))
+                ftoi(fmin(fmax(floor(p), z()), fsub(itof(n), splat(1.0))))
             };
             let (mut c, mut r) = (cell_of(0, cells_x), cell_of(2, cells_z));
             let top = ctx.mips.len();
@@ -562,11 +491,7 @@ macro_rules! packet_kernel {
             let axis = |di: F| {
                 let moving = !fcmp::<_CMP_EQ_OQ>(di, z());
                 let forward = fcmp::<_CMP_GT_OQ>(di, z());
-                (
-                    moving,
-                    forward,
-                    sel(moving, z(), fdiv(splat(1.0), di)),
-                )
+                (moving, forward, sel(moving, z(), fdiv(splat(1.0), di)))
             };
             let (mx, fx, inv_x) = axis(d[0]);
             let (mz, fz, inv_z) = axis(d[2]);
@@ -594,10 +519,7 @@ macro_rules! packet_kernel {
                 let (nc, nr) = (israv(c, m), israv(r, m));
                 let face = |n: I, moving: M, forward: M, oi: F, inv| {
                     let n = imask_add(n, forward, n, one);
-                    let t = fmul(
-                        fsub(itof(isllv(n, m)), oi),
-                        inv,
-                    );
+                    let t = fmul(fsub(itof(isllv(n, m)), oi), inv);
                     sel(moving, splat(f32::INFINITY), t)
                 };
                 let t_x = face(nc, mx, fx, o[0], inv_x);
@@ -645,14 +567,8 @@ macro_rules! packet_kernel {
                 if test != 0 {
                     work[1] += u64::from(test.count_ones());
                     let seg = Seg {
-                        u0: fsub(
-                            fadd(o[0], fmul(d[0], t)),
-                            itof(c),
-                        ),
-                        v0: fsub(
-                            fadd(o[2], fmul(d[2], t)),
-                            itof(r),
-                        ),
+                        u0: fsub(fadd(o[0], fmul(d[0], t)), itof(c)),
+                        v0: fsub(fadd(o[2], fmul(d[2], t)), itof(r)),
                         y0: ya,
                         du: d[0],
                         dv: d[2],
@@ -679,19 +595,12 @@ macro_rules! packet_kernel {
                     let span = isub(isllv(one, m), one);
                     let (bc, br) = (isllv(nc, m), isllv(nr, m));
                     let across = |n: I, b: I, forward: M| {
-                        imov(
-                            isub(b, one),
-                            forward,
-                            isllv(iadd(n, one), m),
-                        )
+                        imov(isub(b, one), forward, isllv(iadd(n, one), m))
                     };
                     let along = |i: usize, b: I, n: I| {
                         let p = fadd(o[i], fmul(d[i], t_exit));
                         let f = ftoi(floor(p));
-                        imin(
-                            imin(imax(f, b), iadd(b, span)),
-                            isub(n, one),
-                        )
+                        imin(imin(imax(f, b), iadd(b, span)), isub(n, one))
                     };
                     let xf = sk & le(t_x, t_z);
                     let zf = sk & !xf;
@@ -735,12 +644,7 @@ macro_rules! packet_kernel {
                     ctx.h.fetch(k, ctx.h.index(c, r0)),
                 )
             };
-            let span = |a: I, b: I| {
-                fmul(
-                    itof(imax(isub(b, a), one)),
-                    cell,
-                )
-            };
+            let span = |a: I, b: I| fmul(itof(imax(isub(b, a), one)), cell);
             (
                 fdiv(fsub(hx1, hx0), span(c0, c1)),
                 fdiv(fsub(hz1, hz0), span(r0, r1)),
@@ -765,9 +669,7 @@ macro_rules! packet_kernel {
         ) -> (F, F) {
             let idx = iadd(imul(r, ctx.width), c);
             // SAFETY: as the caller promises, every index of `k` is inside `words`.
-            let w = unsafe {
-                gather_i::<4>(izero(), k, idx, words.as_ptr().cast())
-            };
+            let w = unsafe { gather_i::<4>(izero(), k, idx, words.as_ptr().cast()) };
             let m = hc_field::MAX_GRADIENT;
             let widen = |halves: I| {
                 let x = half_to_f(halves);
@@ -1138,10 +1040,7 @@ macro_rules! packet_kernel {
                 for l in &mut packets {
                     let idle = !l.active;
                     if next < n && idle.count_ones() >= REFILL_AT {
-                        let ids = iexpand(
-                            idle,
-                            iadd(iota, iset(next)),
-                        );
+                        let ids = iexpand(idle, iadd(iota, iset(next)));
                         let fresh = idle & ilt(ids, iset(n));
                         next = (next + idle.count_ones() as i32).min(n);
                         // SAFETY: the lanes of `fresh` hold pixels of the tile.
@@ -1189,17 +1088,11 @@ macro_rules! packet_kernel {
                 fadd(fid, splat(0.5)),
                 splat(1.0 / tile.w as f32),
             )));
-            let col = isub(
-                ids,
-                imul(row, iset(tile.w as i32)),
-            );
+            let col = isub(ids, imul(row, iset(tile.w as i32)));
             let gx = iadd(col, iset(tile.x0 as i32));
             let gy = iadd(row, iset(tile.y0 as i32));
             // t_start from the distance buffer.
-            let di = iadd(
-                imul(gy, iset(ctx.dist.width as i32)),
-                gx,
-            );
+            let di = iadd(imul(gy, iset(ctx.dist.width as i32)), gx);
             // SAFETY: gx < width and gy < height (the tile lies in the buffer, asserted by the
             // caller), so every index is inside `dist.t`.
             let ts = unsafe { gather_f(z(), fresh, di, ctx.dist.t.as_ptr()) };
@@ -1209,18 +1102,12 @@ macro_rules! packet_kernel {
             // The direction, as RayGen32::dir.
             let g = ctx.rays;
             let x = fsub(
-                fmul(
-                    fadd(itof(gx), splat(0.5)),
-                    splat(g.two_inv_w),
-                ),
+                fmul(fadd(itof(gx), splat(0.5)), splat(g.two_inv_w)),
                 splat(1.0),
             );
             let y = fsub(
                 splat(1.0),
-                fmul(
-                    fadd(itof(gy), splat(0.5)),
-                    splat(g.two_inv_h),
-                ),
+                fmul(fadd(itof(gy), splat(0.5)), splat(g.two_inv_h)),
             );
             let comp = |k: usize| {
                 fadd(
@@ -1229,10 +1116,7 @@ macro_rules! packet_kernel {
                 )
             };
             let (d0, d1, d2) = (comp(0), comp(1), comp(2));
-            let len2 = fadd(
-                fadd(fmul(d0, d0), fmul(d1, d1)),
-                fmul(d2, d2),
-            );
+            let len2 = fadd(fadd(fmul(d0, d0), fmul(d1, d1)), fmul(d2, d2));
             let inv = fdiv(splat(1.0), fsqrt(len2));
             // Grid units, as GridRay::new.
             let ic = splat(ctx.inv_cell);
@@ -1274,31 +1158,20 @@ macro_rules! packet_kernel {
             let cz = itof(ctx.cells_z);
             let cell_of = |o: f32, dk: F, n: F| {
                 let p = fadd(splat(o), fmul(dk, t0));
-                ftoi(fmin(
-                    fmax(floor(p), z()),
-                    fsub(n, splat(1.0)),
-                ))
+                ftoi(fmin(fmax(floor(p), z()), fsub(n, splat(1.0))))
             };
             let c = cell_of(og[0], dg[0], cx);
             let r = cell_of(og[2], dg[2], cz);
             let axis = |o: f32, dk: F, cell: I| {
                 let pos = fcmp::<_CMP_GT_OQ>(dk, z());
                 let neg = fcmp::<_CMP_LT_OQ>(dk, z());
-                let face = sel(
-                    pos,
-                    itof(cell),
-                    itof(iadd(cell, iset(1))),
-                );
+                let face = sel(pos, itof(cell), itof(iadd(cell, iset(1))));
                 let tmax = fdiv(fsub(face, splat(o)), dk);
                 let one = sel(pos, splat(-1.0), splat(1.0));
                 let tdelta = fdiv(one, dk);
                 let inf = splat(f32::INFINITY);
                 let moving = pos | neg;
-                let step = imov(
-                    imov(izero(), pos, iset(1)),
-                    neg,
-                    iset(-1),
-                );
+                let step = imov(imov(izero(), pos, iset(1)), neg, iset(-1));
                 (step, sel(moving, inf, tmax), sel(moving, inf, tdelta))
             };
             let (sx, tmx, tdx) = axis(og[0], dg[0], c);
@@ -1412,11 +1285,7 @@ macro_rules! packet_kernel {
             }
             // raster::cast_raster: rays still walking after CELLS_BEFORE_MIPMAP cells go on
             // through the max mipmap, 16 at a time.
-            let long = l.active
-                & ige(
-                    l.n,
-                    iset(crate::raster::CELLS_BEFORE_MIPMAP as i32),
-                );
+            let long = l.active & ige(l.n, iset(crate::raster::CELLS_BEFORE_MIPMAP as i32));
             if long != 0 {
                 mq.push(ctx, l, long, q, emit);
                 l.active &= !long;
@@ -1439,13 +1308,7 @@ macro_rules! packet_kernel {
         /// (`surface::hit_cell` and `hit_plane`, as `naive::test_cell` chooses): (found, s).
         #[target_feature(enable = $feat)]
         #[inline]
-        fn surface_hit(
-            recon: Recon,
-            h: [F; 4],
-            seg: &Seg,
-            ta: F,
-            k: M,
-        ) -> (M, F) {
+        fn surface_hit(recon: Recon, h: [F; 4], seg: &Seg, ta: F, k: M) -> (M, F) {
             let (mut found, mut s) = match recon.kind {
                 SurfaceKind::Triangles => triangles(h, seg),
                 SurfaceKind::Bilinear => bilinear(h, seg),
@@ -1467,17 +1330,8 @@ macro_rules! packet_kernel {
         fn triangles(h: [F; 4], r: &Seg) -> (M, F) {
             let plane = |pu: F, pv: F| {
                 (
-                    fsub(
-                        r.y0,
-                        fadd(
-                            fadd(h[0], fmul(pu, r.u0)),
-                            fmul(pv, r.v0),
-                        ),
-                    ),
-                    fsub(
-                        fsub(r.dy, fmul(pu, r.du)),
-                        fmul(pv, r.dv),
-                    ),
+                    fsub(r.y0, fadd(fadd(h[0], fmul(pu, r.u0)), fmul(pv, r.v0))),
+                    fsub(fsub(r.dy, fmul(pu, r.du)), fmul(pv, r.dv)),
                 )
             };
             let lower = plane(fsub(h[1], h[0]), fsub(h[3], h[1]));
@@ -1523,41 +1377,25 @@ macro_rules! packet_kernel {
             let zero = z();
             let (a, b, c) = (h[0], fsub(h[1], h[0]), fsub(h[2], h[0]));
             let e = fadd(fsub(fsub(h[0], h[1]), h[2]), h[3]);
-            let surf = |u: F, v: F| {
-                fadd(
-                    fadd(fadd(a, fmul(b, u)), fmul(c, v)),
-                    fmul(fmul(e, u), v),
-                )
-            };
+            let surf =
+                |u: F, v: F| fadd(fadd(fadd(a, fmul(b, u)), fmul(c, v)), fmul(fmul(e, u), v));
             let f0 = fsub(r.y0, surf(r.u0, r.v0));
             let at_start = le(f0, zero);
             let qa = fmul(fmul(neg(e), r.du), r.dv);
             let qb = fsub(
-                fsub(
-                    fsub(r.dy, fmul(b, r.du)),
-                    fmul(c, r.dv),
-                ),
-                fmul(
-                    e,
-                    fadd(fmul(r.u0, r.dv), fmul(r.v0, r.du)),
-                ),
+                fsub(fsub(r.dy, fmul(b, r.du)), fmul(c, r.dv)),
+                fmul(e, fadd(fmul(r.u0, r.dv), fmul(r.v0, r.du))),
             );
             // first_root(qa, qb, f0, s_max).
             let s_max = r.s_max;
             let abs = |x: F| fabs(x);
             let linear = le(
                 fmul(fmul(abs(qa), s_max), s_max),
-                fmul(
-                    splat(1e-7),
-                    fadd(fmul(abs(qb), s_max), abs(f0)),
-                ),
+                fmul(splat(1e-7), fadd(fmul(abs(qb), s_max), abs(f0))),
             );
             let s_lin = fdiv(neg(f0), qb);
             let k_lin = linear & lt(qb, zero) & le(s_lin, s_max);
-            let disc = fsub(
-                fmul(qb, qb),
-                fmul(fmul(splat(4.0), qa), f0),
-            );
+            let disc = fsub(fmul(qb, qb), fmul(fmul(splat(4.0), qa), f0));
             let real = !linear & !lt(disc, zero);
             let sign = iset(i32::MIN);
             let root = ffrom_bits(ior(
@@ -1579,10 +1417,7 @@ macro_rules! packet_kernel {
             // No root: rounding may still leave the end below the surface.
             let u1 = fadd(r.u0, fmul(r.du, s_max));
             let v1 = fadd(r.v0, fmul(r.dv, s_max));
-            let f1 = fsub(
-                fadd(r.y0, fmul(r.dy, s_max)),
-                surf(u1, v1),
-            );
+            let f1 = fsub(fadd(r.y0, fmul(r.dy, s_max)), surf(u1, v1));
             let k_end = !k_root & le(f1, zero);
             let found = at_start | (k_root | k_end);
             let s = sel(at_start, sel(k_root, s_max, s_root), zero);
@@ -1594,17 +1429,13 @@ macro_rules! packet_kernel {
         #[inline]
         fn plane(h: [F; 4], r: &Seg) -> (M, F) {
             let zero = z();
-            let level = fmul(
-                splat(0.25),
-                fadd(fadd(fadd(h[0], h[1]), h[2]), h[3]),
-            );
+            let level = fmul(splat(0.25), fadd(fadd(fadd(h[0], h[1]), h[2]), h[3]));
             let f0 = fsub(r.y0, level);
             let at_start = le(f0, zero);
             let s = fdiv(neg(f0), r.dy);
             let falling = !at_start & lt(r.dy, zero) & le(s, r.s_max);
             (at_start | falling, sel(at_start, s, zero))
         }
-
     };
 }
 

@@ -156,7 +156,10 @@ pub fn packet_hits<S: hc_field::Sample>(
     dist: &DistanceBuffer,
     walk: packet::Walk,
 ) -> Option<Vec<Option<Hit>>> {
-    if !(kernel.is_packet() && kernel.available() && packet::supports(f) && packet::fits(cam.width, cam.height))
+    if !(kernel.is_packet()
+        && kernel.available()
+        && packet::supports(f)
+        && packet::fits(cam.width, cam.height))
     {
         return None;
     }
@@ -188,9 +191,13 @@ pub fn packet_hits<S: hc_field::Sample>(
 
 /// Which kernels these tests cover on this machine (printed by the agreement tests).
 pub fn kernels_covered() -> String {
-    let packets: Vec<&str> = hc_cast::Kernel::packets_here().iter().map(|k| k.name()).collect();
+    let packets: Vec<&str> = hc_cast::Kernel::packets_here()
+        .iter()
+        .map(|k| k.name())
+        .collect();
     if packets.is_empty() {
-        "scalar only: this CPU runs neither AVX-512 nor AVX2, the packet kernels are not exercised".into()
+        "scalar only: this CPU runs neither AVX-512 nor AVX2, the packet kernels are not exercised"
+            .into()
     } else {
         format!("scalar and {} packets", packets.join(" and "))
     }
