@@ -1,0 +1,237 @@
+//! The objects' triangles in one BVH: obvhs' compressed wide BVH8 (`CwBvh`) over every placed
+//! copy's triangles, transformed to world units (one BVH of instances' triangles; a two-level
+//! BVH only where it measures to pay), and the ray test against it between a start and an end
+//! distance — the start from the distance buffer, the end the terrain's hit when that is
+//! nearer. `reference_hit` is the exact twin: every triangle tested in f64.
+//!
+//! World coordinates reach 10^5-10^6 m, where f32 keeps centimetres only, so the triangles are
+//! stored relative to `origin` (the scene's lowest corner) and each ray is moved there in f64
+//! before it is rounded to f32.
+
+use std::time::Duration;
+
+use glam::{DVec3, Vec3, Vec3A};
+use obvhs::{
+    BvhBuildParams, cwbvh::CwBvh, cwbvh::builder::build_cwbvh_from_tris, ray::Ray, ray::RayHit,
+    triangle::Triangle,
+};
+
+use crate::{Instance, Mesh};
+
+/// Which triangle of which copy of which object.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TriRef {
+    /// The object (the scene's `[[objects]]` entry, 0-based).
+    pub object: u32,
+    /// The copy of that object.
+    pub instance: u32,
+    /// The triangle in the object's mesh.
+    pub triangle: u32,
+}
+
+/// A ray's nearest object hit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ObjectHit {
+    /// Distance along the (unit) ray, world units.
+    pub t: f64,
+    /// The triangle hit.
+    pub tri: TriRef,
+    /// Barycentric coordinates of the hit: weight of the triangle's second and third corner.
+    pub uv: [f32; 2],
+}
+
+/// Work a ray did in the BVH.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct BvhStats {
+    /// Triangle tests.
+    pub tests: u64,
+}
+
+/// One object as the BVH builder sees it: its mesh and where its copies stand.
+pub struct Placed<'a> {
+    /// The object's mesh.
+    pub mesh: &'a Mesh,
+    /// Its copies.
+    pub instances: &'a [Instance],
+}
+
+/// The BVH over every placed triangle.
+pub struct SceneBvh {
+    origin: DVec3,
+    bvh: CwBvh,
+    /// The triangles relative to `origin`, in the BVH's primitive order (`tris[i]` is
+    /// primitive `i`, what the traversal hands its callback).
+    tris: Vec<Triangle>,
+    refs: Vec<TriRef>,
+    /// The world box of every triangle: (min, max).
+    bounds: (DVec3, DVec3),
+}
+
+/// Every placed triangle in world units, with its reference, in scene order.
+pub fn world_triangles(objects: &[Placed<'_>]) -> Vec<([DVec3; 3], TriRef)> {
+    let mut out = Vec::new();
+    for (o, p) in objects.iter().enumerate() {
+        for (c, inst) in p.instances.iter().enumerate() {
+            let world: Vec<DVec3> = p.mesh.positions.iter().map(|&v| inst.world(v)).collect();
+            for (t, tri) in p.mesh.triangles.iter().enumerate() {
+                out.push((
+                    tri.map(|i| world[i as usize]),
+                    TriRef {
+                        object: o as u32,
+                        instance: c as u32,
+                        triangle: t as u32,
+                    },
+                ));
+            }
+        }
+    }
+    out
+}
+
+impl SceneBvh {
+    /// Builds the BVH over every copy of every object (`None` when there is no triangle).
+    pub fn build(objects: &[Placed<'_>]) -> Option<SceneBvh> {
+        let world = world_triangles(objects);
+        if world.is_empty() {
+            return None;
+        }
+        let (lo, hi) = world.iter().flat_map(|(v, _)| v.iter()).fold(
+            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+            |(lo, hi), &p| (lo.min(p), hi.max(p)),
+        );
+        let origin = lo;
+        let local = |p: DVec3| Vec3A::from((p - origin).as_vec3());
+        let tris: Vec<Triangle> = world
+            .iter()
+            .map(|(v, _)| Triangle {
+                v0: local(v[0]),
+                v1: local(v[1]),
+                v2: local(v[2]),
+            })
+            .collect();
+        let bvh = build_cwbvh_from_tris(
+            &tris,
+            BvhBuildParams::medium_build(),
+            &mut Duration::default(),
+        );
+        let order = &bvh.primitive_indices;
+        let refs = order.iter().map(|&i| world[i as usize].1).collect();
+        let tris = order.iter().map(|&i| tris[i as usize]).collect();
+        Some(SceneBvh {
+            origin,
+            bvh,
+            tris,
+            refs,
+            bounds: (lo, hi),
+        })
+    }
+
+    /// Triangles in the BVH.
+    pub fn triangles(&self) -> usize {
+        self.tris.len()
+    }
+
+    /// The world box of every triangle: (min, max).
+    pub fn bounds(&self) -> (DVec3, DVec3) {
+        self.bounds
+    }
+
+    /// The nearest hit of the ray `o + t d` (`d` of unit length) with `t` in
+    /// `[t_min, t_max]`, tests counted in `stats`.
+    pub fn intersect(
+        &self,
+        o: DVec3,
+        d: DVec3,
+        t_min: f64,
+        t_max: f64,
+        stats: &mut BvhStats,
+    ) -> Option<ObjectHit> {
+        if t_min.is_nan() || t_max.is_nan() || t_min > t_max {
+            return None;
+        }
+        let ray = Ray::new(
+            Vec3A::from((o - self.origin).as_vec3()),
+            Vec3A::from(d.as_vec3()),
+            t_min as f32,
+            t_max as f32,
+        );
+        let mut hit = RayHit::none();
+        let mut best_uv = [0.0f32; 2];
+        let found = self.bvh.ray_traverse(ray, &mut hit, |r, id| {
+            stats.tests += 1;
+            match moller_trumbore(&self.tris[id], r) {
+                Some((t, uv)) if t >= r.tmin && t < r.tmax => {
+                    best_uv = uv;
+                    t
+                }
+                _ => f32::INFINITY,
+            }
+        });
+        found.then(|| ObjectHit {
+            t: f64::from(hit.t),
+            tri: self.refs[hit.primitive_id as usize],
+            uv: best_uv,
+        })
+    }
+}
+
+/// The ray's crossing of a triangle (both faces), Möller and Trumbore's test in f32: `(t, (u,
+/// v))`, or `None` when it misses or runs parallel.
+fn moller_trumbore(tri: &Triangle, r: &Ray) -> Option<(f32, [f32; 2])> {
+    let (v0, v1, v2) = (Vec3::from(tri.v0), Vec3::from(tri.v1), Vec3::from(tri.v2));
+    let (o, d) = (Vec3::from(r.origin), Vec3::from(r.direction));
+    let (e1, e2) = (v1 - v0, v2 - v0);
+    let p = d.cross(e2);
+    let det = e1.dot(p);
+    if det == 0.0 || !det.is_finite() {
+        return None;
+    }
+    let inv = 1.0 / det;
+    let s = o - v0;
+    let u = s.dot(p) * inv;
+    if !(0.0..=1.0).contains(&u) {
+        return None;
+    }
+    let q = s.cross(e1);
+    let v = d.dot(q) * inv;
+    if v < 0.0 || u + v > 1.0 {
+        return None;
+    }
+    Some((e2.dot(q) * inv, [u, v]))
+}
+
+/// The exact twin of [`SceneBvh::intersect`]: every triangle of `world` tested in f64, the
+/// nearest hit with `t` in `[t_min, t_max]` (ties to the first in scene order).
+pub fn reference_hit(
+    world: &[([DVec3; 3], TriRef)],
+    o: DVec3,
+    d: DVec3,
+    t_min: f64,
+    t_max: f64,
+) -> Option<(f64, TriRef)> {
+    let mut best: Option<(f64, TriRef)> = None;
+    for (v, r) in world {
+        let (e1, e2) = (v[1] - v[0], v[2] - v[0]);
+        let p = d.cross(e2);
+        let det = e1.dot(p);
+        if det == 0.0 {
+            continue;
+        }
+        let inv = 1.0 / det;
+        let s = o - v[0];
+        let u = s.dot(p) * inv;
+        if !(0.0..=1.0).contains(&u) {
+            continue;
+        }
+        let q = s.cross(e1);
+        let w = d.dot(q) * inv;
+        if w < 0.0 || u + w > 1.0 {
+            continue;
+        }
+        let t = e2.dot(q) * inv;
+        if t >= t_min && t <= t_max && best.is_none_or(|(b, _)| t < b) {
+            best = Some((t, *r));
+        }
+    }
+    best
+}
