@@ -175,6 +175,115 @@ impl SceneBvh {
     }
 }
 
+/// A subtree of the BVH: an inner node, or a leaf's run of primitives.
+#[derive(Clone, Copy)]
+enum Subtree {
+    Node(u32),
+    Leaf { start: u32, count: u32 },
+}
+
+impl SceneBvh {
+    /// Conservative proxies of the objects for the distance stage: the boxes of a cut through
+    /// the BVH, at most `budget` triangles of them (12 a box, at least one box). Starting from
+    /// the root, the box of largest surface area is replaced by its children's while the
+    /// budget allows; each box is the exact extent of its subtree's triangles, widened by
+    /// their f32 rounding, so every placed triangle lies inside some box. World units,
+    /// (min, max) each.
+    pub fn proxy_boxes(&self, budget: usize) -> Vec<(DVec3, DVec3)> {
+        let max_boxes = (budget / 12).max(1);
+        let mut cut: Vec<(Subtree, f64, (DVec3, DVec3))> = Vec::new();
+        let root = Subtree::Node(0);
+        cut.push((root, 0.0, self.subtree_box(root)));
+        cut[0].1 = area(cut[0].2);
+        loop {
+            // The widest inner node of the cut that still fits the budget when split.
+            let pick = cut
+                .iter()
+                .enumerate()
+                .filter(|(_, (s, _, _))| matches!(s, Subtree::Node(_)))
+                .filter_map(|(i, (s, a, _))| {
+                    let Subtree::Node(n) = *s else { return None };
+                    let k = self.children(n).len();
+                    (cut.len() - 1 + k <= max_boxes && k > 0).then_some((i, *a))
+                })
+                .max_by(|a, b| a.1.total_cmp(&b.1));
+            let Some((i, _)) = pick else { break };
+            let Subtree::Node(n) = cut[i].0 else { break };
+            cut.swap_remove(i);
+            for c in self.children(n) {
+                let b = self.subtree_box(c);
+                cut.push((c, area(b), b));
+            }
+        }
+        cut.into_iter().map(|(_, _, b)| b).collect()
+    }
+
+    /// The non-empty children of inner node `n`.
+    fn children(&self, n: u32) -> Vec<Subtree> {
+        let node = &self.bvh.nodes[n as usize];
+        (0..8)
+            .filter(|&c| !node.is_child_empty(c))
+            .map(|c| {
+                if node.is_leaf(c) {
+                    let (start, count) = node.child_primitives(c);
+                    Subtree::Leaf { start, count }
+                } else {
+                    Subtree::Node(node.child_node_index(c))
+                }
+            })
+            .collect()
+    }
+
+    /// The world box of every triangle under `s`, widened by the triangles' f32 rounding.
+    fn subtree_box(&self, s: Subtree) -> (DVec3, DVec3) {
+        let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+        let mut stack = vec![s];
+        while let Some(s) = stack.pop() {
+            match s {
+                Subtree::Node(n) => stack.extend(self.children(n)),
+                Subtree::Leaf { start, count } => {
+                    for t in &self.tris[start as usize..(start + count) as usize] {
+                        for v in [t.v0, t.v1, t.v2] {
+                            lo = lo.min(v.into());
+                            hi = hi.max(v.into());
+                        }
+                    }
+                }
+            }
+        }
+        // A local coordinate is the world one rounded to f32: at most half an ulp off.
+        let pad = |v: Vec3| v.abs().as_dvec3() * f64::from(f32::EPSILON) + 1e-9;
+        (
+            self.origin + lo.as_dvec3() - pad(lo),
+            self.origin + hi.as_dvec3() + pad(hi),
+        )
+    }
+}
+
+/// Half the surface area of a box.
+fn area((lo, hi): (DVec3, DVec3)) -> f64 {
+    let e = (hi - lo).max(DVec3::ZERO);
+    e.x * e.y + e.y * e.z + e.z * e.x
+}
+
+/// Where the ray `o + t d` enters the box (`t >= 0`; 0 when `o` is inside), or `None` when it
+/// misses: the slab test in f64.
+pub fn box_entry(o: DVec3, d: DVec3, (lo, hi): (DVec3, DVec3)) -> Option<f64> {
+    let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
+    for i in 0..3 {
+        if d[i] == 0.0 {
+            if o[i] < lo[i] || o[i] > hi[i] {
+                return None;
+            }
+            continue;
+        }
+        let (a, b) = ((lo[i] - o[i]) / d[i], (hi[i] - o[i]) / d[i]);
+        t0 = t0.max(a.min(b));
+        t1 = t1.min(a.max(b));
+    }
+    (t0 <= t1).then_some(t0)
+}
+
 /// The ray's crossing of a triangle (both faces), Möller and Trumbore's test in f32: `(t, (u,
 /// v))`, or `None` when it misses or runs parallel.
 fn moller_trumbore(tri: &Triangle, r: &Ray) -> Option<(f32, [f32; 2])> {

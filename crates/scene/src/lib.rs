@@ -11,6 +11,8 @@ mod bvh;
 mod mesh;
 mod place;
 
-pub use bvh::{BvhStats, ObjectHit, Placed, SceneBvh, TriRef, reference_hit, world_triangles};
+pub use bvh::{
+    BvhStats, ObjectHit, Placed, SceneBvh, TriRef, box_entry, reference_hit, world_triangles,
+};
 pub use mesh::{Mesh, MeshError, Texture};
 pub use place::{Instance, MAX_COPIES, ObjectSpec, PlaceError, Scatter};

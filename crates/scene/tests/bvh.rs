@@ -9,7 +9,8 @@ use std::path::Path;
 
 use glam::DVec3;
 use hc_scene::{
-    BvhStats, Mesh, ObjectSpec, Placed, Scatter, SceneBvh, reference_hit, world_triangles,
+    BvhStats, Mesh, ObjectSpec, Placed, Scatter, SceneBvh, box_entry, reference_hit,
+    world_triangles,
 };
 use proptest::prelude::*;
 
@@ -92,7 +93,12 @@ proptest! {
             let want = reference_hit(&world, eye, d, t_min, t_max);
             let got = bvh.intersect(eye, d, t_min, t_max, &mut stats);
             hits += usize::from(want.is_some());
-            if same(want.map(|w| w.0), got.map(|g| g.t), size) {
+            // A distance is as exact as the triangle's plane is in f32, over the sine of the
+            // angle the ray meets it at.
+            let grazing = |r: hc_scene::TriRef| 1.0 / facing(&world, d, r).max(1e-3);
+            let k = want.map(|w| grazing(w.1)).into_iter().chain(got.map(|g| grazing(g.tri))).fold(1.0, f64::max);
+            let size_k = size * k;
+            if same(want.map(|w| w.0), got.map(|g| g.t), size_k) {
                 if let (Some((_, wt)), Some(g)) = (want, got) {
                     // The same triangle, or one the ray meets as near (a shared edge).
                     let at = reference_hit(&world, eye, d, g.t - 1e-4 * size, g.t + 1e-4 * size);
@@ -101,14 +107,17 @@ proptest! {
                 }
                 continue;
             }
-            // Rounding's size: does a nudged ray give the BVH's answer exactly?
-            let eps = 1e-5 * size;
-            let nudged = [DVec3::X, -DVec3::X, DVec3::Y, -DVec3::Y, DVec3::Z, -DVec3::Z].iter().any(|&n| {
-                let r = reference_hit(&world, eye + n * eps, d, t_min, t_max);
-                same(r.map(|w| w.0), got.map(|g| g.t), size)
-            }) || [t_min - eps, t_min + eps].iter().zip([t_max + eps, t_max - eps]).any(|(&a, b)| {
-                same(reference_hit(&world, eye, d, a, b).map(|w| w.0), got.map(|g| g.t), size)
-            });
+            // Decided by rounding: the exact test with every triangle grown by rounding's size
+            // (in barycentric units, and the interval's ends by as much) gives the BVH's answer,
+            // or the exact hit lies that close to its triangle's edge.
+            let eps = 1e-4;
+            let slack = 1e-5 * size;
+            let fat = fat_hit(&world, eye, d, t_min - slack, t_max + slack, eps);
+            let nudged = match (want, got) {
+                (_, Some(g)) if fat.is_some_and(|f| same(Some(f.0), Some(g.t), size_k)) => true,
+                (Some(w), _) => w.0 - t_min < slack || t_max - w.0 < slack || edge_margin(&world, eye, d, w.1) < eps,
+                _ => false,
+            };
             prop_assert!(nudged, "ray from {eye} along {d} in [{t_min}, {t_max}]: exact {want:?}, BVH {got:?}");
             ambiguous += 1;
         }
@@ -116,4 +125,122 @@ proptest! {
         prop_assert!(stats.tests > 0 || hits == 0);
         prop_assert!(hits * 4 >= rays.len(), "only {hits} of {} rays hit: aim them better", rays.len());
     }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 12, ..ProptestConfig::default() })]
+
+    /// The proxies a triangle budget allows are conservative: every placed vertex lies in a
+    /// box, and every ray that hits an object enters a box no later than the hit (so a
+    /// distance buffer drawn from them never starts a ray past an object).
+    #[test]
+    fn proxy_boxes_cover_every_triangle_and_every_hit(
+        seed in any::<u64>(),
+        count in 1u32..8,
+        scale in 1.0f64..30.0,
+        budget in prop::sample::select(vec![0usize, 12, 100, 1000, 20_000, 1_000_000]),
+        rays in prop::collection::vec(((0.0f64..1.0, 0.0f64..1.5, 0.0f64..1.0), (0.0f64..1.0, 0.0f64..1.0)), 100),
+    ) {
+        let spot = mesh("spot_triangulated.obj");
+        let s = ObjectSpec {
+            model: "m.obj".into(),
+            texture: None,
+            scale,
+            yaw: 0.0,
+            position: None,
+            scatter: Some(Scatter { count, seed, min_gap: 0.0 }),
+            lift: 0.0,
+        };
+        let inst = s.place(1, [60.0 * scale, 60.0 * scale], radius(&spot), &|x, z| 0.1 * x + 0.2 * z).unwrap();
+        let objects = [Placed { mesh: &spot, instances: &inst }];
+        let bvh = SceneBvh::build(&objects).unwrap();
+        let world = world_triangles(&objects);
+        let boxes = bvh.proxy_boxes(budget);
+        prop_assert!(!boxes.is_empty() && boxes.len() <= (budget / 12).max(1));
+        for (v, _) in world.iter().step_by(7) {
+            for p in v {
+                prop_assert!(boxes.iter().any(|(lo, hi)| p.cmpge(*lo).all() && p.cmple(*hi).all()), "vertex {p} outside every box");
+            }
+        }
+        let (lo, hi) = bvh.bounds();
+        let size = (hi - lo).max_element();
+        for ((ex, ey, ez), (tx, tz)) in &rays {
+            let eye = lo + (hi - lo) * DVec3::new(*ex, *ey, *ez) - DVec3::new(0.3, 0.0, 0.3) * size;
+            let (v, _) = world[((tx * world.len() as f64) as usize).min(world.len() - 1)];
+            let target = (v[0] + v[1] + v[2]) / 3.0 + (v[2] - v[0]) * (tz - 0.5);
+            let d = (target - eye).normalize();
+            if let Some((t, _)) = reference_hit(&world, eye, d, 0.0, f64::INFINITY) {
+                let entry = boxes.iter().filter_map(|&b| box_entry(eye, d, b)).fold(f64::INFINITY, f64::min);
+                prop_assert!(entry <= t, "ray from {eye} along {d}: hit at {t}, first proxy at {entry}");
+            }
+        }
+        if budget >= 1_000_000 {
+            // Down to the leaves: the boxes hold a few triangles each.
+            prop_assert!(boxes.len() * 3 >= world.len() / 8, "{} boxes for {} triangles", boxes.len(), world.len());
+        }
+    }
+}
+
+/// `reference_hit` with every triangle grown by `eps` in barycentric units: `(t, margin)`.
+fn fat_hit(
+    world: &[([DVec3; 3], hc_scene::TriRef)],
+    o: DVec3,
+    d: DVec3,
+    t_min: f64,
+    t_max: f64,
+    eps: f64,
+) -> Option<(f64, f64)> {
+    let mut best: Option<(f64, f64)> = None;
+    for (v, _) in world {
+        if let Some((t, m)) = barycentric(v, o, d)
+            && m >= -eps
+            && t >= t_min
+            && t <= t_max
+            && best.is_none_or(|b| t < b.0)
+        {
+            best = Some((t, m));
+        }
+    }
+    best
+}
+
+/// How far inside its triangle (barycentric units) the ray crosses `tri`'s plane.
+fn edge_margin(
+    world: &[([DVec3; 3], hc_scene::TriRef)],
+    o: DVec3,
+    d: DVec3,
+    tri: hc_scene::TriRef,
+) -> f64 {
+    world
+        .iter()
+        .find(|(_, r)| *r == tri)
+        .and_then(|(v, _)| barycentric(v, o, d))
+        .map_or(0.0, |(_, m)| m)
+}
+
+/// Where the ray crosses the triangle's plane: `(t, the smallest barycentric coordinate)`.
+fn barycentric(v: &[DVec3; 3], o: DVec3, d: DVec3) -> Option<(f64, f64)> {
+    let (e1, e2) = (v[1] - v[0], v[2] - v[0]);
+    let p = d.cross(e2);
+    let det = e1.dot(p);
+    if det == 0.0 {
+        return None;
+    }
+    let inv = 1.0 / det;
+    let s = o - v[0];
+    let u = s.dot(p) * inv;
+    let q = s.cross(e1);
+    let w = d.dot(q) * inv;
+    Some((e2.dot(q) * inv, u.min(w).min(1.0 - u - w)))
+}
+
+/// `|cos|` of the angle between the ray and triangle `tri`'s normal.
+fn facing(world: &[([DVec3; 3], hc_scene::TriRef)], d: DVec3, tri: hc_scene::TriRef) -> f64 {
+    world.iter().find(|(_, r)| *r == tri).map_or(1.0, |(v, _)| {
+        (v[1] - v[0])
+            .cross(v[2] - v[0])
+            .normalize_or_zero()
+            .dot(d)
+            .abs()
+    })
 }
