@@ -55,13 +55,45 @@ pub struct Placed<'a> {
     pub instances: &'a [Instance],
 }
 
-/// The BVH over every placed triangle.
-pub struct SceneBvh {
+/// A CwBvh over triangles stored relative to `origin`.
+struct TriBvh {
     origin: DVec3,
     bvh: CwBvh,
     /// The triangles relative to `origin`, in the BVH's primitive order (`tris[i]` is
     /// primitive `i`, what the traversal hands its callback).
     tris: Vec<Triangle>,
+}
+
+impl TriBvh {
+    /// The BVH of `world` (f64 triangles), stored relative to their lowest corner; with the
+    /// BVH's primitive order (indices into `world`).
+    fn build(world: impl Iterator<Item = [DVec3; 3]> + Clone) -> (TriBvh, Vec<u32>) {
+        let origin = world
+            .clone()
+            .flatten()
+            .fold(DVec3::splat(f64::INFINITY), |lo, p| lo.min(p));
+        let local = |p: DVec3| Vec3A::from((p - origin).as_vec3());
+        let tris: Vec<Triangle> = world
+            .map(|v| Triangle {
+                v0: local(v[0]),
+                v1: local(v[1]),
+                v2: local(v[2]),
+            })
+            .collect();
+        let bvh = build_cwbvh_from_tris(
+            &tris,
+            BvhBuildParams::medium_build(),
+            &mut Duration::default(),
+        );
+        let order = bvh.primitive_indices.clone();
+        let tris = order.iter().map(|&i| tris[i as usize]).collect();
+        (TriBvh { origin, bvh, tris }, order)
+    }
+}
+
+/// The BVH over every placed triangle.
+pub struct SceneBvh {
+    inner: TriBvh,
     refs: Vec<TriRef>,
     /// The world box of every triangle: (min, max).
     bounds: (DVec3, DVec3),
@@ -99,28 +131,10 @@ impl SceneBvh {
             (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
             |(lo, hi), &p| (lo.min(p), hi.max(p)),
         );
-        let origin = lo;
-        let local = |p: DVec3| Vec3A::from((p - origin).as_vec3());
-        let tris: Vec<Triangle> = world
-            .iter()
-            .map(|(v, _)| Triangle {
-                v0: local(v[0]),
-                v1: local(v[1]),
-                v2: local(v[2]),
-            })
-            .collect();
-        let bvh = build_cwbvh_from_tris(
-            &tris,
-            BvhBuildParams::medium_build(),
-            &mut Duration::default(),
-        );
-        let order = &bvh.primitive_indices;
+        let (inner, order) = TriBvh::build(world.iter().map(|(v, _)| *v));
         let refs = order.iter().map(|&i| world[i as usize].1).collect();
-        let tris = order.iter().map(|&i| tris[i as usize]).collect();
         Some(SceneBvh {
-            origin,
-            bvh,
-            tris,
+            inner,
             refs,
             bounds: (lo, hi),
         })
@@ -128,7 +142,7 @@ impl SceneBvh {
 
     /// Triangles in the BVH.
     pub fn triangles(&self) -> usize {
-        self.tris.len()
+        self.inner.tris.len()
     }
 
     /// The world box of every triangle: (min, max).
@@ -149,17 +163,18 @@ impl SceneBvh {
         if t_min.is_nan() || t_max.is_nan() || t_min > t_max {
             return None;
         }
+        let b = &self.inner;
         let ray = Ray::new(
-            Vec3A::from((o - self.origin).as_vec3()),
+            Vec3A::from((o - b.origin).as_vec3()),
             Vec3A::from(d.as_vec3()),
             t_min as f32,
             t_max as f32,
         );
         let mut hit = RayHit::none();
         let mut best_uv = [0.0f32; 2];
-        let found = self.bvh.ray_traverse(ray, &mut hit, |r, id| {
+        let found = b.bvh.ray_traverse(ray, &mut hit, |r, id| {
             stats.tests += 1;
-            match moller_trumbore(&self.tris[id], r) {
+            match moller_trumbore(&b.tris[id], r) {
                 Some((t, uv)) if t >= r.tmin && t < r.tmax => {
                     best_uv = uv;
                     t
@@ -190,7 +205,14 @@ impl SceneBvh {
     /// their f32 rounding, so every placed triangle lies inside some box. World units,
     /// (min, max) each.
     pub fn proxy_boxes(&self, budget: usize) -> Vec<(DVec3, DVec3)> {
-        let max_boxes = (budget / 12).max(1);
+        self.inner.cut((budget / 12).max(1))
+    }
+}
+
+impl TriBvh {
+    /// The boxes of a cut of at most `max_boxes` (at least one): see
+    /// [`SceneBvh::proxy_boxes`].
+    fn cut(&self, max_boxes: usize) -> Vec<(DVec3, DVec3)> {
         let mut cut: Vec<(Subtree, f64, (DVec3, DVec3))> = Vec::new();
         let root = Subtree::Node(0);
         cut.push((root, 0.0, self.subtree_box(root)));
@@ -258,6 +280,100 @@ impl SceneBvh {
             self.origin + hi.as_dvec3() + pad(hi),
         )
     }
+}
+
+/// A box in one copy's own frame (the model's axes turned by the copy's yaw and scaled): its
+/// eight corners in world units, corner `i` at the low or high end of x, y, z by bits 0, 1, 2
+/// of `i`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OrientedBox {
+    /// The corners.
+    pub corners: [DVec3; 8],
+}
+
+impl OrientedBox {
+    /// Where the ray `o + t d` enters the box (`t >= 0`; 0 when `o` is inside), or `None`:
+    /// the ray taken into the box's frame, where the box is the unit cube (an affine map
+    /// keeps `t`), then the slab test.
+    pub fn entry(&self, o: DVec3, d: DVec3) -> Option<f64> {
+        let c = &self.corners;
+        let axes = [c[1] - c[0], c[2] - c[0], c[4] - c[0]];
+        let to = |v: DVec3, p: bool| {
+            DVec3::from_array(axes.map(|a| {
+                let l2 = a.length_squared();
+                if l2 > 0.0 {
+                    (if p { v - c[0] } else { v }).dot(a) / l2
+                } else {
+                    0.0
+                }
+            }))
+        };
+        box_entry(to(o, true), to(d, false), (DVec3::ZERO, DVec3::ONE))
+    }
+
+    /// The box's surface as 12 triangles (outward faces counter-clockwise seen from outside
+    /// when the frame is right-handed).
+    pub fn triangles(&self) -> [[DVec3; 3]; 12] {
+        const FACES: [[usize; 4]; 6] = [
+            [0, 2, 6, 4],
+            [1, 5, 7, 3],
+            [0, 4, 5, 1],
+            [2, 3, 7, 6],
+            [0, 1, 3, 2],
+            [4, 6, 7, 5],
+        ];
+        let c = &self.corners;
+        let mut out = [[DVec3::ZERO; 3]; 12];
+        for (f, q) in FACES.iter().enumerate() {
+            out[2 * f] = [c[q[0]], c[q[1]], c[q[2]]];
+            out[2 * f + 1] = [c[q[0]], c[q[2]], c[q[3]]];
+        }
+        out
+    }
+}
+
+/// The tighter proxies: each object's mesh gets a BVH of its own in model units (built once
+/// for all its copies), cut to the copies' share of `budget` (12 triangles a box, at least
+/// one box a copy), and every copy places those boxes in its own frame — boxes that turn with
+/// the copy instead of the world-axis boxes of its turned triangles. Conservative as
+/// [`SceneBvh::proxy_boxes`]: each model box holds its triangles' model coordinates exactly,
+/// and a copy maps box corners and vertices by the same affine map (widened by its f64
+/// rounding).
+pub fn oriented_proxies(objects: &[Placed<'_>], budget: usize) -> Vec<OrientedBox> {
+    let copies: usize = objects.iter().map(|p| p.instances.len()).sum();
+    if copies == 0 {
+        return Vec::new();
+    }
+    let per_copy = (budget / 12 / copies).max(1);
+    let mut out = Vec::new();
+    for p in objects {
+        if p.instances.is_empty() || p.mesh.triangles.is_empty() {
+            continue;
+        }
+        let model = p
+            .mesh
+            .triangles
+            .iter()
+            .map(|t| t.map(|i| p.mesh.positions[i as usize].as_dvec3()));
+        let (bvh, _) = TriBvh::build(model);
+        let boxes = bvh.cut(per_copy);
+        for inst in p.instances {
+            for (lo, hi) in &boxes {
+                // The model box's corners are f64 (exact model coordinates, widened); the
+                // copy's map rounds in f64, far below the widening.
+                let corners = std::array::from_fn(|i| {
+                    let m = DVec3::new(
+                        if i & 1 == 0 { lo.x } else { hi.x },
+                        if i & 2 == 0 { lo.y } else { hi.y },
+                        if i & 4 == 0 { lo.z } else { hi.z },
+                    );
+                    inst.world_f64(m)
+                });
+                out.push(OrientedBox { corners });
+            }
+        }
+    }
+    out
 }
 
 /// Half the surface area of a box.

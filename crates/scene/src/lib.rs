@@ -12,7 +12,8 @@ mod mesh;
 mod place;
 
 pub use bvh::{
-    BvhStats, ObjectHit, Placed, SceneBvh, TriRef, box_entry, reference_hit, world_triangles,
+    BvhStats, ObjectHit, OrientedBox, Placed, SceneBvh, TriRef, box_entry, oriented_proxies,
+    reference_hit, world_triangles,
 };
 pub use mesh::{Mesh, MeshError, Texture};
 pub use place::{Instance, MAX_COPIES, ObjectSpec, PlaceError, Scatter};

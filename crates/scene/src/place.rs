@@ -92,8 +92,12 @@ pub struct Instance {
 impl Instance {
     /// A model point in world units.
     pub fn world(&self, p: Vec3) -> DVec3 {
+        self.world_f64(p.as_dvec3())
+    }
+    /// [`Instance::world`] of a point given in f64 model units.
+    pub fn world_f64(&self, p: DVec3) -> DVec3 {
         let (s, c) = self.yaw.sin_cos();
-        let q = p.as_dvec3() * self.scale;
+        let q = p * self.scale;
         // About +y by the right-hand rule: +x goes to (cos, 0, -sin).
         DVec3::new(c * q.x + s * q.z, q.y, -s * q.x + c * q.z) + self.position
     }

@@ -9,8 +9,8 @@ use std::path::Path;
 
 use glam::DVec3;
 use hc_scene::{
-    BvhStats, Mesh, ObjectSpec, Placed, Scatter, SceneBvh, box_entry, reference_hit,
-    world_triangles,
+    BvhStats, Mesh, ObjectSpec, Placed, Scatter, SceneBvh, box_entry, oriented_proxies,
+    reference_hit, world_triangles,
 };
 use proptest::prelude::*;
 
@@ -157,9 +157,12 @@ proptest! {
         let world = world_triangles(&objects);
         let boxes = bvh.proxy_boxes(budget);
         prop_assert!(!boxes.is_empty() && boxes.len() <= (budget / 12).max(1));
+        let turned = oriented_proxies(&objects, budget);
+        prop_assert!(!turned.is_empty() && turned.len() <= (budget / 12 / inst.len()).max(1) * inst.len());
         for (v, _) in world.iter().step_by(7) {
             for p in v {
                 prop_assert!(boxes.iter().any(|(lo, hi)| p.cmpge(*lo).all() && p.cmple(*hi).all()), "vertex {p} outside every box");
+                prop_assert!(turned.iter().any(|b| b.entry(*p, DVec3::Y) == Some(0.0)), "vertex {p} outside every turned box");
             }
         }
         let (lo, hi) = bvh.bounds();
@@ -172,6 +175,14 @@ proptest! {
             if let Some((t, _)) = reference_hit(&world, eye, d, 0.0, f64::INFINITY) {
                 let entry = boxes.iter().filter_map(|&b| box_entry(eye, d, b)).fold(f64::INFINITY, f64::min);
                 prop_assert!(entry <= t, "ray from {eye} along {d}: hit at {t}, first proxy at {entry}");
+                let turned_entry = turned.iter().filter_map(|b| b.entry(eye, d)).fold(f64::INFINITY, f64::min);
+                prop_assert!(turned_entry <= t, "ray from {eye} along {d}: hit at {t}, first turned proxy at {turned_entry}");
+                // Both faces' triangles bound the same box: the nearest face crossed is the entry.
+                if let Some(b) = turned.iter().find(|b| b.entry(eye, d) == Some(turned_entry)) && turned_entry > 0.0 {
+                    let tris: Vec<([DVec3; 3], hc_scene::TriRef)> = b.triangles().iter().map(|v| (*v, hc_scene::TriRef { object: 0, instance: 0, triangle: 0 })).collect();
+                    let face = reference_hit(&tris, eye, d, 0.0, f64::INFINITY).map(|h| h.0);
+                    prop_assert!(face.is_some_and(|f| (f - turned_entry).abs() <= 1e-6 * (1.0 + f)), "faces {face:?}, entry {turned_entry}");
+                }
             }
         }
         if budget >= 1_000_000 {
