@@ -10,4 +10,11 @@ if cargo clippy --version >/dev/null 2>&1; then
 else
   echo "setup: clippy is not installed; lints skipped (rustup component add clippy)"
 fi
+# Which SIMD packet kernels this CPU runs: crates/cast/tests/packet.rs and the agreement tests
+# check every one of them against the scalar walk (and fail in CI if there is none).
+flags=$(grep -m1 '^flags' /proc/cpuinfo 2>/dev/null || true)
+kernels=""
+[[ " $flags " == *" avx512f "* ]] && kernels="$kernels avx512"
+[[ " $flags " == *" avx2 "* && " $flags " == *" f16c "* ]] && kernels="$kernels avx2"
+echo "test.sh: packet kernels this CPU runs, each tested:${kernels:- none (scalar only)}"
 cargo test --locked --workspace
