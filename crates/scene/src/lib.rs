@@ -10,6 +10,7 @@
 mod bvh;
 mod mesh;
 mod place;
+mod scene;
 
 pub use bvh::{
     BvhStats, ObjectHit, OrientedBox, Placed, SceneBvh, TriRef, box_entry, oriented_proxies,
@@ -17,3 +18,4 @@ pub use bvh::{
 };
 pub use mesh::{Mesh, MeshError, Texture};
 pub use place::{Instance, MAX_COPIES, ObjectSpec, PlaceError, Scatter};
+pub use scene::{Object, Scene, SceneError, SurfacePoint};

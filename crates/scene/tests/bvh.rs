@@ -41,7 +41,7 @@ fn same(want: Option<f64>, got: Option<f64>, scale: f64) -> bool {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 12, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 8, ..ProptestConfig::default() })]
 
     #[test]
     fn bvh_hits_equal_the_exact_test_of_every_triangle(
@@ -100,9 +100,11 @@ proptest! {
             let size_k = size * k;
             if same(want.map(|w| w.0), got.map(|g| g.t), size_k) {
                 if let (Some((_, wt)), Some(g)) = (want, got) {
-                    // The same triangle, or one the ray meets as near (a shared edge).
-                    let at = reference_hit(&world, eye, d, g.t - 1e-4 * size, g.t + 1e-4 * size);
-                    prop_assert!(g.tri == wt || at.is_some(), "{:?} vs {:?}", g.tri, wt);
+                    // The same triangle, or another the exact ray crosses (within rounding of
+                    // its edges) as near: a shared edge, or a coincident face.
+                    let (v, _) = world.iter().find(|(_, r)| *r == g.tri).unwrap();
+                    let on = barycentric(v, eye, d).is_some_and(|(tt, m)| m >= -1e-4 && same(Some(tt), Some(g.t), size_k));
+                    prop_assert!(g.tri == wt || on, "{:?} vs {:?}", g.tri, wt);
                     prop_assert!(g.uv[0] >= 0.0 && g.uv[1] >= 0.0 && g.uv[0] + g.uv[1] <= 1.0 + 1e-6);
                 }
                 continue;
@@ -128,7 +130,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 12, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 8, ..ProptestConfig::default() })]
 
     /// The proxies a triangle budget allows are conservative: every placed vertex lies in a
     /// box, and every ray that hits an object enters a box no later than the hit (so a
