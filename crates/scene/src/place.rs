@@ -190,15 +190,20 @@ impl ObjectSpec {
             return Err(bad("give position = [x, z] or scatter = { ... }".into()));
         };
         // Rejection sampling on a grid of cells no smaller than the spacing, so a candidate is
-        // checked against the copies of its 3x3 cells only.
+        // checked against the copies of its 3x3 cells only; no more cells than about four a
+        // copy, so a small gap on a large field costs no more memory than the copies.
         let spacing = 2.0 * radius * self.scale + s.min_gap;
-        let cell = spacing.max(extent[0].max(extent[1]) / 4096.0).max(1e-9);
+        let per_copy = (extent[0] * extent[1] / (4.0 * f64::from(s.count))).sqrt();
+        let cell = spacing
+            .max(per_copy)
+            .max(extent[0].max(extent[1]) / 4096.0)
+            .max(1e-9);
         let (gw, gd) = (
             (extent[0] / cell).ceil().max(1.0) as usize,
             (extent[1] / cell).ceil().max(1.0) as usize,
         );
         let mut grid: Vec<Vec<u32>> = if spacing > 0.0 {
-            vec![Vec::new(); gw.saturating_mul(gd).min(1 << 24)]
+            vec![Vec::new(); gw * gd]
         } else {
             Vec::new()
         };
@@ -228,7 +233,7 @@ impl ObjectSpec {
                 let (c, r) = slot(x, z);
                 let near = (r.saturating_sub(1)..(r + 2).min(gd)).any(|rr| {
                     (c.saturating_sub(1)..(c + 2).min(gw)).any(|cc| {
-                        grid[(rr * gw + cc) % grid.len()].iter().any(|&j| {
+                        grid[rr * gw + cc].iter().any(|&j| {
                             let p = out[j as usize].position;
                             (p.x - x).hypot(p.z - z) < spacing
                         })
@@ -237,8 +242,7 @@ impl ObjectSpec {
                 if near {
                     continue;
                 }
-                let n = grid.len();
-                grid[(r * gw + c) % n].push(out.len() as u32);
+                grid[r * gw + c].push(out.len() as u32);
             }
             out.push(at(x, z, yaw));
         }
