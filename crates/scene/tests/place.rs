@@ -126,14 +126,17 @@ proptest! {
 }
 
 #[test]
-fn a_small_gap_on_a_large_field_costs_no_more_than_the_copies() {
-    // 200 km a side and a 1 m gap: the neighbour grid is sized by the copies, not the field.
+fn a_small_gap_on_a_large_field_places_every_copy_apart() {
+    // 200 km a side and a 1 m gap: the neighbour grid is sized by the copies (a grid of the
+    // gap's size would be 10^10 cells), and every pair still keeps its distance.
     let s = spec(
         "[[objects]]\nmodel = \"m.obj\"\nscatter = { count = 2000, seed = 5, min_gap = 1.0 }\n",
     );
-    let t = std::time::Instant::now();
     let a = s.place(1, [2e5, 2e5], 0.5, &ground).unwrap();
     assert_eq!(a.len(), 2000);
-    // Generous: a grid of the field's 1 m cells would take minutes and gigabytes.
-    assert!(t.elapsed().as_secs() < 20, "{:?}", t.elapsed());
+    for (i, p) in a.iter().enumerate() {
+        for o in &a[..i] {
+            assert!((o.position.x - p.position.x).hypot(o.position.z - p.position.z) >= 2.0);
+        }
+    }
 }
