@@ -75,14 +75,6 @@ impl Kernel {
             .filter(|k| k.available())
             .collect()
     }
-    /// Rays a packet (1 for the scalar kernel; `Auto` as it resolves).
-    pub fn lanes(self) -> usize {
-        match self.resolve() {
-            Kernel::Avx512 => 16,
-            Kernel::Avx2 => 8,
-            _ => 1,
-        }
-    }
     /// The kernel's name (`scalar`, `avx2`, `avx512`, `auto`).
     pub fn name(self) -> &'static str {
         match self {

@@ -101,15 +101,9 @@ impl Scene {
                 instances,
             });
         }
-        let placed: Vec<Placed<'_>> = objects
-            .iter()
-            .map(|o| Placed {
-                mesh: &o.mesh,
-                instances: &o.instances,
-            })
-            .collect();
-        let bvh = SceneBvh::build(&placed);
-        Ok(Scene { objects, bvh })
+        let mut scene = Scene { objects, bvh: None };
+        scene.bvh = SceneBvh::build(&scene.placed());
+        Ok(scene)
     }
 
     /// Every object as the BVH functions take them.

@@ -23,6 +23,23 @@ fn mesh(name: &str) -> Mesh {
     .unwrap()
 }
 
+/// `count` copies of a model at `scale` and `lift`, scattered from `seed` with no gap.
+fn scatter(scale: f64, lift: f64, count: u32, seed: u64) -> ObjectSpec {
+    ObjectSpec {
+        model: "m.obj".into(),
+        texture: None,
+        scale,
+        yaw: 0.0,
+        position: None,
+        scatter: Some(Scatter {
+            count,
+            seed,
+            min_gap: 0.0,
+        }),
+        lift,
+    }
+}
+
 fn radius(m: &Mesh) -> f64 {
     m.positions
         .iter()
@@ -62,16 +79,7 @@ proptest! {
             if count == 0 {
                 return Vec::new();
             }
-            let s = ObjectSpec {
-                model: "m.obj".into(),
-                texture: None,
-                scale,
-                yaw: 0.0,
-                position: None,
-                scatter: Some(Scatter { count, seed: seed ^ salt, min_gap: 0.0 }),
-                lift,
-            };
-            s.place(1, [extent, extent], radius(m), &ground).unwrap()
+            scatter(scale, lift, count, seed ^ salt).place(1, [extent, extent], radius(m), &ground).unwrap()
         };
         let (ia, ib) = (place(&spot, count_a, 1), place(&teapot, count_b, 2));
         let objects = [Placed { mesh: &spot, instances: &ia }, Placed { mesh: &teapot, instances: &ib }];
@@ -144,16 +152,7 @@ proptest! {
         rays in prop::collection::vec(((0.0f64..1.0, 0.0f64..1.5, 0.0f64..1.0), (0.0f64..1.0, 0.0f64..1.0)), 100),
     ) {
         let spot = mesh("spot_triangulated.obj");
-        let s = ObjectSpec {
-            model: "m.obj".into(),
-            texture: None,
-            scale,
-            yaw: 0.0,
-            position: None,
-            scatter: Some(Scatter { count, seed, min_gap: 0.0 }),
-            lift: 0.0,
-        };
-        let inst = s.place(1, [60.0 * scale, 60.0 * scale], radius(&spot), &|x, z| 0.1 * x + 0.2 * z).unwrap();
+        let inst = scatter(scale, 0.0, count, seed).place(1, [60.0 * scale, 60.0 * scale], radius(&spot), &|x, z| 0.1 * x + 0.2 * z).unwrap();
         let objects = [Placed { mesh: &spot, instances: &inst }];
         let bvh = SceneBvh::build(&objects).unwrap();
         let world = world_triangles(&objects);

@@ -685,6 +685,16 @@ macro_rules! packet_kernel {
             fmin(fmax(x, z()), splat(1.0))
         }
 
+        /// The mask of lanes `0..m` (`m <= LANES`).
+        #[inline]
+        fn first_lanes(m: usize) -> M {
+            if m >= LANES {
+                M::MAX
+            } else {
+                ((1 as M) << m) - 1
+            }
+        }
+
         /// Hits waiting to be shaded: lanes hit a few at a time, and shading 16 lanes costs the
         /// same as shading two, so hits are queued and shaded in full vectors.
         struct HitQueue {
@@ -751,11 +761,7 @@ macro_rules! packet_kernel {
                 if m == 0 {
                     return;
                 }
-                let k = if m == LANES {
-                    M::MAX
-                } else {
-                    ((1 as M) << m) - 1
-                };
+                let k = first_lanes(m);
                 // SAFETY: loads of 16 entries from arrays of 32.
                 let (l, t, h) = unsafe {
                     let li = |a: &[i32; 2 * LANES]| iload(a.as_ptr().cast());
@@ -850,11 +856,7 @@ macro_rules! packet_kernel {
                 if m == 0 {
                     return;
                 }
-                let k = if m == LANES {
-                    M::MAX
-                } else {
-                    ((1 as M) << m) - 1
-                };
+                let k = first_lanes(m);
                 // SAFETY: loads of 16 entries from arrays of 32.
                 let (mut l, t, tend) = unsafe {
                     let lf = |a: &[f32; 2 * LANES]| fload(a.as_ptr());
