@@ -9,7 +9,11 @@
 // pixel's centre (with its gradient from pass 1), each lowered by 1/256 pixel of its
 // gradient (twice the snapping of an 8-bit sub-pixel grid). No surface in the neighbourhood
 // -> BYPASS (+inf); a back face first at this pixel -> INSIDE (-1); geometry nearer than the
-// near plane (depth clamped) in the neighbourhood -> 0.
+// near plane (depth clamped) in the neighbourhood -> 0. A centre no surface covers next to
+// one that is covered -> 0 as well: it lies just outside a silhouette against nothing, and the
+// face its exact ray may enter there can be thinner than a pixel (a skirt seen nearly
+// edge-on), seen by no neighbour, so no neighbour's plane bounds it (found by the lavapipe
+// test: a neighbour's plane 47 m past the hit at 2632 m); the ray starts at the field's box.
 // CPU twin: `hc_gpu::twin::distance_frag` (same f32 arithmetic, same order).
 // Binding 0 (the depth buffer itself) was read here once; pass 1's alpha carries its value.
 layout(set = 0, binding = 1) uniform texture2D surface_tex;
@@ -59,7 +63,7 @@ void main() {
     }
     if (!any) {
         dist = uintBitsToFloat(0x7f800000u);
-    } else if (clamped) {
+    } else if (clamped || s0.r < 0.5) {
         dist = 0.0;
     } else {
         float x = (float(p.x) + 0.5) * pc.pixel.x - 1.0;

@@ -185,7 +185,9 @@ pub fn distance_frag(surface: &[[f32; 4]], width: u32, px: u32, py: u32, pc: &Di
     }
     if !any {
         f32::INFINITY
-    } else if clamped {
+    } else if clamped || s0[0] < 0.5 {
+        // Uncovered next to a covered neighbour: just outside a silhouette against nothing,
+        // where the face the exact ray may enter can be seen by no neighbour (`distance.frag`).
         0.0
     } else {
         let x = (px as f32 + 0.5) * pc.pixel[0] - 1.0;

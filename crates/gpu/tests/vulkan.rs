@@ -108,11 +108,65 @@ fn t_start_never_passes_the_hit_and_the_twin_matches() {
                 .map_or(7, |d| d.as_nanos() as u64)
         });
     println!("seed {seed}");
+    let gpu = std::sync::Arc::new(gpu);
+    // The fresh seed, then the seeds that once found a missed pixel (kept so that the fix
+    // stays tested whatever the clock draws).
+    let (mut checked, mut inside_frames, mut ambiguous, mut single_late) = ((0, 0, 0), 0, 0, 0);
+    for s in std::iter::once(seed).chain(REGRESSION_SEEDS) {
+        let r = random_frames(&gpu, s);
+        checked = (checked.0 + r.0.0, checked.1 + r.0.1, checked.2 + r.0.2);
+        inside_frames += r.1;
+        ambiguous += r.2;
+        single_late += r.3;
+    }
+    // Facing is not inverted: from high above, looking down, no pixel starts INSIDE.
+    let t = terrain(hc_gen::Kind::Fbm, 65, 3);
+    let (h_min, h_max) = t.field.height_range();
+    let mut m = VulkanDistance::new(
+        gpu.clone(),
+        &t.pyramid,
+        t.field.cell(),
+        h_min,
+        DepthMode::ReverseZ { near: 1e-3 },
+        1.0,
+    )
+    .unwrap();
+    let (ex, ez) = t.field.extent_xz();
+    let cam = Camera::look_at(
+        DVec3::new(ex / 2.0, f64::from(h_max) + ex, ez / 2.0),
+        DVec3::new(ex / 2.0, 0.0, ez / 2.0 + 1.0),
+        30.0,
+        32,
+        32,
+    )
+    .unwrap();
+    let mut dist = DistanceBuffer::new(32, 32);
+    m.fill(&cam, 2, &mut dist).unwrap();
+    assert!(
+        dist.t.iter().all(|&t| t > 0.0 && t.is_finite()),
+        "looking down from above: {:?}",
+        &dist.t[..8]
+    );
+    println!(
+        "checked {} pixels ({} hits) over {} cameras x levels 1-4: 0 t_start violations; raster and hybrid from the device's starts equal the reference on every pixel but {ambiguous} f32-ambiguous results (the reference's for the ray moved by 1e-6, or the same as from the cpu source's starts); {inside_frames} frames with the eye inside a volume; single-pass variant: {single_late} hit pixels started past their hit",
+        checked.0, checked.1, checked.2
+    );
+}
+
+/// Seeds of `t_start_never_passes_the_hit_and_the_twin_matches` that once failed, run on
+/// every run besides the fresh one. 1797495439069421730: Cliffs, level 3, a centre just outside
+/// the silhouette of a skirt seen nearly edge-on, no neighbour seeing that face, so the
+/// neighbours' planes put `t_start` 47 m past the hit (fixed: such a centre starts at 0).
+const REGRESSION_SEEDS: [u64; 1] = [1797495439069421730];
+
+/// Random cameras over the four terrain kinds at levels 1-4 for one seed: every check of
+/// [`t_start_never_passes_the_hit_and_the_twin_matches`]; returns (pixels, hits, cameras),
+/// frames with the eye inside, f32-ambiguous results and single-pass pixels past their hit.
+fn random_frames(gpu: &std::sync::Arc<hc_gpu::Gpu>, seed: u64) -> ((u64, u64, u64), u64, u64, u64) {
     let mut checked = (0u64, 0u64, 0u64); // pixels, hits, cameras
     let mut inside_frames = 0u64;
     let mut ambiguous = 0u64;
     let mut single_late = 0u64;
-    let gpu = std::sync::Arc::new(gpu);
     for (k, kind) in [
         hc_gen::Kind::Fbm,
         hc_gen::Kind::Cliffs,
@@ -158,7 +212,7 @@ fn t_start_never_passes_the_hit_and_the_twin_matches() {
                             assert_eq!(
                                 got.to_bits(),
                                 want.to_bits(),
-                                "host pass 2: pixel ({px}, {py}) {got}, twin {want}"
+                                "seed {seed} host pass 2: pixel ({px}, {py}) {got}, twin {want}"
                             );
                         }
                     }
@@ -200,7 +254,7 @@ fn t_start_never_passes_the_hit_and_the_twin_matches() {
                             assert_eq!(
                                 facing[i][3].to_bits(),
                                 depth[i].to_bits(),
-                                "pixel ({px}, {py}): surface depth {} against the depth buffer's {}",
+                                "seed {seed} pixel ({px}, {py}): surface depth {} against the depth buffer's {}",
                                 facing[i][3],
                                 depth[i]
                             );
@@ -211,7 +265,7 @@ fn t_start_never_passes_the_hit_and_the_twin_matches() {
                             want == got || (want - got).abs() <= 4.0 * f32::EPSILON * want.abs();
                         assert!(
                             same,
-                            "twin: pixel ({px}, {py}) device {got}, twin {want} (depth {}, surface {:?})",
+                            "seed {seed} twin: pixel ({px}, {py}) device {got}, twin {want} (depth {}, surface {:?})",
                             depth[i], facing[i]
                         );
                     }
@@ -252,7 +306,7 @@ fn t_start_never_passes_the_hit_and_the_twin_matches() {
                                     // answer for the ray moved by 1e-6 relative (hc-cast's
                                     // agreement test accepts exactly this, and counts it).
                                     let moved = moved_ray_agrees(f, &cam.ray_f64(px, py), got, close);
-                                    assert!(moved || close(twin, got), "{kind:?} level {level} pixel ({px}, {py}) of {cam:?}: {name} from the device {got:?}, from the cpu source {twin:?}, reference {hit:?}");
+                                    assert!(moved || close(twin, got), "seed {seed} {kind:?} level {level} pixel ({px}, {py}) of {cam:?}: {name} from the device {got:?}, from the cpu source {twin:?}, reference {hit:?}");
                                     ambiguous += 1;
                                 }
                             }
@@ -285,38 +339,7 @@ fn t_start_never_passes_the_hit_and_the_twin_matches() {
         let msgs = m.gpu().validation_messages();
         assert!(msgs.is_empty(), "validation: {msgs:#?}");
     }
-    // Facing is not inverted: from high above, looking down, no pixel starts INSIDE.
-    let t = terrain(hc_gen::Kind::Fbm, 65, 3);
-    let (h_min, h_max) = t.field.height_range();
-    let mut m = VulkanDistance::new(
-        gpu.clone(),
-        &t.pyramid,
-        t.field.cell(),
-        h_min,
-        DepthMode::ReverseZ { near: 1e-3 },
-        1.0,
-    )
-    .unwrap();
-    let (ex, ez) = t.field.extent_xz();
-    let cam = Camera::look_at(
-        DVec3::new(ex / 2.0, f64::from(h_max) + ex, ez / 2.0),
-        DVec3::new(ex / 2.0, 0.0, ez / 2.0 + 1.0),
-        30.0,
-        32,
-        32,
-    )
-    .unwrap();
-    let mut dist = DistanceBuffer::new(32, 32);
-    m.fill(&cam, 2, &mut dist).unwrap();
-    assert!(
-        dist.t.iter().all(|&t| t > 0.0 && t.is_finite()),
-        "looking down from above: {:?}",
-        &dist.t[..8]
-    );
-    println!(
-        "checked {} pixels ({} hits) over {} cameras x levels 1-4: 0 t_start violations; raster and hybrid from the device's starts equal the reference on every pixel but {ambiguous} f32-ambiguous results (the reference's for the ray moved by 1e-6, or the same as from the cpu source's starts); {inside_frames} frames with the eye inside a volume; single-pass variant: {single_late} hit pixels started past their hit",
-        checked.0, checked.1, checked.2
-    );
+    (checked, inside_frames, ambiguous, single_late)
 }
 
 /// `bound.vert` and `bound.frag` against their twins on the device: where the `cpu` source's

@@ -260,7 +260,7 @@ fn image(
                 -1.0
             } else if f & COVERED == 0 {
                 f32::INFINITY
-            } else if f & CLAMPED != 0 {
+            } else if f & CLAMPED != 0 || own[i] & COVERED == 0 {
                 0.0
             } else {
                 start
