@@ -66,7 +66,7 @@ fn methods(c: &mut Criterion) {
     // The oracle's distance buffer: the exact hits, less the cpu source's margin.
     let mut exact = dist.clone();
     with_field!(&any, f => {
-        let frame = Frame { field: f, cam: &cam, method: Method::Hybrid, surface: SurfaceKind::Bilinear.into(), dist: Some(&dist), shading: Shading::for_range(h_min, h_max), rays: cam.rays(), effects: Effects::BASIC, drape: None, shadow_mask: None, kernel: hc_cast::Kernel::Auto };
+        let frame = Frame { field: f, cam: &cam, method: Method::Hybrid, surface: SurfaceKind::Bilinear.into(), dist: Some(&dist), shading: Shading::for_range(h_min, h_max), rays: cam.rays(), effects: Effects::BASIC, drape: None, shadow_mask: None, kernel: hc_cast::Kernel::Auto, objects: None };
         for tile in &tile_list {
             frame.render_tile(*tile, &mut rgba, &mut t_hit);
         }
@@ -86,7 +86,7 @@ fn methods(c: &mut Criterion) {
         };
         let method_tiles = tiles_for(method, 800, 600, params.tile);
         with_field!(&any, f => {
-            let frame = Frame { field: f, cam: &cam, method, surface: SurfaceKind::Bilinear.into(), dist: Some(d), shading: Shading::for_range(h_min, h_max), rays: cam.rays(), effects: Effects::BASIC, drape: None, shadow_mask: None, kernel: hc_cast::Kernel::Auto };
+            let frame = Frame { field: f, cam: &cam, method, surface: SurfaceKind::Bilinear.into(), dist: Some(d), shading: Shading::for_range(h_min, h_max), rays: cam.rays(), effects: Effects::BASIC, drape: None, shadow_mask: None, kernel: hc_cast::Kernel::Auto, objects: None };
             group.bench_function(method.name(), |b| {
                 b.iter(|| {
                     for tile in &method_tiles {
@@ -108,7 +108,7 @@ fn methods(c: &mut Criterion) {
             bch.iter(|| fill_cpu(&mut dl, &cam, &b))
         });
         with_field!(&any, f => {
-            let frame = Frame { field: f, cam: &cam, method: Method::Raster, surface: SurfaceKind::Bilinear.into(), dist: Some(&dl), shading: Shading::for_range(h_min, h_max), rays: cam.rays(), effects: Effects::BASIC, drape: None, shadow_mask: None, kernel: hc_cast::Kernel::Auto };
+            let frame = Frame { field: f, cam: &cam, method: Method::Raster, surface: SurfaceKind::Bilinear.into(), dist: Some(&dl), shading: Shading::for_range(h_min, h_max), rays: cam.rays(), effects: Effects::BASIC, drape: None, shadow_mask: None, kernel: hc_cast::Kernel::Auto, objects: None };
             group.bench_function(format!("raster-L{l}"), |bch| {
                 bch.iter(|| {
                     for tile in &tile_list {

@@ -23,6 +23,7 @@
 mod camera;
 pub mod distance;
 pub mod methods;
+pub mod objects;
 pub mod packet;
 mod params;
 mod reference;
@@ -34,6 +35,7 @@ mod traverse;
 pub use camera::{Camera, Ray, RayD, RayGen, RayGen32};
 pub use distance::{BYPASS, BoundLevel, DistanceBuffer, INSIDE, fill_cpu};
 pub use methods::{naive, quadtree, raster};
+pub use objects::{ObjectStart, Objects};
 pub use packet::{Kernel, avx2_available, avx512_available};
 pub use params::{NormalSource, ParamsError, Recon, RenderParams};
 pub use reference::cast_reference;

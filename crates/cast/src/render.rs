@@ -2,10 +2,12 @@
 //! buffer and the method, writes only its own pixels and records its own statistics.
 
 use hc_field::Sample;
+use hc_scene::BvhStats;
 
 use crate::camera::{Camera, Ray, RayGen32};
 use crate::distance::DistanceBuffer;
 use crate::methods::{naive, quadtree, raster};
+use crate::objects::{ObjectStart, Objects};
 use crate::packet::Kernel;
 use crate::params::Recon;
 use crate::reference::cast_reference;
@@ -122,6 +124,10 @@ pub struct TileStats {
     pub work: RayStats,
     /// What the effects did.
     pub effects: EffectStats,
+    /// Triangle tests in the objects' BVH (primary and shadow rays).
+    pub object_tests: u64,
+    /// Pixels whose nearest hit is an object.
+    pub object_hits: u64,
     /// Wall time of the tile in nanoseconds.
     pub nanos: u64,
 }
@@ -150,6 +156,8 @@ pub struct Frame<'a, S: Sample> {
     pub shadow_mask: Option<&'a hc_field::ShadowMask>,
     /// Which kernel casts the primary rays (never changes the image).
     pub kernel: Kernel,
+    /// The scene's objects, cast with the terrain (`None`: the terrain alone).
+    pub objects: Option<Objects<'a>>,
 }
 
 impl<S: Sample> Frame<'_, S> {
@@ -235,7 +243,8 @@ impl<S: Sample> Frame<'_, S> {
             Some(dist) if packets => {
                 let mut work = RayStats::default();
                 let mut effects = EffectStats::default();
-                let shade = self.packet_shade();
+                // With objects every pixel goes through `finish`, which meets them.
+                let shade = self.packet_shade().filter(|_| self.objects.is_none());
                 crate::packet::cast_tile(
                     kernel,
                     self.field,
@@ -339,10 +348,15 @@ impl<S: Sample> Frame<'_, S> {
         st: &mut TileStats,
         put: &mut impl FnMut(u32, u32, [u8; 4], f32),
     ) {
-        if self.effects == Effects::NONE {
+        if self.effects == Effects::NONE && self.objects.is_none() {
             // Distances only: no colour work at all.
             st.hits += u64::from(hit.is_some());
             put(px, py, [0, 0, 0, 255], hit.map_or(-1.0, |h| h.t));
+            return;
+        }
+        if let Some(objects) = &self.objects
+            && self.finish_object(objects, px, py, hit, st, put)
+        {
             return;
         }
         let fx = &self.effects;
@@ -360,8 +374,8 @@ impl<S: Sample> Frame<'_, S> {
             // Flat albedo: one table entry a pixel.
             flat_rgba(&self.shading, g.o[1] + g.d[1] * h.t)
         } else {
-            let work = &mut st.work;
-            let shadowed = |n: glam::Vec3| self.in_shadow(g, h, n, work);
+            let (work, tests) = (&mut st.work, &mut st.object_tests);
+            let shadowed = |n: glam::Vec3| self.in_shadow(g, h, n, work, tests);
             srgb8(shade_hit(
                 self.field,
                 &self.shading,
@@ -377,9 +391,70 @@ impl<S: Sample> Frame<'_, S> {
         put(px, py, rgba, h.t);
     }
 
+    /// Meets pixel `(px, py)`'s ray with the objects in `[t_from, terrain hit]`; when an
+    /// object is nearer, shades it, hands it to `put` and says so (`false`: the terrain's
+    /// result stands). `t_from` is the distance buffer's start under
+    /// [`ObjectStart::TStart`] (a BYPASS pixel has no proxy either: nothing to meet), else 0.
+    #[inline]
+    fn finish_object(
+        &self,
+        objects: &Objects<'_>,
+        px: u32,
+        py: u32,
+        hit: Option<&Hit>,
+        st: &mut TileStats,
+        put: &mut impl FnMut(u32, u32, [u8; 4], f32),
+    ) -> bool {
+        let t_from = match (objects.from, self.dist) {
+            (ObjectStart::TStart, Some(d)) if self.method.needs_distance() => {
+                match raster::start_of(d.get(px, py)) {
+                    Some(t) => f64::from(t),
+                    None => return false,
+                }
+            }
+            _ => 0.0,
+        };
+        let r = self.rays.ray_f64(px, py);
+        let t_max = hit.map_or(f64::INFINITY, |h| f64::from(h.t));
+        let mut bs = BvhStats::default();
+        let found = if self.method == Method::Reference {
+            objects.scene.reference_hit(r.o, r.d, 0.0, t_max)
+        } else {
+            objects.nearest(r.o, r.d, t_from, t_max, &mut bs)
+        };
+        st.object_tests += bs.tests;
+        let Some(oh) = found else {
+            return false;
+        };
+        st.hits += 1;
+        st.object_hits += 1;
+        let rgba = if self.effects == Effects::NONE {
+            [0, 0, 0, 255]
+        } else {
+            let (work, tests) = (&mut st.work, &mut st.object_tests);
+            let effects = &mut st.effects;
+            srgb8(
+                objects.shade(&self.shading, &self.effects, r.o, r.d, &oh, |p| {
+                    effects.shadow_rays += 1;
+                    self.sun_hidden(p, work, tests)
+                }),
+            )
+        };
+        put(px, py, rgba, oh.t as f32);
+        true
+    }
+
     /// Whether the sun is hidden from hit `h`: a secondary ray from just above the surface
-    /// (along the normal `n`) towards the sun, by max-mipmap traversal.
-    fn in_shadow(&self, g: &GridRay<f32>, h: &Hit, n: glam::Vec3, work: &mut RayStats) -> bool {
+    /// (along the normal `n`) towards the sun, by max-mipmap traversal (and through the
+    /// objects' BVH).
+    fn in_shadow(
+        &self,
+        g: &GridRay<f32>,
+        h: &Hit,
+        n: glam::Vec3,
+        work: &mut RayStats,
+        object_tests: &mut u64,
+    ) -> bool {
         let p = g.at(h.t);
         let cell = self.field.cell;
         let lift = 1e-3 * cell + 1e-5 * p[1].abs();
@@ -390,6 +465,32 @@ impl<S: Sample> Frame<'_, S> {
         };
         let sg = GridRay::new(&ray, cell);
         quadtree::occluded(self.field, self.surface, &sg, work)
+            || self.objects.as_ref().is_some_and(|objects| {
+                let mut bs = BvhStats::default();
+                let hidden = objects.occluded(o.as_dvec3(), self.shading.sun.as_dvec3(), &mut bs);
+                *object_tests += bs.tests;
+                hidden
+            })
+    }
+
+    /// Whether the sun is hidden from the world point `p` (an object's surface, lifted):
+    /// by the terrain (max-mipmap traversal) or by an object.
+    fn sun_hidden(&self, p: glam::DVec3, work: &mut RayStats, object_tests: &mut u64) -> bool {
+        let ray = Ray {
+            o: p.as_vec3(),
+            d: self.shading.sun,
+        };
+        let sg = GridRay::new(&ray, self.field.cell);
+        if quadtree::occluded(self.field, self.surface, &sg, work) {
+            return true;
+        }
+        let mut bs = BvhStats::default();
+        let hidden = self
+            .objects
+            .as_ref()
+            .is_some_and(|o| o.occluded(p, self.shading.sun.as_dvec3(), &mut bs));
+        *object_tests += bs.tests;
+        hidden
     }
 }
 

@@ -482,7 +482,8 @@ pub struct Drape<'a> {
     pub mip_bias: f32,
 }
 
-fn srgb_to_linear(c: u8) -> f32 {
+/// sRGB byte to linear light (a table).
+pub(crate) fn srgb_to_linear(c: u8) -> f32 {
     static LUT: std::sync::OnceLock<[f32; 256]> = std::sync::OnceLock::new();
     LUT.get_or_init(|| {
         let mut l = [0f32; 256];

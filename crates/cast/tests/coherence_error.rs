@@ -19,7 +19,7 @@ fn errors(t: &Terrain, cam: &Camera) -> (u32, u32, u32, u32) {
     with_field!(&any, f => {
         let frame = Frame {
             field: f, cam, method: Method::Coherence, surface: SurfaceKind::Bilinear.into(), dist: None,
-            shading: Shading::for_range(f.h_min, f.h_max), rays: cam.rays(), effects: hc_cast::Effects::BASIC, drape: None, shadow_mask: None, kernel: hc_cast::Kernel::Auto,
+            shading: Shading::for_range(f.h_min, f.h_max), rays: cam.rays(), effects: hc_cast::Effects::BASIC, drape: None, shadow_mask: None, kernel: hc_cast::Kernel::Auto, objects: None,
         };
         frame.render_tile(Tile { x0: 0, y0: 0, w: cam.width, h: cam.height }, &mut rgba, &mut t_hit);
         for py in 0..cam.height {

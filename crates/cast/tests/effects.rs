@@ -40,7 +40,7 @@ fn render(
             mip_bias: 0.0,
         });
         let shading = Shading { sun, ..Shading::for_range(f.h_min, f.h_max) };
-        let frame = Frame { field: f, cam: &cam, method: Method::Quadtree, surface: SurfaceKind::Bilinear.into(), dist: None, shading, rays: cam.rays(), effects, drape, shadow_mask: mask, kernel: hc_cast::Kernel::Auto };
+        let frame = Frame { field: f, cam: &cam, method: Method::Quadtree, surface: SurfaceKind::Bilinear.into(), dist: None, shading, rays: cam.rays(), effects, drape, shadow_mask: mask, kernel: hc_cast::Kernel::Auto, objects: None };
         frame.render_tile(Tile { x0: 0, y0: 0, w: cam.width, h: cam.height }, &mut rgba, &mut t_hit)
     });
     (st, rgba)

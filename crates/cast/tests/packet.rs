@@ -192,6 +192,7 @@ fn render(
             drape: None,
             shadow_mask: None,
             kernel,
+            objects: None,
         };
         let n = (cam.width * cam.height) as usize;
         let (mut rgba, mut t_hit) = (vec![0u8; 4 * n], vec![0f32; n]);

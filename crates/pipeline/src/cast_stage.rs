@@ -156,6 +156,7 @@ impl CastStage for TileCaster<'_> {
                 drape,
                 shadow_mask,
                 kernel: self.kernel,
+                objects: None,
             };
             self.jobs.run(&mut ws.color.tiles, &mut ws.jobs, |_, tb| {
                 tb.stats = frame.render_tile_local(tb.tile, &mut tb.rgba, &mut tb.t_hit);

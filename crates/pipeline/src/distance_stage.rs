@@ -219,6 +219,7 @@ impl DistanceStage for ExactDistance<'_> {
                 drape: None,
                 shadow_mask: None,
                 kernel: hc_cast::Kernel::Auto,
+                objects: None,
             };
             let mut work = RayStats::default();
             let exact = &mut self.scratch;

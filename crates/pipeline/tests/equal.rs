@@ -72,6 +72,7 @@ fn pipelined_equals_sequential_equals_the_kernel() {
                     drape: None,
                     shadow_mask: None,
                     kernel: hc_cast::Kernel::Auto,
+                    objects: None,
                 };
                 for tile in hc_cast::tiles_for(method, 96, 64, 12) {
                     frame.render_tile(tile, &mut want, &mut want_t);

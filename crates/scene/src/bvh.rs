@@ -292,6 +292,19 @@ pub struct OrientedBox {
 }
 
 impl OrientedBox {
+    /// The axis-aligned box `(lo, hi)` as an oriented one.
+    pub fn from_aabb((lo, hi): (DVec3, DVec3)) -> OrientedBox {
+        OrientedBox {
+            corners: std::array::from_fn(|i| {
+                DVec3::new(
+                    if i & 1 == 0 { lo.x } else { hi.x },
+                    if i & 2 == 0 { lo.y } else { hi.y },
+                    if i & 4 == 0 { lo.z } else { hi.z },
+                )
+            }),
+        }
+    }
+
     /// Where the ray `o + t d` enters the box (`t >= 0`; 0 when `o` is inside), or `None`:
     /// the ray taken into the box's frame, where the box is the unit cube (an affine map
     /// keeps `t`), then the slab test.

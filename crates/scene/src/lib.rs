@@ -18,4 +18,4 @@ pub use bvh::{
 };
 pub use mesh::{Mesh, MeshError, Texture};
 pub use place::{Instance, MAX_COPIES, ObjectSpec, PlaceError, Scatter};
-pub use scene::{Object, Scene, SceneError, SurfacePoint};
+pub use scene::{Object, ProxyKind, Scene, SceneError, SurfacePoint};

@@ -6,7 +6,12 @@ use std::path::Path;
 
 use glam::{DVec3, Vec2, Vec3};
 
-use crate::bvh::{ObjectHit, Placed, SceneBvh};
+use std::sync::OnceLock;
+
+use crate::bvh::{
+    ObjectHit, OrientedBox, Placed, SceneBvh, TriRef, oriented_proxies, reference_hit,
+    world_triangles,
+};
 use crate::{Instance, Mesh, MeshError, ObjectSpec, PlaceError, Texture};
 
 /// Why a scene's objects cannot be loaded: the entry and the file at fault.
@@ -35,6 +40,38 @@ pub enum SceneError {
     Place(#[from] PlaceError),
 }
 
+/// Which conservative proxies stand for the objects in the distance stage.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ProxyKind {
+    /// The world boxes of a cut through the scene's BVH.
+    Boxes,
+    /// Each copy's boxes from its mesh's own BVH, turned with the copy (tighter where the
+    /// budget is a few boxes a copy).
+    #[default]
+    Oriented,
+}
+
+impl ProxyKind {
+    /// The option's name (`--proxies`).
+    pub fn name(self) -> &'static str {
+        match self {
+            ProxyKind::Boxes => "boxes",
+            ProxyKind::Oriented => "oriented",
+        }
+    }
+}
+
+impl std::str::FromStr for ProxyKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "boxes" => Ok(ProxyKind::Boxes),
+            "oriented" => Ok(ProxyKind::Oriented),
+            _ => Err(format!("unknown proxy kind '{s}' (boxes, oriented)")),
+        }
+    }
+}
+
 /// One entry's mesh, texture and copies.
 pub struct Object {
     /// The mesh in model units.
@@ -51,6 +88,8 @@ pub struct Scene {
     pub objects: Vec<Object>,
     /// The BVH over every copy (`None`: no triangle at all).
     pub bvh: Option<SceneBvh>,
+    /// Every placed triangle in f64 world units, made on first use (the exact reference's).
+    world: OnceLock<Vec<([DVec3; 3], TriRef)>>,
 }
 
 /// The surface at an object hit.
@@ -101,7 +140,11 @@ impl Scene {
                 instances,
             });
         }
-        let mut scene = Scene { objects, bvh: None };
+        let mut scene = Scene {
+            objects,
+            bvh: None,
+            world: OnceLock::new(),
+        };
         scene.bvh = SceneBvh::build(&scene.placed());
         Ok(scene)
     }
@@ -115,6 +158,52 @@ impl Scene {
                 instances: &o.instances,
             })
             .collect()
+    }
+
+    /// The objects' conservative proxies within `budget` triangles (12 a box): the world
+    /// boxes of a cut through the BVH ([`ProxyKind::Boxes`]) or each copy's boxes turned
+    /// with it ([`ProxyKind::Oriented`]). Empty when there is no triangle.
+    pub fn proxies(&self, kind: ProxyKind, budget: usize) -> Vec<OrientedBox> {
+        match (kind, &self.bvh) {
+            (_, None) => Vec::new(),
+            (ProxyKind::Boxes, Some(b)) => b
+                .proxy_boxes(budget)
+                .into_iter()
+                .map(OrientedBox::from_aabb)
+                .collect(),
+            (ProxyKind::Oriented, Some(_)) => oriented_proxies(&self.placed(), budget),
+        }
+    }
+
+    /// Every placed triangle in f64 world units with its reference, in scene order (made on
+    /// first use and kept: about 80 bytes a triangle).
+    pub fn world(&self) -> &[([DVec3; 3], TriRef)] {
+        self.world.get_or_init(|| world_triangles(&self.placed()))
+    }
+
+    /// The exact twin of the BVH's [`SceneBvh::intersect`]: every triangle tested in f64,
+    /// the nearest hit with `t` in `[t_min, t_max]`, with the hit's barycentrics (for
+    /// [`Scene::surface`]).
+    pub fn reference_hit(&self, o: DVec3, d: DVec3, t_min: f64, t_max: f64) -> Option<ObjectHit> {
+        let (t, tri) = reference_hit(self.world(), o, d, t_min, t_max)?;
+        let ob = &self.objects[tri.object as usize];
+        let inst = &ob.instances[tri.instance as usize];
+        let [a, b, c] = ob.mesh.triangles[tri.triangle as usize]
+            .map(|i| inst.world(ob.mesh.positions[i as usize]));
+        // Barycentrics of the hit point (the weights of b and c), from the sub-areas.
+        let (e1, e2, q) = (b - a, c - a, o + d * t - a);
+        let n = e1.cross(e2);
+        let nn = n.length_squared();
+        let (u, v) = if nn > 0.0 {
+            (q.cross(e2).dot(n) / nn, e1.cross(q).dot(n) / nn)
+        } else {
+            (0.0, 0.0)
+        };
+        Some(ObjectHit {
+            t,
+            tri,
+            uv: [u as f32, v as f32],
+        })
     }
 
     /// The surface at `hit` of a ray along `d`: the mesh's normals blended by the hit's
