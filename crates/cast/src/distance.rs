@@ -39,6 +39,12 @@ pub struct DistanceBuffer {
     pub height: u32,
     /// `t_start`, [`BYPASS`] or [`INSIDE`], row-major.
     pub t: Vec<f32>,
+    /// Where each pixel's ray may first meet a scene's objects: the start at their proxies,
+    /// [`BYPASS`] (no proxy on the ray: the objects' BVH is not searched) or [`INSIDE`],
+    /// row-major; empty when no proxies were folded in (the search then starts at the eye).
+    /// Kept apart from `t`, so the terrain's walk starts at its own bound and pixels that see
+    /// no proxy skip the BVH (`crate::objects::fold_proxies`).
+    pub objects: Vec<f32>,
 }
 
 impl DistanceBuffer {
@@ -48,6 +54,7 @@ impl DistanceBuffer {
             width,
             height,
             t: vec![BYPASS; width as usize * height as usize],
+            objects: Vec::new(),
         }
     }
     /// The value for pixel `(px, py)`.

@@ -127,14 +127,14 @@ impl Objects<'_> {
     }
 }
 
-/// The `cpu` source's objects: folds the proxies' exact entries into a distance buffer that
-/// holds the terrain's (each pixel the least of the two, INSIDE where the eye is in a proxy),
-/// as the GPU module draws the proxies into the same depth pass as the terrain's bounding
-/// mesh. Each proxy is "rasterized" on the CPU: the pixels of its corners' screen rectangle
-/// (the whole screen when a corner is not in front of the eye) get the f64 ray's slab entry,
-/// less the `cpu` margin times `margin_scale` (the object cast runs in f32 relative to the
-/// BVH's origin). Exact: a pixel outside the rectangle cannot see the box (a box's projection
-/// is the hull of its corners').
+/// The `cpu` source's objects: the proxies' exact entries into the buffer's `objects`
+/// plane (each pixel the least over the proxies its ray enters, INSIDE where the eye is in
+/// one, BYPASS where it enters none; the terrain's `t` is left as it is). Each proxy is
+/// "rasterized" on the CPU: the pixels of its corners' screen rectangle get the f64 ray's slab
+/// entry in the box's frame, less the `cpu` margin times `margin_scale` (the object cast runs
+/// in f32 relative to the BVH's origin). Exact: a box's projection is the hull of its
+/// corners' when they are all in front of the eye; a box wholly behind the eye's plane meets
+/// no pixel's ray (every ray goes forward), and one across it gets the whole screen.
 pub fn fold_proxies(
     out: &mut crate::DistanceBuffer,
     cam: &crate::Camera,
@@ -142,52 +142,54 @@ pub fn fold_proxies(
     cell: f32,
     margin_scale: f32,
 ) {
-    use crate::distance::{INSIDE, margin};
+    use crate::distance::{BYPASS, INSIDE, margin};
     debug_assert_eq!((out.width, out.height), (cam.width, cam.height));
     let (w, h) = (cam.width, cam.height);
+    out.objects.clear();
+    out.objects.resize(w as usize * h as usize, BYPASS);
     let rays = cam.rays();
     let (forward, right, up) = cam.basis();
     let tan_y = (cam.fov_y * 0.5).tan();
     let tan_x = tan_y * f64::from(w) / f64::from(h);
     let scale = margin_scale.max(1.0);
+    let unit = (DVec3::ZERO, DVec3::ONE);
     for b in proxies {
-        // The corners' pixel rectangle, or the whole screen.
-        let mut rect = Some((
-            f64::INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::NEG_INFINITY,
-        ));
+        let (mut lo, mut hi) = (glam::DVec2::INFINITY, glam::DVec2::NEG_INFINITY);
+        let mut behind = 0;
         for c in &b.corners {
             let v = *c - cam.eye;
             let z = v.dot(forward);
             if z <= 1e-9 * v.length() {
-                rect = None;
-                break;
+                behind += 1;
+                continue;
             }
             let x = v.dot(right) / (z * tan_x);
             let y = v.dot(up) / (z * tan_y);
-            let px = (x + 1.0) * 0.5 * f64::from(w) - 0.5;
-            let py = (1.0 - y) * 0.5 * f64::from(h) - 0.5;
-            if let Some(r) = &mut rect {
-                *r = (r.0.min(px), r.1.min(py), r.2.max(px), r.3.max(py));
-            }
+            let p = glam::DVec2::new(
+                (x + 1.0) * 0.5 * f64::from(w) - 0.5,
+                (1.0 - y) * 0.5 * f64::from(h) - 0.5,
+            );
+            (lo, hi) = (lo.min(p), hi.max(p));
         }
-        let (x0, y0, x1, y1) = match rect {
-            Some((a, b, c, d)) => {
-                if c < -1.0 || d < -1.0 || a > f64::from(w) || b > f64::from(h) {
+        let (x0, y0, x1, y1) = match behind {
+            8 => continue,
+            0 => {
+                if hi.x < -1.0 || hi.y < -1.0 || lo.x > f64::from(w) || lo.y > f64::from(h) {
                     continue;
                 }
-                let lo = |v: f64, n: u32| (v.floor() - 1.0).clamp(0.0, f64::from(n - 1)) as u32;
-                let hi = |v: f64, n: u32| (v.ceil() + 1.0).clamp(0.0, f64::from(n - 1)) as u32;
-                (lo(a, w), lo(b, h), hi(c, w), hi(d, h))
+                let first = |v: f64, n: u32| (v.floor() - 1.0).clamp(0.0, f64::from(n - 1)) as u32;
+                let last = |v: f64, n: u32| (v.ceil() + 1.0).clamp(0.0, f64::from(n - 1)) as u32;
+                (first(lo.x, w), first(lo.y, h), last(hi.x, w), last(hi.y, h))
             }
-            None => (0, 0, w - 1, h - 1),
+            _ => (0, 0, w - 1, h - 1),
         };
+        let frame = b.frame();
+        let o = frame.point(cam.eye);
         for py in y0..=y1 {
+            let row = &mut out.objects[(py * w) as usize..((py + 1) * w) as usize];
             for px in x0..=x1 {
-                let r = rays.ray_f64(px, py);
-                let Some(t) = b.entry(r.o, r.d) else {
+                let d = frame.dir(rays.dir_f64(f64::from(px), f64::from(py)));
+                let Some(t) = hc_scene::box_entry(o, d, unit) else {
                     continue;
                 };
                 let v = if t <= 0.0 {
@@ -197,8 +199,8 @@ pub fn fold_proxies(
                     (t - scale * margin(t, cell)).max(0.0)
                 };
                 // INSIDE (-1) below every start, BYPASS (+inf) above: the least is the answer.
-                let i = (py * w + px) as usize;
-                out.t[i] = out.t[i].min(v);
+                let e = &mut row[px as usize];
+                *e = e.min(v);
             }
         }
     }

@@ -393,8 +393,9 @@ impl<S: Sample> Frame<'_, S> {
 
     /// Meets pixel `(px, py)`'s ray with the objects in `[t_from, terrain hit]`; when an
     /// object is nearer, shades it, hands it to `put` and says so (`false`: the terrain's
-    /// result stands). `t_from` is the distance buffer's start under
-    /// [`ObjectStart::TStart`] (a BYPASS pixel has no proxy either: nothing to meet), else 0.
+    /// result stands). `t_from` is the distance buffer's proxy start under
+    /// [`ObjectStart::TStart`] (BYPASS: the ray enters no proxy, so no object), else 0; also 0
+    /// where the buffer holds no proxies.
     #[inline]
     fn finish_object(
         &self,
@@ -406,8 +407,9 @@ impl<S: Sample> Frame<'_, S> {
         put: &mut impl FnMut(u32, u32, [u8; 4], f32),
     ) -> bool {
         let t_from = match (objects.from, self.dist) {
-            (ObjectStart::TStart, Some(d)) if self.method.needs_distance() => {
-                match raster::start_of(d.get(px, py)) {
+            (ObjectStart::TStart, Some(d)) if !d.objects.is_empty() => {
+                let i = py as usize * d.width as usize + px as usize;
+                match raster::start_of(d.objects[i]) {
                     Some(t) => f64::from(t),
                     None => return false,
                 }

@@ -94,7 +94,10 @@ fn scene_for(t: &Terrain, seed: u64) -> (Scene, DVec3) {
         at(cube.clone(), ex * 0.06, 10.0, [ex * 0.3, ez * 0.7], 0.0),
         at(cube, ex * 0.05, 0.0, [ex * 0.75, ez * 0.8], relief * 0.2),
     ];
-    let scene = Scene::load(&specs, &data(), [ex, ez], &|x, z| t.field.height_at(x, z)).unwrap();
+    let scene = Scene::load(&specs, &data(), [ex, ez], &|x, z| {
+        t.field.height_at(x, z).unwrap_or(0.0)
+    })
+    .unwrap();
     // A point inside the floating teapot (its body is about 3 x 3 x 4 model units above
     // its origin): an eye there is inside the object and its proxies.
     let inside = DVec3::new(ex * 0.6, high + ex * 0.02 * 1.5, ez * 0.35);
@@ -266,20 +269,38 @@ fn terrain_and_objects_agree_with_the_exact_reference_on_every_pixel() {
             }
             fold_proxies(&mut dist, &cam, &proxies, cell, 1.0);
             with_field!(&any, f => {
-                let want: Vec<Option<f64>> = (0..cam.height)
+                // Per pixel the terrain's exact hit and the nearest triangle's (any distance):
+                // the reference is the nearer.
+                let exact: Vec<(Option<f64>, Option<f64>)> = (0..cam.height)
                     .flat_map(|py| (0..cam.width).map(move |px| (px, py)))
-                    .map(|(px, py)| reference(f, &scene, &cam.ray_f64(px, py)))
+                    .map(|(px, py)| {
+                        let r = cam.ray_f64(px, py);
+                        (
+                            cast_reference(f, SurfaceKind::Bilinear, &r),
+                            scene.reference_hit(r.o, r.d, 0.0, f64::INFINITY).map(|h| h.t),
+                        )
+                    })
                     .collect();
-                for (i, w) in want.iter().enumerate() {
+                let want: Vec<Option<f64>> = exact
+                    .iter()
+                    .map(|&(t, o)| match (t, o) {
+                        (Some(t), Some(o)) => Some(t.min(o)),
+                        (t, o) => t.or(o),
+                    })
+                    .collect();
+                for (i, &(terrain_hit, object_hit)) in exact.iter().enumerate() {
                     let (px, py) = (i as u32 % cam.width, i as u32 / cam.width);
                     pixels += 1;
-                    hits += u64::from(w.is_some());
-                    let terrain_only = cast_reference(f, SurfaceKind::Bilinear, &cam.ray_f64(px, py));
-                    object_hits += u64::from(w.is_some() && *w != terrain_only);
-                    if let Some(th) = w {
-                        let ts = raster::start_of(dist.t[i]);
-                        assert!(ts.is_some_and(|ts| f64::from(ts) <= *th),
-                            "seed {seed}: pixel ({px}, {py}) of {cam:?} (level {level}, {kind_p:?} proxies within {budget}): t_start {} against the hit {th}", dist.t[i]);
+                    hits += u64::from(want[i].is_some());
+                    object_hits += u64::from(want[i].is_some() && want[i] != terrain_hit);
+                    // The terrain's start is at or before the terrain's hit, the proxies' at
+                    // or before the objects'.
+                    for (what, th, start) in [("terrain", terrain_hit, dist.t[i]), ("objects", object_hit, dist.objects[i])] {
+                        if let Some(th) = th {
+                            let ts = raster::start_of(start);
+                            assert!(ts.is_some_and(|ts| f64::from(ts) <= th),
+                                "seed {seed}: pixel ({px}, {py}) of {cam:?} (level {level}, {kind_p:?} proxies within {budget}): {what}' start {start} against their hit {th}");
+                        }
                     }
                 }
                 let mut runs: Vec<(Method, Kernel, ObjectStart)> = vec![

@@ -55,22 +55,27 @@ impl HeightField {
     pub fn depth(&self) -> u32 {
         self.grid.depth()
     }
-    /// The bilinear surface's height at world `(x, z)` (clamped to the field): where a scene's
-    /// objects stand.
-    pub fn height_at(&self, x: f64, z: f64) -> f64 {
-        let (w, d) = (self.width(), self.depth());
-        let u = (x / self.cell).clamp(0.0, f64::from(w - 1));
-        let v = (z / self.cell).clamp(0.0, f64::from(d - 1));
+    /// Height of the bilinear surface (the caster's) at world `(x, z)`: between the four
+    /// samples around it; `None` outside the field. Where the viewer's eye follows the ground
+    /// and where a scene's objects stand.
+    pub fn height_at(&self, x: f64, z: f64) -> Option<f64> {
+        let (u, v) = (x / self.cell, z / self.cell);
+        let (w, d) = (f64::from(self.width() - 1), f64::from(self.depth() - 1));
+        if !(u >= 0.0 && v >= 0.0 && u <= w && v <= d) {
+            return None;
+        }
         let (c, r) = (
-            (u.floor() as u32).min(w.saturating_sub(2)),
-            (v.floor() as u32).min(d.saturating_sub(2)),
+            u.floor().min(w - 1.0).max(0.0),
+            v.floor().min(d - 1.0).max(0.0),
         );
-        let (c1, r1) = ((c + 1).min(w - 1), (r + 1).min(d - 1));
-        let (fu, fv) = (u - f64::from(c), v - f64::from(r));
-        let g = |c, r| f64::from(self.grid.get(c, r));
-        let top = g(c, r) * (1.0 - fu) + g(c1, r) * fu;
-        let bottom = g(c, r1) * (1.0 - fu) + g(c1, r1) * fu;
-        top * (1.0 - fv) + bottom * fv
+        let (fu, fv) = (u - c, v - r);
+        let (c, r) = (c as u32, r as u32);
+        let g = &self.grid;
+        let (c1, r1) = ((c + 1).min(self.width() - 1), (r + 1).min(self.depth() - 1));
+        let h = |c, r| f64::from(g.get(c, r));
+        let top = h(c, r) * (1.0 - fu) + h(c1, r) * fu;
+        let bottom = h(c, r1) * (1.0 - fu) + h(c1, r1) * fu;
+        Some(top * (1.0 - fv) + bottom * fv)
     }
 
     /// Extent in world units along x and z: `((W - 1) * cell, (D - 1) * cell)`.

@@ -680,3 +680,95 @@ fn coordinates_west_of_the_field_are_numbers_not_flags() {
     ]);
     assert!(c.path("west.png").is_file());
 }
+
+/// A scene's `[[objects]]`: a bad model, a missing one, a position off the field and a bad
+/// value are one line naming the scene, the entry and the file; a good scene renders its
+/// object (the pixels it covers differ from the terrain alone).
+#[test]
+fn render_refuses_bad_objects_and_draws_good_ones() {
+    let c = Case::new();
+    good_pack(&c);
+    let cube = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nv 0 0 1\nv 1 0 1\nv 0 1 1\nv 1 1 1\n\
+        f 1 5 7\nf 1 7 3\nf 2 4 8\nf 2 8 6\nf 1 2 6\nf 1 6 5\nf 3 7 8\nf 3 8 4\n\
+        f 1 3 4\nf 1 4 2\nf 5 6 8\nf 5 8 7\n";
+    c.write("cube.obj", cube.as_bytes());
+    c.write("bad.obj", b"v 0 0 0\nv 1 0 0\nf 1 2 9\n");
+    let scene = |name: &str, entry: &str| {
+        let text = format!(
+            "pack = \"good.hcf\"\neffects = [\"normals\", \"sky\"]\n\
+             [camera]\neye = [160.0, 120.0, -150.0]\ntarget = [160.0, 20.0, 80.0]\nfov = 50.0\n\
+             [[objects]]\n{entry}\n"
+        );
+        c.write(name, text.as_bytes());
+    };
+    scene(
+        "gone.toml",
+        "model = \"nowhere.obj\"\nposition = [100.0, 80.0]",
+    );
+    c.fails(
+        &["render", "gone.toml", "-o", "a.png"],
+        &["gone.toml", "object 1", "nowhere.obj"],
+    );
+    scene(
+        "badobj.toml",
+        "model = \"bad.obj\"\nposition = [100.0, 80.0]",
+    );
+    c.fails(
+        &["render", "badobj.toml", "-o", "a.png"],
+        &["badobj.toml", "object 1", "bad.obj"],
+    );
+    scene(
+        "off.toml",
+        "model = \"cube.obj\"\nposition = [5000.0, 80.0]",
+    );
+    c.fails(
+        &["render", "off.toml", "-o", "a.png"],
+        &["off.toml", "object 1"],
+    );
+    scene(
+        "scale.toml",
+        "model = \"cube.obj\"\nscale = -2.0\nposition = [100.0, 80.0]",
+    );
+    c.fails(
+        &["render", "scale.toml", "-o", "a.png"],
+        &["scale.toml", "object 1", "scale"],
+    );
+    assert!(!c.path("a.png").exists(), "no image from a failed render");
+    // A good one: a 90 m cube in the middle of the field, seen from the south.
+    scene(
+        "cube.toml",
+        "model = \"cube.obj\"\nscale = 90.0\nposition = [120.0, 40.0]",
+    );
+    c.ok(&["render", "cube.toml", "--size", "64x48", "-o", "with.png"]);
+    scene(
+        "none.toml",
+        "model = \"cube.obj\"\nscale = 90.0\nposition = [120.0, 40.0]\nlift = -1000.0",
+    );
+    c.ok(&[
+        "render",
+        "none.toml",
+        "--size",
+        "64x48",
+        "-o",
+        "without.png",
+    ]);
+    let pixels = |name: &str| {
+        let dec = png::Decoder::new(std::io::BufReader::new(
+            std::fs::File::open(c.path(name)).unwrap(),
+        ));
+        let mut r = dec.read_info().unwrap();
+        let mut buf = vec![0u8; r.output_buffer_size().unwrap()];
+        let info = r.next_frame(&mut buf).unwrap();
+        let n = info.color_type.samples();
+        buf.truncate(info.buffer_size());
+        buf.chunks(n).map(<[u8]>::to_vec).collect::<Vec<_>>()
+    };
+    let (a, b) = (pixels("with.png"), pixels("without.png"));
+    assert_eq!(a.len(), 64 * 48);
+    let differ = a.iter().zip(&b).filter(|(p, q)| p != q).count();
+    assert!(
+        differ > 200,
+        "the cube changed only {differ} of {} pixels",
+        64 * 48
+    );
+}

@@ -1,7 +1,9 @@
 //! The cast stage: a frame's tiles on the job system, each cast and shaded by
 //! `hc_cast::Frame::render_tile_local` into the tile's own buffer.
 
-use hc_cast::{AnyField, Drape, Frame, Kernel, Method, RenderParams, Shading, with_field};
+use hc_cast::{
+    AnyField, Drape, Frame, Kernel, Method, ObjectStart, Objects, RenderParams, Shading, with_field,
+};
 use hc_field::{CellMipmap, HeightField, ShadowMask, Texture};
 use hc_jobs::{JobError, JobSystem};
 
@@ -24,6 +26,8 @@ pub struct TileCaster<'a> {
     texture: Option<&'a Texture>,
     shadow_mask: Option<&'a ShadowMask>,
     kernel: Kernel,
+    /// The scene's objects and where their search starts.
+    objects: Option<(std::sync::Arc<hc_scene::Scene>, ObjectStart)>,
 }
 
 impl<'a> TileCaster<'a> {
@@ -49,7 +53,18 @@ impl<'a> TileCaster<'a> {
             texture: None,
             shadow_mask: None,
             kernel: Kernel::Auto,
+            objects: None,
         })
+    }
+
+    /// Casts `scene`'s objects with the terrain, their search starting `from` there.
+    pub fn with_objects(
+        mut self,
+        scene: std::sync::Arc<hc_scene::Scene>,
+        from: ObjectStart,
+    ) -> Self {
+        self.objects = Some((scene, from));
+        self
     }
 
     /// Drapes `texture` (used by frames whose effects list `texture`).
@@ -156,7 +171,10 @@ impl CastStage for TileCaster<'_> {
                 drape,
                 shadow_mask,
                 kernel: self.kernel,
-                objects: None,
+                objects: self
+                    .objects
+                    .as_ref()
+                    .map(|(scene, from)| Objects { scene, from: *from }),
             };
             self.jobs.run(&mut ws.color.tiles, &mut ws.jobs, |_, tb| {
                 tb.stats = frame.render_tile_local(tb.tile, &mut tb.rgba, &mut tb.t_hit);

@@ -215,6 +215,7 @@ impl Workspace {
                 width: 0,
                 height: 0,
                 t: Vec::new(),
+                objects: Vec::new(),
             },
             color: TiledImage::default(),
             timings: StageTimings::default(),

@@ -282,6 +282,37 @@ impl TriBvh {
     }
 }
 
+/// An oriented box's frame ([`OrientedBox::frame`]): a point `p` is at
+/// `((p - origin) . axes[k])_k` there, a direction `d` at `(d . axes[k])_k` (each axis divided
+/// by its squared length, so the box is the unit cube and `t` is kept).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BoxFrame {
+    origin: DVec3,
+    axes: [DVec3; 3],
+}
+
+impl BoxFrame {
+    /// A world point in the frame.
+    #[inline]
+    pub fn point(&self, p: DVec3) -> DVec3 {
+        let v = p - self.origin;
+        DVec3::new(
+            v.dot(self.axes[0]),
+            v.dot(self.axes[1]),
+            v.dot(self.axes[2]),
+        )
+    }
+    /// A world direction in the frame.
+    #[inline]
+    pub fn dir(&self, d: DVec3) -> DVec3 {
+        DVec3::new(
+            d.dot(self.axes[0]),
+            d.dot(self.axes[1]),
+            d.dot(self.axes[2]),
+        )
+    }
+}
+
 /// A box in one copy's own frame (the model's axes turned by the copy's yaw and scaled): its
 /// eight corners in world units, corner `i` at the low or high end of x, y, z by bits 0, 1, 2
 /// of `i`.
@@ -309,19 +340,20 @@ impl OrientedBox {
     /// the ray taken into the box's frame, where the box is the unit cube (an affine map
     /// keeps `t`), then the slab test.
     pub fn entry(&self, o: DVec3, d: DVec3) -> Option<f64> {
+        let f = self.frame();
+        box_entry(f.point(o), f.dir(d), (DVec3::ZERO, DVec3::ONE))
+    }
+
+    /// The box's frame, where it is the unit cube: for many rays from one eye, take the eye
+    /// there once and each direction with [`BoxFrame::dir`], then [`box_entry`] against
+    /// `(0, 1)^3` — what [`OrientedBox::entry`] does for one ray.
+    pub fn frame(&self) -> BoxFrame {
         let c = &self.corners;
-        let axes = [c[1] - c[0], c[2] - c[0], c[4] - c[0]];
-        let to = |v: DVec3, p: bool| {
-            DVec3::from_array(axes.map(|a| {
-                let l2 = a.length_squared();
-                if l2 > 0.0 {
-                    (if p { v - c[0] } else { v }).dot(a) / l2
-                } else {
-                    0.0
-                }
-            }))
-        };
-        box_entry(to(o, true), to(d, false), (DVec3::ZERO, DVec3::ONE))
+        let axes = [c[1] - c[0], c[2] - c[0], c[4] - c[0]].map(|a| {
+            let l2 = a.length_squared();
+            if l2 > 0.0 { a / l2 } else { DVec3::ZERO }
+        });
+        BoxFrame { origin: c[0], axes }
     }
 
     /// The box's surface as 12 triangles (outward faces counter-clockwise seen from outside

@@ -13,8 +13,8 @@ mod place;
 mod scene;
 
 pub use bvh::{
-    BvhStats, ObjectHit, OrientedBox, Placed, SceneBvh, TriRef, box_entry, oriented_proxies,
-    reference_hit, world_triangles,
+    BoxFrame, BvhStats, ObjectHit, OrientedBox, Placed, SceneBvh, TriRef, box_entry,
+    oriented_proxies, reference_hit, world_triangles,
 };
 pub use mesh::{Mesh, MeshError, Texture};
 pub use place::{Instance, MAX_COPIES, ObjectSpec, PlaceError, Scatter};

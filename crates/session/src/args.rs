@@ -90,6 +90,18 @@ pub struct SessionArgs {
     /// twin). Never changes the image.
     #[arg(long, default_value = "auto", value_parser = kernel_parser())]
     pub kernel: hc_cast::Kernel,
+    /// The scene's objects: their proxies in the distance stage, `oriented` (boxes from each
+    /// mesh's own BVH, turned with each copy; the default) or `boxes` (world boxes of a cut
+    /// through the scene's BVH).
+    #[arg(long, default_value = "oriented", value_parser = proxies_parser())]
+    pub proxies: hc_scene::ProxyKind,
+    /// Triangles the objects' proxies may have (12 a box).
+    #[arg(long, default_value_t = crate::config::DEFAULT_PROXY_BUDGET)]
+    pub proxy_budget: usize,
+    /// Where a pixel's search of the objects' BVH starts: `t-start` (the distance buffer's,
+    /// which holds the proxies) or `camera` (the eye; for comparison).
+    #[arg(long, default_value = "t-start", value_parser = objects_from_parser())]
+    pub objects_from: hc_cast::ObjectStart,
     /// Anti-aliasing: cast N x N rays per pixel (the distance buffer N times larger each way).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=4))]
     pub supersample: u32,
@@ -137,6 +149,14 @@ pub enum SurfaceArg {
 
 fn method_parser() -> impl TypedValueParser<Value = Method> {
     PossibleValuesParser::new(Method::NAMES).try_map(|s| s.parse::<Method>())
+}
+
+fn proxies_parser() -> impl TypedValueParser<Value = hc_scene::ProxyKind> {
+    PossibleValuesParser::new(["oriented", "boxes"]).map(|s| s.parse().unwrap_or_default())
+}
+
+fn objects_from_parser() -> impl TypedValueParser<Value = hc_cast::ObjectStart> {
+    PossibleValuesParser::new(["t-start", "camera"]).map(|s| s.parse().unwrap_or_default())
 }
 
 fn kernel_parser() -> impl TypedValueParser<Value = hc_cast::Kernel> {
@@ -207,6 +227,9 @@ impl SessionArgs {
         c.size = self.size;
         c.supersample = self.supersample;
         c.kernel = self.kernel;
+        c.objects.proxies = self.proxies;
+        c.objects.proxy_budget = self.proxy_budget;
+        c.objects.from = self.objects_from;
         let scene_fov = match c.camera {
             CameraSpec::LookAt { fov, .. }
             | CameraSpec::Default { fov }

@@ -121,6 +121,39 @@ pub struct RenderConfig {
     pub distance_threads: usize,
     /// The kernel that casts primary rays (never changes the image).
     pub kernel: hc_cast::Kernel,
+    /// The scene's objects and how they are cast (empty: the terrain alone).
+    pub objects: ObjectsConfig,
+}
+
+/// A scene's objects and how they are cast and bounded.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ObjectsConfig {
+    /// The `[[objects]]` entries.
+    pub specs: Vec<hc_scene::ObjectSpec>,
+    /// The folder their paths are relative to (the scene file's).
+    pub base: PathBuf,
+    /// Which proxies bound them in the distance stage.
+    pub proxies: hc_scene::ProxyKind,
+    /// Triangles the proxies may have (12 a box).
+    pub proxy_budget: usize,
+    /// Where each pixel's object search starts.
+    pub from: hc_cast::ObjectStart,
+}
+
+/// The proxies' default triangle budget: 2400 (200 boxes), where turned boxes start within
+/// about 2 m of a Spot copy's surface at scale 10 (ARCHITECTURE.md, "Scenes").
+pub const DEFAULT_PROXY_BUDGET: usize = 2400;
+
+impl Default for ObjectsConfig {
+    fn default() -> Self {
+        ObjectsConfig {
+            specs: Vec::new(),
+            base: PathBuf::from("."),
+            proxies: hc_scene::ProxyKind::default(),
+            proxy_budget: DEFAULT_PROXY_BUDGET,
+            from: hc_cast::ObjectStart::default(),
+        }
+    }
 }
 
 impl RenderConfig {
@@ -144,6 +177,7 @@ impl RenderConfig {
             threads: None,
             distance_threads: 1,
             kernel: hc_cast::Kernel::Auto,
+            objects: ObjectsConfig::default(),
         }
     }
 
@@ -156,6 +190,8 @@ impl RenderConfig {
             c.scene = Some(input.to_path_buf());
             c.effects = Some(scene.effects.clone());
             c.fog_distance = scene.fog_distance;
+            c.objects.specs = scene.objects.clone();
+            c.objects.base = input.parent().unwrap_or(Path::new(".")).to_path_buf();
             if let Some(cam) = scene.camera {
                 c.camera = CameraSpec::LookAt {
                     eye: DVec3::from(cam.eye),
@@ -198,6 +234,9 @@ impl RenderConfig {
                 name: self.params.name.clone(),
                 cause,
             })?;
+        if self.objects.proxy_budget < 12 {
+            return Err(SessionError::ProxyBudget(self.objects.proxy_budget));
+        }
         if self.distance_threads == 0 || self.distance_threads > 256 {
             return Err(SessionError::DistanceThreads(self.distance_threads));
         }

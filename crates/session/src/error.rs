@@ -6,6 +6,17 @@ use std::path::PathBuf;
 /// A session that cannot be built or run.
 #[derive(Debug, thiserror::Error)]
 pub enum SessionError {
+    /// A scene's objects cannot be loaded or placed.
+    #[error("{}: {cause}", path.display())]
+    Objects {
+        /// The scene file.
+        path: PathBuf,
+        /// The entry and file at fault.
+        cause: Box<hc_scene::SceneError>,
+    },
+    /// `--proxy-budget` below one box.
+    #[error("--proxy-budget {0}: at least 12 triangles (one box)")]
+    ProxyBudget(usize),
     /// No pack or scene was given.
     #[error("no pack or scene file given")]
     NoInput,

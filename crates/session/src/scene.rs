@@ -8,6 +8,12 @@
 //! eye = [81920.0, 86000.0, 213000.0]
 //! target = [81920.0, 2190.0, 73700.0]
 //! fov = 45.0
+//! [[objects]]                              # any number; paths relative to the scene file
+//! model = "../data/meshes/spot_triangulated.obj"
+//! scale = 40.0                             # world units per model unit
+//! yaw = 30.0                               # degrees about +y (+x turns toward -z)
+//! position = [81920.0, 73700.0]            # x, z; y = the ground there + lift
+//! # or: scatter = { count = 500, seed = 7, min_gap = 2.0 }
 //! ```
 
 use std::path::{Path, PathBuf};
@@ -28,6 +34,9 @@ pub struct SceneFile {
     pub fog_distance: Option<f32>,
     /// The camera.
     pub camera: Option<SceneCamera>,
+    /// Objects on the terrain (`[[objects]]`; schema: `hc_scene::ObjectSpec`).
+    #[serde(default)]
+    pub objects: Vec<hc_scene::ObjectSpec>,
 }
 
 /// A scene's camera.

@@ -67,6 +67,9 @@ pub struct SessionDistance<'p> {
     params: RenderParams,
     /// The stage that served the last frame.
     last: &'static str,
+    /// The objects' proxies, folded into every source's buffer on the host (`None`: no
+    /// objects), with the field's cell for their margin.
+    proxies: Option<(Arc<Vec<hc_scene::OrientedBox>>, f32)>,
 }
 
 impl<'p> SessionDistance<'p> {
@@ -93,6 +96,20 @@ impl<'p> SessionDistance<'p> {
         }
     }
 
+    /// Folds the objects' proxies into a source's buffer (the `cpu` twin of drawing them
+    /// into the depth pass: each pixel the least of the terrain's start and the proxies').
+    fn fold_proxies(&self, view: &View, out: &mut hc_cast::DistanceBuffer) {
+        if let Some((proxies, cell)) = &self.proxies {
+            hc_cast::objects::fold_proxies(
+                out,
+                &view.camera,
+                proxies,
+                *cell,
+                self.params.margin_scale,
+            );
+        }
+    }
+
     /// The GPU module, when it runs.
     pub fn vulkan(&self) -> Option<&VulkanDistance<'p>> {
         self.vulkan.as_ref().map(|v| &v.module)
@@ -108,6 +125,7 @@ impl DistanceStage for SessionDistance<'_> {
         let name = s.name();
         s.fill(view, out)?;
         self.last = name;
+        self.fold_proxies(view, out);
         Ok(())
     }
     fn submit(&mut self, view: &View) -> Result<(), StageError> {
@@ -122,6 +140,7 @@ impl DistanceStage for SessionDistance<'_> {
         let name = s.name();
         s.collect(view, out)?;
         self.last = name;
+        self.fold_proxies(view, out);
         let triangles = match (&self.vulkan, name) {
             (Some(v), "vulkan") => v.module.last.triangles as u64,
             _ => 0,
@@ -271,7 +290,27 @@ impl<'p> Session<'p> {
             (None, 0) => hc_jobs::available_threads(),
             (None, n) => n,
         };
-        let caster = build_caster(pack, &params, threads, effects.baked_shadows, cfg.kernel)?;
+        let mut caster = build_caster(pack, &params, threads, effects.baked_shadows, cfg.kernel)?;
+        // The scene's objects: loaded and placed on the ground once, cast by the caster, their
+        // proxies folded into every distance source's buffer.
+        let mut proxies = None;
+        if !cfg.objects.specs.is_empty() {
+            let scene =
+                hc_scene::Scene::load(&cfg.objects.specs, &cfg.objects.base, [ex, ez], &|x, z| {
+                    // Placement keeps positions on the field; its edge is its own height.
+                    field.height_at(x, z).unwrap_or(f64::from(hdr.h_min))
+                })
+                .map_err(|cause| SessionError::Objects {
+                    path: cfg.scene.clone().unwrap_or_else(|| cfg.pack.clone()),
+                    cause: Box::new(cause),
+                })?;
+            let scene = Arc::new(scene);
+            proxies = Some((
+                Arc::new(scene.proxies(cfg.objects.proxies, cfg.objects.proxy_budget)),
+                field.cell() as f32,
+            ));
+            caster = caster.with_objects(scene, cfg.objects.from);
+        }
         let cpu = CpuDistanceStage::new(
             pack.pyramid(),
             field.cell() as f32,
@@ -326,6 +365,7 @@ impl<'p> Session<'p> {
                 exact: None,
                 params: params.clone(),
                 last: "none",
+                proxies,
             },
             near,
             far,

@@ -15,26 +15,9 @@ pub trait Ground {
 }
 
 impl Ground for HeightField {
-    /// Bilinear between the four samples around `(x, z)`, as the caster's surface.
+    /// The caster's bilinear surface ([`HeightField::height_at`]).
     fn height_at(&self, x: f64, z: f64) -> Option<f64> {
-        let cell = self.cell();
-        let (u, v) = (x / cell, z / cell);
-        let (w, d) = (f64::from(self.width() - 1), f64::from(self.depth() - 1));
-        if !(u >= 0.0 && v >= 0.0 && u <= w && v <= d) {
-            return None;
-        }
-        let (c, r) = (
-            u.floor().min(w - 1.0).max(0.0),
-            v.floor().min(d - 1.0).max(0.0),
-        );
-        let (fu, fv) = (u - c, v - r);
-        let (c, r) = (c as u32, r as u32);
-        let g = self.grid();
-        let (c1, r1) = ((c + 1).min(self.width() - 1), (r + 1).min(self.depth() - 1));
-        let h = |c, r| f64::from(g.get(c, r));
-        let top = h(c, r) * (1.0 - fu) + h(c1, r) * fu;
-        let bottom = h(c, r1) * (1.0 - fu) + h(c1, r1) * fu;
-        Some(top * (1.0 - fv) + bottom * fv)
+        HeightField::height_at(self, x, z)
     }
 }
 
