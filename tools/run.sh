@@ -26,6 +26,10 @@ mkdir -p out/puget_flyover
   --out-dir out/puget_flyover --stats-jsonl out/puget_flyover/stats.jsonl --stats-json out/puget_flyover/summary.json
 echo "image: out/puget_sound.png, timings: out/puget_sound.json"
 echo "flight: out/puget_flyover/frame_000NN.png, per-frame statistics: out/puget_flyover/stats.jsonl"
+# Objects on the terrain: 300 textured Spot cows and a teapot (1.8M triangles, one BVH), cast
+# with the terrain in one frame, their proxies bounding them in the distance stage.
+"$bin" render configs/puget_objects.toml --method raster -o out/puget_objects.png --stats-json out/puget_objects.json
+echo "objects: out/puget_objects.png, timings: out/puget_objects.json"
 # The profiler over that flight's statistics, headless: which stage bounds the frame rate.
 "$bin" profile --replay out/puget_flyover/stats.jsonl --headless --json out/puget_flyover/profile.json
 echo "verdict: out/puget_flyover/profile.json; in a terminal, watch it live: $bin profile configs/puget_sound.toml --method raster"
