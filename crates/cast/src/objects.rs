@@ -77,10 +77,14 @@ impl Objects<'_> {
             .intersect(o, d, t_from, t_max, stats)
     }
 
-    /// Whether an object lies on the ray `o + t d`, `t > 0`.
+    /// Whether an object lies on the ray `o + t d`, `t > 0` (any hit: the walk stops at the
+    /// first triangle found).
     #[inline]
     pub fn occluded(&self, o: DVec3, d: DVec3, stats: &mut BvhStats) -> bool {
-        self.nearest(o, d, 0.0, f64::INFINITY, stats).is_some()
+        self.scene
+            .bvh
+            .as_ref()
+            .is_some_and(|b| b.occluded(o, d, 0.0, f64::INFINITY, stats))
     }
 
     /// The colour (linear light) of object hit `hit` of the ray `o + t d` with the frame's

@@ -124,8 +124,8 @@ pub struct TileStats {
     pub work: RayStats,
     /// What the effects did.
     pub effects: EffectStats,
-    /// Triangle tests in the objects' BVH (primary and shadow rays).
-    pub object_tests: u64,
+    /// Work in the objects' BVH, primary and shadow rays (nodes visited, triangles tested).
+    pub object_work: BvhStats,
     /// Pixels whose nearest hit is an object.
     pub object_hits: u64,
     /// Wall time of the tile in nanoseconds.
@@ -374,7 +374,7 @@ impl<S: Sample> Frame<'_, S> {
             // Flat albedo: one table entry a pixel.
             flat_rgba(&self.shading, g.o[1] + g.d[1] * h.t)
         } else {
-            let (work, tests) = (&mut st.work, &mut st.object_tests);
+            let (work, tests) = (&mut st.work, &mut st.object_work);
             let shadowed = |n: glam::Vec3| self.in_shadow(g, h, n, work, tests);
             srgb8(shade_hit(
                 self.field,
@@ -424,7 +424,8 @@ impl<S: Sample> Frame<'_, S> {
         } else {
             objects.nearest(r.o, r.d, t_from, t_max, &mut bs)
         };
-        st.object_tests += bs.tests;
+        st.object_work.nodes += bs.nodes;
+        st.object_work.tests += bs.tests;
         let Some(oh) = found else {
             return false;
         };
@@ -433,7 +434,7 @@ impl<S: Sample> Frame<'_, S> {
         let rgba = if self.effects == Effects::NONE {
             [0, 0, 0, 255]
         } else {
-            let (work, tests) = (&mut st.work, &mut st.object_tests);
+            let (work, tests) = (&mut st.work, &mut st.object_work);
             let effects = &mut st.effects;
             srgb8(
                 objects.shade(&self.shading, &self.effects, r.o, r.d, &oh, |p| {
@@ -455,7 +456,7 @@ impl<S: Sample> Frame<'_, S> {
         h: &Hit,
         n: glam::Vec3,
         work: &mut RayStats,
-        object_tests: &mut u64,
+        object_work: &mut BvhStats,
     ) -> bool {
         let p = g.at(h.t);
         let cell = self.field.cell;
@@ -468,16 +469,13 @@ impl<S: Sample> Frame<'_, S> {
         let sg = GridRay::new(&ray, cell);
         quadtree::occluded(self.field, self.surface, &sg, work)
             || self.objects.as_ref().is_some_and(|objects| {
-                let mut bs = BvhStats::default();
-                let hidden = objects.occluded(o.as_dvec3(), self.shading.sun.as_dvec3(), &mut bs);
-                *object_tests += bs.tests;
-                hidden
+                objects.occluded(o.as_dvec3(), self.shading.sun.as_dvec3(), object_work)
             })
     }
 
     /// Whether the sun is hidden from the world point `p` (an object's surface, lifted):
     /// by the terrain (max-mipmap traversal) or by an object.
-    fn sun_hidden(&self, p: glam::DVec3, work: &mut RayStats, object_tests: &mut u64) -> bool {
+    fn sun_hidden(&self, p: glam::DVec3, work: &mut RayStats, object_work: &mut BvhStats) -> bool {
         let ray = Ray {
             o: p.as_vec3(),
             d: self.shading.sun,
@@ -486,13 +484,9 @@ impl<S: Sample> Frame<'_, S> {
         if quadtree::occluded(self.field, self.surface, &sg, work) {
             return true;
         }
-        let mut bs = BvhStats::default();
-        let hidden = self
-            .objects
+        self.objects
             .as_ref()
-            .is_some_and(|o| o.occluded(p, self.shading.sun.as_dvec3(), &mut bs));
-        *object_tests += bs.tests;
-        hidden
+            .is_some_and(|o| o.occluded(p, self.shading.sun.as_dvec3(), object_work))
     }
 }
 

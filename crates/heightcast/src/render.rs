@@ -202,6 +202,13 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
             "gpu_thread_idle_ms": summary.gpu_thread_idle_ns as f64 * 1e-6,
             "hit_pixels": recorder.hits,
             "cells_per_ray": cells_per_ray,
+            // The last frame's objects (zeros without objects): pixels they won, and the BVH
+            // nodes and triangles every primary and shadow ray of the frame cost.
+            "objects": {
+                "hit_pixels": recorder.object_hits,
+                "bvh_nodes": recorder.object_work.nodes,
+                "triangle_tests": recorder.object_work.tests,
+            },
             "resident_bytes": session.resident_bytes(method),
         });
         let text = serde_json::to_string_pretty(&json)? + "\n";
@@ -232,6 +239,15 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
         median(&recorder.display),
         recorder.hits,
     );
+    if recorder.object_hits + recorder.object_work.nodes > 0 {
+        let rays = recorder.rays.max(1) as f64;
+        println!(
+            "objects in the last frame: {} pixels, {:.1} BVH nodes and {:.1} triangle tests a primary ray (shadow rays included)",
+            recorder.object_hits,
+            recorder.object_work.nodes as f64 / rays,
+            recorder.object_work.tests as f64 / rays,
+        );
+    }
     Ok(())
 }
 

@@ -75,6 +75,15 @@ pub struct FrameRecord {
     pub cells: u64,
     /// Intersection tests.
     pub tests: u64,
+    /// Pixels whose nearest hit is one of the scene's objects.
+    #[serde(default)]
+    pub object_hits: u64,
+    /// Nodes of the objects' BVH visited (primary and shadow rays).
+    #[serde(default)]
+    pub object_nodes: u64,
+    /// Triangles of the objects tested (primary and shadow rays).
+    #[serde(default)]
+    pub object_tests: u64,
     /// Steals in the job system.
     pub steals: u32,
     /// The workers' busy share of the cast stage.
@@ -244,6 +253,9 @@ impl FrameRecord {
             hits: l.hits,
             cells: l.cells,
             tests: l.tests,
+            object_hits: l.object_hits,
+            object_nodes: l.object_nodes,
+            object_tests: l.object_tests,
             steals: l.steals,
             utilisation: l.utilisation,
             triangles: l.triangles,
@@ -352,6 +364,9 @@ pub(crate) struct Line<'a> {
     hits: u64,
     cells: u64,
     tests: u64,
+    object_hits: u64,
+    object_nodes: u64,
+    object_tests: u64,
     steals: u32,
     utilisation: f64,
     triangles: u64,
@@ -391,6 +406,9 @@ impl<'a> Line<'a> {
             hits: sum.hits,
             cells: sum.work.cells,
             tests: sum.work.tests,
+            object_hits: sum.object_hits,
+            object_nodes: sum.object_work.nodes,
+            object_tests: sum.object_work.tests,
             steals: st.jobs.steals(),
             utilisation: st.jobs.utilisation(),
             triangles: t.detail.triangles,

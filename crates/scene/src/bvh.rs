@@ -10,7 +10,7 @@
 
 use std::time::Duration;
 
-use glam::{DVec3, Vec3, Vec3A};
+use glam::{DVec3, UVec2, Vec3, Vec3A};
 use obvhs::{
     BvhBuildParams, cwbvh::CwBvh, cwbvh::builder::build_cwbvh_from_tris, ray::Ray, ray::RayHit,
     triangle::Triangle,
@@ -43,6 +43,8 @@ pub struct ObjectHit {
 /// Work a ray did in the BVH.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct BvhStats {
+    /// Nodes visited (each tests its up to eight children's boxes at once).
+    pub nodes: u64,
     /// Triangle tests.
     pub tests: u64,
 }
@@ -172,21 +174,84 @@ impl SceneBvh {
         );
         let mut hit = RayHit::none();
         let mut best_uv = [0.0f32; 2];
-        let found = b.bvh.ray_traverse(ray, &mut hit, |r, id| {
-            stats.tests += 1;
-            match moller_trumbore(&b.tris[id], r) {
-                Some((t, uv)) if t >= r.tmin && t < r.tmax => {
+        // obvhs' closest-hit traversal (its `ray_traverse`), with the nodes counted.
+        let mut r = ray;
+        let mut state = b.bvh.new_traversal(ray.direction);
+        let mut node;
+        obvhs::traverse!(
+            b.bvh,
+            node,
+            state,
+            {
+                stats.nodes += 1;
+                node.intersect_ray(&r, state.oct_inv4)
+            },
+            {
+                stats.tests += 1;
+                if let Some((t, uv)) = moller_trumbore(&b.tris[state.primitive_id as usize], &r)
+                    && t >= r.tmin
+                    && t < r.tmax
+                {
+                    hit.primitive_id = state.primitive_id;
+                    hit.t = t;
+                    r.tmax = t;
                     best_uv = uv;
-                    t
                 }
-                _ => f32::INFINITY,
             }
-        });
-        found.then(|| ObjectHit {
+        );
+        (hit.t < ray.tmax).then(|| ObjectHit {
             t: f64::from(hit.t),
             tri: self.refs[hit.primitive_id as usize],
             uv: best_uv,
         })
+    }
+
+    /// Whether any triangle lies on the ray `o + t d` with `t` in `[t_min, t_max]` (shadow
+    /// rays): the traversal stops at the first one found.
+    pub fn occluded(
+        &self,
+        o: DVec3,
+        d: DVec3,
+        t_min: f64,
+        t_max: f64,
+        stats: &mut BvhStats,
+    ) -> bool {
+        if t_min.is_nan() || t_max.is_nan() || t_min > t_max {
+            return false;
+        }
+        let b = &self.inner;
+        let ray = Ray::new(
+            Vec3A::from((o - b.origin).as_vec3()),
+            Vec3A::from(d.as_vec3()),
+            t_min as f32,
+            t_max as f32,
+        );
+        let mut state = b.bvh.new_traversal(ray.direction);
+        let mut node;
+        let mut found = false;
+        'walk: {
+            obvhs::traverse!(
+                b.bvh,
+                node,
+                state,
+                {
+                    stats.nodes += 1;
+                    node.intersect_ray(&ray, state.oct_inv4)
+                },
+                {
+                    stats.tests += 1;
+                    if let Some((t, _)) =
+                        moller_trumbore(&b.tris[state.primitive_id as usize], &ray)
+                        && t >= ray.tmin
+                        && t < ray.tmax
+                    {
+                        found = true;
+                        break 'walk;
+                    }
+                }
+            );
+        }
+        found
     }
 }
 

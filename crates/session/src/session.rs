@@ -733,6 +733,10 @@ pub struct Recorder {
     pub hits: u64,
     /// Cells walked in the last frame.
     pub cells: u64,
+    /// Pixels of the last frame whose nearest hit is an object.
+    pub object_hits: u64,
+    /// The last frame's work in the objects' BVH (primary and shadow rays).
+    pub object_work: hc_scene::BvhStats,
 }
 
 impl Recorder {
@@ -763,6 +767,7 @@ impl Observer for Recorder {
             .push(t.display.end_ns.saturating_sub(t.distance.start_ns) as f64 * 1e-6);
         let sum = st.totals();
         (self.rays, self.hits, self.cells) = (sum.rays, sum.hits, sum.work.cells);
+        (self.object_hits, self.object_work) = (sum.object_hits, sum.object_work);
         Ok(())
     }
 }
