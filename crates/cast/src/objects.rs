@@ -136,9 +136,10 @@ impl Objects<'_> {
 /// one, BYPASS where it enters none; the terrain's `t` is left as it is). Each proxy is
 /// "rasterized" on the CPU: the pixels of its corners' screen rectangle get the f64 ray's slab
 /// entry in the box's frame, less the `cpu` margin times `margin_scale` (the object cast runs
-/// in f32 relative to the BVH's origin). Exact: a box's projection is the hull of its
-/// corners' when they are all in front of the eye; a box wholly behind the eye's plane meets
-/// no pixel's ray (every ray goes forward), and one across it gets the whole screen.
+/// in f32 relative to the BVH's origin). Exact: every ray goes forward, so only the box's part
+/// in front of the eye can be met, and that part's projection is the hull of its corners
+/// there and of the points where its edges cross a plane just in front of the eye (1e-9 of
+/// the box's distance: a ray could miss only a sliver that close to the eye).
 pub fn fold_proxies(
     out: &mut crate::DistanceBuffer,
     cam: &crate::Camera,
@@ -157,36 +158,46 @@ pub fn fold_proxies(
     let tan_x = tan_y * f64::from(w) / f64::from(h);
     let scale = margin_scale.max(1.0);
     let unit = (DVec3::ZERO, DVec3::ONE);
+    // Where a point lands on the screen (pixel units), given its view depth `z > 0`.
+    let project = |v: DVec3, z: f64| {
+        let x = v.dot(right) / (z * tan_x);
+        let y = v.dot(up) / (z * tan_y);
+        glam::DVec2::new(
+            (x + 1.0) * 0.5 * f64::from(w) - 0.5,
+            (1.0 - y) * 0.5 * f64::from(h) - 0.5,
+        )
+    };
     for b in proxies {
-        let (mut lo, mut hi) = (glam::DVec2::INFINITY, glam::DVec2::NEG_INFINITY);
-        let mut behind = 0;
-        for c in &b.corners {
-            let v = *c - cam.eye;
-            let z = v.dot(forward);
-            if z <= 1e-9 * v.length() {
-                behind += 1;
-                continue;
-            }
-            let x = v.dot(right) / (z * tan_x);
-            let y = v.dot(up) / (z * tan_y);
-            let p = glam::DVec2::new(
-                (x + 1.0) * 0.5 * f64::from(w) - 0.5,
-                (1.0 - y) * 0.5 * f64::from(h) - 0.5,
-            );
-            (lo, hi) = (lo.min(p), hi.max(p));
+        // The screen rectangle of the box's part in front of the eye: its corners there and
+        // where its edges cross a plane just in front of the eye (the part is convex, so the
+        // hull of those points is its projection).
+        let v: [DVec3; 8] = b.corners.map(|c| c - cam.eye);
+        let z: [f64; 8] = v.map(|v| v.dot(forward));
+        let near = 1e-9 * v.iter().map(|v| v.length()).fold(0.0, f64::max);
+        if z.iter().all(|&z| z <= near) {
+            continue;
         }
-        let (x0, y0, x1, y1) = match behind {
-            8 => continue,
-            0 => {
-                if hi.x < -1.0 || hi.y < -1.0 || lo.x > f64::from(w) || lo.y > f64::from(h) {
-                    continue;
-                }
-                let first = |v: f64, n: u32| (v.floor() - 1.0).clamp(0.0, f64::from(n - 1)) as u32;
-                let last = |v: f64, n: u32| (v.ceil() + 1.0).clamp(0.0, f64::from(n - 1)) as u32;
-                (first(lo.x, w), first(lo.y, h), last(hi.x, w), last(hi.y, h))
+        let (mut lo, mut hi) = (glam::DVec2::INFINITY, glam::DVec2::NEG_INFINITY);
+        let mut take = |p: glam::DVec2| (lo, hi) = (lo.min(p), hi.max(p));
+        for i in 0..8 {
+            if z[i] > near {
+                take(project(v[i], z[i]));
             }
-            _ => (0, 0, w - 1, h - 1),
-        };
+            // The three edges from corner i to a corner with one more bit set.
+            for bit in [1, 2, 4] {
+                let j = i | bit;
+                if j != i && (z[i] > near) != (z[j] > near) {
+                    let s = (near - z[i]) / (z[j] - z[i]);
+                    take(project(v[i] + (v[j] - v[i]) * s, near));
+                }
+            }
+        }
+        if !(hi.x >= -1.0 && hi.y >= -1.0 && lo.x <= f64::from(w) && lo.y <= f64::from(h)) {
+            continue;
+        }
+        let first = |v: f64, n: u32| (v.floor() - 1.0).clamp(0.0, f64::from(n - 1)) as u32;
+        let last = |v: f64, n: u32| (v.ceil() + 1.0).clamp(0.0, f64::from(n - 1)) as u32;
+        let (x0, y0, x1, y1) = (first(lo.x, w), first(lo.y, h), last(hi.x, w), last(hi.y, h));
         let frame = b.frame();
         let o = frame.point(cam.eye);
         for py in y0..=y1 {

@@ -124,8 +124,10 @@ pub struct TileStats {
     pub work: RayStats,
     /// What the effects did.
     pub effects: EffectStats,
-    /// Work in the objects' BVH, primary and shadow rays (nodes visited, triangles tested).
+    /// Work of primary rays in the objects' BVH (nodes visited, triangles tested).
     pub object_work: BvhStats,
+    /// Work of shadow rays in the objects' BVH.
+    pub object_shadow_work: BvhStats,
     /// Pixels whose nearest hit is an object.
     pub object_hits: u64,
     /// Wall time of the tile in nanoseconds.
@@ -374,7 +376,7 @@ impl<S: Sample> Frame<'_, S> {
             // Flat albedo: one table entry a pixel.
             flat_rgba(&self.shading, g.o[1] + g.d[1] * h.t)
         } else {
-            let (work, tests) = (&mut st.work, &mut st.object_work);
+            let (work, tests) = (&mut st.work, &mut st.object_shadow_work);
             let shadowed = |n: glam::Vec3| self.in_shadow(g, h, n, work, tests);
             srgb8(shade_hit(
                 self.field,
@@ -434,7 +436,7 @@ impl<S: Sample> Frame<'_, S> {
         let rgba = if self.effects == Effects::NONE {
             [0, 0, 0, 255]
         } else {
-            let (work, tests) = (&mut st.work, &mut st.object_work);
+            let (work, tests) = (&mut st.work, &mut st.object_shadow_work);
             let effects = &mut st.effects;
             srgb8(
                 objects.shade(&self.shading, &self.effects, r.o, r.d, &oh, |p| {

@@ -203,11 +203,13 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
             "hit_pixels": recorder.hits,
             "cells_per_ray": cells_per_ray,
             // The last frame's objects (zeros without objects): pixels they won, and the BVH
-            // nodes and triangles every primary and shadow ray of the frame cost.
+            // nodes and triangles the frame's primary rays and its shadow rays cost.
             "objects": {
                 "hit_pixels": recorder.object_hits,
                 "bvh_nodes": recorder.object_work.nodes,
                 "triangle_tests": recorder.object_work.tests,
+                "shadow_bvh_nodes": recorder.object_shadow_work.nodes,
+                "shadow_triangle_tests": recorder.object_shadow_work.tests,
             },
             "resident_bytes": session.resident_bytes(method),
         });
@@ -239,13 +241,14 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
         median(&recorder.display),
         recorder.hits,
     );
-    if recorder.object_hits + recorder.object_work.nodes > 0 {
+    if recorder.object_hits + recorder.object_work.nodes + recorder.object_shadow_work.nodes > 0 {
         let rays = recorder.rays.max(1) as f64;
         println!(
-            "objects in the last frame: {} pixels, {:.1} BVH nodes and {:.1} triangle tests a primary ray (shadow rays included)",
+            "objects in the last frame: {} pixels; a primary ray {:.1} BVH nodes and {:.2} triangle tests, shadow rays {:.1} nodes a primary ray",
             recorder.object_hits,
             recorder.object_work.nodes as f64 / rays,
             recorder.object_work.tests as f64 / rays,
+            recorder.object_shadow_work.nodes as f64 / rays,
         );
     }
     Ok(())

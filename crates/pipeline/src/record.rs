@@ -78,12 +78,15 @@ pub struct FrameRecord {
     /// Pixels whose nearest hit is one of the scene's objects.
     #[serde(default)]
     pub object_hits: u64,
-    /// Nodes of the objects' BVH visited (primary and shadow rays).
+    /// Nodes of the objects' BVH primary rays visited.
     #[serde(default)]
     pub object_nodes: u64,
-    /// Triangles of the objects tested (primary and shadow rays).
+    /// Triangles of the objects primary rays tested.
     #[serde(default)]
     pub object_tests: u64,
+    /// Nodes of the objects' BVH shadow rays visited.
+    #[serde(default)]
+    pub object_shadow_nodes: u64,
     /// Steals in the job system.
     pub steals: u32,
     /// The workers' busy share of the cast stage.
@@ -256,6 +259,7 @@ impl FrameRecord {
             object_hits: l.object_hits,
             object_nodes: l.object_nodes,
             object_tests: l.object_tests,
+            object_shadow_nodes: l.object_shadow_nodes,
             steals: l.steals,
             utilisation: l.utilisation,
             triangles: l.triangles,
@@ -367,6 +371,7 @@ pub(crate) struct Line<'a> {
     object_hits: u64,
     object_nodes: u64,
     object_tests: u64,
+    object_shadow_nodes: u64,
     steals: u32,
     utilisation: f64,
     triangles: u64,
@@ -409,6 +414,7 @@ impl<'a> Line<'a> {
             object_hits: sum.object_hits,
             object_nodes: sum.object_work.nodes,
             object_tests: sum.object_work.tests,
+            object_shadow_nodes: sum.object_shadow_work.nodes,
             steals: st.jobs.steals(),
             utilisation: st.jobs.utilisation(),
             triangles: t.detail.triangles,

@@ -177,6 +177,8 @@ pub fn sum_tiles(tiles: &[TileBuf]) -> TileStats {
         s.object_hits += t.object_hits;
         s.object_work.nodes += t.object_work.nodes;
         s.object_work.tests += t.object_work.tests;
+        s.object_shadow_work.nodes += t.object_shadow_work.nodes;
+        s.object_shadow_work.tests += t.object_shadow_work.tests;
         s.effects.texels += t.effects.texels;
         s.effects.shadow_rays += t.effects.shadow_rays;
         s.effects.mask_reads += t.effects.mask_reads;

@@ -87,6 +87,7 @@ pub fn frame(k: u64, distance: f64, cast: f64, display: f64) -> FrameRecord {
         object_hits: 0,
         object_nodes: 0,
         object_tests: 0,
+        object_shadow_nodes: 0,
         steals: 1,
         utilisation: (busy(0) + busy(1)) / (2.0 * cast),
         triangles: 120_000,

@@ -735,8 +735,10 @@ pub struct Recorder {
     pub cells: u64,
     /// Pixels of the last frame whose nearest hit is an object.
     pub object_hits: u64,
-    /// The last frame's work in the objects' BVH (primary and shadow rays).
+    /// The last frame's primary rays' work in the objects' BVH.
     pub object_work: hc_scene::BvhStats,
+    /// The last frame's shadow rays' work there.
+    pub object_shadow_work: hc_scene::BvhStats,
 }
 
 impl Recorder {
@@ -767,7 +769,8 @@ impl Observer for Recorder {
             .push(t.display.end_ns.saturating_sub(t.distance.start_ns) as f64 * 1e-6);
         let sum = st.totals();
         (self.rays, self.hits, self.cells) = (sum.rays, sum.hits, sum.work.cells);
-        (self.object_hits, self.object_work) = (sum.object_hits, sum.object_work);
+        (self.object_hits, self.object_work, self.object_shadow_work) =
+            (sum.object_hits, sum.object_work, sum.object_shadow_work);
         Ok(())
     }
 }
