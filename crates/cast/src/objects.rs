@@ -58,6 +58,8 @@ pub struct Objects<'a> {
     pub scene: &'a Scene,
     /// Where the search begins.
     pub from: ObjectStart,
+    /// Where the objects may shadow the terrain, for this frame's sun (`None`: anywhere).
+    pub shadows: Option<&'a ShadowBound>,
 }
 
 impl Objects<'_> {
@@ -218,5 +220,110 @@ pub fn fold_proxies(
                 *e = e.min(v);
             }
         }
+    }
+}
+
+/// Where the objects may shadow the terrain: their proxies projected along the sun onto a
+/// grid across it, each cell keeping the highest a proxy over it reaches towards the sun. A
+/// point whose cell no proxy reaches above cannot have an object on its shadow ray (its ray
+/// towards the sun would have to enter a proxy, whose shadow along the sun covers the point
+/// and which lies further along the sun than the point), so the packets' terrain shading
+/// stands there and only the other points ask the BVH. Conservative: each proxy marks every
+/// cell its projected corners' rectangle touches (grown by far more than rounding), and a
+/// point looks up the cell it falls in; `slack` covers the shadow ray's lift off the surface.
+#[derive(Clone, Debug)]
+pub struct ShadowBound {
+    sun: DVec3,
+    u: DVec3,
+    v: DVec3,
+    lo: glam::DVec2,
+    cell: f64,
+    n: [usize; 2],
+    /// Per cell, the largest `corner . sun` of a proxy over it (-inf: none).
+    top: Vec<f64>,
+}
+
+impl ShadowBound {
+    /// The bound of `proxies` for light from `sun` (unit, towards the sun); `None` without
+    /// proxies.
+    pub fn new(proxies: &[hc_scene::OrientedBox], sun: Vec3) -> Option<ShadowBound> {
+        let sun = sun.as_dvec3().normalize_or_zero();
+        if proxies.is_empty() || sun == DVec3::ZERO {
+            return None;
+        }
+        let u = sun.any_orthonormal_vector();
+        let v = sun.cross(u);
+        let rects: Vec<(glam::DVec2, glam::DVec2, f64)> = proxies
+            .iter()
+            .map(|b| {
+                let (mut lo, mut hi, mut top) = (
+                    glam::DVec2::INFINITY,
+                    glam::DVec2::NEG_INFINITY,
+                    f64::NEG_INFINITY,
+                );
+                for c in &b.corners {
+                    let q = glam::DVec2::new(c.dot(u), c.dot(v));
+                    (lo, hi, top) = (lo.min(q), hi.max(q), top.max(c.dot(sun)));
+                }
+                (lo, hi, top)
+            })
+            .collect();
+        let (lo, hi) = rects.iter().fold(
+            (glam::DVec2::INFINITY, glam::DVec2::NEG_INFINITY),
+            |(a, b), r| (a.min(r.0), b.max(r.1)),
+        );
+        // Cells half the median proxy's shadow across (so a proxy marks a few cells, not a
+        // wide square around it), at most 1024 a side.
+        let mut sizes: Vec<f64> = rects.iter().map(|r| (r.1 - r.0).max_element()).collect();
+        sizes.sort_by(f64::total_cmp);
+        let extent = (hi - lo).max_element().max(1e-9);
+        let cell = (0.5 * sizes[sizes.len() / 2]).max(extent / 1024.0);
+        let n = [
+            ((hi.x - lo.x) / cell).floor() as usize + 1,
+            ((hi.y - lo.y) / cell).floor() as usize + 1,
+        ];
+        let mut top = vec![f64::NEG_INFINITY; n[0] * n[1]];
+        // Each rectangle grown by far more than the rounding of the dot products.
+        let grow = glam::DVec2::splat(1e-9 * (lo.abs().max(hi.abs()).max_element() + extent));
+        for (a, b, t) in rects {
+            let at = |x: f64, k: usize| ((x / cell).floor().max(0.0) as usize).min(n[k] - 1);
+            let (a, b) = (a - lo - grow, b - lo + grow);
+            for j in at(a.y, 1)..=at(b.y, 1) {
+                for i in at(a.x, 0)..=at(b.x, 0) {
+                    let e = &mut top[j * n[0] + i];
+                    *e = e.max(t);
+                }
+            }
+        }
+        Some(ShadowBound {
+            sun,
+            u,
+            v,
+            lo,
+            cell,
+            n,
+            top,
+        })
+    }
+
+    /// The sun it was made for.
+    pub fn sun(&self) -> DVec3 {
+        self.sun
+    }
+
+    /// Whether an object may lie on the ray from world point `p` towards the sun (`false`:
+    /// certainly not, within `slack` world units of `p`).
+    #[inline]
+    pub fn may_shadow(&self, p: DVec3, slack: f64) -> bool {
+        let q = (glam::DVec2::new(p.dot(self.u), p.dot(self.v)) - self.lo) / self.cell;
+        // Within half a cell below the grid: cell 0 (a point on its edge may round below).
+        if !(q.x >= -0.5 && q.y >= -0.5) {
+            return false;
+        }
+        let (i, j) = (q.x.max(0.0) as usize, q.y.max(0.0) as usize);
+        if i >= self.n[0] || j >= self.n[1] {
+            return false;
+        }
+        self.top[j * self.n[0] + i] >= p.dot(self.sun) - slack
     }
 }

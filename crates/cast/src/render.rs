@@ -245,8 +245,7 @@ impl<S: Sample> Frame<'_, S> {
             Some(dist) if packets => {
                 let mut work = RayStats::default();
                 let mut effects = EffectStats::default();
-                // With objects every pixel goes through `finish`, which meets them.
-                let shade = self.packet_shade().filter(|_| self.objects.is_none());
+                let shade = self.packet_shade();
                 crate::packet::cast_tile(
                     kernel,
                     self.field,
@@ -265,11 +264,18 @@ impl<S: Sample> Frame<'_, S> {
                     &mut |px, py, hit, g, cast, rgba| {
                         st.rays += u64::from(cast);
                         match rgba {
-                            Some(c) => {
+                            // The packet's colour stands unless an object may be in view or
+                            // in the way of the sun; then `finish` shades the pixel again (the
+                            // same colour where no object is met).
+                            Some(c)
+                                if !self.objects.as_ref().is_some_and(|o| {
+                                    self.may_meet_objects(o, px, py, hit.as_ref(), g)
+                                }) =>
+                            {
                                 st.hits += u64::from(hit.is_some());
                                 put(px, py, c, hit.map_or(-1.0, |h| h.t));
                             }
-                            None => self.finish(px, py, hit.as_ref(), g, &mut st, &mut put),
+                            _ => self.finish(px, py, hit.as_ref(), g, &mut st, &mut put),
                         }
                     },
                 );
@@ -391,6 +397,43 @@ impl<S: Sample> Frame<'_, S> {
             ))
         };
         put(px, py, rgba, h.t);
+    }
+
+    /// Whether pixel `(px, py)` may see an object or the shadow of one: its ray enters a
+    /// proxy (or the search starts at the eye, or no proxies were folded in), or its terrain
+    /// hit is lit by the traced sun and an object may stand between them.
+    #[inline]
+    fn may_meet_objects(
+        &self,
+        objects: &Objects<'_>,
+        px: u32,
+        py: u32,
+        hit: Option<&Hit>,
+        g: &GridRay<f32>,
+    ) -> bool {
+        let in_view = match (objects.from, self.dist) {
+            (ObjectStart::TStart, Some(d)) if !d.objects.is_empty() => {
+                d.objects[py as usize * d.width as usize + px as usize] != crate::distance::BYPASS
+            }
+            _ => true,
+        };
+        in_view
+            || (self.effects.traced_shadows
+                && self.effects.normals
+                && hit.is_some_and(|h| {
+                    let p = g.at(h.t);
+                    let cell = self.field.cell;
+                    let w = glam::DVec3::new(
+                        f64::from(p[0] * cell),
+                        f64::from(p[1]),
+                        f64::from(p[2] * cell),
+                    );
+                    // The shadow ray starts a lift above the hit (`in_shadow`): well inside
+                    // a cell's slack.
+                    objects
+                        .shadows
+                        .is_none_or(|b| b.may_shadow(w, f64::from(cell)))
+                }))
     }
 
     /// Meets pixel `(px, py)`'s ray with the objects in `[t_from, terrain hit]`; when an

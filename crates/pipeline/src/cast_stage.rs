@@ -1,6 +1,7 @@
 //! The cast stage: a frame's tiles on the job system, each cast and shaded by
 //! `hc_cast::Frame::render_tile_local` into the tile's own buffer.
 
+use hc_cast::objects::ShadowBound;
 use hc_cast::{
     AnyField, Drape, Frame, Kernel, Method, ObjectStart, Objects, RenderParams, Shading, with_field,
 };
@@ -26,8 +27,13 @@ pub struct TileCaster<'a> {
     texture: Option<&'a Texture>,
     shadow_mask: Option<&'a ShadowMask>,
     kernel: Kernel,
-    /// The scene's objects and where their search starts.
-    objects: Option<(std::sync::Arc<hc_scene::Scene>, ObjectStart)>,
+    /// The scene's objects, where their search starts, and where they may shadow the
+    /// terrain under this caster's sun.
+    objects: Option<(
+        std::sync::Arc<hc_scene::Scene>,
+        ObjectStart,
+        Option<ShadowBound>,
+    )>,
 }
 
 impl<'a> TileCaster<'a> {
@@ -57,13 +63,17 @@ impl<'a> TileCaster<'a> {
         })
     }
 
-    /// Casts `scene`'s objects with the terrain, their search starting `from` there.
+    /// Casts `scene`'s objects with the terrain, their search starting `from` there;
+    /// `proxies` (the distance stage's) bound where they may shadow it. Call it after
+    /// anything that sets the sun ([`TileCaster::with_shadow_mask`]).
     pub fn with_objects(
         mut self,
         scene: std::sync::Arc<hc_scene::Scene>,
         from: ObjectStart,
+        proxies: &[hc_scene::OrientedBox],
     ) -> Self {
-        self.objects = Some((scene, from));
+        let bound = ShadowBound::new(proxies, self.shading.sun);
+        self.objects = Some((scene, from, bound));
         self
     }
 
@@ -174,7 +184,11 @@ impl CastStage for TileCaster<'_> {
                 objects: self
                     .objects
                     .as_ref()
-                    .map(|(scene, from)| Objects { scene, from: *from }),
+                    .map(|(scene, from, shadows)| Objects {
+                        scene,
+                        from: *from,
+                        shadows: shadows.as_ref(),
+                    }),
             };
             self.jobs.run(&mut ws.color.tiles, &mut ws.jobs, |_, tb| {
                 tb.stats = frame.render_tile_local(tb.tile, &mut tb.rgba, &mut tb.t_hit);

@@ -304,12 +304,9 @@ impl<'p> Session<'p> {
                     path: cfg.scene.clone().unwrap_or_else(|| cfg.pack.clone()),
                     cause: Box::new(cause),
                 })?;
-            let scene = Arc::new(scene);
-            proxies = Some((
-                Arc::new(scene.proxies(cfg.objects.proxies, cfg.objects.proxy_budget)),
-                field.cell() as f32,
-            ));
-            caster = caster.with_objects(scene, cfg.objects.from);
+            let boxes = Arc::new(scene.proxies(cfg.objects.proxies, cfg.objects.proxy_budget));
+            caster = caster.with_objects(Arc::new(scene), cfg.objects.from, &boxes);
+            proxies = Some((boxes, field.cell() as f32));
         }
         let cpu = CpuDistanceStage::new(
             pack.pyramid(),
