@@ -114,6 +114,57 @@ impl BoundMesh {
         mesh
     }
 
+    /// The closed mesh of a scene's proxies (issue 14): each box's 8 corners and 12
+    /// triangles, wound out of the box, relative to the middle of all corners (f32 stays
+    /// precise near it). A box with a vanishing side keeps its degenerate triangles, which
+    /// cover no pixel; its other faces still bound it. `level` is 0: no pyramid level.
+    pub fn from_boxes(boxes: &[hc_scene::OrientedBox]) -> BoundMesh {
+        let (lo, hi) = boxes.iter().flat_map(|b| b.corners).fold(
+            (glam::DVec3::INFINITY, glam::DVec3::NEG_INFINITY),
+            |(lo, hi), c| (lo.min(c), hi.max(c)),
+        );
+        let origin = if boxes.is_empty() {
+            glam::DVec3::ZERO
+        } else {
+            (lo + hi) * 0.5
+        };
+        let mut mesh = BoundMesh {
+            origin,
+            vertices: Vec::with_capacity(8 * boxes.len()),
+            indices: Vec::with_capacity(36 * boxes.len()),
+            level: 0,
+        };
+        for b in boxes {
+            let first = mesh.vertices.len() as u32;
+            mesh.vertices.extend(b.corners.map(|c| {
+                let p = c - origin;
+                [p.x as f32, p.y as f32, p.z as f32]
+            }));
+            let mid = b.corners.iter().sum::<glam::DVec3>() / 8.0;
+            // Face `axis = side`: the corners whose bit `axis` is `side`, in a ring.
+            for axis in [1u32, 2, 4] {
+                let (u, v) = match axis {
+                    1 => (2, 4),
+                    2 => (4, 1),
+                    _ => (1, 2),
+                };
+                for side in [0, axis] {
+                    let q = [side, side | u, side | u | v, side | v];
+                    let centre = q
+                        .iter()
+                        .map(|&i| b.corners[i as usize])
+                        .sum::<glam::DVec3>()
+                        / 4.0;
+                    let out = (centre - mid).as_vec3();
+                    let [a, b1, c, d] = q.map(|i| first + i);
+                    mesh.push_tri(a, b1, c, out);
+                    mesh.push_tri(a, c, d, out);
+                }
+            }
+        }
+        mesh
+    }
+
     /// Appends triangle `(a, b, c)`, swapping two corners if needed so that its normal points
     /// along `outward` (degenerate triangles are kept as they are: they cover no pixel).
     fn push_tri(&mut self, a: u32, b: u32, c: u32, outward: Vec3) {
@@ -178,6 +229,75 @@ mod tests {
             assert!(vol > 0.0, "{w}x{d}: volume {vol}");
             let ring = 2 * (w - 1) + 2 * (d - 1);
             assert_eq!(m.triangles(), (2 * (w - 1) * (d - 1) + 3 * ring) as usize);
+        }
+    }
+}
+
+#[cfg(test)]
+mod box_tests {
+    #![allow(clippy::unwrap_used)]
+    use super::BoundMesh;
+    use glam::{DVec3, Vec3};
+    use hc_scene::OrientedBox;
+    use std::collections::HashMap;
+
+    /// Turned, stretched and flat boxes: every box closed, wound outwards (positive volume,
+    /// its own), its corners where they were.
+    #[test]
+    fn proxy_meshes_are_closed_and_wound_outwards() {
+        let turn = |a: f64, p: DVec3| {
+            DVec3::new(
+                a.cos() * p.x + a.sin() * p.z,
+                p.y,
+                -a.sin() * p.x + a.cos() * p.z,
+            )
+        };
+        let boxes: Vec<OrientedBox> = [
+            (0.3, DVec3::new(2.0, 1.0, 5.0)),
+            (-2.0, DVec3::new(0.5, 3.0, 0.1)),
+            (0.0, DVec3::new(4.0, 1e-3, 4.0)),
+        ]
+        .iter()
+        .enumerate()
+        .map(|(k, &(a, size))| {
+            let at = DVec3::new(1000.0 * k as f64, 50.0, -300.0);
+            let mut b = OrientedBox::from_aabb((DVec3::ZERO, size));
+            for c in &mut b.corners {
+                *c = at + turn(a, *c);
+            }
+            b
+        })
+        .collect();
+        let m = BoundMesh::from_boxes(&boxes);
+        assert_eq!(m.triangles(), 12 * boxes.len());
+        for (k, b) in boxes.iter().enumerate() {
+            let tris = &m.indices[36 * k..36 * (k + 1)];
+            let mut edges: HashMap<(u32, u32), i32> = HashMap::new();
+            for t in tris.chunks_exact(3) {
+                for e in 0..3 {
+                    let (a, c) = (t[e], t[(e + 1) % 3]);
+                    *edges.entry((a.min(c), a.max(c))).or_default() += if a < c { 1 } else { -1 };
+                }
+            }
+            assert!(edges.values().all(|&v| v == 0), "box {k}: not closed");
+            let p = |i: u32| Vec3::from(m.vertices[i as usize]) - Vec3::from(m.vertices[8 * k]);
+            let vol: f32 = tris
+                .chunks_exact(3)
+                .map(|t| p(t[0]).dot(p(t[1]).cross(p(t[2]))) / 6.0)
+                .sum();
+            let c = &b.corners;
+            let want = (c[1] - c[0]).cross(c[2] - c[0]).dot(c[4] - c[0]).abs();
+            assert!(
+                (f64::from(vol) - want).abs() <= 1e-3 * want.max(1e-9) + 1e-4,
+                "box {k}: volume {vol}, want {want}"
+            );
+            for (i, &c) in c.iter().enumerate() {
+                let got = m.origin + Vec3::from(m.vertices[8 * k + i]).as_dvec3();
+                assert!(
+                    (got - c).length() < 1e-3,
+                    "box {k} corner {i}: {got} against {c}"
+                );
+            }
         }
     }
 }

@@ -260,11 +260,12 @@ impl DistanceStage for VulkanStage<'_> {
         Ok(())
     }
     fn detail(&self) -> DistanceDetail {
-        let t = &self.module.last;
+        // The terrain's frame and the objects' proxies' (zeros without objects).
+        let (t, o) = (&self.module.last, &self.module.last_objects);
         DistanceDetail {
-            wait_ns: (t.wait_ms * 1e6) as u64,
-            readback_ns: (t.readback_ms * 1e6) as u64,
-            triangles: t.triangles as u64,
+            wait_ns: ((t.wait_ms + o.wait_ms) * 1e6) as u64,
+            readback_ns: ((t.readback_ms + o.readback_ms) * 1e6) as u64,
+            triangles: (t.triangles + o.triangles) as u64,
         }
     }
     fn device(&self) -> Option<(&str, bool)> {

@@ -67,8 +67,9 @@ pub struct SessionDistance<'p> {
     params: RenderParams,
     /// The stage that served the last frame.
     last: &'static str,
-    /// The objects' proxies, folded into every source's buffer on the host (`None`: no
-    /// objects), with the field's cell for their margin.
+    /// The objects' proxies (`None`: no objects), with the field's cell for their margin:
+    /// the GPU module draws them into its own frames; for the other sources they are folded
+    /// in on the host (`fold_proxies`, the module's exact twin).
     proxies: Option<(Arc<Vec<hc_scene::OrientedBox>>, f32)>,
 }
 
@@ -96,9 +97,12 @@ impl<'p> SessionDistance<'p> {
         }
     }
 
-    /// Folds the objects' proxies into a source's buffer (the `cpu` twin of drawing them
-    /// into the depth pass: each pixel the least of the terrain's start and the proxies').
-    fn fold_proxies(&self, view: &View, out: &mut hc_cast::DistanceBuffer) {
+    /// Folds the objects' proxies into the buffer of a source that did not draw them (all
+    /// but the GPU module): the `cpu` twin of the module's proxy pass.
+    fn fold_proxies(&self, source: &str, view: &View, out: &mut hc_cast::DistanceBuffer) {
+        if source == "vulkan" {
+            return;
+        }
         if let Some((proxies, cell)) = &self.proxies {
             hc_cast::objects::fold_proxies(
                 out,
@@ -125,7 +129,7 @@ impl DistanceStage for SessionDistance<'_> {
         let name = s.name();
         s.fill(view, out)?;
         self.last = name;
-        self.fold_proxies(view, out);
+        self.fold_proxies(name, view, out);
         Ok(())
     }
     fn submit(&mut self, view: &View) -> Result<(), StageError> {
@@ -140,9 +144,11 @@ impl DistanceStage for SessionDistance<'_> {
         let name = s.name();
         s.collect(view, out)?;
         self.last = name;
-        self.fold_proxies(view, out);
+        self.fold_proxies(name, view, out);
         let triangles = match (&self.vulkan, name) {
-            (Some(v), "vulkan") => v.module.last.triangles as u64,
+            (Some(v), "vulkan") => {
+                (v.module.last.triangles + v.module.last_objects.triangles) as u64
+            }
             _ => 0,
         };
         self.live.triangles.store(triangles, Ordering::Relaxed);
@@ -339,9 +345,12 @@ impl<'p> Session<'p> {
                     DepthMode::ReverseZ { near },
                     f64::from(params.margin_scale),
                 )
-                .map(|mut module| {
+                .and_then(|mut module| {
                     module.set_pass2(cfg.gpu.pass2);
-                    VulkanStage { module }
+                    if let Some((boxes, _)) = &proxies {
+                        module.set_proxies(boxes)?;
+                    }
+                    Ok(VulkanStage { module })
                 })
             })
             .transpose()

@@ -2,6 +2,8 @@
 //! f64 reference on every pixel.
 #![allow(dead_code, clippy::unwrap_used)] // test code; not every test file uses every helper
 
+pub mod objects;
+
 use glam::DVec3;
 use hc_cast::{
     AnyField, BoundLevel, Camera, DistanceBuffer, GridRay, Hit, RayStats, SurfaceKind, Tile,

@@ -33,11 +33,293 @@ use record::{FrameDraw, record_frame};
 struct MeshGpu {
     vertices: (vk::Buffer, vk::DeviceMemory),
     indices: (vk::Buffer, vk::DeviceMemory),
+    at: MeshRef,
+    bytes: usize,
+}
+
+/// What drawing a resident mesh needs of it.
+#[derive(Clone, Copy)]
+struct MeshRef {
+    vbuf: vk::Buffer,
+    ibuf: vk::Buffer,
     count: u32,
     origin: DVec3,
     radius: f64,
     triangles: usize,
-    bytes: usize,
+}
+
+impl MeshGpu {
+    /// Uploads `mesh`.
+    fn upload(gpu: &Gpu, mesh: &BoundMesh) -> Result<MeshGpu, GpuError> {
+        let vbytes: Vec<u8> = mesh
+            .vertices
+            .iter()
+            .flat_map(|v| v.iter().flat_map(|c| c.to_le_bytes()))
+            .collect();
+        let ibytes: Vec<u8> = mesh.indices.iter().flat_map(|i| i.to_le_bytes()).collect();
+        let vertices = gpu.upload(&vbytes, vk::BufferUsageFlags::VERTEX_BUFFER)?;
+        let indices = match gpu.upload(&ibytes, vk::BufferUsageFlags::INDEX_BUFFER) {
+            Ok(i) => i,
+            Err(e) => {
+                // SAFETY: unused yet.
+                unsafe {
+                    gpu.device.destroy_buffer(vertices.0, None);
+                    gpu.device.free_memory(vertices.1, None);
+                }
+                return Err(e);
+            }
+        };
+        let radius = mesh
+            .vertices
+            .iter()
+            .map(|v| v.iter().fold(0.0f32, |a, c| a.max(c.abs())))
+            .fold(0.0f32, f32::max);
+        Ok(MeshGpu {
+            at: MeshRef {
+                vbuf: vertices.0,
+                ibuf: indices.0,
+                count: mesh.indices.len() as u32,
+                origin: mesh.origin,
+                radius: f64::from(radius),
+                triangles: mesh.triangles(),
+            },
+            vertices,
+            indices,
+            bytes: mesh.bytes(),
+        })
+    }
+
+    /// Frees the buffers.
+    ///
+    /// # Safety
+    /// The device no longer uses them.
+    unsafe fn destroy(self, d: &ash::Device) {
+        // SAFETY: as the caller promises.
+        unsafe {
+            for (b, mem) in [self.vertices, self.indices] {
+                d.destroy_buffer(b, None);
+                d.free_memory(mem, None);
+            }
+        }
+    }
+}
+
+/// How a layer's frame is drawn: the module's settings at submission.
+#[derive(Clone, Copy)]
+struct Settings {
+    mode: DepthMode,
+    margin_scale: f64,
+    cell: f64,
+    single: bool,
+    host_pass2: bool,
+    capture: bool,
+}
+
+/// One mesh's frames (the terrain's level, or the objects' proxies): two slots alternating,
+/// the frame in flight, pass 2's host buffers, the last frame's constants and cost.
+#[derive(Default)]
+struct Layer {
+    slots: Vec<Slot>,
+    size: (u32, u32),
+    frame: u64,
+    pending: Option<Pending>,
+    scratch: host::Scratch,
+    push: DistancePush,
+    clip: (glam::Mat4, DVec3),
+    last: FrameTiming,
+}
+
+impl Layer {
+    /// Makes the two slots fit a `w x h` viewport.
+    fn ensure_size(
+        &mut self,
+        gpu: &Gpu,
+        pipes: &Pipelines,
+        w: u32,
+        h: u32,
+    ) -> Result<(), GpuError> {
+        if self.size == (w, h) && self.slots.len() == 2 {
+            return Ok(());
+        }
+        self.destroy_slots(gpu, pipes);
+        for _ in 0..2 {
+            // A CPU implementation renders into plain memory: a linear surface image there is
+            // read in place by pass 2 on the host.
+            let linear = gpu.kind() == DeviceKind::Cpu;
+            let slot = Slot::new(gpu, pipes, w, h, linear)?;
+            self.slots.push(slot);
+        }
+        self.size = (w, h);
+        Ok(())
+    }
+
+    fn destroy_slots(&mut self, gpu: &Gpu, pipes: &Pipelines) {
+        // SAFETY: waited idle; the slots' descriptor sets came from `pipes`.
+        unsafe {
+            let _ = gpu.device.device_wait_idle();
+            for s in self.slots.drain(..) {
+                s.destroy(gpu, pipes);
+            }
+        }
+        self.size = (0, 0);
+    }
+
+    /// Records and submits `mesh` drawn from `cam` (see [`VulkanDistance::submit`]).
+    fn submit(
+        &mut self,
+        gpu: &Gpu,
+        pipes: &Pipelines,
+        cam: &Camera,
+        mesh: MeshRef,
+        s: Settings,
+    ) -> Result<(), GpuError> {
+        let (w, h) = (cam.width, cam.height);
+        self.ensure_size(gpu, pipes, w, h)?;
+        let mode = s.mode;
+        let margin = Margin::derive(
+            s.cell,
+            mesh.radius,
+            (cam.eye - mesh.origin).length(),
+            mode,
+            s.margin_scale,
+        );
+        let clip = clip_from_mesh(cam, mesh.origin, mode);
+        let mut push = DistancePush::new(cam, mode, margin.rel, margin.abs, gpu.subpixel_bits());
+        push.margin[3] = margin.quad;
+        self.push = push;
+        self.clip = (clip, mesh.origin);
+        let host_pass2 = s.host_pass2 && !s.single;
+        let k = usize::from(matches!(mode, DepthMode::Eq1 { .. }));
+        let clear = if k == 0 { 0.0 } else { 1.0 };
+        let pipe = if s.single {
+            pipes.single_pipes[k]
+        } else {
+            pipes.depth_pipes[k]
+        };
+        let slot_index = (self.frame % 2) as usize;
+        let slot = &self.slots[slot_index];
+        let surface_mapped = host_pass2 && !s.capture && slot.facing_host.is_some();
+        self.frame += 1;
+        let mut push1 = [0u8; 128];
+        for (k, v) in clip.to_cols_array().iter().enumerate() {
+            push1[4 * k..4 * k + 4].copy_from_slice(&v.to_le_bytes());
+        }
+        push1[64..].copy_from_slice(&push.bytes());
+        let draw = FrameDraw {
+            pipe,
+            clear_depth: clear,
+            single: s.single,
+            capture: s.capture,
+            host_pass2,
+            surface_mapped,
+            push1,
+            push2: push.bytes(),
+            mesh: (mesh.vbuf, mesh.ibuf, mesh.count),
+            size: (w, h),
+        };
+        let d = &gpu.device;
+        let t0 = std::time::Instant::now();
+        // SAFETY: all handles are this module's; the fence orders reuse of the slot (waited
+        // for before its command buffer is recorded again).
+        unsafe {
+            d.wait_for_fences(&[slot.fence], true, u64::MAX)
+                .map_err(vk_err("vkWaitForFences"))?;
+            d.reset_fences(&[slot.fence])
+                .map_err(vk_err("vkResetFences"))?;
+            record_frame(d, slot, pipes, &draw)?;
+            let cbs = [slot.cb];
+            let submit = vk::SubmitInfo::default().command_buffers(&cbs);
+            d.queue_submit(gpu.queue, &[submit], slot.fence)
+                .map_err(vk_err("vkQueueSubmit"))?;
+        }
+        self.pending = Some(Pending::Device {
+            slot: slot_index,
+            n: w as usize * h as usize,
+            triangles: mesh.triangles,
+            single: s.single,
+            host_pass2,
+            surface_mapped,
+            t0,
+        });
+        Ok(())
+    }
+
+    /// Waits for the layer's submitted frame and writes its distances into `out` (`w x h`);
+    /// with `captured`, also its depth and surface images.
+    fn collect(
+        &mut self,
+        gpu: &Gpu,
+        out: &mut [f32],
+        (w, h): (u32, u32),
+        captured: Option<&mut (Vec<f32>, Vec<[f32; 4]>)>,
+    ) -> Result<(), GpuError> {
+        let (slot_index, n, triangles, single, host_pass2, surface_mapped, t0) =
+            match self.pending.take() {
+                None => {
+                    return Err(GpuError::Vk {
+                        what: "collect without submit",
+                        code: vk::Result::ERROR_UNKNOWN,
+                    });
+                }
+                Some(Pending::Inside) => {
+                    out.fill(INSIDE);
+                    self.last = FrameTiming::default();
+                    return Ok(());
+                }
+                Some(Pending::Device {
+                    slot,
+                    n,
+                    triangles,
+                    single,
+                    host_pass2,
+                    surface_mapped,
+                    t0,
+                }) => (slot, n, triangles, single, host_pass2, surface_mapped, t0),
+            };
+        let slot = &self.slots[slot_index];
+        let d = &gpu.device;
+        let waiting = std::time::Instant::now();
+        // SAFETY: the fence belongs to this slot and was submitted with its work.
+        unsafe {
+            d.wait_for_fences(&[slot.fence], true, u64::MAX)
+                .map_err(vk_err("vkWaitForFences"))?;
+        }
+        let t1 = std::time::Instant::now();
+        debug_assert_eq!(out.len(), n);
+        if host_pass2 {
+            let floats = match slot.mapped_surface(d, n)?.filter(|_| surface_mapped) {
+                Some(f) => f,
+                None => slot.read_facing.floats(d, 4 * n)?,
+            };
+            let (texels, _) = floats.as_chunks::<4>();
+            host::distance_image(texels, w, h, &self.push, out, &mut self.scratch);
+        } else {
+            slot.read_dist.read_into(d, out)?;
+        }
+        if let Some(captured) = captured.filter(|_| !single) {
+            let mut dep = vec![0f32; n];
+            slot.read_depth.read_into(d, &mut dep)?;
+            let (texels, _) = slot.read_facing.floats(d, 4 * n)?.as_chunks::<4>();
+            *captured = (dep, texels.to_vec());
+        }
+        self.last = FrameTiming {
+            triangles,
+            gpu_ms: (t1 - t0).as_secs_f64() * 1e3,
+            wait_ms: (t1 - waiting).as_secs_f64() * 1e3,
+            readback_ms: t1.elapsed().as_secs_f64() * 1e3,
+            host_pass2,
+            surface_mapped,
+        };
+        Ok(())
+    }
+}
+
+/// The scene's objects as the module draws them (issue 14): their proxies' mesh, resident,
+/// with its own frames, and the boxes for the eye-inside test.
+struct ProxyLayer {
+    mesh: MeshGpu,
+    boxes: Vec<hc_scene::OrientedBox>,
+    layer: Layer,
 }
 
 /// What one frame of the module did, for benchmarks.
@@ -60,7 +342,8 @@ pub struct FrameTiming {
 }
 
 /// The GPU module as a distance source: bounding meshes resident by level, the two passes,
-/// the readback.
+/// the readback; and, for a scene with objects, their proxies drawn the same way into the
+/// buffer's objects plane.
 pub struct VulkanDistance<'a> {
     meshes: Vec<Option<MeshGpu>>,
     pyramid: &'a MaxPyramid,
@@ -74,24 +357,24 @@ pub struct VulkanDistance<'a> {
     variant: Variant,
     /// Pass 2 of the two-pass variant runs on the host (`host.rs`) instead of the device.
     host_pass2: bool,
-    /// Its buffers, kept from frame to frame.
-    scratch: host::Scratch,
-    slots: Vec<Slot>,
-    size: (u32, u32),
-    frame: u64,
+    /// The terrain's frames.
+    terrain: Layer,
+    /// The objects' proxies and their frames, when the scene has objects.
+    proxies: Option<ProxyLayer>,
     /// Also read back depth and facing (for the CPU twins' tests).
     capture: bool,
     /// The last frame's depth and surface (coverage and facing, dz/dx, dz/dy, depth) images,
-    /// when capturing.
+    /// when capturing (the terrain's).
     pub captured: (Vec<f32>, Vec<[f32; 4]>),
-    /// The last frame's push constants of pass 2.
+    /// The last frame's push constants of pass 2 (the terrain's).
     pub last_push: DistancePush,
     /// The last frame's `clip_from_mesh` (pass 1's push constant) and mesh origin.
     pub last_clip: (glam::Mat4, DVec3),
-    /// The last frame's cost.
+    /// The last frame's cost (the terrain's).
     pub last: FrameTiming,
-    /// A submitted frame not yet collected.
-    pending: Option<Pending>,
+    /// The last frame's cost for the objects' proxies (zero without objects, or with the eye
+    /// inside a proxy).
+    pub last_objects: FrameTiming,
     gpu: std::sync::Arc<Gpu>,
 }
 
@@ -166,16 +449,14 @@ impl<'a> VulkanDistance<'a> {
             pipes,
             variant: Variant::TwoPass,
             host_pass2,
-            scratch: host::Scratch::default(),
-            slots: Vec::new(),
-            size: (0, 0),
-            frame: 0,
+            terrain: Layer::default(),
+            proxies: None,
             capture: false,
             captured: (Vec::new(), Vec::new()),
             last_push: DistancePush::default(),
             last_clip: (glam::Mat4::IDENTITY, DVec3::ZERO),
             last: FrameTiming::default(),
-            pending: None,
+            last_objects: FrameTiming::default(),
             gpu,
         })
     }
@@ -218,7 +499,7 @@ impl<'a> VulkanDistance<'a> {
     /// Triangles and bytes of level `level`'s mesh, uploading it if needed.
     pub fn mesh_size(&mut self, level: usize) -> Result<(usize, usize), GpuError> {
         let m = self.mesh(level)?;
-        Ok((m.triangles, m.bytes))
+        Ok((m.at.triangles, m.bytes))
     }
 
     /// Whether the eye is inside level `level`'s bounding volume (by the `cpu` source's test;
@@ -248,70 +529,38 @@ impl<'a> VulkanDistance<'a> {
             })?;
         if self.meshes[level].is_none() {
             let mesh = BoundMesh::from_level(grid, level, self.cell, self.h_min);
-            let vbytes: Vec<u8> = mesh
-                .vertices
-                .iter()
-                .flat_map(|v| v.iter().flat_map(|c| c.to_le_bytes()))
-                .collect();
-            let ibytes: Vec<u8> = mesh.indices.iter().flat_map(|i| i.to_le_bytes()).collect();
-            let vertices = self
-                .gpu
-                .upload(&vbytes, vk::BufferUsageFlags::VERTEX_BUFFER)?;
-            let indices = match self.gpu.upload(&ibytes, vk::BufferUsageFlags::INDEX_BUFFER) {
-                Ok(i) => i,
-                Err(e) => {
-                    // SAFETY: unused yet.
-                    unsafe {
-                        self.gpu.device.destroy_buffer(vertices.0, None);
-                        self.gpu.device.free_memory(vertices.1, None);
-                    }
-                    return Err(e);
-                }
-            };
-            let radius = mesh
-                .vertices
-                .iter()
-                .map(|v| v.iter().fold(0.0f32, |a, c| a.max(c.abs())))
-                .fold(0.0f32, f32::max);
-            self.meshes[level] = Some(MeshGpu {
-                vertices,
-                indices,
-                count: mesh.indices.len() as u32,
-                origin: mesh.origin,
-                radius: f64::from(radius),
-                triangles: mesh.triangles(),
-                bytes: mesh.bytes(),
-            });
+            self.meshes[level] = Some(MeshGpu::upload(&self.gpu, &mesh)?);
         }
         self.meshes[level].as_ref().ok_or(GpuError::NoDevice)
     }
 
-    /// Makes the two slots fit a `w x h` viewport.
-    fn ensure_size(&mut self, w: u32, h: u32) -> Result<(), GpuError> {
-        if self.size == (w, h) && self.slots.len() == 2 {
+    /// Draws `boxes` (a scene's proxies) into every frame's objects plane from now on (see
+    /// [`DistanceBuffer::objects`]): the `cpu` source's `hc_cast::objects::fold_proxies` is
+    /// their exact twin. No boxes: no objects plane.
+    pub fn set_proxies(&mut self, boxes: &[hc_scene::OrientedBox]) -> Result<(), GpuError> {
+        if let Some(old) = self.proxies.take() {
+            let mut layer = old.layer;
+            layer.destroy_slots(&self.gpu, &self.pipes);
+            // SAFETY: idle (destroy_slots waited).
+            unsafe { old.mesh.destroy(&self.gpu.device) };
+        }
+        if boxes.is_empty() {
             return Ok(());
         }
-        self.destroy_slots();
-        for _ in 0..2 {
-            // A CPU implementation renders into plain memory: a linear surface image there is
-            // read in place by pass 2 on the host.
-            let linear = self.gpu.kind() == DeviceKind::Cpu;
-            let slot = Slot::new(&self.gpu, &self.pipes, w, h, linear)?;
-            self.slots.push(slot);
-        }
-        self.size = (w, h);
+        let mesh = MeshGpu::upload(&self.gpu, &BoundMesh::from_boxes(boxes))?;
+        self.proxies = Some(ProxyLayer {
+            mesh,
+            boxes: boxes.to_vec(),
+            layer: Layer::default(),
+        });
         Ok(())
     }
 
-    fn destroy_slots(&mut self) {
-        // SAFETY: waited idle; the slots' descriptor sets came from `self.pipes`.
-        unsafe {
-            let _ = self.gpu.device.device_wait_idle();
-            for s in self.slots.drain(..) {
-                s.destroy(&self.gpu, &self.pipes);
-            }
-        }
-        self.size = (0, 0);
+    /// Triangles and bytes of the proxies' mesh (zeros without objects).
+    pub fn proxies_size(&self) -> (usize, usize) {
+        self.proxies
+            .as_ref()
+            .map_or((0, 0), |p| (p.mesh.at.triangles, p.mesh.bytes))
     }
 
     /// Fills `out` (sized to `cam`'s viewport) from level `level`'s bounding mesh: [`submit`]
@@ -334,173 +583,104 @@ impl<'a> VulkanDistance<'a> {
     /// stage, in the pipeline) until [`VulkanDistance::collect`]. The two slot sets alternate,
     /// so a submission never waits for the previous frame's buffers to be read.
     pub fn submit(&mut self, cam: &Camera, level: usize) -> Result<(), GpuError> {
-        let (w, h) = (cam.width, cam.height);
+        let settings = Settings {
+            mode: self.mode,
+            margin_scale: self.margin_scale,
+            cell: self.cell,
+            single: self.variant == Variant::SinglePass,
+            host_pass2: self.host_pass2,
+            capture: self.capture,
+        };
         // An eye inside the closed volume starts every ray inside it. Known exactly on the CPU
         // (one cell's triangles under the eye), so the device is not asked: the triangles all
         // around the eye are the ones a rasterizer clips, where cracks could open.
         if self.eye_inside(cam, level) {
-            self.pending = Some(Pending::Inside);
-            return Ok(());
-        }
-        self.ensure_size(w, h)?;
-        let (origin, radius, count, vbuf, ibuf, triangles) = {
-            let m = self.mesh(level)?;
-            (
-                m.origin,
-                m.radius,
-                m.count,
-                m.vertices.0,
-                m.indices.0,
-                m.triangles,
-            )
-        };
-        let mode = self.mode;
-        let margin = Margin::derive(
-            self.cell,
-            radius,
-            (cam.eye - origin).length(),
-            mode,
-            self.margin_scale,
-        );
-        let clip = clip_from_mesh(cam, origin, mode);
-        let mut push =
-            DistancePush::new(cam, mode, margin.rel, margin.abs, self.gpu.subpixel_bits());
-        push.margin[3] = margin.quad;
-        self.last_push = push;
-        self.last_clip = (clip, origin);
-        let single = self.variant == Variant::SinglePass;
-        let host_pass2 = self.host_pass2 && !single;
-        let k = usize::from(matches!(mode, DepthMode::Eq1 { .. }));
-        let clear = if k == 0 { 0.0 } else { 1.0 };
-        let pipe = if single {
-            self.pipes.single_pipes[k]
+            self.terrain.pending = Some(Pending::Inside);
         } else {
-            self.pipes.depth_pipes[k]
-        };
-        let slot_index = (self.frame % 2) as usize;
-        let slot = &self.slots[slot_index];
-        let surface_mapped = host_pass2 && !self.capture && slot.facing_host.is_some();
-        self.frame += 1;
-        let mut push1 = [0u8; 128];
-        for (k, v) in clip.to_cols_array().iter().enumerate() {
-            push1[4 * k..4 * k + 4].copy_from_slice(&v.to_le_bytes());
+            let mesh = self.mesh(level)?.at;
+            self.terrain
+                .submit(&self.gpu, &self.pipes, cam, mesh, settings)?;
+            self.last_push = self.terrain.push;
+            self.last_clip = self.terrain.clip;
         }
-        push1[64..].copy_from_slice(&push.bytes());
-        let draw = FrameDraw {
-            pipe,
-            clear_depth: clear,
-            single,
-            capture: self.capture,
-            host_pass2,
-            surface_mapped,
-            push1,
-            push2: push.bytes(),
-            mesh: (vbuf, ibuf, count),
-            size: (w, h),
-        };
-        let d = &self.gpu.device;
-        let t0 = std::time::Instant::now();
-        // SAFETY: all handles are this module's; the fence orders reuse of the slot (waited
-        // for before its command buffer is recorded again).
-        unsafe {
-            d.wait_for_fences(&[slot.fence], true, u64::MAX)
-                .map_err(vk_err("vkWaitForFences"))?;
-            d.reset_fences(&[slot.fence])
-                .map_err(vk_err("vkResetFences"))?;
-            record_frame(d, slot, &self.pipes, &draw)?;
-            let cbs = [slot.cb];
-            let submit = vk::SubmitInfo::default().command_buffers(&cbs);
-            d.queue_submit(self.gpu.queue, &[submit], slot.fence)
-                .map_err(vk_err("vkQueueSubmit"))?;
+        if let Some(p) = &mut self.proxies {
+            // The same for the proxies: an eye inside one, or so near that the rasterizer
+            // would clip its faces about the eye, starts every object ray at the eye.
+            let near = match self.mode {
+                DepthMode::ReverseZ { near } | DepthMode::Eq1 { near, .. } => near,
+            };
+            if p.boxes
+                .iter()
+                .any(|b| near_or_inside(b, cam.eye, 16.0 * near))
+            {
+                p.layer.pending = Some(Pending::Inside);
+            } else {
+                // Conservative at silhouettes whatever the terrain's variant: two passes.
+                let s = Settings {
+                    single: false,
+                    capture: false,
+                    ..settings
+                };
+                p.layer.submit(&self.gpu, &self.pipes, cam, p.mesh.at, s)?;
+            }
         }
-        self.pending = Some(Pending::Device {
-            slot: slot_index,
-            n: w as usize * h as usize,
-            triangles,
-            single,
-            host_pass2,
-            surface_mapped,
-            t0,
-        });
         Ok(())
     }
 
     /// Waits for the submitted frame and reads its distance buffer into `out` (sized to the
-    /// camera's viewport); an error if nothing was submitted.
+    /// camera's viewport), the objects plane too when the module has proxies; an error if
+    /// nothing was submitted.
     pub fn collect(&mut self, out: &mut DistanceBuffer) -> Result<(), GpuError> {
-        let (slot_index, n, triangles, single, host_pass2, surface_mapped, t0) =
-            match self.pending.take() {
-                None => {
-                    return Err(GpuError::Vk {
-                        what: "collect without submit",
-                        code: vk::Result::ERROR_UNKNOWN,
-                    });
-                }
-                Some(Pending::Inside) => {
-                    out.t.fill(INSIDE);
-                    self.last = FrameTiming::default();
-                    return Ok(());
-                }
-                Some(Pending::Device {
-                    slot,
-                    n,
-                    triangles,
-                    single,
-                    host_pass2,
-                    surface_mapped,
-                    t0,
-                }) => (slot, n, triangles, single, host_pass2, surface_mapped, t0),
-            };
-        let slot = &self.slots[slot_index];
-        let d = &self.gpu.device;
-        let waiting = std::time::Instant::now();
-        // SAFETY: the fence belongs to this slot and was submitted with its work.
-        unsafe {
-            d.wait_for_fences(&[slot.fence], true, u64::MAX)
-                .map_err(vk_err("vkWaitForFences"))?;
+        let size = (out.width, out.height);
+        let captured = self.capture.then_some(&mut self.captured);
+        self.terrain
+            .collect(&self.gpu, &mut out.t, size, captured)?;
+        self.last = self.terrain.last;
+        match &mut self.proxies {
+            Some(p) => {
+                out.objects.resize(out.t.len(), 0.0);
+                p.layer.collect(&self.gpu, &mut out.objects, size, None)?;
+                self.last_objects = p.layer.last;
+            }
+            None => {
+                out.objects.clear();
+                self.last_objects = FrameTiming::default();
+            }
         }
-        let t1 = std::time::Instant::now();
-        debug_assert_eq!(out.t.len(), n);
-        if host_pass2 {
-            let floats = match slot.mapped_surface(d, n)?.filter(|_| surface_mapped) {
-                Some(f) => f,
-                None => slot.read_facing.floats(d, 4 * n)?,
-            };
-            let (texels, _) = floats.as_chunks::<4>();
-            let (w, h) = (out.width, out.height);
-            host::distance_image(texels, w, h, &self.last_push, &mut out.t, &mut self.scratch);
-        } else {
-            slot.read_dist.read_into(d, &mut out.t)?;
-        }
-        if self.capture && !single {
-            let mut dep = vec![0f32; n];
-            slot.read_depth.read_into(d, &mut dep)?;
-            let (texels, _) = slot.read_facing.floats(d, 4 * n)?.as_chunks::<4>();
-            self.captured = (dep, texels.to_vec());
-        }
-        self.last = FrameTiming {
-            triangles,
-            gpu_ms: (t1 - t0).as_secs_f64() * 1e3,
-            wait_ms: (t1 - waiting).as_secs_f64() * 1e3,
-            readback_ms: t1.elapsed().as_secs_f64() * 1e3,
-            host_pass2,
-            surface_mapped,
-        };
         Ok(())
     }
 }
 
+/// Whether `eye` is inside `b` grown by `pad` world units on every side.
+fn near_or_inside(b: &hc_scene::OrientedBox, eye: DVec3, pad: f64) -> bool {
+    let c = &b.corners;
+    let f = b.frame();
+    let u = f.point(eye);
+    [c[1] - c[0], c[2] - c[0], c[4] - c[0]]
+        .iter()
+        .enumerate()
+        .all(|(k, a)| {
+            let l = a.length();
+            // A side of no length: the box is a face there, and the eye's distance to its
+            // plane is not in `u` (0); taken as near, which starts rays at the eye.
+            let p = if l > 0.0 { pad / l } else { f64::INFINITY };
+            u[k] >= -p && u[k] <= 1.0 + p
+        })
+}
+
 impl Drop for VulkanDistance<'_> {
     fn drop(&mut self) {
-        self.destroy_slots();
+        self.terrain.destroy_slots(&self.gpu, &self.pipes);
+        if let Some(mut p) = self.proxies.take() {
+            p.layer.destroy_slots(&self.gpu, &self.pipes);
+            // SAFETY: idle (destroy_slots waited).
+            unsafe { p.mesh.destroy(&self.gpu.device) };
+        }
         let d = &self.gpu.device;
         // SAFETY: idle (destroy_slots waited); these handles are this module's.
         unsafe {
             for m in self.meshes.iter_mut().filter_map(Option::take) {
-                for (b, mem) in [m.vertices, m.indices] {
-                    d.destroy_buffer(b, None);
-                    d.free_memory(mem, None);
-                }
+                m.destroy(d);
             }
             self.pipes.destroy(d);
         }
