@@ -72,9 +72,19 @@ impl<'a> TileCaster<'a> {
         from: ObjectStart,
         proxies: &[hc_scene::OrientedBox],
     ) -> Self {
+        self.set_objects(scene, from, proxies);
+        self
+    }
+
+    /// [`TileCaster::with_objects`] on a caster in place (new proxies or a new start).
+    pub fn set_objects(
+        &mut self,
+        scene: std::sync::Arc<hc_scene::Scene>,
+        from: ObjectStart,
+        proxies: &[hc_scene::OrientedBox],
+    ) {
         let bound = ShadowBound::new(proxies, self.shading.sun);
         self.objects = Some((scene, from, bound));
-        self
     }
 
     /// Drapes `texture` (used by frames whose effects list `texture`).

@@ -194,6 +194,8 @@ pub struct Session<'p> {
     fog_distance: f32,
     threads: usize,
     caster: TileCaster<'p>,
+    /// The scene's objects, placed (`None`: terrain only).
+    objects: Option<Arc<hc_scene::Scene>>,
     distance: SessionDistance<'p>,
     near: f64,
     far: f64,
@@ -298,8 +300,9 @@ impl<'p> Session<'p> {
         };
         let mut caster = build_caster(pack, &params, threads, effects.baked_shadows, cfg.kernel)?;
         // The scene's objects: loaded and placed on the ground once, cast by the caster, their
-        // proxies folded into every distance source's buffer.
+        // proxies drawn by the GPU module or folded into the other sources' buffers.
         let mut proxies = None;
+        let mut objects = None;
         if !cfg.objects.specs.is_empty() {
             let scene =
                 hc_scene::Scene::load(&cfg.objects.specs, &cfg.objects.base, [ex, ez], &|x, z| {
@@ -311,8 +314,10 @@ impl<'p> Session<'p> {
                     cause: Box::new(cause),
                 })?;
             let boxes = Arc::new(scene.proxies(cfg.objects.proxies, cfg.objects.proxy_budget));
-            caster = caster.with_objects(Arc::new(scene), cfg.objects.from, &boxes);
+            let scene = Arc::new(scene);
+            caster = caster.with_objects(scene.clone(), cfg.objects.from, &boxes);
             proxies = Some((boxes, field.cell() as f32));
+            objects = Some(scene);
         }
         let cpu = CpuDistanceStage::new(
             pack.pyramid(),
@@ -362,6 +367,7 @@ impl<'p> Session<'p> {
             fog_distance,
             threads,
             caster,
+            objects,
             distance: SessionDistance {
                 pack,
                 cpu,
@@ -511,6 +517,11 @@ impl<'p> Session<'p> {
                 self.cfg.kernel,
             )?;
             self.threads = threads;
+            // The new caster casts the same objects, bounded by the same proxies.
+            if let (Some(scene), Some((boxes, _))) = (&self.objects, &self.distance.proxies) {
+                self.caster
+                    .set_objects(scene.clone(), self.cfg.objects.from, boxes);
+            }
         }
         if params.margin_scale != self.cfg.params.margin_scale {
             let f = self.pack.field();
@@ -536,6 +547,53 @@ impl<'p> Session<'p> {
         }
         self.cfg.params = params;
         Ok(())
+    }
+
+    /// Rebuilds the objects' proxies as `kind` within `budget` triangles, and starts their
+    /// search `from` there, for the frames from the next run on (the bench's variants; no
+    /// effect on a scene without objects). The scene and its BVH stay as they are.
+    pub fn set_objects(
+        &mut self,
+        kind: hc_scene::ProxyKind,
+        budget: usize,
+        from: hc_cast::ObjectStart,
+    ) -> Result<(), SessionError> {
+        if budget < 12 {
+            return Err(SessionError::ProxyBudget(budget));
+        }
+        let Some(scene) = &self.objects else {
+            return Ok(());
+        };
+        let boxes = Arc::new(scene.proxies(kind, budget));
+        self.caster.set_objects(scene.clone(), from, &boxes);
+        if let Some(v) = &mut self.distance.vulkan {
+            v.module
+                .set_proxies(&boxes)
+                .map_err(SessionError::GpuModule)?;
+        }
+        let cell = self.pack.field().cell() as f32;
+        self.distance.proxies = Some((boxes, cell));
+        self.cfg.objects.proxies = kind;
+        self.cfg.objects.proxy_budget = budget;
+        self.cfg.objects.from = from;
+        Ok(())
+    }
+
+    /// The objects' proxies in use: how many boxes (0 without objects).
+    pub fn proxy_count(&self) -> usize {
+        self.distance.proxies.as_ref().map_or(0, |(b, _)| b.len())
+    }
+
+    /// The scene's objects: copies and triangles placed (zeros without objects).
+    pub fn object_size(&self) -> (usize, usize) {
+        self.objects.as_ref().map_or((0, 0), |s| {
+            s.objects.iter().fold((0, 0), |(c, t), o| {
+                (
+                    c + o.instances.len(),
+                    t + o.instances.len() * o.mesh.triangles.len(),
+                )
+            })
+        })
     }
 
     /// The switches of the distance stage that may be flipped while [`Session::run`] runs.
