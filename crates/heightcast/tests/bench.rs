@@ -61,7 +61,7 @@ fn quick_bench_writes_every_output() {
         serde_json::from_str(&std::fs::read_to_string(out.path().join("results.json")).unwrap())
             .unwrap();
     for key in [
-        "machine", "config", "prep", "methods", "gpu", "accuracy", "memory", "targets",
+        "machine", "config", "prep", "methods", "gpu", "accuracy", "memory", "scenes", "targets",
     ] {
         assert!(json.get(key).is_some(), "results.json lacks {key}");
     }
@@ -87,6 +87,17 @@ fn quick_bench_writes_every_output() {
     assert!(csv_rows(&out.path().join("accuracy.csv")).len() >= 15);
     assert_eq!(csv_rows(&out.path().join("accuracy_texture.csv")).len(), 7);
     assert_eq!(csv_rows(&out.path().join("targets.csv")).len(), 4);
+    // The terrain alone, then the quick run's one herd in 5 variants, every one seeing cows.
+    let scenes = csv_rows(&out.path().join("scenes.csv"));
+    assert_eq!(scenes.len(), 6);
+    let rows = json["scenes"]["rows"].as_array().unwrap();
+    assert!(
+        rows[1..]
+            .iter()
+            .all(|r| r["object_pixels"].as_u64().unwrap() > 0
+                && r["nodes_per_ray"].as_f64().unwrap() > 0.0),
+        "a scene variant saw no object: {rows:?}"
+    );
     let gpu = json["machine"]["vulkan_device"] != "none";
     if gpu {
         assert!(csv_rows(&out.path().join("gpu_levels.csv")).len() >= 3);
@@ -94,6 +105,7 @@ fn quick_bench_writes_every_output() {
         assert_eq!(precision.len(), 9);
     }
     let report = std::fs::read_to_string(out.path().join("report.md")).unwrap();
+    assert!(report.contains("## Scenes with objects"));
     let mut plots = vec![
         "methods_cast.png",
         "methods_pipelined.png",

@@ -12,7 +12,10 @@
 //!    reverse-Z at far/near 1e3, 1e5, 1e7);
 //! 4. accuracy against time: every method and profile variant against `reference`, with the
 //!    Pareto front; the mip bias on the same terrain draped with a generated texture;
-//! 5. memory: resident bytes per method and size, and the largest field that fits.
+//! 5. memory: resident bytes per method and size, and the largest field that fits;
+//! 6. scenes with objects (issue 14): herds of Spot on the Puget Sound DEM, the BVH from the
+//!    proxies' start or the camera, turned or world boxes, by budget, beside the terrain
+//!    alone.
 //!
 //! Everything lands in `DIR/results.json`, CSV tables, PNG plots and `DIR/report.md`.
 
@@ -25,6 +28,7 @@ mod plot;
 mod prep;
 mod report;
 mod rig;
+mod scene;
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -102,6 +106,7 @@ pub(crate) struct Results {
     pub gpu: gpu::GpuSection,
     pub accuracy: accuracy::AccuracySection,
     pub memory: memory::MemorySection,
+    pub scenes: scene::SceneSection,
     pub targets: Vec<Target>,
     pub elapsed_s: f64,
 }
@@ -238,7 +243,8 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
         + methods::steps(&plan, terrains.len())
         + gpu::steps(&plan, gpu.is_some())
         + accuracy::steps(&plan)
-        + 1;
+        + 1
+        + scene::steps(&plan);
     let progress = Progress::new(steps);
     let (prep_rows, packs) = prep::run(&plan, &terrains, &progress)?;
     let method_rows = methods::run(&plan, &packs, gpu.as_ref(), &progress)?;
@@ -247,6 +253,7 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
     progress.step("memory");
     let memory = memory::run(&packs, &machine)?;
     progress.done();
+    let scenes = scene::run(&plan, &packs, gpu.as_ref(), &progress)?;
     progress.bar.finish_and_clear();
     let targets = methods::targets(&plan, &method_rows);
     let results = Results {
@@ -267,6 +274,7 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
         gpu: gpu_section,
         accuracy,
         memory,
+        scenes,
         targets,
         elapsed_s: t0.elapsed().as_secs_f64(),
     };

@@ -67,6 +67,7 @@ pub(crate) fn write(plan: &Plan, r: &Results) -> Result<()> {
     csv(&dir.join("memory.csv"), &r.memory.rows)?;
     csv(&dir.join("memory_fit.csv"), &r.memory.fits)?;
     csv(&dir.join("targets.csv"), &r.targets)?;
+    csv(&dir.join("scenes.csv"), &r.scenes.rows)?;
     plots(plan, r)?;
     write_text(&dir.join("report.md"), &markdown(plan, r))
 }
@@ -492,6 +493,55 @@ fn markdown(plan: &Plan, r: &Results) -> String {
         }),
     );
 
+    o += "## Scenes with objects (issue 14)\n\n";
+    match &r.scenes.skipped {
+        Some(why) => {
+            let _ = writeln!(o, "Not run: {why}.\n");
+        }
+        None => {
+            let _ = writeln!(
+                o,
+                "Herds of Spot (5,856 triangles a copy, scale 2500) scattered over {}, seen from `configs/puget_objects.toml`'s camera at {}x{} with normals, sky, fog and traced shadows, `raster` at level {}. Per ray: BVH nodes and triangle tests of the primary rays (every ray of the frame, those whose pixel meets no proxy and skip the BVH included) and the shadow rays' nodes; cast and distance-stage ms sequential, frames a second pipelined; medians over interleaved rounds. `from`: where the BVH search starts (`t-start`: the proxies' start in the distance buffer; `camera`: the eye).\n",
+                r.scenes.terrain, r.scenes.image.0, r.scenes.image.1, r.scenes.level
+            );
+            table(
+                &mut o,
+                &[
+                    "copies",
+                    "triangles",
+                    "proxies",
+                    "budget (boxes)",
+                    "from",
+                    "object px",
+                    "nodes/ray",
+                    "tests/ray",
+                    "shadow nodes/ray",
+                    "cast ms",
+                    "distance ms",
+                    "pipelined fps",
+                    "source",
+                ],
+                r.scenes.rows.iter().map(|s| {
+                    vec![
+                        s.copies.to_string(),
+                        s.triangles.to_string(),
+                        s.proxies.into(),
+                        format!("{} ({})", s.budget, s.boxes),
+                        s.from.into(),
+                        s.object_pixels.to_string(),
+                        f2(s.nodes_per_ray),
+                        f2(s.tests_per_ray),
+                        f2(s.shadow_nodes_per_ray),
+                        f1(s.cast_ms),
+                        f1(s.distance_ms),
+                        f2(s.pipelined_fps),
+                        s.source.into(),
+                    ]
+                }),
+            );
+        }
+    }
+
     o += "## Preprocessing\n\n![prep](prep.png)\n\nImport, pyramid, mipmap and pack of each terrain (generated terrains are first written as raw 16-bit samples, not timed). Peak memory is the process's resident high-water mark during the step above what it held before (freed heap handed back first); below a few MiB it is at the resolution of the kernel's counters.\n\n";
     table(
         &mut o,
@@ -555,6 +605,19 @@ pub(crate) fn print_summary(plan: &Plan, r: &Results) {
     }
     if let Some(l) = r.gpu.stops_bounding_at_level {
         println!("GPU module: stops bounding the frame at level {l}");
+    }
+    for s in &r.scenes.rows {
+        println!(
+            "  scene {:>3} copies {:<8} {:>5} {:<8} {:6.2} nodes/ray  cast {:7.1} ms  distance {:6.1} ms  pipelined {:5.2} fps",
+            s.copies,
+            s.proxies,
+            s.budget,
+            s.from,
+            s.nodes_per_ray,
+            s.cast_ms,
+            s.distance_ms,
+            s.pipelined_fps
+        );
     }
     for t in &r.targets {
         println!(

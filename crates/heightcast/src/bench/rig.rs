@@ -2,6 +2,7 @@
 //! opened, the `cpu` source, the exact source of `oracle`), run through the pipeline with a
 //! null or capturing sink and the session's recorder.
 
+use std::path::PathBuf;
 use std::sync::Arc;
 
 use anyhow::{Context, Result};
@@ -98,6 +99,12 @@ pub(crate) struct Outcome {
     pub frame_ms: f64,
     pub cells_per_ray: f64,
     pub hits: u64,
+    /// Primary rays of the last frame.
+    pub rays: u64,
+    /// The last frame's pixels on objects, and the BVH work of its primary and shadow rays.
+    pub object_hits: u64,
+    pub object_work: hc_scene::BvhStats,
+    pub object_shadow_work: hc_scene::BvhStats,
     /// Which distance source ran.
     pub source: &'static str,
     /// The GPU module's last frame, when it ran.
@@ -113,7 +120,19 @@ pub(crate) struct Rig<'a> {
 impl<'a> Rig<'a> {
     /// The rig for `pack`, with a GPU module on `gpu` if given.
     pub(crate) fn new(pack: &'a Pack, gpu: Option<&Arc<hc_gpu::Gpu>>) -> Result<Self> {
+        Self::with_objects(pack, gpu, Vec::new(), PathBuf::from("."))
+    }
+
+    /// The rig for `pack` with the objects `specs` (paths relative to `base`) placed on it.
+    pub(crate) fn with_objects(
+        pack: &'a Pack,
+        gpu: Option<&Arc<hc_gpu::Gpu>>,
+        specs: Vec<hc_scene::ObjectSpec>,
+        base: PathBuf,
+    ) -> Result<Self> {
         let mut cfg = RenderConfig::new(pack.path());
+        cfg.objects.specs = specs;
+        cfg.objects.base = base;
         cfg.effects = Some(Effects::BASIC.list().collect());
         cfg.distance = if gpu.is_some() {
             DistanceChoice::Vulkan
@@ -123,6 +142,26 @@ impl<'a> Rig<'a> {
         let session = Session::new(&cfg, pack, GpuAccess::Shared(gpu.cloned()))
             .context("the benchmark's session")?;
         Ok(Rig { session })
+    }
+
+    /// Switches the objects' proxies, budget and search start (see `Session::set_objects`).
+    pub(crate) fn set_objects(
+        &mut self,
+        kind: hc_scene::ProxyKind,
+        budget: usize,
+        from: hc_cast::ObjectStart,
+    ) -> Result<()> {
+        Ok(self.session.set_objects(kind, budget, from)?)
+    }
+
+    /// Boxes of the objects' proxies in use.
+    pub(crate) fn proxy_count(&self) -> usize {
+        self.session.proxy_count()
+    }
+
+    /// Copies and triangles of the objects.
+    pub(crate) fn object_size(&self) -> (usize, usize) {
+        self.session.object_size()
     }
 
     /// Whether the GPU module runs here.
@@ -218,6 +257,10 @@ impl<'a> Rig<'a> {
             frame_ms: median(&frame[steady]),
             cells_per_ray: rec.cells_per_ray(),
             hits: rec.hits,
+            rays: rec.rays,
+            object_hits: rec.object_hits,
+            object_work: rec.object_work,
+            object_shadow_work: rec.object_shadow_work,
             source: source_name,
             gpu,
             capture: job.capture.then_some(capture),
