@@ -42,8 +42,9 @@ pub(crate) struct SceneRow {
     pub build_s: f64,
     /// Pixels whose nearest hit is an object.
     pub object_pixels: u64,
-    /// BVH nodes visited a primary ray (all of the frame's rays, those that skip the BVH
-    /// included).
+    /// BVH nodes visited a primary ray (the rays cast into the field, those that skip the
+    /// BVH included; pixels whose ray misses the field's bound are not counted, though their
+    /// BVH work is: `render`'s count).
     pub nodes_per_ray: f64,
     /// Triangle tests a primary ray.
     pub tests_per_ray: f64,
