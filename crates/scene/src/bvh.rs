@@ -278,6 +278,7 @@ impl TriBvh {
     /// The boxes of a cut of at most `max_boxes` (at least one): see
     /// [`SceneBvh::proxy_boxes`].
     fn cut(&self, max_boxes: usize) -> Vec<(DVec3, DVec3)> {
+        let max_boxes = max_boxes.max(1);
         let mut cut: Vec<(Subtree, f64, (DVec3, DVec3))> = Vec::new();
         let root = Subtree::Node(0);
         cut.push((root, 0.0, self.subtree_box(root)));
@@ -302,7 +303,45 @@ impl TriBvh {
                 cut.push((c, area(b), b));
             }
         }
-        cut.into_iter().map(|(_, _, b)| b).collect()
+        // No node's children fit what is left of the budget (the BVH is eight wide, so a
+        // budget of a few boxes would stop at the root): the widest inner node is split into
+        // as many boxes as are left, its children grouped along its longest side, each group
+        // the union of its children's boxes (which holds their triangles).
+        let room = max_boxes + 1 - cut.len();
+        let widest = cut
+            .iter()
+            .enumerate()
+            .filter(|(_, (s, _, _))| matches!(s, Subtree::Node(_)))
+            .max_by(|a, b| a.1.1.total_cmp(&b.1.1))
+            .map(|(i, (s, _, b))| (i, *s, *b));
+        let Some((i, Subtree::Node(n), (lo, hi))) = widest.filter(|_| room >= 2) else {
+            return cut.into_iter().map(|(_, _, b)| b).collect();
+        };
+        cut.swap_remove(i);
+        let mut boxes: Vec<(DVec3, DVec3)> = cut.into_iter().map(|(_, _, b)| b).collect();
+        let ext = hi - lo;
+        let axis = if ext.x >= ext.y && ext.x >= ext.z {
+            0
+        } else if ext.y >= ext.z {
+            1
+        } else {
+            2
+        };
+        let mut kids: Vec<(DVec3, DVec3)> = self
+            .children(n)
+            .into_iter()
+            .map(|c| self.subtree_box(c))
+            .collect();
+        kids.sort_by(|a, b| (a.0[axis] + a.1[axis]).total_cmp(&(b.0[axis] + b.1[axis])));
+        let groups = room.min(kids.len());
+        for g in 0..groups {
+            let part = &kids[g * kids.len() / groups..(g + 1) * kids.len() / groups];
+            boxes.push(part.iter().fold(
+                (DVec3::INFINITY, DVec3::NEG_INFINITY),
+                |(lo, hi), (l, h)| (lo.min(*l), hi.max(*h)),
+            ));
+        }
+        boxes
     }
 
     /// The non-empty children of inner node `n`.

@@ -109,10 +109,15 @@ proptest! {
             if same(want.map(|w| w.0), got.map(|g| g.t), size_k) {
                 if let (Some((_, wt)), Some(g)) = (want, got) {
                     // The same triangle, or another the exact ray crosses (within rounding of
-                    // its edges) as near: a shared edge, or a coincident face.
+                    // its edges) as near: a shared edge, or a coincident face. Where the ray
+                    // grazes the face, where it crosses the plane moves along the plane by the
+                    // plane's rounding over the cosine, so the edges' rounding widens as much
+                    // (found: a ray at cos 1.3e-4 to a teapot face crossed the neighbour of
+                    // the exact triangle, 0.106 outside it in barycentric units).
                     let (v, _) = world.iter().find(|(_, r)| *r == g.tri).unwrap();
-                    let on = barycentric(v, eye, d).is_some_and(|(tt, m)| m >= -1e-4 && same(Some(tt), Some(g.t), size_k));
-                    prop_assert!(g.tri == wt || on, "{:?} vs {:?}", g.tri, wt);
+                    let edge = 1e-4 / facing(&world, d, g.tri).max(1e-6);
+                    let on = barycentric(v, eye, d).is_some_and(|(tt, m)| m >= -edge && same(Some(tt), Some(g.t), size_k));
+                    prop_assert!(g.tri == wt || on, "{:?} vs {:?}: BVH at {} (uv {:?}), exact {:?}; the BVH's triangle exactly {:?}, facing {}", g.tri, wt, g.t, g.uv, want, barycentric(v, eye, d), facing(&world, d, g.tri));
                     prop_assert!(g.uv[0] >= 0.0 && g.uv[1] >= 0.0 && g.uv[0] + g.uv[1] <= 1.0 + 1e-6);
                 }
                 continue;
@@ -148,7 +153,7 @@ proptest! {
         seed in any::<u64>(),
         count in 1u32..8,
         scale in 1.0f64..30.0,
-        budget in prop::sample::select(vec![0usize, 12, 100, 1000, 20_000, 1_000_000]),
+        budget in prop::sample::select(vec![0usize, 12, 36, 72, 100, 1000, 20_000, 1_000_000]),
         rays in prop::collection::vec(((0.0f64..1.0, 0.0f64..1.5, 0.0f64..1.0), (0.0f64..1.0, 0.0f64..1.0)), 100),
     ) {
         let spot = mesh("spot_triangulated.obj");
@@ -185,6 +190,13 @@ proptest! {
                     prop_assert!(face.is_some_and(|f| (f - turned_entry).abs() <= 1e-6 * (1.0 + f)), "faces {face:?}, entry {turned_entry}");
                 }
             }
+        }
+        // The budget is spent even where it is fewer boxes than a node's eight children:
+        // Spot's BVH has far more leaves than 83 boxes.
+        if budget <= 1000 {
+            let per_copy = (budget / 12 / inst.len()).max(1);
+            prop_assert_eq!(boxes.len(), (budget / 12).max(1), "world boxes within {}", budget);
+            prop_assert_eq!(turned.len(), per_copy * inst.len(), "turned boxes within {}", budget);
         }
         if budget >= 1_000_000 {
             // Down to the leaves: the boxes hold a few triangles each.
