@@ -11,7 +11,7 @@
 
 mod common;
 
-use common::objects::{Rng, Seen, cameras, check_frame, scene_for};
+use common::objects::{Bounding, Rng, Seen, cameras, check_frame, scene_for, terrains};
 use common::terrain;
 use hc_cast::objects::{ShadowBound, fold_proxies};
 use hc_cast::{
@@ -22,45 +22,25 @@ use hc_scene::ProxyKind;
 
 #[test]
 fn terrain_and_objects_agree_with_the_exact_reference_on_every_pixel() {
-    let seed = std::env::var("HC_SEED")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or_else(|| {
-            std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map_or(5, |d| d.as_nanos() as u64)
-        });
-    println!("seed {seed} (HC_SEED={seed} to replay)");
+    let seed = common::seed(5);
     let mut rng = Rng(seed | 1);
     let (mut seen, mut cams) = (Seen::default(), 0u64);
-    for (k, kind) in [hc_gen::Kind::Fbm, hc_gen::Kind::Cliffs]
-        .into_iter()
-        .enumerate()
-    {
-        let t = terrain(kind, 81 + 16 * k as u32, 73, seed.wrapping_add(k as u64), 2);
-        let (scene, inside) = scene_for(&t, seed ^ 0x5eed);
+    for (t, scene, inside) in terrains(seed) {
         let any = AnyField::new(&t.field, &t.mipmap);
         let (h_min, h_max) = t.field.height_range();
         let cell = t.field.cell() as f32;
         for cam in cameras(&t, &scene, inside, &mut rng) {
             cams += 1;
-            let level = 1 + (rng.unit() * 3.0) as usize;
-            let kind_p = if rng.unit() < 0.5 {
-                ProxyKind::Boxes
-            } else {
-                ProxyKind::Oriented
-            };
-            let budget = [12, 240, 2400][(rng.unit() * 3.0) as usize % 3];
-            let proxies = scene.proxies(kind_p, budget);
+            let b = Bounding::draw(&mut rng, &scene, 3);
             let mut dist = DistanceBuffer::new(cam.width, cam.height);
-            match BoundLevel::new(&t.pyramid, level, cell, h_min) {
-                Some(b) => fill_cpu(&mut dist, &cam, &b),
+            match BoundLevel::new(&t.pyramid, b.level, cell, h_min) {
+                Some(l) => fill_cpu(&mut dist, &cam, &l),
                 None => dist.t.fill(0.0),
             }
-            fold_proxies(&mut dist, &cam, &proxies, cell, 1.0);
+            fold_proxies(&mut dist, &cam, &b.proxies, cell, 1.0);
             with_field!(&any, f => {
                 seen += check_frame(f, (h_min, h_max), &scene, &cam, &dist,
-                    &format!("seed {seed}, cpu source, level {level}, {kind_p:?} proxies within {budget}"));
+                    &format!("seed {seed}, cpu source, {b}"));
             });
         }
     }
@@ -72,15 +52,7 @@ fn terrain_and_objects_agree_with_the_exact_reference_on_every_pixel() {
 /// image must be the scalar kernel's, bit for bit, object shadows on the terrain included.
 #[test]
 fn packets_with_objects_shade_as_the_scalar_kernel() {
-    let seed = std::env::var("HC_SEED")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or_else(|| {
-            std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map_or(9, |d| d.as_nanos() as u64)
-        });
-    println!("seed {seed} (HC_SEED={seed} to replay)");
+    let seed = common::seed(9);
     let kernels = Kernel::packets_here();
     if kernels.is_empty() {
         println!("no packet kernel on this CPU: nothing to compare");

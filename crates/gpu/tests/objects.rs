@@ -12,12 +12,10 @@
 #[path = "../../cast/tests/common/mod.rs"]
 mod cast_common;
 
-use cast_common::objects::{Rng, Seen, cameras, check_frame, scene_for};
-use cast_common::terrain;
+use cast_common::objects::{Bounding, Rng, Seen, cameras, check_frame, terrains};
 use hc_cast::objects::fold_proxies;
 use hc_cast::{AnyField, BYPASS, DistanceBuffer, INSIDE, with_field};
 use hc_gpu::{DepthMode, Pass2, VulkanDistance};
-use hc_scene::ProxyKind;
 
 #[test]
 fn proxies_on_the_device_start_objects_in_time_and_every_method_agrees() {
@@ -25,27 +23,12 @@ fn proxies_on_the_device_start_objects_in_time_and_every_method_agrees() {
         return;
     };
     let gpu = std::sync::Arc::new(gpu);
-    let seed = std::env::var("HC_SEED")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or_else(|| {
-            std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map_or(11, |d| d.as_nanos() as u64)
-        });
-    println!(
-        "device {}; seed {seed} (HC_SEED={seed} to replay)",
-        gpu.name()
-    );
+    println!("device {}", gpu.name());
+    let seed = cast_common::seed(11);
     let mut rng = Rng(seed | 1);
     let (mut seen, mut cams, mut covered, mut inside_frames) = (Seen::default(), 0u64, 0u64, 0u64);
     let mut slack = Vec::new();
-    for (k, kind) in [hc_gen::Kind::Fbm, hc_gen::Kind::Cliffs]
-        .into_iter()
-        .enumerate()
-    {
-        let t = terrain(kind, 81 + 16 * k as u32, 73, seed.wrapping_add(k as u64), 2);
-        let (scene, inside) = scene_for(&t, seed ^ 0x5eed);
+    for (t, scene, inside) in terrains(seed) {
         let any = AnyField::new(&t.field, &t.mipmap);
         let (h_min, h_max) = t.field.height_range();
         let cell = t.field.cell() as f32;
@@ -60,19 +43,13 @@ fn proxies_on_the_device_start_objects_in_time_and_every_method_agrees() {
         .unwrap();
         for cam in cameras(&t, &scene, inside, &mut rng) {
             cams += 1;
-            let level = 1 + (rng.unit() * t.pyramid.len().min(3) as f64) as usize;
-            let kind_p = if rng.unit() < 0.5 {
-                ProxyKind::Boxes
-            } else {
-                ProxyKind::Oriented
-            };
-            let budget = [12, 240, 2400][(rng.unit() * 3.0) as usize % 3];
-            let proxies = scene.proxies(kind_p, budget);
-            m.set_proxies(&proxies).unwrap();
+            let b = Bounding::draw(&mut rng, &scene, t.pyramid.len().min(3));
+            let (level, proxies) = (b.level, &b.proxies);
+            m.set_proxies(proxies).unwrap();
             // The exact twin: each pixel's entry into the proxies in f64, less the cpu margin
             // (and without it, for the tightness figure).
             let mut twin = DistanceBuffer::new(cam.width, cam.height);
-            fold_proxies(&mut twin, &cam, &proxies, cell, 1.0);
+            fold_proxies(&mut twin, &cam, proxies, cell, 1.0);
             for pass2 in [Pass2::Host, Pass2::Device] {
                 m.set_pass2(pass2);
                 let mut dist = DistanceBuffer::new(cam.width, cam.height);
@@ -94,7 +71,7 @@ fn proxies_on_the_device_start_objects_in_time_and_every_method_agrees() {
                         };
                         assert!(
                             g == INSIDE || g <= exact,
-                            "seed {seed} {pass2:?}: pixel ({px}, {py}) of {cam:?} ({kind_p:?} within {budget}): the device's objects start {g} after the proxies' exact entry {exact}"
+                            "seed {seed} {pass2:?}: pixel ({px}, {py}) of {cam:?} ({b}): the device's objects start {g} after the proxies' exact entry {exact}"
                         );
                         if g > 0.0 && c > 0.0 {
                             slack.push(f64::from((exact - g) / exact));
@@ -103,7 +80,7 @@ fn proxies_on_the_device_start_objects_in_time_and_every_method_agrees() {
                 }
                 with_field!(&any, f => {
                     seen += check_frame(f, (h_min, h_max), &scene, &cam, &dist,
-                        &format!("seed {seed}, vulkan source ({pass2:?} pass 2), level {level}, {kind_p:?} proxies within {budget}"));
+                        &format!("seed {seed}, vulkan source ({pass2:?} pass 2), {b}"));
                 });
             }
         }

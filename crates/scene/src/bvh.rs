@@ -67,6 +67,19 @@ struct TriBvh {
 }
 
 impl TriBvh {
+    /// The ray `o + t d`, `t` in `[t_min, t_max]`, in the triangles' frame (relative to the
+    /// scene's corner, then f32); `None` for an empty or NaN interval.
+    fn local_ray(&self, o: DVec3, d: DVec3, t_min: f64, t_max: f64) -> Option<Ray> {
+        (t_min <= t_max).then(|| {
+            Ray::new(
+                Vec3A::from((o - self.origin).as_vec3()),
+                Vec3A::from(d.as_vec3()),
+                t_min as f32,
+                t_max as f32,
+            )
+        })
+    }
+
     /// The BVH of `world` (f64 triangles), stored relative to their lowest corner; with the
     /// BVH's primitive order (indices into `world`).
     fn build(world: impl Iterator<Item = [DVec3; 3]> + Clone) -> (TriBvh, Vec<u32>) {
@@ -162,16 +175,8 @@ impl SceneBvh {
         t_max: f64,
         stats: &mut BvhStats,
     ) -> Option<ObjectHit> {
-        if t_min.is_nan() || t_max.is_nan() || t_min > t_max {
-            return None;
-        }
         let b = &self.inner;
-        let ray = Ray::new(
-            Vec3A::from((o - b.origin).as_vec3()),
-            Vec3A::from(d.as_vec3()),
-            t_min as f32,
-            t_max as f32,
-        );
+        let ray = b.local_ray(o, d, t_min, t_max)?;
         let mut hit = RayHit::none();
         let mut best_uv = [0.0f32; 2];
         // obvhs' closest-hit traversal (its `ray_traverse`), with the nodes counted.
@@ -216,16 +221,10 @@ impl SceneBvh {
         t_max: f64,
         stats: &mut BvhStats,
     ) -> bool {
-        if t_min.is_nan() || t_max.is_nan() || t_min > t_max {
-            return false;
-        }
         let b = &self.inner;
-        let ray = Ray::new(
-            Vec3A::from((o - b.origin).as_vec3()),
-            Vec3A::from(d.as_vec3()),
-            t_min as f32,
-            t_max as f32,
-        );
+        let Some(ray) = b.local_ray(o, d, t_min, t_max) else {
+            return false;
+        };
         let mut state = b.bvh.new_traversal(ray.direction);
         let mut node;
         let mut found = false;

@@ -55,21 +55,40 @@ pub fn ambiguous<S: hc_field::Sample>(
     got: Option<f64>,
 ) -> bool {
     let scale = AMBIGUITY_REL * (ray.o.length() + got.unwrap_or(0.0) + f64::from(f.cell) * 100.0);
-    let axes = [
+    nudged(ray, scale).any(|moved| same(cast_reference(f, kind, &moved), got))
+}
+
+/// `ray` with its origin moved by `scale` along each of the six axis directions: where an
+/// f32 answer at a decision boundary may legitimately have come from.
+pub fn nudged(ray: &hc_cast::RayD, scale: f64) -> impl Iterator<Item = hc_cast::RayD> + '_ {
+    [
         DVec3::X,
         DVec3::Y,
         DVec3::Z,
         -DVec3::X,
         -DVec3::Y,
         -DVec3::Z,
-    ];
-    axes.iter().any(|&a| {
-        let moved = hc_cast::RayD {
-            o: ray.o + a * scale,
-            d: ray.d,
-        };
-        same(cast_reference(f, kind, &moved), got)
+    ]
+    .into_iter()
+    .map(move |a| hc_cast::RayD {
+        o: ray.o + a * scale,
+        d: ray.d,
     })
+}
+
+/// The run's seed: `HC_SEED` when set (to replay a failure), else fresh from the clock
+/// (`fallback` where the clock fails); printed so that a failure can be replayed.
+pub fn seed(fallback: u64) -> u64 {
+    let seed = std::env::var("HC_SEED")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| {
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(fallback, |d| d.as_nanos() as u64)
+        });
+    println!("seed {seed} (HC_SEED={seed} to replay)");
+    seed
 }
 
 /// What one comparison saw.
