@@ -134,17 +134,15 @@ fn unlisted_effects_do_no_work() {
 /// at random points of random cells, on every terrain kind; without a map, smooth exactly.
 #[test]
 fn baked_normals_are_smooth_normals_within_half_precision() {
-    let seed = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(5, |d| d.as_nanos() as u64)
-        | 1;
-    println!("seed {seed}");
-    let mut s = seed;
+    let seed = common::seed(5);
+    let mut s = seed | 1;
+    // Uniform in [0, 1), never 1: 24 bits fit an f32 exactly. (53 bits divided by 2^53 round
+    // to 1.0 near the top, which drew the cell past the last one: CI seed 1797516676273190061.)
     let mut rnd = move || {
         s ^= s << 13;
         s ^= s >> 7;
         s ^= s << 17;
-        (s >> 11) as f32 / (1u64 << 53) as f32
+        (s >> 40) as f32 / (1u64 << 24) as f32
     };
     let mut worst = 0f32;
     for (k, kind) in hc_gen::Kind::ALL.into_iter().enumerate() {
