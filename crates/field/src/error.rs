@@ -95,6 +95,20 @@ pub enum FieldError {
         /// Checksum recorded in the header.
         expected: u32,
     },
+    /// A section that bounds the surface (a max-pyramid or cell-mipmap level) does not match
+    /// its checksum: every method that trusts the bound could skip real hits, so the pack is
+    /// refused for rendering.
+    #[error("{}: section {section} is corrupt (crc32 {found:08x}, header says {expected:08x}); a damaged bound can hide real hits, so the pack is not used: make it again with `heightcast prep`", path.display())]
+    DamagedBound {
+        /// The file concerned.
+        path: PathBuf,
+        /// Name of the section.
+        section: String,
+        /// Checksum computed from the file.
+        found: u32,
+        /// Checksum recorded in the header.
+        expected: u32,
+    },
     /// An image (height map or texture) could not be decoded.
     #[error("{}: cannot decode image: {detail}", path.display())]
     Decode {

@@ -15,7 +15,7 @@
 //! let (pyramid, mipmap) = (MaxPyramid::default(), CellMipmap::default());
 //! let contents = PackContents { field: &field, pyramid: &pyramid, mipmap: &mipmap, texture: None, shadows: None, normals: None, source: "doc".into() };
 //! write_pack(&path, &contents)?;
-//! let pack = Pack::open(&path)?; // maps the file; reads only the header
+//! let pack = Pack::open(&path)?; // maps the file; checks the header and the bounds' checksums
 //! assert_eq!(pack.field().grid().get(1, 0), 100.5);
 //! pack.verify()?;                // reads every section and checks its crc32
 //! # Ok::<(), Box<dyn std::error::Error>>(())
@@ -42,7 +42,9 @@ pub use atomic::write_atomically;
 pub use error::{FieldError, Result};
 pub use field::HeightField;
 pub use grid::{Grid, GridView, Quant, Sample, SampleKind, TypedView, padded_capacity};
-pub use import::{ImportOptions, ImportReport, NoDataPolicy, RawSpec, RawType, import_heights};
+pub use import::{
+    HIGHEST_SUMMIT, ImportOptions, ImportReport, NoDataPolicy, RawSpec, RawType, import_heights,
+};
 pub use layout::{DEFAULT_TILE_SHIFT, MAX_TILE_SHIFT, TileLayout};
 pub use normals::{
     MAX_GRADIENT, NormalMap, decode_gradient, decode_half, encode_gradient, vertex_gradient,

@@ -13,13 +13,15 @@ use crate::bytes;
 pub(crate) struct InfoArgs {
     /// The pack.
     pack: PathBuf,
-    /// Also read every section and check its checksum (reads the whole file).
+    /// Also read every section and check its checksum (reads the whole file; without it only
+    /// the bounding sections are checked, as rendering does).
     #[arg(long)]
     verify: bool,
 }
 
 pub(crate) fn run(a: &InfoArgs) -> Result<()> {
-    let pack = Pack::open(&a.pack)?;
+    // Unverified, so that a damaged pack is still described; its bounds are checked below.
+    let pack = Pack::open_unverified(&a.pack)?;
     let h = pack.header();
     let f = pack.field();
     let (ex, ez) = f.extent_xz();
@@ -114,9 +116,24 @@ pub(crate) fn run(a: &InfoArgs) -> Result<()> {
             pack.unknown_sections()
         );
     }
+    // What rendering checks when it opens the pack, and what that costs.
+    let t = std::time::Instant::now();
+    let b = pack.verify_bounds()?;
+    println!(
+        "bounds    {} pyramid and mipmap sections ({}) match their checksums: {:.1} ms, as every open for rendering checks",
+        b.sections,
+        bytes(b.bytes),
+        t.elapsed().as_secs_f64() * 1e3
+    );
     if a.verify {
-        pack.verify()?;
-        println!("verify    all {} section checksums match", h.sections.len());
+        let t = std::time::Instant::now();
+        let all = pack.verify()?;
+        println!(
+            "verify    all {} section checksums match ({} in {:.1} ms)",
+            all.sections,
+            bytes(all.bytes),
+            t.elapsed().as_secs_f64() * 1e3
+        );
     }
     Ok(())
 }

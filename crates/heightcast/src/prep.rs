@@ -104,6 +104,9 @@ pub(crate) fn run(a: &PrepArgs) -> Result<()> {
     if a.quiet {
         return Ok(());
     }
+    if let Some(n) = r.import.as_ref().and_then(|i| i.notice.as_ref()) {
+        eprintln!("heightcast: notice: {}: {n}", a.input.display());
+    }
     if let Some(i) = &r.import {
         println!(
             "read     {}: {}, {} x {}",

@@ -129,6 +129,9 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
         }
         session.run(source.as_mut(), sink, &mut observers, mode)?
     };
+    if let Some(n) = session.underground().notice() {
+        eprintln!("heightcast: notice: {n}");
+    }
     if let Some(j) = jsonl {
         j.finish()?;
     }

@@ -124,15 +124,83 @@ fn wrong_magic_and_unsupported_version() {
     c.fails(&["prep", "notpng.png", "-o", "out.hcf"], &["notpng.png"]);
 }
 
+/// The section table of a pack: `(kind code, level, offset, length)` an entry.
+fn sections(pack: &[u8]) -> Vec<(u16, u16, usize, usize)> {
+    let u = |o: usize, n: usize| {
+        let mut v = 0u64;
+        for (i, b) in pack[o..o + n].iter().enumerate() {
+            v |= u64::from(*b) << (8 * i);
+        }
+        v
+    };
+    (0..u(20, 4) as usize)
+        .map(|i| {
+            let e = 512 + 64 * i;
+            (
+                u(e, 2) as u16,
+                u(e + 2, 2) as u16,
+                u(e + 24, 8) as usize,
+                u(e + 32, 8) as usize,
+            )
+        })
+        .collect()
+}
+
+/// A damaged bound could hide real hits: every pyramid and cell-mipmap level with one byte
+/// changed (at a random place) is refused by `render` and by `info`, naming the section;
+/// damage in the heights only changes the picture, so it renders and `info --verify` finds it.
 #[test]
-fn corrupt_section_is_caught_by_verify() {
+fn damaged_bounds_are_refused_and_damaged_heights_render() {
     let c = Case::new();
-    let mut pack = std::fs::read(good_pack(&c)).unwrap();
-    let n = pack.len();
-    pack[n - 10] ^= 0xFF;
-    c.write("flip.hcf", &pack);
-    c.ok(&["info", "flip.hcf"]); // opening maps only: data is not read
-    c.fails(&["info", "flip.hcf", "--verify"], &["flip.hcf", "corrupt"]);
+    let good = std::fs::read(good_pack(&c)).unwrap();
+    let seed = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(7, |d| d.as_nanos() as u64);
+    println!("seed {seed}");
+    let table = sections(&good);
+    let mut bounds = 0;
+    for (i, &(kind, level, offset, length)) in table.iter().enumerate() {
+        let mut bad = good.clone();
+        // A place and a bit of the section, mixed from the seed and the section's index.
+        let h = (seed ^ (i as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15))
+            .wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        let at = offset + ((h >> 24) % length as u64) as usize;
+        bad[at] ^= 1 << (h >> 61);
+        c.write("damaged.hcf", &bad);
+        let render = ["render", "damaged.hcf", "--size", "32x24", "-o", "a.png"];
+        match kind {
+            2 | 3 => {
+                bounds += 1;
+                let label = format!(
+                    "{}[{level}]",
+                    if kind == 2 { "pyramid" } else { "cell-mipmap" }
+                );
+                c.fails(
+                    &render,
+                    &["damaged.hcf", &label, "corrupt", "heightcast prep"],
+                );
+                c.fails(
+                    &["info", "damaged.hcf"],
+                    &["damaged.hcf", &label, "corrupt"],
+                );
+            }
+            1 => {
+                c.ok(&render);
+                std::fs::remove_file(c.path("a.png")).unwrap();
+                c.fails(
+                    &["info", "damaged.hcf", "--verify"],
+                    &["damaged.hcf", "heights[0]", "corrupt"],
+                );
+            }
+            _ => {}
+        }
+        std::fs::remove_file(c.path("damaged.hcf")).unwrap();
+    }
+    // 33x17: pyramid and mipmap levels down to one cell.
+    assert!(bounds >= 8, "{table:?}");
+    c.write("good2.hcf", &good);
+    let info = c.ok(&["info", "good2.hcf", "--verify"]);
+    assert!(info.contains("match their checksums"), "{info}");
 }
 
 #[test]
@@ -771,4 +839,115 @@ fn render_refuses_bad_objects_and_draws_good_ones() {
         "the cube changed only {differ} of {} pixels",
         64 * 48
     );
+}
+
+/// Runs heightcast expecting success; returns its stderr.
+fn stderr_of(c: &Case, args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_heightcast"))
+        .args(args)
+        .current_dir(c.dir.path())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "{args:?}: {stderr}");
+    stderr
+}
+
+/// A frame whose eye is below the ground is one colour: `render` says so in one line, and
+/// `prep` says when a 16-bit PNG read as metres looks like decimetres (issue 17: `gen -o X.png`
+/// then `prep X.png` without `--cell 10 --z-scale 0.1`).
+#[test]
+fn an_eye_below_the_ground_and_decimetres_read_as_metres_are_said() {
+    let c = Case::new();
+    good_pack(&c);
+    let notices = |s: &str| {
+        s.lines()
+            .filter(|l| l.contains("notice: the eye is below the ground"))
+            .count()
+    };
+    // The field spans 320 x 160 with heights above 0: at -50 the eye is under it.
+    let below = stderr_of(
+        &c,
+        &[
+            "render",
+            "good.hcf",
+            "--pos",
+            "160,-50,80",
+            "--yaw",
+            "0",
+            "--pitch",
+            "0",
+            "--size",
+            "32x24",
+            "--frames",
+            "3",
+            "-o",
+            "a.png",
+        ],
+    );
+    assert_eq!(notices(&below), 1, "{below}");
+    assert!(
+        below.contains("in 3 of 3 frames (0-2)") && below.contains("height -50.0"),
+        "{below}"
+    );
+    let above = stderr_of(
+        &c,
+        &[
+            "render",
+            "good.hcf",
+            "--pos",
+            "160,9000,80",
+            "--yaw",
+            "0",
+            "--pitch",
+            "-60",
+            "--size",
+            "32x24",
+            "-o",
+            "a.png",
+        ],
+    );
+    assert_eq!(notices(&above), 0, "{above}");
+    // West of the field there is no ground to be under.
+    let outside = stderr_of(
+        &c,
+        &[
+            "render",
+            "good.hcf",
+            "--pos",
+            "-500,-50,80",
+            "--yaw",
+            "90",
+            "--pitch",
+            "0",
+            "--size",
+            "32x24",
+            "-o",
+            "a.png",
+        ],
+    );
+    assert_eq!(notices(&outside), 0, "{outside}");
+
+    c.ok(&["gen", "--size", "65", "--kind", "fbm", "-o", "g.png"]);
+    let metres = stderr_of(&c, &["prep", "g.png", "-o", "m.hcf"]);
+    assert!(
+        metres.contains("g.png")
+            && metres.contains("beyond any real terrain")
+            && metres.contains("--cell 10 --z-scale 0.1"),
+        "{metres}"
+    );
+    let decimetres = stderr_of(
+        &c,
+        &[
+            "prep",
+            "g.png",
+            "--cell",
+            "10",
+            "--z-scale",
+            "0.1",
+            "-o",
+            "d.hcf",
+        ],
+    );
+    assert!(!decimetres.contains("notice"), "{decimetres}");
 }

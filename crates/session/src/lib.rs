@@ -33,6 +33,7 @@
 mod args;
 mod config;
 mod error;
+mod ground;
 mod scene;
 mod session;
 
@@ -41,6 +42,7 @@ pub use args::{
 };
 pub use config::{CameraSpec, DepthChoice, DistanceChoice, GpuChoice, RenderConfig, load_profile};
 pub use error::SessionError;
+pub use ground::{Below, Underground};
 pub use scene::{SceneCamera, SceneFile};
 pub use session::{
     DistanceSwitch, GpuAccess, Recorder, Resolved, RunMode, Session, SessionDistance, variant_name,

@@ -201,6 +201,8 @@ pub struct Session<'p> {
     far: f64,
     device: Option<String>,
     notices: Vec<String>,
+    /// The last run's frames with the eye below the ground.
+    underground: crate::ground::Underground,
 }
 
 impl<'p> Session<'p> {
@@ -383,6 +385,7 @@ impl<'p> Session<'p> {
             far,
             device,
             notices,
+            underground: crate::ground::Underground::default(),
         };
         s.cfg.params = params;
         s.set_gpu(&cfg.gpu.clone());
@@ -645,19 +648,29 @@ impl<'p> Session<'p> {
     }
 
     /// Runs frames from `source` through the session's stages into `sink`, with `observers`.
-    pub fn run<'s>(
-        &'s mut self,
-        source: &'s mut dyn hc_pipeline::FrameSource,
-        sink: &'s mut dyn Sink,
-        observers: &'s mut [&'s mut dyn Observer],
+    pub fn run(
+        &mut self,
+        source: &mut dyn hc_pipeline::FrameSource,
+        sink: &mut dyn Sink,
+        observers: &mut [&mut dyn Observer],
         mode: RunMode,
     ) -> Result<RunSummary, SessionError> {
+        self.underground = crate::ground::Underground::default();
+        let mut watch = crate::ground::GroundWatch {
+            field: self.pack.field(),
+            log: &mut self.underground,
+        };
+        let mut all: Vec<&mut dyn Observer> = Vec::with_capacity(observers.len() + 1);
+        for o in observers.iter_mut() {
+            all.push(&mut **o);
+        }
+        all.push(&mut watch);
         let stages = Stages {
             source,
             distance: &mut self.distance,
             cast: &mut self.caster,
             sink,
-            observers,
+            observers: &mut all,
         };
         Ok(match mode {
             RunMode::Sequential => run_sequential(stages),
@@ -665,6 +678,12 @@ impl<'p> Session<'p> {
                 run_pipelined(&PipelineConfig { workspaces }, stages)
             }
         }?)
+    }
+
+    /// The last run's frames with the eye below the ground ([`crate::Underground::notice`] is the
+    /// line to show the user).
+    pub fn underground(&self) -> &crate::ground::Underground {
+        &self.underground
     }
 
     /// Bytes of the mapped pack that frames of `method` may read: heights and mipmap, plus the

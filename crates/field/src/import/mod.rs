@@ -79,7 +79,12 @@ pub struct ImportReport {
     pub resampled: Option<String>,
     /// How the samples are stored, e.g. `"u16 (2 bytes/sample), exact"`.
     pub storage: String,
+    /// Set when the heights look like another unit than the one assumed: what to check.
+    pub notice: Option<String>,
 }
+
+/// The highest summit on Earth, metres: a DEM in metres has no height above it.
+pub const HIGHEST_SUMMIT: f64 = 8849.0;
 
 /// A decoded field, row-major, before the common steps.
 pub(crate) struct Decoded {
@@ -146,6 +151,45 @@ pub(crate) fn check_dims(
 /// Formats a sample position for messages.
 pub(crate) fn at(i: usize, width: u32) -> String {
     format!("col {}, row {}", i % width as usize, i / width as usize)
+}
+
+/// Mean slope above which heights and spacing cannot be one unit: steeper than 79 degrees on
+/// average between neighbouring samples (real DEMs average well under 1).
+pub const STEEPEST_MEAN_SLOPE: f64 = 5.0;
+
+/// The mean of the steeper of the two slopes to the next sample along x and z, over a grid of
+/// up to 256 x 256 cells spread over the field.
+pub fn mean_slope(field: &HeightField) -> f64 {
+    let (w, d) = (field.width(), field.depth());
+    if w < 2 || d < 2 {
+        return 0.0;
+    }
+    let g = field.grid();
+    let (sc, sr) = ((w - 1).div_ceil(256).max(1), (d - 1).div_ceil(256).max(1));
+    let (mut sum, mut n) = (0.0f64, 0u64);
+    for r in (0..d - 1).step_by(sr as usize) {
+        for c in (0..w - 1).step_by(sc as usize) {
+            let h = g.get(c, r);
+            let dx = (g.get(c + 1, r) - h).abs();
+            let dz = (g.get(c, r + 1) - h).abs();
+            sum += f64::from(dx.max(dz));
+            n += 1;
+        }
+    }
+    sum / n as f64 / field.cell()
+}
+
+/// What to say of heights that look like another unit than metres, or spacing other than the
+/// one assumed: above the highest summit, or steeper than any real terrain on average.
+fn units_notice(field: &HeightField) -> Option<String> {
+    let top = f64::from(field.height_range().1);
+    let slope = mean_slope(field);
+    (top > HIGHEST_SUMMIT || slope > STEEPEST_MEAN_SLOPE).then(|| {
+        format!(
+            "heights reach {top:.0} and the mean slope between neighbouring samples is {slope:.1} ({:.0} degrees), beyond any real terrain (summits under {HIGHEST_SUMMIT:.0} m, mean slopes under 1): if the PNG holds decimetres 10 m apart, as `heightcast gen` writes them, prep it with --cell 10 --z-scale 0.1 (a PNG records no spacing: give --cell, and --z-scale for units other than metres)",
+            slope.atan().to_degrees()
+        )
+    })
 }
 
 /// Reads a DEM of any supported format, chosen by `opts.raw` or the file extension
@@ -361,6 +405,13 @@ fn finish(
             (g, "f32 (4 bytes/sample)".to_string())
         }
     };
+    let field = HeightField::new(grid, cell);
+    // 16-bit PNG heights are often decimetres 10 m apart (`heightcast gen` writes them so) and
+    // a PNG records no spacing: read as metres 1 unit apart, mountains come out a hundred
+    // times too steep, and a camera path flies inside them.
+    let notice = (d.source == "16-bit greyscale PNG" && z == 1.0)
+        .then(|| units_notice(&field))
+        .flatten();
     let report = ImportReport {
         source: d.source,
         source_size,
@@ -369,8 +420,9 @@ fn finish(
         cell_origin,
         resampled,
         storage,
+        notice,
     };
-    Ok((HeightField::new(grid, cell), report))
+    Ok((field, report))
 }
 
 /// If every value is an integer and their range fits 16 bits, the values as `base + q`.

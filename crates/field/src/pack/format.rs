@@ -247,3 +247,80 @@ pub(crate) fn f32_at(b: &[u8], at: usize) -> f32 {
 pub(crate) fn f64_at(b: &[u8], at: usize) -> f64 {
     f64::from_le_bytes(arr(b, at))
 }
+
+/// Bytes one checksum job reads: large enough that combining is negligible, small enough
+/// that one large section (a pyramid's level 1 is a quarter of the heights) spreads over every
+/// core.
+const CRC_CHUNK: usize = 4 << 20;
+
+/// The crc32 of each of `parts`, computed in parallel over chunks of all of them and combined
+/// (crc32 of a concatenation from the parts' crcs and lengths): what the writer records and
+/// what the reader checks.
+pub(crate) fn crc32_parallel(parts: &[&[u8]]) -> Vec<u32> {
+    use rayon::prelude::{IntoParallelIterator, ParallelIterator};
+    let jobs: Vec<(usize, &[u8])> = parts
+        .iter()
+        .enumerate()
+        .flat_map(|(i, p)| {
+            // An empty part still gets its (empty) hasher.
+            let n = p.len().div_ceil(CRC_CHUNK).max(1);
+            (0..n).map(move |k| {
+                (
+                    i,
+                    &p[(k * CRC_CHUNK).min(p.len())..((k + 1) * CRC_CHUNK).min(p.len())],
+                )
+            })
+        })
+        .collect();
+    let hashed: Vec<(usize, crc32fast::Hasher)> = jobs
+        .into_par_iter()
+        .map(|(i, bytes)| {
+            let mut h = crc32fast::Hasher::new();
+            h.update(bytes);
+            (i, h)
+        })
+        .collect();
+    let mut out: Vec<Option<crc32fast::Hasher>> = vec![None; parts.len()];
+    // In order: chunks of a part are consecutive and combined left to right.
+    for (i, h) in hashed {
+        match &mut out[i] {
+            Some(acc) => acc.combine(&h),
+            slot @ None => *slot = Some(h),
+        }
+    }
+    out.into_iter()
+        .map(|h| h.map_or(0, crc32fast::Hasher::finalize))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn parallel_crc_is_the_crc_of_each_part() {
+        let mut s = 0x9E37_79B9_7F4A_7C15u64;
+        let mut byte = move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            s as u8
+        };
+        // Lengths around the chunk size, and an empty part.
+        let lens = [
+            0,
+            1,
+            super::CRC_CHUNK - 1,
+            super::CRC_CHUNK,
+            2 * super::CRC_CHUNK + 17,
+            4096,
+        ];
+        let data: Vec<Vec<u8>> = lens
+            .iter()
+            .map(|&n| (0..n).map(|_| byte()).collect())
+            .collect();
+        let parts: Vec<&[u8]> = data.iter().map(Vec::as_slice).collect();
+        let got = super::crc32_parallel(&parts);
+        for (p, c) in parts.iter().zip(got) {
+            assert_eq!(c, crc32fast::hash(p), "{} bytes", p.len());
+        }
+    }
+}

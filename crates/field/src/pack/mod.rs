@@ -5,5 +5,5 @@ pub mod format;
 mod read;
 mod write;
 
-pub use read::Pack;
+pub use read::{Checked, Pack};
 pub use write::{PackContents, write_pack};

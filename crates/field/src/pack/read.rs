@@ -25,7 +25,17 @@ compile_error!(
     "pack sections are mapped as little-endian samples; big-endian hosts are not supported"
 );
 
-/// An open pack: the header parsed and checked, every section mapped but not read.
+/// What a checksum pass read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Checked {
+    /// Sections checked.
+    pub sections: usize,
+    /// Their bytes.
+    pub bytes: u64,
+}
+
+/// An open pack: the header parsed and checked, every section mapped, the bounding sections'
+/// checksums checked when opened for rendering.
 pub struct Pack {
     path: PathBuf,
     map: Arc<Mmap>,
@@ -49,10 +59,24 @@ impl std::fmt::Debug for Pack {
 }
 
 impl Pack {
-    /// Maps `path` and checks its header and section table (magic, version, header checksum,
-    /// sizes, alignment, consistency of the levels). Section data is not read: checksums of the
-    /// data are checked by [`Pack::verify`].
+    /// Opens `path` for rendering: [`Pack::open_unverified`], then the checksums of the
+    /// sections that bound the surface ([`Pack::verify_bounds`]). Every traversal but the naive
+    /// one skips space by trusting those bounds, so a damaged level could hide real hits, the
+    /// one failure a renderer must not have; the heights and the shading sections are not read
+    /// here (damage there changes the picture, not what is found): [`Pack::verify`] reads them.
+    ///
+    /// The bounds are under 1.5 bytes a sample in all, read in parallel; `heightcast info`
+    /// prints what the check costs.
     pub fn open(path: &Path) -> Result<Pack> {
+        let pack = Self::open_unverified(path)?;
+        pack.verify_bounds()?;
+        Ok(pack)
+    }
+
+    /// Maps `path` and checks its header and section table (magic, version, header checksum,
+    /// sizes, alignment, consistency of the levels). Section data is not read: for inspecting
+    /// a pack (`heightcast info`), not for rendering from it ([`Pack::open`]).
+    pub fn open_unverified(path: &Path) -> Result<Pack> {
         let file = File::open(path).map_err(|e| FieldError::io(path, "cannot open", e))?;
         let file_len = file
             .metadata()
@@ -388,21 +412,53 @@ impl Pack {
     }
 
     /// Reads every section and checks its crc32 against the header.
-    pub fn verify(&self) -> Result<()> {
-        use rayon::prelude::{IntoParallelRefIterator, ParallelIterator};
-        self.header.sections.par_iter().try_for_each(|e| {
-            let data = &self.map[e.offset as usize..(e.offset + e.length) as usize];
-            let found = crc32fast::hash(data);
-            if found == e.crc32 {
-                Ok(())
-            } else {
-                Err(FieldError::Checksum {
-                    path: self.path.clone(),
-                    section: e.label(),
+    pub fn verify(&self) -> Result<Checked> {
+        self.check(|_| true, false)
+    }
+
+    /// Reads the sections that bound the surface (every max-pyramid and cell-mipmap level) and
+    /// checks their crc32s; a mismatch is [`FieldError::DamagedBound`] naming the section.
+    pub fn verify_bounds(&self) -> Result<Checked> {
+        self.check(
+            |k| matches!(k, SectionKind::Pyramid | SectionKind::CellMip),
+            true,
+        )
+    }
+
+    fn check(&self, which: impl Fn(SectionKind) -> bool, bound: bool) -> Result<Checked> {
+        let entries: Vec<&SectionEntry> = self
+            .header
+            .sections
+            .iter()
+            .filter(|e| which(e.kind))
+            .collect();
+        let data: Vec<&[u8]> = entries
+            .iter()
+            .map(|e| &self.map[e.offset as usize..(e.offset + e.length) as usize])
+            .collect();
+        let found = super::format::crc32_parallel(&data);
+        // The first damaged section in file order, so that the message is the same every run.
+        if let Some((e, &found)) = entries.iter().zip(&found).find(|(e, f)| **f != e.crc32) {
+            let (path, section, expected) = (self.path.clone(), e.label(), e.crc32);
+            return Err(if bound {
+                FieldError::DamagedBound {
+                    path,
+                    section,
                     found,
-                    expected: e.crc32,
-                })
-            }
+                    expected,
+                }
+            } else {
+                FieldError::Checksum {
+                    path,
+                    section,
+                    found,
+                    expected,
+                }
+            });
+        }
+        Ok(Checked {
+            sections: entries.len(),
+            bytes: data.iter().map(|d| d.len() as u64).sum(),
         })
     }
 

@@ -155,11 +155,9 @@ pub fn write_pack(path: &Path, contents: &PackContents<'_>) -> Result<u64> {
         offset += e.length;
     }
     // Checksums in parallel: they are the one pass over all data besides the write itself.
-    {
-        use rayon::prelude::{IntoParallelRefMutIterator, ParallelIterator};
-        parts
-            .par_iter_mut()
-            .for_each(|(e, b)| e.crc32 = crc32fast::hash(b));
+    let bytes: Vec<&[u8]> = parts.iter().map(|(_, b)| *b).collect();
+    for ((e, _), crc) in parts.iter_mut().zip(super::format::crc32_parallel(&bytes)) {
+        e.crc32 = crc;
     }
     header.sections = parts.iter().map(|(e, _)| e.clone()).collect();
 
