@@ -70,6 +70,16 @@ fn quick_bench_writes_every_output() {
             .as_str()
             .is_some_and(|s| !s.is_empty())
     );
+    assert_eq!(
+        json["sections"]["finished"],
+        serde_json::json!(["prep", "methods", "gpu", "accuracy", "memory", "scenes"])
+    );
+    assert_eq!(json["sections"]["pending"], serde_json::json!([]));
+    assert!(
+        json["notices"].as_array().unwrap().is_empty(),
+        "{}",
+        json["notices"]
+    );
     let in_ci = std::env::var_os("CI").is_some();
     if in_ci {
         // CI has lavapipe: the GPU section must be there.
@@ -137,4 +147,101 @@ fn quick_bench_writes_every_output() {
     }
     // The packs the run wrote are gone (no --keep-packs).
     assert!(!out.path().join("packs").exists());
+}
+
+/// A bench stopped by a signal keeps what it finished: it is stopped (SIGTERM, as `timeout`
+/// sends) as soon as it starts the accuracy section, after prep and methods; every file of
+/// those two is there and parses, the files of an earlier run's other sections are gone,
+/// stderr names what is missing, and no scratch or temporary file is left.
+#[test]
+fn a_stopped_bench_keeps_its_finished_sections() {
+    use std::io::BufRead;
+    let out = tempfile::tempdir().unwrap();
+    // An earlier run's outputs, which this run must not leave to pass for its own.
+    std::fs::write(out.path().join("accuracy.csv"), "stale\n").unwrap();
+    std::fs::write(out.path().join("scenes.csv"), "stale\n").unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_heightcast"))
+        .current_dir(repo())
+        .args([
+            "bench",
+            "--quick",
+            "--sizes",
+            "65",
+            "--sections",
+            "methods,accuracy",
+            "--out",
+        ])
+        .arg(out.path())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stderr = std::io::BufReader::new(child.stderr.take().unwrap());
+    let mut seen = String::new();
+    let mut line = String::new();
+    loop {
+        line.clear();
+        if stderr.read_line(&mut line).unwrap() == 0 {
+            panic!("bench ended before its accuracy section:\n{seen}");
+        }
+        seen += &line;
+        // Not a terminal: a line a step, printed as the step starts.
+        if line.contains("accuracy: ") {
+            // SAFETY: kill(2) on our own child's pid; no memory is involved.
+            assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGTERM) }, 0);
+            break;
+        }
+    }
+    let mut rest = String::new();
+    std::io::Read::read_to_string(&mut stderr, &mut rest).unwrap();
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(128 + 15), "{seen}{rest}");
+    let last = rest.lines().last().unwrap_or_default();
+    assert!(
+        last.contains("stopped by SIGTERM")
+            && last.contains("finished sections (prep, methods)")
+            && last.contains("not finished: accuracy"),
+        "{rest}"
+    );
+
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.path().join("results.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        json["sections"]["finished"],
+        serde_json::json!(["prep", "methods"])
+    );
+    assert_eq!(json["sections"]["pending"], serde_json::json!(["accuracy"]));
+    assert_eq!(
+        json["sections"]["not_selected"],
+        serde_json::json!(["gpu", "memory", "scenes"])
+    );
+    assert!(json["accuracy"].is_null() && json["gpu"].is_null());
+    // 1 generated size + 2 real DEMs, 6 methods each.
+    assert_eq!(csv_rows(&out.path().join("prep.csv")).len(), 3);
+    assert_eq!(csv_rows(&out.path().join("methods.csv")).len(), 18);
+    assert_eq!(json["methods"].as_array().unwrap().len(), 18);
+    assert_eq!(csv_rows(&out.path().join("targets.csv")).len(), 4);
+    let report = std::fs::read_to_string(out.path().join("report.md")).unwrap();
+    assert!(report.contains("**Incomplete:** accuracy had not finished"));
+    assert!(report.contains("Not run: `scenes` was not selected"));
+    let mut files: Vec<String> = std::fs::read_dir(out.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    files.sort();
+    assert_eq!(
+        files,
+        [
+            "methods.csv",
+            "methods_cast.png",
+            "methods_pipelined.png",
+            "prep.csv",
+            "prep.png",
+            "report.md",
+            "results.json",
+            "targets.csv"
+        ],
+        "stale, scratch or temporary files left"
+    );
 }

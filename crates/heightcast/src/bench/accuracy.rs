@@ -236,7 +236,7 @@ pub(crate) fn run(
         return Ok(AccuracySection::default());
     };
     let pack = Pack::open(&info.path)?;
-    let mut rig = Rig::new(&pack, gpu)?;
+    let mut rig = Rig::new(plan, &pack, gpu)?;
     let level = rig.default_level();
     let (w, h) = plan.image;
     let cam = path_camera(plan, &pack, level, w, h)?;
@@ -489,7 +489,7 @@ fn baked_normals(
     progress.done();
     let result = (|| {
         let npack = Pack::open(&path)?;
-        let mut rig = Rig::new(&npack, gpu)?;
+        let mut rig = Rig::new(plan, &npack, gpu)?;
         let mut p = RenderParams::exact();
         p.normals = hc_cast::NormalSource::Baked;
         p.name = "baked normals".into();
@@ -551,7 +551,7 @@ fn textured(
     progress.done();
     let result = (|| {
         let tpack = Pack::open(&tex_pack_path)?;
-        let mut rig = Rig::new(&tpack, gpu)?;
+        let mut rig = Rig::new(plan, &tpack, gpu)?;
         let tex_ref = hc_cast::Effects {
             texture: true,
             mip: false,

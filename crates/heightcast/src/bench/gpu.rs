@@ -120,7 +120,7 @@ pub(crate) fn run(
         return Ok(GpuSection::default());
     };
     let pack = Pack::open(&info.path)?;
-    let mut rig = Rig::new(&pack, Some(gpu))?;
+    let mut rig = Rig::new(plan, &pack, Some(gpu))?;
     let levels = levels_for(info.width.max(info.depth));
     let rounds = plan.rounds.min(2);
     // Per level: two-pass (ms, fence, readback, raster cast), single-pass ms, cpu ms, two-pass

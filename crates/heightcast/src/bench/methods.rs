@@ -75,7 +75,7 @@ pub(crate) fn run(
     let mut rows = Vec::new();
     for info in packs {
         let pack = Pack::open(&info.path)?;
-        let mut rig = Rig::new(&pack, gpu)?;
+        let mut rig = Rig::new(plan, &pack, gpu)?;
         let level = rig.default_level();
         let mut got: Vec<Vec<Round>> = vec![Vec::new(); METHODS.len()];
         for round in 0..plan.rounds {

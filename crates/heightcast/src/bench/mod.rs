@@ -17,7 +17,9 @@
 //!    proxies' start or the camera, turned or world boxes, by budget, beside the terrain
 //!    alone.
 //!
-//! Everything lands in `DIR/results.json`, CSV tables, PNG plots and `DIR/report.md`.
+//! Everything lands in `DIR/results.json`, CSV tables, PNG plots and `DIR/report.md`, each
+//! section's part as soon as it ends ([`stop`]): a run stopped by a signal keeps every finished
+//! section and says which are missing. `--sections` runs only some.
 
 mod accuracy;
 mod gpu;
@@ -29,6 +31,7 @@ mod prep;
 mod report;
 mod rig;
 mod scene;
+mod stop;
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -80,6 +83,10 @@ pub(crate) struct BenchArgs {
     /// Keep the packs written under DIR/packs (they are removed at the end otherwise).
     #[arg(long)]
     keep_packs: bool,
+    /// Run only these sections, comma-separated (default: all). `prep` runs whenever another
+    /// does: it writes the packs they render.
+    #[arg(long, value_enum, value_delimiter = ',')]
+    sections: Option<Vec<stop::Section>>,
 }
 
 /// What a run measures, from the arguments.
@@ -94,20 +101,56 @@ pub(crate) struct Plan {
     pub path_file: PathBuf,
     pub out: PathBuf,
     pub data: PathBuf,
+    /// Notices the sections' runs raised (`rig::Rig` adds them).
+    pub notices: Notices,
 }
 
-/// Everything a run measured: `results.json`.
+/// Notices about what a run rendered, each kept once, handed out as they come.
+#[derive(Default)]
+pub(crate) struct Notices {
+    all: std::sync::Mutex<(Vec<String>, usize)>,
+}
+
+impl Notices {
+    /// Adds `line` unless it is already there.
+    pub(crate) fn add(&self, line: String) {
+        let mut g = self
+            .all
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        if !g.0.contains(&line) {
+            g.0.push(line);
+        }
+    }
+    /// The notices added since the last call.
+    fn take_new(&self) -> Vec<String> {
+        let mut g = self
+            .all
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        let from = g.1;
+        g.1 = g.0.len();
+        g.0[from..].to_vec()
+    }
+}
+
+/// Everything a run measured: `results.json`. A section is `None` (null) until it finishes,
+/// or when it was not selected.
 #[derive(Serialize)]
 pub(crate) struct Results {
     pub machine: machine::Machine,
     pub config: Config,
-    pub prep: Vec<prep::PrepRow>,
-    pub methods: Vec<methods::MethodRow>,
-    pub gpu: gpu::GpuSection,
-    pub accuracy: accuracy::AccuracySection,
-    pub memory: memory::MemorySection,
-    pub scenes: scene::SceneSection,
+    pub sections: stop::Sections,
+    pub prep: Option<Vec<prep::PrepRow>>,
+    pub methods: Option<Vec<methods::MethodRow>>,
+    pub gpu: Option<gpu::GpuSection>,
+    pub accuracy: Option<accuracy::AccuracySection>,
+    pub memory: Option<memory::MemorySection>,
+    pub scenes: Option<scene::SceneSection>,
+    /// Issue 6's targets, judged from the methods section.
     pub targets: Vec<Target>,
+    /// Notices about what was rendered (a camera below the ground), one line each.
+    pub notices: Vec<String>,
     pub elapsed_s: f64,
 }
 
@@ -216,6 +259,7 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
         path_file: a.path.clone(),
         out: a.out.clone(),
         data: a.data.clone(),
+        notices: Notices::default(),
     };
     plot::register_font()?;
     let gpu = match a.distance {
@@ -239,24 +283,53 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
     };
     let machine = machine::Machine::probe(gpu.as_deref());
     let terrains = prep::terrain_specs(&plan);
+    let selected: Vec<stop::Section> = match &a.sections {
+        None => stop::Section::ALL.to_vec(),
+        Some(v) => {
+            let mut v = v.clone();
+            v.push(stop::Section::Prep);
+            v.sort();
+            v.dedup();
+            v
+        }
+    };
+    let on = |s: stop::Section| selected.contains(&s);
+    // Files of an earlier run in DIR would pass for this run's: gone before anything starts.
+    report::remove_outputs(&plan.out)?;
+    let ledger = stop::Ledger::start(
+        &selected,
+        &plan.out,
+        stop::Scratch {
+            dir: plan.out.join("packs"),
+            stems: terrains.iter().map(prep::TerrainSpec::file_stem).collect(),
+            keep_packs: a.keep_packs,
+        },
+        t0,
+    )?;
     let steps = prep::steps(&terrains)
-        + methods::steps(&plan, terrains.len())
-        + gpu::steps(&plan, gpu.is_some())
-        + accuracy::steps(&plan)
-        + 1
-        + scene::steps(&plan);
+        + if on(stop::Section::Methods) {
+            methods::steps(&plan, terrains.len())
+        } else {
+            0
+        }
+        + if on(stop::Section::Gpu) {
+            gpu::steps(&plan, gpu.is_some())
+        } else {
+            0
+        }
+        + if on(stop::Section::Accuracy) {
+            accuracy::steps(&plan)
+        } else {
+            0
+        }
+        + u64::from(on(stop::Section::Memory))
+        + if on(stop::Section::Scenes) {
+            scene::steps(&plan)
+        } else {
+            0
+        };
     let progress = Progress::new(steps);
-    let (prep_rows, packs) = prep::run(&plan, &terrains, &progress)?;
-    let method_rows = methods::run(&plan, &packs, gpu.as_ref(), &progress)?;
-    let gpu_section = gpu::run(&plan, &packs, gpu.as_ref(), &progress)?;
-    let accuracy = accuracy::run(&plan, &packs, gpu.as_ref(), &progress)?;
-    progress.step("memory");
-    let memory = memory::run(&packs, &machine)?;
-    progress.done();
-    let scenes = scene::run(&plan, &packs, gpu.as_ref(), &progress)?;
-    progress.bar.finish_and_clear();
-    let targets = methods::targets(&plan, &method_rows);
-    let results = Results {
+    let mut results = Results {
         machine,
         config: Config {
             quick,
@@ -269,22 +342,60 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
             distance_source: if gpu.is_some() { "vulkan" } else { "cpu" }.into(),
             command: std::env::args().collect::<Vec<_>>().join(" "),
         },
-        prep: prep_rows,
-        methods: method_rows,
-        gpu: gpu_section,
-        accuracy,
-        memory,
-        scenes,
-        targets,
-        elapsed_s: t0.elapsed().as_secs_f64(),
+        sections: ledger.sections(),
+        prep: None,
+        methods: None,
+        gpu: None,
+        accuracy: None,
+        memory: None,
+        scenes: None,
+        targets: Vec::new(),
+        notices: Vec::new(),
+        elapsed_s: 0.0,
     };
-    report::write(&plan, &results)?;
-    if !a.keep_packs {
-        for p in &packs {
-            let _ = std::fs::remove_file(&p.path);
-        }
-        let _ = std::fs::remove_dir(plan.out.join("packs"));
+    // Writes every finished section's files; the notices so far go to stderr once each.
+    let finish = |results: &mut Results, section: stop::Section| -> Result<()> {
+        ledger.finished(section, |sections| {
+            results.sections = sections.clone();
+            results.elapsed_s = t0.elapsed().as_secs_f64();
+            for n in plan.notices.take_new() {
+                progress
+                    .bar
+                    .suspend(|| eprintln!("heightcast: notice: {n}"));
+                results.notices.push(n);
+            }
+            report::write(&plan, results)
+        })
+    };
+    let (prep_rows, packs) = prep::run(&plan, &terrains, &progress)?;
+    results.prep = Some(prep_rows);
+    finish(&mut results, stop::Section::Prep)?;
+    if on(stop::Section::Methods) {
+        let rows = methods::run(&plan, &packs, gpu.as_ref(), &progress)?;
+        results.targets = methods::targets(&plan, &rows);
+        results.methods = Some(rows);
+        finish(&mut results, stop::Section::Methods)?;
     }
+    if on(stop::Section::Gpu) {
+        results.gpu = Some(gpu::run(&plan, &packs, gpu.as_ref(), &progress)?);
+        finish(&mut results, stop::Section::Gpu)?;
+    }
+    if on(stop::Section::Accuracy) {
+        results.accuracy = Some(accuracy::run(&plan, &packs, gpu.as_ref(), &progress)?);
+        finish(&mut results, stop::Section::Accuracy)?;
+    }
+    if on(stop::Section::Memory) {
+        progress.step("memory");
+        results.memory = Some(memory::run(&packs, &results.machine)?);
+        progress.done();
+        finish(&mut results, stop::Section::Memory)?;
+    }
+    if on(stop::Section::Scenes) {
+        results.scenes = Some(scene::run(&plan, &packs, gpu.as_ref(), &progress)?);
+        finish(&mut results, stop::Section::Scenes)?;
+    }
+    progress.bar.finish_and_clear();
+    drop(ledger);
     report::print_summary(&plan, &results);
     Ok(())
 }

@@ -25,6 +25,13 @@ pub(crate) struct TerrainSpec {
     pub input: Option<(PathBuf, ImportOptions)>,
 }
 
+impl TerrainSpec {
+    /// The name of its files under `DIR/packs` (`fbm_1024.hcf`, ...).
+    pub(crate) fn file_stem(&self) -> String {
+        self.name.replace(' ', "_").to_ascii_lowercase()
+    }
+}
+
 /// A pack written by this section.
 #[derive(Clone, Debug)]
 pub(crate) struct PackInfo {
@@ -160,7 +167,7 @@ pub(crate) fn run(
     let mut packs = Vec::new();
     for t in terrains {
         progress.step(format!("prep {}", t.name));
-        let file = t.name.replace(' ', "_").to_ascii_lowercase();
+        let file = t.file_stem();
         let pack_path = dir.join(format!("{file}.hcf"));
         let (input, opts, generate_s, raw) = match (&t.side, &t.input) {
             (Some(side), _) => {

@@ -8,6 +8,7 @@ use anyhow::{Context, Result};
 use serde::Serialize;
 
 use super::plot::{self, Point, Series};
+use super::stop::Section;
 use super::{Plan, Results};
 use crate::bytes;
 
@@ -51,34 +52,91 @@ fn csv<T: Serialize>(path: &Path, rows: &[T]) -> Result<()> {
     write_text(path, &out)
 }
 
-/// Writes every output file of the run.
-pub(crate) fn write(plan: &Plan, r: &Results) -> Result<()> {
-    let dir = &plan.out;
-    let json = serde_json::to_string_pretty(r)? + "\n";
-    write_text(&dir.join("results.json"), &json)?;
-    csv(&dir.join("prep.csv"), &r.prep)?;
-    csv(&dir.join("methods.csv"), &r.methods)?;
-    csv(&dir.join("gpu_levels.csv"), &r.gpu.levels)?;
-    csv(&dir.join("gpu_precision.csv"), &r.gpu.precision)?;
-    csv(&dir.join("accuracy.csv"), &r.accuracy.rows)?;
-    if let Some(t) = &r.accuracy.texture {
-        csv(&dir.join("accuracy_texture.csv"), &t.rows)?;
+/// Every file a run writes into its directory: `results.json` and `report.md` (rewritten as
+/// each section finishes), then each section's tables and plots.
+const OUTPUTS: [&str; 19] = [
+    "results.json",
+    "report.md",
+    "prep.csv",
+    "prep.png",
+    "methods.csv",
+    "targets.csv",
+    "methods_cast.png",
+    "methods_pipelined.png",
+    "gpu_levels.csv",
+    "gpu_precision.csv",
+    "gpu_levels.png",
+    "accuracy.csv",
+    "accuracy_texture.csv",
+    "accuracy_pareto.png",
+    "accuracy_texture.png",
+    "memory.csv",
+    "memory_fit.csv",
+    "memory.png",
+    "scenes.csv",
+];
+
+/// Removes an earlier run's outputs from `dir`, so that a section this run does not finish
+/// cannot pass for one of its own.
+pub(crate) fn remove_outputs(dir: &Path) -> Result<()> {
+    for name in OUTPUTS {
+        let p = dir.join(name);
+        match std::fs::remove_file(&p) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => {
+                return Err(e).with_context(|| {
+                    format!("{}: cannot remove an earlier run's output", p.display())
+                });
+            }
+        }
     }
-    csv(&dir.join("memory.csv"), &r.memory.rows)?;
-    csv(&dir.join("memory_fit.csv"), &r.memory.fits)?;
-    csv(&dir.join("targets.csv"), &r.targets)?;
-    csv(&dir.join("scenes.csv"), &r.scenes.rows)?;
-    plots(plan, r)?;
-    write_text(&dir.join("report.md"), &markdown(plan, r))
+    Ok(())
 }
 
-fn by_method(r: &Results, y: impl Fn(&super::methods::MethodRow) -> f64) -> Vec<Series> {
+/// Writes the output files of every finished section, `results.json` and `report.md`.
+pub(crate) fn write(plan: &Plan, r: &Results) -> Result<()> {
+    let dir = &plan.out;
+    if let Some(prep) = &r.prep {
+        csv(&dir.join("prep.csv"), prep)?;
+    }
+    if let Some(m) = &r.methods {
+        csv(&dir.join("methods.csv"), m)?;
+        csv(&dir.join("targets.csv"), &r.targets)?;
+    }
+    if let Some(g) = &r.gpu {
+        csv(&dir.join("gpu_levels.csv"), &g.levels)?;
+        csv(&dir.join("gpu_precision.csv"), &g.precision)?;
+    }
+    if let Some(a) = &r.accuracy {
+        csv(&dir.join("accuracy.csv"), &a.rows)?;
+        if let Some(t) = &a.texture {
+            csv(&dir.join("accuracy_texture.csv"), &t.rows)?;
+        }
+    }
+    if let Some(m) = &r.memory {
+        csv(&dir.join("memory.csv"), &m.rows)?;
+        csv(&dir.join("memory_fit.csv"), &m.fits)?;
+    }
+    if let Some(sc) = &r.scenes {
+        csv(&dir.join("scenes.csv"), &sc.rows)?;
+    }
+    plots(plan, r)?;
+    write_text(&dir.join("report.md"), &markdown(plan, r))?;
+    // Last: a results.json naming a section means its files are all there.
+    let json = serde_json::to_string_pretty(r)? + "\n";
+    write_text(&dir.join("results.json"), &json)
+}
+
+fn by_method(
+    rows: &[super::methods::MethodRow],
+    y: impl Fn(&super::methods::MethodRow) -> f64,
+) -> Vec<Series> {
     super::methods::METHODS
         .iter()
         .map(|m| Series {
             name: m.name().to_string(),
-            points: r
-                .methods
+            points: rows
                 .iter()
                 .filter(|x| x.kind == "generated" && x.method == m.name())
                 .map(|x| ((u64::from(x.width) * u64::from(x.depth)) as f64, y(x)))
@@ -103,24 +161,28 @@ fn points(rows: &[super::accuracy::AccuracyRow]) -> Vec<Point> {
 fn plots(plan: &Plan, r: &Results) -> Result<()> {
     let dir = &plan.out;
     let (w, h) = plan.image;
-    plot::loglog(
-        &dir.join("methods_cast.png"),
-        &format!("Casting, {w}x{h}, {} threads (frames/s)", plan.threads),
-        "samples in the field",
-        "frames per second (casting only)",
-        &by_method(r, |x| x.cast_fps),
-        None,
-    )?;
-    plot::loglog(
-        &dir.join("methods_pipelined.png"),
-        &format!("End to end, pipelined, {w}x{h}, {} threads", plan.threads),
-        "samples in the field",
-        "frames per second (pipelined)",
-        &by_method(r, |x| x.pipelined_fps),
-        None,
-    )?;
-    if !r.gpu.levels.is_empty() {
-        let g = &r.gpu.levels;
+    if let Some(rows) = &r.methods {
+        plot::loglog(
+            &dir.join("methods_cast.png"),
+            &format!("Casting, {w}x{h}, {} threads (frames/s)", plan.threads),
+            "samples in the field",
+            "frames per second (casting only)",
+            &by_method(rows, |x| x.cast_fps),
+            None,
+        )?;
+        plot::loglog(
+            &dir.join("methods_pipelined.png"),
+            &format!("End to end, pipelined, {w}x{h}, {} threads", plan.threads),
+            "samples in the field",
+            "frames per second (pipelined)",
+            &by_method(rows, |x| x.pipelined_fps),
+            None,
+        )?;
+    }
+    if let Some(gpu) = &r.gpu
+        && !gpu.levels.is_empty()
+    {
+        let g = &gpu.levels;
         let s = |name: &str, f: fn(&super::gpu::GpuRow) -> f64| Series {
             name: name.into(),
             points: g.iter().map(|x| (x.triangles as f64, f(x))).collect(),
@@ -140,30 +202,42 @@ fn plots(plan: &Plan, r: &Results) -> Result<()> {
             None,
         )?;
     }
-    if !r.accuracy.rows.is_empty() {
-        let pts = points(&r.accuracy.rows);
+    let empty = super::accuracy::AccuracySection::default();
+    let accuracy = r.accuracy.as_ref().unwrap_or(&empty);
+    if !accuracy.rows.is_empty() {
+        let pts = points(&accuracy.rows);
         plot::pareto(
             &dir.join("accuracy_pareto.png"),
-            &format!("Accuracy against time, {} at {w}x{h}", r.accuracy.terrain),
+            &format!("Accuracy against time, {} at {w}x{h}", accuracy.terrain),
             "frame time, ms (distance + cast, sequential)",
             "PSNR against the 2x2 supersampled reference, dB",
             &pts,
         )?;
     }
-    if let Some(t) = &r.accuracy.texture {
+    if let Some(t) = &accuracy.texture {
         let pts = points(&t.rows);
         plot::pareto(
             &dir.join("accuracy_texture.png"),
             &format!(
                 "Textured: mip bias against time, {} at {w}x{h}",
-                r.accuracy.terrain
+                accuracy.terrain
             ),
             "frame time, ms (distance + cast, sequential)",
             "PSNR against the 2x2 supersampled textured reference, dB",
             &pts,
         )?;
     }
-    let mem = &r.memory.rows;
+    if let Some(memory) = &r.memory {
+        memory_plot(dir, memory)?;
+    }
+    if let Some(rows) = &r.prep {
+        prep_plot(dir, rows)?;
+    }
+    Ok(())
+}
+
+fn memory_plot(dir: &Path, memory: &super::memory::MemorySection) -> Result<()> {
+    let mem = &memory.rows;
     let ms = |name: &str, f: fn(&super::memory::MemoryRow) -> u64| Series {
         name: name.into(),
         points: mem
@@ -188,12 +262,14 @@ fn plots(plan: &Plan, r: &Results) -> Result<()> {
             }),
             ms("GPU max-mipmap, computed", |x| x.gpu_max_mipmap),
         ],
-        Some((r.memory.machine_bytes as f64, "this machine's memory")),
-    )?;
+        Some((memory.machine_bytes as f64, "this machine's memory")),
+    )
+}
+
+fn prep_plot(dir: &Path, rows: &[super::prep::PrepRow]) -> Result<()> {
     let prep = |name: &str, f: fn(&super::prep::PrepRow) -> f64| Series {
         name: name.into(),
-        points: r
-            .prep
+        points: rows
             .iter()
             .filter(|x| x.kind == "generated")
             .map(|x| (x.samples as f64, f(x)))
@@ -211,8 +287,7 @@ fn plots(plan: &Plan, r: &Results) -> Result<()> {
             }),
         ],
         None,
-    )?;
-    Ok(())
+    )
 }
 
 fn table(out: &mut String, head: &[&str], rows: impl IntoIterator<Item = Vec<String>>) {
@@ -292,9 +367,32 @@ fn markdown(plan: &Plan, r: &Results) -> String {
         r.config.distance_source,
         r.elapsed_s
     );
+    if !r.sections.pending.is_empty() {
+        let _ = writeln!(
+            o,
+            "**Incomplete:** {} had not finished when this was written (the run was stopped, or is still running).\n",
+            names(&r.sections.pending)
+        );
+    }
+    if !r.sections.not_selected.is_empty() {
+        let _ = writeln!(
+            o,
+            "Not selected (`--sections`): {}.\n",
+            names(&r.sections.not_selected)
+        );
+    }
+    for n in &r.notices {
+        let _ = writeln!(o, "- Notice: {n}");
+    }
+    if !r.notices.is_empty() {
+        o.push('\n');
+    }
     o += "Medians throughout; the first frame of a run is left out of its medians when a run has three or more. Casting times come from sequential runs (the stages one after the other), frames per second from pipelined runs.\n\n";
 
     o += "## Targets (issue 6)\n\n";
+    if r.methods.is_none() {
+        absent(&mut o, r, Section::Methods);
+    }
     table(
         &mut o,
         &["what", "goal", "measured", "met"],
@@ -312,7 +410,13 @@ fn markdown(plan: &Plan, r: &Results) -> String {
         }),
     );
 
-    o += "## Methods (paper Figure 12)\n\n![casting](methods_cast.png)\n\n![pipelined](methods_pipelined.png)\n\n";
+    o += "## Methods (paper Figure 12)\n\n";
+    let methods = r.methods.as_deref().unwrap_or_default();
+    if r.methods.is_some() {
+        o += "![casting](methods_cast.png)\n\n![pipelined](methods_pipelined.png)\n\n";
+    } else {
+        absent(&mut o, r, Section::Methods);
+    }
     table(
         &mut o,
         &[
@@ -328,7 +432,7 @@ fn markdown(plan: &Plan, r: &Results) -> String {
             "cells/ray",
             "terrain",
         ],
-        r.methods.iter().map(|m| {
+        methods.iter().map(|m| {
             vec![
                 format!("{} ({}x{})", m.terrain, m.width, m.depth),
                 m.method.into(),
@@ -346,88 +450,17 @@ fn markdown(plan: &Plan, r: &Results) -> String {
     );
 
     o += "## The GPU module (paper Tables 2 and 3)\n\n";
-    if let Some(why) = &r.gpu.skipped {
-        let _ = writeln!(o, "Not measured: {why}.\n");
+    if let Some(gpu) = &r.gpu {
+        gpu_markdown(&mut o, plan, r, gpu);
     } else {
-        let _ = writeln!(
-            o,
-            "On {} at {w}x{h} ({}): distance-stage ms per frame by bounding level; the two-pass default's submit-to-fence time and the readback of the mapped buffer (Table 2: the display's download has no window to go to yet); `raster`'s casting after it.\n\n![gpu](gpu_levels.png)\n",
-            r.gpu.terrain, r.machine.vulkan_device
-        );
-        table(
-            &mut o,
-            &[
-                "level",
-                "triangles",
-                "mesh bytes",
-                "two-pass ms",
-                "pass 2 on device / host ms",
-                "fence ms",
-                "readback ms",
-                "single-pass ms",
-                "cpu source ms",
-                "raster cast ms",
-                "bound by",
-            ],
-            r.gpu.levels.iter().map(|g| {
-                vec![
-                    g.level.to_string(),
-                    g.triangles.to_string(),
-                    bytes(g.mesh_bytes as u64),
-                    f1(g.two_pass_ms),
-                    format!(
-                        "{} / {} ({} by default)",
-                        f1(g.pass2_device_ms),
-                        f1(g.pass2_host_ms),
-                        g.pass2_default
-                    ),
-                    f1(g.fence_ms),
-                    f2(g.readback_ms),
-                    f1(g.single_pass_ms),
-                    f1(g.cpu_ms),
-                    f1(g.raster_cast_ms),
-                    g.bottleneck.into(),
-                ]
-            }),
-        );
-        let _ = writeln!(
-            o,
-            "The GPU stage stops being the bottleneck at level {}.\n",
-            r.gpu
-                .stops_bounding_at_level
-                .map_or("(none measured)".to_string(), |l| l.to_string())
-        );
-        let _ = writeln!(
-            o,
-            "### Depth precision\n\n{}, level {}, {} cameras; far = 4 x extent; how far before the exact entry into the bounding volume each starts the ray, and pixels past their true hit:\n",
-            r.gpu.precision_terrain, r.gpu.precision_level, r.gpu.precision_cameras
-        );
-        table(
-            &mut o,
-            &[
-                "far/near",
-                "mode",
-                "pixels",
-                "median early (m)",
-                "max early (m)",
-                "violations",
-            ],
-            r.gpu.precision.iter().map(|p| {
-                vec![
-                    format!("{:.0e}", p.far_over_near),
-                    p.mode.into(),
-                    p.pixels.to_string(),
-                    f2(p.median_early_m),
-                    f1(p.max_early_m),
-                    p.violations.to_string(),
-                ]
-            }),
-        );
+        absent(&mut o, r, Section::Gpu);
     }
 
     o += "## Accuracy against time\n\n";
-    if !r.accuracy.rows.is_empty() {
-        let a = &r.accuracy;
+    if r.accuracy.is_none() {
+        absent(&mut o, r, Section::Accuracy);
+    }
+    if let Some(a) = r.accuracy.as_ref().filter(|a| !a.rows.is_empty()) {
         let _ = writeln!(
             o,
             "{} at {w}x{h}, the path's middle frame; {} of {} pixels hit in the reference ({:.0} ms a frame); the reference at one ray a pixel is {:.1} dB from the supersampled one (the ceiling without anti-aliasing).\n\n![pareto](accuracy_pareto.png)\n",
@@ -444,57 +477,18 @@ fn markdown(plan: &Plan, r: &Results) -> String {
         }
     }
 
-    o += "## Memory\n\n![memory](memory.png)\n\n";
-    table(
-        &mut o,
-        &[
-            "terrain",
-            "heights",
-            "pyramid",
-            "mipmap",
-            "mesh (device)",
-            "naive",
-            "quadtree",
-            "raster",
-            "hybrid",
-            "triangle mesh*",
-            "GPU max-mipmap*",
-        ],
-        r.memory.rows.iter().map(|m| {
-            vec![
-                format!("{} ({}x{})", m.terrain, m.width, m.depth),
-                bytes(m.heights),
-                bytes(m.pyramid),
-                bytes(m.mipmap),
-                bytes(m.mesh_device),
-                bytes(m.naive),
-                bytes(m.quadtree),
-                bytes(m.raster),
-                bytes(m.hybrid),
-                bytes(m.triangle_mesh),
-                bytes(m.gpu_max_mipmap),
-            ]
-        }),
-    );
-    let _ = writeln!(
-        o,
-        "\\* computed, not run: a triangulated terrain for a CPU ray tracer (12-byte vertices and two 32-bit triangles a sample, before its BVH), and f32 heights with their max mip chain on a GPU.\n\nLargest square field in this machine's {}:\n",
-        bytes(r.memory.machine_bytes)
-    );
-    table(
-        &mut o,
-        &["method", "bytes/sample", "largest side"],
-        r.memory.fits.iter().map(|f| {
-            vec![
-                f.method.into(),
-                f2(f.bytes_per_sample),
-                format!("{}", f.largest_side),
-            ]
-        }),
-    );
+    o += "## Memory\n\n";
+    if let Some(m) = &r.memory {
+        memory_markdown(&mut o, m);
+    } else {
+        absent(&mut o, r, Section::Memory);
+    }
 
     o += "## Scenes with objects (issue 14)\n\n";
-    match &r.scenes.skipped {
+    let no_scenes = super::scene::SceneSection::default();
+    let scenes = r.scenes.as_ref().unwrap_or(&no_scenes);
+    match &scenes.skipped {
+        _ if r.scenes.is_none() => absent(&mut o, r, Section::Scenes),
         Some(why) => {
             let _ = writeln!(o, "Not run: {why}.\n");
         }
@@ -502,7 +496,7 @@ fn markdown(plan: &Plan, r: &Results) -> String {
             let _ = writeln!(
                 o,
                 "Herds of Spot (5,856 triangles a copy, scale 2500) scattered over {}, seen from `configs/puget_objects.toml`'s camera at {}x{} with normals, sky, fog and traced shadows, `raster` at level {}. Per ray (a primary ray cast into the field, as `render` counts them: the sky pixels whose ray misses the field's bound are not counted, though their BVH work is; those that meet no proxy and skip the BVH are): BVH nodes and triangle tests of the primary rays and the shadow rays' nodes; cast and distance-stage ms sequential, frames a second pipelined; medians over interleaved rounds. `from`: where the BVH search starts (`t-start`: the proxies' start in the distance buffer; `camera`: the eye).\n",
-                r.scenes.terrain, r.scenes.image.0, r.scenes.image.1, r.scenes.level
+                scenes.terrain, scenes.image.0, scenes.image.1, scenes.level
             );
             table(
                 &mut o,
@@ -521,7 +515,7 @@ fn markdown(plan: &Plan, r: &Results) -> String {
                     "pipelined fps",
                     "source",
                 ],
-                r.scenes.rows.iter().map(|s| {
+                scenes.rows.iter().map(|s| {
                     vec![
                         s.copies.to_string(),
                         s.triangles.to_string(),
@@ -542,7 +536,11 @@ fn markdown(plan: &Plan, r: &Results) -> String {
         }
     }
 
-    o += "## Preprocessing\n\n![prep](prep.png)\n\nImport, pyramid, mipmap and pack of each terrain (generated terrains are first written as raw 16-bit samples, not timed). Peak memory is the process's resident high-water mark during the step above what it held before (freed heap handed back first); below a few MiB it is at the resolution of the kernel's counters.\n\n";
+    o += "## Preprocessing\n\n";
+    if r.prep.is_none() {
+        absent(&mut o, r, Section::Prep);
+    }
+    o += "![prep](prep.png)\n\nImport, pyramid, mipmap and pack of each terrain (generated terrains are first written as raw 16-bit samples, not timed). Peak memory is the process's resident high-water mark during the step above what it held before (freed heap handed back first); below a few MiB it is at the resolution of the kernel's counters.\n\n";
     table(
         &mut o,
         &[
@@ -557,7 +555,7 @@ fn markdown(plan: &Plan, r: &Results) -> String {
             "peak memory",
             "pack",
         ],
-        r.prep.iter().map(|p| {
+        r.prep.as_deref().unwrap_or_default().iter().map(|p| {
             vec![
                 format!("{} ({}x{})", p.terrain, p.width, p.depth),
                 p.samples.to_string(),
@@ -575,6 +573,161 @@ fn markdown(plan: &Plan, r: &Results) -> String {
     o
 }
 
+/// Sections by name, comma-separated.
+fn names(v: &[Section]) -> String {
+    v.iter().map(|s| s.name()).collect::<Vec<_>>().join(", ")
+}
+
+/// The line for a section the report does not have.
+fn absent(o: &mut String, r: &Results, s: Section) {
+    let _ = if r.sections.not_selected.contains(&s) {
+        writeln!(
+            o,
+            "Not run: `{}` was not selected (`--sections`).\n",
+            s.name()
+        )
+    } else {
+        writeln!(
+            o,
+            "Not finished when this report was written: the run was stopped (or is still running) before the `{}` section ended.\n",
+            s.name()
+        )
+    };
+}
+
+fn gpu_markdown(o: &mut String, plan: &Plan, r: &Results, gpu: &super::gpu::GpuSection) {
+    let (w, h) = plan.image;
+    if let Some(why) = &gpu.skipped {
+        let _ = writeln!(o, "Not measured: {why}.\n");
+        return;
+    }
+
+    let _ = writeln!(
+        o,
+        "On {} at {w}x{h} ({}): distance-stage ms per frame by bounding level; the two-pass default's submit-to-fence time and the readback of the mapped buffer (Table 2: the display's download has no window to go to yet); `raster`'s casting after it.\n\n![gpu](gpu_levels.png)\n",
+        gpu.terrain, r.machine.vulkan_device
+    );
+    table(
+        o,
+        &[
+            "level",
+            "triangles",
+            "mesh bytes",
+            "two-pass ms",
+            "pass 2 on device / host ms",
+            "fence ms",
+            "readback ms",
+            "single-pass ms",
+            "cpu source ms",
+            "raster cast ms",
+            "bound by",
+        ],
+        gpu.levels.iter().map(|g| {
+            vec![
+                g.level.to_string(),
+                g.triangles.to_string(),
+                bytes(g.mesh_bytes as u64),
+                f1(g.two_pass_ms),
+                format!(
+                    "{} / {} ({} by default)",
+                    f1(g.pass2_device_ms),
+                    f1(g.pass2_host_ms),
+                    g.pass2_default
+                ),
+                f1(g.fence_ms),
+                f2(g.readback_ms),
+                f1(g.single_pass_ms),
+                f1(g.cpu_ms),
+                f1(g.raster_cast_ms),
+                g.bottleneck.into(),
+            ]
+        }),
+    );
+    let _ = writeln!(
+        o,
+        "The GPU stage stops being the bottleneck at level {}.\n",
+        gpu.stops_bounding_at_level
+            .map_or("(none measured)".to_string(), |l| l.to_string())
+    );
+    let _ = writeln!(
+        o,
+        "### Depth precision\n\n{}, level {}, {} cameras; far = 4 x extent; how far before the exact entry into the bounding volume each starts the ray, and pixels past their true hit:\n",
+        gpu.precision_terrain, gpu.precision_level, gpu.precision_cameras
+    );
+    table(
+        o,
+        &[
+            "far/near",
+            "mode",
+            "pixels",
+            "median early (m)",
+            "max early (m)",
+            "violations",
+        ],
+        gpu.precision.iter().map(|p| {
+            vec![
+                format!("{:.0e}", p.far_over_near),
+                p.mode.into(),
+                p.pixels.to_string(),
+                f2(p.median_early_m),
+                f1(p.max_early_m),
+                p.violations.to_string(),
+            ]
+        }),
+    );
+}
+
+fn memory_markdown(o: &mut String, memory: &super::memory::MemorySection) {
+    *o += "![memory](memory.png)\n\n";
+    table(
+        o,
+        &[
+            "terrain",
+            "heights",
+            "pyramid",
+            "mipmap",
+            "mesh (device)",
+            "naive",
+            "quadtree",
+            "raster",
+            "hybrid",
+            "triangle mesh*",
+            "GPU max-mipmap*",
+        ],
+        memory.rows.iter().map(|m| {
+            vec![
+                format!("{} ({}x{})", m.terrain, m.width, m.depth),
+                bytes(m.heights),
+                bytes(m.pyramid),
+                bytes(m.mipmap),
+                bytes(m.mesh_device),
+                bytes(m.naive),
+                bytes(m.quadtree),
+                bytes(m.raster),
+                bytes(m.hybrid),
+                bytes(m.triangle_mesh),
+                bytes(m.gpu_max_mipmap),
+            ]
+        }),
+    );
+    let _ = writeln!(
+        o,
+        "\\* computed, not run: a triangulated terrain for a CPU ray tracer (12-byte vertices and two 32-bit triangles a sample, before its BVH), and f32 heights with their max mip chain on a GPU.\n\nLargest square field in this machine's {}:\n",
+        bytes(memory.machine_bytes)
+    );
+    table(
+        o,
+        &["method", "bytes/sample", "largest side"],
+        memory.fits.iter().map(|f| {
+            vec![
+                f.method.into(),
+                f2(f.bytes_per_sample),
+                format!("{}", f.largest_side),
+            ]
+        }),
+    );
+}
+
 /// The summary printed at the end of a run.
 pub(crate) fn print_summary(plan: &Plan, r: &Results) {
     println!(
@@ -582,13 +735,12 @@ pub(crate) fn print_summary(plan: &Plan, r: &Results) {
         r.elapsed_s,
         r.machine.line()
     );
-    if let Some(&side) = plan.sizes.iter().max() {
+    if let (Some(&side), Some(methods)) = (plan.sizes.iter().max(), &r.methods) {
         println!(
             "methods on fbm {side} ({}x{}, {} threads):",
             plan.image.0, plan.image.1, plan.threads
         );
-        for m in r
-            .methods
+        for m in methods
             .iter()
             .filter(|m| m.kind == "generated" && m.width == side)
         {
@@ -603,10 +755,10 @@ pub(crate) fn print_summary(plan: &Plan, r: &Results) {
             );
         }
     }
-    if let Some(l) = r.gpu.stops_bounding_at_level {
+    if let Some(l) = r.gpu.as_ref().and_then(|g| g.stops_bounding_at_level) {
         println!("GPU module: stops bounding the frame at level {l}");
     }
-    for s in &r.scenes.rows {
+    for s in r.scenes.iter().flat_map(|s| &s.rows) {
         println!(
             "  scene {:>3} copies {:<8} {:>5} {:<8} {:6.2} nodes/ray  cast {:7.1} ms  distance {:6.1} ms  pipelined {:5.2} fps",
             s.copies,

@@ -115,16 +115,23 @@ pub(crate) struct Outcome {
 /// A pack's session, reconfigured job by job.
 pub(crate) struct Rig<'a> {
     session: Session<'a>,
+    /// Where the runs' notices go (the eye below the ground), with the pack's name.
+    notices: &'a super::Notices,
 }
 
 impl<'a> Rig<'a> {
     /// The rig for `pack`, with a GPU module on `gpu` if given.
-    pub(crate) fn new(pack: &'a Pack, gpu: Option<&Arc<hc_gpu::Gpu>>) -> Result<Self> {
-        Self::with_objects(pack, gpu, Vec::new(), PathBuf::from("."))
+    pub(crate) fn new(
+        plan: &'a super::Plan,
+        pack: &'a Pack,
+        gpu: Option<&Arc<hc_gpu::Gpu>>,
+    ) -> Result<Self> {
+        Self::with_objects(plan, pack, gpu, Vec::new(), PathBuf::from("."))
     }
 
     /// The rig for `pack` with the objects `specs` (paths relative to `base`) placed on it.
     pub(crate) fn with_objects(
+        plan: &'a super::Plan,
         pack: &'a Pack,
         gpu: Option<&Arc<hc_gpu::Gpu>>,
         specs: Vec<hc_scene::ObjectSpec>,
@@ -141,7 +148,10 @@ impl<'a> Rig<'a> {
         };
         let session = Session::new(&cfg, pack, GpuAccess::Shared(gpu.cloned()))
             .context("the benchmark's session")?;
-        Ok(Rig { session })
+        Ok(Rig {
+            session,
+            notices: &plan.notices,
+        })
     }
 
     /// Switches the objects' proxies, budget and search start (see `Session::set_objects`).
@@ -239,6 +249,15 @@ impl<'a> Rig<'a> {
             RunMode::Sequential
         };
         let summary = s.run(source.as_mut(), sink, &mut [&mut rec], mode)?;
+        if let Some(n) = s.underground().notice() {
+            let name = s
+                .pack()
+                .path()
+                .file_name()
+                .unwrap_or_default()
+                .to_string_lossy();
+            self.notices.add(format!("{name}: {n}"));
+        }
         let gpu = match (s.gpu_module(), job.dist, source_name) {
             (Some(m), Dist::Gpu { .. }, "vulkan") => Some(m.last),
             _ => None,

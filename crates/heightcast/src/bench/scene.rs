@@ -146,11 +146,11 @@ pub(crate) fn run(
             lift: 1800.0,
         };
         let t0 = std::time::Instant::now();
-        let rig = Rig::with_objects(&pack, gpu, vec![spec], plan.data.clone())?;
+        let rig = Rig::with_objects(plan, &pack, gpu, vec![spec], plan.data.clone())?;
         rigs.push((copies, rig, t0.elapsed().as_secs_f64()));
         progress.done();
     }
-    let mut alone = Rig::new(&pack, gpu)?;
+    let mut alone = Rig::new(plan, &pack, gpu)?;
     let level = alone.default_level();
     let job = Job {
         effects,
