@@ -232,8 +232,8 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
     if sizes.is_empty() || sizes.iter().any(|&s| !(17..=65536).contains(&s)) {
         bail!("--sizes: every size must be 17 to 65536 samples a side");
     }
-    let path = hc_pipeline::CameraPath::load(&a.path)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", a.path.display()))?;
+    // The error names the file.
+    let path = hc_pipeline::CameraPath::load(&a.path)?;
     for f in ["ps_height_1k.png", "half_dome_ned.asc"] {
         if !a.data.join(f).is_file() {
             bail!(
