@@ -9,6 +9,9 @@ use hc_cast::Camera;
 use hc_field::HeightField;
 use hc_pipeline::{FrameStats, Observer, StageError};
 
+/// Runs of frames kept (the count of frames below goes on past them).
+const MAX_RUNS: usize = 64;
+
 /// One frame with the eye below the ground.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Below {
@@ -25,7 +28,7 @@ pub struct Below {
 pub struct Underground {
     /// Frames checked.
     pub frames: u64,
-    /// Runs of consecutive frames with the eye below the ground, `(first, last)`.
+    /// Runs of consecutive frames with the eye below the ground, `(first, last)`: the first 64.
     pub runs: Vec<(u64, u64)>,
     /// Frames below, in all.
     pub below: u64,
@@ -51,9 +54,12 @@ impl Underground {
             eye: e.y,
             ground,
         });
+        let kept = self.runs.len();
         match self.runs.last_mut() {
             Some((_, last)) if *last + 1 == frame => *last = frame,
-            _ => self.runs.push((frame, frame)),
+            // Bounded for a viewer's hours-long run; the notice names the first few anyway.
+            _ if kept < MAX_RUNS => self.runs.push((frame, frame)),
+            _ => {}
         }
     }
 
@@ -139,5 +145,12 @@ mod tests {
             "{n}"
         );
         assert_eq!(Underground::default().notice(), None);
+        // Below every other frame for a long run: the runs kept are bounded, the count is not.
+        let mut long = Underground::default();
+        for f in 0..1000u64 {
+            long.check(f, &cam(1.5, if f % 2 == 0 { 0.0 } else { 9.0 }), &field);
+        }
+        assert_eq!((long.below, long.runs.len()), (500, MAX_RUNS));
+        assert!(long.notice().unwrap().contains("(0, 2, 4, 6, ...)"));
     }
 }
