@@ -245,3 +245,53 @@ fn a_stopped_bench_keeps_its_finished_sections() {
         "stale, scratch or temporary files left"
     );
 }
+
+/// A path whose eye runs below the ground gets one notice a terrain, on stderr and in the
+/// results and the report (issue 17: such frames are one colour and time nothing useful).
+#[test]
+fn a_bench_path_below_the_ground_is_said() {
+    let out = tempfile::tempdir().unwrap();
+    let path = out.path().join("under.toml");
+    // Below the lowest point of every terrain, looking north.
+    std::fs::write(
+        &path,
+        "units = \"extent\"\nframes = 3\nfov = 45\n[[key]]\nt = 0\neye = [0.5, -0.01, 0.4]\ntarget = [0.5, -0.01, 0.9]\n[[key]]\nt = 1\neye = [0.5, -0.01, 0.6]\ntarget = [0.5, -0.01, 0.9]\n",
+    )
+    .unwrap();
+    let run = Command::new(env!("CARGO_BIN_EXE_heightcast"))
+        .current_dir(repo())
+        .args([
+            "bench",
+            "--quick",
+            "--sizes",
+            "65",
+            "--sections",
+            "methods",
+            "--path",
+        ])
+        .arg(&path)
+        .arg("--out")
+        .arg(out.path().join("b"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
+    let said: Vec<&str> = stderr
+        .lines()
+        .filter(|l| {
+            l.starts_with("heightcast: notice: ") && l.contains("the eye is below the ground")
+        })
+        .collect();
+    // fbm 65, Puget Sound and Half Dome, once each however many runs flew the path.
+    assert_eq!(said.len(), 3, "{stderr}");
+    assert!(
+        said[0].contains("fbm_65.hcf: the eye is below the ground in 3 of 3 frames (0-2)"),
+        "{stderr}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.path().join("b/results.json")).unwrap())
+            .unwrap();
+    assert_eq!(json["notices"].as_array().unwrap().len(), 3);
+    let report = std::fs::read_to_string(out.path().join("b/report.md")).unwrap();
+    assert_eq!(report.matches("- Notice: ").count(), 3);
+}
