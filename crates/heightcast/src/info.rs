@@ -117,23 +117,28 @@ pub(crate) fn run(a: &InfoArgs) -> Result<()> {
         );
     }
     // What rendering checks when it opens the pack, and what that costs.
-    let t = std::time::Instant::now();
-    let b = pack.verify_bounds()?;
+    let (b, ms) = timed(|| pack.verify_bounds())?;
     println!(
-        "bounds    {} pyramid and mipmap sections ({}) match their checksums: {:.1} ms, as every open for rendering checks",
+        "bounds    {} pyramid and mipmap sections ({}) match their checksums: {ms:.1} ms, as every open for rendering checks",
         b.sections,
-        bytes(b.bytes),
-        t.elapsed().as_secs_f64() * 1e3
+        bytes(b.bytes)
     );
     if a.verify {
-        let t = std::time::Instant::now();
-        let all = pack.verify()?;
+        let (all, ms) = timed(|| pack.verify())?;
         println!(
-            "verify    all {} section checksums match ({} in {:.1} ms)",
+            "verify    all {} section checksums match ({} in {ms:.1} ms)",
             all.sections,
-            bytes(all.bytes),
-            t.elapsed().as_secs_f64() * 1e3
+            bytes(all.bytes)
         );
     }
     Ok(())
+}
+
+/// A checksum pass and its milliseconds.
+fn timed(
+    check: impl FnOnce() -> hc_field::Result<hc_field::pack::Checked>,
+) -> hc_field::Result<(hc_field::pack::Checked, f64)> {
+    let t = std::time::Instant::now();
+    let c = check()?;
+    Ok((c, t.elapsed().as_secs_f64() * 1e3))
 }

@@ -53,17 +53,18 @@ impl Case {
         assert_eq!(self.files(), before, "{args:?} left files behind");
     }
     fn ok(&self, args: &[&str]) -> String {
+        self.ok_both(args).0
+    }
+    /// Runs heightcast, expects success; its stdout and stderr.
+    fn ok_both(&self, args: &[&str]) -> (String, String) {
         let out = Command::new(env!("CARGO_BIN_EXE_heightcast"))
             .args(args)
             .current_dir(self.dir.path())
             .output()
             .unwrap();
-        assert!(
-            out.status.success(),
-            "{args:?}: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        String::from_utf8_lossy(&out.stdout).into_owned()
+        let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert!(out.status.success(), "{args:?}: {stderr}");
+        (String::from_utf8_lossy(&out.stdout).into_owned(), stderr)
     }
 }
 
@@ -843,14 +844,7 @@ fn render_refuses_bad_objects_and_draws_good_ones() {
 
 /// Runs heightcast expecting success; returns its stderr.
 fn stderr_of(c: &Case, args: &[&str]) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_heightcast"))
-        .args(args)
-        .current_dir(c.dir.path())
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert!(out.status.success(), "{args:?}: {stderr}");
-    stderr
+    c.ok_both(args).1
 }
 
 /// A frame whose eye is below the ground is one colour: `render` says so in one line, and

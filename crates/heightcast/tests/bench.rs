@@ -3,11 +3,20 @@
 //! exist and parse, every table must have its rows, and the report must embed every plot.
 #![allow(clippy::unwrap_used)]
 
+mod common;
+
 use std::path::Path;
 use std::process::Command;
 
 fn repo() -> &'static Path {
     Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."))
+}
+
+/// A quick bench of one small generated size and the real DEMs, of `sections` only.
+fn small_bench(sections: &str) -> Command {
+    let mut c = common::heightcast(repo());
+    c.args(["bench", "--quick", "--sizes", "65", "--sections", sections]);
+    c
 }
 
 /// Rows of a CSV file, each with as many fields as the header (quoted fields allowed).
@@ -43,8 +52,7 @@ fn csv_rows(path: &Path) -> Vec<Vec<String>> {
 fn quick_bench_writes_every_output() {
     let out = tempfile::tempdir().unwrap();
     let t = std::time::Instant::now();
-    let run = Command::new(env!("CARGO_BIN_EXE_heightcast"))
-        .current_dir(repo())
+    let run = common::heightcast(repo())
         .args(["bench", "--quick", "--out"])
         .arg(out.path())
         .output()
@@ -160,17 +168,8 @@ fn a_stopped_bench_keeps_its_finished_sections() {
     // An earlier run's outputs, which this run must not leave to pass for its own.
     std::fs::write(out.path().join("accuracy.csv"), "stale\n").unwrap();
     std::fs::write(out.path().join("scenes.csv"), "stale\n").unwrap();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_heightcast"))
-        .current_dir(repo())
-        .args([
-            "bench",
-            "--quick",
-            "--sizes",
-            "65",
-            "--sections",
-            "methods,accuracy",
-            "--out",
-        ])
+    let mut child = small_bench("methods,accuracy")
+        .arg("--out")
         .arg(out.path())
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
@@ -258,17 +257,8 @@ fn a_bench_path_below_the_ground_is_said() {
         "units = \"extent\"\nframes = 3\nfov = 45\n[[key]]\nt = 0\neye = [0.5, -0.01, 0.4]\ntarget = [0.5, -0.01, 0.9]\n[[key]]\nt = 1\neye = [0.5, -0.01, 0.6]\ntarget = [0.5, -0.01, 0.9]\n",
     )
     .unwrap();
-    let run = Command::new(env!("CARGO_BIN_EXE_heightcast"))
-        .current_dir(repo())
-        .args([
-            "bench",
-            "--quick",
-            "--sizes",
-            "65",
-            "--sections",
-            "methods",
-            "--path",
-        ])
+    let run = small_bench("methods")
+        .arg("--path")
         .arg(&path)
         .arg("--out")
         .arg(out.path().join("b"))

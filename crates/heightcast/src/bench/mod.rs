@@ -306,28 +306,16 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
         },
         t0,
     )?;
+    let steps_of = |s: stop::Section, n: u64| if on(s) { n } else { 0 };
     let steps = prep::steps(&terrains)
-        + if on(stop::Section::Methods) {
-            methods::steps(&plan, terrains.len())
-        } else {
-            0
-        }
-        + if on(stop::Section::Gpu) {
-            gpu::steps(&plan, gpu.is_some())
-        } else {
-            0
-        }
-        + if on(stop::Section::Accuracy) {
-            accuracy::steps(&plan)
-        } else {
-            0
-        }
-        + u64::from(on(stop::Section::Memory))
-        + if on(stop::Section::Scenes) {
-            scene::steps(&plan)
-        } else {
-            0
-        };
+        + steps_of(
+            stop::Section::Methods,
+            methods::steps(&plan, terrains.len()),
+        )
+        + steps_of(stop::Section::Gpu, gpu::steps(&plan, gpu.is_some()))
+        + steps_of(stop::Section::Accuracy, accuracy::steps(&plan))
+        + steps_of(stop::Section::Memory, 1)
+        + steps_of(stop::Section::Scenes, scene::steps(&plan));
     let progress = Progress::new(steps);
     let mut results = Results {
         machine,

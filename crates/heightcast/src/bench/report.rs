@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 use serde::Serialize;
 
 use super::plot::{self, Point, Series};
-use super::stop::Section;
+use super::stop::{Section, Sections};
 use super::{Plan, Results};
 use crate::bytes;
 
@@ -371,14 +371,14 @@ fn markdown(plan: &Plan, r: &Results) -> String {
         let _ = writeln!(
             o,
             "**Incomplete:** {} had not finished when this was written (the run was stopped, or is still running).\n",
-            names(&r.sections.pending)
+            Sections::names(&r.sections.pending)
         );
     }
     if !r.sections.not_selected.is_empty() {
         let _ = writeln!(
             o,
             "Not selected (`--sections`): {}.\n",
-            names(&r.sections.not_selected)
+            Sections::names(&r.sections.not_selected)
         );
     }
     for n in &r.notices {
@@ -571,11 +571,6 @@ fn markdown(plan: &Plan, r: &Results) -> String {
         }),
     );
     o
-}
-
-/// Sections by name, comma-separated.
-fn names(v: &[Section]) -> String {
-    v.iter().map(|s| s.name()).collect::<Vec<_>>().join(", ")
 }
 
 /// The line for a section the report does not have.

@@ -65,7 +65,8 @@ pub(crate) struct Sections {
 }
 
 impl Sections {
-    fn list(v: &[Section]) -> String {
+    /// Sections by name, comma-separated ("none" for none).
+    pub(crate) fn names(v: &[Section]) -> String {
         if v.is_empty() {
             "none".into()
         } else {
@@ -178,8 +179,8 @@ impl Ledger {
                         "heightcast bench: stopped by {name} after {:.0} s; {} holds the finished sections ({}); not finished: {}",
                         s.t0.elapsed().as_secs_f64(),
                         s.out.display(),
-                        Sections::list(&s.sections.finished),
-                        Sections::list(&s.sections.pending)
+                        Sections::names(&s.sections.finished),
+                        Sections::names(&s.sections.pending)
                     );
                     s.scratch.clean();
                     std::process::exit(128 + sig);
