@@ -21,6 +21,7 @@ pub mod mipmap;
 pub mod normals;
 pub mod pyramid;
 pub mod shadows;
+pub mod tin;
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -35,6 +36,7 @@ pub use mipmap::build_cell_mipmap;
 pub use normals::bake_normals;
 pub use pyramid::build_max_pyramid;
 pub use shadows::bake_shadows;
+pub use tin::{Tin, TinLimit, build_tin};
 
 /// Fields with more samples than this get a progress bar (when stderr is a terminal).
 const PROGRESS_MIN_SAMPLES: u64 = 4 << 20;

@@ -1,0 +1,359 @@
+//! A conservative TIN over a height field (issue 15, item 1): a Delaunay triangulation of some
+//! of the field's samples, chosen by greedy insertion, then lifted so that every point of the
+//! full-resolution bilinear surface lies on or below it. The paper (section 5) leaves the
+//! bounding mesh's trade of approximation against triangle count open and says it "can be
+//! combined" with triangle reduction: this is that reduction, kept conservative.
+//!
+//! Coordinates are the field's cell units: x = column, z = row, y = height.
+//!
+//! **Insertion** (Garland and Heckbert's greedy scheme): start from the field's four corners;
+//! score every face by its worst sample (the sample inside it farthest from its plane, either
+//! way); insert the worst sample of the worst face; re-score only the faces around the new
+//! vertex, since a Delaunay insertion replaces exactly the faces whose circumcircle held the
+//! point and every face it makes has the new vertex as a corner. Stale queue entries are
+//! recognised by a per-face generation.
+//!
+//! **Lifting, and why it is sound.** Inside one cell the bilinear surface minus a plane is
+//! again bilinear (`a + b x + c z + e x z`): along any line it is a quadratic, along an axis a
+//! linear function, and it has no interior maximum in two dimensions unless it is constant
+//! (its Hessian is indefinite, or zero). So over the convex polygon `P = cell ∩ face` its
+//! maximum is at a vertex of `P` or at the peak of the quadratic along one of `P`'s sides
+//! ([`shortfall`] checks exactly those points). The face's shortfall `s_f` is the largest
+//! excess of the surface over its plane on any such polygon: the exact maximum over the face.
+//! Each vertex is then lifted by `L_v = max s_f` over its faces. Inside a face its plane is a
+//! convex combination of its three vertices' heights (barycentric weights `>= 0`, summing to
+//! 1), so the lifted plane rises everywhere inside the face by at least the least of its three
+//! lifts, which is at least `s_f`: the surface is on or below it. Points are only ever
+//! compared inside the face that covers them, so the check never needs the plane's extension.
+
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+use hc_field::HeightField;
+use spade::handles::{FixedFaceHandle, FixedVertexHandle, InnerTag};
+use spade::{DelaunayTriangulation, Point2, Triangulation};
+
+/// When the greedy insertion stops.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum TinLimit {
+    /// At most this many triangles (at least 2).
+    Triangles(usize),
+    /// When no sample is farther than this from the TIN (height units).
+    Error(f64),
+}
+
+/// A conservative TIN: vertices at samples `(col, row)` with their lifted heights, triangles
+/// counter-clockwise in the `(x, z)` plane.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Tin {
+    /// `[x, z, y]`: column, row, height.
+    pub vertices: Vec<[f64; 3]>,
+    /// Indices into `vertices`.
+    pub triangles: Vec<[u32; 3]>,
+    /// The largest distance of a sample from the TIN before lifting (either way).
+    pub max_error: f64,
+    /// The largest lift any vertex got.
+    pub max_lift: f64,
+}
+
+/// A face's plane `y = a + b x + c z` through three points.
+fn plane(p: [[f64; 3]; 3]) -> [f64; 3] {
+    let (ux, uz, uy) = (p[1][0] - p[0][0], p[1][1] - p[0][1], p[1][2] - p[0][2]);
+    let (vx, vz, vy) = (p[2][0] - p[0][0], p[2][1] - p[0][1], p[2][2] - p[0][2]);
+    let det = ux * vz - uz * vx;
+    let b = (uy * vz - uz * vy) / det;
+    let c = (ux * vy - uy * vx) / det;
+    [p[0][2] - b * p[0][0] - c * p[0][1], b, c]
+}
+
+/// Samples' heights as f64.
+struct Heights<'a> {
+    f: &'a HeightField,
+}
+
+impl Heights<'_> {
+    fn at(&self, c: u32, r: u32) -> f64 {
+        f64::from(self.f.grid().get(c, r))
+    }
+    /// The bilinear surface at `(x, z)` inside cell `(c, r)`.
+    fn bilinear(&self, c: u32, r: u32, x: f64, z: f64) -> f64 {
+        let (u, v) = (x - f64::from(c), z - f64::from(r));
+        let h = |dc, dr| self.at(c + dc, r + dr);
+        h(0, 0) * (1.0 - u) * (1.0 - v)
+            + h(1, 0) * u * (1.0 - v)
+            + h(0, 1) * (1.0 - u) * v
+            + h(1, 1) * u * v
+    }
+}
+
+/// The x-range of triangle `t` (points `[x, z]`) within the strip `z0 <= z <= z1`, if any.
+fn strip_range(t: &[[f64; 2]; 3], z0: f64, z1: f64) -> Option<(f64, f64)> {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for i in 0..3 {
+        let (a, b) = (t[i], t[(i + 1) % 3]);
+        // Clip the edge a-b to the strip.
+        let (mut s0, mut s1) = (0.0f64, 1.0f64);
+        let dz = b[1] - a[1];
+        if dz.abs() < 1e-300 {
+            if a[1] < z0 || a[1] > z1 {
+                continue;
+            }
+        } else {
+            let (t0, t1) = ((z0 - a[1]) / dz, (z1 - a[1]) / dz);
+            let (t0, t1) = if t0 < t1 { (t0, t1) } else { (t1, t0) };
+            s0 = s0.max(t0);
+            s1 = s1.min(t1);
+            if s0 > s1 {
+                continue;
+            }
+        }
+        for s in [s0, s1] {
+            let x = a[0] + (b[0] - a[0]) * s;
+            lo = lo.min(x);
+            hi = hi.max(x);
+        }
+    }
+    (lo <= hi).then_some((lo, hi))
+}
+
+/// The sample inside triangle `t` (or on its edges) farthest from `plane`, with its signed
+/// excess (sample minus plane); `None` when no sample lies in it.
+fn worst_sample(hs: &Heights<'_>, t: &[[f64; 2]; 3], pl: [f64; 3]) -> Option<(u32, u32, f64)> {
+    const EPS: f64 = 1e-9;
+    let zmin = t.iter().map(|p| p[1]).fold(f64::INFINITY, f64::min);
+    let zmax = t.iter().map(|p| p[1]).fold(f64::NEG_INFINITY, f64::max);
+    let mut best: Option<(u32, u32, f64)> = None;
+    for r in (zmin - EPS).ceil().max(0.0) as u32..=(zmax + EPS).floor() as u32 {
+        let z = f64::from(r);
+        let Some((x0, x1)) = strip_range(t, z, z) else {
+            continue;
+        };
+        for c in (x0 - EPS).ceil().max(0.0) as u32..=(x1 + EPS).floor() as u32 {
+            let x = f64::from(c);
+            let e = hs.at(c, r) - (pl[0] + pl[1] * x + pl[2] * z);
+            if best.is_none_or(|b| e.abs() > b.2.abs()) {
+                best = Some((c, r, e));
+            }
+        }
+    }
+    best
+}
+
+/// Clips a convex polygon to `lo <= coord[axis] <= hi`.
+fn clip(poly: &[[f64; 2]], axis: usize, lo: f64, hi: f64) -> Vec<[f64; 2]> {
+    let mut cur = poly.to_vec();
+    for (bound, keep_above) in [(lo, true), (hi, false)] {
+        let inside = |p: &[f64; 2]| {
+            if keep_above {
+                p[axis] >= bound
+            } else {
+                p[axis] <= bound
+            }
+        };
+        let mut out = Vec::with_capacity(cur.len() + 2);
+        for i in 0..cur.len() {
+            let (a, b) = (cur[i], cur[(i + 1) % cur.len()]);
+            if inside(&a) {
+                out.push(a);
+            }
+            if inside(&a) != inside(&b) {
+                let s = (bound - a[axis]) / (b[axis] - a[axis]);
+                let mut p = [a[0] + (b[0] - a[0]) * s, a[1] + (b[1] - a[1]) * s];
+                p[axis] = bound;
+                out.push(p);
+            }
+        }
+        cur = out;
+        if cur.is_empty() {
+            break;
+        }
+    }
+    cur
+}
+
+/// The largest excess of the bilinear surface over `pl` anywhere inside triangle `t` (negative
+/// when the plane is above it everywhere): exact, by the argument in the module's text.
+fn shortfall(hs: &Heights<'_>, t: &[[f64; 2]; 3], pl: [f64; 3]) -> f64 {
+    let (w, d) = (hs.f.width(), hs.f.depth());
+    let zmin = t.iter().map(|p| p[1]).fold(f64::INFINITY, f64::min);
+    let zmax = t.iter().map(|p| p[1]).fold(f64::NEG_INFINITY, f64::max);
+    let mut worst = f64::NEG_INFINITY;
+    let r0 = (zmin.floor().max(0.0) as u32).min(d - 2);
+    let r1 = (zmax.ceil() as u32).clamp(r0 + 1, d - 1);
+    for r in r0..r1 {
+        let (z0, z1) = (f64::from(r), f64::from(r + 1));
+        let Some((x0, x1)) = strip_range(t, z0, z1) else {
+            continue;
+        };
+        let band = clip(t, 1, z0, z1);
+        let c0 = (x0.floor().max(0.0) as u32).min(w - 2);
+        let c1 = (x1.ceil() as u32).clamp(c0 + 1, w - 1);
+        for c in c0..c1 {
+            let poly = clip(&band, 0, f64::from(c), f64::from(c + 1));
+            let excess =
+                |p: [f64; 2]| hs.bilinear(c, r, p[0], p[1]) - (pl[0] + pl[1] * p[0] + pl[2] * p[1]);
+            for i in 0..poly.len() {
+                let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+                let (fa, fb) = (excess(a), excess(b));
+                worst = worst.max(fa);
+                // Along a side the excess is quadratic: its peak, where it has one inside.
+                let m = excess([(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0]);
+                let a2 = 2.0 * (fa - 2.0 * m + fb);
+                if a2 < 0.0 {
+                    let a1 = fb - fa - a2;
+                    let s = -a1 / (2.0 * a2);
+                    if s > 0.0 && s < 1.0 {
+                        worst =
+                            worst.max(excess([a[0] + (b[0] - a[0]) * s, a[1] + (b[1] - a[1]) * s]));
+                    }
+                }
+            }
+        }
+    }
+    worst
+}
+
+/// Queue entry: a face's worst sample.
+struct Entry {
+    error: f64,
+    face: FixedFaceHandle<InnerTag>,
+    generation: u32,
+    sample: (u32, u32),
+}
+
+impl PartialEq for Entry {
+    fn eq(&self, o: &Self) -> bool {
+        self.cmp(o) == Ordering::Equal
+    }
+}
+impl Eq for Entry {}
+impl PartialOrd for Entry {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for Entry {
+    fn cmp(&self, o: &Self) -> Ordering {
+        self.error
+            .total_cmp(&o.error)
+            .then_with(|| o.sample.cmp(&self.sample))
+    }
+}
+
+type Dt = DelaunayTriangulation<Point2<f64>>;
+
+fn face_points(dt: &Dt, hs: &Heights<'_>, f: FixedFaceHandle<InnerTag>) -> [[f64; 3]; 3] {
+    dt.face(f).vertices().map(|v| {
+        let p = v.position();
+        [p.x, p.y, hs.at(p.x as u32, p.y as u32)]
+    })
+}
+
+/// Builds the conservative TIN of `field` down to `limit`. Fields under 2 x 2 samples have no
+/// area to triangulate: their TIN is empty.
+pub fn build_tin(field: &HeightField, limit: TinLimit) -> Tin {
+    let (w, d) = (field.width(), field.depth());
+    if w < 2 || d < 2 {
+        return Tin::default();
+    }
+    let hs = Heights { f: field };
+    let mut dt = Dt::new();
+    let (xw, zd) = (f64::from(w - 1), f64::from(d - 1));
+    for (x, z) in [(0.0, 0.0), (xw, 0.0), (0.0, zd), (xw, zd)] {
+        // Four distinct, not collinear points: insertion cannot fail.
+        let _ = dt.insert(Point2::new(x, z));
+    }
+    let mut generation: Vec<u32> = Vec::new();
+    let mut heap = BinaryHeap::new();
+    let score = |dt: &Dt,
+                 f: FixedFaceHandle<InnerTag>,
+                 generation: &mut Vec<u32>,
+                 heap: &mut BinaryHeap<Entry>| {
+        let i = f.index();
+        if generation.len() <= i {
+            generation.resize(i + 1, 0);
+        }
+        generation[i] += 1;
+        let p = face_points(dt, &hs, f);
+        let t = p.map(|q| [q[0], q[1]]);
+        if let Some((c, r, e)) = worst_sample(&hs, &t, plane(p)) {
+            heap.push(Entry {
+                error: e.abs(),
+                face: f,
+                generation: generation[i],
+                sample: (c, r),
+            });
+        }
+    };
+    let faces: Vec<_> = dt.fixed_inner_faces().collect();
+    for f in faces {
+        score(&dt, f, &mut generation, &mut heap);
+    }
+    let mut max_error = 0.0f64;
+    while let Some(top) = heap.pop() {
+        if generation.get(top.face.index()) != Some(&top.generation) {
+            continue;
+        }
+        let done = match limit {
+            TinLimit::Triangles(n) => dt.num_inner_faces() + 2 > n.max(2),
+            TinLimit::Error(e) => top.error <= e,
+        };
+        if done || top.error == 0.0 {
+            max_error = top.error;
+            break;
+        }
+        let (c, r) = top.sample;
+        let Ok(v) = dt.insert(Point2::new(f64::from(c), f64::from(r))) else {
+            break;
+        };
+        let around: Vec<_> = dt
+            .vertex(v)
+            .out_edges()
+            .filter_map(|e| e.face().as_inner().map(|f| f.fix()))
+            .collect();
+        for f in around {
+            score(&dt, f, &mut generation, &mut heap);
+        }
+    }
+    lift(&dt, &hs, max_error)
+}
+
+/// The lifted TIN (module text): every vertex raised by the largest shortfall of its faces.
+fn lift(dt: &Dt, hs: &Heights<'_>, max_error: f64) -> Tin {
+    let index = |v: FixedVertexHandle| v.index() as u32;
+    let mut vertices: Vec<[f64; 3]> = dt
+        .vertices()
+        .map(|v| {
+            let p = v.position();
+            [p.x, p.y, hs.at(p.x as u32, p.y as u32)]
+        })
+        .collect();
+    let mut lifts = vec![0.0f64; vertices.len()];
+    let mut triangles = Vec::with_capacity(dt.num_inner_faces());
+    for f in dt.inner_faces() {
+        let vs = f.vertices().map(|v| v.fix());
+        let p = vs.map(|v| vertices[v.index()]);
+        let s = shortfall(hs, &p.map(|q| [q[0], q[1]]), plane(p)).max(0.0);
+        for v in vs {
+            lifts[v.index()] = lifts[v.index()].max(s);
+        }
+        triangles.push(vs.map(index));
+    }
+    let mut max_lift = 0.0f64;
+    for (v, l) in vertices.iter_mut().zip(&lifts) {
+        // Outward rounding: the lifted plane must not fall under the surface by an ulp.
+        let l = if *l > 0.0 {
+            l * (1.0 + 1e-12) + 1e-9
+        } else {
+            0.0
+        };
+        v[2] += l;
+        max_lift = max_lift.max(l);
+    }
+    Tin {
+        vertices,
+        triangles,
+        max_error,
+        max_lift,
+    }
+}
