@@ -1,6 +1,6 @@
 //! A conservative TIN over a height field (issue 15, item 1): a Delaunay triangulation of some
 //! of the field's samples, chosen by greedy insertion, then lifted so that every point of the
-//! full-resolution bilinear surface lies on or below it. The paper (section 5) leaves the
+//! full-resolution surface, bilinear or triangles (`--surface`), lies on or below it. The paper (section 5) leaves the
 //! bounding mesh's trade of approximation against triangle count open and says it "can be
 //! combined" with triangle reduction: this is that reduction, kept conservative.
 //!
@@ -23,7 +23,10 @@
 //! Each vertex is then lifted by `L_v = max s_f` over its faces. Inside a face its plane is a
 //! convex combination of its three vertices' heights (barycentric weights `>= 0`, summing to
 //! 1), so the lifted plane rises everywhere inside the face by at least the least of its three
-//! lifts, which is at least `s_f`: the surface is on or below it. Points are only ever
+//! lifts, which is at least `s_f`: the surface is on or below it. The triangles surface (each
+//! cell split on its `(c, r)-(c+1, r+1)` diagonal) minus a plane is linear on each half of `P`
+//! cut by that diagonal, so its maximum is at a vertex of `P` or where the diagonal crosses a
+//! side of `P`; `s_f` takes the larger of the two surfaces' maxima, so one TIN bounds both. Points are only ever
 //! compared inside the face that covers them, so the check never needs the plane's extension.
 
 use std::cmp::Ordering;
@@ -74,6 +77,17 @@ struct Heights<'a> {
 impl Heights<'_> {
     fn at(&self, c: u32, r: u32) -> f64 {
         f64::from(self.f.grid().get(c, r))
+    }
+    /// The triangles surface (the cell split on its `(c, r)-(c+1, r+1)` diagonal, as
+    /// `hc_cast::surface::hit_triangles` splits it) at `(x, z)` inside cell `(c, r)`.
+    fn triangles(&self, c: u32, r: u32, x: f64, z: f64) -> f64 {
+        let (u, v) = (x - f64::from(c), z - f64::from(r));
+        let h = |dc, dr| self.at(c + dc, r + dr);
+        if u >= v {
+            h(0, 0) + (h(1, 0) - h(0, 0)) * u + (h(1, 1) - h(1, 0)) * v
+        } else {
+            h(0, 0) + (h(1, 1) - h(0, 1)) * u + (h(0, 1) - h(0, 0)) * v
+        }
     }
     /// The bilinear surface at `(x, z)` inside cell `(c, r)`.
     fn bilinear(&self, c: u32, r: u32, x: f64, z: f64) -> f64 {
@@ -171,7 +185,8 @@ fn clip(poly: &[[f64; 2]], axis: usize, lo: f64, hi: f64) -> Vec<[f64; 2]> {
     cur
 }
 
-/// The largest excess of the bilinear surface over `pl` anywhere inside triangle `t` (negative
+/// The largest excess of the bilinear or the triangles surface over `pl` anywhere inside
+/// triangle `t` (negative
 /// when the plane is above it everywhere): exact, by the argument in the module's text.
 fn shortfall(hs: &Heights<'_>, t: &[[f64; 2]; 3], pl: [f64; 3]) -> f64 {
     let (w, d) = (hs.f.width(), hs.f.depth());
@@ -190,12 +205,23 @@ fn shortfall(hs: &Heights<'_>, t: &[[f64; 2]; 3], pl: [f64; 3]) -> f64 {
         let c1 = (x1.ceil() as u32).clamp(c0 + 1, w - 1);
         for c in c0..c1 {
             let poly = clip(&band, 0, f64::from(c), f64::from(c + 1));
-            let excess =
-                |p: [f64; 2]| hs.bilinear(c, r, p[0], p[1]) - (pl[0] + pl[1] * p[0] + pl[2] * p[1]);
+            let plane_at = |p: [f64; 2]| pl[0] + pl[1] * p[0] + pl[2] * p[1];
+            let excess = |p: [f64; 2]| hs.bilinear(c, r, p[0], p[1]) - plane_at(p);
+            let tri_excess = |p: [f64; 2]| hs.triangles(c, r, p[0], p[1]) - plane_at(p);
+            // Which side of the cell's diagonal: the triangles surface is linear on each side.
+            let side = |p: [f64; 2]| (p[0] - f64::from(c)) - (p[1] - f64::from(r));
             for i in 0..poly.len() {
                 let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
                 let (fa, fb) = (excess(a), excess(b));
-                worst = worst.max(fa);
+                worst = worst.max(fa).max(tri_excess(a));
+                let (ga, gb) = (side(a), side(b));
+                if (ga < 0.0 && gb > 0.0) || (ga > 0.0 && gb < 0.0) {
+                    let s = ga / (ga - gb);
+                    worst = worst.max(tri_excess([
+                        a[0] + (b[0] - a[0]) * s,
+                        a[1] + (b[1] - a[1]) * s,
+                    ]));
+                }
                 // Along a side the excess is quadratic: its peak, where it has one inside.
                 let m = excess([(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0]);
                 let a2 = 2.0 * (fa - 2.0 * m + fb);
@@ -355,5 +381,24 @@ fn lift(dt: &Dt, hs: &Heights<'_>, max_error: f64) -> Tin {
         triangles,
         max_error,
         max_lift,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{Heights, shortfall};
+    use hc_field::{Grid, HeightField};
+
+    /// A cell whose triangles surface has a ridge along its diagonal (height 1) where the
+    /// bilinear surface dips to 0.5: over a face inside that cell, under a plane at 0.8, only
+    /// the diagonal's crossing of the face's side finds the triangles 0.2 above the plane.
+    #[test]
+    fn the_shortfall_sees_the_triangles_ridge_inside_a_cell() {
+        let g = Grid::from_row_major_f32(2, 2, &[1.0, 0.0, 0.0, 1.0], 0);
+        let f = HeightField::new(g, 1.0);
+        let hs = Heights { f: &f };
+        let face = [[0.5, 0.0], [1.0, 0.5], [0.0, 0.5]];
+        let s = shortfall(&hs, &face, [0.8, 0.0, 0.0]);
+        assert!((s - 0.2).abs() < 1e-12, "shortfall {s}");
     }
 }

@@ -1,5 +1,6 @@
 //! The conservative TIN (issue 15): on random fields of every generated kind and odd sizes, at
-//! random budgets and error bounds, every point of the bilinear surface is on or below the TIN
+//! random budgets and error bounds, every point of the bilinear and the triangles surface is on
+//! or below the TIN
 //! (checked densely inside every triangle, cell by cell), the TIN covers the field exactly, and
 //! the limits hold.
 #![allow(clippy::unwrap_used)] // test code
@@ -28,7 +29,21 @@ fn bilinear(f: &HeightField, x: f64, z: f64) -> f64 {
         + h(1, 1) * u * v
 }
 
-/// The worst excess of the surface over the TIN at dense points of every triangle: a
+/// The triangles surface (each cell split on its (c, r)-(c+1, r+1) diagonal).
+fn triangles(f: &HeightField, x: f64, z: f64) -> f64 {
+    let g = f.grid();
+    let c = (x.floor() as u32).min(f.width() - 2);
+    let r = (z.floor() as u32).min(f.depth() - 2);
+    let (u, v) = (x - f64::from(c), z - f64::from(r));
+    let h = |dc, dr| f64::from(g.get(c + dc, r + dr));
+    if u >= v {
+        h(0, 0) + (h(1, 0) - h(0, 0)) * u + (h(1, 1) - h(1, 0)) * v
+    } else {
+        h(0, 0) + (h(1, 1) - h(0, 1)) * u + (h(0, 1) - h(0, 0)) * v
+    }
+}
+
+/// The worst excess of either surface (bilinear, triangles) over the TIN at dense points of every triangle: a
 /// barycentric lattice, plus a 9 x 9 lattice of every cell under the triangle's box that falls
 /// inside it. Also returns the TIN's area.
 fn worst_excess(f: &HeightField, tin: &hc_prep::Tin) -> (f64, f64) {
@@ -49,7 +64,7 @@ fn worst_excess(f: &HeightField, tin: &hc_prep::Tin) -> (f64, f64) {
             let l = bary(x, z);
             if l.iter().all(|&v| v >= -1e-12) {
                 let y = l[0] * p[0][2] + l[1] * p[1][2] + l[2] * p[2][2];
-                worst = worst.max(bilinear(f, x, z) - y);
+                worst = worst.max(bilinear(f, x, z).max(triangles(f, x, z)) - y);
             }
         };
         let n = 24;
@@ -82,10 +97,15 @@ fn worst_excess(f: &HeightField, tin: &hc_prep::Tin) -> (f64, f64) {
 
 #[test]
 fn the_tin_is_on_or_above_the_surface_covers_the_field_and_keeps_its_limits() {
-    let seed = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(3, |d| d.as_nanos() as u64);
-    println!("seed {seed}");
+    let seed = std::env::var("HC_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| {
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(3, |d| d.as_nanos() as u64)
+        });
+    println!("seed {seed} (HC_SEED replays it)");
     let mut s = seed | 1;
     let mut next = move |n: u64| {
         s ^= s << 13;
