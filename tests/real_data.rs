@@ -43,7 +43,15 @@ fn half_dome_is_geographic_and_resampled_to_square_cells() {
     }
     assert!(steepest > 100.0, "steepest step {steepest}");
     let out = dir.path().join("hd.hcf");
-    hc_prep::build_and_write(&f, None, None, false, "hd".into(), &out, false).unwrap();
+    hc_prep::build_and_write(
+        &f,
+        None,
+        &hc_prep::Bake::default(),
+        "hd".into(),
+        &out,
+        false,
+    )
+    .unwrap();
     let pack = Pack::open(&out).unwrap();
     assert_eq!(pack.field().depth(), f.depth());
     pack.verify().unwrap();

@@ -12,7 +12,15 @@ use hc_tests::{TiffSamples, write_asc, write_hgt, write_png, write_tiff};
 fn round_trip(path: &Path, opts: &ImportOptions) -> HeightField {
     let (field, _report) = import_heights(path, opts).unwrap();
     let out = path.with_extension("hcf");
-    hc_prep::build_and_write(&field, None, None, false, "test".into(), &out, false).unwrap();
+    hc_prep::build_and_write(
+        &field,
+        None,
+        &hc_prep::Bake::default(),
+        "test".into(),
+        &out,
+        false,
+    )
+    .unwrap();
     let pack = Pack::open(&out).unwrap();
     pack.verify().unwrap();
     let f2 = pack.field();

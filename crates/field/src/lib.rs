@@ -13,7 +13,7 @@
 //! let dir = tempfile::tempdir()?;
 //! let path = dir.path().join("tiny.hcf");
 //! let (pyramid, mipmap) = (MaxPyramid::default(), CellMipmap::default());
-//! let contents = PackContents { field: &field, pyramid: &pyramid, mipmap: &mipmap, texture: None, shadows: None, normals: None, source: "doc".into() };
+//! let contents = PackContents { field: &field, pyramid: &pyramid, mipmap: &mipmap, texture: None, shadows: None, normals: None, tins: &[], source: "doc".into() };
 //! write_pack(&path, &contents)?;
 //! let pack = Pack::open(&path)?; // maps the file; checks the header and the bounds' checksums
 //! assert_eq!(pack.field().grid().get(1, 0), 100.5);
@@ -37,6 +37,7 @@ pub mod pack;
 mod pyramid;
 mod shadow;
 mod texture;
+mod tin;
 
 pub use atomic::write_atomically;
 pub use error::{FieldError, Result};
@@ -56,3 +57,4 @@ pub use pyramid::{
 };
 pub use shadow::{ShadowMask, Sun};
 pub use texture::{DEFAULT_MAX_TEXTURE_SIDE, MipLevel, Texture, TextureReport};
+pub use tin::Tin;

@@ -156,6 +156,7 @@ mod tests {
             texture: None,
             shadows: None,
             normals: Some(&map),
+            tins: &[],
             source: "test".into(),
         };
         write_pack(&path, &contents).unwrap();

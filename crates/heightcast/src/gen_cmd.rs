@@ -93,7 +93,14 @@ pub(crate) fn run(a: &GenArgs) -> Result<()> {
                 "heightcast gen --kind {} --size {} --seed {}",
                 a.kind, a.size, a.seed
             );
-            hc_prep::build_and_write(&field, None, None, false, source, &a.output, true)?;
+            hc_prep::build_and_write(
+                &field,
+                None,
+                &hc_prep::Bake::default(),
+                source,
+                &a.output,
+                true,
+            )?;
             "a ready pack".to_string()
         }
     };

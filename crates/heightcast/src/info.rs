@@ -55,19 +55,25 @@ pub(crate) fn run(a: &InfoArgs) -> Result<()> {
         "sections  {:<14} {:>13} {:>6} {:>12}",
         "name", "size", "type", "bytes"
     );
-    let mut totals = [0u64; 6];
+    let mut totals = [0u64; 7];
     for e in &h.sections {
         let ty = match e.sample {
             0 => "u16",
             1 => "f32",
             2 => "rgba8",
             3 => "u8",
-            _ => "2xf16",
+            4 => "2xf16",
+            _ => "tin",
+        };
+        let size = if e.kind == SectionKind::Tin {
+            format!("{}v {}t", e.width, e.depth)
+        } else {
+            format!("{}x{}", e.width, e.depth)
         };
         println!(
             "          {:<14} {:>13} {:>6} {:>12}",
             e.label(),
-            format!("{}x{}", e.width, e.depth),
+            size,
             ty,
             bytes(e.length)
         );
@@ -78,6 +84,7 @@ pub(crate) fn run(a: &InfoArgs) -> Result<()> {
             SectionKind::Texture => 3,
             SectionKind::ShadowMask => 4,
             SectionKind::Normals => 5,
+            SectionKind::Tin => 6,
         };
         totals[i] += e.length;
     }
@@ -89,6 +96,7 @@ pub(crate) fn run(a: &InfoArgs) -> Result<()> {
         "texture",
         "shadow mask",
         "normals",
+        "tins",
     ];
     for (name, t) in names.iter().zip(totals) {
         if t > 0 {
@@ -110,6 +118,18 @@ pub(crate) fn run(a: &InfoArgs) -> Result<()> {
     if pack.normals().is_some() {
         println!("normals   baked: gradients as half floats, read by `normals = \"baked\"`");
     }
+    for e in h.sections.iter().filter(|e| e.kind == SectionKind::Tin) {
+        println!(
+            "{:<9} {} triangles, {} vertices: error {} before lifting, largest lift {} ({:.1} bytes a triangle); `--bound tin --level {}`",
+            e.label(),
+            e.depth,
+            e.width,
+            e.quant_scale,
+            e.quant_offset,
+            e.length as f64 / f64::from(e.depth.max(1)),
+            e.level
+        );
+    }
     if pack.unknown_sections() > 0 {
         println!(
             "skipped   {} sections of kinds this build does not know",
@@ -119,7 +139,7 @@ pub(crate) fn run(a: &InfoArgs) -> Result<()> {
     // What rendering checks when it opens the pack, and what that costs.
     let (b, ms) = timed(|| pack.verify_bounds())?;
     println!(
-        "bounds    {} pyramid and mipmap sections ({}) match their checksums: {ms:.1} ms, as every open for rendering checks",
+        "bounds    {} pyramid, mipmap and TIN sections ({}) match their checksums: {ms:.1} ms, as every open for rendering checks",
         b.sections,
         bytes(b.bytes)
     );

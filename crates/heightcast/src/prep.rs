@@ -6,7 +6,7 @@ use std::time::Instant;
 use anyhow::Result;
 use clap::{Args, ValueEnum};
 use hc_field::{ImportOptions, NoDataPolicy, RawSpec};
-use hc_prep::{PrepOptions, prepare};
+use hc_prep::{PrepOptions, TinLimit, prepare};
 
 #[derive(Clone, Copy, ValueEnum)]
 pub(crate) enum NoData {
@@ -55,9 +55,44 @@ pub(crate) struct PrepArgs {
     /// sample), read by the `baked` normal source (a profile's `normals = "baked"`).
     #[arg(long)]
     normals: bool,
+    /// Build a conservative TIN (a bounding mesh the `tin` bound draws) of at most this many
+    /// triangles; a comma list builds one each (e.g. 20k,200k; k and M multiply).
+    #[arg(long, value_delimiter = ',', value_parser = parse_budget)]
+    tin: Vec<usize>,
+    /// Build a conservative TIN whose largest error before lifting is at most this (height
+    /// units); a comma list builds one each.
+    #[arg(long, value_delimiter = ',', value_parser = parse_error)]
+    tin_error: Vec<f64>,
     /// Print nothing but errors.
     #[arg(short, long)]
     quiet: bool,
+}
+
+fn parse_budget(s: &str) -> Result<usize, String> {
+    let t = s.trim();
+    let (digits, times) = match t.strip_suffix(['k', 'K']) {
+        Some(d) => (d, 1_000),
+        None => match t.strip_suffix('M') {
+            Some(d) => (d, 1_000_000),
+            None => (t, 1),
+        },
+    };
+    digits
+        .parse::<usize>()
+        .ok()
+        .and_then(|n| n.checked_mul(times))
+        .filter(|&n| n >= 2)
+        .ok_or_else(|| {
+            format!("bad --tin '{s}': expected a triangle count of at least 2 (k and M multiply)")
+        })
+}
+
+fn parse_error(s: &str) -> Result<f64, String> {
+    s.trim()
+        .parse::<f64>()
+        .ok()
+        .filter(|e| e.is_finite() && *e >= 0.0)
+        .ok_or_else(|| format!("bad --tin-error '{s}': expected a height of at least 0"))
 }
 
 fn parse_sun(s: &str) -> Result<hc_field::Sun, String> {
@@ -99,6 +134,12 @@ pub(crate) fn run(a: &PrepArgs) -> Result<()> {
         progress: !a.quiet,
         bake_shadows: a.bake_shadows,
         bake_normals: a.normals,
+        tins: a
+            .tin
+            .iter()
+            .map(|&n| TinLimit::Triangles(n))
+            .chain(a.tin_error.iter().map(|&e| TinLimit::Error(e)))
+            .collect(),
     };
     let r = prepare(&a.input, &a.output, &opts)?;
     if a.quiet {
@@ -132,6 +173,15 @@ pub(crate) fn run(a: &PrepArgs) -> Result<()> {
         "levels   max pyramid {} levels, cell mipmap {} levels",
         r.pyramid_levels, r.mipmap_levels
     );
+    for (limit, triangles, error, lift) in &r.tins {
+        let asked = match limit {
+            TinLimit::Triangles(n) => format!("at most {n} triangles"),
+            TinLimit::Error(e) => format!("error at most {e}"),
+        };
+        println!(
+            "tin      {triangles} triangles ({asked}): error {error} before lifting, largest lift {lift}"
+        );
+    }
     let stages: Vec<String> = r
         .stages
         .iter()

@@ -75,6 +75,25 @@ fn good_pack(c: &Case) -> PathBuf {
     c.path("good.hcf")
 }
 
+/// [`good_pack`]'s terrain with two conservative TINs (`tin[1]`, `tin[2]`).
+fn tin_pack(c: &Case) -> PathBuf {
+    c.ok(&[
+        "gen", "--size", "33x17", "--kind", "cliffs", "-o", "tin.png",
+    ]);
+    c.ok(&[
+        "prep",
+        "tin.png",
+        "--z-scale",
+        "0.1",
+        "--tin",
+        "60,12",
+        "-q",
+        "-o",
+        "tin.hcf",
+    ]);
+    c.path("tin.hcf")
+}
+
 fn png_u16(path: &Path, w: u32, h: u32) {
     let file = std::fs::File::create(path).unwrap();
     let mut enc = png::Encoder::new(file, w, h);
@@ -147,18 +166,20 @@ fn sections(pack: &[u8]) -> Vec<(u16, u16, usize, usize)> {
         .collect()
 }
 
-/// A damaged bound could hide real hits: every pyramid and cell-mipmap level with one byte
-/// changed (at a random place) is refused by `render` and by `info`, naming the section;
+/// A damaged bound could hide real hits: every pyramid and cell-mipmap level and every TIN
+/// with one bit changed (at a random place) is refused by `render` and by `info`, naming the
+/// section;
 /// damage in the heights only changes the picture, so it renders and `info --verify` finds it.
 #[test]
 fn damaged_bounds_are_refused_and_damaged_heights_render() {
     let c = Case::new();
-    let good = std::fs::read(good_pack(&c)).unwrap();
+    let good = std::fs::read(tin_pack(&c)).unwrap();
     let seed = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(7, |d| d.as_nanos() as u64);
     println!("seed {seed}");
     let table = sections(&good);
+    assert_eq!(table.iter().filter(|s| s.0 == 7).count(), 2, "{table:?}");
     let mut bounds = 0;
     for (i, &(kind, level, offset, length)) in table.iter().enumerate() {
         let mut bad = good.clone();
@@ -170,12 +191,14 @@ fn damaged_bounds_are_refused_and_damaged_heights_render() {
         c.write("damaged.hcf", &bad);
         let render = ["render", "damaged.hcf", "--size", "32x24", "-o", "a.png"];
         match kind {
-            2 | 3 => {
+            2 | 3 | 7 => {
                 bounds += 1;
-                let label = format!(
-                    "{}[{level}]",
-                    if kind == 2 { "pyramid" } else { "cell-mipmap" }
-                );
+                let name = match kind {
+                    2 => "pyramid",
+                    3 => "cell-mipmap",
+                    _ => "tin",
+                };
+                let label = format!("{name}[{level}]");
                 c.fails(
                     &render,
                     &["damaged.hcf", &label, "corrupt", "heightcast prep"],
@@ -197,8 +220,8 @@ fn damaged_bounds_are_refused_and_damaged_heights_render() {
         }
         std::fs::remove_file(c.path("damaged.hcf")).unwrap();
     }
-    // 33x17: pyramid and mipmap levels down to one cell.
-    assert!(bounds >= 8, "{table:?}");
+    // 33x17: pyramid and mipmap levels down to one cell, and the TINs.
+    assert!(bounds >= 10, "{table:?}");
     c.write("good2.hcf", &good);
     let info = c.ok(&["info", "good2.hcf", "--verify"]);
     assert!(info.contains("match their checksums"), "{info}");
@@ -255,9 +278,68 @@ fn crc(pack: &[u8]) -> u32 {
     let len = u32::from_le_bytes([pack[12], pack[13], pack[14], pack[15]]) as usize;
     let mut h = pack[..len].to_vec();
     h[16..20].fill(0);
-    // Plain bitwise crc32 (IEEE), independent of the implementation under test.
+    crc32(&h)
+}
+
+/// A TIN whose checksums are right but whose triangles are not a tiling of the field (an
+/// index past the vertices; a triangle turned over; a triangle dropped, as a writer with a
+/// bug would) is refused before anything indexes it, naming the section and the problem.
+#[test]
+fn a_tin_that_does_not_tile_the_field_is_refused() {
+    let c = Case::new();
+    let good = std::fs::read(tin_pack(&c)).unwrap();
+    let table = sections(&good);
+    let &(_, level, offset, length) = table.iter().find(|s| s.0 == 7).unwrap();
+    let entry = 512 + 64 * table.iter().position(|s| s.0 == 7).unwrap();
+    let u32_at = |b: &[u8], o: usize| u32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);
+    let vertices = u32_at(&good, entry + 8) as usize;
+    let triangles = u32_at(&good, entry + 12) as usize;
+    assert_eq!(length, 12 * (vertices + triangles));
+    let first_index = offset + 12 * vertices;
+    // Rewrites the section's data by `edit`, its entry's counts by `counts`, and the
+    // checksums after them, as a writer would have.
+    let write = |name: &str, edit: &dyn Fn(&mut Vec<u8>)| {
+        let mut bad = good.clone();
+        edit(&mut bad);
+        let len = u32_at(&bad, entry + 32) as usize;
+        let sum = crc32(&bad[offset..offset + len]);
+        bad[entry + 40..entry + 44].copy_from_slice(&sum.to_le_bytes());
+        let head = crc(&bad);
+        bad[16..20].copy_from_slice(&head.to_le_bytes());
+        c.write(name, &bad);
+    };
+    let label = format!("tin[{level}]");
+    write("past.hcf", &|b| {
+        b[first_index..first_index + 4].copy_from_slice(&(vertices as u32 + 5).to_le_bytes());
+    });
+    let render = |name: &'static str| ["render", name, "--size", "32x24", "-o", "a.png"];
+    c.fails(&render("past.hcf"), &["past.hcf", &label, "indexes past"]);
+    write("turned.hcf", &|b| {
+        let t = first_index;
+        let (i1, i2) = (b[t + 4..t + 8].to_vec(), b[t + 8..t + 12].to_vec());
+        b[t + 4..t + 8].copy_from_slice(&i2);
+        b[t + 8..t + 12].copy_from_slice(&i1);
+    });
+    c.fails(&render("turned.hcf"), &["turned.hcf", &label, "winding"]);
+    write("dropped.hcf", &|b| {
+        let n = (triangles - 1) as u32;
+        b[entry + 12..entry + 16].copy_from_slice(&n.to_le_bytes());
+        let len = (12 * (vertices + triangles - 1)) as u64;
+        b[entry + 32..entry + 40].copy_from_slice(&len.to_le_bytes());
+    });
+    c.fails(&render("dropped.hcf"), &["dropped.hcf", &label, "cover"]);
+    assert!(!c.path("a.png").exists(), "a refused pack wrote an image");
+    let info = c.ok(&["info", "tin.hcf"]);
+    assert!(
+        info.contains("tin[1]    59 triangles") && info.contains("tin[2]    12 triangles"),
+        "{info}"
+    );
+}
+
+/// Plain bitwise crc32 (IEEE), independent of the implementation under test.
+fn crc32(bytes: &[u8]) -> u32 {
     let mut crc = !0u32;
-    for b in h {
+    for &b in bytes {
         crc ^= u32::from(b);
         for _ in 0..8 {
             crc = if crc & 1 == 1 {

@@ -14,7 +14,7 @@
 //! let quant = Quant { scale: hc_gen::Z_SCALE as f32, offset: 0.0 };
 //! let field = HeightField::new(Grid::from_row_major_u16(65, 65, &t.decimetres, quant, 4), 10.0);
 //! let path = dir.path().join("t.hcf");
-//! hc_prep::build_and_write(&field, None, None, false, "doc".into(), &path, false).unwrap();
+//! hc_prep::build_and_write(&field, None, &hc_prep::Bake::default(), "doc".into(), &path, false).unwrap();
 //!
 //! let pack = Pack::open(&path).unwrap();
 //! let mut cfg = RenderConfig::new(&path);

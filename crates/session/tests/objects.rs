@@ -31,7 +31,15 @@ fn objects_survive_new_profiles_threads_and_proxies() {
         10.0,
     );
     let path = dir.path().join("t.hcf");
-    hc_prep::build_and_write(&field, None, None, false, "objects".into(), &path, false).unwrap();
+    hc_prep::build_and_write(
+        &field,
+        None,
+        &hc_prep::Bake::default(),
+        "objects".into(),
+        &path,
+        false,
+    )
+    .unwrap();
     let obj = dir.path().join("cube.obj");
     let mut text = String::new();
     for i in 0..8 {

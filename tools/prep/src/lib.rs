@@ -36,7 +36,7 @@ pub use mipmap::build_cell_mipmap;
 pub use normals::bake_normals;
 pub use pyramid::build_max_pyramid;
 pub use shadows::bake_shadows;
-pub use tin::{Tin, TinLimit, build_tin};
+pub use tin::{TinLimit, build_tin};
 
 /// Fields with more samples than this get a progress bar (when stderr is a terminal).
 const PROGRESS_MIN_SAMPLES: u64 = 4 << 20;
@@ -56,6 +56,19 @@ pub struct PrepOptions {
     pub bake_shadows: Option<hc_field::Sun>,
     /// Bake normals (per-sample gradients as half floats) into the pack.
     pub bake_normals: bool,
+    /// Build a conservative TIN for each of these limits into the pack.
+    pub tins: Vec<TinLimit>,
+}
+
+/// What [`build_and_write`] bakes into the pack besides the heights and their bounds.
+#[derive(Clone, Debug, Default)]
+pub struct Bake {
+    /// Baked shadows for this sun.
+    pub shadows: Option<hc_field::Sun>,
+    /// Baked normals.
+    pub normals: bool,
+    /// A conservative TIN for each limit.
+    pub tins: Vec<TinLimit>,
 }
 
 /// What [`prepare`] did, with timings.
@@ -69,6 +82,8 @@ pub struct PrepReport {
     pub pyramid_levels: usize,
     /// Levels of the cell mipmap.
     pub mipmap_levels: usize,
+    /// Each TIN built: its limit, triangles, error before lifting and largest lift.
+    pub tins: Vec<(TinLimit, usize, f32, f32)>,
     /// Size of the written pack.
     pub pack_bytes: u64,
     /// Wall time of each stage.
@@ -103,11 +118,15 @@ pub fn prepare(input: &Path, output: &Path, opts: &PrepOptions) -> Result<PrepRe
         field.cell(),
         opts.import.z_scale
     );
+    let bake = Bake {
+        shadows: opts.bake_shadows,
+        normals: opts.bake_normals,
+        tins: opts.tins.clone(),
+    };
     let mut report = build_and_write(
         &field,
         texture.as_ref(),
-        opts.bake_shadows,
-        opts.bake_normals,
+        &bake,
         source,
         output,
         opts.progress,
@@ -124,8 +143,7 @@ pub fn prepare(input: &Path, output: &Path, opts: &PrepOptions) -> Result<PrepRe
 pub fn build_and_write(
     field: &HeightField,
     texture: Option<&Texture>,
-    sun: Option<hc_field::Sun>,
-    normals: bool,
+    bake: &Bake,
     source: String,
     output: &Path,
     progress: bool,
@@ -155,18 +173,28 @@ pub fn build_and_write(
     let mipmap: CellMipmap = build_cell_mipmap(field, &bar);
     stages.push(("mipmap", t.elapsed()));
     bar.finish_and_clear();
-    let shadows = sun.map(|sun| {
+    let shadows = bake.shadows.map(|sun| {
         let t = Instant::now();
         let m = bake_shadows(field, sun);
         stages.push(("shadows", t.elapsed()));
         m
     });
-    let normals = normals.then(|| {
+    let normals = bake.normals.then(|| {
         let t = Instant::now();
         let m = bake_normals(field);
         stages.push(("normals", t.elapsed()));
         m
     });
+    let tins: Vec<hc_field::Tin> = bake
+        .tins
+        .iter()
+        .map(|&limit| {
+            let t = Instant::now();
+            let tin = build_tin(field, limit);
+            stages.push(("tin", t.elapsed()));
+            tin
+        })
+        .collect();
     let t = Instant::now();
     let contents = PackContents {
         field,
@@ -175,6 +203,7 @@ pub fn build_and_write(
         texture,
         shadows: shadows.as_ref(),
         normals: normals.as_ref(),
+        tins: &tins,
         source,
     };
     let pack_bytes = write_pack(output, &contents)?;
@@ -184,6 +213,12 @@ pub fn build_and_write(
         texture: None,
         pyramid_levels: pyramid.len(),
         mipmap_levels: mipmap.len(),
+        tins: bake
+            .tins
+            .iter()
+            .zip(&tins)
+            .map(|(&l, t)| (l, t.len(), t.max_error, t.max_lift))
+            .collect(),
         pack_bytes,
         stages,
     })

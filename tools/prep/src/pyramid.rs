@@ -31,7 +31,7 @@ fn twist_excess(h: [f32; 4]) -> f64 {
 
 /// `v` rounded up to the next f32 at or above it.
 #[inline]
-fn f32_up(v: f64) -> f32 {
+pub(crate) fn f32_up(v: f64) -> f32 {
     let x = v as f32;
     if f64::from(x) < v { x.next_up() } else { x }
 }

@@ -32,7 +32,9 @@
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
-use hc_field::HeightField;
+use hc_field::{HeightField, Tin};
+
+use crate::pyramid::f32_up;
 use spade::handles::{FixedFaceHandle, FixedVertexHandle, InnerTag};
 use spade::{DelaunayTriangulation, Point2, Triangulation};
 
@@ -43,20 +45,6 @@ pub enum TinLimit {
     Triangles(usize),
     /// When no sample is farther than this from the TIN (height units).
     Error(f64),
-}
-
-/// A conservative TIN: vertices at samples `(col, row)` with their lifted heights, triangles
-/// counter-clockwise in the `(x, z)` plane.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Tin {
-    /// `[x, z, y]`: column, row, height.
-    pub vertices: Vec<[f64; 3]>,
-    /// Indices into `vertices`.
-    pub triangles: Vec<[u32; 3]>,
-    /// The largest distance of a sample from the TIN before lifting (either way).
-    pub max_error: f64,
-    /// The largest lift any vertex got.
-    pub max_lift: f64,
 }
 
 /// A face's plane `y = a + b x + c z` through three points.
@@ -367,7 +355,8 @@ fn lift(dt: &Dt, hs: &Heights<'_>, max_error: f64) -> Tin {
     }
     let mut max_lift = 0.0f64;
     for (v, l) in vertices.iter_mut().zip(&lifts) {
-        // Outward rounding: the lifted plane must not fall under the surface by an ulp.
+        // Outward rounding: the lifted plane must not fall under the surface by an ulp (in
+        // f64 here, and again when the height is rounded up to the stored f32).
         let l = if *l > 0.0 {
             l * (1.0 + 1e-12) + 1e-9
         } else {
@@ -377,10 +366,13 @@ fn lift(dt: &Dt, hs: &Heights<'_>, max_error: f64) -> Tin {
         max_lift = max_lift.max(l);
     }
     Tin {
-        vertices,
+        vertices: vertices
+            .iter()
+            .map(|v| [v[0] as f32, v[1] as f32, f32_up(v[2])])
+            .collect(),
         triangles,
-        max_error,
-        max_lift,
+        max_error: f32_up(max_error),
+        max_lift: f32_up(max_lift),
     }
 }
 

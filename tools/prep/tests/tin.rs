@@ -46,10 +46,10 @@ fn triangles(f: &HeightField, x: f64, z: f64) -> f64 {
 /// The worst excess of either surface (bilinear, triangles) over the TIN at dense points of every triangle: a
 /// barycentric lattice, plus a 9 x 9 lattice of every cell under the triangle's box that falls
 /// inside it. Also returns the TIN's area.
-fn worst_excess(f: &HeightField, tin: &hc_prep::Tin) -> (f64, f64) {
+fn worst_excess(f: &HeightField, tin: &hc_field::Tin) -> (f64, f64) {
     let (mut worst, mut area) = (f64::NEG_INFINITY, 0.0);
     for t in &tin.triangles {
-        let p = t.map(|i| tin.vertices[i as usize]);
+        let p = t.map(|i| tin.vertices[i as usize].map(f64::from));
         let cross =
             (p[1][0] - p[0][0]) * (p[2][1] - p[0][1]) - (p[1][1] - p[0][1]) * (p[2][0] - p[0][0]);
         area += cross.abs() / 2.0;
@@ -126,6 +126,11 @@ fn the_tin_is_on_or_above_the_surface_covers_the_field_and_keeps_its_limits() {
             let tin = build_tin(&f, limit);
             let (worst, area) = worst_excess(&f, &tin);
             let what = format!("seed {seed} {kind:?} {w}x{d} {limit:?}");
+            assert_eq!(
+                tin.check(w, d),
+                Ok(()),
+                "{what}: the stored form's check refuses it"
+            );
             assert!(
                 worst <= 1e-6,
                 "{what}: the surface is {worst} above the TIN"
@@ -142,7 +147,11 @@ fn the_tin_is_on_or_above_the_surface_covers_the_field_and_keeps_its_limits() {
                     tin.triangles.len()
                 ),
                 TinLimit::Error(e) => {
-                    assert!(tin.max_error <= e, "{what}: error {}", tin.max_error)
+                    assert!(
+                        f64::from(tin.max_error) <= e,
+                        "{what}: error {}",
+                        tin.max_error
+                    )
                 }
             }
             if tin.max_lift > 0.0 {

@@ -20,7 +20,8 @@
 //! depth u32, quant_scale f32, quant_offset f32, offset u64, length u64, crc32 u32,
 //! reserved 20 bytes`. Grids are stored in their tile layout with padding; the texture's
 //! levels row-major RGBA8; a shadow mask one byte per sample, row-major; baked normals two
-//! half floats a sample, row-major.
+//! half floats a sample, row-major; a TIN its vertices (three f32) then its triangles (three
+//! u32), `width` and `depth` counting them.
 
 /// First bytes of every pack.
 pub const MAGIC: [u8; 8] = *b"HCFPACK\x1a";
@@ -54,6 +55,11 @@ pub enum SectionKind {
     /// Baked normals: per sample the height gradient as two half floats in a little-endian
     /// `u32` (`dy/dx` low), row-major (`hc_field::NormalMap`).
     Normals,
+    /// A conservative TIN (`hc_field::Tin`): `width` vertices of three f32, then `depth`
+    /// triangles of three u32; `quant_scale` and `quant_offset` hold its error before lifting
+    /// and its largest lift; `level` numbers the pack's TINs from the finest (1), as `--bound tin
+    /// --level` names them.
+    Tin,
 }
 
 impl SectionKind {
@@ -65,6 +71,7 @@ impl SectionKind {
             SectionKind::Texture => 4,
             SectionKind::ShadowMask => 5,
             SectionKind::Normals => 6,
+            SectionKind::Tin => 7,
         }
     }
     pub(crate) fn from_code(c: u16) -> Option<Self> {
@@ -75,6 +82,7 @@ impl SectionKind {
             4 => SectionKind::Texture,
             5 => SectionKind::ShadowMask,
             6 => SectionKind::Normals,
+            7 => SectionKind::Tin,
             _ => return None,
         })
     }
@@ -87,6 +95,7 @@ impl SectionKind {
             SectionKind::Texture => "texture",
             SectionKind::ShadowMask => "shadow-mask",
             SectionKind::Normals => "normals",
+            SectionKind::Tin => "tin",
         }
     }
 }
@@ -98,6 +107,8 @@ pub(crate) const SAMPLE_RGBA8: u8 = 2;
 pub(crate) const SAMPLE_U8: u8 = 3;
 /// Two half floats a sample (baked normals).
 pub(crate) const SAMPLE_F16X2: u8 = 4;
+/// A TIN's vertices and triangles (`hc_field::Tin`).
+pub(crate) const SAMPLE_TIN: u8 = 5;
 
 /// One entry of the section table.
 #[derive(Clone, Debug, PartialEq)]
@@ -106,7 +117,7 @@ pub struct SectionEntry {
     pub kind: SectionKind,
     /// Pyramid, mipmap or texture level.
     pub level: u16,
-    /// Sample encoding (0 u16, 1 f32, 2 RGBA8, 3 u8, 4 two half floats).
+    /// Sample encoding (0 u16, 1 f32, 2 RGBA8, 3 u8, 4 two half floats, 5 a TIN).
     pub sample: u8,
     /// Tile shift of a grid section (0 for textures).
     pub tile_shift: u8,

@@ -8,8 +8,8 @@ use memmap2::Mmap;
 
 use super::format::{
     FIXED_HEADER, MAGIC, MAX_SECTIONS, PackHeader, SAMPLE_F16X2, SAMPLE_F32, SAMPLE_RGBA8,
-    SAMPLE_U8, SAMPLE_U16, SECTION_ALIGN, SECTION_ENTRY, SOURCE_BYTES, SectionEntry, SectionKind,
-    VERSION, f32_at, f64_at, u32_at,
+    SAMPLE_TIN, SAMPLE_U8, SAMPLE_U16, SECTION_ALIGN, SECTION_ENTRY, SOURCE_BYTES, SectionEntry,
+    SectionKind, VERSION, f32_at, f64_at, u32_at,
 };
 use crate::error::{FieldError, Result};
 use crate::field::HeightField;
@@ -19,6 +19,7 @@ use crate::normals::NormalMap;
 use crate::pyramid::{CellMipmap, MaxPyramid, mipmap_sizes, pyramid_sizes};
 use crate::shadow::{ShadowMask, Sun};
 use crate::texture::{MipLevel, Texture};
+use crate::tin::Tin;
 
 #[cfg(not(target_endian = "little"))]
 compile_error!(
@@ -46,6 +47,7 @@ pub struct Pack {
     texture: Option<Texture>,
     shadows: Option<ShadowMask>,
     normals: Option<NormalMap>,
+    tins: Vec<Tin>,
     unknown_sections: usize,
 }
 
@@ -67,10 +69,58 @@ impl Pack {
     ///
     /// The bounds are under 1.5 bytes a sample in all, read in parallel; `heightcast info`
     /// prints what the check costs.
+    ///
+    /// It also reads the TINs (their checksums are among the bounds'): each is checked to
+    /// tile the field ([`Tin::check`]) before anything indexes it.
     pub fn open(path: &Path) -> Result<Pack> {
-        let pack = Self::open_unverified(path)?;
+        let mut pack = Self::open_unverified(path)?;
         pack.verify_bounds()?;
+        pack.tins = pack.read_tins()?;
         Ok(pack)
+    }
+
+    /// The TIN sections, parsed and checked, finest first.
+    fn read_tins(&self) -> Result<Vec<Tin>> {
+        let mut entries: Vec<&SectionEntry> = self
+            .header
+            .sections
+            .iter()
+            .filter(|e| e.kind == SectionKind::Tin)
+            .collect();
+        entries.sort_by_key(|e| e.level);
+        let mut tins = Vec::with_capacity(entries.len());
+        for (i, e) in entries.iter().enumerate() {
+            let bad = |why: String| {
+                FieldError::malformed(&self.path, format!("section {}: {why}", e.label()))
+            };
+            if usize::from(e.level) != i + 1 {
+                return Err(bad(format!(
+                    "TINs are numbered 1.. without gaps; this is number {}",
+                    i + 1
+                )));
+            }
+            let bytes = &self.map[e.offset as usize..(e.offset + e.length) as usize];
+            let tin = Tin::from_bytes(
+                bytes,
+                e.width as usize,
+                e.depth as usize,
+                e.quant_scale,
+                e.quant_offset,
+            )
+            .ok_or_else(|| bad("its length does not fit its counts".into()))?;
+            tin.check(self.header.width, self.header.depth)
+                .map_err(bad)?;
+            if let Some(prev) = tins.last().map(Tin::len) {
+                if tin.len() > prev {
+                    return Err(bad(format!(
+                        "{} triangles after a TIN of {prev}: TINs go finest first",
+                        tin.len()
+                    )));
+                }
+            }
+            tins.push(tin);
+        }
+        Ok(tins)
     }
 
     /// Maps `path` and checks its header and section table (magic, version, header checksum,
@@ -212,6 +262,7 @@ impl Pack {
                         * per
                 }
                 SAMPLE_RGBA8 | SAMPLE_F16X2 => 4 * u64::from(e.width) * u64::from(e.depth),
+                SAMPLE_TIN => Tin::stored_len(e.width as usize, e.depth as usize),
                 SAMPLE_U8 => u64::from(e.width) * u64::from(e.depth),
                 s => return Err(bad(format!("unknown sample encoding {s}"))),
             };
@@ -232,6 +283,7 @@ impl Pack {
             if (e.kind == SectionKind::Texture) != (e.sample == SAMPLE_RGBA8)
                 || (e.kind == SectionKind::ShadowMask) != (e.sample == SAMPLE_U8)
                 || (e.kind == SectionKind::Normals) != (e.sample == SAMPLE_F16X2)
+                || (e.kind == SectionKind::Tin) != (e.sample == SAMPLE_TIN)
             {
                 return Err(bad("sample encoding does not fit the section kind".into()));
             }
@@ -407,6 +459,7 @@ impl Pack {
             texture,
             shadows,
             normals,
+            tins: Vec::new(),
             unknown_sections,
         })
     }
@@ -416,11 +469,17 @@ impl Pack {
         self.check(|_| true, false)
     }
 
-    /// Reads the sections that bound the surface (every max-pyramid and cell-mipmap level) and
-    /// checks their crc32s; a mismatch is [`FieldError::DamagedBound`] naming the section.
+    /// Reads the sections that bound the surface (every max-pyramid and cell-mipmap level and
+    /// every TIN) and checks their crc32s; a mismatch is [`FieldError::DamagedBound`] naming
+    /// the section.
     pub fn verify_bounds(&self) -> Result<Checked> {
         self.check(
-            |k| matches!(k, SectionKind::Pyramid | SectionKind::CellMip),
+            |k| {
+                matches!(
+                    k,
+                    SectionKind::Pyramid | SectionKind::CellMip | SectionKind::Tin
+                )
+            },
             true,
         )
     }
@@ -493,6 +552,12 @@ impl Pack {
     /// The baked normals, if the pack has them (mapped).
     pub fn normals(&self) -> Option<&NormalMap> {
         self.normals.as_ref()
+    }
+    /// The conservative TINs, finest first: index `k` is section `tin[k + 1]` (read and
+    /// checked by [`Pack::open`]; empty after
+    /// [`Pack::open_unverified`], whose header still lists them).
+    pub fn tins(&self) -> &[Tin] {
+        &self.tins
     }
     /// Sections of kinds this build does not know (written by a later build), skipped.
     pub fn unknown_sections(&self) -> usize {

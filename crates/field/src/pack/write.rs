@@ -4,8 +4,8 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use super::format::{
-    PackHeader, SAMPLE_F16X2, SAMPLE_F32, SAMPLE_RGBA8, SAMPLE_U8, SAMPLE_U16, SECTION_ALIGN,
-    SectionEntry, SectionKind, VERSION,
+    PackHeader, SAMPLE_F16X2, SAMPLE_F32, SAMPLE_RGBA8, SAMPLE_TIN, SAMPLE_U8, SAMPLE_U16,
+    SECTION_ALIGN, SectionEntry, SectionKind, VERSION,
 };
 use crate::error::{FieldError, Result};
 use crate::field::HeightField;
@@ -14,6 +14,7 @@ use crate::normals::NormalMap;
 use crate::pyramid::{CellMipmap, MaxPyramid};
 use crate::shadow::ShadowMask;
 use crate::texture::Texture;
+use crate::tin::Tin;
 
 /// Everything that goes into a pack.
 pub struct PackContents<'a> {
@@ -29,6 +30,8 @@ pub struct PackContents<'a> {
     pub shadows: Option<&'a ShadowMask>,
     /// Baked normals, if any.
     pub normals: Option<&'a NormalMap>,
+    /// Conservative TINs (any order: they are stored finest first).
+    pub tins: &'a [Tin],
     /// What the pack was made from (file name, format, options), shown by `info`.
     pub source: String,
 }
@@ -134,6 +137,27 @@ pub fn write_pack(path: &Path, contents: &PackContents<'_>) -> Result<u64> {
                 crc32: 0,
             },
             m.as_bytes(),
+        ));
+    }
+    let mut tins: Vec<&Tin> = contents.tins.iter().collect();
+    tins.sort_by_key(|t| std::cmp::Reverse(t.len()));
+    let tin_bytes: Vec<Vec<u8>> = tins.iter().map(|t| t.to_bytes()).collect();
+    for (i, (t, bytes)) in tins.iter().zip(&tin_bytes).enumerate() {
+        parts.push((
+            SectionEntry {
+                kind: SectionKind::Tin,
+                level: i as u16 + 1,
+                sample: SAMPLE_TIN,
+                tile_shift: 0,
+                width: t.vertices.len() as u32,
+                depth: t.len() as u32,
+                quant_scale: t.max_error,
+                quant_offset: t.max_lift,
+                offset: 0,
+                length: bytes.len() as u64,
+                crc32: 0,
+            },
+            bytes,
         ));
     }
     let (h_min, h_max) = contents.field.height_range();

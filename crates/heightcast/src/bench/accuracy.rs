@@ -480,8 +480,10 @@ fn baked_normals(
     hc_prep::build_and_write(
         pack.field(),
         None,
-        None,
-        true,
+        &hc_prep::Bake {
+            normals: true,
+            ..Default::default()
+        },
         format!("{} with baked normals", info.name),
         &path,
         false,
@@ -542,8 +544,7 @@ fn textured(
     hc_prep::build_and_write(
         field,
         Some(&tex),
-        None,
-        false,
+        &hc_prep::Bake::default(),
         format!("{} with a generated texture ({tw} x {td})", info.name),
         &tex_pack_path,
         false,
