@@ -8,7 +8,8 @@
 //! volume of pyramid level `L`: the region under the level's two-triangle surface, over its
 //! footprint, closed by vertical skirts at the borders. Every level bounds the full-resolution
 //! surface from above (see `hc_prep::pyramid`), so the ray meets the volume at or before it
-//! meets the surface. It is the CPU twin of the GPU module's depth pass and the fallback when
+//! meets the surface. A conservative TIN ([`crate::BoundTin`]) is the other volume it casts
+//! against ([`Bounding`]). It is the CPU twin of the GPU module's depth pass and the fallback when
 //! there is no Vulkan device.
 
 use hc_field::{Grid, GridView, MaxPyramid, Sample, TypedView, cell_max};
@@ -61,6 +62,25 @@ impl DistanceBuffer {
     #[inline(always)]
     pub fn get(&self, px: u32, py: u32) -> f32 {
         self.t[py as usize * self.width as usize + px as usize]
+    }
+}
+
+/// A bounding volume the `cpu` source casts against: a pyramid level ([`BoundLevel`]) or a
+/// conservative TIN ([`crate::BoundTin`]).
+pub trait Bounding: Sync {
+    /// Entry distance of one ray (world origin and unit direction) into the volume, before the
+    /// margin; `<= 0` when the origin is inside it, `None` when the ray misses it.
+    fn entry(&self, o: glam::Vec3, d: glam::Vec3) -> Option<f32>;
+    /// The field's cell size (the margin's scale).
+    fn cell(&self) -> f32;
+}
+
+impl Bounding for BoundLevel<'_> {
+    fn entry(&self, o: glam::Vec3, d: glam::Vec3) -> Option<f32> {
+        BoundLevel::entry(self, o, d)
+    }
+    fn cell(&self) -> f32 {
+        self.cell
     }
 }
 
@@ -229,15 +249,15 @@ impl<'a> BoundLevel<'a> {
 }
 
 /// Fills `out` for `cam` from `bound`: the `cpu` distance source with the derived margin.
-pub fn fill_cpu(out: &mut DistanceBuffer, cam: &Camera, bound: &BoundLevel<'_>) {
+pub fn fill_cpu<B: Bounding + ?Sized>(out: &mut DistanceBuffer, cam: &Camera, bound: &B) {
     fill_cpu_scaled(out, cam, bound, 1.0);
 }
 
 /// [`fill_cpu`] with the margin multiplied by `margin_scale` (at least 1).
-pub fn fill_cpu_scaled(
+pub fn fill_cpu_scaled<B: Bounding + ?Sized>(
     out: &mut DistanceBuffer,
     cam: &Camera,
-    bound: &BoundLevel<'_>,
+    bound: &B,
     margin_scale: f32,
 ) {
     debug_assert_eq!((out.width, out.height), (cam.width, cam.height));
@@ -247,11 +267,11 @@ pub fn fill_cpu_scaled(
 /// The rows of a distance buffer from row `y0` on, as many as `rows` holds (`rows` is
 /// row-major, `cam.width` values a row): a band of [`fill_cpu_scaled`], for running bands on
 /// several threads.
-pub fn fill_cpu_rows(
+pub fn fill_cpu_rows<B: Bounding + ?Sized>(
     rows: &mut [f32],
     y0: u32,
     cam: &Camera,
-    bound: &BoundLevel<'_>,
+    bound: &B,
     margin_scale: f32,
 ) {
     let scale = margin_scale.max(1.0);
@@ -264,7 +284,7 @@ pub fn fill_cpu_rows(
             *v = match bound.entry(ray.o, ray.d) {
                 None => BYPASS,
                 Some(t) if t <= 0.0 => INSIDE,
-                Some(t) => (t - scale * margin(t, bound.cell)).max(0.0),
+                Some(t) => (t - scale * margin(t, bound.cell())).max(0.0),
             };
         }
     }

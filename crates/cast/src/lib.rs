@@ -20,6 +20,7 @@
 //! });
 //! ```
 
+mod bound_tin;
 mod camera;
 pub mod distance;
 pub mod methods;
@@ -32,8 +33,9 @@ pub mod shade;
 pub mod surface;
 mod traverse;
 
+pub use bound_tin::BoundTin;
 pub use camera::{Camera, Ray, RayD, RayGen, RayGen32};
-pub use distance::{BYPASS, BoundLevel, DistanceBuffer, INSIDE, fill_cpu};
+pub use distance::{BYPASS, BoundLevel, Bounding, DistanceBuffer, INSIDE, fill_cpu};
 pub use methods::{naive, quadtree, raster};
 pub use objects::{ObjectStart, Objects};
 pub use packet::{Kernel, avx2_available, avx512_available};

@@ -1,6 +1,8 @@
 //! The `cpu` distance source's hierarchical walk over the pyramid finds the same entry into
 //! the bounding volume as its exact twin, the cell-by-cell DDA over the level, on every pixel
-//! of random cameras over random terrains and levels. (That the entry is at or before the
+//! of random cameras over random terrains and levels. Its bucket walk over a conservative TIN
+//! equals its twin over every triangle, and every exact method started from the TIN's
+//! distances agrees with the f64 reference (no start past a hit), on both surfaces. (That the entry is at or before the
 //! surface's hit is `agree.rs`'s check.) Both walks run in f32, so a ray that grazes a ridge
 //! of the level within rounding may touch it in one and pass it in the other: such pixels are
 //! accepted only when a ray moved by rounding's size makes the two agree, and counted.
@@ -8,9 +10,9 @@
 
 mod common;
 
-use common::{AMBIGUITY_REL, terrain};
+use common::{AMBIGUITY_REL, Seen, compare_from, terrain};
 use glam::{DVec3, Vec3};
-use hc_cast::{BoundLevel, Camera};
+use hc_cast::{BoundLevel, BoundTin, Camera, SurfaceKind};
 use proptest::prelude::*;
 
 proptest! {
@@ -59,6 +61,47 @@ proptest! {
         }
         // Grazing rays are rare: a walk that disagrees often is wrong, not unlucky.
         prop_assert!(grazing * 100 <= pixels.max(100), "{grazing} of {pixels} pixels disagree within rounding");
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: common::cases(48), ..ProptestConfig::default() })]
+
+    #[test]
+    fn tin_walk_equals_every_triangle_and_starts_before_every_hit(
+        kind in prop::sample::select(hc_gen::Kind::ALL.to_vec()),
+        (w, d) in (2u32..90, 2u32..90),
+        seed in 0u64..1000,
+        budget in 2usize..400,
+        bilinear in any::<bool>(),
+        eyes in prop::collection::vec(((-0.5f64..1.5, -0.5f64..1.5, -0.2f64..3.0), (0.0f64..1.0, 0.0f64..1.0), 20.0f64..90.0), 2),
+    ) {
+        let t = terrain(kind, w, d, seed, 4);
+        let tin = hc_prep::build_tin(&t.field, hc_prep::TinLimit::Triangles(budget));
+        prop_assert_eq!(tin.check(w, d), Ok(()));
+        let (h_min, top) = t.field.grid().min_max();
+        let b = BoundTin::new(&tin, w, d, t.field.cell() as f32, h_min);
+        let extent = f64::from(w.max(d) - 1) * hc_gen::CELL_METRES;
+        let top = f64::from(top).max(1.0);
+        let surface = if bilinear { SurfaceKind::Bilinear } else { SurfaceKind::Triangles };
+        let mut seen = Seen::default();
+        for ((ex, ez, ey), (tx, tz), fov) in eyes {
+            let eye = DVec3::new(ex * extent, ey * top, ez * extent);
+            let target = DVec3::new(tx * extent, 0.2 * top, tz * extent);
+            let Some(cam) = Camera::look_at(eye, target, fov, 24, 18) else { continue };
+            for py in 0..cam.height {
+                for px in 0..cam.width {
+                    let ray = cam.ray(px, py);
+                    let walk = hc_cast::Bounding::entry(&b, ray.o, ray.d);
+                    let brute = b.entry_brute(ray.o, ray.d);
+                    prop_assert!(same(walk, brute), "pixel ({px}, {py}) of {cam:?}, {} triangles: walk {walk:?}, every triangle {brute:?}", tin.len());
+                }
+            }
+            let what = format!("a TIN of {} triangles, buckets of {} cells", tin.len(), b.bucket());
+            if let Err(e) = compare_from(&t, &cam, surface, Some(&b), &what, &mut seen) {
+                prop_assert!(false, "{}", e);
+            }
+        }
     }
 }
 

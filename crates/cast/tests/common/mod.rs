@@ -6,8 +6,8 @@ pub mod objects;
 
 use glam::DVec3;
 use hc_cast::{
-    AnyField, BoundLevel, Camera, DistanceBuffer, GridRay, Hit, RayStats, SurfaceKind, Tile,
-    cast_reference, fill_cpu, naive, packet, quadtree, raster, with_field,
+    AnyField, BoundLevel, Bounding, Camera, DistanceBuffer, GridRay, Hit, RayStats, SurfaceKind,
+    Tile, cast_reference, fill_cpu, naive, packet, quadtree, raster, with_field,
 };
 use hc_field::{CellMipmap, Grid, HeightField, Quant};
 
@@ -108,12 +108,26 @@ pub fn compare(
     level: usize,
     seen: &mut Seen,
 ) -> Result<(), String> {
-    let any = AnyField::new(&t.field, &t.mipmap);
     // The cpu distance source at `level` (or none when the field is too small for it).
-    let mut dist = DistanceBuffer::new(cam.width, cam.height);
     let (h_min, _) = t.field.grid().min_max();
     let bound = BoundLevel::new(&t.pyramid, level, t.field.cell() as f32, h_min);
-    if let Some(b) = &bound {
+    let b = bound.as_ref().map(|b| b as &dyn Bounding);
+    compare_from(t, cam, kind, b, &format!("level {level}"), seen)
+}
+
+/// [`compare`] with the `cpu` source casting against `bound` (none: every ray starts at the
+/// eye), named `what` in messages.
+pub fn compare_from(
+    t: &Terrain,
+    cam: &Camera,
+    kind: SurfaceKind,
+    bound: Option<&dyn Bounding>,
+    what: &str,
+    seen: &mut Seen,
+) -> Result<(), String> {
+    let any = AnyField::new(&t.field, &t.mipmap);
+    let mut dist = DistanceBuffer::new(cam.width, cam.height);
+    if let Some(b) = bound {
         fill_cpu(&mut dist, cam, b);
     } else {
         dist.t.fill(0.0);
@@ -134,10 +148,10 @@ pub fn compare(
                 let t_start = dist.get(px, py);
                 if let (Some(th), Some(ts)) = (want, raster::start_of(t_start)) {
                     if f64::from(ts) > th {
-                        return Err(format!("pixel ({px}, {py}) of {cam:?}: t_start {ts} past the hit {th} (level {level})"));
+                        return Err(format!("pixel ({px}, {py}) of {cam:?}: t_start {ts} past the hit {th} ({what})"));
                     }
                 } else if want.is_some() {
-                    return Err(format!("pixel ({px}, {py}) of {cam:?}: bypassed but hits at {want:?} (level {level})"));
+                    return Err(format!("pixel ({px}, {py}) of {cam:?}: bypassed but hits at {want:?} ({what})"));
                 }
                 let mut st = RayStats::default();
                 let methods = [
@@ -159,7 +173,7 @@ pub fn compare(
                         seen.ambiguous += 1;
                         continue;
                     }
-                    return Err(format!("pixel ({px}, {py}) of {cam:?}: reference {want:?}, {name} {got:?}"));
+                    return Err(format!("pixel ({px}, {py}) of {cam:?}: reference {want:?}, {name} {got:?} ({what})"));
                 }
             }
         }
