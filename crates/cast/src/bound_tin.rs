@@ -139,7 +139,7 @@ fn hit(g: &GridRay<f64>, t: &[[f64; 3]; 3], t_lo: f64) -> Option<f64> {
     let inv = 1.0 / det;
     let tv = sub(g.o, p0);
     let u = dot(tv, pv) * inv;
-    if u < -EDGE_SLACK || u > 1.0 + EDGE_SLACK {
+    if !(-EDGE_SLACK..=1.0 + EDGE_SLACK).contains(&u) {
         return None;
     }
     let qv = cross(tv, e1);

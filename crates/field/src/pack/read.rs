@@ -110,13 +110,11 @@ impl Pack {
             .ok_or_else(|| bad("its length does not fit its counts".into()))?;
             tin.check(self.header.width, self.header.depth)
                 .map_err(bad)?;
-            if let Some(prev) = tins.last().map(Tin::len) {
-                if tin.len() > prev {
-                    return Err(bad(format!(
-                        "{} triangles after a TIN of {prev}: TINs go finest first",
-                        tin.len()
-                    )));
-                }
+            if let Some(prev) = tins.last().map(Tin::len).filter(|&p| tin.len() > p) {
+                return Err(bad(format!(
+                    "{} triangles after a TIN of {prev}: TINs go finest first",
+                    tin.len()
+                )));
             }
             tins.push(tin);
         }
