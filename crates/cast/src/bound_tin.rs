@@ -152,9 +152,18 @@ fn hit(g: &GridRay<f64>, t: &[[f64; 3]; 3], t_lo: f64) -> Option<f64> {
 }
 
 impl BoundTin {
-    /// The bounding volume of `tin` (checked by `hc_field::Tin::check`) over a `width x depth`
-    /// field of cell size `cell` whose lowest height is `h_min`.
-    pub fn new(tin: &Tin, width: u32, depth: u32, cell: f32, h_min: f32) -> BoundTin {
+    /// The bounding volume of `tin` (checked by `hc_field::Tin::check`, so it covers the
+    /// field's footprint, whose size it gives) over a field of cell size `cell` whose lowest
+    /// height is `h_min`.
+    pub fn new(tin: &Tin, cell: f32, h_min: f32) -> BoundTin {
+        let side = |k: usize| {
+            tin.vertices
+                .iter()
+                .map(|v| v[k] as u32 + 1)
+                .max()
+                .unwrap_or(1)
+        };
+        let (width, depth) = (side(0), side(1));
         let tris: Vec<[[f64; 3]; 3]> = tin
             .triangles
             .iter()

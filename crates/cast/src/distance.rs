@@ -289,3 +289,149 @@ pub fn fill_cpu_rows<B: Bounding + ?Sized>(
         }
     }
 }
+
+/// Which kind of bounding volume a frame's distance stage draws (`--bound`): a level of the
+/// max pyramid, or one of the pack's conservative TINs (issue 15).
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum BoundKind {
+    /// Pyramid level `L` (paper section 5).
+    #[default]
+    Pyramid,
+    /// The pack's TIN number `L` (`tin[L]`, 1 the finest).
+    Tin,
+}
+
+impl BoundKind {
+    /// The name `--bound` takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            BoundKind::Pyramid => "pyramid",
+            BoundKind::Tin => "tin",
+        }
+    }
+}
+
+/// One bounding volume: its kind and its number (the pyramid level, or the TIN's).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct BoundSel {
+    /// Pyramid level or TIN.
+    pub kind: BoundKind,
+    /// The level, or the TIN's number (from 1).
+    pub level: usize,
+}
+
+impl From<usize> for BoundSel {
+    /// Pyramid level `level`.
+    fn from(level: usize) -> Self {
+        BoundSel {
+            kind: BoundKind::Pyramid,
+            level,
+        }
+    }
+}
+
+impl std::fmt::Display for BoundSel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.kind {
+            BoundKind::Pyramid => write!(f, "level {}", self.level),
+            BoundKind::Tin => write!(f, "TIN {}", self.level),
+        }
+    }
+}
+
+/// A frame asks for a bounding volume the pack lacks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum NoBound {
+    /// No such pyramid level.
+    #[error("no pyramid level {level} (levels 1..={levels} exist)")]
+    Level {
+        /// The level asked for.
+        level: usize,
+        /// The pyramid's levels.
+        levels: usize,
+    },
+    /// No such TIN.
+    #[error("no TIN {level} (the pack has {tins}; `heightcast prep --tin N` builds them)")]
+    Tin {
+        /// The TIN asked for.
+        level: usize,
+        /// The pack's TINs.
+        tins: usize,
+    },
+}
+
+/// Every bounding volume of a pack as the `cpu` source casts against it, each opened on first
+/// use (a level reads its highest vertex once; a TIN builds its buckets): the `cpu` source's
+/// volumes and the GPU module's eye-inside test share this one cache.
+pub struct Bounds<'a> {
+    pyramid: &'a MaxPyramid,
+    tins: &'a [hc_field::Tin],
+    cell: f32,
+    h_min: f32,
+    levels: Vec<Option<BoundLevel<'a>>>,
+    tin: Vec<Option<crate::BoundTin>>,
+}
+
+impl<'a> Bounds<'a> {
+    /// The volumes of `pyramid` and `tins` (checked by `hc_field::Tin::check`) for a field of
+    /// cell size `cell` whose lowest height is `h_min`.
+    pub fn new(pyramid: &'a MaxPyramid, tins: &'a [hc_field::Tin], cell: f32, h_min: f32) -> Self {
+        Bounds {
+            pyramid,
+            tins,
+            cell,
+            h_min,
+            levels: (0..=pyramid.len()).map(|_| None).collect(),
+            tin: (0..=tins.len()).map(|_| None).collect(),
+        }
+    }
+
+    /// How many volumes of `kind` there are (numbered from 1).
+    pub fn count(&self, kind: BoundKind) -> usize {
+        match kind {
+            BoundKind::Pyramid => self.pyramid.len(),
+            BoundKind::Tin => self.tins.len(),
+        }
+    }
+
+    /// The volume `sel`, opened if needed.
+    pub fn get(&mut self, sel: BoundSel) -> Result<&dyn Bounding, NoBound> {
+        let level = sel.level;
+        match sel.kind {
+            BoundKind::Pyramid => {
+                let (pyramid, cell, h_min) = (self.pyramid, self.cell, self.h_min);
+                let missing = NoBound::Level {
+                    level,
+                    levels: pyramid.len(),
+                };
+                let slot = self
+                    .levels
+                    .get_mut(level)
+                    .filter(|_| level >= 1)
+                    .ok_or(missing)?;
+                if slot.is_none() {
+                    *slot = BoundLevel::new(pyramid, level, cell, h_min);
+                }
+                slot.as_ref().map(|b| b as &dyn Bounding).ok_or(missing)
+            }
+            BoundKind::Tin => {
+                let missing = NoBound::Tin {
+                    level,
+                    tins: self.tins.len(),
+                };
+                let tin = level
+                    .checked_sub(1)
+                    .and_then(|k| self.tins.get(k))
+                    .ok_or(missing)?;
+                let slot = &mut self.tin[level];
+                if slot.is_none() {
+                    *slot = Some(crate::BoundTin::new(tin, self.cell, self.h_min));
+                }
+                slot.as_ref().map(|b| b as &dyn Bounding).ok_or(missing)
+            }
+        }
+    }
+}

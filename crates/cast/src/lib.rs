@@ -35,7 +35,10 @@ mod traverse;
 
 pub use bound_tin::BoundTin;
 pub use camera::{Camera, Ray, RayD, RayGen, RayGen32};
-pub use distance::{BYPASS, BoundLevel, Bounding, DistanceBuffer, INSIDE, fill_cpu};
+pub use distance::{
+    BYPASS, BoundKind, BoundLevel, BoundSel, Bounding, Bounds, DistanceBuffer, INSIDE, NoBound,
+    fill_cpu,
+};
 pub use methods::{naive, quadtree, raster};
 pub use objects::{ObjectStart, Objects};
 pub use packet::{Kernel, avx2_available, avx512_available};

@@ -80,7 +80,7 @@ proptest! {
         let tin = hc_prep::build_tin(&t.field, hc_prep::TinLimit::Triangles(budget));
         prop_assert_eq!(tin.check(w, d), Ok(()));
         let (h_min, top) = t.field.grid().min_max();
-        let b = BoundTin::new(&tin, w, d, t.field.cell() as f32, h_min);
+        let b = BoundTin::new(&tin, t.field.cell() as f32, h_min);
         let extent = f64::from(w.max(d) - 1) * hc_gen::CELL_METRES;
         let top = f64::from(top).max(1.0);
         let surface = if bilinear { SurfaceKind::Bilinear } else { SurfaceKind::Triangles };

@@ -18,7 +18,7 @@ pub struct BoundMesh {
     pub vertices: Vec<[f32; 3]>,
     /// Triangles, three indices each, wound outwards.
     pub indices: Vec<u32>,
-    /// The pyramid level it was built from.
+    /// The pyramid level it was built from (a TIN's: its number, `tin[level]`; proxies: 0).
     pub level: usize,
 }
 
@@ -70,34 +70,112 @@ impl BoundMesh {
                 mesh.push_tri(p00, p01, p11, Vec3::Y);
             }
         }
-        // Skirts: each border edge down to the floor, facing out of the footprint.
-        let mut ring: Vec<(u32, u32)> = Vec::new();
-        ring.extend((0..w).map(|i| (i, 0)));
-        ring.extend((1..d).map(|j| (w - 1, j)));
-        ring.extend((0..w.saturating_sub(1)).rev().map(|i| (i, d - 1)));
-        ring.extend((1..d.saturating_sub(1)).rev().map(|j| (0, j)));
+        let mut ring: Vec<u32> = Vec::new();
+        ring.extend((0..w).map(|i| top_index(i, 0)));
+        ring.extend((1..d).map(|j| top_index(w - 1, j)));
+        ring.extend((0..w.saturating_sub(1)).rev().map(|i| top_index(i, d - 1)));
+        ring.extend((1..d.saturating_sub(1)).rev().map(|j| top_index(0, j)));
+        mesh.close(&ring);
+        mesh
+    }
+
+    /// The mesh of a conservative TIN (issue 15; checked by `hc_field::Tin::check`, so its
+    /// triangles tile the footprint and its border vertices, in order around it, are joined by
+    /// its border edges) over a field of cell size `cell` whose lowest height is `h_min`,
+    /// closed as [`BoundMesh::from_level`] closes a level. `level` is the TIN's number in the
+    /// pack (`tin[level]`).
+    pub fn from_tin(tin: &hc_field::Tin, level: usize, cell: f64, h_min: f32) -> BoundMesh {
+        let (xw, zd) = tin
+            .vertices
+            .iter()
+            .fold((0.0f32, 0.0f32), |(x, z), v| (x.max(v[0]), z.max(v[1])));
+        let top = tin.vertices.iter().map(|v| v[2]).fold(h_min, f32::max);
+        let slack = hc_cast::y_slack(h_min, top);
+        let floor = f64::from(h_min - 2.0 * slack);
+        let origin = glam::DVec3::new(
+            f64::from(xw) * cell * 0.5,
+            floor,
+            f64::from(zd) * cell * 0.5,
+        );
+        let vertices = tin
+            .vertices
+            .iter()
+            .map(|v| {
+                let p = glam::DVec3::new(
+                    f64::from(v[0]) * cell,
+                    f64::from(v[2]),
+                    f64::from(v[1]) * cell,
+                ) - origin;
+                [p.x as f32, p.y as f32, p.z as f32]
+            })
+            .collect();
+        let mut mesh = BoundMesh {
+            origin,
+            vertices,
+            indices: Vec::with_capacity(3 * tin.triangles.len() + 64),
+            level,
+        };
+        for t in &tin.triangles {
+            mesh.push_tri(t[0], t[1], t[2], Vec3::Y);
+        }
+        // The border vertices in order around the footprint: along z = 0 by x, x = xw by z,
+        // z = zd by x falling, x = 0 by z falling (each corner once).
+        let side = |v: &[f32; 3]| -> Option<(u8, f32)> {
+            let [x, z, _] = *v;
+            if z == 0.0 && x < xw {
+                Some((0, x))
+            } else if x == xw && z < zd {
+                Some((1, z))
+            } else if z == zd && x > 0.0 {
+                Some((2, -x))
+            } else if x == 0.0 && z > 0.0 {
+                Some((3, -z))
+            } else {
+                None
+            }
+        };
+        let mut ring: Vec<(u8, f32, u32)> = tin
+            .vertices
+            .iter()
+            .enumerate()
+            .filter_map(|(i, v)| side(v).map(|(s, k)| (s, k, i as u32)))
+            .collect();
+        ring.sort_by(|a, b| {
+            (a.0, a.1)
+                .partial_cmp(&(b.0, b.1))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        });
+        let ring: Vec<u32> = ring.into_iter().map(|(_, _, i)| i).collect();
+        mesh.close(&ring);
+        mesh
+    }
+
+    /// Closes a surface whose border vertices (indices into `vertices`) go once around the
+    /// footprint in `ring`: skirts from each border edge down to the floor (`y = 0` relative
+    /// to `origin`), facing out of the footprint, and the floor.
+    fn close(&mut self, ring: &[u32]) {
         let mut bottom_of = Vec::with_capacity(ring.len());
-        for &(i, j) in &ring {
-            bottom_of.push(mesh.vertices.len() as u32);
-            mesh.vertices.push(at(i, j, floor));
+        for &top in ring {
+            bottom_of.push(self.vertices.len() as u32);
+            let [x, _, z] = self.vertices[top as usize];
+            self.vertices.push([x, 0.0, z]);
         }
         let n = ring.len();
         if n >= 2 {
             for k in 0..n {
-                let (a, b) = (ring[k], ring[(k + 1) % n]);
-                if a == b {
+                let (ta, tb) = (ring[k], ring[(k + 1) % n]);
+                if ta == tb {
                     continue;
                 }
-                let (ta, tb) = (top_index(a.0, a.1), top_index(b.0, b.1));
                 let (ba, bb) = (bottom_of[k], bottom_of[(k + 1) % n]);
-                // Outward: from the footprint's centre towards the edge's midpoint, level.
-                let mid = (Vec3::from(mesh.vertices[ta as usize])
-                    + Vec3::from(mesh.vertices[tb as usize]))
-                    * 0.5;
+                // Outward: from the footprint's centre towards the edge's midpoint, level
                 // (vertices are relative to the footprint's centre).
+                let mid = (Vec3::from(self.vertices[ta as usize])
+                    + Vec3::from(self.vertices[tb as usize]))
+                    * 0.5;
                 let out = Vec3::new(mid.x, 0.0, mid.z);
-                mesh.push_tri(ta, tb, ba, out);
-                mesh.push_tri(tb, bb, ba, out);
+                self.push_tri(ta, tb, ba, out);
+                self.push_tri(tb, bb, ba, out);
             }
         }
         // The floor: a fan from a vertex at the footprint's centre to every bottom edge of the
@@ -105,13 +183,12 @@ impl BoundMesh {
         // triangle: a fan from a corner would put slivers along the borders, whose facing the
         // rasterizer may get either way).
         if n >= 3 {
-            let centre = mesh.vertices.len() as u32;
-            mesh.vertices.push([0.0, 0.0, 0.0]);
+            let centre = self.vertices.len() as u32;
+            self.vertices.push([0.0, 0.0, 0.0]);
             for k in 0..n {
-                mesh.push_tri(centre, bottom_of[k], bottom_of[(k + 1) % n], -Vec3::Y);
+                self.push_tri(centre, bottom_of[k], bottom_of[(k + 1) % n], -Vec3::Y);
             }
         }
-        mesh
     }
 
     /// The closed mesh of a scene's proxies (issue 14): each box's 8 corners and 12
@@ -201,34 +278,73 @@ mod tests {
 
     /// Closed and consistently wound: every edge is used exactly twice, once in each
     /// direction; and the signed volume is positive (normals point out).
+    fn assert_closed(m: &BoundMesh, what: &str) {
+        let mut edges: HashMap<(u32, u32), i32> = HashMap::new();
+        for t in m.indices.chunks_exact(3) {
+            for k in 0..3 {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                *edges.entry((a.min(b), a.max(b))).or_default() += if a < b { 1 } else { -1 };
+            }
+        }
+        assert!(
+            edges.values().all(|&v| v == 0),
+            "{what}: an edge is not shared in opposite directions"
+        );
+        let vol: f32 = m
+            .indices
+            .chunks_exact(3)
+            .map(|t| {
+                let p = |i: u32| Vec3::from(m.vertices[i as usize]);
+                p(t[0]).dot(p(t[1]).cross(p(t[2]))) / 6.0
+            })
+            .sum();
+        assert!(vol > 0.0, "{what}: volume {vol}");
+    }
+
     #[test]
     fn meshes_are_closed_and_wound_outwards() {
         for (w, d) in [(2u32, 2u32), (3, 2), (5, 4), (9, 9), (2, 7)] {
             let q: Vec<u16> = (0..w * d).map(|i| (i * 37 % 11) as u16 * 10).collect();
             let g = Grid::from_row_major_u16(w, d, &q, Quant::IDENTITY, 0);
             let m = BoundMesh::from_level(&g, 1, 10.0, 0.0);
-            let mut edges: HashMap<(u32, u32), i32> = HashMap::new();
-            for t in m.indices.chunks_exact(3) {
-                for k in 0..3 {
-                    let (a, b) = (t[k], t[(k + 1) % 3]);
-                    *edges.entry((a.min(b), a.max(b))).or_default() += if a < b { 1 } else { -1 };
-                }
-            }
-            assert!(
-                edges.values().all(|&v| v == 0),
-                "{w}x{d}: an edge is not shared in opposite directions"
-            );
-            let vol: f32 = m
-                .indices
-                .chunks_exact(3)
-                .map(|t| {
-                    let p = |i: u32| Vec3::from(m.vertices[i as usize]);
-                    p(t[0]).dot(p(t[1]).cross(p(t[2]))) / 6.0
-                })
-                .sum();
-            assert!(vol > 0.0, "{w}x{d}: volume {vol}");
+            assert_closed(&m, &format!("{w}x{d}"));
             let ring = 2 * (w - 1) + 2 * (d - 1);
             assert_eq!(m.triangles(), (2 * (w - 1) * (d - 1) + 3 * ring) as usize);
+        }
+    }
+
+    /// TINs of every budget over fields of odd sizes: closed, wound outwards, one skirt pair
+    /// and one floor triangle a border edge, and the surface's triangles as the TIN's.
+    #[test]
+    fn tin_meshes_are_closed_and_wound_outwards() {
+        for (w, d, budget) in [
+            (2u32, 2u32, 2usize),
+            (3, 2, 4),
+            (17, 9, 30),
+            (33, 33, 200),
+            (40, 7, 9),
+        ] {
+            let t = hc_gen::generate(hc_gen::Kind::Cliffs, w, d, 5);
+            let q = Quant {
+                scale: 0.1,
+                offset: 0.0,
+            };
+            let f = hc_field::HeightField::new(
+                Grid::from_row_major_u16(w, d, &t.decimetres, q, 0),
+                10.0,
+            );
+            let tin = hc_prep::build_tin(&f, hc_prep::TinLimit::Triangles(budget));
+            let m = BoundMesh::from_tin(&tin, 1, 10.0, 0.0);
+            let what = format!("{w}x{d}, {} triangles", tin.len());
+            assert_closed(&m, &what);
+            let border = tin
+                .vertices
+                .iter()
+                .filter(|v| {
+                    v[0] == 0.0 || v[1] == 0.0 || v[0] == (w - 1) as f32 || v[1] == (d - 1) as f32
+                })
+                .count();
+            assert_eq!(m.triangles(), tin.len() + 3 * border, "{what}");
         }
     }
 }

@@ -650,3 +650,118 @@ fn eq1_surfaces_beyond_the_far_plane_are_not_lost() {
         assert!(m.gpu().validation_messages().is_empty());
     }
 }
+
+/// The GPU module drawing conservative TINs (issue 15): over random cameras, terrains of the
+/// four hard kinds, and TINs from a handful of triangles to as many as pyramid level 1 has,
+/// every pixel's `t_start` is at or before the reference hit and never BYPASS where there is a
+/// hit, with pass 2 on the host and on the device; raster from the device's starts finds the
+/// reference's hit (or, at an f32 decision boundary, the same as from the `cpu` source's TIN
+/// starts, which the twin test in hc-cast holds to the reference); no validation message.
+#[test]
+fn tin_starts_never_pass_the_hit() {
+    let Some(gpu) = hc_gpu::gpu_for_tests() else {
+        return;
+    };
+    let seed = std::env::var("HC_SEED")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| {
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(11, |d| d.as_nanos() as u64)
+        });
+    println!("seed {seed} (HC_SEED replays it)");
+    let gpu = std::sync::Arc::new(gpu);
+    let (mut pixels, mut hits, mut ambiguous) = (0u64, 0u64, 0u64);
+    for (k, kind) in [
+        hc_gen::Kind::Fbm,
+        hc_gen::Kind::Cliffs,
+        hc_gen::Kind::Spikes,
+        hc_gen::Kind::Terraces,
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let side = 49 + 16 * k as u32;
+        let t = terrain(kind, side, seed.wrapping_add(k as u64));
+        let cells = 2 * (side as usize - 1).pow(2);
+        let tins: Vec<hc_field::Tin> = [cells / 4, cells / 16, cells / 64, 6]
+            .into_iter()
+            .map(|n| hc_prep::build_tin(&t.field, hc_prep::TinLimit::Triangles(n)))
+            .collect();
+        let (h_min, _) = t.field.height_range();
+        let mut m = VulkanDistance::new(
+            gpu.clone(),
+            &t.pyramid,
+            t.field.cell(),
+            h_min,
+            DepthMode::ReverseZ { near: 1e-3 },
+            1.0,
+        )
+        .unwrap()
+        .with_tins(&tins);
+        let any = AnyField::new(&t.field, &t.mipmap);
+        for cam in cameras(&t, 5, seed.wrapping_mul(37).wrapping_add(k as u64)) {
+            for (n, tin) in tins.iter().enumerate() {
+                let sel = hc_cast::BoundSel {
+                    kind: hc_cast::BoundKind::Tin,
+                    level: n + 1,
+                };
+                let bt = hc_cast::BoundTin::new(tin, t.field.cell() as f32, h_min);
+                let mut cpu = DistanceBuffer::new(cam.width, cam.height);
+                hc_cast::fill_cpu(&mut cpu, &cam, &bt);
+                for pass2 in [hc_gpu::Pass2::Host, hc_gpu::Pass2::Device] {
+                    m.set_pass2(pass2);
+                    let mut dist = DistanceBuffer::new(cam.width, cam.height);
+                    m.fill(&cam, sel, &mut dist).unwrap();
+                    let what = format!(
+                        "seed {seed} {kind:?} {} triangles, pass 2 {}, {cam:?}",
+                        tin.len(),
+                        pass2.name()
+                    );
+                    with_field!(&any, f => {
+                        for py in 0..cam.height {
+                            for px in 0..cam.width {
+                                pixels += 1;
+                                let ts = dist.get(px, py);
+                                let Some(th) = cast_reference(f, SurfaceKind::Bilinear, &cam.ray_f64(px, py)) else {
+                                    continue;
+                                };
+                                hits += 1;
+                                assert!(
+                                    ts == INSIDE || (ts != BYPASS && f64::from(ts) <= th),
+                                    "{what}: pixel ({px}, {py}) t_start {ts} past the hit {th}; the cpu source's {}\n{}",
+                                    cpu.get(px, py),
+                                    map_of(&dist, px, py)
+                                );
+                                let g = hc_cast::GridRay::new(&cam.ray(px, py), f.cell);
+                                let mut st = hc_cast::RayStats::default();
+                                let got = hc_cast::raster::cast_raster(f, SurfaceKind::Bilinear, &g, ts, &mut st).map(|h| f64::from(h.t));
+                                let twin = hc_cast::raster::cast_raster(f, SurfaceKind::Bilinear, &g, cpu.get(px, py), &mut st).map(|h| f64::from(h.t));
+                                let close = |a: Option<f64>, b: Option<f64>| match (a, b) {
+                                    (None, None) => true,
+                                    (Some(a), Some(b)) => (a - b).abs() <= 2e-4 * a.max(1.0),
+                                    _ => false,
+                                };
+                                if !close(Some(th), got) {
+                                    let moved = moved_ray_agrees(f, &cam.ray_f64(px, py), got, close);
+                                    assert!(moved || close(twin, got), "{what}: pixel ({px}, {py}) raster from the device {got:?}, from the cpu source {twin:?}, reference {th}");
+                                    ambiguous += 1;
+                                }
+                            }
+                        }
+                    });
+                }
+            }
+        }
+        let msgs = m.gpu().validation_messages();
+        assert!(msgs.is_empty(), "validation: {msgs:#?}");
+    }
+    assert!(
+        hits * 4 > pixels,
+        "{hits} hits of {pixels} pixels: the cameras saw too little"
+    );
+    println!(
+        "TINs: {pixels} pixels, {hits} hits: 0 starts past the hit, raster from the device's starts equal to the reference but {ambiguous} f32-ambiguous results"
+    );
+}

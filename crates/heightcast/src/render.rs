@@ -158,6 +158,7 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
             .with_context(|| format!("{}: cannot write", p.display()))?;
     }
     let level = session.view().level;
+    let bound = session.view().bound_sel();
     let threads = session.threads();
     let cells_per_ray = recorder.cells_per_ray();
     if let Some(p) = &a.stats_json {
@@ -186,6 +187,7 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
                     .then(|| if m.pass2_on_host() { "host" } else { "device" }),
             })),
             "level": level,
+            "bound": bound.kind.name(),
             "profile": session.params().name,
             "fps": summary.fps(),
             "stages": {
@@ -226,7 +228,7 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
         (None, None) => format!("{} frames (null sink)", summary.frames),
     };
     println!(
-        "rendered {where_to} {ow}x{oh}{} with {} (level {level}, {threads} threads, {}): {:.2} frames/s; median ms: distance {:.1}, cast {:.1}, display {:.1}; {} hit rays, {cells_per_ray:.1} cells/ray in the last frame",
+        "rendered {where_to} {ow}x{oh}{} with {} ({bound}, {threads} threads, {}): {:.2} frames/s; median ms: distance {:.1}, cast {:.1}, display {:.1}; {} hit rays, {cells_per_ray:.1} cells/ray in the last frame",
         if ss > 1 {
             format!(" ({ss}x{ss} rays a pixel)")
         } else {

@@ -283,11 +283,13 @@ fn crc(pack: &[u8]) -> u32 {
 
 /// A TIN whose checksums are right but whose triangles are not a tiling of the field (an
 /// index past the vertices; a triangle turned over; a triangle dropped, as a writer with a
-/// bug would) is refused before anything indexes it, naming the section and the problem.
+/// bug would) is refused before anything indexes it, naming the section and the problem; a
+/// TIN the pack lacks is named; the good pack's TINs give the pyramid's picture.
 #[test]
 fn a_tin_that_does_not_tile_the_field_is_refused() {
     let c = Case::new();
     let good = std::fs::read(tin_pack(&c)).unwrap();
+    good_pack(&c);
     let table = sections(&good);
     let &(_, level, offset, length) = table.iter().find(|s| s.0 == 7).unwrap();
     let entry = 512 + 64 * table.iter().position(|s| s.0 == 7).unwrap();
@@ -329,6 +331,35 @@ fn a_tin_that_does_not_tile_the_field_is_refused() {
     });
     c.fails(&render("dropped.hcf"), &["dropped.hcf", &label, "cover"]);
     assert!(!c.path("a.png").exists(), "a refused pack wrote an image");
+    // The good pack renders the same picture from either TIN as from the pyramid: the bound
+    // only moves where rays start (on whichever source this machine has, and on the cpu one).
+    let shot = |name: &str, extra: &[&str]| {
+        let mut args = vec!["render", "tin.hcf", "--size", "48x32", "-o", name];
+        args.extend_from_slice(extra);
+        c.ok(&args);
+        std::fs::read(c.path(name)).unwrap()
+    };
+    let pyramid = shot("p.png", &[]);
+    for extra in [
+        &["--bound", "tin"][..],
+        &["--bound", "tin", "--level", "2"],
+        &["--bound", "tin", "--level", "1", "--distance", "cpu"],
+    ] {
+        assert!(
+            shot("t.png", extra) == pyramid,
+            "{extra:?}: another picture"
+        );
+    }
+    c.fails(
+        &[
+            "render", "tin.hcf", "--bound", "tin", "--level", "3", "-o", "x.png",
+        ],
+        &["tin.hcf", "no TIN 3", "has 2", "prep --tin"],
+    );
+    c.fails(
+        &["render", "good.hcf", "--bound", "tin", "-o", "x.png"],
+        &["good.hcf", "no TIN", "has 0", "prep --tin"],
+    );
     let info = c.ok(&["info", "tin.hcf"]);
     assert!(
         info.contains("tin[1]    59 triangles") && info.contains("tin[2]    12 triangles"),

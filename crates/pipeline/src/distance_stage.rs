@@ -4,29 +4,27 @@
 
 use hc_cast::distance::{fill_cpu_rows, margin};
 use hc_cast::{
-    AnyField, BYPASS, BoundLevel, DistanceBuffer, Effects, Frame, Method, RayStats, RenderParams,
+    AnyField, BYPASS, Bounds, DistanceBuffer, Effects, Frame, Method, RayStats, RenderParams,
     Shading, with_field,
 };
-use hc_field::{CellMipmap, HeightField, MaxPyramid};
+use hc_field::{CellMipmap, HeightField, MaxPyramid, Tin};
 use hc_jobs::{JobError, JobLog, JobSystem};
 
 use crate::stages::{DistanceStage, StageError};
 use crate::view::View;
 use crate::workspace::DistanceDetail;
 
-/// The `cpu` distance source over every level of a pyramid; a frame's view picks the level.
-/// Levels are opened on first use (opening one reads its highest vertex once).
+/// The `cpu` distance source over every level of a pyramid and every TIN of the pack; a
+/// frame's view picks the volume ([`View::bound`] and [`View::level`]). Volumes are opened on
+/// first use ([`Bounds`]).
 ///
 /// By default it runs on the calling thread — in the pipeline, the GPU/display thread, where
 /// the GPU module will run. [`CpuDistanceStage::with_threads`] gives it a pool of its own
 /// (`distance-i` threads, bands of rows as jobs), for sequential runs or for machines with
 /// cores to spare.
 pub struct CpuDistanceStage<'a> {
-    pyramid: &'a MaxPyramid,
-    cell: f32,
-    h_min: f32,
     margin_scale: f32,
-    levels: Vec<Option<BoundLevel<'a>>>,
+    bounds: Bounds<'a>,
     pool: Option<Pool>,
 }
 
@@ -49,26 +47,24 @@ struct Band {
 /// worth a job.
 const BAND_ROWS: u32 = 8;
 
-/// A view asks for a bounding level the pyramid lacks.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
-#[error("no pyramid level {level} (levels 1..={levels} exist)")]
-pub struct NoLevel {
-    /// The level asked for.
-    pub level: usize,
-    /// The pyramid's levels.
-    pub levels: usize,
-}
-
 impl<'a> CpuDistanceStage<'a> {
     /// The source for a field with cell size `cell` and lowest height `h_min`, with the
     /// derived margin multiplied by `margin_scale` (at least 1).
     pub fn new(pyramid: &'a MaxPyramid, cell: f32, h_min: f32, margin_scale: f32) -> Self {
+        Self::with_tins(pyramid, &[], cell, h_min, margin_scale)
+    }
+
+    /// [`CpuDistanceStage::new`] with the pack's conservative TINs too.
+    pub fn with_tins(
+        pyramid: &'a MaxPyramid,
+        tins: &'a [Tin],
+        cell: f32,
+        h_min: f32,
+        margin_scale: f32,
+    ) -> Self {
         CpuDistanceStage {
-            pyramid,
-            cell,
-            h_min,
             margin_scale: margin_scale.max(1.0),
-            levels: (0..=pyramid.len()).map(|_| None).collect(),
+            bounds: Bounds::new(pyramid, tins, cell, h_min),
             pool: None,
         }
     }
@@ -92,28 +88,6 @@ impl<'a> CpuDistanceStage<'a> {
     pub fn threads(&self) -> usize {
         self.pool.as_ref().map_or(1, |p| p.jobs.threads())
     }
-
-    /// The bounding level `level`, opened if needed.
-    fn bound(&mut self, level: usize) -> Result<&BoundLevel<'a>, StageError> {
-        let slot = self
-            .levels
-            .get_mut(level)
-            .filter(|_| level >= 1)
-            .ok_or(NoLevel {
-                level,
-                levels: self.pyramid.len(),
-            })?;
-        if slot.is_none() {
-            *slot = BoundLevel::new(self.pyramid, level, self.cell, self.h_min);
-        }
-        slot.as_ref().ok_or_else(|| {
-            NoLevel {
-                level,
-                levels: self.pyramid.len(),
-            }
-            .into()
-        })
-    }
 }
 
 impl DistanceStage for CpuDistanceStage<'_> {
@@ -122,15 +96,8 @@ impl DistanceStage for CpuDistanceStage<'_> {
     }
     fn fill(&mut self, view: &View, out: &mut DistanceBuffer) -> Result<(), StageError> {
         let scale = self.margin_scale;
-        self.bound(view.level)?;
-        let (levels, pool) = (&self.levels, &mut self.pool);
-        let Some(bound) = levels.get(view.level).and_then(Option::as_ref) else {
-            return Err(NoLevel {
-                level: view.level,
-                levels: self.pyramid.len(),
-            }
-            .into());
-        };
+        let bound = self.bounds.get(view.bound_sel())?;
+        let pool = &mut self.pool;
         let cam = &view.camera;
         let Some(pool) = pool else {
             fill_cpu_rows(&mut out.t, 0, cam, bound, scale);
@@ -180,11 +147,18 @@ impl<'a> ExactDistance<'a> {
         field: &'a HeightField,
         mipmap: &'a CellMipmap,
         pyramid: &'a MaxPyramid,
+        tins: &'a [Tin],
         params: RenderParams,
     ) -> Self {
         let (h_min, h_max) = field.height_range();
         ExactDistance {
-            inner: CpuDistanceStage::new(pyramid, field.cell() as f32, h_min, params.margin_scale),
+            inner: CpuDistanceStage::with_tins(
+                pyramid,
+                tins,
+                field.cell() as f32,
+                h_min,
+                params.margin_scale,
+            ),
             field: AnyField::new(field, mipmap),
             cell: field.cell() as f32,
             params,
@@ -248,11 +222,11 @@ impl DistanceStage for VulkanStage<'_> {
         "vulkan"
     }
     fn fill(&mut self, view: &View, out: &mut DistanceBuffer) -> Result<(), StageError> {
-        self.module.fill(&view.camera, view.level, out)?;
+        self.module.fill(&view.camera, view.bound_sel(), out)?;
         Ok(())
     }
     fn submit(&mut self, view: &View) -> Result<(), StageError> {
-        self.module.submit(&view.camera, view.level)?;
+        self.module.submit(&view.camera, view.bound_sel())?;
         Ok(())
     }
     fn collect(&mut self, _view: &View, out: &mut DistanceBuffer) -> Result<(), StageError> {

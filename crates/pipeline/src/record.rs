@@ -28,8 +28,11 @@ pub struct FrameRecord {
     pub pipelined: bool,
     /// Traversal method's name.
     pub method: String,
-    /// Bounding level.
+    /// Bounding level (the pyramid's, or the TIN's number: see `volume`).
     pub level: usize,
+    /// The kind of bounding volume (`pyramid`, `tin`); older files: pyramid.
+    #[serde(default)]
+    pub volume: hc_cast::BoundKind,
     /// Render profile (index into the session's profiles).
     #[serde(default)]
     pub profile: u8,
@@ -236,6 +239,7 @@ impl FrameRecord {
             pipelined: l.pipelined,
             method: l.method.into(),
             level: l.level,
+            volume: l.volume,
             profile: l.profile,
             profile_name: l.profile_name.map(String::from),
             size: l.size,
@@ -348,6 +352,7 @@ pub(crate) struct Line<'a> {
     pipelined: bool,
     method: &'static str,
     level: usize,
+    volume: hc_cast::BoundKind,
     profile: u8,
     profile_name: Option<&'a str>,
     size: [u32; 2],
@@ -391,6 +396,7 @@ impl<'a> Line<'a> {
             pipelined: st.pipelined,
             method: st.view.method.name(),
             level: st.view.level,
+            volume: st.view.bound,
             profile: st.view.profile,
             profile_name: st.profile_name,
             size: [st.view.camera.width, st.view.camera.height],

@@ -357,6 +357,7 @@ fn placeholder_view() -> View {
             height: 0,
         },
         method: hc_cast::Method::Naive,
+        bound: hc_cast::BoundKind::Pyramid,
         level: 1,
         effects: hc_cast::Effects::BASIC,
         surface: hc_cast::SurfaceKind::Bilinear,

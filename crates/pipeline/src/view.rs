@@ -1,6 +1,6 @@
 //! The scene state a frame is rendered with, and what changed since the frame before.
 
-use hc_cast::{Camera, Effects, Method, SurfaceKind};
+use hc_cast::{BoundKind, BoundSel, Camera, Effects, Method, SurfaceKind};
 
 /// Everything about the scene that may change from one frame to the next (camera moves,
 /// effect toggles, level changes, method). It travels with its workspace, so a colour buffer is
@@ -11,7 +11,9 @@ pub struct View {
     pub camera: Camera,
     /// Traversal method.
     pub method: Method,
-    /// Pyramid level of the bounding volume the distance stage uses.
+    /// The kind of bounding volume the distance stage draws.
+    pub bound: BoundKind,
+    /// Its number: the pyramid level, or the TIN's (`tin[level]`).
     pub level: usize,
     /// Effects to compute.
     pub effects: Effects,
@@ -23,6 +25,16 @@ pub struct View {
     /// Rays a pixel along each axis: the camera's viewport is the image's this many times
     /// each way, and a sink box-filters it back.
     pub supersample: u8,
+}
+
+impl View {
+    /// The bounding volume this view's distance stage draws.
+    pub fn bound_sel(&self) -> BoundSel {
+        BoundSel {
+            kind: self.bound,
+            level: self.level,
+        }
+    }
 }
 
 /// What differs from the previous frame's [`View`] (bit set).
@@ -38,7 +50,7 @@ impl Changes {
     pub const VIEWPORT: Changes = Changes(2);
     /// The traversal method.
     pub const METHOD: Changes = Changes(4);
-    /// The bounding level.
+    /// The bounding volume (its kind or number).
     pub const LEVEL: Changes = Changes(8);
     /// The effects.
     pub const EFFECTS: Changes = Changes(16);
@@ -65,7 +77,7 @@ impl Changes {
         if p.method != next.method {
             c |= Self::METHOD.0;
         }
-        if p.level != next.level {
+        if (p.bound, p.level) != (next.bound, next.level) {
             c |= Self::LEVEL.0;
         }
         if p.effects != next.effects {

@@ -42,6 +42,7 @@ fn view() -> View {
             height: 12,
         },
         method: Method::Raster,
+        bound: hc_cast::BoundKind::Pyramid,
         level: 1,
         effects: Effects::BASIC,
         surface: SurfaceKind::Bilinear,

@@ -65,6 +65,7 @@ fn view_of(k: u64, w: u32, h: u32) -> View {
         } else {
             Method::Raster
         },
+        bound: hc_cast::BoundKind::Pyramid,
         level: 1 + (k % 4) as usize,
         effects: Effects::BASIC,
         surface: SurfaceKind::Bilinear,

@@ -60,6 +60,7 @@ pub fn frame(k: u64, distance: f64, cast: f64, display: f64) -> FrameRecord {
         pipelined: true,
         method: "raster".into(),
         level: 4,
+        volume: hc_cast::BoundKind::Pyramid,
         profile: 0,
         profile_name: Some("exact".into()),
         size: [64, 48],

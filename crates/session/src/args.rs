@@ -63,9 +63,15 @@ pub struct SessionArgs {
     /// Render profile: a preset (exact, balanced, fast) or a TOML file like profiles/*.toml.
     #[arg(long, default_value = "exact")]
     pub profile: String,
-    /// Pyramid level of the bounding volume (overrides the profile).
+    /// Pyramid level of the bounding volume (overrides the profile); with `--bound tin`, the
+    /// TIN's number (`heightcast info` lists them; default: the one nearest in triangles to
+    /// the pyramid level the size rule picks).
     #[arg(long)]
     pub level: Option<usize>,
+    /// The bounding volume the distance stage draws: a level of the max pyramid, or one of the
+    /// pack's conservative TINs (`heightcast prep --tin N`).
+    #[arg(long, value_enum, default_value_t = BoundArg::Pyramid)]
+    pub bound: BoundArg,
     /// Surface between samples.
     #[arg(long, value_enum, default_value_t = SurfaceArg::Bilinear)]
     pub surface: SurfaceArg,
@@ -136,6 +142,15 @@ pub enum Pass2Arg {
     Device,
     /// On the host, from pass 1's surface image.
     Host,
+}
+
+/// `--bound`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum BoundArg {
+    /// A level of the max pyramid (paper section 5).
+    Pyramid,
+    /// A conservative TIN stored in the pack.
+    Tin,
 }
 
 /// `--surface`.
@@ -217,6 +232,10 @@ impl SessionArgs {
         }
         c.params = params;
         c.level = self.level;
+        c.bound = match self.bound {
+            BoundArg::Pyramid => hc_cast::BoundKind::Pyramid,
+            BoundArg::Tin => hc_cast::BoundKind::Tin,
+        };
         c.surface = match self.surface {
             SurfaceArg::Bilinear => SurfaceKind::Bilinear,
             SurfaceArg::Triangles => SurfaceKind::Triangles,

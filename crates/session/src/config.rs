@@ -95,8 +95,11 @@ pub struct RenderConfig {
     pub method: Method,
     /// Render profile (with `--tile` applied).
     pub params: RenderParams,
-    /// Bounding level; `None`: the profile's, or the size rule.
+    /// Bounding level (with `bound` a TIN: the TIN's number); `None`: the profile's, or the
+    /// size rule (for a TIN: the one nearest in triangles to the level the rule picks).
     pub level: Option<usize>,
+    /// The kind of bounding volume.
+    pub bound: hc_cast::BoundKind,
     /// Surface between samples.
     pub surface: SurfaceKind,
     /// Effects; `None`: what the pack's data supports (normals and sky, texture and mip when it
@@ -166,6 +169,7 @@ impl RenderConfig {
             method: Method::Hybrid,
             params: RenderParams::exact(),
             level: None,
+            bound: hc_cast::BoundKind::Pyramid,
             surface: SurfaceKind::Bilinear,
             effects: None,
             fog_distance: None,

@@ -90,6 +90,16 @@ pub enum SessionError {
         /// Levels the pack has.
         levels: usize,
     },
+    /// A TIN the pack lacks (`--bound tin`).
+    #[error("{}: no TIN {level} (the pack has {tins}; `heightcast prep --tin N` builds them)", pack.display())]
+    NoTin {
+        /// The pack.
+        pack: PathBuf,
+        /// The TIN asked for.
+        level: usize,
+        /// TINs the pack has.
+        tins: usize,
+    },
     /// An image size outside 1..16384 a side.
     #[error("image size {0}x{1} must be 1..16384 a side")]
     Size(u32, u32),

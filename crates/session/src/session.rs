@@ -6,6 +6,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use glam::DVec3;
+use hc_cast::BoundKind;
 use hc_cast::{Camera, Effect, Effects, Method, RenderParams};
 use hc_field::Pack;
 use hc_gpu::{DepthMode, Gpu, GpuOptions, Variant, VulkanDistance};
@@ -79,7 +80,13 @@ impl<'p> SessionDistance<'p> {
             let (pack, params) = (self.pack, &self.params);
             let field = pack.field();
             return self.exact.get_or_insert_with(|| {
-                ExactDistance::new(field, pack.mipmap(), pack.pyramid(), params.clone())
+                ExactDistance::new(
+                    field,
+                    pack.mipmap(),
+                    pack.pyramid(),
+                    pack.tins(),
+                    params.clone(),
+                )
             });
         }
         let cpu = self.live.cpu.load(Ordering::Relaxed);
@@ -239,7 +246,7 @@ impl<'p> Session<'p> {
         }
         let levels = pack.pyramid().len();
         let side = field.width().max(field.depth());
-        let level = params.level_for(side, levels);
+        let mut level = params.level_for(side, levels);
         if cfg.method.needs_distance() && (level == 0 || level > levels) {
             return Err(SessionError::NoLevel {
                 pack: cfg.pack.clone(),
@@ -247,11 +254,26 @@ impl<'p> Session<'p> {
                 levels,
             });
         }
+        if cfg.bound == BoundKind::Tin {
+            let tins = pack.tins();
+            level = match cfg.level {
+                Some(k) => k,
+                None => nearest_tin(tins, pack.pyramid(), level),
+            };
+            if level == 0 || level > tins.len() {
+                return Err(SessionError::NoTin {
+                    pack: cfg.pack.clone(),
+                    level,
+                    tins: tins.len(),
+                });
+            }
+        }
         let (w, h) = cfg.buffer_size();
         let camera = camera_of(&cfg.camera, pack, w, h)?;
         let view = View {
             camera,
             method: cfg.method,
+            bound: cfg.bound,
             level,
             effects,
             surface: cfg.surface,
@@ -321,8 +343,9 @@ impl<'p> Session<'p> {
             proxies = Some((boxes, field.cell() as f32));
             objects = Some(scene);
         }
-        let cpu = CpuDistanceStage::new(
+        let cpu = CpuDistanceStage::with_tins(
             pack.pyramid(),
+            pack.tins(),
             field.cell() as f32,
             hdr.h_min,
             params.margin_scale,
@@ -352,6 +375,7 @@ impl<'p> Session<'p> {
                     DepthMode::ReverseZ { near },
                     f64::from(params.margin_scale),
                 )
+                .map(|module| module.with_tins(pack.tins()))
                 .and_then(|mut module| {
                     module.set_pass2(cfg.gpu.pass2);
                     if let Some((boxes, _)) = &proxies {
@@ -528,8 +552,9 @@ impl<'p> Session<'p> {
         }
         if params.margin_scale != self.cfg.params.margin_scale {
             let f = self.pack.field();
-            let cpu = CpuDistanceStage::new(
+            let cpu = CpuDistanceStage::with_tins(
                 self.pack.pyramid(),
+                self.pack.tins(),
                 f.cell() as f32,
                 self.pack.header().h_min,
                 params.margin_scale,
@@ -864,4 +889,18 @@ pub fn variant_name(v: Variant) -> &'static str {
         Variant::TwoPass => "two-pass",
         Variant::SinglePass => "single-pass",
     }
+}
+
+/// The number of the TIN whose triangle count is nearest (by ratio) to pyramid level `level`'s
+/// surface; 0 when the pack has none.
+fn nearest_tin(tins: &[hc_field::Tin], pyramid: &hc_field::MaxPyramid, level: usize) -> usize {
+    let want = pyramid.level(level).map_or(2.0, |g| {
+        2.0 * f64::from(g.width().saturating_sub(1).max(1))
+            * f64::from(g.depth().saturating_sub(1).max(1))
+    });
+    let off = |t: &hc_field::Tin| (t.len().max(1) as f64 / want).ln().abs();
+    tins.iter()
+        .enumerate()
+        .min_by(|a, b| off(a.1).total_cmp(&off(b.1)))
+        .map_or(0, |(k, _)| k + 1)
 }

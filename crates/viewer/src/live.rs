@@ -424,6 +424,7 @@ impl FrameSource for LiveSource<'_> {
         Ok(Some(View {
             camera: st.controller.camera(w.max(1) * ss, h.max(1) * ss),
             method: st.method,
+            bound: hc_cast::BoundKind::Pyramid,
             level,
             effects: st.effects,
             surface: self.base.surface,
@@ -779,6 +780,7 @@ mod tests {
         let view = View {
             camera: cam,
             method: Method::Raster,
+            bound: hc_cast::BoundKind::Pyramid,
             level: 3,
             effects: Effects::BASIC,
             surface: hc_cast::SurfaceKind::Bilinear,

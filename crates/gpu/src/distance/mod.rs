@@ -18,7 +18,7 @@ mod record;
 
 use ash::vk;
 use glam::DVec3;
-use hc_cast::{BoundLevel, Camera, DistanceBuffer, INSIDE};
+use hc_cast::{BoundKind, BoundSel, Bounds, Camera, DistanceBuffer, INSIDE};
 use hc_field::MaxPyramid;
 
 use crate::device::{DeviceKind, Gpu, GpuError, vk_err};
@@ -346,9 +346,12 @@ pub struct FrameTiming {
 /// buffer's objects plane.
 pub struct VulkanDistance<'a> {
     meshes: Vec<Option<MeshGpu>>,
+    /// The TINs' meshes (index: the TIN's number).
+    tin_meshes: Vec<Option<MeshGpu>>,
     pyramid: &'a MaxPyramid,
-    /// The levels as the `cpu` source sees them: the eye-inside test.
-    bounds: Vec<Option<BoundLevel<'a>>>,
+    tins: &'a [hc_field::Tin],
+    /// The volumes as the `cpu` source sees them: the eye-inside test.
+    bounds: Bounds<'a>,
     cell: f64,
     h_min: f32,
     mode: DepthMode,
@@ -440,8 +443,10 @@ impl<'a> VulkanDistance<'a> {
         let host_pass2 = Pass2::Auto.on_host(gpu.kind());
         Ok(VulkanDistance {
             meshes: (0..=pyramid.len()).map(|_| None).collect(),
+            tin_meshes: Vec::new(),
             pyramid,
-            bounds: (0..=pyramid.len()).map(|_| None).collect(),
+            tins: &[],
+            bounds: Bounds::new(pyramid, &[], cell as f32, h_min),
             cell,
             h_min,
             mode,
@@ -459,6 +464,15 @@ impl<'a> VulkanDistance<'a> {
             last_objects: FrameTiming::default(),
             gpu,
         })
+    }
+
+    /// Also draws the pack's conservative TINs (checked by `hc_field::Tin::check`) when a
+    /// frame asks for one (`BoundKind::Tin`).
+    pub fn with_tins(mut self, tins: &'a [hc_field::Tin]) -> Self {
+        self.tins = tins;
+        self.tin_meshes = (0..=tins.len()).map(|_| None).collect();
+        self.bounds = Bounds::new(self.pyramid, tins, self.cell as f32, self.h_min);
+        self
     }
 
     /// The device.
@@ -496,42 +510,56 @@ impl<'a> VulkanDistance<'a> {
         self.margin_scale = scale.max(1.0);
     }
 
-    /// Triangles and bytes of level `level`'s mesh, uploading it if needed.
-    pub fn mesh_size(&mut self, level: usize) -> Result<(usize, usize), GpuError> {
-        let m = self.mesh(level)?;
+    /// Triangles and bytes of the mesh of `bound` (a pyramid level, or a TIN), uploading it
+    /// if needed.
+    pub fn mesh_size(&mut self, bound: impl Into<BoundSel>) -> Result<(usize, usize), GpuError> {
+        let m = self.mesh(bound.into())?;
         Ok((m.at.triangles, m.bytes))
     }
 
-    /// Whether the eye is inside level `level`'s bounding volume (by the `cpu` source's test;
-    /// `false` for a level the pyramid lacks, which `mesh` then reports).
-    fn eye_inside(&mut self, cam: &Camera, level: usize) -> bool {
-        let (pyramid, cell, h_min) = (self.pyramid, self.cell as f32, self.h_min);
-        let Some(slot) = self.bounds.get_mut(level).filter(|_| level >= 1) else {
-            return false;
-        };
-        if slot.is_none() {
-            *slot = BoundLevel::new(pyramid, level, cell, h_min);
-        }
+    /// Whether the eye is inside the volume of `bound` (by the `cpu` source's test; `false`
+    /// for a volume the pack lacks, which `mesh` then reports).
+    fn eye_inside(&mut self, cam: &Camera, bound: BoundSel) -> bool {
         // Straight down: the entry is at 0 exactly when the eye is inside.
-        slot.as_ref()
+        self.bounds
+            .get(bound)
+            .ok()
             .and_then(|b| b.entry(cam.eye.as_vec3(), glam::Vec3::NEG_Y))
             .is_some_and(|t| t <= 0.0)
     }
 
-    /// Level `level`'s mesh, built and uploaded on first use.
-    fn mesh(&mut self, level: usize) -> Result<&MeshGpu, GpuError> {
-        let grid = level
-            .checked_sub(1)
-            .and_then(|k| self.pyramid.levels().get(k))
-            .ok_or(GpuError::Missing {
-                device: self.gpu.name().to_string(),
-                what: "the requested pyramid level (the pack has fewer)",
-            })?;
-        if self.meshes[level].is_none() {
-            let mesh = BoundMesh::from_level(grid, level, self.cell, self.h_min);
-            self.meshes[level] = Some(MeshGpu::upload(&self.gpu, &mesh)?);
+    /// The mesh of `bound`, built and uploaded on first use.
+    fn mesh(&mut self, bound: BoundSel) -> Result<&MeshGpu, GpuError> {
+        let level = bound.level;
+        match bound.kind {
+            BoundKind::Pyramid => {
+                let grid = level
+                    .checked_sub(1)
+                    .and_then(|k| self.pyramid.levels().get(k))
+                    .ok_or(GpuError::Missing {
+                        device: self.gpu.name().to_string(),
+                        what: "the requested pyramid level (the pack has fewer)",
+                    })?;
+                if self.meshes[level].is_none() {
+                    let mesh = BoundMesh::from_level(grid, level, self.cell, self.h_min);
+                    self.meshes[level] = Some(MeshGpu::upload(&self.gpu, &mesh)?);
+                }
+                self.meshes[level].as_ref().ok_or(GpuError::NoDevice)
+            }
+            BoundKind::Tin => {
+                let tin = level.checked_sub(1).and_then(|k| self.tins.get(k)).ok_or(
+                    GpuError::Missing {
+                        device: self.gpu.name().to_string(),
+                        what: "the requested TIN (the pack has fewer: `heightcast prep --tin N`)",
+                    },
+                )?;
+                if self.tin_meshes[level].is_none() {
+                    let mesh = BoundMesh::from_tin(tin, level, self.cell, self.h_min);
+                    self.tin_meshes[level] = Some(MeshGpu::upload(&self.gpu, &mesh)?);
+                }
+                self.tin_meshes[level].as_ref().ok_or(GpuError::NoDevice)
+            }
         }
-        self.meshes[level].as_ref().ok_or(GpuError::NoDevice)
     }
 
     /// Draws `boxes` (a scene's proxies) into every frame's objects plane from now on (see
@@ -563,26 +591,27 @@ impl<'a> VulkanDistance<'a> {
             .map_or((0, 0), |p| (p.mesh.at.triangles, p.mesh.bytes))
     }
 
-    /// Fills `out` (sized to `cam`'s viewport) from level `level`'s bounding mesh: [`submit`]
-    /// then [`collect`].
+    /// Fills `out` (sized to `cam`'s viewport) from the bounding mesh of `bound` (a pyramid
+    /// level, or a TIN): [`submit`] then [`collect`].
     ///
     /// [`submit`]: VulkanDistance::submit
     /// [`collect`]: VulkanDistance::collect
     pub fn fill(
         &mut self,
         cam: &Camera,
-        level: usize,
+        bound: impl Into<BoundSel>,
         out: &mut DistanceBuffer,
     ) -> Result<(), GpuError> {
-        self.submit(cam, level)?;
+        self.submit(cam, bound)?;
         self.collect(out)
     }
 
-    /// Records and submits the frame for `cam` from level `level`'s mesh, and returns without
+    /// Records and submits the frame for `cam` from the mesh of `bound`, and returns without
     /// waiting: the device works while the calling thread does something else (the display
     /// stage, in the pipeline) until [`VulkanDistance::collect`]. The two slot sets alternate,
     /// so a submission never waits for the previous frame's buffers to be read.
-    pub fn submit(&mut self, cam: &Camera, level: usize) -> Result<(), GpuError> {
+    pub fn submit(&mut self, cam: &Camera, bound: impl Into<BoundSel>) -> Result<(), GpuError> {
+        let bound = bound.into();
         let settings = Settings {
             mode: self.mode,
             margin_scale: self.margin_scale,
@@ -594,10 +623,10 @@ impl<'a> VulkanDistance<'a> {
         // An eye inside the closed volume starts every ray inside it. Known exactly on the CPU
         // (one cell's triangles under the eye), so the device is not asked: the triangles all
         // around the eye are the ones a rasterizer clips, where cracks could open.
-        if self.eye_inside(cam, level) {
+        if self.eye_inside(cam, bound) {
             self.terrain.pending = Some(Pending::Inside);
         } else {
-            let mesh = self.mesh(level)?.at;
+            let mesh = self.mesh(bound)?.at;
             self.terrain
                 .submit(&self.gpu, &self.pipes, cam, mesh, settings)?;
             self.last_push = self.terrain.push;

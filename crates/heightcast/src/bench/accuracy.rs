@@ -274,6 +274,7 @@ fn path_camera(plan: &Plan, pack: &Pack, level: usize, w: u32, h: u32) -> Result
         )
         .context("camera")?,
         method: Method::Reference,
+        bound: hc_cast::BoundKind::Pyramid,
         level,
         effects: hc_cast::Effects::BASIC,
         surface: SurfaceKind::Bilinear,

@@ -228,6 +228,7 @@ impl<'a> Rig<'a> {
         s.set_view(View {
             camera,
             method: job.method,
+            bound: hc_cast::BoundKind::Pyramid,
             level: job.level,
             effects: job.effects,
             surface: job.surface,

@@ -58,6 +58,7 @@ pub fn base_view(method: Method, w: u32, h: u32) -> View {
             height: h,
         },
         method,
+        bound: hc_cast::BoundKind::Pyramid,
         level: 1,
         effects: Effects::BASIC,
         surface: SurfaceKind::Bilinear,
