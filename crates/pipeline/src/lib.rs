@@ -20,7 +20,8 @@
 //!     glam::DVec3::new(10.0, 80.0, -30.0), glam::DVec3::new(10.0, 0.0, 10.0), 40.0, 32, 24,
 //! ).unwrap();
 //! let view = View {
-//!     camera, method: Method::Raster, level: 1, effects: Effects::BASIC,
+//!     camera, method: Method::Raster, bound: hc_cast::BoundKind::Pyramid, level: 1,
+//!     effects: Effects::BASIC,
 //!     surface: SurfaceKind::Bilinear, profile: 0, supersample: 1,
 //! };
 //! let mut caster = TileCaster::new(&field, &mipmap, RenderParams::exact(), 2).unwrap();
