@@ -187,7 +187,7 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
                     .then(|| if m.pass2_on_host() { "host" } else { "device" }),
             })),
             "level": level,
-            "bound": bound.kind.name(),
+            "volume": bound.kind.name(),
             "profile": session.params().name,
             "fps": summary.fps(),
             "stages": {

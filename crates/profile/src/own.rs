@@ -173,7 +173,7 @@ impl Own {
         Own {
             live,
             profiles: session.profile_names(),
-            top: session.pack().pyramid().len(),
+            top: session.volumes(),
             default_level: session.view().level,
             available,
             fog_distance: session.fog_distance(),

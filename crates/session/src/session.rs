@@ -184,8 +184,11 @@ pub struct Resolved {
     pub fog_distance: f32,
     /// The render profile, its level resolved.
     pub params: RenderParams,
-    /// The level the size rule gives this pack (the viewer's "auto").
+    /// The level the size rule gives this pack (the viewer's "auto"; with `--bound tin`, the
+    /// TIN nearest in triangles to it).
     pub auto_level: usize,
+    /// How many volumes of the view's kind the pack has (pyramid levels, or TINs).
+    pub levels: usize,
     /// The names of the profiles `View::profile` indexes.
     pub profiles: Vec<String>,
     /// The effects frames may switch on for this pack (what it has data for).
@@ -280,6 +283,14 @@ impl<'p> Session<'p> {
             profile: 0,
             supersample: cfg.supersample as u8,
         };
+        let auto_pyramid = RenderParams::exact().level_for(side, levels);
+        let (auto_level, count) = match cfg.bound {
+            BoundKind::Pyramid => (auto_pyramid, levels),
+            BoundKind::Tin => (
+                nearest_tin(pack.tins(), pack.pyramid(), auto_pyramid),
+                pack.tins().len(),
+            ),
+        };
         let profiles = profile_table(&params).into_iter().map(|p| p.name).collect();
         let mut available = vec![
             Effect::Normals,
@@ -298,7 +309,8 @@ impl<'p> Session<'p> {
         Ok(Resolved {
             view,
             fog_distance,
-            auto_level: RenderParams::exact().level_for(side, levels),
+            auto_level,
+            levels: count,
             params,
             profiles,
             available,
@@ -636,6 +648,15 @@ impl<'p> Session<'p> {
             .into_iter()
             .map(|p| p.name)
             .collect()
+    }
+
+    /// How many bounding volumes of the first view's kind the pack has (pyramid levels, or
+    /// TINs): the levels a switch may pick.
+    pub fn volumes(&self) -> usize {
+        match self.view().bound {
+            BoundKind::Pyramid => self.pack.pyramid().len(),
+            BoundKind::Tin => self.pack.tins().len(),
+        }
     }
 
     /// The level a config's default size rule picks for this pack.

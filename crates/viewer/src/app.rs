@@ -176,7 +176,7 @@ pub fn run(
     let mut state = State::new(
         controller,
         &view,
-        (auto_level, pack.pyramid().len()),
+        (auto_level, first.levels),
         available,
         fog_distance,
         profiles,

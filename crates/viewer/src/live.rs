@@ -424,7 +424,7 @@ impl FrameSource for LiveSource<'_> {
         Ok(Some(View {
             camera: st.controller.camera(w.max(1) * ss, h.max(1) * ss),
             method: st.method,
-            bound: hc_cast::BoundKind::Pyramid,
+            bound: self.base.bound,
             level,
             effects: st.effects,
             surface: self.base.surface,

@@ -57,14 +57,26 @@ fn plane(p: [[f64; 3]; 3]) -> [f64; 3] {
     [p[0][2] - b * p[0][0] - c * p[0][1], b, c]
 }
 
-/// Samples' heights as f64.
+/// The field's heights, decoded once into a row-major copy (4 bytes a sample while the TIN is
+/// built): the insertion reads every sample of every face it re-scores, and the tiled grid's
+/// per-sample decoding was most of its time.
 struct Heights<'a> {
     f: &'a HeightField,
+    rows: Vec<f32>,
+    width: usize,
 }
 
-impl Heights<'_> {
+impl<'a> Heights<'a> {
+    fn new(f: &'a HeightField) -> Self {
+        Heights {
+            f,
+            rows: f.grid().to_row_major_f32(),
+            width: f.width() as usize,
+        }
+    }
+    #[inline]
     fn at(&self, c: u32, r: u32) -> f64 {
-        f64::from(self.f.grid().get(c, r))
+        f64::from(self.rows[r as usize * self.width + c as usize])
     }
     /// The triangles surface (the cell split on its `(c, r)-(c+1, r+1)` diagonal, as
     /// `hc_cast::surface::hit_triangles` splits it) at `(x, z)` inside cell `(c, r)`.
@@ -270,7 +282,7 @@ pub fn build_tin(field: &HeightField, limit: TinLimit) -> Tin {
     if w < 2 || d < 2 {
         return Tin::default();
     }
-    let hs = Heights { f: field };
+    let hs = Heights::new(field);
     let mut dt = Dt::new();
     let (xw, zd) = (f64::from(w - 1), f64::from(d - 1));
     for (x, z) in [(0.0, 0.0), (xw, 0.0), (0.0, zd), (xw, zd)] {
@@ -388,7 +400,7 @@ mod tests {
     fn the_shortfall_sees_the_triangles_ridge_inside_a_cell() {
         let g = Grid::from_row_major_f32(2, 2, &[1.0, 0.0, 0.0, 1.0], 0);
         let f = HeightField::new(g, 1.0);
-        let hs = Heights { f: &f };
+        let hs = Heights::new(&f);
         let face = [[0.5, 0.0], [1.0, 0.5], [0.0, 0.5]];
         let s = shortfall(&hs, &face, [0.8, 0.0, 0.0]);
         assert!((s - 0.2).abs() < 1e-12, "shortfall {s}");
