@@ -69,7 +69,8 @@ fn quick_bench_writes_every_output() {
         serde_json::from_str(&std::fs::read_to_string(out.path().join("results.json")).unwrap())
             .unwrap();
     for key in [
-        "machine", "config", "prep", "methods", "gpu", "accuracy", "memory", "scenes", "targets",
+        "machine", "config", "prep", "methods", "gpu", "accuracy", "memory", "scenes", "bounds",
+        "targets",
     ] {
         assert!(json.get(key).is_some(), "results.json lacks {key}");
     }
@@ -80,7 +81,9 @@ fn quick_bench_writes_every_output() {
     );
     assert_eq!(
         json["sections"]["finished"],
-        serde_json::json!(["prep", "methods", "gpu", "accuracy", "memory", "scenes"])
+        serde_json::json!([
+            "prep", "methods", "gpu", "accuracy", "memory", "scenes", "bounds"
+        ])
     );
     assert_eq!(json["sections"]["pending"], serde_json::json!([]));
     assert!(
@@ -116,6 +119,24 @@ fn quick_bench_writes_every_output() {
                 && r["nodes_per_ray"].as_f64().unwrap() > 0.0),
         "a scene variant saw no object: {rows:?}"
     );
+    // Each level against the TIN of its budget: a pair of rows each, the TIN within its budget.
+    let bounds = json["bounds"]["rows"].as_array().unwrap();
+    assert_eq!(csv_rows(&out.path().join("bounds.csv")).len(), bounds.len());
+    assert!(bounds.len() >= 4 && bounds.len().is_multiple_of(2), "{bounds:?}");
+    for pair in bounds.chunks(2) {
+        let (p, t) = (&pair[0], &pair[1]);
+        assert_eq!(
+            (p["kind"].as_str(), t["kind"].as_str()),
+            (Some("pyramid"), Some("tin"))
+        );
+        assert_eq!(p["budget_level"], t["budget_level"]);
+        for r in pair {
+            assert!(
+                r["cells_per_ray"].as_f64().unwrap() > 0.0 && r["fps"].as_f64().unwrap() > 0.0,
+                "{r}"
+            );
+        }
+    }
     let gpu = json["machine"]["vulkan_device"] != "none";
     if gpu {
         assert!(csv_rows(&out.path().join("gpu_levels.csv")).len() >= 3);
@@ -124,6 +145,7 @@ fn quick_bench_writes_every_output() {
     }
     let report = std::fs::read_to_string(out.path().join("report.md")).unwrap();
     assert!(report.contains("## Scenes with objects"));
+    assert!(report.contains("## Bounding volumes at equal triangle budgets"));
     let mut plots = vec![
         "methods_cast.png",
         "methods_pipelined.png",
@@ -213,7 +235,7 @@ fn a_stopped_bench_keeps_its_finished_sections() {
     assert_eq!(json["sections"]["pending"], serde_json::json!(["accuracy"]));
     assert_eq!(
         json["sections"]["not_selected"],
-        serde_json::json!(["gpu", "memory", "scenes"])
+        serde_json::json!(["gpu", "memory", "scenes", "bounds"])
     );
     assert!(json["accuracy"].is_null() && json["gpu"].is_null());
     // 1 generated size + 2 real DEMs, 6 methods each.

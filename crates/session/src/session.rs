@@ -490,12 +490,14 @@ impl<'p> Session<'p> {
         self.distance.vulkan()
     }
 
-    /// Triangles and device bytes of level `level`'s bounding mesh (uploading it if needed).
-    pub fn mesh_size(&mut self, level: usize) -> Option<(usize, usize)> {
+    /// Triangles and device bytes of the bounding mesh of `bound` (a pyramid level or a TIN;
+    /// uploading it if needed).
+    pub fn mesh_size(&mut self, bound: impl Into<hc_cast::BoundSel>) -> Option<(usize, usize)> {
+        let bound = bound.into();
         self.distance
             .vulkan
             .as_mut()
-            .and_then(|v| v.module.mesh_size(level).ok())
+            .and_then(|v| v.module.mesh_size(bound).ok())
     }
 
     /// The name of the distance source that frames of `method` use (`none` when the method

@@ -264,6 +264,18 @@ pub(crate) fn run(
 
 /// The middle frame of the path, `w x h`.
 fn path_camera(plan: &Plan, pack: &Pack, level: usize, w: u32, h: u32) -> Result<Camera> {
+    path_camera_at(plan, pack, level, w, h, plan.frames / 2)
+}
+
+/// Frame `k` of the plan's path over `pack`, `w x h`.
+pub(crate) fn path_camera_at(
+    plan: &Plan,
+    pack: &Pack,
+    level: usize,
+    w: u32,
+    h: u32,
+    k: u32,
+) -> Result<Camera> {
     let base = View {
         camera: Camera::look_at(
             glam::DVec3::new(0.0, 1.0, 0.0),
@@ -289,10 +301,7 @@ fn path_camera(plan: &Plan, pack: &Pack, level: usize, w: u32, h: u32) -> Result
         1e5,
     )
     .map_err(|e| anyhow::anyhow!("camera path: {e}"))?;
-    Ok(src
-        .view(plan.frames / 2)
-        .context("camera path: degenerate pose")?
-        .camera)
+    Ok(src.view(k).context("camera path: degenerate pose")?.camera)
 }
 
 fn job<'c>(

@@ -15,13 +15,16 @@
 //! 5. memory: resident bytes per method and size, and the largest field that fits;
 //! 6. scenes with objects (issue 14): herds of Spot on the Puget Sound DEM, the BVH from the
 //!    proxies' start or the camera, turned or world boxes, by budget, beside the terrain
-//!    alone.
+//!    alone;
+//! 7. bounding volumes (issue 15): pyramid levels against conservative TINs of the same
+//!    triangle budgets (mean gap from start to hit, cells a ray, cast and distance ms, fps).
 //!
 //! Everything lands in `DIR/results.json`, CSV tables, PNG plots and `DIR/report.md`, each
 //! section's part as soon as it ends ([`stop`]): a run stopped by a signal keeps every finished
 //! section and says which are missing. `--sections` runs only some.
 
 mod accuracy;
+mod bounds;
 mod gpu;
 mod machine;
 mod memory;
@@ -147,6 +150,7 @@ pub(crate) struct Results {
     pub accuracy: Option<accuracy::AccuracySection>,
     pub memory: Option<memory::MemorySection>,
     pub scenes: Option<scene::SceneSection>,
+    pub bounds: Option<bounds::BoundsSection>,
     /// Issue 6's targets, judged from the methods section.
     pub targets: Vec<Target>,
     /// Notices about what was rendered (a camera below the ground), one line each.
@@ -315,7 +319,8 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
         + steps_of(stop::Section::Gpu, gpu::steps(&plan, gpu.is_some()))
         + steps_of(stop::Section::Accuracy, accuracy::steps(&plan))
         + steps_of(stop::Section::Memory, 1)
-        + steps_of(stop::Section::Scenes, scene::steps(&plan));
+        + steps_of(stop::Section::Scenes, scene::steps(&plan))
+        + steps_of(stop::Section::Bounds, bounds::steps(&plan));
     let progress = Progress::new(steps);
     let mut results = Results {
         machine,
@@ -337,6 +342,7 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
         accuracy: None,
         memory: None,
         scenes: None,
+        bounds: None,
         targets: Vec::new(),
         notices: Vec::new(),
         elapsed_s: 0.0,
@@ -381,6 +387,10 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
     if on(stop::Section::Scenes) {
         results.scenes = Some(scene::run(&plan, &packs, gpu.as_ref(), &progress)?);
         finish(&mut results, stop::Section::Scenes)?;
+    }
+    if on(stop::Section::Bounds) {
+        results.bounds = Some(bounds::run(&plan, &packs, gpu.as_ref(), &progress)?);
+        finish(&mut results, stop::Section::Bounds)?;
     }
     progress.bar.finish_and_clear();
     drop(ledger);

@@ -54,7 +54,7 @@ fn csv<T: Serialize>(path: &Path, rows: &[T]) -> Result<()> {
 
 /// Every file a run writes into its directory: `results.json` and `report.md` (rewritten as
 /// each section finishes), then each section's tables and plots.
-const OUTPUTS: [&str; 19] = [
+const OUTPUTS: [&str; 20] = [
     "results.json",
     "report.md",
     "prep.csv",
@@ -74,6 +74,7 @@ const OUTPUTS: [&str; 19] = [
     "memory_fit.csv",
     "memory.png",
     "scenes.csv",
+    "bounds.csv",
 ];
 
 /// Removes an earlier run's outputs from `dir`, so that a section this run does not finish
@@ -120,6 +121,9 @@ pub(crate) fn write(plan: &Plan, r: &Results) -> Result<()> {
     }
     if let Some(sc) = &r.scenes {
         csv(&dir.join("scenes.csv"), &sc.rows)?;
+    }
+    if let Some(b) = &r.bounds {
+        csv(&dir.join("bounds.csv"), &b.rows)?;
     }
     plots(plan, r)?;
     write_text(&dir.join("report.md"), &markdown(plan, r))?;
@@ -530,6 +534,57 @@ fn markdown(plan: &Plan, r: &Results) -> String {
                         f1(s.distance_ms),
                         f2(s.pipelined_fps),
                         s.source.into(),
+                    ]
+                }),
+            );
+        }
+    }
+
+    o += "## Bounding volumes at equal triangle budgets (issue 15)\n\n";
+    let no_bounds = super::bounds::BoundsSection::default();
+    let bounds = r.bounds.as_ref().unwrap_or(&no_bounds);
+    match &bounds.skipped {
+        _ if r.bounds.is_none() => absent(&mut o, r, Section::Bounds),
+        Some(why) => {
+            let _ = writeln!(o, "Not run: {why}.\n");
+        }
+        None => {
+            let build: Vec<String> = bounds
+                .tin_build_s
+                .iter()
+                .map(|s| format!("{s:.1}"))
+                .collect();
+            let _ = writeln!(
+                o,
+                "{}, the benchmark path at {}x{}, `raster`: each pyramid level against a conservative TIN built to the same triangle budget (the level's surface; the triangles column counts the mesh the device draws, skirts and floor included). Mean gap: the mean of `t_hit - t_start` over the pixels that hit (the `cpu` source's starts, `quadtree`'s hits, 4 frames at 200x150). Cast and distance ms sequential, frames a second pipelined, on the `{}` source; medians over interleaved rounds. Building the TINs took {} s.\n",
+                bounds.terrain,
+                bounds.image.0,
+                bounds.image.1,
+                bounds.source,
+                build.join(", ")
+            );
+            table(
+                &mut o,
+                &[
+                    "volume",
+                    "budget of level",
+                    "triangles",
+                    "mean gap",
+                    "cells/ray",
+                    "cast ms",
+                    "distance ms",
+                    "pipelined fps",
+                ],
+                bounds.rows.iter().map(|b| {
+                    vec![
+                        format!("{} {}", b.kind, b.level),
+                        b.budget_level.to_string(),
+                        b.triangles.to_string(),
+                        f1(b.mean_gap),
+                        f1(b.cells_per_ray),
+                        f1(b.cast_ms),
+                        f1(b.distance_ms),
+                        f2(b.fps),
                     ]
                 }),
             );

@@ -53,6 +53,8 @@ pub(crate) struct Job<'a> {
     pub method: Method,
     pub params: RenderParams,
     pub level: usize,
+    /// The kind of bounding volume `level` numbers (a pyramid level or a TIN).
+    pub bound: hc_cast::BoundKind,
     pub surface: SurfaceKind,
     /// Effects of every frame (the pack's texture is handed to the caster when it has one).
     pub effects: Effects,
@@ -75,6 +77,7 @@ impl<'a> Job<'a> {
             method,
             params: RenderParams::exact(),
             level,
+            bound: hc_cast::BoundKind::Pyramid,
             surface: SurfaceKind::Bilinear,
             effects: Effects::BASIC,
             dist: Dist::GPU,
@@ -185,8 +188,11 @@ impl<'a> Rig<'a> {
     }
 
     /// Triangles and device bytes of level `level`'s bounding mesh (uploading it if needed).
-    pub(crate) fn mesh_size(&mut self, level: usize) -> Option<(usize, usize)> {
-        self.session.mesh_size(level)
+    pub(crate) fn mesh_size(
+        &mut self,
+        bound: impl Into<hc_cast::BoundSel>,
+    ) -> Option<(usize, usize)> {
+        self.session.mesh_size(bound)
     }
 
     /// Renders `job`.
@@ -228,7 +234,7 @@ impl<'a> Rig<'a> {
         s.set_view(View {
             camera,
             method: job.method,
-            bound: hc_cast::BoundKind::Pyramid,
+            bound: job.bound,
             level: job.level,
             effects: job.effects,
             surface: job.surface,

@@ -29,16 +29,19 @@ pub(crate) enum Section {
     Memory,
     /// Scenes with objects.
     Scenes,
+    /// Bounding volumes at equal triangle budgets: a pyramid level against a TIN (issue 15).
+    Bounds,
 }
 
 impl Section {
-    pub(crate) const ALL: [Section; 6] = [
+    pub(crate) const ALL: [Section; 7] = [
         Section::Prep,
         Section::Methods,
         Section::Gpu,
         Section::Accuracy,
         Section::Memory,
         Section::Scenes,
+        Section::Bounds,
     ];
 
     pub(crate) fn name(self) -> &'static str {
@@ -49,6 +52,7 @@ impl Section {
             Section::Accuracy => "accuracy",
             Section::Memory => "memory",
             Section::Scenes => "scenes",
+            Section::Bounds => "bounds",
         }
     }
 }
