@@ -35,7 +35,7 @@ use std::collections::BinaryHeap;
 use hc_field::{HeightField, Tin};
 
 use crate::pyramid::f32_up;
-use spade::handles::{FixedFaceHandle, FixedVertexHandle, InnerTag};
+use spade::handles::{FixedFaceHandle, InnerTag};
 use spade::{DelaunayTriangulation, Point2, Triangulation};
 
 /// When the greedy insertion stops.
@@ -344,9 +344,12 @@ pub fn build_tin(field: &HeightField, limit: TinLimit) -> Tin {
     lift(&dt, &hs, max_error)
 }
 
-/// The lifted TIN (module text): every vertex raised by the largest shortfall of its faces.
+/// The lifted TIN (module text): every vertex raised by the largest shortfall of its faces;
+/// the faces' shortfalls computed on every core. The triangles are stored in Morton order of
+/// their centroids and the vertices in order of first use, so that neighbours in the field
+/// are neighbours in memory (the rasterizer's bins and the `cpu` source's buckets read them
+/// together).
 fn lift(dt: &Dt, hs: &Heights<'_>, max_error: f64) -> Tin {
-    let index = |v: FixedVertexHandle| v.index() as u32;
     let mut vertices: Vec<[f64; 3]> = dt
         .vertices()
         .map(|v| {
@@ -354,16 +357,42 @@ fn lift(dt: &Dt, hs: &Heights<'_>, max_error: f64) -> Tin {
             [p.x, p.y, hs.at(p.x as u32, p.y as u32)]
         })
         .collect();
+    let mut faces: Vec<[usize; 3]> = dt
+        .inner_faces()
+        .map(|f| f.vertices().map(|v| v.fix().index()))
+        .collect();
+    let centroid = |f: &[usize; 3]| {
+        let c = |k: usize| f.iter().map(|&v| vertices[v][k]).sum::<f64>() / 3.0;
+        morton(c(0) as u32, c(1) as u32)
+    };
+    faces.sort_by_cached_key(centroid);
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let chunk = faces.len().div_ceil(threads).max(1);
+    let shortfalls: Vec<f64> = std::thread::scope(|s| {
+        let parts: Vec<_> = faces
+            .chunks(chunk)
+            .map(|part| {
+                let vertices = &vertices;
+                s.spawn(move || {
+                    part.iter()
+                        .map(|f| {
+                            let p = f.map(|v| vertices[v]);
+                            shortfall(hs, &p.map(|q| [q[0], q[1]]), plane(p)).max(0.0)
+                        })
+                        .collect::<Vec<f64>>()
+                })
+            })
+            .collect();
+        parts
+            .into_iter()
+            .flat_map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+            .collect()
+    });
     let mut lifts = vec![0.0f64; vertices.len()];
-    let mut triangles = Vec::with_capacity(dt.num_inner_faces());
-    for f in dt.inner_faces() {
-        let vs = f.vertices().map(|v| v.fix());
-        let p = vs.map(|v| vertices[v.index()]);
-        let s = shortfall(hs, &p.map(|q| [q[0], q[1]]), plane(p)).max(0.0);
-        for v in vs {
-            lifts[v.index()] = lifts[v.index()].max(s);
+    for (f, &s) in faces.iter().zip(&shortfalls) {
+        for &v in f {
+            lifts[v] = lifts[v].max(s);
         }
-        triangles.push(vs.map(index));
     }
     let mut max_lift = 0.0f64;
     for (v, l) in vertices.iter_mut().zip(&lifts) {
@@ -377,15 +406,41 @@ fn lift(dt: &Dt, hs: &Heights<'_>, max_error: f64) -> Tin {
         v[2] += l;
         max_lift = max_lift.max(l);
     }
+    // Vertices renumbered in order of first use by the sorted triangles.
+    let mut new_index = vec![u32::MAX; vertices.len()];
+    let mut stored = Vec::with_capacity(vertices.len());
+    let triangles = faces
+        .iter()
+        .map(|f| {
+            f.map(|v| {
+                if new_index[v] == u32::MAX {
+                    new_index[v] = stored.len() as u32;
+                    let p = vertices[v];
+                    stored.push([p[0] as f32, p[1] as f32, f32_up(p[2])]);
+                }
+                new_index[v]
+            })
+        })
+        .collect();
     Tin {
-        vertices: vertices
-            .iter()
-            .map(|v| [v[0] as f32, v[1] as f32, f32_up(v[2])])
-            .collect(),
+        vertices: stored,
         triangles,
         max_error: f32_up(max_error),
         max_lift: f32_up(max_lift),
     }
+}
+
+/// The Morton code of `(x, z)`: their bits interleaved, `x` lowest.
+fn morton(x: u32, z: u32) -> u64 {
+    let spread = |v: u32| {
+        let mut v = u64::from(v);
+        v = (v | (v << 16)) & 0x0000_FFFF_0000_FFFF;
+        v = (v | (v << 8)) & 0x00FF_00FF_00FF_00FF;
+        v = (v | (v << 4)) & 0x0F0F_0F0F_0F0F_0F0F;
+        v = (v | (v << 2)) & 0x3333_3333_3333_3333;
+        (v | (v << 1)) & 0x5555_5555_5555_5555
+    };
+    spread(x) | (spread(z) << 1)
 }
 
 #[cfg(test)]
