@@ -104,3 +104,18 @@ mod tests {
         }
     }
 }
+
+/// The Morton code of `(x, z)`: their bits interleaved, `x` lowest (the order TIN triangles
+/// and bounding-mesh cells are stored in, so that neighbours in the field are neighbours in
+/// memory).
+pub fn morton(x: u32, z: u32) -> u64 {
+    let spread = |v: u32| {
+        let mut v = u64::from(v);
+        v = (v | (v << 16)) & 0x0000_FFFF_0000_FFFF;
+        v = (v | (v << 8)) & 0x00FF_00FF_00FF_00FF;
+        v = (v | (v << 4)) & 0x0F0F_0F0F_0F0F_0F0F;
+        v = (v | (v << 2)) & 0x3333_3333_3333_3333;
+        (v | (v << 1)) & 0x5555_5555_5555_5555
+    };
+    spread(x) | (spread(z) << 1)
+}

@@ -46,7 +46,7 @@ pub use grid::{Grid, GridView, Quant, Sample, SampleKind, TypedView, padded_capa
 pub use import::{
     HIGHEST_SUMMIT, ImportOptions, ImportReport, NoDataPolicy, RawSpec, RawType, import_heights,
 };
-pub use layout::{DEFAULT_TILE_SHIFT, MAX_TILE_SHIFT, TileLayout};
+pub use layout::{DEFAULT_TILE_SHIFT, MAX_TILE_SHIFT, TileLayout, morton};
 pub use normals::{
     MAX_GRADIENT, NormalMap, decode_gradient, decode_half, encode_gradient, vertex_gradient,
 };

@@ -122,7 +122,10 @@ fn quick_bench_writes_every_output() {
     // Each level against the TIN of its budget: a pair of rows each, the TIN within its budget.
     let bounds = json["bounds"]["rows"].as_array().unwrap();
     assert_eq!(csv_rows(&out.path().join("bounds.csv")).len(), bounds.len());
-    assert!(bounds.len() >= 4 && bounds.len().is_multiple_of(2), "{bounds:?}");
+    assert!(
+        bounds.len() >= 4 && bounds.len().is_multiple_of(2),
+        "{bounds:?}"
+    );
     for pair in bounds.chunks(2) {
         let (p, t) = (&pair[0], &pair[1]);
         assert_eq!(

@@ -363,7 +363,7 @@ fn lift(dt: &Dt, hs: &Heights<'_>, max_error: f64) -> Tin {
         .collect();
     let centroid = |f: &[usize; 3]| {
         let c = |k: usize| f.iter().map(|&v| vertices[v][k]).sum::<f64>() / 3.0;
-        morton(c(0) as u32, c(1) as u32)
+        hc_field::morton(c(0) as u32, c(1) as u32)
     };
     faces.sort_by_cached_key(centroid);
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -428,19 +428,6 @@ fn lift(dt: &Dt, hs: &Heights<'_>, max_error: f64) -> Tin {
         max_error: f32_up(max_error),
         max_lift: f32_up(max_lift),
     }
-}
-
-/// The Morton code of `(x, z)`: their bits interleaved, `x` lowest.
-fn morton(x: u32, z: u32) -> u64 {
-    let spread = |v: u32| {
-        let mut v = u64::from(v);
-        v = (v | (v << 16)) & 0x0000_FFFF_0000_FFFF;
-        v = (v | (v << 8)) & 0x00FF_00FF_00FF_00FF;
-        v = (v | (v << 4)) & 0x0F0F_0F0F_0F0F_0F0F;
-        v = (v | (v << 2)) & 0x3333_3333_3333_3333;
-        (v | (v << 1)) & 0x5555_5555_5555_5555
-    };
-    spread(x) | (spread(z) << 1)
 }
 
 #[cfg(test)]
