@@ -105,9 +105,8 @@ mod tests {
     }
 }
 
-/// The Morton code of `(x, z)`: their bits interleaved, `x` lowest (the order TIN triangles
-/// and bounding-mesh cells are stored in, so that neighbours in the field are neighbours in
-/// memory).
+/// The Morton code of `(x, z)`: their bits interleaved, `x` lowest (the order a TIN's
+/// triangles are stored in, so that neighbours in the field are neighbours in memory).
 pub fn morton(x: u32, z: u32) -> u64 {
     let spread = |v: u32| {
         let mut v = u64::from(v);
