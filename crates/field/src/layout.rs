@@ -74,9 +74,38 @@ impl TileLayout {
     }
 }
 
+/// The Morton code of `(x, z)`: their bits interleaved, `x` lowest (the order a TIN's
+/// triangles are stored in, so that neighbours in the field are neighbours in memory).
+pub fn morton(x: u32, z: u32) -> u64 {
+    let spread = |v: u32| {
+        let mut v = u64::from(v);
+        v = (v | (v << 16)) & 0x0000_FFFF_0000_FFFF;
+        v = (v | (v << 8)) & 0x00FF_00FF_00FF_00FF;
+        v = (v | (v << 4)) & 0x0F0F_0F0F_0F0F_0F0F;
+        v = (v | (v << 2)) & 0x3333_3333_3333_3333;
+        (v | (v << 1)) & 0x5555_5555_5555_5555
+    };
+    spread(x) | (spread(z) << 1)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn morton_interleaves_x_low() {
+        assert_eq!(morton(1, 0), 1);
+        assert_eq!(morton(0, 1), 2);
+        assert_eq!(morton(3, 3), 15);
+        assert_eq!(morton(u32::MAX, 0), 0x5555_5555_5555_5555);
+        assert_eq!(morton(0, u32::MAX), 0xAAAA_AAAA_AAAA_AAAA);
+        // A 2^k square is one run of codes: 0 .. 4^k.
+        let mut codes: Vec<u64> = (0..8)
+            .flat_map(|z| (0..8).map(move |x| morton(x, z)))
+            .collect();
+        codes.sort_unstable();
+        assert_eq!(codes, (0..64).collect::<Vec<u64>>());
+    }
 
     #[test]
     fn shift_zero_is_row_major() {
@@ -103,18 +132,4 @@ mod tests {
             }
         }
     }
-}
-
-/// The Morton code of `(x, z)`: their bits interleaved, `x` lowest (the order a TIN's
-/// triangles are stored in, so that neighbours in the field are neighbours in memory).
-pub fn morton(x: u32, z: u32) -> u64 {
-    let spread = |v: u32| {
-        let mut v = u64::from(v);
-        v = (v | (v << 16)) & 0x0000_FFFF_0000_FFFF;
-        v = (v | (v << 8)) & 0x00FF_00FF_00FF_00FF;
-        v = (v | (v << 4)) & 0x0F0F_0F0F_0F0F_0F0F;
-        v = (v | (v << 2)) & 0x3333_3333_3333_3333;
-        (v | (v << 1)) & 0x5555_5555_5555_5555
-    };
-    spread(x) | (spread(z) << 1)
 }
