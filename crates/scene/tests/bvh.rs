@@ -124,8 +124,10 @@ proptest! {
             }
             // Decided by rounding: the exact test with every triangle grown by rounding's size
             // (in barycentric units, and the interval's ends by as much) gives the BVH's answer,
-            // or the exact hit lies that close to its triangle's edge.
-            let eps = 1e-4;
+            // or the exact hit lies that close to its triangle's edge. Rounding's size grows as
+            // the ray grazes the face, as above (found: a ray at 1.2 degrees to a face of Spot,
+            // the BVH's hit 0.0016 inside its triangle, the exact test's just outside).
+            let eps = 1e-4 * k;
             let slack = 1e-5 * size;
             let fat = fat_hit(&world, eye, d, t_min - slack, t_max + slack, eps);
             let nudged = match (want, got) {
@@ -133,7 +135,7 @@ proptest! {
                 (Some(w), _) => w.0 - t_min < slack || t_max - w.0 < slack || edge_margin(&world, eye, d, w.1) < eps,
                 _ => false,
             };
-            prop_assert!(nudged, "ray from {eye} along {d} in [{t_min}, {t_max}]: exact {want:?}, BVH {got:?}");
+            prop_assert!(nudged, "ray from {eye} along {d} in [{t_min}, {t_max}]: exact {want:?}, BVH {got:?}, grazing factor {k}");
             ambiguous += 1;
         }
         prop_assert!(ambiguous * 100 <= rays.len(), "{ambiguous} of {} rays decided by rounding", rays.len());
