@@ -17,7 +17,7 @@
 //! triangle of the TIN, is the exact twin a test holds the walk to.
 
 use glam::Vec3;
-use hc_field::Tin;
+use hc_field::{Tin, clip_convex};
 
 use crate::camera::Ray;
 use crate::distance::Bounding;
@@ -47,7 +47,6 @@ pub struct BoundTin {
     cell: f32,
     h_min: f32,
     top: f32,
-    triangles: usize,
 }
 
 struct Level {
@@ -60,38 +59,6 @@ impl Level {
     fn at(&self, i: i64, j: i64) -> f32 {
         self.max[j as usize * self.nx as usize + i as usize]
     }
-}
-
-/// Clips a convex polygon (points `[x, z]`) to `lo <= p[axis] <= hi`.
-fn clip_axis(poly: &[[f64; 2]], axis: usize, lo: f64, hi: f64) -> Vec<[f64; 2]> {
-    let mut cur = poly.to_vec();
-    for (bound, keep_above) in [(lo, true), (hi, false)] {
-        let inside = |p: &[f64; 2]| {
-            if keep_above {
-                p[axis] >= bound
-            } else {
-                p[axis] <= bound
-            }
-        };
-        let mut out = Vec::with_capacity(cur.len() + 2);
-        for k in 0..cur.len() {
-            let (a, b) = (cur[k], cur[(k + 1) % cur.len()]);
-            if inside(&a) {
-                out.push(a);
-            }
-            if inside(&a) != inside(&b) {
-                let s = (bound - a[axis]) / (b[axis] - a[axis]);
-                let mut p = [a[0] + (b[0] - a[0]) * s, a[1] + (b[1] - a[1]) * s];
-                p[axis] = bound;
-                out.push(p);
-            }
-        }
-        cur = out;
-        if cur.is_empty() {
-            break;
-        }
-    }
-    cur
 }
 
 /// Barycentric weights of `(x, z)` in triangle `t` (corners `[x, z, _]`).
@@ -194,12 +161,12 @@ impl BoundTin {
             );
             let poly = [[t[0][0], t[0][1]], [t[1][0], t[1][1]], [t[2][0], t[2][1]]];
             for j in j0..j1.max(j0 + 1).min(nz) {
-                let band = clip_axis(&poly, 1, f64::from(j) * b, f64::from(j + 1) * b);
+                let band = clip_convex(&poly, 1, f64::from(j) * b, f64::from(j + 1) * b);
                 if band.len() < 3 {
                     continue;
                 }
                 for i in i0..i1.max(i0 + 1).min(nx) {
-                    let part = clip_axis(&band, 0, f64::from(i) * b, f64::from(i + 1) * b);
+                    let part = clip_convex(&band, 0, f64::from(i) * b, f64::from(i + 1) * b);
                     if part.len() < 3 {
                         continue; // touches the bucket at an edge or corner only
                     }
@@ -237,7 +204,6 @@ impl BoundTin {
             (w, d) = (w2, d2);
         }
         BoundTin {
-            triangles: tris.len(),
             tris,
             bucket,
             nx,
@@ -255,7 +221,7 @@ impl BoundTin {
 
     /// Triangles of the TIN.
     pub fn triangles(&self) -> usize {
-        self.triangles
+        self.tris.len()
     }
 
     /// Cells a bucket side.

@@ -167,6 +167,40 @@ impl Tin {
     }
 }
 
+/// Clips a convex polygon (points `[x, z]`) to `lo <= p[axis] <= hi` (Sutherland and
+/// Hodgman's two half-planes): the TIN builder's cell-face polygons and the `cpu` source's
+/// bucket lists both cut triangles this way.
+pub fn clip_convex(poly: &[[f64; 2]], axis: usize, lo: f64, hi: f64) -> Vec<[f64; 2]> {
+    let mut cur = poly.to_vec();
+    for (bound, keep_above) in [(lo, true), (hi, false)] {
+        let inside = |p: &[f64; 2]| {
+            if keep_above {
+                p[axis] >= bound
+            } else {
+                p[axis] <= bound
+            }
+        };
+        let mut out = Vec::with_capacity(cur.len() + 2);
+        for k in 0..cur.len() {
+            let (a, b) = (cur[k], cur[(k + 1) % cur.len()]);
+            if inside(&a) {
+                out.push(a);
+            }
+            if inside(&a) != inside(&b) {
+                let s = (bound - a[axis]) / (b[axis] - a[axis]);
+                let mut p = [a[0] + (b[0] - a[0]) * s, a[1] + (b[1] - a[1]) * s];
+                p[axis] = bound;
+                out.push(p);
+            }
+        }
+        cur = out;
+        if cur.is_empty() {
+            break;
+        }
+    }
+    cur
+}
+
 #[cfg(test)]
 mod tests {
     use super::Tin;

@@ -32,7 +32,7 @@
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
-use hc_field::{HeightField, Tin};
+use hc_field::{HeightField, Tin, clip_convex};
 
 use crate::pyramid::f32_up;
 use spade::handles::{FixedFaceHandle, InnerTag};
@@ -153,38 +153,6 @@ fn worst_sample(hs: &Heights<'_>, t: &[[f64; 2]; 3], pl: [f64; 3]) -> Option<(u3
     best
 }
 
-/// Clips a convex polygon to `lo <= coord[axis] <= hi`.
-fn clip(poly: &[[f64; 2]], axis: usize, lo: f64, hi: f64) -> Vec<[f64; 2]> {
-    let mut cur = poly.to_vec();
-    for (bound, keep_above) in [(lo, true), (hi, false)] {
-        let inside = |p: &[f64; 2]| {
-            if keep_above {
-                p[axis] >= bound
-            } else {
-                p[axis] <= bound
-            }
-        };
-        let mut out = Vec::with_capacity(cur.len() + 2);
-        for i in 0..cur.len() {
-            let (a, b) = (cur[i], cur[(i + 1) % cur.len()]);
-            if inside(&a) {
-                out.push(a);
-            }
-            if inside(&a) != inside(&b) {
-                let s = (bound - a[axis]) / (b[axis] - a[axis]);
-                let mut p = [a[0] + (b[0] - a[0]) * s, a[1] + (b[1] - a[1]) * s];
-                p[axis] = bound;
-                out.push(p);
-            }
-        }
-        cur = out;
-        if cur.is_empty() {
-            break;
-        }
-    }
-    cur
-}
-
 /// The largest excess of the bilinear or the triangles surface over `pl` anywhere inside
 /// triangle `t` (negative
 /// when the plane is above it everywhere): exact, by the argument in the module's text.
@@ -200,11 +168,11 @@ fn shortfall(hs: &Heights<'_>, t: &[[f64; 2]; 3], pl: [f64; 3]) -> f64 {
         let Some((x0, x1)) = strip_range(t, z0, z1) else {
             continue;
         };
-        let band = clip(t, 1, z0, z1);
+        let band = clip_convex(t, 1, z0, z1);
         let c0 = (x0.floor().max(0.0) as u32).min(w - 2);
         let c1 = (x1.ceil() as u32).clamp(c0 + 1, w - 1);
         for c in c0..c1 {
-            let poly = clip(&band, 0, f64::from(c), f64::from(c + 1));
+            let poly = clip_convex(&band, 0, f64::from(c), f64::from(c + 1));
             let plane_at = |p: [f64; 2]| pl[0] + pl[1] * p[0] + pl[2] * p[1];
             let excess = |p: [f64; 2]| hs.bilinear(c, r, p[0], p[1]) - plane_at(p);
             let tri_excess = |p: [f64; 2]| hs.triangles(c, r, p[0], p[1]) - plane_at(p);
