@@ -84,6 +84,16 @@ impl Bounding for BoundLevel<'_> {
     }
 }
 
+/// A box in a level's grid frame (x and z in that level's cells, y in world units) that
+/// [`BoundLevel::entry_in`] confines the volume to: a chunk's column.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Column {
+    /// Lowest corner `[x, y, z]`.
+    pub lo: [f32; 3],
+    /// Highest corner.
+    pub hi: [f32; 3],
+}
+
 /// The level-`L` bounding surface of a field, for the `cpu` source.
 ///
 /// The entry is found by a max-mipmap walk whose hierarchy is the pyramid itself: the node of
@@ -141,19 +151,45 @@ impl<'a> BoundLevel<'a> {
 
     /// Entry distance of one ray (world origin and unit direction), before the margin.
     pub fn entry(&self, o: glam::Vec3, d: glam::Vec3) -> Option<f32> {
-        match (self.grid.view(), &self.above) {
-            (GridView::U16(v), Above::U16(a)) => self.entry_walk(&v, a, o, d),
-            (GridView::F32(v), Above::F32(a)) => self.entry_walk(&v, a, o, d),
-            _ => self.entry_dda(o, d),
-        }
+        self.entry_in(o, d, None)
     }
 
     /// [`BoundLevel::entry`] by visiting every level-`L` cell along the ray: the exact twin.
     pub fn entry_dda(&self, o: glam::Vec3, d: glam::Vec3) -> Option<f32> {
-        match self.grid.view() {
-            GridView::U16(v) => self.entry_typed(&v, o, d),
-            GridView::F32(v) => self.entry_typed(&v, o, d),
+        self.entry_in_dda(o, d, None)
+    }
+
+    /// The entry into the part of the volume inside `column` (the whole volume for `None`):
+    /// a chunk's column of [`crate::BoundChunks`].
+    pub fn entry_in(&self, o: glam::Vec3, d: glam::Vec3, column: Option<&Column>) -> Option<f32> {
+        match (self.grid.view(), &self.above) {
+            (GridView::U16(v), Above::U16(a)) => self.entry_walk(&v, a, o, d, column),
+            (GridView::F32(v), Above::F32(a)) => self.entry_walk(&v, a, o, d, column),
+            _ => self.entry_in_dda(o, d, column),
         }
+    }
+
+    /// [`BoundLevel::entry_in`] cell by cell: its exact twin.
+    pub fn entry_in_dda(
+        &self,
+        o: glam::Vec3,
+        d: glam::Vec3,
+        column: Option<&Column>,
+    ) -> Option<f32> {
+        match self.grid.view() {
+            GridView::U16(v) => self.entry_typed(&v, o, d, column),
+            GridView::F32(v) => self.entry_typed(&v, o, d, column),
+        }
+    }
+
+    /// The level's grid: vertex `(i, j)` at world `(i, j) * 2^L * cell`.
+    pub fn grid(&self) -> &'a Grid {
+        self.grid
+    }
+
+    /// The level's highest vertex.
+    pub fn top(&self) -> f32 {
+        self.top
     }
 
     /// The ray in this level's grid frame and its span inside the volume's box; `Err` holds
@@ -164,6 +200,7 @@ impl<'a> BoundLevel<'a> {
         v: &TypedView<'_, S>,
         o: glam::Vec3,
         d: glam::Vec3,
+        column: Option<&Column>,
     ) -> Result<(GridRay<f32>, f32, f32), Option<f32>> {
         let (w, dd) = (v.width(), v.depth());
         let g = GridRay::new(
@@ -171,11 +208,18 @@ impl<'a> BoundLevel<'a> {
             self.cell * self.spacing as f32,
         );
         // The volume: the level's footprint, from below the field's lowest point up to the
-        // level's highest vertex.
-        let top = self.top;
-        let slack = y_slack(self.h_min, top);
-        let lo = [0.0, self.h_min - 2.0 * slack, 0.0];
-        let hi = [(w.max(2) - 1) as f32, top + slack, (dd.max(2) - 1) as f32];
+        // level's highest vertex; or the column asked for.
+        let (lo, hi) = match column {
+            Some(c) => (c.lo, c.hi),
+            None => {
+                let top = self.top;
+                let slack = y_slack(self.h_min, top);
+                (
+                    [0.0, self.h_min - 2.0 * slack, 0.0],
+                    [(w.max(2) - 1) as f32, top + slack, (dd.max(2) - 1) as f32],
+                )
+            }
+        };
         let (t0, t1) = clip_box(&g, lo, hi, 0.0).ok_or(None)?;
         if w < 2 || dd < 2 {
             return Err(Some(t0)); // a degenerate level: its box is the volume
@@ -188,8 +232,9 @@ impl<'a> BoundLevel<'a> {
         v: &TypedView<'_, S>,
         o: glam::Vec3,
         d: glam::Vec3,
+        column: Option<&Column>,
     ) -> Option<f32> {
-        let (g, t0, t1) = match self.clip(v, o, d) {
+        let (g, t0, t1) = match self.clip(v, o, d, column) {
             Ok(x) => x,
             Err(answer) => return answer,
         };
@@ -209,8 +254,9 @@ impl<'a> BoundLevel<'a> {
         above: &[TypedView<'_, S>],
         o: glam::Vec3,
         d: glam::Vec3,
+        column: Option<&Column>,
     ) -> Option<f32> {
-        let (g, t0, t_end) = match self.clip(v, o, d) {
+        let (g, t0, t_end) = match self.clip(v, o, d, column) {
             Ok(x) => x,
             Err(answer) => return answer,
         };
@@ -302,6 +348,9 @@ pub enum BoundKind {
     Pyramid,
     /// The pack's TIN number `L` (`tin[L]`, 1 the finest).
     Tin,
+    /// View-dependent chunks of the pyramid's levels (`crate::BoundChunks`), at threshold
+    /// step `L` (`crate::chunk_threshold`).
+    Chunks,
 }
 
 impl BoundKind {
@@ -310,6 +359,7 @@ impl BoundKind {
         match self {
             BoundKind::Pyramid => "pyramid",
             BoundKind::Tin => "tin",
+            BoundKind::Chunks => "chunks",
         }
     }
 }
@@ -319,7 +369,7 @@ impl BoundKind {
 pub struct BoundSel {
     /// Pyramid level or TIN.
     pub kind: BoundKind,
-    /// The level, or the TIN's number (from 1).
+    /// The level, the TIN's number (from 1), or the chunks' threshold step.
     pub level: usize,
 }
 
@@ -338,6 +388,11 @@ impl std::fmt::Display for BoundSel {
         match self.kind {
             BoundKind::Pyramid => write!(f, "level {}", self.level),
             BoundKind::Tin => write!(f, "TIN {}", self.level),
+            BoundKind::Chunks => write!(
+                f,
+                "chunks at {} px",
+                crate::chunk_threshold(self.level)
+            ),
         }
     }
 }
@@ -361,6 +416,16 @@ pub enum NoBound {
         /// The pack's TINs.
         tins: usize,
     },
+    /// No such threshold step, or no pyramid to cut into chunks.
+    #[error("no chunk threshold step {step} (steps 1..={steps} exist; the pyramid has {levels} levels)")]
+    Chunks {
+        /// The step asked for.
+        step: usize,
+        /// The steps there are.
+        steps: usize,
+        /// The pyramid's levels.
+        levels: usize,
+    },
 }
 
 /// Every bounding volume of a pack as the `cpu` source casts against it, each opened on first
@@ -373,6 +438,7 @@ pub struct Bounds<'a> {
     h_min: f32,
     levels: Vec<Option<BoundLevel<'a>>>,
     tin: Vec<Option<crate::BoundTin>>,
+    chunks: Option<crate::BoundChunks<'a>>,
 }
 
 impl<'a> Bounds<'a> {
@@ -386,6 +452,7 @@ impl<'a> Bounds<'a> {
             h_min,
             levels: (0..=pyramid.len()).map(|_| None).collect(),
             tin: (0..=tins.len()).map(|_| None).collect(),
+            chunks: None,
         }
     }
 
@@ -394,11 +461,19 @@ impl<'a> Bounds<'a> {
         match kind {
             BoundKind::Pyramid => self.pyramid.len(),
             BoundKind::Tin => self.tins.len(),
+            BoundKind::Chunks if self.pyramid.is_empty() => 0,
+            BoundKind::Chunks => crate::CHUNK_STEPS,
         }
     }
 
-    /// The volume `sel`, opened if needed.
-    pub fn get(&mut self, sel: BoundSel) -> Result<&dyn Bounding, NoBound> {
+    /// The chunks as last planned by [`Bounds::get`] (`None` before a frame asked for them).
+    pub fn chunks(&self) -> Option<&crate::BoundChunks<'a>> {
+        self.chunks.as_ref()
+    }
+
+    /// The volume `sel` for a frame seen by `cam` (the chunks are planned for it), opened if
+    /// needed.
+    pub fn get(&mut self, sel: BoundSel, cam: &Camera) -> Result<&dyn Bounding, NoBound> {
         let level = sel.level;
         match sel.kind {
             BoundKind::Pyramid => {
@@ -431,6 +506,23 @@ impl<'a> Bounds<'a> {
                     *slot = Some(crate::BoundTin::new(tin, self.cell, self.h_min));
                 }
                 slot.as_ref().map(|b| b as &dyn Bounding).ok_or(missing)
+            }
+            BoundKind::Chunks => {
+                let missing = NoBound::Chunks {
+                    step: level,
+                    steps: crate::CHUNK_STEPS,
+                    levels: self.pyramid.len(),
+                };
+                if !(1..=crate::CHUNK_STEPS).contains(&level) {
+                    return Err(missing);
+                }
+                if self.chunks.is_none() {
+                    self.chunks = crate::ChunkGrid::new(self.pyramid, self.cell, self.h_min)
+                        .map(crate::BoundChunks::new);
+                }
+                let chunks = self.chunks.as_mut().ok_or(missing)?;
+                chunks.replan(cam, level);
+                Ok(chunks as &dyn Bounding)
             }
         }
     }

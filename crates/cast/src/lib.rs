@@ -20,6 +20,7 @@
 //! });
 //! ```
 
+mod bound_chunks;
 mod bound_tin;
 mod camera;
 pub mod distance;
@@ -33,10 +34,11 @@ pub mod shade;
 pub mod surface;
 mod traverse;
 
+pub use bound_chunks::{BoundChunks, CHUNK_STEPS, ChunkGrid, ChunkPlan, chunk_threshold};
 pub use bound_tin::BoundTin;
 pub use camera::{Camera, Ray, RayD, RayGen, RayGen32};
 pub use distance::{
-    BYPASS, BoundKind, BoundLevel, BoundSel, Bounding, Bounds, DistanceBuffer, INSIDE, NoBound,
+    BYPASS, BoundKind, BoundLevel, BoundSel, Bounding, Bounds, Column, DistanceBuffer, INSIDE, NoBound,
     fill_cpu,
 };
 pub use methods::{naive, quadtree, raster};

@@ -12,7 +12,7 @@ mod common;
 
 use common::{AMBIGUITY_REL, Seen, compare_from, terrain};
 use glam::{DVec3, Vec3};
-use hc_cast::{BoundLevel, BoundTin, Camera, SurfaceKind};
+use hc_cast::{BoundChunks, BoundLevel, BoundTin, Camera, ChunkGrid, SurfaceKind};
 use proptest::prelude::*;
 
 proptest! {
@@ -98,6 +98,54 @@ proptest! {
                 }
             }
             let what = format!("a TIN of {} triangles, buckets of {} cells", tin.len(), b.bucket());
+            if let Err(e) = compare_from(&t, &cam, surface, Some(&b), &what, &mut seen) {
+                prop_assert!(false, "{}", e);
+            }
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: common::cases(48), ..ProptestConfig::default() })]
+
+    /// View-dependent chunks at random thresholds and chunk sizes (so mixed levels side by
+    /// side, culled chunks, the eye over, beside and under the field): the chunk walk equals
+    /// every drawn column cell by cell, and every method started from it agrees with the f64
+    /// reference on both surfaces.
+    #[test]
+    fn chunk_walk_equals_every_column_and_starts_before_every_hit(
+        kind in prop::sample::select(hc_gen::Kind::ALL.to_vec()),
+        (w, d) in (2u32..150, 2u32..150),
+        seed in 0u64..1000,
+        shift in prop::option::of(1u32..7),
+        step in 1usize..=hc_cast::CHUNK_STEPS,
+        bilinear in any::<bool>(),
+        eyes in prop::collection::vec(((-0.5f64..1.5, -0.5f64..1.5, -0.2f64..3.0), (0.0f64..1.0, 0.0f64..1.0), 20.0f64..90.0), 2),
+    ) {
+        let t = terrain(kind, w, d, seed, 4);
+        let (h_min, top) = t.field.grid().min_max();
+        let Some(grid) = ChunkGrid::with_shift(&t.pyramid, t.field.cell() as f32, h_min, shift) else {
+            return Ok(()); // no pyramid levels
+        };
+        let mut b = BoundChunks::new(grid);
+        let extent = f64::from(w.max(d) - 1) * hc_gen::CELL_METRES;
+        let top = f64::from(top).max(1.0);
+        let surface = if bilinear { SurfaceKind::Bilinear } else { SurfaceKind::Triangles };
+        let mut seen = Seen::default();
+        for ((ex, ez, ey), (tx, tz), fov) in eyes {
+            let eye = DVec3::new(ex * extent, ey * top, ez * extent);
+            let target = DVec3::new(tx * extent, 0.2 * top, tz * extent);
+            let Some(cam) = Camera::look_at(eye, target, fov, 24, 18) else { continue };
+            b.replan(&cam, step);
+            for py in 0..cam.height {
+                for px in 0..cam.width {
+                    let ray = cam.ray(px, py);
+                    let walk = hc_cast::Bounding::entry(&b, ray.o, ray.d);
+                    let brute = b.entry_brute(ray.o, ray.d);
+                    prop_assert!(same(walk, brute), "pixel ({px}, {py}) of {cam:?}, plan {:?}: walk {walk:?}, every column {brute:?}", b.plan());
+                }
+            }
+            let what = format!("chunks of 2^{} cells, plan {:?}", b.grid().shift(), b.plan());
             if let Err(e) = compare_from(&t, &cam, surface, Some(&b), &what, &mut seen) {
                 prop_assert!(false, "{}", e);
             }

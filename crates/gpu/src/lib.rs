@@ -4,6 +4,7 @@
 //! pixel's ray less a safety margin, and the readback into the frame's distance buffer. It
 //! knows cameras and distance buffers, not tiles.
 
+mod chunks;
 mod device;
 mod distance;
 mod mesh;
@@ -14,6 +15,7 @@ pub mod twin;
 
 pub use device::{DeviceKind, Gpu, GpuError, GpuOptions, gpu_for_tests, gpu_for_tests_with};
 pub use distance::{FrameTiming, Margin, Pass2, Variant, VulkanDistance};
+pub use chunks::ChunkMesh;
 pub use mesh::BoundMesh;
 pub use precision::{
     StartError, measure_start_error, precision_cameras, precision_configs, precision_far,

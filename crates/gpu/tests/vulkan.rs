@@ -651,14 +651,17 @@ fn eq1_surfaces_beyond_the_far_plane_are_not_lost() {
     }
 }
 
-/// The GPU module drawing conservative TINs (issue 15): over random cameras, terrains of the
-/// four hard kinds, and TINs from a handful of triangles to as many as pyramid level 1 has,
-/// every pixel's `t_start` is at or before the reference hit and never BYPASS where there is a
-/// hit, with pass 2 on the host and on the device; raster from the device's starts finds the
-/// reference's hit (or, at an f32 decision boundary, the same as from the `cpu` source's TIN
-/// starts, which the twin test in hc-cast holds to the reference); no validation message.
+/// The GPU module drawing conservative TINs and view-dependent chunks (issue 15): over random
+/// cameras (some under the floor, some beside the field), terrains of the four hard kinds,
+/// TINs from a handful of triangles to as many as pyramid level 1 has, and chunk thresholds
+/// from the finest to coarse (so levels side by side, walls, culled chunks), every pixel's
+/// `t_start` is at or before the reference hit and never BYPASS where there is a hit, with
+/// pass 2 on the host and on the device; raster from the device's starts finds the
+/// reference's hit (or, at an f32 decision boundary, the same as from the `cpu` source's
+/// starts for the same volume, which the twin tests in hc-cast hold to the reference); no
+/// validation message.
 #[test]
-fn tin_starts_never_pass_the_hit() {
+fn tin_and_chunk_starts_never_pass_the_hit() {
     let Some(gpu) = hc_gpu::gpu_for_tests() else {
         return;
     };
@@ -701,24 +704,25 @@ fn tin_starts_never_pass_the_hit() {
         .unwrap()
         .with_tins(&tins);
         let any = AnyField::new(&t.field, &t.mipmap);
+        let mut bounds = hc_cast::Bounds::new(&t.pyramid, &tins, t.field.cell() as f32, h_min);
+        let sels: Vec<hc_cast::BoundSel> = (1..=tins.len())
+            .map(|level| (hc_cast::BoundKind::Tin, level))
+            .chain([1, 3, 6, 10].map(|step| (hc_cast::BoundKind::Chunks, step)))
+            .map(|(kind, level)| hc_cast::BoundSel { kind, level })
+            .collect();
         for cam in cameras(&t, 5, seed.wrapping_mul(37).wrapping_add(k as u64)) {
-            for (n, tin) in tins.iter().enumerate() {
-                let sel = hc_cast::BoundSel {
-                    kind: hc_cast::BoundKind::Tin,
-                    level: n + 1,
-                };
-                let bt = hc_cast::BoundTin::new(tin, t.field.cell() as f32, h_min);
+            for &sel in &sels {
                 let mut cpu = DistanceBuffer::new(cam.width, cam.height);
-                hc_cast::fill_cpu(&mut cpu, &cam, &bt);
+                hc_cast::fill_cpu(&mut cpu, &cam, bounds.get(sel, &cam).unwrap());
+                let volume = match sel.kind {
+                    hc_cast::BoundKind::Tin => format!("{} triangles", tins[sel.level - 1].len()),
+                    _ => format!("{sel}, plan {:?}", bounds.chunks().map(|c| &c.plan().levels)),
+                };
                 for pass2 in [hc_gpu::Pass2::Host, hc_gpu::Pass2::Device] {
                     m.set_pass2(pass2);
                     let mut dist = DistanceBuffer::new(cam.width, cam.height);
                     m.fill(&cam, sel, &mut dist).unwrap();
-                    let what = format!(
-                        "seed {seed} {kind:?} {} triangles, pass 2 {}, {cam:?}",
-                        tin.len(),
-                        pass2.name()
-                    );
+                    let what = format!("seed {seed} {kind:?} {volume}, pass 2 {}, {cam:?}", pass2.name());
                     with_field!(&any, f => {
                         for py in 0..cam.height {
                             for px in 0..cam.width {
@@ -762,6 +766,6 @@ fn tin_starts_never_pass_the_hit() {
         "{hits} hits of {pixels} pixels: the cameras saw too little"
     );
     println!(
-        "TINs: {pixels} pixels, {hits} hits: 0 starts past the hit, raster from the device's starts equal to the reference but {ambiguous} f32-ambiguous results"
+        "TINs and chunks: {pixels} pixels, {hits} hits: 0 starts past the hit, raster from the device's starts equal to the reference but {ambiguous} f32-ambiguous results"
     );
 }

@@ -119,21 +119,27 @@ fn quick_bench_writes_every_output() {
                 && r["nodes_per_ray"].as_f64().unwrap() > 0.0),
         "a scene variant saw no object: {rows:?}"
     );
-    // Each level against the TIN of its budget: a pair of rows each, the TIN within its budget.
+    // Each level against the TIN and the chunks of its budget: three rows each, the chunks'
+    // mean triangles within a factor of 4 of the level's (their steps about double them).
     let bounds = json["bounds"]["rows"].as_array().unwrap();
     assert_eq!(csv_rows(&out.path().join("bounds.csv")).len(), bounds.len());
     assert!(
-        bounds.len() >= 4 && bounds.len().is_multiple_of(2),
+        bounds.len() >= 6 && bounds.len().is_multiple_of(3),
         "{bounds:?}"
     );
-    for pair in bounds.chunks(2) {
-        let (p, t) = (&pair[0], &pair[1]);
-        assert_eq!(
-            (p["kind"].as_str(), t["kind"].as_str()),
-            (Some("pyramid"), Some("tin"))
+    for set in bounds.chunks(3) {
+        let kinds: Vec<_> = set.iter().map(|r| r["kind"].as_str()).collect();
+        assert_eq!(kinds, [Some("pyramid"), Some("tin"), Some("chunks")]);
+        assert!(set.iter().all(|r| r["budget_level"] == set[0]["budget_level"]));
+        let (level, chunks) = (
+            set[0]["triangles"].as_f64().unwrap(),
+            set[2]["triangles"].as_f64().unwrap(),
         );
-        assert_eq!(p["budget_level"], t["budget_level"]);
-        for r in pair {
+        assert!(
+            chunks > level / 4.0 && chunks < level * 4.0,
+            "chunks of {chunks} triangles for a level of {level}: {set:?}"
+        );
+        for r in set {
             assert!(
                 r["cells_per_ray"].as_f64().unwrap() > 0.0 && r["fps"].as_f64().unwrap() > 0.0,
                 "{r}"

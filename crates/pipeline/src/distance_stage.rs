@@ -96,7 +96,7 @@ impl DistanceStage for CpuDistanceStage<'_> {
     }
     fn fill(&mut self, view: &View, out: &mut DistanceBuffer) -> Result<(), StageError> {
         let scale = self.margin_scale;
-        let bound = self.bounds.get(view.bound_sel())?;
+        let bound = self.bounds.get(view.bound_sel(), &view.camera)?;
         let pool = &mut self.pool;
         let cam = &view.camera;
         let Some(pool) = pool else {

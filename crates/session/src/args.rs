@@ -65,11 +65,13 @@ pub struct SessionArgs {
     pub profile: String,
     /// Pyramid level of the bounding volume (overrides the profile); with `--bound tin`, the
     /// TIN's number (`heightcast info` lists them; default: the one nearest in triangles to
-    /// the pyramid level the size rule picks).
+    /// the pyramid level the size rule picks); with `--bound chunks`, the threshold step
+    /// (1..=16: level cells of at most 2^((K-2)/2) pixels; default 6, 4 pixels).
     #[arg(long)]
     pub level: Option<usize>,
-    /// The bounding volume the distance stage draws: a level of the max pyramid, or one of the
-    /// pack's conservative TINs (`heightcast prep --tin N`).
+    /// The bounding volume the distance stage draws: a level of the max pyramid, one of the
+    /// pack's conservative TINs (`heightcast prep --tin N`), or view-dependent chunks of the
+    /// pyramid's levels.
     #[arg(long, value_enum, default_value_t = BoundArg::Pyramid)]
     pub bound: BoundArg,
     /// Surface between samples.
@@ -151,6 +153,9 @@ pub enum BoundArg {
     Pyramid,
     /// A conservative TIN stored in the pack.
     Tin,
+    /// View-dependent chunks of the pyramid's levels: each chunk the level its distance calls
+    /// for, none outside the view (`--level K`: cells of at most 2^((K-2)/2) pixels).
+    Chunks,
 }
 
 /// `--surface`.
@@ -235,6 +240,7 @@ impl SessionArgs {
         c.bound = match self.bound {
             BoundArg::Pyramid => hc_cast::BoundKind::Pyramid,
             BoundArg::Tin => hc_cast::BoundKind::Tin,
+            BoundArg::Chunks => hc_cast::BoundKind::Chunks,
         };
         c.surface = match self.surface {
             SurfaceArg::Bilinear => SurfaceKind::Bilinear,

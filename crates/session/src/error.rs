@@ -100,6 +100,18 @@ pub enum SessionError {
         /// TINs the pack has.
         tins: usize,
     },
+    /// A chunk threshold step out of range (`--bound chunks`).
+    #[error("{}: no chunk threshold step {step} (steps 1..={steps}; the pack's pyramid has {levels} levels)", pack.display())]
+    NoChunkStep {
+        /// The pack.
+        pack: PathBuf,
+        /// The step asked for.
+        step: usize,
+        /// The steps there are.
+        steps: usize,
+        /// The pyramid's levels (none: no chunks).
+        levels: usize,
+    },
     /// An image size outside 1..16384 a side.
     #[error("image size {0}x{1} must be 1..16384 a side")]
     Size(u32, u32),

@@ -17,6 +17,10 @@ use hc_pipeline::{
 };
 
 use crate::config::{CameraSpec, DepthChoice, DistanceChoice, GpuChoice, RenderConfig};
+
+/// The threshold step `--bound chunks` takes without `--level`: level cells of at most 4
+/// pixels (`hc_cast::chunk_threshold`).
+pub const DEFAULT_CHUNK_STEP: usize = 6;
 use crate::error::SessionError;
 
 /// How a session gets its Vulkan device.
@@ -241,7 +245,9 @@ impl<'p> Session<'p> {
             return Err(SessionError::NoShadowMask(cfg.pack.clone()));
         }
         let mut params = cfg.params.clone();
-        if let Some(l) = cfg.level {
+        // `--level` names a pyramid level only with `--bound pyramid` (a TIN's number or a
+        // chunk threshold step otherwise, resolved below).
+        if let Some(l) = cfg.level.filter(|_| cfg.bound == BoundKind::Pyramid) {
             params.level = l;
         }
         if params.normals == hc_cast::NormalSource::Baked && pack.normals().is_none() {
@@ -250,7 +256,10 @@ impl<'p> Session<'p> {
         let levels = pack.pyramid().len();
         let side = field.width().max(field.depth());
         let mut level = params.level_for(side, levels);
-        if cfg.method.needs_distance() && (level == 0 || level > levels) {
+        if cfg.method.needs_distance()
+            && cfg.bound == BoundKind::Pyramid
+            && (level == 0 || level > levels)
+        {
             return Err(SessionError::NoLevel {
                 pack: cfg.pack.clone(),
                 level,
@@ -268,6 +277,17 @@ impl<'p> Session<'p> {
                     pack: cfg.pack.clone(),
                     level,
                     tins: tins.len(),
+                });
+            }
+        }
+        if cfg.bound == BoundKind::Chunks {
+            level = cfg.level.unwrap_or(DEFAULT_CHUNK_STEP);
+            if level == 0 || level > hc_cast::CHUNK_STEPS || levels == 0 {
+                return Err(SessionError::NoChunkStep {
+                    pack: cfg.pack.clone(),
+                    step: level,
+                    steps: hc_cast::CHUNK_STEPS,
+                    levels,
                 });
             }
         }
@@ -290,6 +310,7 @@ impl<'p> Session<'p> {
                 nearest_tin(pack.tins(), pack.pyramid(), auto_pyramid),
                 pack.tins().len(),
             ),
+            BoundKind::Chunks => (DEFAULT_CHUNK_STEP, hc_cast::CHUNK_STEPS),
         };
         let profiles = profile_table(&params).into_iter().map(|p| p.name).collect();
         let mut available = vec![
@@ -658,6 +679,8 @@ impl<'p> Session<'p> {
         match self.view().bound {
             BoundKind::Pyramid => self.pack.pyramid().len(),
             BoundKind::Tin => self.pack.tins().len(),
+            BoundKind::Chunks if self.pack.pyramid().is_empty() => 0,
+            BoundKind::Chunks => hc_cast::CHUNK_STEPS,
         }
     }
 

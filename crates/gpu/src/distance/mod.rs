@@ -104,6 +104,119 @@ impl MeshGpu {
     }
 }
 
+/// The chunks on the device: their vertices, resident, and one host-visible index list per
+/// slot, rewritten only when the slot's last plan differs.
+struct ChunksGpu {
+    mesh: crate::chunks::ChunkMesh,
+    vertices: (vk::Buffer, vk::DeviceMemory),
+    radius: f64,
+    bytes: usize,
+    slots: [ChunkIndices; 2],
+    scratch: Vec<u32>,
+}
+
+/// One slot's index list and the plan it holds.
+#[derive(Default)]
+struct ChunkIndices {
+    buffer: Option<(vk::Buffer, vk::DeviceMemory)>,
+    capacity: usize,
+    count: u32,
+    plan: Option<hc_cast::ChunkPlan>,
+}
+
+impl ChunksGpu {
+    fn new(gpu: &Gpu, grid: &hc_cast::ChunkGrid<'_>) -> Result<Self, GpuError> {
+        let mesh = crate::chunks::ChunkMesh::new(grid);
+        let vbytes: Vec<u8> = mesh
+            .vertices
+            .iter()
+            .flat_map(|v| v.iter().flat_map(|c| c.to_le_bytes()))
+            .collect();
+        let vertices = gpu.upload(&vbytes, vk::BufferUsageFlags::VERTEX_BUFFER)?;
+        Ok(ChunksGpu {
+            radius: mesh.radius(),
+            bytes: mesh.bytes(),
+            mesh,
+            vertices,
+            slots: Default::default(),
+            scratch: Vec::new(),
+        })
+    }
+
+    /// Writes `chunks`' plan into slot `slot`'s index list (unless it holds it already) and
+    /// returns the mesh to draw. The slot's last frame has completed.
+    fn write(
+        &mut self,
+        gpu: &Gpu,
+        slot: usize,
+        chunks: &hc_cast::BoundChunks<'_>,
+    ) -> Result<MeshRef, GpuError> {
+        use vk::MemoryPropertyFlags as M;
+        let s = &mut self.slots[slot];
+        if s.plan.as_ref() != Some(chunks.plan()) || s.buffer.is_none() {
+            self.mesh.indices(chunks, &mut self.scratch);
+            let n = self.scratch.len();
+            if s.buffer.is_none() || s.capacity < n {
+                if let Some((b, m)) = s.buffer.take() {
+                    // SAFETY: the slot's frames have completed (the caller waited).
+                    unsafe {
+                        gpu.device.destroy_buffer(b, None);
+                        gpu.device.free_memory(m, None);
+                    }
+                }
+                let capacity = n.next_power_of_two().max(1024);
+                let (b, m, _) = gpu.buffer(
+                    4 * capacity as u64,
+                    vk::BufferUsageFlags::INDEX_BUFFER,
+                    &[M::HOST_VISIBLE | M::HOST_COHERENT],
+                )?;
+                s.buffer = Some((b, m));
+                s.capacity = capacity;
+            }
+            let Some((_, mem)) = s.buffer else {
+                return Err(GpuError::NoDevice);
+            };
+            // SAFETY: host-visible, coherent memory of `capacity >= n` u32s, not in use.
+            unsafe {
+                let p = gpu
+                    .device
+                    .map_memory(mem, 0, vk::WHOLE_SIZE, vk::MemoryMapFlags::empty())
+                    .map_err(vk_err("vkMapMemory"))?;
+                std::ptr::copy_nonoverlapping(self.scratch.as_ptr(), p.cast::<u32>(), n);
+                gpu.device.unmap_memory(mem);
+            }
+            s.count = n as u32;
+            s.plan = Some(chunks.plan().clone());
+        }
+        let Some((ibuf, _)) = s.buffer else {
+            return Err(GpuError::NoDevice);
+        };
+        Ok(MeshRef {
+            vbuf: self.vertices.0,
+            ibuf,
+            count: s.count,
+            origin: self.mesh.origin,
+            radius: self.radius,
+            triangles: s.count as usize / 3,
+        })
+    }
+
+    /// Frees the buffers.
+    ///
+    /// # Safety
+    /// The device no longer uses them.
+    unsafe fn destroy(self, d: &ash::Device) {
+        // SAFETY: as the caller promises.
+        unsafe {
+            let lists = self.slots.into_iter().filter_map(|s| s.buffer);
+            for (b, mem) in std::iter::once(self.vertices).chain(lists) {
+                d.destroy_buffer(b, None);
+                d.free_memory(mem, None);
+            }
+        }
+    }
+}
+
 /// How a layer's frame is drawn: the module's settings at submission.
 #[derive(Clone, Copy)]
 struct Settings {
@@ -348,6 +461,8 @@ pub struct VulkanDistance<'a> {
     meshes: Vec<Option<MeshGpu>>,
     /// The TINs' meshes (index: the TIN's number).
     tin_meshes: Vec<Option<MeshGpu>>,
+    /// The view-dependent chunks' vertices and per-slot index lists, on first use.
+    chunks: Option<ChunksGpu>,
     pyramid: &'a MaxPyramid,
     tins: &'a [hc_field::Tin],
     /// The volumes as the `cpu` source sees them: the eye-inside test.
@@ -444,6 +559,7 @@ impl<'a> VulkanDistance<'a> {
         Ok(VulkanDistance {
             meshes: (0..=pyramid.len()).map(|_| None).collect(),
             tin_meshes: Vec::new(),
+            chunks: None,
             pyramid,
             tins: &[],
             bounds: Bounds::new(pyramid, &[], cell as f32, h_min),
@@ -512,8 +628,17 @@ impl<'a> VulkanDistance<'a> {
 
     /// Triangles and bytes of the mesh of `bound` (a pyramid level, or a TIN), uploading it
     /// if needed.
+    /// For the chunks: the last frame's triangles and the resident vertices' bytes (zeros
+    /// before a frame drew them).
     pub fn mesh_size(&mut self, bound: impl Into<BoundSel>) -> Result<(usize, usize), GpuError> {
-        let m = self.mesh(bound.into())?;
+        let bound = bound.into();
+        if bound.kind == BoundKind::Chunks {
+            return Ok(self
+                .chunks
+                .as_ref()
+                .map_or((0, 0), |c| (self.last.triangles, c.bytes)));
+        }
+        let m = self.mesh(bound)?;
         Ok((m.at.triangles, m.bytes))
     }
 
@@ -522,7 +647,7 @@ impl<'a> VulkanDistance<'a> {
     fn eye_inside(&mut self, cam: &Camera, bound: BoundSel) -> bool {
         // Straight down: the entry is at 0 exactly when the eye is inside.
         self.bounds
-            .get(bound)
+            .get(bound, cam)
             .ok()
             .and_then(|b| b.entry(cam.eye.as_vec3(), glam::Vec3::NEG_Y))
             .is_some_and(|t| t <= 0.0)
@@ -559,7 +684,42 @@ impl<'a> VulkanDistance<'a> {
                 }
                 self.tin_meshes[level].as_ref().ok_or(GpuError::NoDevice)
             }
+            BoundKind::Chunks => Err(GpuError::Missing {
+                device: self.gpu.name().to_string(),
+                what: "one mesh for the chunks (their triangles are chosen per frame)",
+            }),
         }
+    }
+
+    /// The chunks' mesh for the plan [`Bounds::get`] just made (the eye-inside test asked for
+    /// it), its indices written into the slot the frame will use.
+    fn chunk_mesh(&mut self, bound: BoundSel) -> Result<MeshRef, GpuError> {
+        let missing = || GpuError::Missing {
+            device: self.gpu.name().to_string(),
+            what: "the chunks asked for (no pyramid, or no such threshold step)",
+        };
+        let Some(chunks) = self.bounds.chunks().filter(|c| c.plan().step == bound.level) else {
+            return Err(missing());
+        };
+        if self.chunks.is_none() {
+            self.chunks = Some(ChunksGpu::new(&self.gpu, chunks.grid())?);
+        }
+        let Some(gpu_chunks) = self.chunks.as_mut() else {
+            return Err(missing());
+        };
+        let slot = (self.terrain.frame % 2) as usize;
+        if let Some(s) = self.terrain.slots.get(slot) {
+            // The slot's last frame may still read its index list: wait for it (collected
+            // frames have signalled already).
+            // SAFETY: the fence is the slot's.
+            unsafe {
+                self.gpu
+                    .device
+                    .wait_for_fences(&[s.fence], true, u64::MAX)
+                    .map_err(vk_err("vkWaitForFences"))?;
+            }
+        }
+        gpu_chunks.write(&self.gpu, slot, chunks)
     }
 
     /// Draws `boxes` (a scene's proxies) into every frame's objects plane from now on (see
@@ -626,7 +786,11 @@ impl<'a> VulkanDistance<'a> {
         if self.eye_inside(cam, bound) {
             self.terrain.pending = Some(Pending::Inside);
         } else {
-            let mesh = self.mesh(bound)?.at;
+            let mesh = if bound.kind == BoundKind::Chunks {
+                self.chunk_mesh(bound)?
+            } else {
+                self.mesh(bound)?.at
+            };
             self.terrain
                 .submit(&self.gpu, &self.pipes, cam, mesh, settings)?;
             self.last_push = self.terrain.push;
@@ -708,8 +872,16 @@ impl Drop for VulkanDistance<'_> {
         let d = &self.gpu.device;
         // SAFETY: idle (destroy_slots waited); these handles are this module's.
         unsafe {
-            for m in self.meshes.iter_mut().filter_map(Option::take) {
+            for m in self
+                .meshes
+                .iter_mut()
+                .chain(self.tin_meshes.iter_mut())
+                .filter_map(Option::take)
+            {
                 m.destroy(d);
+            }
+            if let Some(c) = self.chunks.take() {
+                c.destroy(d);
             }
             self.pipes.destroy(d);
         }

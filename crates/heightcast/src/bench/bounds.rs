@@ -1,5 +1,7 @@
-//! Section "bounds" (issue 15): a regular pyramid level against a conservative TIN of the same
-//! triangle budget, on a generated terrain along the benchmark path: the mean gap between where
+//! Section "bounds" (issue 15): a regular pyramid level against a conservative TIN and against
+//! view-dependent chunks of the same triangle budget (the chunks' threshold step whose frames
+//! draw, on average along the path, nearest the level's triangles), on a generated terrain
+//! along the benchmark path: the mean gap between where
 //! rays start and where they hit, cells walked per ray, cast and distance-stage milliseconds
 //! (sequential) and end-to-end frames per second (pipelined), with the device this machine has
 //! (lavapipe here), and what building each TIN cost.
@@ -31,17 +33,23 @@ const QUICK_MAX_TRIANGLES: u64 = 140_000;
 /// starts, the exact hits of `quadtree`).
 const GAP_FRAMES: u32 = 4;
 const GAP_SIZE: (u32, u32) = (200, 150);
+/// The chunks' triangles a frame are averaged over this many frames of the path (at the
+/// benchmark's image size, which the chunks' projected threshold depends on).
+const CHUNK_FRAMES: u32 = 8;
+/// The volumes compared at each budget.
+const KINDS: usize = 3;
 
 /// One bounding volume's figures.
 #[derive(Serialize, Clone, Debug)]
 pub(crate) struct BoundRow {
-    /// `pyramid` or `tin`.
+    /// `pyramid`, `tin` or `chunks`.
     pub kind: &'static str,
-    /// The level, or the TIN's number.
+    /// The level, the TIN's number, or the chunks' threshold step.
     pub level: usize,
     /// The pyramid level whose triangle count the row matches.
     pub budget_level: usize,
-    /// The mesh's triangles (with its skirts and floor: what the device draws).
+    /// The mesh's triangles (with its skirts and floor: what the device draws; for the
+    /// chunks, the mean over the path's frames, walls included).
     pub triangles: usize,
     /// Mean of `t_hit - t_start` over the pixels that hit, in world units.
     pub mean_gap: f64,
@@ -107,7 +115,7 @@ pub(crate) fn steps(plan: &Plan) -> u64 {
     if n == 0 {
         return 0;
     }
-    // Building the TINs, the gap, and each level's two volumes a round.
+    // Building the TINs, the gap, and each level's volumes a round.
     2 + n * u64::from(plan.rounds.min(2))
 }
 
@@ -183,26 +191,25 @@ fn measure(
     levels: &[(usize, u64)],
     progress: &Progress,
 ) -> Result<(Vec<BoundRow>, String)> {
+    let steps = chunk_triangles(plan, pack)?;
     let sels: Vec<(BoundSel, usize)> = levels
         .iter()
         .enumerate()
-        .flat_map(|(k, &(l, _))| {
+        .flat_map(|(k, &(l, t))| {
+            // The step whose mean triangle count is nearest the level's (by ratio).
+            let step = steps
+                .iter()
+                .min_by(|a, b| {
+                    let off = |x: f64| (x.max(1.0) / (t as f64)).ln().abs();
+                    off(a.1).total_cmp(&off(b.1))
+                })
+                .map_or(1, |s| s.0);
             [
-                (
-                    BoundSel {
-                        kind: BoundKind::Pyramid,
-                        level: l,
-                    },
-                    l,
-                ),
-                (
-                    BoundSel {
-                        kind: BoundKind::Tin,
-                        level: k + 1,
-                    },
-                    l,
-                ),
+                (BoundKind::Pyramid, l),
+                (BoundKind::Tin, k + 1),
+                (BoundKind::Chunks, step),
             ]
+            .map(|(kind, level)| (BoundSel { kind, level }, l))
         })
         .collect();
     progress.step("bounds: gaps between starts and hits".to_string());
@@ -217,10 +224,10 @@ fn measure(
     for round in 0..rounds {
         for (k, &(l, _)) in levels.iter().enumerate() {
             progress.step(format!(
-                "bounds: level {l} and its TIN (round {}/{rounds})",
+                "bounds: level {l}, its TIN and its chunks (round {}/{rounds})",
                 round + 1
             ));
-            for i in [2 * k, 2 * k + 1] {
+            for i in KINDS * k..KINDS * (k + 1) {
                 let (sel, _) = sels[i];
                 let job = |pipelined| Job {
                     dist,
@@ -243,16 +250,28 @@ fn measure(
     let mut rows = Vec::new();
     for (i, &(sel, budget_level)) in sels.iter().enumerate() {
         let col = |c: usize| median(&got[i].iter().map(|r| r[c]).collect::<Vec<_>>());
-        let triangles = rig.mesh_size(sel).map_or_else(
-            || match sel.kind {
-                BoundKind::Pyramid => levels
-                    .iter()
-                    .find(|l| l.0 == sel.level)
-                    .map_or(0, |l| l.1 as usize),
-                BoundKind::Tin => pack.tins().get(sel.level - 1).map_or(0, hc_field::Tin::len),
-            },
-            |m| m.0,
-        );
+        let chunks = || {
+            steps
+                .iter()
+                .find(|s| s.0 == sel.level)
+                .map_or(0, |s| s.1.round() as usize)
+        };
+        let triangles = match sel.kind {
+            BoundKind::Chunks => chunks(),
+            _ => rig.mesh_size(sel).map_or_else(
+                || match sel.kind {
+                    BoundKind::Pyramid => levels
+                        .iter()
+                        .find(|l| l.0 == sel.level)
+                        .map_or(0, |l| l.1 as usize),
+                    BoundKind::Tin => {
+                        pack.tins().get(sel.level - 1).map_or(0, hc_field::Tin::len)
+                    }
+                    BoundKind::Chunks => chunks(),
+                },
+                |m| m.0,
+            ),
+        };
         rows.push(BoundRow {
             kind: sel.kind.name(),
             level: sel.level,
@@ -266,6 +285,40 @@ fn measure(
         });
     }
     Ok((rows, source))
+}
+
+/// Each chunk threshold step with the mean triangles its frames draw (tops, walls; what the
+/// GPU module's index list holds) over [`CHUNK_FRAMES`] frames of the path at the
+/// benchmark's image size.
+fn chunk_triangles(plan: &Plan, pack: &Pack) -> Result<Vec<(usize, f64)>> {
+    let field = pack.field();
+    let (h_min, _) = field.height_range();
+    let Some(grid) = hc_cast::ChunkGrid::new(pack.pyramid(), field.cell() as f32, h_min) else {
+        return Ok(Vec::new());
+    };
+    let mesh = hc_gpu::ChunkMesh::new(&grid);
+    let mut chunks = hc_cast::BoundChunks::new(grid);
+    let (w, h) = plan.image;
+    let cams = (0..CHUNK_FRAMES)
+        .map(|f| {
+            let k = (f * plan.frames.max(1)) / CHUNK_FRAMES;
+            super::accuracy::path_camera_at(plan, pack, 1, w, h, k)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let mut idx = Vec::new();
+    Ok((1..=hc_cast::CHUNK_STEPS)
+        .map(|step| {
+            let total: usize = cams
+                .iter()
+                .map(|cam| {
+                    chunks.replan(cam, step);
+                    mesh.indices(&chunks, &mut idx);
+                    idx.len() / 3
+                })
+                .sum();
+            (step, total as f64 / cams.len().max(1) as f64)
+        })
+        .collect())
 }
 
 /// For each volume, the mean of `t_hit - t_start` over the pixels that hit, on
@@ -282,6 +335,10 @@ fn mean_gaps(plan: &Plan, pack: &Pack, sels: &[(BoundSel, usize)]) -> Result<Vec
     for f in 0..GAP_FRAMES {
         let k = (f * plan.frames.max(1)) / GAP_FRAMES;
         let cam = super::accuracy::path_camera_at(plan, pack, sels[0].0.level, w, h, k)?;
+        // The chunks are planned for the benchmark's image size (their threshold is in its
+        // pixels), whatever size the gap is measured at.
+        let (iw, ih) = plan.image;
+        let planned = super::accuracy::path_camera_at(plan, pack, sels[0].0.level, iw, ih, k)?;
         let hits: Vec<Option<f32>> = with_field!(&any, fld => {
             let mut st = RayStats::default();
             (0..h)
@@ -293,7 +350,7 @@ fn mean_gaps(plan: &Plan, pack: &Pack, sels: &[(BoundSel, usize)]) -> Result<Vec
                 .collect()
         });
         for (i, &(sel, _)) in sels.iter().enumerate() {
-            let b = bounds.get(sel)?;
+            let b = bounds.get(sel, &planned)?;
             let mut dist = DistanceBuffer::new(w, h);
             fill_cpu(&mut dist, &cam, b);
             for (t, hit) in dist.t.iter().zip(&hits) {

@@ -556,7 +556,7 @@ fn markdown(plan: &Plan, r: &Results) -> String {
                 .collect();
             let _ = writeln!(
                 o,
-                "{}, the benchmark path at {}x{}, `raster`: each pyramid level against a conservative TIN built to the same triangle budget (the level's surface; the triangles column counts the mesh the device draws, skirts and floor included). Mean gap: the mean of `t_hit - t_start` over the pixels that hit (the `cpu` source's starts, `quadtree`'s hits, 4 frames at 200x150). Cast and distance ms sequential, frames a second pipelined, on the `{}` source; medians over interleaved rounds. Building the TINs took {} s.\n",
+                "{}, the benchmark path at {}x{}, `raster`: each pyramid level against a conservative TIN built to the same triangle budget (the level's surface) and against view-dependent chunks at the threshold step whose frames draw, on average along the path, nearest that many triangles (the triangles column counts the mesh the device draws, skirts, walls and floor included; for the chunks, the mean over 8 frames of the path). Mean gap: the mean of `t_hit - t_start` over the pixels that hit (the `cpu` source's starts, `quadtree`'s hits, 4 frames at 200x150). Cast and distance ms sequential, frames a second pipelined, on the `{}` source; medians over interleaved rounds. Building the TINs took {} s.\n",
                 bounds.terrain,
                 bounds.image.0,
                 bounds.image.1,
