@@ -391,7 +391,7 @@ impl std::fmt::Display for BoundSel {
             BoundKind::Chunks => write!(
                 f,
                 "chunks at {} px",
-                crate::chunk_threshold(self.level)
+                (crate::chunk_threshold(self.level) * 10.0).round() / 10.0
             ),
         }
     }

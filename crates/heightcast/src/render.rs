@@ -159,6 +159,7 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
     }
     let level = session.view().level;
     let bound = session.view().bound_sel();
+    let volume = session.volume_summary();
     let threads = session.threads();
     let cells_per_ray = recorder.cells_per_ray();
     if let Some(p) = &a.stats_json {
@@ -188,6 +189,13 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
             })),
             "level": level,
             "volume": bound.kind.name(),
+            // `--level auto`: the rung now, the moves, the frames each rung got.
+            "auto": session.auto().filter(|_| session.view().auto).map(|a| serde_json::json!({
+                "now": a.current().describe(),
+                "moves": a.moves.len(),
+                "frames": a.rungs().iter().zip(a.frames()).filter(|(_, n)| **n > 0)
+                    .map(|(r, n)| (r.describe(), *n)).collect::<std::collections::BTreeMap<_, _>>(),
+            })),
             "profile": session.params().name,
             "fps": summary.fps(),
             "stages": {
@@ -228,7 +236,7 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
         (None, None) => format!("{} frames (null sink)", summary.frames),
     };
     println!(
-        "rendered {where_to} {ow}x{oh}{} with {} ({bound}, {threads} threads, {}): {:.2} frames/s; median ms: distance {:.1}, cast {:.1}, display {:.1}; {} hit rays, {cells_per_ray:.1} cells/ray in the last frame",
+        "rendered {where_to} {ow}x{oh}{} with {} ({volume}, {threads} threads, {}): {:.2} frames/s; median ms: distance {:.1}, cast {:.1}, display {:.1}; {} hit rays, {cells_per_ray:.1} cells/ray in the last frame",
         if ss > 1 {
             format!(" ({ss}x{ss} rays a pixel)")
         } else {

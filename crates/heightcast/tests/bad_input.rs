@@ -608,9 +608,15 @@ fn render_refuses_bad_scenes_and_options() {
     );
     c.fails(
         &[
-            "render", "good.hcf", "--method", "raster", "--level", "40", "-o", "a.png",
+            "render", "good.hcf", "--method", "raster", "--bound", "pyramid", "--level", "40",
+            "-o", "a.png",
         ],
         &["good.hcf", "no pyramid level 40"],
+    );
+    // Without --bound, --level numbers the default volume's budgets (the chunks' steps).
+    c.fails(
+        &["render", "good.hcf", "--level", "40", "-o", "a.png"],
+        &["good.hcf", "no chunk threshold step 40", "steps 1..=16"],
     );
     c.write("p.toml", b"name = 'x'\nlevel = 0\nplane_beyond_px = 1.0\ntile = 16\nmip_bias = 0.0\nmargin_scale = 0.2\n");
     c.fails(

@@ -70,7 +70,7 @@ fn quick_bench_writes_every_output() {
             .unwrap();
     for key in [
         "machine", "config", "prep", "methods", "gpu", "accuracy", "memory", "scenes", "bounds",
-        "targets",
+        "auto", "targets",
     ] {
         assert!(json.get(key).is_some(), "results.json lacks {key}");
     }
@@ -82,7 +82,7 @@ fn quick_bench_writes_every_output() {
     assert_eq!(
         json["sections"]["finished"],
         serde_json::json!([
-            "prep", "methods", "gpu", "accuracy", "memory", "scenes", "bounds"
+            "prep", "methods", "gpu", "accuracy", "memory", "scenes", "bounds", "auto"
         ])
     );
     assert_eq!(json["sections"]["pending"], serde_json::json!([]));
@@ -146,6 +146,29 @@ fn quick_bench_writes_every_output() {
             );
         }
     }
+    // Auto against every fixed budget, the default against the best exact method, on both
+    // paths: every configuration ran, the auto runs say where their frames went.
+    let rows = json["auto"]["rows"].as_array().unwrap();
+    assert_eq!(csv_rows(&out.path().join("auto.csv")).len(), rows.len());
+    for path in ["flyover", "low"] {
+        let on: Vec<_> = rows.iter().filter(|r| r["path"] == path).collect();
+        assert!(on.len() >= 8, "{path}: {on:?}");
+        assert!(on.iter().all(|r| r["fps"].as_f64().unwrap() > 0.0), "{on:?}");
+        for role in ["fixed", "exact", "auto", "default"] {
+            assert!(on.iter().any(|r| r["role"] == role), "{path}: no {role} row");
+        }
+        assert!(
+            on.iter()
+                .filter(|r| r["role"] == "auto" || r["role"] == "default")
+                .all(|r| r["auto"].as_str().is_some_and(|a| a.starts_with("auto: "))),
+            "{on:?}"
+        );
+    }
+    let verdicts = json["auto"]["verdicts"].as_array().unwrap();
+    assert_eq!(verdicts.len(), 2, "{verdicts:?}");
+    assert!(verdicts.iter().all(|v| v["auto_ratio"].as_f64().unwrap() > 0.0));
+    let report = std::fs::read_to_string(out.path().join("report.md")).unwrap();
+    assert!(report.contains("## `--level auto` and the default configuration"));
     let gpu = json["machine"]["vulkan_device"] != "none";
     if gpu {
         assert!(csv_rows(&out.path().join("gpu_levels.csv")).len() >= 3);
@@ -244,7 +267,7 @@ fn a_stopped_bench_keeps_its_finished_sections() {
     assert_eq!(json["sections"]["pending"], serde_json::json!(["accuracy"]));
     assert_eq!(
         json["sections"]["not_selected"],
-        serde_json::json!(["gpu", "memory", "scenes", "bounds"])
+        serde_json::json!(["gpu", "memory", "scenes", "bounds", "auto"])
     );
     assert!(json["accuracy"].is_null() && json["gpu"].is_null());
     // 1 generated size + 2 real DEMs, 6 methods each.

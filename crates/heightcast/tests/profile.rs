@@ -117,7 +117,8 @@ fn the_profiler_runs_in_tmux_shows_changing_numbers_and_switches_the_method() {
         s.contains("pipeline timeline") && s.contains("stage balance"),
         "{s}"
     );
-    assert!(s.contains("raster level"), "{s}");
+    // The default: `--level auto` over the chunks, which the header says.
+    assert!(s.contains("(auto)"), "{s}");
     assert!(s.contains("-bound"), "no verdict:\n{s}");
     let first = header_frame(&s).unwrap();
     let (ok, s) = t.wait(60, |s| header_frame(s).is_some_and(|f| f > first + 2));
@@ -125,7 +126,7 @@ fn the_profiler_runs_in_tmux_shows_changing_numbers_and_switches_the_method() {
     // m: the next method (raster -> hybrid); the header shows it once its frames arrive.
     t.keys("m");
     let (ok, s) = t.wait(60, |s| {
-        s.lines().next().is_some_and(|h| h.contains("hybrid level"))
+        s.lines().next().is_some_and(|h| h.contains("hybrid chunks at"))
     });
     assert!(ok, "the method did not switch:\n{s}");
     assert!(s.contains("ok: method hybrid"), "{s}");

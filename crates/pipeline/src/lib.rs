@@ -22,7 +22,7 @@
 //! let view = View {
 //!     camera, method: Method::Raster, bound: hc_cast::BoundKind::Pyramid, level: 1,
 //!     effects: Effects::BASIC,
-//!     surface: SurfaceKind::Bilinear, profile: 0, supersample: 1,
+//!     surface: SurfaceKind::Bilinear, profile: 0, supersample: 1, auto: false,
 //! };
 //! let mut caster = TileCaster::new(&field, &mipmap, RenderParams::exact(), 2).unwrap();
 //! let mut distance = CpuDistanceStage::new(&pyramid, 10.0, 0.0, 1.0);

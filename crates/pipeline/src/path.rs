@@ -357,6 +357,7 @@ impl PathSource {
         };
         if let Some(l) = self.path.step(t, |k| k.level) {
             v.level = l;
+            v.auto = false; // the path fixes the level from this key on
         }
         let effects = self
             .path

@@ -19,6 +19,24 @@ use crate::workspace::{Span, TileBuf};
 use hc_cast::Effects;
 use hc_jobs::{JobRecord, WorkerRecord};
 
+impl FrameRecord {
+    /// The frame's volume as a summary says it ("level 4", "TIN 2", "chunks at 4 px", "no
+    /// distance stage"), with "(auto)" when `--level auto` chose it.
+    pub fn volume_name(&self) -> String {
+        let needs = hc_cast::Method::from_name(&self.method).is_none_or(|m| m.needs_distance());
+        let v = if needs {
+            hc_cast::BoundSel {
+                kind: self.volume,
+                level: self.level,
+            }
+            .to_string()
+        } else {
+            "no distance stage".to_string()
+        };
+        if self.auto { format!("{v} (auto)") } else { v }
+    }
+}
+
 /// One frame of the stream, owned.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FrameRecord {
@@ -30,9 +48,12 @@ pub struct FrameRecord {
     pub method: String,
     /// Bounding level (the pyramid's, or the TIN's number: see `volume`).
     pub level: usize,
-    /// The kind of bounding volume (`pyramid`, `tin`); older files: pyramid.
+    /// The kind of bounding volume (`pyramid`, `tin`, `chunks`); older files: pyramid.
     #[serde(default)]
     pub volume: hc_cast::BoundKind,
+    /// The method and volume were chosen by `--level auto`; older files: no.
+    #[serde(default)]
+    pub auto: bool,
     /// Render profile (index into the session's profiles).
     #[serde(default)]
     pub profile: u8,
@@ -240,6 +261,7 @@ impl FrameRecord {
             method: l.method.into(),
             level: l.level,
             volume: l.volume,
+            auto: l.auto,
             profile: l.profile,
             profile_name: l.profile_name.map(String::from),
             size: l.size,
@@ -353,6 +375,7 @@ pub(crate) struct Line<'a> {
     method: &'static str,
     level: usize,
     volume: hc_cast::BoundKind,
+    auto: bool,
     profile: u8,
     profile_name: Option<&'a str>,
     size: [u32; 2],
@@ -397,6 +420,7 @@ impl<'a> Line<'a> {
             method: st.view.method.name(),
             level: st.view.level,
             volume: st.view.bound,
+            auto: st.view.auto,
             profile: st.view.profile,
             profile_name: st.profile_name,
             size: [st.view.camera.width, st.view.camera.height],

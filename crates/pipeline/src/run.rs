@@ -363,6 +363,7 @@ fn placeholder_view() -> View {
         surface: hc_cast::SurfaceKind::Bilinear,
         profile: 0,
         supersample: 1,
+        auto: false,
     }
 }
 

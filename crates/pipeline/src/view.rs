@@ -25,6 +25,9 @@ pub struct View {
     /// Rays a pixel along each axis: the camera's viewport is the image's this many times
     /// each way, and a sink box-filters it back.
     pub supersample: u8,
+    /// The method and volume were chosen by `--level auto` (the session's controller sets
+    /// them on every such frame; sources that want it mark their views).
+    pub auto: bool,
 }
 
 impl View {

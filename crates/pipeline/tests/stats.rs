@@ -48,6 +48,7 @@ fn view() -> View {
         surface: SurfaceKind::Bilinear,
         profile: 0,
         supersample: 1,
+        auto: false,
     }
 }
 

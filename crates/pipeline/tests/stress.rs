@@ -71,6 +71,7 @@ fn view_of(k: u64, w: u32, h: u32) -> View {
         surface: SurfaceKind::Bilinear,
         profile: 0,
         supersample: 1,
+        auto: false,
     }
 }
 

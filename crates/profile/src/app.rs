@@ -453,10 +453,10 @@ impl App {
         let fps = if fps > 0.0 { 1000.0 / fps } else { 0.0 };
         Line::styled(
             format!(
-                "heightcast profile · {src} · frame {} {state} · {} level {} {profile} · {} threads · {}x{} · {} · {fps:.1} fps",
+                "heightcast profile · {src} · frame {} {state} · {} {} {profile} · {} threads · {}x{} · {} · {fps:.1} fps",
                 f.frame,
                 f.method,
-                f.level,
+                f.volume_name(),
                 f.workers.len(),
                 f.size[0],
                 f.size[1],

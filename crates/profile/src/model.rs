@@ -117,12 +117,19 @@ pub struct Config {
 }
 
 /// Whether two frames were made with the same configuration ([`Config`], compared in place).
+/// Frames whose volume `--level auto` chose are one configuration whatever it chose (method,
+/// volume and distance source are its choice, not the user's).
 pub fn same_config(a: &FrameRecord, b: &FrameRecord) -> bool {
-    a.method == b.method
-        && a.level == b.level
+    let chosen = a.auto && b.auto
+        || (!a.auto
+            && !b.auto
+            && a.method == b.method
+            && a.level == b.level
+            && a.volume == b.volume
+            && a.distance_source == b.distance_source);
+    chosen
         && a.profile == b.profile
         && a.size == b.size
-        && a.distance_source == b.distance_source
         && a.workers.len() == b.workers.len()
         && a.effects == b.effects
 }
@@ -146,13 +153,15 @@ pub fn cells_per_ray<'a>(frames: impl IntoIterator<Item = &'a FrameRecord>) -> f
 
 impl Config {
     /// A frame's configuration.
+    /// Frames of `--level auto` are one configuration: method and source "auto", level 0.
     pub fn of(f: &FrameRecord) -> Self {
+        let auto = |s: &str| if f.auto { "auto".to_string() } else { s.to_string() };
         Config {
-            method: f.method.clone(),
-            level: f.level,
+            method: auto(&f.method),
+            level: if f.auto { 0 } else { f.level },
             profile: f.profile,
             size: f.size,
-            source: f.distance_source.clone(),
+            source: auto(&f.distance_source),
             threads: f.workers.len(),
             effects: f.effects.clone(),
         }

@@ -99,6 +99,9 @@ impl FrameSource for LoopSource<'_> {
         self.k = self.k.wrapping_add(1);
         v.method = c.method;
         v.level = c.level.unwrap_or(self.default_level);
+        // A level asked for (a command, the sweep) is fixed; otherwise `--level auto` stays
+        // as the session has it.
+        v.auto &= c.level.is_none();
         v.profile = c.profile;
         v.effects = c.effects;
         Ok(Some(v))

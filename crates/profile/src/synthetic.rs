@@ -61,6 +61,7 @@ pub fn frame(k: u64, distance: f64, cast: f64, display: f64) -> FrameRecord {
         method: "raster".into(),
         level: 4,
         volume: hc_cast::BoundKind::Pyramid,
+        auto: false,
         profile: 0,
         profile_name: Some("exact".into()),
         size: [64, 48],

@@ -63,17 +63,20 @@ pub struct SessionArgs {
     /// Render profile: a preset (exact, balanced, fast) or a TOML file like profiles/*.toml.
     #[arg(long, default_value = "exact")]
     pub profile: String,
-    /// Pyramid level of the bounding volume (overrides the profile); with `--bound tin`, the
-    /// TIN's number (`heightcast info` lists them; default: the one nearest in triangles to
-    /// the pyramid level the size rule picks); with `--bound chunks`, the threshold step
-    /// (1..=16: level cells of at most 2^((K-2)/2) pixels; default 6, 4 pixels).
-    #[arg(long)]
-    pub level: Option<usize>,
+    /// The bounding volume's budget: `auto` (the default) chooses it for each frame from the
+    /// stage times measured on the frames before (the distance stage kept from being the
+    /// bottleneck, the casters walking as few cells as it allows; no distance stage at all
+    /// where that is fastest); or a number: the pyramid level (overrides the profile); with
+    /// `--bound tin`, the TIN's number (`heightcast info` lists them); with `--bound chunks`,
+    /// the threshold step (1..=16: level cells of at most 2^((K-2)/2) pixels).
+    #[arg(long, value_parser = parse_level)]
+    pub level: Option<LevelArg>,
     /// The bounding volume the distance stage draws: a level of the max pyramid, one of the
     /// pack's conservative TINs (`heightcast prep --tin N`), or view-dependent chunks of the
-    /// pyramid's levels.
-    #[arg(long, value_enum, default_value_t = BoundArg::Pyramid)]
-    pub bound: BoundArg,
+    /// pyramid's levels. Default: the pack's TINs where it has them, else chunks (what
+    /// measured best: `heightcast bench --sections bounds`).
+    #[arg(long, value_enum)]
+    pub bound: Option<BoundArg>,
     /// Surface between samples.
     #[arg(long, value_enum, default_value_t = SurfaceArg::Bilinear)]
     pub surface: SurfaceArg,
@@ -158,6 +161,26 @@ pub enum BoundArg {
     Chunks,
 }
 
+/// `--level`: `auto`, or a number.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LevelArg {
+    /// Chosen per frame (`hc_session::AutoLevel`).
+    Auto,
+    /// This level, TIN or threshold step.
+    Fixed(usize),
+}
+
+/// Parses `--level`: `auto` or a whole number.
+pub fn parse_level(s: &str) -> Result<LevelArg, String> {
+    match s {
+        "auto" => Ok(LevelArg::Auto),
+        _ => s
+            .parse()
+            .map(LevelArg::Fixed)
+            .map_err(|_| format!("'{s}': auto or a whole number")),
+    }
+}
+
 /// `--surface`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum SurfaceArg {
@@ -236,11 +259,15 @@ impl SessionArgs {
             params.tile = t;
         }
         c.params = params;
-        c.level = self.level;
+        (c.level, c.auto) = match self.level {
+            None | Some(LevelArg::Auto) => (None, true),
+            Some(LevelArg::Fixed(l)) => (Some(l), false),
+        };
+        c.best_bound = self.bound.is_none();
         c.bound = match self.bound {
-            BoundArg::Pyramid => hc_cast::BoundKind::Pyramid,
-            BoundArg::Tin => hc_cast::BoundKind::Tin,
-            BoundArg::Chunks => hc_cast::BoundKind::Chunks,
+            None | Some(BoundArg::Pyramid) => hc_cast::BoundKind::Pyramid,
+            Some(BoundArg::Tin) => hc_cast::BoundKind::Tin,
+            Some(BoundArg::Chunks) => hc_cast::BoundKind::Chunks,
         };
         c.surface = match self.surface {
             SurfaceArg::Bilinear => SurfaceKind::Bilinear,
@@ -337,6 +364,25 @@ mod tests {
     struct Cli {
         #[command(flatten)]
         s: SessionArgs,
+    }
+
+    /// `--level` is `auto` (also when left out, with the best kind of volume) or a number,
+    /// which fixes it; anything else is refused naming the value.
+    #[test]
+    fn level_is_auto_or_a_number() {
+        let cfg = |args: &[&str]| {
+            let mut v = vec!["x", "p.hcf"];
+            v.extend_from_slice(args);
+            Cli::try_parse_from(v).map(|c| {
+                let c = c.s.config().unwrap();
+                (c.level, c.auto, c.best_bound)
+            })
+        };
+        assert_eq!(cfg(&[]).unwrap(), (None, true, true));
+        assert_eq!(cfg(&["--level", "auto"]).unwrap(), (None, true, true));
+        assert_eq!(cfg(&["--level", "3", "--bound", "tin"]).unwrap(), (Some(3), false, false));
+        let e = cfg(&["--level", "often"]).err().unwrap().to_string();
+        assert!(e.contains("'often': auto or a whole number"), "{e}");
     }
 
     #[test]

@@ -100,6 +100,13 @@ pub struct RenderConfig {
     pub level: Option<usize>,
     /// The kind of bounding volume.
     pub bound: hc_cast::BoundKind,
+    /// Pick the kind of volume instead of `bound` (the command line's default): the pack's
+    /// TINs where it has them, else the view-dependent chunks (`RenderConfig::bound_for`).
+    pub best_bound: bool,
+    /// `--level auto`: each frame's volume (and whether to run the distance stage at all)
+    /// chosen from the stage times of the frames before (`crate::AutoLevel`), starting at the
+    /// default level; `level` is then unset.
+    pub auto: bool,
     /// Surface between samples.
     pub surface: SurfaceKind,
     /// Effects; `None`: what the pack's data supports (normals and sky, texture and mip when it
@@ -170,6 +177,8 @@ impl RenderConfig {
             params: RenderParams::exact(),
             level: None,
             bound: hc_cast::BoundKind::Pyramid,
+            best_bound: false,
+            auto: false,
             surface: SurfaceKind::Bilinear,
             effects: None,
             fog_distance: None,
@@ -182,6 +191,20 @@ impl RenderConfig {
             distance_threads: 1,
             kernel: hc_cast::Kernel::Auto,
             objects: ObjectsConfig::default(),
+        }
+    }
+
+    /// The kind of volume frames draw from `pack`: `bound`, or with `best_bound` the pack's
+    /// TINs where it has them (at equal triangles they leave the smallest gap, `heightcast
+    /// bench`'s bounds section), else the view-dependent chunks (no preprocessing; a smaller
+    /// gap than one level at equal triangles, and nothing drawn outside the view).
+    pub fn bound_for(&self, pack: &hc_field::Pack) -> hc_cast::BoundKind {
+        use hc_cast::BoundKind;
+        match self.best_bound {
+            false => self.bound,
+            true if !pack.tins().is_empty() => BoundKind::Tin,
+            true if !pack.pyramid().is_empty() => BoundKind::Chunks,
+            true => BoundKind::Pyramid,
         }
     }
 

@@ -31,6 +31,7 @@
 //! ```
 
 mod args;
+mod auto;
 mod config;
 mod error;
 mod ground;
@@ -38,12 +39,15 @@ mod scene;
 mod session;
 
 pub use args::{
-    DistanceArg, Pass2Arg, SessionArgs, SurfaceArg, VariantArg, parse_size, parse_vec3,
+    DistanceArg, LevelArg, Pass2Arg, SessionArgs, SurfaceArg, VariantArg, parse_level, parse_size,
+    parse_vec3,
 };
+pub use auto::{AutoLevel, Rung};
 pub use config::{CameraSpec, DepthChoice, DistanceChoice, GpuChoice, RenderConfig, load_profile};
 pub use error::SessionError;
 pub use ground::{Below, Underground};
 pub use scene::{SceneCamera, SceneFile};
 pub use session::{
-    DistanceSwitch, GpuAccess, Recorder, Resolved, RunMode, Session, SessionDistance, variant_name,
+    DistanceSwitch, GpuAccess, Recorder, Resolved, RunMode, Session, SessionDistance,
+    chunk_step_for, variant_name,
 };

@@ -18,9 +18,28 @@ use hc_pipeline::{
 
 use crate::config::{CameraSpec, DepthChoice, DistanceChoice, GpuChoice, RenderConfig};
 
-/// The threshold step `--bound chunks` takes without `--level`: level cells of at most 4
-/// pixels (`hc_cast::chunk_threshold`).
-pub const DEFAULT_CHUNK_STEP: usize = 6;
+/// The chunk threshold step `--bound chunks` takes without `--level`: the one whose plan for
+/// `camera` draws nearest as many triangles (by ratio) as pyramid level `level` has, the
+/// budget the size rule gives (1 where the pack has no pyramid).
+pub fn chunk_step_for(pack: &Pack, camera: &Camera, level: usize) -> usize {
+    let pyramid = pack.pyramid();
+    let f = pack.field();
+    let Some(grid) = hc_cast::ChunkGrid::new(pyramid, f.cell() as f32, pack.header().h_min) else {
+        return 1;
+    };
+    let target = pyramid.level(level).map_or(2.0, |g| {
+        2.0 * f64::from(g.width().max(2) - 1) * f64::from(g.depth().max(2) - 1)
+    });
+    let mut chunks = hc_cast::BoundChunks::new(grid);
+    (1..=hc_cast::CHUNK_STEPS)
+        .map(|step| {
+            chunks.replan(camera, step);
+            let t = chunks.top_triangles().max(1) as f64;
+            (step, (t / target).ln().abs())
+        })
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map_or(1, |(step, _)| step)
+}
 use crate::error::SessionError;
 
 /// How a session gets its Vulkan device.
@@ -217,6 +236,8 @@ pub struct Session<'p> {
     notices: Vec<String>,
     /// The last run's frames with the eye below the ground.
     underground: crate::ground::Underground,
+    /// `--level auto`'s controller (frames whose view says `auto`).
+    auto: Option<std::cell::RefCell<crate::AutoLevel>>,
 }
 
 impl<'p> Session<'p> {
@@ -245,9 +266,10 @@ impl<'p> Session<'p> {
             return Err(SessionError::NoShadowMask(cfg.pack.clone()));
         }
         let mut params = cfg.params.clone();
+        let bound = cfg.bound_for(pack);
         // `--level` names a pyramid level only with `--bound pyramid` (a TIN's number or a
         // chunk threshold step otherwise, resolved below).
-        if let Some(l) = cfg.level.filter(|_| cfg.bound == BoundKind::Pyramid) {
+        if let Some(l) = cfg.level.filter(|_| bound == BoundKind::Pyramid) {
             params.level = l;
         }
         if params.normals == hc_cast::NormalSource::Baked && pack.normals().is_none() {
@@ -257,7 +279,7 @@ impl<'p> Session<'p> {
         let side = field.width().max(field.depth());
         let mut level = params.level_for(side, levels);
         if cfg.method.needs_distance()
-            && cfg.bound == BoundKind::Pyramid
+            && bound == BoundKind::Pyramid
             && (level == 0 || level > levels)
         {
             return Err(SessionError::NoLevel {
@@ -266,7 +288,7 @@ impl<'p> Session<'p> {
                 levels,
             });
         }
-        if cfg.bound == BoundKind::Tin {
+        if bound == BoundKind::Tin {
             let tins = pack.tins();
             level = match cfg.level {
                 Some(k) => k,
@@ -280,8 +302,13 @@ impl<'p> Session<'p> {
                 });
             }
         }
-        if cfg.bound == BoundKind::Chunks {
-            level = cfg.level.unwrap_or(DEFAULT_CHUNK_STEP);
+        let (w, h) = cfg.buffer_size();
+        let camera = camera_of(&cfg.camera, pack, w, h)?;
+        if bound == BoundKind::Chunks {
+            level = match cfg.level {
+                Some(k) => k,
+                None => chunk_step_for(pack, &camera, level),
+            };
             if level == 0 || level > hc_cast::CHUNK_STEPS || levels == 0 {
                 return Err(SessionError::NoChunkStep {
                     pack: cfg.pack.clone(),
@@ -291,26 +318,28 @@ impl<'p> Session<'p> {
                 });
             }
         }
-        let (w, h) = cfg.buffer_size();
-        let camera = camera_of(&cfg.camera, pack, w, h)?;
         let view = View {
             camera,
             method: cfg.method,
-            bound: cfg.bound,
+            bound,
             level,
             effects,
             surface: cfg.surface,
             profile: 0,
             supersample: cfg.supersample as u8,
+            auto: cfg.auto && cfg.method.needs_distance() && cfg.method != Method::Oracle,
         };
         let auto_pyramid = RenderParams::exact().level_for(side, levels);
-        let (auto_level, count) = match cfg.bound {
+        let (auto_level, count) = match bound {
             BoundKind::Pyramid => (auto_pyramid, levels),
             BoundKind::Tin => (
                 nearest_tin(pack.tins(), pack.pyramid(), auto_pyramid),
                 pack.tins().len(),
             ),
-            BoundKind::Chunks => (DEFAULT_CHUNK_STEP, hc_cast::CHUNK_STEPS),
+            BoundKind::Chunks => (
+                chunk_step_for(pack, &camera, auto_pyramid),
+                hc_cast::CHUNK_STEPS,
+            ),
         };
         let profiles = profile_table(&params).into_iter().map(|p| p.name).collect();
         let mut available = vec![
@@ -443,7 +472,9 @@ impl<'p> Session<'p> {
             device,
             notices,
             underground: crate::ground::Underground::default(),
+            auto: None,
         };
+        s.auto = s.auto_ladder().map(std::cell::RefCell::new);
         s.cfg.params = params;
         s.set_gpu(&cfg.gpu.clone());
         s.set_distance(cfg.distance);
@@ -472,7 +503,21 @@ impl<'p> Session<'p> {
 
     /// Replaces the first frame's view (method, level, effects of later runs).
     pub fn set_view(&mut self, view: View) {
+        let fresh = view.auto
+            && self.auto.as_ref().is_none_or(|a| {
+                let r = a.borrow().current();
+                r.bound != view.bound || (r.method.needs_distance() && r.method != view.method)
+            });
         self.view = view;
+        // A new ladder for another kind of volume or method; the same one goes on learning.
+        if fresh {
+            self.auto = self.auto_ladder().map(std::cell::RefCell::new);
+        }
+    }
+
+    /// Starts `--level auto` over again from the view's level (forgetting what it measured).
+    pub fn reset_auto(&mut self) {
+        self.auto = self.auto_ladder().map(std::cell::RefCell::new);
     }
 
     /// The fog distance the effects use.
@@ -718,7 +763,47 @@ impl<'p> Session<'p> {
         }
     }
 
+    /// The `--level auto` controller for this session's first view: a ladder over its kind
+    /// of volume (pyramid levels of more than four triangles a pixel, or 2^20, left out),
+    /// starting at the default level. `None` where the method has no distance stage to tune.
+    fn auto_ladder(&self) -> Option<crate::AutoLevel> {
+        let v = self.view;
+        if !v.method.needs_distance() || v.method == Method::Oracle {
+            return None;
+        }
+        let pixels = u64::from(v.camera.width) * u64::from(v.camera.height);
+        let pyramid = self.pack.pyramid();
+        Some(crate::AutoLevel::ladder(
+            v.method,
+            v.bound,
+            self.volumes(),
+            v.level,
+            (4 * pixels).max(1 << 20),
+            |l| {
+                pyramid.level(l).map_or(u64::MAX, |g| {
+                    2 * u64::from(g.width().max(2) - 1) * u64::from(g.depth().max(2) - 1)
+                })
+            },
+        ))
+    }
+
+    /// `--level auto`'s controller, when the session has one (its choices so far).
+    pub fn auto(&self) -> Option<std::cell::Ref<'_, crate::AutoLevel>> {
+        self.auto.as_ref().map(std::cell::RefCell::borrow)
+    }
+
+    /// How the first view's volume reads in a summary: "level 4", "TIN 2", "chunks at 4 px",
+    /// or `--level auto`'s state after a run.
+    pub fn volume_summary(&self) -> String {
+        match self.auto() {
+            Some(a) if self.view.auto => a.summary(),
+            _ => self.view.bound_sel().to_string(),
+        }
+    }
+
     /// Runs frames from `source` through the session's stages into `sink`, with `observers`.
+    /// Frames whose view says `auto` get their volume (or no distance stage) from the
+    /// session's `--level auto` controller, which measures every such frame.
     pub fn run(
         &mut self,
         source: &mut dyn hc_pipeline::FrameSource,
@@ -726,6 +811,20 @@ impl<'p> Session<'p> {
         observers: &mut [&mut dyn Observer],
         mode: RunMode,
     ) -> Result<RunSummary, SessionError> {
+        let mut auto_source;
+        let mut auto_observer;
+        let (source, extra): (&mut dyn hc_pipeline::FrameSource, Option<&mut dyn Observer>) =
+            match &self.auto {
+                Some(auto) => {
+                    auto_source = AutoSource {
+                        inner: source,
+                        auto,
+                    };
+                    auto_observer = AutoObserver { auto };
+                    (&mut auto_source, Some(&mut auto_observer))
+                }
+                None => (source, None),
+            };
         self.underground = crate::ground::Underground::default();
         let mut watch = crate::ground::GroundWatch {
             field: self.pack.field(),
@@ -736,6 +835,9 @@ impl<'p> Session<'p> {
             all.push(&mut **o);
         }
         all.push(&mut watch);
+        if let Some(o) = extra {
+            all.push(o);
+        }
         let stages = Stages {
             source,
             distance: &mut self.distance,
@@ -864,6 +966,39 @@ fn camera_of(spec: &CameraSpec, pack: &Pack, w: u32, h: u32) -> Result<Camera, S
             let eye = DVec3::new(ex * 0.5, h_max + 0.5 * span, ez / 2.0 + 0.8 * span);
             Camera::look_at(eye, centre, fov, w, h).ok_or(SessionError::EyeIsTarget)
         }
+    }
+}
+
+/// A frame source whose `auto` views get their volume from the controller.
+struct AutoSource<'a, 'b> {
+    inner: &'a mut dyn hc_pipeline::FrameSource,
+    auto: &'b std::cell::RefCell<crate::AutoLevel>,
+}
+
+impl hc_pipeline::FrameSource for AutoSource<'_, '_> {
+    fn next_view(&mut self, frame: u64) -> Result<Option<View>, StageError> {
+        let mut view = self.inner.next_view(frame)?;
+        if let Some(v) = view.as_mut().filter(|v| v.auto) {
+            self.auto.borrow_mut().apply(v);
+        }
+        Ok(view)
+    }
+}
+
+/// Feeds the controller every `auto` frame's stage times.
+struct AutoObserver<'b> {
+    auto: &'b std::cell::RefCell<crate::AutoLevel>,
+}
+
+impl Observer for AutoObserver<'_> {
+    fn frame(&mut self, st: &FrameStats<'_>) -> Result<(), StageError> {
+        if st.view.auto {
+            let t = st.timings;
+            self.auto
+                .borrow_mut()
+                .record(st.view, t.distance.ms(), t.cast.ms(), st.pipelined);
+        }
+        Ok(())
     }
 }
 

@@ -430,6 +430,7 @@ impl FrameSource for LiveSource<'_> {
             surface: self.base.surface,
             profile: st.profile,
             supersample: ss as u8,
+            auto: st.level == LevelChoice::Auto && st.method.needs_distance(),
         }))
     }
 }
@@ -786,6 +787,7 @@ mod tests {
             surface: hc_cast::SurfaceKind::Bilinear,
             profile: 0,
             supersample: 1,
+            auto: false,
         };
         State::new(
             Controller::new(&cam, 1000.0, 1.0),

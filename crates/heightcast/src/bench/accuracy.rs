@@ -292,6 +292,7 @@ pub(crate) fn path_camera_at(
         surface: SurfaceKind::Bilinear,
         profile: 0,
         supersample: 1,
+        auto: false,
     };
     let src = PathSource::new(
         plan.path.clone(),

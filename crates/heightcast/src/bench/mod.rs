@@ -24,6 +24,7 @@
 //! section and says which are missing. `--sections` runs only some.
 
 mod accuracy;
+mod auto;
 mod bounds;
 mod gpu;
 mod machine;
@@ -151,6 +152,7 @@ pub(crate) struct Results {
     pub memory: Option<memory::MemorySection>,
     pub scenes: Option<scene::SceneSection>,
     pub bounds: Option<bounds::BoundsSection>,
+    pub auto: Option<auto::AutoSection>,
     /// Issue 6's targets, judged from the methods section.
     pub targets: Vec<Target>,
     /// Notices about what was rendered (a camera below the ground), one line each.
@@ -320,7 +322,8 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
         + steps_of(stop::Section::Accuracy, accuracy::steps(&plan))
         + steps_of(stop::Section::Memory, 1)
         + steps_of(stop::Section::Scenes, scene::steps(&plan))
-        + steps_of(stop::Section::Bounds, bounds::steps(&plan));
+        + steps_of(stop::Section::Bounds, bounds::steps(&plan))
+        + steps_of(stop::Section::Auto, auto::steps(&plan));
     let progress = Progress::new(steps);
     let mut results = Results {
         machine,
@@ -343,6 +346,7 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
         memory: None,
         scenes: None,
         bounds: None,
+        auto: None,
         targets: Vec::new(),
         notices: Vec::new(),
         elapsed_s: 0.0,
@@ -391,6 +395,10 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
     if on(stop::Section::Bounds) {
         results.bounds = Some(bounds::run(&plan, &packs, gpu.as_ref(), &progress)?);
         finish(&mut results, stop::Section::Bounds)?;
+    }
+    if on(stop::Section::Auto) {
+        results.auto = Some(auto::run(&plan, &packs, gpu.as_ref(), &progress)?);
+        finish(&mut results, stop::Section::Auto)?;
     }
     progress.bar.finish_and_clear();
     drop(ledger);

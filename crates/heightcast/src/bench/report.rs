@@ -54,7 +54,7 @@ fn csv<T: Serialize>(path: &Path, rows: &[T]) -> Result<()> {
 
 /// Every file a run writes into its directory: `results.json` and `report.md` (rewritten as
 /// each section finishes), then each section's tables and plots.
-const OUTPUTS: [&str; 20] = [
+const OUTPUTS: [&str; 21] = [
     "results.json",
     "report.md",
     "prep.csv",
@@ -75,6 +75,7 @@ const OUTPUTS: [&str; 20] = [
     "memory.png",
     "scenes.csv",
     "bounds.csv",
+    "auto.csv",
 ];
 
 /// Removes an earlier run's outputs from `dir`, so that a section this run does not finish
@@ -124,6 +125,9 @@ pub(crate) fn write(plan: &Plan, r: &Results) -> Result<()> {
     }
     if let Some(b) = &r.bounds {
         csv(&dir.join("bounds.csv"), &b.rows)?;
+    }
+    if let Some(a) = &r.auto {
+        csv(&dir.join("auto.csv"), &a.rows)?;
     }
     plots(plan, r)?;
     write_text(&dir.join("report.md"), &markdown(plan, r))?;
@@ -585,6 +589,54 @@ fn markdown(plan: &Plan, r: &Results) -> String {
                         f1(b.cast_ms),
                         f1(b.distance_ms),
                         f2(b.fps),
+                    ]
+                }),
+            );
+        }
+    }
+
+    o += "## `--level auto` and the default configuration (issue 15)\n\n";
+    let no_auto = super::auto::AutoSection::default();
+    let auto = r.auto.as_ref().unwrap_or(&no_auto);
+    match &auto.skipped {
+        _ if r.auto.is_none() => absent(&mut o, r, Section::Auto),
+        Some(why) => {
+            let _ = writeln!(o, "Not run: {why}.\n");
+        }
+        None => {
+            let _ = writeln!(
+                o,
+                "{}, {}x{}, {} frames a run, pipelined, on the `{}` source; medians over interleaved rounds. Fixed budgets are `hybrid` at each pyramid level and at every other chunk threshold step; the default is `hybrid` over the view-dependent chunks with `--level auto`; the best exact method is the fastest fixed budget or `quadtree` (no distance stage).\n",
+                auto.terrain, auto.image.0, auto.image.1, auto.frames, auto.source
+            );
+            table(
+                &mut o,
+                &["path", "best fixed", "fps", "auto / best fixed", "auto over levels / best level", "best exact", "fps", "default / best exact"],
+                auto.verdicts.iter().map(|v| {
+                    vec![
+                        v.path.clone(),
+                        v.best_fixed.0.clone(),
+                        f2(v.best_fixed.1),
+                        f2(v.auto_ratio),
+                        f2(v.auto_pyramid_ratio),
+                        v.best_exact.0.clone(),
+                        f2(v.best_exact.1),
+                        f2(v.default_ratio),
+                    ]
+                }),
+            );
+            table(
+                &mut o,
+                &["path", "configuration", "fps", "distance ms", "cast ms", "cells/ray", "auto's frames"],
+                auto.rows.iter().map(|a| {
+                    vec![
+                        a.path.clone(),
+                        a.config.clone(),
+                        f2(a.fps),
+                        f1(a.distance_ms),
+                        f1(a.cast_ms),
+                        f1(a.cells_per_ray),
+                        a.auto.clone().unwrap_or_default(),
                     ]
                 }),
             );

@@ -66,6 +66,8 @@ pub(crate) struct Job<'a> {
     pub pipelined: bool,
     /// Keep the last frame (colour and hit distances).
     pub capture: bool,
+    /// `--level auto` from `level` (a fresh controller each run).
+    pub auto: bool,
 }
 
 impl<'a> Job<'a> {
@@ -87,6 +89,7 @@ impl<'a> Job<'a> {
             threads: plan.threads,
             pipelined: false,
             capture: false,
+            auto: false,
         }
     }
 }
@@ -195,6 +198,11 @@ impl<'a> Rig<'a> {
         self.session.mesh_size(bound)
     }
 
+    /// `--level auto`'s state after the last run (`None` without a controller).
+    pub(crate) fn auto_summary(&self) -> Option<String> {
+        self.session.auto().map(|a| a.summary())
+    }
+
     /// Renders `job`.
     pub(crate) fn run(&mut self, job: &Job<'_>) -> Result<Outcome> {
         let (w, h) = job.size;
@@ -240,7 +248,11 @@ impl<'a> Rig<'a> {
             surface: job.surface,
             profile: 0,
             supersample: 1,
+            auto: job.auto,
         });
+        if job.auto {
+            s.reset_auto();
+        }
         let mut source: Box<dyn FrameSource> = match job.views {
             Views::Path(p) => Box::new(s.path_source(p, Some(job.frames))?),
             Views::Fixed(_) => Box::new(s.fixed_source(u64::from(job.frames))),

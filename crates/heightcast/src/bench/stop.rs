@@ -31,10 +31,12 @@ pub(crate) enum Section {
     Scenes,
     /// Bounding volumes at equal triangle budgets: a pyramid level against a TIN (issue 15).
     Bounds,
+    /// `--level auto` against fixed budgets, the default against the best exact method.
+    Auto,
 }
 
 impl Section {
-    pub(crate) const ALL: [Section; 7] = [
+    pub(crate) const ALL: [Section; 8] = [
         Section::Prep,
         Section::Methods,
         Section::Gpu,
@@ -42,6 +44,7 @@ impl Section {
         Section::Memory,
         Section::Scenes,
         Section::Bounds,
+        Section::Auto,
     ];
 
     pub(crate) fn name(self) -> &'static str {
@@ -53,6 +56,7 @@ impl Section {
             Section::Memory => "memory",
             Section::Scenes => "scenes",
             Section::Bounds => "bounds",
+            Section::Auto => "auto",
         }
     }
 }

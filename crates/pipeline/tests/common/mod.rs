@@ -64,6 +64,7 @@ pub fn base_view(method: Method, w: u32, h: u32) -> View {
         surface: SurfaceKind::Bilinear,
         profile: 0,
         supersample: 1,
+        auto: false,
     }
 }
 
