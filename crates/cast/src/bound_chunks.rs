@@ -84,9 +84,9 @@ impl<'a> ChunkGrid<'a> {
         let len = pyramid.len();
         let lmin = (1..=len)
             .find(|&l| {
-                pyramid.level(l).is_some_and(|g| {
-                    u64::from(g.width()) * u64::from(g.depth()) <= VERTEX_BUDGET
-                })
+                pyramid
+                    .level(l)
+                    .is_some_and(|g| u64::from(g.width()) * u64::from(g.depth()) <= VERTEX_BUDGET)
             })
             .or((len >= 1).then_some(len))?;
         let g = pyramid.level(lmin)?;
@@ -195,11 +195,7 @@ impl<'a> ChunkGrid<'a> {
         let [i0, j0, i1, j1] = self.window(k, level);
         Column {
             lo: [i0 as f32, self.floor, j0 as f32],
-            hi: [
-                i1 as f32,
-                self.window_top(k, level) + self.slack,
-                j1 as f32,
-            ],
+            hi: [i1 as f32, self.window_top(k, level) + self.slack, j1 as f32],
         }
     }
 

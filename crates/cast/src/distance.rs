@@ -417,7 +417,9 @@ pub enum NoBound {
         tins: usize,
     },
     /// No such threshold step, or no pyramid to cut into chunks.
-    #[error("no chunk threshold step {step} (steps 1..={steps} exist; the pyramid has {levels} levels)")]
+    #[error(
+        "no chunk threshold step {step} (steps 1..={steps} exist; the pyramid has {levels} levels)"
+    )]
     Chunks {
         /// The step asked for.
         step: usize,

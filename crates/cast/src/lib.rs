@@ -38,8 +38,8 @@ pub use bound_chunks::{BoundChunks, CHUNK_STEPS, ChunkGrid, ChunkPlan, chunk_thr
 pub use bound_tin::BoundTin;
 pub use camera::{Camera, Ray, RayD, RayGen, RayGen32};
 pub use distance::{
-    BYPASS, BoundKind, BoundLevel, BoundSel, Bounding, Bounds, Column, DistanceBuffer, INSIDE, NoBound,
-    fill_cpu,
+    BYPASS, BoundKind, BoundLevel, BoundSel, Bounding, Bounds, Column, DistanceBuffer, INSIDE,
+    NoBound, fill_cpu,
 };
 pub use methods::{naive, quadtree, raster};
 pub use objects::{ObjectStart, Objects};

@@ -74,7 +74,11 @@ impl ChunkMesh {
             let top = vertices.len() as u32;
             for j in 0..d {
                 for i in 0..w {
-                    vertices.push(at(u64::from(i) << l, u64::from(j) << l, f64::from(g.get(i, j))));
+                    vertices.push(at(
+                        u64::from(i) << l,
+                        u64::from(j) << l,
+                        f64::from(g.get(i, j)),
+                    ));
                 }
             }
             let vertical = vertices.len() as u32;
@@ -296,7 +300,8 @@ mod tests {
             for l in lmin..=lmax {
                 let mut plan = chunks.plan().clone();
                 plan.levels.iter_mut().for_each(|v| *v = l as u8);
-                let mut c2 = BoundChunks::new(ChunkGrid::with_shift(&p, 10.0, h_min, Some(shift)).unwrap());
+                let mut c2 =
+                    BoundChunks::new(ChunkGrid::with_shift(&p, 10.0, h_min, Some(shift)).unwrap());
                 c2.set_plan(plan);
                 let mut idx = Vec::new();
                 mesh.indices(&c2, &mut idx);
@@ -366,7 +371,11 @@ mod tests {
                 dropped += 2 * 6 * (i1 - i0) as usize;
             }
         }
-        assert!(dropped > 0, "the plan has no equal neighbours: {:?}", plan.levels);
+        assert!(
+            dropped > 0,
+            "the plan has no equal neighbours: {:?}",
+            plan.levels
+        );
         assert_eq!(all.len() + dropped, total);
     }
 }

@@ -13,9 +13,9 @@ mod present;
 mod sync;
 pub mod twin;
 
+pub use chunks::ChunkMesh;
 pub use device::{DeviceKind, Gpu, GpuError, GpuOptions, gpu_for_tests, gpu_for_tests_with};
 pub use distance::{FrameTiming, Margin, Pass2, Variant, VulkanDistance};
-pub use chunks::ChunkMesh;
 pub use mesh::BoundMesh;
 pub use precision::{
     StartError, measure_start_error, precision_cameras, precision_configs, precision_far,

@@ -716,13 +716,19 @@ fn tin_and_chunk_starts_never_pass_the_hit() {
                 hc_cast::fill_cpu(&mut cpu, &cam, bounds.get(sel, &cam).unwrap());
                 let volume = match sel.kind {
                     hc_cast::BoundKind::Tin => format!("{} triangles", tins[sel.level - 1].len()),
-                    _ => format!("{sel}, plan {:?}", bounds.chunks().map(|c| &c.plan().levels)),
+                    _ => format!(
+                        "{sel}, plan {:?}",
+                        bounds.chunks().map(|c| &c.plan().levels)
+                    ),
                 };
                 for pass2 in [hc_gpu::Pass2::Host, hc_gpu::Pass2::Device] {
                     m.set_pass2(pass2);
                     let mut dist = DistanceBuffer::new(cam.width, cam.height);
                     m.fill(&cam, sel, &mut dist).unwrap();
-                    let what = format!("seed {seed} {kind:?} {volume}, pass 2 {}, {cam:?}", pass2.name());
+                    let what = format!(
+                        "seed {seed} {kind:?} {volume}, pass 2 {}, {cam:?}",
+                        pass2.name()
+                    );
                     with_field!(&any, f => {
                         for py in 0..cam.height {
                             for px in 0..cam.width {

@@ -130,7 +130,10 @@ fn quick_bench_writes_every_output() {
     for set in bounds.chunks(3) {
         let kinds: Vec<_> = set.iter().map(|r| r["kind"].as_str()).collect();
         assert_eq!(kinds, [Some("pyramid"), Some("tin"), Some("chunks")]);
-        assert!(set.iter().all(|r| r["budget_level"] == set[0]["budget_level"]));
+        assert!(
+            set.iter()
+                .all(|r| r["budget_level"] == set[0]["budget_level"])
+        );
         let (level, chunks) = (
             set[0]["triangles"].as_f64().unwrap(),
             set[2]["triangles"].as_f64().unwrap(),
@@ -153,9 +156,15 @@ fn quick_bench_writes_every_output() {
     for path in ["flyover", "low"] {
         let on: Vec<_> = rows.iter().filter(|r| r["path"] == path).collect();
         assert!(on.len() >= 8, "{path}: {on:?}");
-        assert!(on.iter().all(|r| r["fps"].as_f64().unwrap() > 0.0), "{on:?}");
+        assert!(
+            on.iter().all(|r| r["fps"].as_f64().unwrap() > 0.0),
+            "{on:?}"
+        );
         for role in ["fixed", "exact", "auto", "default"] {
-            assert!(on.iter().any(|r| r["role"] == role), "{path}: no {role} row");
+            assert!(
+                on.iter().any(|r| r["role"] == role),
+                "{path}: no {role} row"
+            );
         }
         assert!(
             on.iter()
@@ -166,7 +175,11 @@ fn quick_bench_writes_every_output() {
     }
     let verdicts = json["auto"]["verdicts"].as_array().unwrap();
     assert_eq!(verdicts.len(), 2, "{verdicts:?}");
-    assert!(verdicts.iter().all(|v| v["auto_ratio"].as_f64().unwrap() > 0.0));
+    assert!(
+        verdicts
+            .iter()
+            .all(|v| v["auto_ratio"].as_f64().unwrap() > 0.0)
+    );
     let report = std::fs::read_to_string(out.path().join("report.md")).unwrap();
     assert!(report.contains("## `--level auto` and the default configuration"));
     let gpu = json["machine"]["vulkan_device"] != "none";

@@ -126,7 +126,9 @@ fn the_profiler_runs_in_tmux_shows_changing_numbers_and_switches_the_method() {
     // m: the next method (raster -> hybrid); the header shows it once its frames arrive.
     t.keys("m");
     let (ok, s) = t.wait(60, |s| {
-        s.lines().next().is_some_and(|h| h.contains("hybrid chunks at"))
+        s.lines()
+            .next()
+            .is_some_and(|h| h.contains("hybrid chunks at"))
     });
     assert!(ok, "the method did not switch:\n{s}");
     assert!(s.contains("ok: method hybrid"), "{s}");

@@ -155,7 +155,13 @@ impl Config {
     /// A frame's configuration.
     /// Frames of `--level auto` are one configuration: method and source "auto", level 0.
     pub fn of(f: &FrameRecord) -> Self {
-        let auto = |s: &str| if f.auto { "auto".to_string() } else { s.to_string() };
+        let auto = |s: &str| {
+            if f.auto {
+                "auto".to_string()
+            } else {
+                s.to_string()
+            }
+        };
         Config {
             method: auto(&f.method),
             level: if f.auto { 0 } else { f.level },

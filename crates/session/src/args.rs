@@ -380,7 +380,10 @@ mod tests {
         };
         assert_eq!(cfg(&[]).unwrap(), (None, true, true));
         assert_eq!(cfg(&["--level", "auto"]).unwrap(), (None, true, true));
-        assert_eq!(cfg(&["--level", "3", "--bound", "tin"]).unwrap(), (Some(3), false, false));
+        assert_eq!(
+            cfg(&["--level", "3", "--bound", "tin"]).unwrap(),
+            (Some(3), false, false)
+        );
         let e = cfg(&["--level", "often"]).err().unwrap().to_string();
         assert!(e.contains("'often': auto or a whole number"), "{e}");
     }

@@ -408,9 +408,16 @@ mod tests {
             // Over the last 100 frames: at most a handful of probe frames, and few moves.
             let tail = &chosen[200..];
             let off = tail.iter().filter(|&&i| i != at).count();
-            assert!(off <= 12, "from {start}: {off} of 100 frames off the settled rung");
+            assert!(
+                off <= 12,
+                "from {start}: {off} of 100 frames off the settled rung"
+            );
             let late_moves = auto.moves.iter().filter(|m| m.0 > 200).count();
-            assert!(late_moves <= 2, "from {start}: {late_moves} moves late: {:?}", auto.moves);
+            assert!(
+                late_moves <= 2,
+                "from {start}: {late_moves} moves late: {:?}",
+                auto.moves
+            );
         }
     }
 

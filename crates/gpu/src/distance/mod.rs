@@ -698,7 +698,11 @@ impl<'a> VulkanDistance<'a> {
             device: self.gpu.name().to_string(),
             what: "the chunks asked for (no pyramid, or no such threshold step)",
         };
-        let Some(chunks) = self.bounds.chunks().filter(|c| c.plan().step == bound.level) else {
+        let Some(chunks) = self
+            .bounds
+            .chunks()
+            .filter(|c| c.plan().step == bound.level)
+        else {
             return Err(missing());
         };
         if self.chunks.is_none() {

@@ -140,21 +140,56 @@ pub(crate) fn run(
     // (config, role, method, bound, level, auto)
     let mut configs: Vec<(String, &'static str, Method, BoundKind, usize, bool)> = Vec::new();
     for &l in &levels {
-        configs.push((format!("hybrid level {l}"), "fixed", Method::Hybrid, BoundKind::Pyramid, l, false));
+        configs.push((
+            format!("hybrid level {l}"),
+            "fixed",
+            Method::Hybrid,
+            BoundKind::Pyramid,
+            l,
+            false,
+        ));
     }
     for &s in &steps {
         let sel = hc_cast::BoundSel {
             kind: BoundKind::Chunks,
             level: s,
         };
-        configs.push((format!("hybrid {sel}"), "fixed", Method::Hybrid, BoundKind::Chunks, s, false));
+        configs.push((
+            format!("hybrid {sel}"),
+            "fixed",
+            Method::Hybrid,
+            BoundKind::Chunks,
+            s,
+            false,
+        ));
     }
-    configs.push(("quadtree".into(), "exact", Method::Quadtree, BoundKind::Pyramid, default_level, false));
-    configs.push(("auto over the pyramid's levels".into(), "auto", Method::Hybrid, BoundKind::Pyramid, default_level, true));
+    configs.push((
+        "quadtree".into(),
+        "exact",
+        Method::Quadtree,
+        BoundKind::Pyramid,
+        default_level,
+        false,
+    ));
+    configs.push((
+        "auto over the pyramid's levels".into(),
+        "auto",
+        Method::Hybrid,
+        BoundKind::Pyramid,
+        default_level,
+        true,
+    ));
     // The default: hybrid, the chunks, auto from the step nearest the size rule's budget.
     let cam0 = super::accuracy::path_camera_at(plan, &pack, default_level, w, h, 0)?;
     let start = hc_session::chunk_step_for(&pack, &cam0, default_level);
-    configs.push(("default (hybrid, chunks, auto)".into(), "default", Method::Hybrid, BoundKind::Chunks, start, true));
+    configs.push((
+        "default (hybrid, chunks, auto)".into(),
+        "default",
+        Method::Hybrid,
+        BoundKind::Chunks,
+        start,
+        true,
+    ));
     let rounds = plan.rounds.min(2);
     let paths = [("flyover", &flyover), ("low", &low)];
     // got[path][config] = per round (fps, distance, cast, cells), and the auto summary.
@@ -214,7 +249,8 @@ pub(crate) fn run(
                 .max_by(|&a, &b| fps(a).total_cmp(&fps(b)))
         };
         let fixed = best_of(&|i| configs[i].1 == "fixed");
-        let fixed_pyramid = best_of(&|i| configs[i].1 == "fixed" && configs[i].3 == BoundKind::Pyramid);
+        let fixed_pyramid =
+            best_of(&|i| configs[i].1 == "fixed" && configs[i].3 == BoundKind::Pyramid);
         let exact = best_of(&|i| matches!(configs[i].1, "fixed" | "exact"));
         let find = |role: &str| (0..configs.len()).find(|&i| configs[i].1 == role);
         let (Some(fixed), Some(fixed_pyramid), Some(exact), Some(auto_p), Some(default)) =

@@ -264,9 +264,7 @@ fn measure(
                         .iter()
                         .find(|l| l.0 == sel.level)
                         .map_or(0, |l| l.1 as usize),
-                    BoundKind::Tin => {
-                        pack.tins().get(sel.level - 1).map_or(0, hc_field::Tin::len)
-                    }
+                    BoundKind::Tin => pack.tins().get(sel.level - 1).map_or(0, hc_field::Tin::len),
                     BoundKind::Chunks => chunks(),
                 },
                 |m| m.0,

@@ -611,7 +611,16 @@ fn markdown(plan: &Plan, r: &Results) -> String {
             );
             table(
                 &mut o,
-                &["path", "best fixed", "fps", "auto / best fixed", "auto over levels / best level", "best exact", "fps", "default / best exact"],
+                &[
+                    "path",
+                    "best fixed",
+                    "fps",
+                    "auto / best fixed",
+                    "auto over levels / best level",
+                    "best exact",
+                    "fps",
+                    "default / best exact",
+                ],
                 auto.verdicts.iter().map(|v| {
                     vec![
                         v.path.clone(),
@@ -627,7 +636,15 @@ fn markdown(plan: &Plan, r: &Results) -> String {
             );
             table(
                 &mut o,
-                &["path", "configuration", "fps", "distance ms", "cast ms", "cells/ray", "auto's frames"],
+                &[
+                    "path",
+                    "configuration",
+                    "fps",
+                    "distance ms",
+                    "cast ms",
+                    "cells/ray",
+                    "auto's frames",
+                ],
                 auto.rows.iter().map(|a| {
                     vec![
                         a.path.clone(),
