@@ -18,8 +18,9 @@
 //!   other way when that direction lost last time);
 //! - it moves to the probed rung only when the probe's median cost beats the current rung's
 //!   average by [`HYSTERESIS`] (so it never flips between two rungs of nearly equal cost), and
-//!   probes the same direction again soon; a probe that loses doubles the wait before the next
-//!   (up to [`MAX_PERIOD`] frames), which bounds what probing costs once it has settled.
+//!   probes the same direction again soon; a probe that loses is followed soon by one the other
+//!   way, and when both have lost the wait before the next doubles (up to [`MAX_PERIOD`]
+//!   frames), which bounds what probing costs once it has settled.
 //!
 //! Frames come back from the pipeline a few frames after they were issued; the controller
 //! keys every measurement by the rung the frame was issued with, so the delay only slows it.
@@ -98,6 +99,8 @@ pub struct AutoLevel {
     issued: u64,
     /// Frames issued at each rung.
     frames: Vec<u64>,
+    /// The method and kind of volume the ladder was made for.
+    base: Option<(Method, BoundKind)>,
 }
 
 impl AutoLevel {
@@ -115,7 +118,13 @@ impl AutoLevel {
             moves: Vec::new(),
             issued: 0,
             frames: vec![0; n],
+            base: None,
         }
+    }
+
+    /// The method and kind of volume [`AutoLevel::ladder`] made this ladder for.
+    pub fn base(&self) -> Option<(Method, BoundKind)> {
+        self.base
     }
 
     /// Frames issued at each rung so far.
@@ -142,40 +151,33 @@ impl AutoLevel {
     }
 
     /// The ladder for a session: no distance stage (`quadtree`) where `method` has one to
-    /// skip, then volumes `1..=count` of `bound` from the coarsest (pyramid levels and TINs
-    /// are numbered finest first, the chunks' steps too), those of more than `max_triangles`
-    /// left out (`triangles(level)`, for pyramid levels), starting at `start_level`.
+    /// skip, then `volumes` (the caller's order: the coarsest first), starting at `start` (or
+    /// the finest when it is not among them).
     pub fn ladder(
         method: Method,
-        bound: BoundKind,
-        count: usize,
-        start_level: usize,
-        max_triangles: u64,
-        triangles: impl Fn(usize) -> u64,
+        volumes: &[(BoundKind, usize)],
+        start: (BoundKind, usize),
     ) -> Self {
         let mut rungs = Vec::new();
         if method.needs_distance() {
             rungs.push(Rung {
                 method: Method::Quadtree,
-                bound,
-                level: start_level,
+                bound: start.0,
+                level: start.1,
             });
         }
-        let lowest = (1..=count)
-            .find(|&l| bound != BoundKind::Pyramid || triangles(l) <= max_triangles)
-            .unwrap_or(count.max(1));
-        for level in (lowest..=count).rev() {
-            rungs.push(Rung {
-                method,
-                bound,
-                level,
-            });
-        }
-        let start = rungs
+        rungs.extend(volumes.iter().map(|&(bound, level)| Rung {
+            method,
+            bound,
+            level,
+        }));
+        let at = rungs
             .iter()
-            .position(|r| r.method == method && r.level == start_level.max(lowest))
+            .position(|r| r.method == method && (r.bound, r.level) == start)
             .unwrap_or(rungs.len().saturating_sub(1));
-        AutoLevel::new(rungs, start)
+        let mut a = AutoLevel::new(rungs, at);
+        a.base = Some((method, start.0));
+        a
     }
 
     /// The ladder.
@@ -220,6 +222,11 @@ impl AutoLevel {
         view.bound = r.bound;
         view.level = r.level;
         view.auto = true;
+    }
+
+    /// Whether the current rung has neighbours on both sides.
+    fn has_both_sides(&self) -> bool {
+        self.at > 0 && self.at + 1 < self.rungs.len()
     }
 
     fn start_probe(&mut self) {
@@ -297,10 +304,15 @@ impl AutoLevel {
             self.period = BASE_PERIOD;
             // Keep climbing this way soon.
             self.next_probe = self.issued + 2;
-        } else {
+        } else if self.lost.is_some_and(|d| d != dir) || !self.has_both_sides() {
+            // Both ways lost (or there is only one): settled for now; wait longer each time.
             self.lost = Some(dir);
             self.period = (self.period * 2).min(MAX_PERIOD);
             self.next_probe = self.issued + self.period;
+        } else {
+            // Try the other way soon before settling.
+            self.lost = Some(dir);
+            self.next_probe = self.issued + 2;
         }
     }
 }
@@ -341,7 +353,8 @@ mod tests {
 
     /// Frames go through a pipeline three deep: each is measured two frames after it is
     /// issued.
-    fn fly(auto: &mut AutoLevel, model: &mut Model, frames: u64) -> Vec<usize> {
+    /// Each frame's rung and the rung the controller was on when it issued it.
+    fn fly(auto: &mut AutoLevel, model: &mut Model, frames: u64) -> Vec<(usize, usize)> {
         let mut in_flight: std::collections::VecDeque<(View, u64)> = Default::default();
         let cam = hc_cast::Camera::look_at(
             glam::DVec3::new(0.0, 10.0, 0.0),
@@ -370,7 +383,12 @@ mod tests {
                 .iter()
                 .position(|r| r.level == v.level)
                 .unwrap_or(0);
-            chosen.push(i);
+            let now = auto
+                .rungs()
+                .iter()
+                .position(|r| *r == auto.current())
+                .unwrap_or(0);
+            chosen.push((i, now));
             in_flight.push_back((v, f));
             if in_flight.len() > 2
                 && let Some((v, f)) = in_flight.pop_front()
@@ -405,13 +423,10 @@ mod tests {
                 "from {start}: settled at {at}, best {best_end}; moves {:?}",
                 auto.moves
             );
-            // Over the last 100 frames: at most a handful of probe frames, and few moves.
+            // Over the last 100 frames: few probe frames (off the rung it was on), few moves.
             let tail = &chosen[200..];
-            let off = tail.iter().filter(|&&i| i != at).count();
-            assert!(
-                off <= 12,
-                "from {start}: {off} of 100 frames off the settled rung"
-            );
+            let off = tail.iter().filter(|(i, now)| i != now).count();
+            assert!(off <= 16, "from {start}: {off} of 100 frames were probes");
             let late_moves = auto.moves.iter().filter(|m| m.0 > 200).count();
             assert!(
                 late_moves <= 2,

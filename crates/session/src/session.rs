@@ -504,10 +504,10 @@ impl<'p> Session<'p> {
     /// Replaces the first frame's view (method, level, effects of later runs).
     pub fn set_view(&mut self, view: View) {
         let fresh = view.auto
-            && self.auto.as_ref().is_none_or(|a| {
-                let r = a.borrow().current();
-                r.bound != view.bound || (r.method.needs_distance() && r.method != view.method)
-            });
+            && self
+                .auto
+                .as_ref()
+                .is_none_or(|a| a.borrow().base() != Some((view.method, view.bound)));
         self.view = view;
         // A new ladder for another kind of volume or method; the same one goes on learning.
         if fresh {
@@ -764,26 +764,48 @@ impl<'p> Session<'p> {
     }
 
     /// The `--level auto` controller for this session's first view: a ladder over its kind
-    /// of volume (pyramid levels of more than four triangles a pixel, or 2^20, left out),
-    /// starting at the default level. `None` where the method has no distance stage to tune.
+    /// of volume from the coarsest to the finest, starting at the view's level. Pyramid levels
+    /// of more than four triangles a pixel (or 2^20) are left out (their upload alone would
+    /// stall a frame). Below the chunks' coarsest step come the pyramid levels coarser than
+    /// any chunk level (a chunk draws at least its two triangles and walls; on a CPU device
+    /// fewer can be faster). `None` where the method has no distance stage to tune.
     fn auto_ladder(&self) -> Option<crate::AutoLevel> {
         let v = self.view;
         if !v.method.needs_distance() || v.method == Method::Oracle {
             return None;
         }
         let pixels = u64::from(v.camera.width) * u64::from(v.camera.height);
+        let cap = (4 * pixels).max(1 << 20);
         let pyramid = self.pack.pyramid();
+        let small = |l: usize| {
+            pyramid.level(l).is_some_and(|g| {
+                2 * u64::from(g.width().max(2) - 1) * u64::from(g.depth().max(2) - 1) <= cap
+            })
+        };
+        let n = self.volumes();
+        let volumes: Vec<(BoundKind, usize)> = match v.bound {
+            BoundKind::Pyramid => (1..=n)
+                .rev()
+                .filter(|&l| small(l))
+                .map(|l| (BoundKind::Pyramid, l))
+                .collect(),
+            BoundKind::Tin => (1..=n).rev().map(|l| (BoundKind::Tin, l)).collect(),
+            BoundKind::Chunks => {
+                let f = self.pack.field();
+                let coarsest =
+                    hc_cast::ChunkGrid::new(pyramid, f.cell() as f32, f.height_range().0)
+                        .map_or(pyramid.len(), |g| g.levels().1);
+                (coarsest + 1..=pyramid.len())
+                    .rev()
+                    .map(|l| (BoundKind::Pyramid, l))
+                    .chain((1..=n).rev().map(|k| (BoundKind::Chunks, k)))
+                    .collect()
+            }
+        };
         Some(crate::AutoLevel::ladder(
             v.method,
-            v.bound,
-            self.volumes(),
-            v.level,
-            (4 * pixels).max(1 << 20),
-            |l| {
-                pyramid.level(l).map_or(u64::MAX, |g| {
-                    2 * u64::from(g.width().max(2) - 1) * u64::from(g.depth().max(2) - 1)
-                })
-            },
+            &volumes,
+            (v.bound, v.level),
         ))
     }
 

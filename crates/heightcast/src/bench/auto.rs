@@ -135,7 +135,8 @@ pub(crate) fn run(
             })
         })
         .collect();
-    let steps: Vec<usize> = (1..=hc_cast::CHUNK_STEPS).step_by(2).collect();
+    // Every other step from 1.4 px (the finest, 0.7 px, is a frame a second at 16384^2 here).
+    let steps: Vec<usize> = (3..=hc_cast::CHUNK_STEPS).step_by(2).collect();
     let default_level = rig.default_level();
     // (config, role, method, bound, level, auto)
     let mut configs: Vec<(String, &'static str, Method, BoundKind, usize, bool)> = Vec::new();
