@@ -153,21 +153,15 @@ pub fn cells_per_ray<'a>(frames: impl IntoIterator<Item = &'a FrameRecord>) -> f
 
 impl Config {
     /// A frame's configuration.
-    /// Frames of `--level auto` are one configuration: method and source "auto", level 0.
+    /// Frames of `--level auto` are one configuration (level 0 here), named by the method and
+    /// source of the frame at hand.
     pub fn of(f: &FrameRecord) -> Self {
-        let auto = |s: &str| {
-            if f.auto {
-                "auto".to_string()
-            } else {
-                s.to_string()
-            }
-        };
         Config {
-            method: auto(&f.method),
+            method: f.method.clone(),
             level: if f.auto { 0 } else { f.level },
             profile: f.profile,
             size: f.size,
-            source: auto(&f.distance_source),
+            source: f.distance_source.clone(),
             threads: f.workers.len(),
             effects: f.effects.clone(),
         }
