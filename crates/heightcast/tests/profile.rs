@@ -140,6 +140,9 @@ fn the_profiler_runs_in_tmux_shows_changing_numbers_and_switches_the_method() {
     let (ok, s) = t.wait(20, |s| s.contains("scrub one frame back"));
     assert!(ok, "no help:\n{s}");
     t.keys("Escape");
+    // tmux reads an Escape followed within its escape-time (500 ms) by a key as Alt+key:
+    // the q would be lost and the profiler never quit (seen once here, under load).
+    std::thread::sleep(Duration::from_millis(700));
     t.keys("q");
     let t0 = Instant::now();
     while !d.join("exit.txt").exists() {
