@@ -49,6 +49,17 @@ const VERTEX_BUDGET: u64 = 1 << 23;
 /// About how many chunks along the field's longer side.
 const CHUNKS_PER_SIDE: u64 = 32;
 
+/// How a pyramid's field is cut into chunks: arithmetic on the levels' sizes, nothing read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ChunkLayout {
+    /// The finest and coarsest levels chunks draw.
+    pub levels: (usize, usize),
+    /// A chunk is `2^shift` level-0 cells a side.
+    pub shift: u32,
+    /// Chunks along x and z.
+    pub chunks: (u32, u32),
+}
+
 /// The chunk layout of a field and the levels it may draw.
 pub struct ChunkGrid<'a> {
     /// Levels `lmin..=lmax`, by `L - lmin`.
@@ -81,26 +92,11 @@ impl<'a> ChunkGrid<'a> {
         h_min: f32,
         shift: Option<u32>,
     ) -> Option<Self> {
-        let len = pyramid.len();
-        let lmin = (1..=len)
-            .find(|&l| {
-                pyramid
-                    .level(l)
-                    .is_some_and(|g| u64::from(g.width()) * u64::from(g.depth()) <= VERTEX_BUDGET)
-            })
-            .or((len >= 1).then_some(len))?;
-        let g = pyramid.level(lmin)?;
-        // Level-0 cells the finest chunk level reaches (at least the field's).
-        let cells_x = u64::from(g.width().max(2) - 1) << lmin;
-        let cells_z = u64::from(g.depth().max(2) - 1) << lmin;
-        let per_chunk = cells_x.max(cells_z).div_ceil(CHUNKS_PER_SIDE).max(1);
-        let shift = match shift {
-            Some(s) => s.max(lmin as u32 + 1),
-            None => (per_chunk.next_power_of_two().trailing_zeros()).max(lmin as u32 + 2),
-        };
-        let lmax = (shift as usize).min(len);
-        let nx = cells_x.div_ceil(1 << shift) as u32;
-        let nz = cells_z.div_ceil(1 << shift) as u32;
+        let ChunkLayout {
+            levels: (lmin, lmax),
+            shift,
+            chunks: (nx, nz),
+        } = ChunkGrid::layout(pyramid, shift)?;
         let levels: Vec<BoundLevel<'a>> = (lmin..=lmax)
             .map(|l| BoundLevel::new(pyramid, l, cell, h_min))
             .collect::<Option<_>>()?;
@@ -136,6 +132,38 @@ impl<'a> ChunkGrid<'a> {
             })
             .collect();
         Some(grid)
+    }
+
+    /// The layout [`ChunkGrid::with_shift`] uses for `pyramid` (`None`: no levels): the
+    /// finest chunk level is the finest with at most 2^23 vertices, chunks of `2^shift` cells
+    /// (at least two of that level's cells) or about 32 along the longer side (at least
+    /// four).
+    pub fn layout(pyramid: &MaxPyramid, shift: Option<u32>) -> Option<ChunkLayout> {
+        let len = pyramid.len();
+        let lmin = (1..=len)
+            .find(|&l| {
+                pyramid
+                    .level(l)
+                    .is_some_and(|g| u64::from(g.width()) * u64::from(g.depth()) <= VERTEX_BUDGET)
+            })
+            .or((len >= 1).then_some(len))?;
+        let g = pyramid.level(lmin)?;
+        // Level-0 cells the finest chunk level reaches (at least the field's).
+        let cells_x = u64::from(g.width().max(2) - 1) << lmin;
+        let cells_z = u64::from(g.depth().max(2) - 1) << lmin;
+        let per_chunk = cells_x.max(cells_z).div_ceil(CHUNKS_PER_SIDE).max(1);
+        let shift = match shift {
+            Some(s) => s.max(lmin as u32 + 1),
+            None => (per_chunk.next_power_of_two().trailing_zeros()).max(lmin as u32 + 2),
+        };
+        Some(ChunkLayout {
+            levels: (lmin, (shift as usize).min(len)),
+            shift,
+            chunks: (
+                cells_x.div_ceil(1 << shift) as u32,
+                cells_z.div_ceil(1 << shift) as u32,
+            ),
+        })
     }
 
     /// The finest and coarsest levels chunks draw.
@@ -230,12 +258,10 @@ impl<'a> ChunkGrid<'a> {
             up * t,
         );
         let corners = [f + r + u, f - r + u, f - r - u, f + r - u];
-        let planes: Vec<DVec3> = (0..4)
-            .map(|k| {
-                let n = corners[k].cross(corners[(k + 1) % 4]);
-                if n.dot(f) < 0.0 { -n } else { n }
-            })
-            .collect();
+        let planes: [DVec3; 4] = std::array::from_fn(|k| {
+            let n = corners[k].cross(corners[(k + 1) % 4]);
+            if n.dot(f) < 0.0 { -n } else { n }
+        });
         let tau = chunk_threshold(step);
         let focal = 0.5 * f64::from(cam.height) / (cam.fov_y * 0.5).tan();
         let per_level = f64::from(self.cell) * focal / tau;
@@ -320,16 +346,22 @@ impl<'a> BoundChunks<'a> {
         &self.plan
     }
 
-    /// The level-0 triangles' count the plan draws on the chunks' tops (walls and floors not
-    /// counted).
-    pub fn top_triangles(&self) -> usize {
+    /// The plan's drawn chunks: `(chunk, level)`.
+    pub fn drawn(&self) -> impl Iterator<Item = (u32, usize)> + '_ {
         self.plan
             .levels
             .iter()
             .enumerate()
             .filter(|(_, l)| **l > 0)
-            .map(|(k, &l)| {
-                let [i0, j0, i1, j1] = self.grid.window(k as u32, usize::from(l));
+            .map(|(k, &l)| (k as u32, usize::from(l)))
+    }
+
+    /// The level-0 triangles' count the plan draws on the chunks' tops (walls and floors not
+    /// counted).
+    pub fn top_triangles(&self) -> usize {
+        self.drawn()
+            .map(|(k, l)| {
+                let [i0, j0, i1, j1] = self.grid.window(k, l);
                 2 * (i1 - i0) as usize * (j1 - j0) as usize
             })
             .sum()
@@ -337,14 +369,9 @@ impl<'a> BoundChunks<'a> {
 
     /// [`Bounding::entry`] by every drawn chunk's column, cell by cell: the exact twin.
     pub fn entry_brute(&self, o: glam::Vec3, d: glam::Vec3) -> Option<f32> {
-        self.plan
-            .levels
-            .iter()
-            .enumerate()
-            .filter(|(_, l)| **l > 0)
-            .filter_map(|(k, &l)| {
-                let l = usize::from(l);
-                let column = self.grid.column(k as u32, l);
+        self.drawn()
+            .filter_map(|(k, l)| {
+                let column = self.grid.column(k, l);
                 self.grid.levels[l - self.grid.lmin].entry_in_dda(o, d, Some(&column))
             })
             .reduce(f32::min)

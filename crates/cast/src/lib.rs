@@ -34,7 +34,9 @@ pub mod shade;
 pub mod surface;
 mod traverse;
 
-pub use bound_chunks::{BoundChunks, CHUNK_STEPS, ChunkGrid, ChunkPlan, chunk_threshold};
+pub use bound_chunks::{
+    BoundChunks, CHUNK_STEPS, ChunkGrid, ChunkLayout, ChunkPlan, chunk_threshold,
+};
 pub use bound_tin::BoundTin;
 pub use camera::{Camera, Ray, RayD, RayGen, RayGen32};
 pub use distance::{

@@ -12,8 +12,9 @@ mod common;
 
 use common::{AMBIGUITY_REL, Seen, compare_from, terrain};
 use glam::{DVec3, Vec3};
-use hc_cast::{BoundChunks, BoundLevel, BoundTin, Camera, ChunkGrid, SurfaceKind};
+use hc_cast::{BoundChunks, BoundLevel, BoundTin, Bounding, Camera, ChunkGrid, SurfaceKind};
 use proptest::prelude::*;
+use proptest::test_runner::TestCaseError;
 
 proptest! {
     #![proptest_config(ProptestConfig { cases: common::cases(64), ..ProptestConfig::default() })]
@@ -79,29 +80,11 @@ proptest! {
         let t = terrain(kind, w, d, seed, 4);
         let tin = hc_prep::build_tin(&t.field, hc_prep::TinLimit::Triangles(budget));
         prop_assert_eq!(tin.check(w, d), Ok(()));
-        let (h_min, top) = t.field.grid().min_max();
-        let b = BoundTin::new(&tin, t.field.cell() as f32, h_min);
-        let extent = f64::from(w.max(d) - 1) * hc_gen::CELL_METRES;
-        let top = f64::from(top).max(1.0);
+        let (h_min, _) = t.field.grid().min_max();
+        let mut b = BoundTin::new(&tin, t.field.cell() as f32, h_min);
+        let what = format!("a TIN of {} triangles, buckets of {} cells", tin.len(), b.bucket());
         let surface = if bilinear { SurfaceKind::Bilinear } else { SurfaceKind::Triangles };
-        let mut seen = Seen::default();
-        for ((ex, ez, ey), (tx, tz), fov) in eyes {
-            let eye = DVec3::new(ex * extent, ey * top, ez * extent);
-            let target = DVec3::new(tx * extent, 0.2 * top, tz * extent);
-            let Some(cam) = Camera::look_at(eye, target, fov, 24, 18) else { continue };
-            for py in 0..cam.height {
-                for px in 0..cam.width {
-                    let ray = cam.ray(px, py);
-                    let walk = hc_cast::Bounding::entry(&b, ray.o, ray.d);
-                    let brute = b.entry_brute(ray.o, ray.d);
-                    prop_assert!(same(walk, brute), "pixel ({px}, {py}) of {cam:?}, {} triangles: walk {walk:?}, every triangle {brute:?}", tin.len());
-                }
-            }
-            let what = format!("a TIN of {} triangles, buckets of {} cells", tin.len(), b.bucket());
-            if let Err(e) = compare_from(&t, &cam, surface, Some(&b), &what, &mut seen) {
-                prop_assert!(false, "{}", e);
-            }
-        }
+        twin_and_reference(&t, &eyes, surface, &mut b, |_, _| (), BoundTin::entry_brute, |_| what.clone())?;
     }
 }
 
@@ -123,34 +106,67 @@ proptest! {
         eyes in prop::collection::vec(((-0.5f64..1.5, -0.5f64..1.5, -0.2f64..3.0), (0.0f64..1.0, 0.0f64..1.0), 20.0f64..90.0), 2),
     ) {
         let t = terrain(kind, w, d, seed, 4);
-        let (h_min, top) = t.field.grid().min_max();
+        let (h_min, _) = t.field.grid().min_max();
         let Some(grid) = ChunkGrid::with_shift(&t.pyramid, t.field.cell() as f32, h_min, shift) else {
             return Ok(()); // no pyramid levels
         };
         let mut b = BoundChunks::new(grid);
-        let extent = f64::from(w.max(d) - 1) * hc_gen::CELL_METRES;
-        let top = f64::from(top).max(1.0);
         let surface = if bilinear { SurfaceKind::Bilinear } else { SurfaceKind::Triangles };
-        let mut seen = Seen::default();
-        for ((ex, ez, ey), (tx, tz), fov) in eyes {
-            let eye = DVec3::new(ex * extent, ey * top, ez * extent);
-            let target = DVec3::new(tx * extent, 0.2 * top, tz * extent);
-            let Some(cam) = Camera::look_at(eye, target, fov, 24, 18) else { continue };
-            b.replan(&cam, step);
-            for py in 0..cam.height {
-                for px in 0..cam.width {
-                    let ray = cam.ray(px, py);
-                    let walk = hc_cast::Bounding::entry(&b, ray.o, ray.d);
-                    let brute = b.entry_brute(ray.o, ray.d);
-                    prop_assert!(same(walk, brute), "pixel ({px}, {py}) of {cam:?}, plan {:?}: walk {walk:?}, every column {brute:?}", b.plan());
-                }
-            }
-            let what = format!("chunks of 2^{} cells, plan {:?}", b.grid().shift(), b.plan());
-            if let Err(e) = compare_from(&t, &cam, surface, Some(&b), &what, &mut seen) {
-                prop_assert!(false, "{}", e);
+        twin_and_reference(
+            &t,
+            &eyes,
+            surface,
+            &mut b,
+            |b, cam| b.replan(cam, step),
+            BoundChunks::entry_brute,
+            |b| format!("chunks of 2^{} cells, plan {:?}", b.grid().shift(), b.plan()),
+        )?;
+    }
+}
+
+/// An eye (x, z as fractions of the extent, y of the highest point), a target (x, z), a
+/// field of view.
+type Eye = ((f64, f64, f64), (f64, f64), f64);
+
+/// For each of `eyes`' cameras over `t` (after `prepare`): `b`'s walk equals its exact `twin`
+/// on every pixel, and every method started from `b`'s distances agrees with the f64
+/// reference on `surface` (`what` names the volume in a failure).
+fn twin_and_reference<B: Bounding>(
+    t: &common::Terrain,
+    eyes: &[Eye],
+    surface: SurfaceKind,
+    b: &mut B,
+    mut prepare: impl FnMut(&mut B, &Camera),
+    twin: impl Fn(&B, Vec3, Vec3) -> Option<f32>,
+    what: impl Fn(&B) -> String,
+) -> Result<(), TestCaseError> {
+    let (w, d) = (t.field.grid().width(), t.field.grid().depth());
+    let extent = f64::from(w.max(d) - 1) * hc_gen::CELL_METRES;
+    let top = f64::from(t.field.grid().min_max().1).max(1.0);
+    let mut seen = Seen::default();
+    for &((ex, ez, ey), (tx, tz), fov) in eyes {
+        let eye = DVec3::new(ex * extent, ey * top, ez * extent);
+        let target = DVec3::new(tx * extent, 0.2 * top, tz * extent);
+        let Some(cam) = Camera::look_at(eye, target, fov, 24, 18) else {
+            continue;
+        };
+        prepare(b, &cam);
+        for py in 0..cam.height {
+            for px in 0..cam.width {
+                let ray = cam.ray(px, py);
+                let (walk, exact) = (b.entry(ray.o, ray.d), twin(b, ray.o, ray.d));
+                prop_assert!(
+                    same(walk, exact),
+                    "pixel ({px}, {py}) of {cam:?}, {}: walk {walk:?}, its twin {exact:?}",
+                    what(b)
+                );
             }
         }
+        if let Err(e) = compare_from(t, &cam, surface, Some(&*b), &what(b), &mut seen) {
+            prop_assert!(false, "{}", e);
+        }
     }
+    Ok(())
 }
 
 fn same(a: Option<f32>, b: Option<f32>) -> bool {

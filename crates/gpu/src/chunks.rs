@@ -155,13 +155,9 @@ impl ChunkMesh {
                 .copied()
                 .unwrap_or(0)
         };
-        for (k, &l) in plan.levels.iter().enumerate() {
-            if l == 0 {
-                continue;
-            }
-            let level = usize::from(l);
+        for (k, level) in chunks.drawn() {
+            let l = level as u8;
             let lay = self.layouts[level - self.lmin];
-            let k = k as u32;
             let (cx, cz) = (k % self.nx, k / self.nx);
             let [i0, j0, i1, j1] = grid.window(k, level);
             let top = |i: u32, j: u32| lay.top + j * lay.w + i;

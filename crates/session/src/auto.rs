@@ -331,6 +331,28 @@ mod tests {
             .collect()
     }
 
+    /// A small view of rung `r`, marked auto.
+    fn view(r: Rung) -> View {
+        View {
+            camera: hc_cast::Camera::look_at(
+                glam::DVec3::new(0.0, 10.0, 0.0),
+                glam::DVec3::new(10.0, 0.0, 10.0),
+                45.0,
+                8,
+                8,
+            )
+            .unwrap_or_else(|| panic!("camera")),
+            method: r.method,
+            bound: r.bound,
+            level: r.level,
+            effects: hc_cast::Effects::BASIC,
+            surface: hc_cast::SurfaceKind::Bilinear,
+            profile: 0,
+            supersample: 1,
+            auto: true,
+        }
+    }
+
     /// A convex cost over the rungs (distance falling, cast rising; the slower one counts),
     /// drifting with the frame, with multiplicative noise.
     struct Model {
@@ -352,31 +374,17 @@ mod tests {
     }
 
     /// Frames go through a pipeline three deep: each is measured two frames after it is
-    /// issued.
-    /// Each frame's rung and the rung the controller was on when it issued it.
+    /// issued. Returns each frame's rung and the rung the controller was on when it issued it.
     fn fly(auto: &mut AutoLevel, model: &mut Model, frames: u64) -> Vec<(usize, usize)> {
         let mut in_flight: std::collections::VecDeque<(View, u64)> = Default::default();
-        let cam = hc_cast::Camera::look_at(
-            glam::DVec3::new(0.0, 10.0, 0.0),
-            glam::DVec3::new(10.0, 0.0, 10.0),
-            45.0,
-            8,
-            8,
-        )
-        .unwrap_or_else(|| panic!("camera"));
         let mut chosen = Vec::new();
         for f in 0..frames {
-            let mut v = View {
-                camera: cam,
+            let mut v = view(Rung {
                 method: Method::Hybrid,
                 bound: BoundKind::Chunks,
                 level: 1,
-                effects: hc_cast::Effects::BASIC,
-                surface: hc_cast::SurfaceKind::Bilinear,
-                profile: 0,
-                supersample: 1,
-                auto: false,
-            };
+            });
+            v.auto = false;
             auto.apply(&mut v);
             let i = auto
                 .rungs()
@@ -453,24 +461,7 @@ mod tests {
                 let r = in_flight.remove(0);
                 let i = usize::from(r.level == 1);
                 let (d, c) = model.times(i, 0);
-                let v = View {
-                    camera: hc_cast::Camera::look_at(
-                        glam::DVec3::new(0.0, 10.0, 0.0),
-                        glam::DVec3::new(10.0, 0.0, 10.0),
-                        45.0,
-                        8,
-                        8,
-                    )
-                    .unwrap_or_else(|| panic!("camera")),
-                    method: r.method,
-                    bound: r.bound,
-                    level: r.level,
-                    effects: hc_cast::Effects::BASIC,
-                    surface: hc_cast::SurfaceKind::Bilinear,
-                    profile: 0,
-                    supersample: 1,
-                    auto: true,
-                };
+                let v = view(r);
                 auto.record(&v, d, c, true);
             }
         }

@@ -304,10 +304,12 @@ impl<'p> Session<'p> {
         }
         let (w, h) = cfg.buffer_size();
         let camera = camera_of(&cfg.camera, pack, w, h)?;
+        let pyramid_level = level;
+        let mut default_step = None;
         if bound == BoundKind::Chunks {
             level = match cfg.level {
                 Some(k) => k,
-                None => chunk_step_for(pack, &camera, level),
+                None => *default_step.insert(chunk_step_for(pack, &camera, level)),
             };
             if level == 0 || level > hc_cast::CHUNK_STEPS || levels == 0 {
                 return Err(SessionError::NoChunkStep {
@@ -337,7 +339,9 @@ impl<'p> Session<'p> {
                 pack.tins().len(),
             ),
             BoundKind::Chunks => (
-                chunk_step_for(pack, &camera, auto_pyramid),
+                default_step
+                    .filter(|_| auto_pyramid == pyramid_level)
+                    .unwrap_or_else(|| chunk_step_for(pack, &camera, auto_pyramid)),
                 hc_cast::CHUNK_STEPS,
             ),
         };
@@ -791,10 +795,8 @@ impl<'p> Session<'p> {
                 .collect(),
             BoundKind::Tin => (1..=n).rev().map(|l| (BoundKind::Tin, l)).collect(),
             BoundKind::Chunks => {
-                let f = self.pack.field();
                 let coarsest =
-                    hc_cast::ChunkGrid::new(pyramid, f.cell() as f32, f.height_range().0)
-                        .map_or(pyramid.len(), |g| g.levels().1);
+                    hc_cast::ChunkGrid::layout(pyramid, None).map_or(pyramid.len(), |g| g.levels.1);
                 (coarsest + 1..=pyramid.len())
                     .rev()
                     .map(|l| (BoundKind::Pyramid, l))
