@@ -56,6 +56,18 @@ pub enum TiffSamples<'a> {
 
 /// Writes a one-channel TIFF, with the GDAL no-data tag when given.
 pub fn write_tiff(path: &Path, w: u32, h: u32, samples: TiffSamples<'_>, nodata: Option<&str>) {
+    write_tiff_strips(path, w, h, samples, nodata, None);
+}
+
+/// [`write_tiff`] with strips of `rows_per_strip` rows (the encoder's choice when `None`).
+pub fn write_tiff_strips(
+    path: &Path,
+    w: u32,
+    h: u32,
+    samples: TiffSamples<'_>,
+    nodata: Option<&str>,
+    rows_per_strip: Option<u32>,
+) {
     use tiff::encoder::{TiffEncoder, colortype};
     use tiff::tags::Tag;
     let mut file = std::fs::File::create(path).unwrap();
@@ -65,6 +77,9 @@ pub fn write_tiff(path: &Path, w: u32, h: u32, samples: TiffSamples<'_>, nodata:
             let mut img = enc.new_image::<$ct>(w, h).unwrap();
             if let Some(nd) = nodata {
                 img.encoder().write_tag(Tag::Unknown(42113), nd).unwrap();
+            }
+            if let Some(n) = rows_per_strip {
+                img.rows_per_strip(n).unwrap();
             }
             img.write_data($data).unwrap();
         }};

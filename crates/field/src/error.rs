@@ -133,7 +133,8 @@ impl FieldError {
             detail: detail.into(),
         }
     }
-    pub(crate) fn unsupported(path: impl Into<PathBuf>, detail: impl Into<String>) -> Self {
+    /// A [`FieldError::Unsupported`] about `path`.
+    pub fn unsupported(path: impl Into<PathBuf>, detail: impl Into<String>) -> Self {
         FieldError::Unsupported {
             path: path.into(),
             detail: detail.into(),

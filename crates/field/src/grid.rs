@@ -284,6 +284,37 @@ impl Grid {
         }
     }
 
+    /// A grid from samples already in the tile layout of `shift`, padding included (as a pack
+    /// stores them).
+    ///
+    /// # Panics
+    /// If `data` does not hold the layout's storage length.
+    pub fn from_tiled_vec<S: Sample>(
+        width: u32,
+        depth: u32,
+        data: Vec<S>,
+        quant: Quant,
+        shift: u32,
+    ) -> Grid {
+        let layout = TileLayout::new(width, depth, shift);
+        assert_eq!(data.len(), layout.storage_len());
+        let data = match S::KIND {
+            SampleKind::U16 => Data::U16 {
+                store: Store::Owned(Arc::new(bytemuck::allocation::cast_vec(data))),
+                quant,
+            },
+            SampleKind::F32 => Data::F32 {
+                store: Store::Owned(Arc::new(bytemuck::allocation::cast_vec(data))),
+            },
+        };
+        Grid {
+            width,
+            depth,
+            layout,
+            data,
+        }
+    }
+
     /// A grid of `u16` samples, `q = f(col, row)`, built in parallel.
     pub fn from_fn_u16<F>(width: u32, depth: u32, shift: u32, quant: Quant, f: F) -> Grid
     where

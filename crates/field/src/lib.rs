@@ -39,18 +39,19 @@ mod shadow;
 mod texture;
 mod tin;
 
-pub use atomic::write_atomically;
+pub use atomic::{AtomicFile, write_atomically};
 pub use error::{FieldError, Result};
 pub use field::HeightField;
 pub use grid::{Grid, GridView, Quant, Sample, SampleKind, TypedView, padded_capacity};
 pub use import::{
-    HIGHEST_SUMMIT, ImportOptions, ImportReport, NoDataPolicy, RawSpec, RawType, import_heights,
+    HIGHEST_SUMMIT, ImportOptions, ImportReport, NoDataPolicy, RawSpec, RawType, StoredRows,
+    StreamedImport, import_heights,
 };
 pub use layout::{DEFAULT_TILE_SHIFT, MAX_TILE_SHIFT, TileLayout, morton};
 pub use normals::{
     MAX_GRADIENT, NormalMap, decode_gradient, decode_half, encode_gradient, vertex_gradient,
 };
-pub use pack::{Pack, PackContents, write_pack};
+pub use pack::{Pack, PackContents, PackMeta, PackWriter, write_pack};
 pub use pyramid::{
     CellMipmap, MaxPyramid, PYRAMID_MIN_SIDE, cell_max, mip_len, mipmap_sizes, pyramid_sizes,
     reduced_len,

@@ -7,6 +7,7 @@
 mod bench;
 mod gen_cmd;
 mod info;
+mod mem;
 mod prep;
 mod profile;
 mod render;

@@ -6,7 +6,7 @@ use std::time::Instant;
 use anyhow::Result;
 use clap::{Args, ValueEnum};
 use hc_field::{ImportOptions, NoDataPolicy, RawSpec};
-use hc_prep::{PrepOptions, TinLimit, prepare};
+use hc_prep::{PrepOptions, TinLimit, prepare_streamed};
 
 #[derive(Clone, Copy, ValueEnum)]
 pub(crate) enum NoData {
@@ -63,6 +63,11 @@ pub(crate) struct PrepArgs {
     /// units); a comma list builds one each.
     #[arg(long, value_delimiter = ',', value_parser = parse_error)]
     tin_error: Vec<f64>,
+    /// Memory the preprocessing may use (e.g. 2GiB, 512MiB): the DEM is read, and the pack
+    /// built, a band of rows at a time within it, whatever the field's size. Default: half
+    /// the machine's RAM.
+    #[arg(long, value_parser = crate::mem::parse_size)]
+    memory: Option<u64>,
     /// Print nothing but errors.
     #[arg(short, long)]
     quiet: bool,
@@ -141,7 +146,8 @@ pub(crate) fn run(a: &PrepArgs) -> Result<()> {
             .chain(a.tin_error.iter().map(|&e| TinLimit::Error(e)))
             .collect(),
     };
-    let r = prepare(&a.input, &a.output, &opts)?;
+    let budget = a.memory.unwrap_or_else(crate::mem::default_budget);
+    let r = prepare_streamed(&a.input, &a.output, &opts, budget, None)?;
     if a.quiet {
         return Ok(());
     }
@@ -194,5 +200,12 @@ pub(crate) fn run(a: &PrepArgs) -> Result<()> {
         t.elapsed().as_secs_f64(),
         stages.join(", ")
     );
+    if let Some((_, peak)) = crate::mem::rss() {
+        println!(
+            "memory   peak resident {} (budget {})",
+            crate::bytes(peak),
+            crate::bytes(budget)
+        );
+    }
     Ok(())
 }

@@ -21,6 +21,7 @@ pub mod mipmap;
 pub mod normals;
 pub mod pyramid;
 pub mod shadows;
+pub mod stream;
 pub mod tin;
 
 use std::path::{Path, PathBuf};
@@ -36,6 +37,7 @@ pub use mipmap::build_cell_mipmap;
 pub use normals::bake_normals;
 pub use pyramid::build_max_pyramid;
 pub use shadows::bake_shadows;
+pub use stream::prepare_streamed;
 pub use tin::{TinLimit, build_tin};
 
 /// Fields with more samples than this get a progress bar (when stderr is a terminal).
@@ -90,8 +92,9 @@ pub struct PrepReport {
     pub stages: Vec<(&'static str, Duration)>,
 }
 
-/// Imports `input`, builds everything and writes the pack to `output` (atomically).
-/// Nothing is written unless every input is valid.
+/// Imports `input` whole, builds everything in memory and writes the pack to `output`
+/// (atomically): the in-memory twin of [`prepare_streamed`] (`heightcast prep`), which writes the
+/// same bytes. Nothing is written unless every input is valid.
 pub fn prepare(input: &Path, output: &Path, opts: &PrepOptions) -> Result<PrepReport, FieldError> {
     let t = Instant::now();
     let (field, import) = import_heights(input, &opts.import)?;
@@ -138,6 +141,41 @@ pub fn prepare(input: &Path, output: &Path, opts: &PrepOptions) -> Result<PrepRe
     Ok(report)
 }
 
+/// The baked extras of `bake` for `field`, each stage timed into `stages`.
+pub(crate) fn bake_extras(
+    field: &HeightField,
+    bake: &Bake,
+    stages: &mut Vec<(&'static str, Duration)>,
+) -> (
+    Option<hc_field::ShadowMask>,
+    Option<hc_field::NormalMap>,
+    Vec<hc_field::Tin>,
+) {
+    let shadows = bake.shadows.map(|sun| {
+        let t = Instant::now();
+        let m = bake_shadows(field, sun);
+        stages.push(("shadows", t.elapsed()));
+        m
+    });
+    let normals = bake.normals.then(|| {
+        let t = Instant::now();
+        let m = bake_normals(field);
+        stages.push(("normals", t.elapsed()));
+        m
+    });
+    let tins: Vec<hc_field::Tin> = bake
+        .tins
+        .iter()
+        .map(|&limit| {
+            let t = Instant::now();
+            let tin = build_tin(field, limit);
+            stages.push(("tin", t.elapsed()));
+            tin
+        })
+        .collect();
+    (shadows, normals, tins)
+}
+
 /// Builds pyramid and mipmap for an in-memory field and writes the pack (used by `prepare`
 /// and by `heightcast gen -o FILE.hcf`).
 pub fn build_and_write(
@@ -173,28 +211,7 @@ pub fn build_and_write(
     let mipmap: CellMipmap = build_cell_mipmap(field, &bar);
     stages.push(("mipmap", t.elapsed()));
     bar.finish_and_clear();
-    let shadows = bake.shadows.map(|sun| {
-        let t = Instant::now();
-        let m = bake_shadows(field, sun);
-        stages.push(("shadows", t.elapsed()));
-        m
-    });
-    let normals = bake.normals.then(|| {
-        let t = Instant::now();
-        let m = bake_normals(field);
-        stages.push(("normals", t.elapsed()));
-        m
-    });
-    let tins: Vec<hc_field::Tin> = bake
-        .tins
-        .iter()
-        .map(|&limit| {
-            let t = Instant::now();
-            let tin = build_tin(field, limit);
-            stages.push(("tin", t.elapsed()));
-            tin
-        })
-        .collect();
+    let (shadows, normals, tins) = bake_extras(field, bake, &mut stages);
     let t = Instant::now();
     let contents = PackContents {
         field,

@@ -14,30 +14,44 @@ fn max_of<S: Sample>(a: S, b: S) -> S {
 /// Level 1 from the heights: cell `(i, j)` covers field cells `(2i..2i+1, 2j..2j+1)` (those that
 /// exist), i.e. samples `(2i..2i+2, 2j..2j+2)` clamped to the field.
 fn level_one<S: Sample>(v: &TypedView<'_, S>, size: (u32, u32), shift: u32, quant: Quant) -> Grid {
-    let (w, d) = (v.width(), v.depth());
+    let dims = (v.width(), v.depth());
     Grid::from_fn(size.0, size.1, shift, quant, |i, j| {
-        let (c0, c1) = (2 * i, (2 * i + 2).min(w - 1));
-        let (r0, r1) = (2 * j, (2 * j + 2).min(d - 1));
-        let mut m = v.raw(c0, r0);
-        for r in r0..=r1 {
-            for c in c0..=c1 {
-                m = max_of(m, v.raw(c, r));
-            }
-        }
-        m
+        mip_cell(&|c, r| v.raw(c, r), dims, true, i, j)
     })
 }
 
 fn reduce_2x2<S: Sample>(v: &TypedView<'_, S>, size: (u32, u32), shift: u32, quant: Quant) -> Grid {
-    let (w, d) = (v.width(), v.depth());
+    let dims = (v.width(), v.depth());
     Grid::from_fn(size.0, size.1, shift, quant, |i, j| {
-        let (c0, c1) = (2 * i, (2 * i + 1).min(w - 1));
-        let (r0, r1) = (2 * j, (2 * j + 1).min(d - 1));
-        max_of(
-            max_of(v.raw(c0, r0), v.raw(c1, r0)),
-            max_of(v.raw(c0, r1), v.raw(c1, r1)),
-        )
+        mip_cell(&|c, r| v.raw(c, r), dims, false, i, j)
     })
+}
+
+/// Rows of the level below that row `j` reads: samples `2j ..= 2j + 2` for level 1 (from the
+/// heights), cells `2j ..= 2j + 1` above, clamped to `d`.
+pub(crate) fn mip_rows(d: u32, from_heights: bool, j: u32) -> (u32, u32) {
+    (2 * j, (2 * j + 1 + u32::from(from_heights)).min(d - 1))
+}
+
+/// Cell `(i, j)` of the next level from the `w x d` level below (`from_heights`: level 1 from
+/// the samples).
+#[inline]
+pub(crate) fn mip_cell<S: Sample>(
+    get: &impl Fn(u32, u32) -> S,
+    (w, d): (u32, u32),
+    from_heights: bool,
+    i: u32,
+    j: u32,
+) -> S {
+    let (c0, c1) = (2 * i, (2 * i + 1 + u32::from(from_heights)).min(w - 1));
+    let (r0, r1) = mip_rows(d, from_heights, j);
+    let mut m = get(c0, r0);
+    for r in r0..=r1 {
+        for c in c0..=c1 {
+            m = max_of(m, get(c, r));
+        }
+    }
+    m
 }
 
 /// Builds the stored levels (1..) of the cell mipmap of `field`, stored as the field is (the

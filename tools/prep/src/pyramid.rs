@@ -39,8 +39,15 @@ pub(crate) fn f32_up(v: f64) -> f32 {
 /// Level-1 rows `j0..j1` as f32: the 3x3 max of the lifted level 0. Works row-wise on a
 /// private window of the field (decoded heights, per-cell excess with a zero border, lifted
 /// rows), so each sample and cell is decoded and evaluated a small, constant number of times.
-fn level_one_rows<S: Sample>(v: &TypedView<'_, S>, j0: u32, j1: u32, w1: u32) -> Vec<f32> {
-    let (w0, d0) = (v.width(), v.depth());
+///
+/// `read_row(r, out)` decodes field row `r` (of `w0 x d0`) into `out`.
+pub(crate) fn level_one_rows(
+    read_row: &dyn Fn(u32, &mut [f32]),
+    (w0, d0): (u32, u32),
+    j0: u32,
+    j1: u32,
+    w1: u32,
+) -> Vec<f32> {
     let (wu, w1u, last_row) = (w0 as usize, w1 as usize, d0 - 1);
     // Lifted rows needed (ra..=rb) and the sample rows around them (sa..=sb).
     let (ra, rb) = (
@@ -51,7 +58,7 @@ fn level_one_rows<S: Sample>(v: &TypedView<'_, S>, j0: u32, j1: u32, w1: u32) ->
     let nrows = (sb - sa + 1) as usize;
     let mut heights = vec![0f32; nrows * wu];
     for (k, row) in heights.chunks_exact_mut(wu).enumerate() {
-        v.read_row(sa + k as u32, row);
+        read_row(sa + k as u32, row);
     }
     // excess[y][x] = twist excess of cell (x - 1, sa + y - 1); zero where there is no cell.
     let ew = wu + 1;
@@ -121,7 +128,7 @@ fn level_one_rows<S: Sample>(v: &TypedView<'_, S>, j0: u32, j1: u32, w1: u32) ->
 }
 
 /// Level-1 rows stored as `u16` (rounded up) when they fit, else as f32.
-enum Rows {
+pub(crate) enum Rows {
     U16(Vec<u16>),
     F32(Vec<f32>),
 }
@@ -133,45 +140,78 @@ fn level_one<S: Sample>(
     quant: Option<Quant>,
     bar: &ProgressBar,
 ) -> Vec<Rows> {
-    const CHUNK: u32 = 16;
-    let (w1, d1) = size;
-    (0..d1.div_ceil(CHUNK))
+    let read_row = |r: u32, out: &mut [f32]| v.read_row(r, out);
+    let dims = (v.width(), v.depth());
+    (0..size.1.div_ceil(LEVEL_ONE_CHUNK))
         .into_par_iter()
-        .map(|ci| {
-            let (j0, j1) = (ci * CHUNK, ((ci + 1) * CHUNK).min(d1));
-            let rows = level_one_rows(v, j0, j1, w1);
-            bar.inc(u64::from(j1 - j0));
-            match quant.and_then(|q| {
-                rows.iter()
-                    .map(|&h| q.encode_up(h))
-                    .collect::<Option<Vec<u16>>>()
-            }) {
-                Some(q) => Rows::U16(q),
-                None => Rows::F32(rows),
-            }
-        })
+        .map(|ci| level_one_chunk(&read_row, dims, size, ci, quant, bar))
         .collect()
+}
+
+/// Rows of level 1 computed (and stored) together: a level falls back to f32 when one chunk's
+/// lifted values do not fit 16 bits, and which rows go together decides what the others hold.
+pub(crate) const LEVEL_ONE_CHUNK: u32 = 16;
+
+/// Chunk `ci` of level 1 (rows `16 ci ..`), as `u16` rounded up when `quant` is given and every
+/// value fits, else as f32.
+pub(crate) fn level_one_chunk(
+    read_row: &dyn Fn(u32, &mut [f32]),
+    dims: (u32, u32),
+    (w1, d1): (u32, u32),
+    ci: u32,
+    quant: Option<Quant>,
+    bar: &ProgressBar,
+) -> Rows {
+    let (j0, j1) = (ci * LEVEL_ONE_CHUNK, ((ci + 1) * LEVEL_ONE_CHUNK).min(d1));
+    let rows = level_one_rows(read_row, dims, j0, j1, w1);
+    bar.inc(u64::from(j1 - j0));
+    match quant.and_then(|q| {
+        rows.iter()
+            .map(|&h| q.encode_up(h))
+            .collect::<Option<Vec<u16>>>()
+    }) {
+        Some(q) => Rows::U16(q),
+        None => Rows::F32(rows),
+    }
 }
 
 /// The next level by the paper's 3x3 max, in the storage type of `v` (max of stored values
 /// is exact: the quantization is monotonic).
 fn reduce_3x3<S: Sample>(v: &TypedView<'_, S>, size: (u32, u32), shift: u32, quant: Quant) -> Grid {
-    let (w, d) = (v.width(), v.depth());
-    let f = |i: u32, j: u32| -> S {
-        let (ca, cb) = ((2 * i).saturating_sub(1).min(w - 1), (2 * i + 1).min(w - 1));
-        let (ra, rb) = ((2 * j).saturating_sub(1).min(d - 1), (2 * j + 1).min(d - 1));
-        let mut m = v.raw(ca, ra);
-        for r in ra..=rb {
-            for c in ca..=cb {
-                let x = v.raw(c, r);
-                if x > m {
-                    m = x;
-                }
+    let dims = (v.width(), v.depth());
+    Grid::from_fn(size.0, size.1, shift, quant, |i, j| {
+        max_3x3(&|c, r| v.raw(c, r), dims, i, j)
+    })
+}
+
+/// Rows of the finer level that vertex row `j` of the next level reads (paper section 5: the
+/// 3x3 block centred on `2j`, clamped).
+pub(crate) fn rows_3x3(d: u32, j: u32) -> (u32, u32) {
+    ((2 * j).saturating_sub(1).min(d - 1), (2 * j + 1).min(d - 1))
+}
+
+/// Vertex `(i, j)` of the next level: the highest of the finer level's 3x3 block centred on
+/// `(2i, 2j)`, clamped to its `w x d` (max of stored values is exact: the quantization is
+/// monotonic).
+#[inline]
+pub(crate) fn max_3x3<S: Sample>(
+    get: &impl Fn(u32, u32) -> S,
+    (w, d): (u32, u32),
+    i: u32,
+    j: u32,
+) -> S {
+    let (ca, cb) = ((2 * i).saturating_sub(1).min(w - 1), (2 * i + 1).min(w - 1));
+    let (ra, rb) = rows_3x3(d, j);
+    let mut m = get(ca, ra);
+    for r in ra..=rb {
+        for c in ca..=cb {
+            let x = get(c, r);
+            if x > m {
+                m = x;
             }
         }
-        m
-    };
-    Grid::from_fn(size.0, size.1, shift, quant, f)
+    }
+    m
 }
 
 /// Builds the max pyramid of `field` (levels 1 up to one cell), conservative for both the

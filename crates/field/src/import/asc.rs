@@ -2,23 +2,76 @@
 //! `xllcenter`, `yllcorner` or `yllcenter`, `cellsize` or `dx`/`dy`, optional `NODATA_value`),
 //! then `nrows` lines of `ncols` numbers, the first line at the north edge.
 
+use std::fs::File;
+use std::io::{BufRead, BufReader};
 use std::path::Path;
 
-use super::{Decoded, Spacing, Values, check_dims, p};
+use super::{RowBuf, RowReader, RowValues, SourceInfo, Spacing, check_dims, p};
 use crate::error::{FieldError, Result};
 
-pub(crate) fn decode(path: &Path) -> Result<Decoded> {
-    let text = std::fs::read(path).map_err(|e| FieldError::io(path, "cannot read", e))?;
-    let text = std::str::from_utf8(&text).map_err(|e| {
-        FieldError::malformed(
-            path,
-            format!(
-                "not an ASCII grid: invalid text at byte {}",
-                e.valid_up_to()
-            ),
-        )
-    })?;
-    let mut lines = text.lines().enumerate().peekable();
+/// An ASCII grid, a line (one row) at a time.
+pub(crate) struct AscRows {
+    path: std::path::PathBuf,
+    lines: Lines,
+    nodata: Option<f64>,
+    row: u32,
+    info: SourceInfo,
+}
+
+/// Text lines with their numbers, refusing bytes that are not UTF-8.
+struct Lines {
+    reader: BufReader<File>,
+    buf: Vec<u8>,
+    /// Number of the last line read (0 before the first).
+    number: usize,
+    /// Bytes before the last line read.
+    offset: u64,
+    next_offset: u64,
+    /// A line read but not taken yet (the first data line, read while parsing the header).
+    pending: bool,
+}
+
+impl Lines {
+    /// The next line (without its end of line), or `None` at the end of the file.
+    fn next(&mut self, path: &Path) -> Result<Option<(usize, &str)>> {
+        if self.pending {
+            self.pending = false;
+        } else {
+            self.buf.clear();
+            let n = self
+                .reader
+                .read_until(b'\n', &mut self.buf)
+                .map_err(|e| FieldError::io(path, "cannot read", e))?;
+            if n == 0 {
+                return Ok(None);
+            }
+            self.number += 1;
+            self.offset = self.next_offset;
+            self.next_offset += n as u64;
+        }
+        let text = std::str::from_utf8(&self.buf).map_err(|e| {
+            FieldError::malformed(
+                path,
+                format!(
+                    "not an ASCII grid: invalid text at byte {}",
+                    self.offset + e.valid_up_to() as u64
+                ),
+            )
+        })?;
+        Ok(Some((self.number, text.trim_end_matches(['\n', '\r']))))
+    }
+}
+
+pub(crate) fn open(path: &Path) -> Result<AscRows> {
+    let file = File::open(path).map_err(|e| FieldError::io(path, "cannot open", e))?;
+    let mut lines = Lines {
+        reader: BufReader::with_capacity(1 << 16, file),
+        buf: Vec::new(),
+        number: 0,
+        offset: 0,
+        next_offset: 0,
+        pending: false,
+    };
 
     let mut ncols = None;
     let mut nrows = None;
@@ -28,27 +81,26 @@ pub(crate) fn decode(path: &Path) -> Result<Decoded> {
     let mut xll = None;
     let mut yll = None;
     let mut nodata = None;
-    while let Some((_, line)) = lines.peek() {
+    while let Some((lineno, line)) = lines.next(path)? {
         let mut it = line.split_ascii_whitespace();
         let Some(key) = it.next() else {
-            lines.next();
             continue;
         };
         if !key.as_bytes()[0].is_ascii_alphabetic() {
-            break; // first data line
+            lines.pending = true; // first data line
+            break;
         }
-        let (lineno, line) = lines.next().unwrap_or((0, ""));
         let value = it.next().ok_or_else(|| {
             FieldError::malformed(
                 path,
-                format!("line {}: header key '{key}' has no value", lineno + 1),
+                format!("line {lineno}: header key '{key}' has no value"),
             )
         })?;
         let num = |v: &str| -> Result<f64> {
             v.parse::<f64>().map_err(|_| {
                 FieldError::malformed(
                     path,
-                    format!("line {}: '{}' is not a number", lineno + 1, line.trim()),
+                    format!("line {lineno}: '{}' is not a number", line.trim()),
                 )
             })
         };
@@ -64,7 +116,7 @@ pub(crate) fn decode(path: &Path) -> Result<Decoded> {
             other => {
                 return Err(FieldError::malformed(
                     path,
-                    format!("line {}: unknown header key '{other}'", lineno + 1),
+                    format!("line {lineno}: unknown header key '{other}'"),
                 ));
             }
         }
@@ -96,55 +148,6 @@ pub(crate) fn decode(path: &Path) -> Result<Decoded> {
             format!("cell size {cx} x {cz} is not positive"),
         ));
     }
-
-    let n = width as usize * depth as usize;
-    let mut values = Vec::with_capacity(crate::grid::padded_capacity(width, depth));
-    let mut mask: Option<Vec<bool>> = None;
-    let mut row = 0u32;
-    for (lineno, line) in lines {
-        if line.trim().is_empty() {
-            continue;
-        }
-        if row == depth {
-            return Err(FieldError::malformed(
-                path,
-                format!(
-                    "line {}: more than the {depth} rows that nrows says",
-                    lineno + 1
-                ),
-            ));
-        }
-        let before = values.len();
-        for tok in line.split_ascii_whitespace() {
-            let v: f64 = tok.parse().map_err(|_| {
-                FieldError::malformed(
-                    path,
-                    format!("line {} (row {row}): '{tok}' is not a number", lineno + 1),
-                )
-            })?;
-            if nodata == Some(v) {
-                mask.get_or_insert_with(|| vec![false; n])[values.len().min(n - 1)] = true;
-            }
-            values.push(v as f32);
-        }
-        let got = values.len() - before;
-        if got != width as usize {
-            return Err(FieldError::malformed(
-                path,
-                format!(
-                    "line {} (row {row}) has {got} values, ncols says {width}",
-                    lineno + 1
-                ),
-            ));
-        }
-        row += 1;
-    }
-    if row != depth {
-        return Err(FieldError::Truncated {
-            path: p(path),
-            detail: format!("{row} of the {depth} rows that nrows says"),
-        });
-    }
     // Degrees when the cell is tiny and the corner looks like a longitude/latitude.
     let geographic =
         cx < 0.1 && xll.is_some_and(|x| x.abs() <= 360.0) && yll.is_some_and(|y| y.abs() <= 90.0);
@@ -158,12 +161,80 @@ pub(crate) fn decode(path: &Path) -> Result<Decoded> {
     } else {
         Spacing::Metres { dx: cx, dz: cz }
     };
-    Ok(Decoded {
-        width,
-        depth,
-        values: Values::Float(values),
-        nodata: mask,
-        spacing,
-        source: "ESRI ASCII grid".to_string(),
+    Ok(AscRows {
+        path: p(path),
+        lines,
+        nodata,
+        row: 0,
+        info: SourceInfo {
+            width,
+            depth,
+            base: None,
+            has_nodata: nodata.is_some(),
+            spacing,
+            source: "ESRI ASCII grid".to_string(),
+        },
     })
+}
+
+impl RowReader for AscRows {
+    fn info(&self) -> &SourceInfo {
+        &self.info
+    }
+    fn read_rows(&mut self, n: u32, out: &mut RowBuf) -> Result<()> {
+        let (width, depth) = (self.info.width as usize, self.info.depth);
+        let RowValues::Float(values) = &mut out.values else {
+            unreachable!("an ASCII grid's rows are floats")
+        };
+        let path = self.path.clone();
+        for _ in 0..n {
+            let row = self.row;
+            let line = loop {
+                match self.lines.next(&path)? {
+                    Some((_, l)) if l.trim().is_empty() => continue,
+                    Some(l) => break l,
+                    None => {
+                        return Err(FieldError::Truncated {
+                            path,
+                            detail: format!("{row} of the {depth} rows that nrows says"),
+                        });
+                    }
+                }
+            };
+            let (lineno, line) = line;
+            let before = values.len();
+            for tok in line.split_ascii_whitespace() {
+                let v: f64 = tok.parse().map_err(|_| {
+                    FieldError::malformed(
+                        &path,
+                        format!("line {lineno} (row {row}): '{tok}' is not a number"),
+                    )
+                })?;
+                if self.info.has_nodata {
+                    out.mask.push(self.nodata == Some(v));
+                }
+                values.push(v as f32);
+            }
+            let got = values.len() - before;
+            if got != width {
+                return Err(FieldError::malformed(
+                    &path,
+                    format!("line {lineno} (row {row}) has {got} values, ncols says {width}"),
+                ));
+            }
+            self.row += 1;
+            if self.row == depth {
+                // Nothing but blank lines may follow the last row.
+                while let Some((lineno, l)) = self.lines.next(&path)? {
+                    if !l.trim().is_empty() {
+                        return Err(FieldError::malformed(
+                            &path,
+                            format!("line {lineno}: more than the {depth} rows that nrows says"),
+                        ));
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
 }

@@ -3,14 +3,26 @@
 
 use std::path::Path;
 
-use super::{Decoded, Spacing, Values, p};
+use super::{RowBuf, RowReader, RowValues, SourceInfo, Spacing, p};
 use crate::error::{FieldError, Result};
 
 const VOID: i16 = -32768;
 
-pub(crate) fn decode(path: &Path) -> Result<Decoded> {
-    let bytes = std::fs::read(path).map_err(|e| FieldError::io(path, "cannot read", e))?;
-    let side: u32 = match bytes.len() {
+/// An SRTM tile, row by row.
+pub(crate) struct HgtRows {
+    path: std::path::PathBuf,
+    file: std::io::BufReader<std::fs::File>,
+    info: SourceInfo,
+    bytes: Vec<u8>,
+}
+
+pub(crate) fn open(path: &Path) -> Result<HgtRows> {
+    let file = std::fs::File::open(path).map_err(|e| FieldError::io(path, "cannot open", e))?;
+    let len = file
+        .metadata()
+        .map_err(|e| FieldError::io(path, "cannot open", e))?
+        .len();
+    let side: u32 = match len {
         n if n == 1201 * 1201 * 2 => 1201,
         n if n == 3601 * 3601 * 2 => 3601,
         n => {
@@ -24,20 +36,6 @@ pub(crate) fn decode(path: &Path) -> Result<Decoded> {
             ));
         }
     };
-    let mut nodata = vec![false; (side * side) as usize];
-    let mut any_void = false;
-    let q: Vec<u16> = bytes
-        .chunks_exact(2)
-        .zip(nodata.iter_mut())
-        .map(|(b, m)| {
-            let v = i16::from_be_bytes([b[0], b[1]]);
-            if v == VOID {
-                *m = true;
-                any_void = true;
-            }
-            (v as u16) ^ 0x8000
-        })
-        .collect();
     let arc = if side == 1201 { 3.0 } else { 1.0 } / 3600.0;
     let spacing = match latitude_from_name(path) {
         Some(lat) => Spacing::Degrees {
@@ -47,17 +45,43 @@ pub(crate) fn decode(path: &Path) -> Result<Decoded> {
         },
         None => Spacing::Unknown,
     };
-    Ok(Decoded {
-        width: side,
-        depth: side,
-        values: Values::Int { q, base: -32768 },
-        nodata: any_void.then_some(nodata),
-        spacing,
-        source: format!(
-            "SRTM hgt {side}x{side} (big-endian i16, {} arc-second)",
-            if side == 1201 { 3 } else { 1 }
-        ),
+    Ok(HgtRows {
+        path: p(path),
+        file: std::io::BufReader::with_capacity(1 << 16, file),
+        info: SourceInfo {
+            width: side,
+            depth: side,
+            base: Some(-32768),
+            has_nodata: true,
+            spacing,
+            source: format!(
+                "SRTM hgt {side}x{side} (big-endian i16, {} arc-second)",
+                if side == 1201 { 3 } else { 1 }
+            ),
+        },
+        bytes: Vec::new(),
     })
+}
+
+impl RowReader for HgtRows {
+    fn info(&self) -> &SourceInfo {
+        &self.info
+    }
+    fn read_rows(&mut self, n: u32, out: &mut RowBuf) -> Result<()> {
+        self.bytes
+            .resize(n as usize * self.info.width as usize * 2, 0);
+        std::io::Read::read_exact(&mut self.file, &mut self.bytes)
+            .map_err(|e| FieldError::io(&self.path, "cannot read", e))?;
+        let RowValues::Int(q) = &mut out.values else {
+            unreachable!("an SRTM tile's rows are integers")
+        };
+        for b in self.bytes.chunks_exact(2) {
+            let v = i16::from_be_bytes([b[0], b[1]]);
+            out.mask.push(v == VOID);
+            q.push((v as u16) ^ 0x8000);
+        }
+        Ok(())
+    }
 }
 
 /// South edge latitude from an SRTM name such as `N46W122.hgt` or `s12e044.hgt`.

@@ -1,6 +1,7 @@
 //! Importers for the DEM formats users have, behind one entry point, [`import_heights`].
 //!
-//! Every importer decodes into a row-major [`Decoded`] grid; the common steps that follow
+//! Every importer is a [`RowReader`] (rows top to bottom, a band at a time); read whole, into a
+//! row-major [`Decoded`] grid, the common steps that follow
 //! (NaN and no-data handling, vertical scale, square cells for geographic grids, the choice of
 //! 16-bit or f32 storage, tiling) live here so that every format gets the same treatment.
 
@@ -10,6 +11,7 @@ mod nodata;
 mod png16;
 mod raw;
 mod resample;
+mod stream;
 mod tiff_dem;
 
 use std::path::{Path, PathBuf};
@@ -20,6 +22,7 @@ use crate::grid::{Grid, Quant};
 use crate::layout::DEFAULT_TILE_SHIFT;
 
 pub use raw::{RawSpec, RawType};
+pub use stream::{StoredRows, StreamedImport};
 
 /// What to do with samples marked as no-data (voids) in the source.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -105,6 +108,119 @@ pub(crate) enum Values {
     Float(Vec<f32>),
 }
 
+/// What a format's reader knows once the file's header is read.
+#[derive(Clone, Debug)]
+pub(crate) struct SourceInfo {
+    pub width: u32,
+    pub depth: u32,
+    /// `Some(base)` for integer samples (`base + q`), `None` for floats.
+    pub base: Option<i32>,
+    /// Whether the reader marks no-data samples (then every row comes with its mask).
+    pub has_nodata: bool,
+    pub spacing: Spacing,
+    pub source: String,
+}
+
+/// Rows as a reader appends them: row-major values of the source's kind and, when the source
+/// marks no-data, a flag per value.
+pub(crate) struct RowBuf {
+    pub values: RowValues,
+    pub mask: Vec<bool>,
+}
+
+/// Row-major values of one kind.
+pub(crate) enum RowValues {
+    /// Integers `base + q` (the base is the source's).
+    Int(Vec<u16>),
+    /// Floats.
+    Float(Vec<f32>),
+}
+
+impl RowValues {
+    pub(crate) fn clear(&mut self) {
+        match self {
+            RowValues::Int(q) => q.clear(),
+            RowValues::Float(v) => v.clear(),
+        }
+    }
+}
+
+impl RowBuf {
+    /// An empty buffer for `info`'s kind, with room for `capacity` values.
+    pub(crate) fn new(info: &SourceInfo, capacity: usize) -> RowBuf {
+        RowBuf {
+            values: match info.base {
+                Some(_) => RowValues::Int(Vec::with_capacity(capacity)),
+                None => RowValues::Float(Vec::with_capacity(capacity)),
+            },
+            mask: Vec::new(),
+        }
+    }
+    pub(crate) fn clear(&mut self) {
+        self.values.clear();
+        self.mask.clear();
+    }
+}
+
+/// One format's decoder: the header read at opening, then rows in order, top to bottom. Every
+/// format is read this way, whole ([`import_heights`]) or a band at a time (the streamed
+/// import), so both see the same samples.
+pub(crate) trait RowReader: Send {
+    /// Size, sample kind, spacing and description.
+    fn info(&self) -> &SourceInfo;
+    /// Appends the next `n` rows to `out` (values, and their no-data flags when the source
+    /// has them). Reading past the last row is an error of the file (truncated).
+    fn read_rows(&mut self, n: u32, out: &mut RowBuf) -> Result<()>;
+}
+
+/// Opens `path` with the reader its name (or `opts.raw`) asks for.
+pub(crate) fn open_reader(path: &Path, opts: &ImportOptions) -> Result<Box<dyn RowReader>> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    Ok(match (&opts.raw, ext.as_deref()) {
+        (Some(spec), _) => Box::new(raw::open(path, spec)?),
+        (None, Some("png")) => Box::new(png16::open(path)?),
+        (None, Some("tif" | "tiff")) => Box::new(tiff_dem::open(path)?),
+        (None, Some("hgt")) => Box::new(hgt::open(path)?),
+        (None, Some("asc")) => Box::new(asc::open(path)?),
+        (None, Some("raw" | "f32" | "r16" | "r32" | "bin")) => {
+            return Err(FieldError::unsupported(
+                path,
+                "raw samples need their layout: --raw WIDTHxHEIGHT:f32|u16|i16[:HEADER_BYTES]",
+            ));
+        }
+        _ => {
+            return Err(FieldError::unsupported(
+                path,
+                "unknown height-map format (expected .png, .tif, .hgt, .asc, or --raw)",
+            ));
+        }
+    })
+}
+
+/// Every row of `reader`, as one [`Decoded`] grid.
+fn decode_all(mut reader: Box<dyn RowReader>) -> Result<Decoded> {
+    let info = reader.info().clone();
+    let mut buf = RowBuf::new(&info, crate::grid::padded_capacity(info.width, info.depth));
+    reader.read_rows(info.depth, &mut buf)?;
+    let values = match (buf.values, info.base) {
+        (RowValues::Int(q), Some(base)) => Values::Int { q, base },
+        (RowValues::Float(v), None) => Values::Float(v),
+        _ => unreachable!("a reader appends values of its own kind"),
+    };
+    let nodata = (info.has_nodata && buf.mask.contains(&true)).then_some(buf.mask);
+    Ok(Decoded {
+        width: info.width,
+        depth: info.depth,
+        values,
+        nodata,
+        spacing: info.spacing,
+        source: info.source,
+    })
+}
+
 /// What the file says about horizontal spacing.
 #[derive(Clone, Copy, Debug)]
 pub(crate) enum Spacing {
@@ -182,8 +298,11 @@ pub fn mean_slope(field: &HeightField) -> f64 {
 /// What to say of heights that look like another unit than metres, or spacing other than the
 /// one assumed: above the highest summit, or steeper than any real terrain on average.
 fn units_notice(field: &HeightField) -> Option<String> {
-    let top = f64::from(field.height_range().1);
-    let slope = mean_slope(field);
+    units_text(f64::from(field.height_range().1), mean_slope(field))
+}
+
+/// [`units_notice`] from the highest height and the mean slope.
+pub(crate) fn units_text(top: f64, slope: f64) -> Option<String> {
     (top > HIGHEST_SUMMIT || slope > STEEPEST_MEAN_SLOPE).then(|| {
         format!(
             "heights reach {top:.0} and the mean slope between neighbouring samples is {slope:.1} ({:.0} degrees), beyond any real terrain (summits under {HIGHEST_SUMMIT:.0} m, mean slopes under 1): if the PNG holds decimetres 10 m apart, as `heightcast gen` writes them, prep it with --cell 10 --z-scale 0.1 (a PNG records no spacing: give --cell, and --z-scale for units other than metres)",
@@ -203,6 +322,13 @@ fn units_notice(field: &HeightField) -> Option<String> {
 /// # Ok::<(), hc_field::FieldError>(())
 /// ```
 pub fn import_heights(path: &Path, opts: &ImportOptions) -> Result<(HeightField, ImportReport)> {
+    check_options(path, opts)?;
+    let decoded = decode_all(open_reader(path, opts)?)?;
+    finish(path, decoded, opts)
+}
+
+/// Refuses options no import can use.
+pub(crate) fn check_options(path: &Path, opts: &ImportOptions) -> Result<()> {
     if !(opts.z_scale.is_finite() && opts.z_scale > 0.0) {
         return Err(FieldError::unsupported(
             path,
@@ -217,30 +343,137 @@ pub fn import_heights(path: &Path, opts: &ImportOptions) -> Result<(HeightField,
             format!("--cell must be positive, got {c}"),
         ));
     }
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
-    let decoded = match (&opts.raw, ext.as_deref()) {
-        (Some(spec), _) => raw::decode(path, spec)?,
-        (None, Some("png")) => png16::decode(path)?,
-        (None, Some("tif" | "tiff")) => tiff_dem::decode(path)?,
-        (None, Some("hgt")) => hgt::decode(path)?,
-        (None, Some("asc")) => asc::decode(path)?,
-        (None, Some("raw" | "f32" | "r16" | "r32" | "bin")) => {
-            return Err(FieldError::unsupported(
-                path,
-                "raw samples need their layout: --raw WIDTHxHEIGHT:f32|u16|i16[:HEADER_BYTES]",
-            ));
-        }
-        _ => {
-            return Err(FieldError::unsupported(
-                path,
-                "unknown height-map format (expected .png, .tif, .hgt, .asc, or --raw)",
-            ));
+    Ok(())
+}
+
+/// How the cell size is decided, and whether the grid is resampled to square cells.
+pub(crate) struct CellPlan {
+    pub cell: f64,
+    pub origin: String,
+    /// `Some((dx, dz))`: resample a grid of these spacings to square cells.
+    pub resample: Option<(f64, f64)>,
+    /// Size of the grid after resampling (the source's without).
+    pub size: (u32, u32),
+}
+
+/// The cell size from the options and what the file says; geographic (or other non-square)
+/// grids are resampled to square cells of the finer spacing ([`resample::to_square`]).
+pub(crate) fn plan_cells(
+    path: &Path,
+    opts: &ImportOptions,
+    spacing: Spacing,
+    size: (u32, u32),
+) -> Result<CellPlan> {
+    let (cell, origin, resample) = match (opts.cell, spacing) {
+        (Some(c), _) => (c, "given (--cell)".to_string(), None),
+        (None, Spacing::Unknown) => (
+            1.0,
+            "not in the file: 1 unit (give --cell)".to_string(),
+            None,
+        ),
+        (None, spacing) => {
+            let (dx, dz, origin) = match spacing {
+                Spacing::Degrees {
+                    dx_deg,
+                    dz_deg,
+                    lat_deg,
+                } => {
+                    let (mx, mz) = resample::metres_per_degree(lat_deg);
+                    let (dx, dz) = (dx_deg * mx, dz_deg * mz);
+                    (
+                        dx,
+                        dz,
+                        format!(
+                            "geographic grid at latitude {lat_deg:.3}: {dx:.2} m east-west x {dz:.2} m north-south"
+                        ),
+                    )
+                }
+                Spacing::Metres { dx, dz } => (dx, dz, format!("from the file: {dx} x {dz}")),
+                Spacing::Unknown => (1.0, 1.0, String::new()),
+            };
+            if !(dx > 0.0 && dz > 0.0 && dx.is_finite() && dz.is_finite()) {
+                return Err(FieldError::malformed(
+                    path,
+                    format!("cell size {dx} x {dz} is not positive"),
+                ));
+            }
+            if (dx / dz - 1.0).abs() < 0.005 {
+                ((dx + dz) / 2.0, origin, None)
+            } else {
+                // The design has one horizontal spacing: make cells square by linear
+                // interpolation along the coarser axis (every source sample's detail is kept).
+                (dx.min(dz), origin, Some((dx, dz)))
+            }
         }
     };
-    finish(path, decoded, opts)
+    if !(cell.is_finite() && cell > 0.0) {
+        return Err(FieldError::malformed(
+            path,
+            format!("cell size {cell} is not positive"),
+        ));
+    }
+    let size = match resample {
+        Some((dx, dz)) => resample::square_size(size, dx, dz),
+        None => size,
+    };
+    Ok(CellPlan {
+        cell,
+        origin,
+        resample,
+        size,
+    })
+}
+
+pub(crate) fn resampled_text(from: (u32, u32), to: (u32, u32), cell: f64) -> String {
+    format!(
+        "resampled {} x {} to {} x {} samples (linear along the coarser axis) for square cells of {cell:.3}; --cell keeps the grid",
+        from.0, from.1, to.0, to.1
+    )
+}
+
+/// How `u16` samples are described in the import report.
+pub(crate) fn u16_storage_text(quant: Quant, z: f64) -> String {
+    let exact = if z == 1.0 { ", exact" } else { "" };
+    format!(
+        "u16 (2 bytes/sample), height = {} + {} * q{exact}",
+        quant.offset, quant.scale
+    )
+}
+
+/// How `f32` samples are described in the import report.
+pub(crate) const F32_STORAGE_TEXT: &str = "f32 (4 bytes/sample)";
+
+/// Whether float values are integers within a 16-bit range, accumulated value by value.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Integral {
+    lo: f32,
+    hi: f32,
+    ok: bool,
+}
+
+impl Default for Integral {
+    fn default() -> Self {
+        Integral {
+            lo: f32::INFINITY,
+            hi: f32::NEG_INFINITY,
+            ok: true,
+        }
+    }
+}
+
+impl Integral {
+    #[inline]
+    pub(crate) fn push(&mut self, x: f32) {
+        if x.fract() != 0.0 || x.abs() > 16_777_216.0 {
+            self.ok = false;
+        }
+        self.lo = self.lo.min(x);
+        self.hi = self.hi.max(x);
+    }
+    /// The base (`x = base + q`) when every value pushed is an integer and they fit 16 bits.
+    pub(crate) fn base(&self) -> Option<i32> {
+        (self.ok && self.hi - self.lo <= 65535.0).then_some(self.lo as i32)
+    }
 }
 
 /// The steps common to every format.
@@ -314,58 +547,17 @@ fn finish(
     }
 
     // Horizontal spacing, and square cells for geographic grids.
+    let plan = plan_cells(path, opts, d.spacing, (d.width, d.depth))?;
+    let (cell, cell_origin) = (plan.cell, plan.origin);
     let mut resampled = None;
-    let (cell, cell_origin) = match (opts.cell, d.spacing) {
-        (Some(c), _) => (c, "given (--cell)".to_string()),
-        (None, Spacing::Unknown) => (1.0, "not in the file: 1 unit (give --cell)".to_string()),
-        (None, spacing) => {
-            let (dx, dz, origin) = match spacing {
-                Spacing::Degrees {
-                    dx_deg,
-                    dz_deg,
-                    lat_deg,
-                } => {
-                    let (mx, mz) = resample::metres_per_degree(lat_deg);
-                    let (dx, dz) = (dx_deg * mx, dz_deg * mz);
-                    (
-                        dx,
-                        dz,
-                        format!(
-                            "geographic grid at latitude {lat_deg:.3}: {dx:.2} m east-west x {dz:.2} m north-south"
-                        ),
-                    )
-                }
-                Spacing::Metres { dx, dz } => (dx, dz, format!("from the file: {dx} x {dz}")),
-                Spacing::Unknown => (1.0, 1.0, String::new()),
-            };
-            if !(dx > 0.0 && dz > 0.0 && dx.is_finite() && dz.is_finite()) {
-                return Err(FieldError::malformed(
-                    path,
-                    format!("cell size {dx} x {dz} is not positive"),
-                ));
-            }
-            if (dx / dz - 1.0).abs() < 0.005 {
-                ((dx + dz) / 2.0, origin)
-            } else {
-                // The design has one horizontal spacing: make cells square by linear
-                // interpolation along the coarser axis (every source sample's detail is kept).
-                let (w0, d0) = (d.width, d.depth);
-                let (cell, v, w, dd) = resample::to_square(d.width, d.depth, &d.values, dx, dz);
-                resampled = Some(format!(
-                    "resampled {w0} x {d0} to {w} x {dd} samples (linear along the coarser axis) for square cells of {cell:.3}; --cell keeps the grid"
-                ));
-                d.values = Values::Float(v);
-                d.width = w;
-                d.depth = dd;
-                (cell, origin)
-            }
-        }
-    };
-    if !(cell.is_finite() && cell > 0.0) {
-        return Err(FieldError::malformed(
-            path,
-            format!("cell size {cell} is not positive"),
-        ));
+    if let Some((dx, dz)) = plan.resample {
+        let (w0, d0) = (d.width, d.depth);
+        let (_, v, w, dd) = resample::to_square(d.width, d.depth, &d.values, dx, dz);
+        debug_assert_eq!((w, dd), plan.size);
+        resampled = Some(resampled_text((w0, d0), (w, dd), cell));
+        d.values = Values::Float(v);
+        d.width = w;
+        d.depth = dd;
     }
 
     // Storage: 16 bits when the values are integers in a 16-bit range, f32 otherwise.
@@ -387,14 +579,7 @@ fn finish(
                 q.iter_mut().for_each(|x| *x -= lo);
             }
             let g = Grid::from_row_major_vec(w, dd, q, quant, opts.tile_shift);
-            let exact = if z == 1.0 { ", exact" } else { "" };
-            (
-                g,
-                format!(
-                    "u16 (2 bytes/sample), height = {} + {} * q{exact}",
-                    quant.offset, quant.scale
-                ),
-            )
+            (g, u16_storage_text(quant, z))
         }
         Values::Float(mut v) => {
             if z != 1.0 {
@@ -402,7 +587,7 @@ fn finish(
                 v.iter_mut().for_each(|x| *x *= zf);
             }
             let g = Grid::from_row_major_vec(w, dd, v, Quant::IDENTITY, opts.tile_shift);
-            (g, "f32 (4 bytes/sample)".to_string())
+            (g, F32_STORAGE_TEXT.to_string())
         }
     };
     let field = HeightField::new(grid, cell);
@@ -427,19 +612,14 @@ fn finish(
 
 /// If every value is an integer and their range fits 16 bits, the values as `base + q`.
 fn integral_u16(v: &[f32]) -> Option<(Vec<u16>, i32)> {
-    let mut lo = f32::INFINITY;
-    let mut hi = f32::NEG_INFINITY;
+    let mut acc = Integral::default();
     for &x in v {
-        if x.fract() != 0.0 || x.abs() > 16_777_216.0 {
+        acc.push(x);
+        if !acc.ok {
             return None;
         }
-        lo = lo.min(x);
-        hi = hi.max(x);
     }
-    if hi - lo > 65535.0 {
-        return None;
-    }
-    let base = lo as i32;
+    let base = acc.base()?;
     Some((v.iter().map(|&x| (x as i32 - base) as u16).collect(), base))
 }
 

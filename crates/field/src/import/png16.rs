@@ -1,19 +1,27 @@
-//! 8- and 16-bit greyscale PNG height maps, decoded row by row (no second full-size buffer).
+//! 8- and 16-bit greyscale PNG height maps, decoded row by row.
 
 use std::fs::File;
 use std::io::BufReader;
 use std::path::Path;
 
-use super::{Decoded, Spacing, Values, check_dims, p};
+use super::{RowBuf, RowReader, RowValues, SourceInfo, Spacing, check_dims, p};
 use crate::error::{FieldError, Result};
 
-pub(crate) fn decode(path: &Path) -> Result<Decoded> {
+/// A greyscale PNG, row by row.
+pub(crate) struct PngRows {
+    path: std::path::PathBuf,
+    reader: png::Reader<BufReader<File>>,
+    bits: u32,
+    info: SourceInfo,
+}
+
+pub(crate) fn open(path: &Path) -> Result<PngRows> {
     let file = File::open(path).map_err(|e| FieldError::io(path, "cannot open", e))?;
     let mut decoder = png::Decoder::new(BufReader::new(file));
     decoder.set_transformations(png::Transformations::IDENTITY);
     // Heights are trusted to be large; the dimension check below bounds memory instead.
     decoder.set_limits(png::Limits { bytes: usize::MAX });
-    let mut reader = decoder.read_info().map_err(|e| decode_err(path, e))?;
+    let reader = decoder.read_info().map_err(|e| decode_err(path, e))?;
     let info = reader.info();
     let (color, depth) = (info.color_type, info.bit_depth);
     let (w, d) = (info.width, info.height);
@@ -44,33 +52,60 @@ pub(crate) fn decode(path: &Path) -> Result<Decoded> {
         }
     };
     let (width, depth) = check_dims(path, u64::from(w), u64::from(d), 2)?;
-    let mut q = Vec::with_capacity(crate::grid::padded_capacity(width, depth));
-    while let Some(row) = reader.next_row().map_err(|e| decode_err(path, e))? {
-        let data = row.data();
-        if bits == 16 {
-            q.extend(
-                data.chunks_exact(2)
-                    .take(width as usize)
-                    .map(|b| u16::from_be_bytes([b[0], b[1]])),
-            );
-        } else {
-            q.extend(data.iter().take(width as usize).map(|&b| u16::from(b)));
-        }
-    }
-    if q.len() != width as usize * depth as usize {
-        return Err(FieldError::Truncated {
-            path: p(path),
-            detail: format!("PNG has {} of its {} rows", q.len() / width as usize, depth),
-        });
-    }
-    Ok(Decoded {
-        width,
-        depth,
-        values: Values::Int { q, base: 0 },
-        nodata: None,
-        spacing: Spacing::Unknown,
-        source: format!("{bits}-bit greyscale PNG"),
+    Ok(PngRows {
+        path: p(path),
+        reader,
+        bits,
+        info: SourceInfo {
+            width,
+            depth,
+            base: Some(0),
+            has_nodata: false,
+            spacing: Spacing::Unknown,
+            source: format!("{bits}-bit greyscale PNG"),
+        },
     })
+}
+
+impl RowReader for PngRows {
+    fn info(&self) -> &SourceInfo {
+        &self.info
+    }
+    fn read_rows(&mut self, n: u32, out: &mut RowBuf) -> Result<()> {
+        let width = self.info.width as usize;
+        let RowValues::Int(q) = &mut out.values else {
+            unreachable!("a PNG's rows are integers")
+        };
+        for _ in 0..n {
+            let Some(row) = self
+                .reader
+                .next_row()
+                .map_err(|e| decode_err(&self.path, e))?
+            else {
+                return Err(FieldError::Truncated {
+                    path: self.path.clone(),
+                    detail: format!("PNG ends before its {} rows", self.info.depth),
+                });
+            };
+            let data = row.data();
+            if data.len() < width * (self.bits as usize / 8) {
+                return Err(FieldError::Truncated {
+                    path: self.path.clone(),
+                    detail: "PNG row is shorter than its width".into(),
+                });
+            }
+            if self.bits == 16 {
+                q.extend(
+                    data.chunks_exact(2)
+                        .take(width)
+                        .map(|b| u16::from_be_bytes([b[0], b[1]])),
+                );
+            } else {
+                q.extend(data.iter().take(width).map(|&b| u16::from(b)));
+            }
+        }
+        Ok(())
+    }
 }
 
 fn decode_err(path: &Path, e: png::DecodingError) -> FieldError {

@@ -3,7 +3,7 @@
 use std::path::Path;
 use std::str::FromStr;
 
-use super::{Decoded, Spacing, Values, check_dims, p};
+use super::{RowBuf, RowReader, RowValues, SourceInfo, Spacing, check_dims, p};
 use crate::error::{FieldError, Result};
 
 /// Sample type of a raw file.
@@ -74,10 +74,19 @@ impl FromStr for RawSpec {
     }
 }
 
-pub(crate) fn decode(path: &Path, spec: &RawSpec) -> Result<Decoded> {
+/// Raw samples, a band of rows at a time.
+pub(crate) struct RawRows {
+    path: std::path::PathBuf,
+    file: std::io::BufReader<std::fs::File>,
+    ty: RawType,
+    info: SourceInfo,
+    bytes: Vec<u8>,
+}
+
+pub(crate) fn open(path: &Path, spec: &RawSpec) -> Result<RawRows> {
     let (width, depth) = check_dims(path, spec.width, spec.depth, spec.ty.bytes())?;
-    let n = width as usize * depth as usize;
-    let expected = spec.header + n as u64 * spec.ty.bytes();
+    let n = u64::from(width) * u64::from(depth);
+    let expected = spec.header + n * spec.ty.bytes();
     let meta = std::fs::metadata(path).map_err(|e| FieldError::io(path, "cannot open", e))?;
     if meta.len() != expected {
         let detail = format!(
@@ -97,40 +106,60 @@ pub(crate) fn decode(path: &Path, spec: &RawSpec) -> Result<Decoded> {
             FieldError::malformed(path, format!("size mismatch: {detail}"))
         });
     }
-    // Read straight into the sample vector (no second copy of a possibly huge file).
     let mut file = std::fs::File::open(path).map_err(|e| FieldError::io(path, "cannot open", e))?;
-    let rerr = |e| FieldError::io(path, "cannot read", e);
-    std::io::Seek::seek(&mut file, std::io::SeekFrom::Start(spec.header)).map_err(rerr)?;
-    let cap = crate::grid::padded_capacity(width, depth);
-    let values = match spec.ty {
-        RawType::F32 => {
-            let mut v = Vec::<f32>::with_capacity(cap);
-            v.resize(n, 0.0);
-            std::io::Read::read_exact(&mut file, bytemuck::cast_slice_mut(&mut v)).map_err(rerr)?;
-            // Samples are little-endian, like every host this crate builds for (see pack::read).
-            Values::Float(v)
-        }
-        RawType::U16 | RawType::I16 => {
-            let mut q = Vec::<u16>::with_capacity(cap);
-            q.resize(n, 0);
-            std::io::Read::read_exact(&mut file, bytemuck::cast_slice_mut(&mut q)).map_err(rerr)?;
-            if spec.ty == RawType::I16 {
-                // i16 -> u16 by flipping the sign bit: q = v + 32768.
-                q.iter_mut().for_each(|x| *x ^= 0x8000);
-                Values::Int { q, base: -32768 }
-            } else {
-                Values::Int { q, base: 0 }
-            }
-        }
-    };
-    Ok(Decoded {
-        width,
-        depth,
-        values,
-        nodata: None,
-        spacing: Spacing::Unknown,
-        source: format!("raw little-endian {:?}", spec.ty).to_lowercase(),
+    std::io::Seek::seek(&mut file, std::io::SeekFrom::Start(spec.header))
+        .map_err(|e| FieldError::io(path, "cannot read", e))?;
+    Ok(RawRows {
+        path: p(path),
+        file: std::io::BufReader::with_capacity(1 << 16, file),
+        ty: spec.ty,
+        info: SourceInfo {
+            width,
+            depth,
+            base: match spec.ty {
+                RawType::F32 => None,
+                RawType::U16 => Some(0),
+                RawType::I16 => Some(-32768),
+            },
+            has_nodata: false,
+            spacing: Spacing::Unknown,
+            source: format!("raw little-endian {:?}", spec.ty).to_lowercase(),
+        },
+        bytes: Vec::new(),
     })
+}
+
+impl RowReader for RawRows {
+    fn info(&self) -> &SourceInfo {
+        &self.info
+    }
+    fn read_rows(&mut self, n: u32, out: &mut RowBuf) -> Result<()> {
+        let count = n as usize * self.info.width as usize;
+        self.bytes.resize(count * self.ty.bytes() as usize, 0);
+        std::io::Read::read_exact(&mut self.file, &mut self.bytes)
+            .map_err(|e| FieldError::io(&self.path, "cannot read", e))?;
+        // Samples are little-endian, like every host this crate builds for (see pack::read).
+        match (&mut out.values, self.ty) {
+            (RowValues::Float(v), RawType::F32) => v.extend(
+                self.bytes
+                    .chunks_exact(4)
+                    .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])),
+            ),
+            (RowValues::Int(q), RawType::U16) => q.extend(
+                self.bytes
+                    .chunks_exact(2)
+                    .map(|b| u16::from_le_bytes([b[0], b[1]])),
+            ),
+            // i16 -> u16 by flipping the sign bit: q = v + 32768.
+            (RowValues::Int(q), RawType::I16) => q.extend(
+                self.bytes
+                    .chunks_exact(2)
+                    .map(|b| u16::from_le_bytes([b[0], b[1]]) ^ 0x8000),
+            ),
+            _ => unreachable!("the buffer is of the source's kind"),
+        }
+        Ok(())
+    }
 }
 
 #[cfg(test)]

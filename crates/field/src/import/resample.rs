@@ -12,6 +12,15 @@ pub(crate) fn metres_per_degree(lat_deg: f64) -> (f64, f64) {
     (lon, lat)
 }
 
+/// Size of `size` resampled to square cells of the finer of `dx` and `dz`.
+pub(crate) fn square_size((width, depth): (u32, u32), dx: f64, dz: f64) -> (u32, u32) {
+    if dz > dx {
+        (width, (f64::from(depth - 1) * dz / dx).floor() as u32 + 1)
+    } else {
+        ((f64::from(width - 1) * dx / dz).floor() as u32 + 1, depth)
+    }
+}
+
 /// Resamples a grid with spacing `dx` (columns) by `dz` (rows) to square cells of the finer
 /// spacing, interpolating linearly along the coarser axis. Returns `(cell, values, W, D)`.
 pub(crate) fn to_square(
@@ -31,7 +40,7 @@ pub(crate) fn to_square(
     let lerp = |a: f64, b: f64, t: f64| a + (b - a) * t;
     if dz > dx {
         // Rows are farther apart: more rows.
-        let new_d = (f64::from(depth - 1) * dz / dx).floor() as u32 + 1;
+        let new_d = square_size((width, depth), dx, dz).1;
         let mut out = Vec::with_capacity(width as usize * new_d as usize);
         for r in 0..new_d {
             let z = f64::from(r) * dx / dz;
@@ -42,7 +51,7 @@ pub(crate) fn to_square(
         }
         (dx, out, width, new_d)
     } else {
-        let new_w = (f64::from(width - 1) * dx / dz).floor() as u32 + 1;
+        let new_w = square_size((width, depth), dx, dz).0;
         let mut out = Vec::with_capacity(new_w as usize * depth as usize);
         for r in 0..depth as usize {
             out.extend((0..new_w).map(|c| {

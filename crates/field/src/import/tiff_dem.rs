@@ -1,5 +1,6 @@
 //! GeoTIFF / TIFF height maps: one channel of u8, u16, i16 or f32 samples, the GDAL no-data
-//! tag (42113), and the GeoTIFF pixel scale (33550) and tie point (33922) for the cell size.
+//! tag (42113), and the GeoTIFF pixel scale (33550) and tie point (33922) for the cell size;
+//! read a strip or a row of tiles at a time.
 
 use std::fs::File;
 use std::io::BufReader;
@@ -8,14 +9,38 @@ use std::path::Path;
 use tiff::decoder::{Decoder, DecodingResult, Limits};
 use tiff::tags::Tag;
 
-use super::{Decoded, Spacing, Values, check_dims, p};
+use super::{RowBuf, RowReader, RowValues, SourceInfo, Spacing, check_dims, p};
 use crate::error::{FieldError, Result};
 
 const GDAL_NODATA: u16 = 42113;
 const MODEL_PIXEL_SCALE: u16 = 33550;
 const MODEL_TIEPOINT: u16 = 33922;
 
-pub(crate) fn decode(path: &Path) -> Result<Decoded> {
+/// A TIFF, a strip (or a row of tiles) at a time.
+pub(crate) struct TiffRows {
+    path: std::path::PathBuf,
+    dec: Decoder<BufReader<File>>,
+    /// Chunk (strip or tile) width and height.
+    chunk: (u32, u32),
+    tiled: bool,
+    nodata: Option<f64>,
+    /// The chunk row in `cache` (rows `cache_row * chunk.1 ..`), and its rows, full width.
+    cache_row: Option<u32>,
+    cache: Chunked,
+    cache_mask: Vec<bool>,
+    row: u32,
+    /// The sample type's name, once a chunk is decoded.
+    ty: &'static str,
+    info: SourceInfo,
+}
+
+/// Decoded samples of one chunk row, as stored.
+enum Chunked {
+    Int(Vec<u16>),
+    Float(Vec<f32>),
+}
+
+pub(crate) fn open(path: &Path) -> Result<TiffRows> {
     let file = File::open(path).map_err(|e| FieldError::io(path, "cannot open", e))?;
     let mut dec = Decoder::new(BufReader::new(file))
         .map_err(|e| tiff_err(path, e))?
@@ -58,72 +83,6 @@ pub(crate) fn decode(path: &Path) -> Result<Decoded> {
         .find_tag(Tag::Unknown(MODEL_TIEPOINT))
         .map_err(|e| tiff_err(path, e))?
         .and_then(|v| v.into_f64_vec().ok());
-    let image = dec.read_image().map_err(|e| tiff_err(path, e))?;
-    let n = width as usize * depth as usize;
-    let mut mask = vec![false; n];
-    let mut any = false;
-    let mut mark = |i: usize, v: f64| {
-        if let Some(nd) = nodata
-            && (v == nd || (nd.is_nan() && v.is_nan()))
-        {
-            mask[i] = true;
-            any = true;
-        }
-    };
-    let (values, ty) = match image {
-        DecodingResult::U8(v) => {
-            v.iter()
-                .enumerate()
-                .for_each(|(i, &x)| mark(i, f64::from(x)));
-            (
-                Values::Int {
-                    q: v.into_iter().map(u16::from).collect(),
-                    base: 0,
-                },
-                "u8",
-            )
-        }
-        DecodingResult::U16(v) => {
-            v.iter()
-                .enumerate()
-                .for_each(|(i, &x)| mark(i, f64::from(x)));
-            (Values::Int { q: v, base: 0 }, "u16")
-        }
-        DecodingResult::I16(v) => {
-            v.iter()
-                .enumerate()
-                .for_each(|(i, &x)| mark(i, f64::from(x)));
-            (
-                Values::Int {
-                    q: v.into_iter().map(|x| (x as u16) ^ 0x8000).collect(),
-                    base: -32768,
-                },
-                "i16",
-            )
-        }
-        DecodingResult::F32(v) => {
-            v.iter()
-                .enumerate()
-                .for_each(|(i, &x)| mark(i, f64::from(x)));
-            (Values::Float(v), "f32")
-        }
-        _ => {
-            return Err(FieldError::unsupported(
-                path,
-                "TIFF sample type is not u8, u16, i16 or f32 (convert it, e.g. gdal_translate -ot Float32)",
-            ));
-        }
-    };
-    let got = match &values {
-        Values::Int { q, .. } => q.len(),
-        Values::Float(v) => v.len(),
-    };
-    if got != n {
-        return Err(FieldError::Truncated {
-            path: p(path),
-            detail: format!("{got} of {n} samples decoded"),
-        });
-    }
     let spacing = match scale.as_deref() {
         Some([sx, sy, ..]) if *sx > 0.0 && *sy > 0.0 => {
             let (tx, ty) = match tie.as_deref() {
@@ -142,21 +101,194 @@ pub(crate) fn decode(path: &Path) -> Result<Decoded> {
         }
         _ => Spacing::Unknown,
     };
-    Ok(Decoded {
-        width,
-        depth,
-        values,
-        nodata: any.then_some(mask),
-        spacing,
-        source: format!(
-            "TIFF, one {ty} channel{}",
-            if nodata.is_some() {
-                ", GDAL no-data tag"
+    let tiled = dec.get_chunk_type() == tiff::decoder::ChunkType::Tile;
+    let chunk = dec.chunk_dimensions();
+    if chunk.0 == 0 || chunk.1 == 0 || (!tiled && chunk.0 != width) {
+        return Err(FieldError::malformed(
+            path,
+            format!(
+                "TIFF chunks of {} x {} do not tile the image",
+                chunk.0, chunk.1
+            ),
+        ));
+    }
+    let mut rows = TiffRows {
+        path: p(path),
+        dec,
+        chunk,
+        tiled,
+        nodata,
+        cache_row: None,
+        cache: Chunked::Int(Vec::new()),
+        cache_mask: Vec::new(),
+        row: 0,
+        ty: "",
+        info: SourceInfo {
+            width,
+            depth,
+            base: None,
+            has_nodata: nodata.is_some(),
+            spacing,
+            source: String::new(),
+        },
+    };
+    // The sample type is known once a chunk is decoded.
+    let ty = rows.load(0)?;
+    rows.info.base = match ty {
+        "u8" | "u16" => Some(0),
+        "i16" => Some(-32768),
+        _ => None,
+    };
+    rows.info.source = format!(
+        "TIFF, one {ty} channel{}",
+        if nodata.is_some() {
+            ", GDAL no-data tag"
+        } else {
+            ""
+        }
+    );
+    Ok(rows)
+}
+
+impl TiffRows {
+    /// Decodes chunk row `k` (every tile across, or one strip) into the cache; returns the
+    /// sample type's name.
+    fn load(&mut self, k: u32) -> Result<&'static str> {
+        let (width, depth) = (self.info.width, self.info.depth);
+        let (cw, ch) = self.chunk;
+        let rows = ch.min(depth - k * ch);
+        let across = if self.tiled { width.div_ceil(cw) } else { 1 };
+        let n = width as usize * rows as usize;
+        for tx in 0..across {
+            let index = k * across + tx;
+            let chunk = self
+                .dec
+                .read_chunk(index)
+                .map_err(|e| tiff_err(&self.path, e))?;
+            let dw = if self.tiled {
+                cw.min(width - tx * cw)
             } else {
-                ""
+                width
+            };
+            let (x0, dw) = ((tx * cw) as usize, dw as usize);
+            let got = match &chunk {
+                DecodingResult::U8(v) => v.len(),
+                DecodingResult::U16(v) => v.len(),
+                DecodingResult::I16(v) => v.len(),
+                DecodingResult::F32(v) => v.len(),
+                _ => 0,
+            };
+            let this = match &chunk {
+                DecodingResult::U8(_) => "u8",
+                DecodingResult::U16(_) => "u16",
+                DecodingResult::I16(_) => "i16",
+                DecodingResult::F32(_) => "f32",
+                _ => {
+                    return Err(FieldError::unsupported(
+                        &self.path,
+                        "TIFF sample type is not u8, u16, i16 or f32 (convert it, e.g. gdal_translate -ot Float32)",
+                    ));
+                }
+            };
+            if !self.ty.is_empty() && self.ty != this {
+                return Err(FieldError::malformed(
+                    &self.path,
+                    "TIFF chunks of different sample types",
+                ));
             }
-        ),
-    })
+            self.ty = this;
+            if got < dw * rows as usize {
+                return Err(FieldError::Truncated {
+                    path: self.path.clone(),
+                    detail: format!(
+                        "TIFF chunk {index} decodes to {got} samples, {dw} x {rows} expected"
+                    ),
+                });
+            }
+            if tx == 0 {
+                self.cache = if this == "f32" {
+                    Chunked::Float(vec![0.0; n])
+                } else {
+                    Chunked::Int(vec![0; n])
+                };
+                self.cache_mask.clear();
+                if self.nodata.is_some() {
+                    self.cache_mask.resize(n, false);
+                }
+            }
+            let nodata = self.nodata;
+            let mut put = |i: usize, v: f64| {
+                if let Some(nd) = nodata
+                    && (v == nd || (nd.is_nan() && v.is_nan()))
+                {
+                    self.cache_mask[i] = true;
+                }
+            };
+            for r in 0..rows as usize {
+                let (src, dst) = (r * dw, r * width as usize + x0);
+                match (&chunk, &mut self.cache) {
+                    (DecodingResult::U8(v), Chunked::Int(q)) => {
+                        for (c, &x) in v[src..src + dw].iter().enumerate() {
+                            put(dst + c, f64::from(x));
+                            q[dst + c] = u16::from(x);
+                        }
+                    }
+                    (DecodingResult::U16(v), Chunked::Int(q)) => {
+                        for (c, &x) in v[src..src + dw].iter().enumerate() {
+                            put(dst + c, f64::from(x));
+                            q[dst + c] = x;
+                        }
+                    }
+                    (DecodingResult::I16(v), Chunked::Int(q)) => {
+                        for (c, &x) in v[src..src + dw].iter().enumerate() {
+                            put(dst + c, f64::from(x));
+                            q[dst + c] = (x as u16) ^ 0x8000;
+                        }
+                    }
+                    (DecodingResult::F32(v), Chunked::Float(f)) => {
+                        for (c, &x) in v[src..src + dw].iter().enumerate() {
+                            put(dst + c, f64::from(x));
+                            f[dst + c] = x;
+                        }
+                    }
+                    _ => unreachable!("the cache was made for this chunk's type"),
+                }
+            }
+        }
+        self.cache_row = Some(k);
+        Ok(self.ty)
+    }
+}
+
+impl RowReader for TiffRows {
+    fn info(&self) -> &SourceInfo {
+        &self.info
+    }
+    fn read_rows(&mut self, n: u32, out: &mut RowBuf) -> Result<()> {
+        let (w, ch) = (self.info.width as usize, self.chunk.1);
+        for _ in 0..n {
+            let k = self.row / ch;
+            if self.cache_row != Some(k) {
+                self.load(k)?;
+            }
+            let at = (self.row - k * ch) as usize * w;
+            match (&self.cache, &mut out.values) {
+                (Chunked::Int(q), RowValues::Int(o)) => o.extend_from_slice(&q[at..at + w]),
+                (Chunked::Float(f), RowValues::Float(o)) => o.extend_from_slice(&f[at..at + w]),
+                _ => {
+                    return Err(FieldError::malformed(
+                        &self.path,
+                        "TIFF chunks of different sample types",
+                    ));
+                }
+            }
+            if self.info.has_nodata {
+                out.mask.extend_from_slice(&self.cache_mask[at..at + w]);
+            }
+            self.row += 1;
+        }
+        Ok(())
+    }
 }
 
 fn tiff_err(path: &Path, e: tiff::TiffError) -> FieldError {

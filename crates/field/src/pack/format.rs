@@ -268,6 +268,15 @@ const CRC_CHUNK: usize = 4 << 20;
 /// (crc32 of a concatenation from the parts' crcs and lengths): what the writer records and
 /// what the reader checks.
 pub(crate) fn crc32_parallel(parts: &[&[u8]]) -> Vec<u32> {
+    crc32_hashers(parts)
+        .into_iter()
+        .map(crc32fast::Hasher::finalize)
+        .collect()
+}
+
+/// [`crc32_parallel`]'s hashers, before finalizing: a section written in pieces combines the
+/// pieces' hashers in order.
+pub(crate) fn crc32_hashers(parts: &[&[u8]]) -> Vec<crc32fast::Hasher> {
     use rayon::prelude::{IntoParallelIterator, ParallelIterator};
     let jobs: Vec<(usize, &[u8])> = parts
         .iter()
@@ -299,9 +308,7 @@ pub(crate) fn crc32_parallel(parts: &[&[u8]]) -> Vec<u32> {
             slot @ None => *slot = Some(h),
         }
     }
-    out.into_iter()
-        .map(|h| h.map_or(0, crc32fast::Hasher::finalize))
-        .collect()
+    out.into_iter().map(Option::unwrap_or_default).collect()
 }
 
 #[cfg(test)]

@@ -6,4 +6,7 @@ mod read;
 mod write;
 
 pub use read::{Checked, Pack};
-pub use write::{PackContents, write_pack};
+pub use write::{
+    PackContents, PackMeta, PackWriter, grid_section, normals_section, shadow_section,
+    texture_sections, tin_sections, write_pack,
+};

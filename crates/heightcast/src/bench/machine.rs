@@ -26,14 +26,7 @@ impl Machine {
                 || std::env::consts::ARCH.to_string(),
                 |(_, v)| v.trim().to_string(),
             );
-        let memory_bytes = std::fs::read_to_string("/proc/meminfo")
-            .ok()
-            .and_then(|m| {
-                m.lines()
-                    .find_map(|l| l.strip_prefix("MemTotal:"))
-                    .and_then(|v| v.split_whitespace().next()?.parse::<u64>().ok())
-            })
-            .map_or(0, |kib| kib * 1024);
+        let memory_bytes = crate::mem::total_memory().unwrap_or(0);
         let os = std::fs::read_to_string("/proc/sys/kernel/osrelease")
             .map(|v| format!("{} {}", std::env::consts::OS, v.trim()))
             .unwrap_or_else(|_| std::env::consts::OS.to_string());

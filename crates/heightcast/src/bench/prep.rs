@@ -113,39 +113,6 @@ pub(crate) fn steps(terrains: &[TerrainSpec]) -> u64 {
     terrains.len() as u64
 }
 
-/// Resident memory now and its high-water mark (bytes), from `/proc/self/status`.
-fn rss() -> Option<(u64, u64)> {
-    let s = std::fs::read_to_string("/proc/self/status").ok()?;
-    let kib = |key: &str| -> Option<u64> {
-        s.lines()
-            .find_map(|l| l.strip_prefix(key))?
-            .split_whitespace()
-            .next()?
-            .parse::<u64>()
-            .ok()
-            .map(|k| k * 1024)
-    };
-    Some((kib("VmRSS:")?, kib("VmHWM:")?))
-}
-
-/// Resets the high-water mark to the current resident size; false where the kernel cannot.
-/// Freed heap memory is handed back to the kernel first: glibc keeps it resident (its mmap
-/// threshold grows after large frees), and a prep that reused it would look nearly free.
-fn reset_peak() -> bool {
-    #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    {
-        unsafe extern "C" {
-            fn malloc_trim(pad: usize) -> i32;
-        }
-        // SAFETY: glibc's malloc_trim only returns free memory to the kernel; no pointer is
-        // passed and no live allocation is touched.
-        unsafe {
-            malloc_trim(0);
-        }
-    }
-    std::fs::write("/proc/self/clear_refs", "5").is_ok()
-}
-
 fn secs(report: &hc_prep::PrepReport, name: &str) -> f64 {
     report
         .stages
@@ -197,20 +164,22 @@ pub(crate) fn run(
             (None, Some((p, o))) => (p.clone(), o.clone(), None, None),
             (None, None) => unreachable!("a terrain is generated or read"),
         };
-        let before = rss();
-        let peak_ok = reset_peak();
+        let before = crate::mem::rss();
+        let peak_ok = crate::mem::reset_peak();
         let start = Instant::now();
-        let report = hc_prep::prepare(
+        let report = hc_prep::prepare_streamed(
             &input,
             &pack_path,
             &hc_prep::PrepOptions {
                 import: opts,
                 ..hc_prep::PrepOptions::default()
             },
+            crate::mem::default_budget(),
+            None,
         )
         .with_context(|| format!("bench: preprocessing {}", t.name))?;
         let total_s = start.elapsed().as_secs_f64();
-        let after = rss();
+        let after = crate::mem::rss();
         if let Some(raw) = raw {
             let _ = std::fs::remove_file(raw);
         }
