@@ -5,8 +5,10 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use hc_field::{DEFAULT_TILE_SHIFT, Grid, HeightField, Quant};
-use hc_gen::{CELL_METRES, Kind, Z_SCALE, generate, write_png16, write_raw_f32};
+use hc_field::{ImportOptions, StreamedImport};
+use hc_gen::{
+    BAND_ROWS, CELL_METRES, Kind, TerrainRows, Z_SCALE, write_png16_rows, write_raw_f32_rows,
+};
 
 #[derive(Args)]
 pub(crate) struct GenArgs {
@@ -62,50 +64,80 @@ pub(crate) fn run(a: &GenArgs) -> Result<()> {
     }
     crate::check_out_dir(&a.output, "")?;
     let t = Instant::now();
-    let terrain = generate(kind, w, d, a.seed);
-    let gen_s = t.elapsed().as_secs_f64();
-    let t = Instant::now();
+    let source = format!(
+        "heightcast gen --kind {} --size {} --seed {}",
+        a.kind, a.size, a.seed
+    );
+    // Rows a band at a time: memory does not grow with the size.
+    let terrain = TerrainRows::new(kind, w, d, a.seed, source);
     let werr = || format!("{}: cannot write", a.output.display());
     let hint = match ext.as_str() {
         "png" => {
-            write_png16(&a.output, w, d, &terrain.decimetres).with_context(werr)?;
+            let mut rows = terrain.restart();
+            // A band computed at once, handed to the writer a row at a time.
+            let (mut band, mut at, mut left) = (Vec::new(), 0usize, d);
+            let wu = w as usize;
+            write_png16_rows(&a.output, w, d, &mut |out| {
+                if at == band.len() {
+                    band.clear();
+                    let n = BAND_ROWS.min(left);
+                    rows.next_rows(n, &mut band);
+                    left -= n;
+                    at = 0;
+                }
+                out.extend_from_slice(&band[at..at + wu]);
+                at += wu;
+            })
+            .with_context(werr)?;
             format!(
                 "heights in decimetres: heightcast prep {} --cell {CELL_METRES} --z-scale {Z_SCALE} -o PACK",
                 a.output.display()
             )
         }
         "f32" | "raw" => {
-            write_raw_f32(&a.output, &terrain.decimetres, Z_SCALE as f32).with_context(werr)?;
+            let mut rows = terrain.restart();
+            let band = BAND_ROWS;
+            let mut left = d;
+            write_raw_f32_rows(
+                &a.output,
+                d.div_ceil(band) as usize,
+                Z_SCALE as f32,
+                &mut |out| {
+                    let n = band.min(left);
+                    rows.next_rows(n, out);
+                    left -= n;
+                },
+            )
+            .with_context(werr)?;
             format!(
                 "metres: heightcast prep {} --raw {w}x{d}:f32 --cell {CELL_METRES} -o PACK",
                 a.output.display()
             )
         }
         _ => {
-            let quant = Quant {
-                scale: Z_SCALE as f32,
-                offset: 0.0,
+            // The pack `prep` makes of the PNG, streamed straight from the generator.
+            let opts = hc_prep::PrepOptions {
+                import: ImportOptions {
+                    cell: Some(CELL_METRES),
+                    z_scale: Z_SCALE,
+                    ..ImportOptions::default()
+                },
+                ..hc_prep::PrepOptions::default()
             };
-            let grid =
-                Grid::from_row_major_vec(w, d, terrain.decimetres, quant, DEFAULT_TILE_SHIFT);
-            let field = HeightField::new(grid, CELL_METRES);
-            let source = format!(
-                "heightcast gen --kind {} --size {} --seed {}",
-                a.kind, a.size, a.seed
-            );
-            hc_prep::build_and_write(
-                &field,
-                None,
-                &hc_prep::Bake::default(),
-                source,
-                &a.output,
-                true,
-            )?;
+            let budget = crate::mem::default_budget();
+            let open = |_: &std::path::Path,
+                        _: &ImportOptions|
+             -> hc_field::Result<Box<dyn hc_field::RowReader>> {
+                Ok(Box::new(terrain.restart()))
+            };
+            let started = Instant::now();
+            let import = StreamedImport::open_with(&a.output, &opts.import, budget, &open)?;
+            hc_prep::prepare_from(import, started, &a.output, &opts, budget, None)?;
             "a ready pack".to_string()
         }
     };
     println!(
-        "generated {} {w} x {d} (seed {}) in {gen_s:.2} s, wrote {} in {:.2} s; {hint}",
+        "generated {} {w} x {d} (seed {}) into {} in {:.2} s; {hint}",
         a.kind,
         a.seed,
         a.output.display(),

@@ -21,7 +21,7 @@ use rayon::prelude::{
     ParallelSliceMut,
 };
 
-pub use write::{write_png16, write_raw_f32};
+pub use write::{write_png16, write_png16_rows, write_raw_f32, write_raw_f32_rows};
 
 /// The kinds of terrain; the last four exist to break traversal code.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -116,21 +116,68 @@ fn mid(a: f32, b: f32, c: f32, d: f32) -> f32 {
     (9.0 * (b + c) - (a + d)) / 16.0
 }
 
-/// fBm in roughly [-1, 1] on a `w x d` grid (row-major), roughness `h` (Hurst exponent).
-fn fbm(w: u32, d: u32, seed: u64, hurst: f32) -> Vec<f32> {
-    // Start from a 5x5 lattice and refine (n -> 2n - 1) until both sides are covered.
+/// Levels of refinement from the 5 x 5 lattice to cover `w x d` (the side goes n -> 2n - 1),
+/// and each level's noise amplitude.
+fn fbm_levels(w: u32, d: u32, hurst: f32) -> Vec<f32> {
     let target = w.max(d);
     let mut n = 5u32;
-    let mut levels = 0;
+    let mut amps = Vec::new();
+    let mut amp = 1.0f32;
     while n < target {
         n = 2 * n - 1;
-        levels += 1;
-    }
-    let mut cur: Vec<f32> = (0..25).map(|i| unit(hash(seed, 0, i % 5, i / 5))).collect();
-    let mut side = 5u32;
-    let mut amp = 1.0f32;
-    for level in 1..=levels {
         amp *= 0.5f32.powf(hurst);
+        amps.push(amp);
+    }
+    amps
+}
+
+/// Side of fBm level `level` (level 0 is the 5 x 5 lattice).
+fn fbm_side(level: usize) -> u32 {
+    (4u32 << level) + 1
+}
+
+/// The 5 x 5 lattice fBm starts from.
+fn fbm_base(seed: u64) -> Vec<f32> {
+    (0..25).map(|i| unit(hash(seed, 0, i % 5, i / 5))).collect()
+}
+
+/// Row `r2` of level `level` (side `2 side - 1`) from the level below, `get(c, r)` reading it
+/// (clamped to its `side`): interpolate along rows on even rows, then along columns, then add
+/// noise of amplitude `amp`.
+fn refine_row(
+    get: &impl Fn(i64, i64) -> f32,
+    level: u32,
+    seed: u64,
+    amp: f32,
+    r2: usize,
+    row: &mut [f32],
+) {
+    let r = (r2 / 2) as i64;
+    let odd_r = r2 % 2 == 1;
+    let at = |c: i64| -> f32 {
+        if odd_r {
+            mid(get(c, r - 1), get(c, r), get(c, r + 1), get(c, r + 2))
+        } else {
+            get(c, r)
+        }
+    };
+    for (c2, v) in row.iter_mut().enumerate() {
+        let c = (c2 / 2) as i64;
+        let base = if c2 % 2 == 1 {
+            mid(at(c - 1), at(c), at(c + 1), at(c + 2))
+        } else {
+            at(c)
+        };
+        *v = base + amp * unit(hash(seed, level, c2 as u32, r2 as u32));
+    }
+}
+
+/// fBm in roughly [-1, 1] on a `w x d` grid (row-major), roughness `h` (Hurst exponent).
+fn fbm(w: u32, d: u32, seed: u64, hurst: f32) -> Vec<f32> {
+    let amps = fbm_levels(w, d, hurst);
+    let mut cur = fbm_base(seed);
+    let mut side = 5u32;
+    for (k, &amp) in amps.iter().enumerate() {
         let ns = 2 * side - 1;
         let s = side as usize;
         let prev = &cur;
@@ -139,30 +186,10 @@ fn fbm(w: u32, d: u32, seed: u64, hurst: f32) -> Vec<f32> {
             let r = r.clamp(0, i64::from(side) - 1) as usize;
             prev[r * s + c]
         };
-        // Interpolate along rows on even rows, then along columns, then add noise.
         let mut next = vec![0f32; ns as usize * ns as usize];
         next.par_chunks_mut(ns as usize)
             .enumerate()
-            .for_each(|(r2, row)| {
-                let r = (r2 / 2) as i64;
-                let odd_r = r2 % 2 == 1;
-                let at = |c: i64| -> f32 {
-                    if odd_r {
-                        mid(get(c, r - 1), get(c, r), get(c, r + 1), get(c, r + 2))
-                    } else {
-                        get(c, r)
-                    }
-                };
-                for (c2, v) in row.iter_mut().enumerate() {
-                    let c = (c2 / 2) as i64;
-                    let base = if c2 % 2 == 1 {
-                        mid(at(c - 1), at(c), at(c + 1), at(c + 2))
-                    } else {
-                        at(c)
-                    };
-                    *v = base + amp * unit(hash(seed, level, c2 as u32, r2 as u32));
-                }
-            });
+            .for_each(|(r2, row)| refine_row(&get, k as u32 + 1, seed, amp, r2, row));
         cur = next;
         side = ns;
     }
@@ -174,77 +201,164 @@ fn fbm(w: u32, d: u32, seed: u64, hurst: f32) -> Vec<f32> {
         .collect()
 }
 
+/// fBm a band of rows at a time: the coarse levels are kept whole (up to `keep` bytes), the
+/// finer ones computed for each band from the band of the level below it that they read.
+/// Gives exactly [`fbm`]'s values.
+struct FbmRows {
+    w: u32,
+    seed: u64,
+    amps: Vec<f32>,
+    /// The finest level kept whole, and its samples.
+    kept: usize,
+    coarse: Vec<f32>,
+}
+
+impl FbmRows {
+    fn new(w: u32, d: u32, seed: u64, hurst: f32, keep: u64) -> FbmRows {
+        let amps = fbm_levels(w, d, hurst);
+        let mut kept = 0;
+        while kept < amps.len() && u64::from(fbm_side(kept + 1)).pow(2) * 4 <= keep {
+            kept += 1;
+        }
+        let mut f = FbmRows {
+            w,
+            seed,
+            amps,
+            kept: 0,
+            coarse: fbm_base(seed),
+        };
+        if kept > 0 {
+            let side = fbm_side(kept);
+            f.coarse = f.rows(kept, 0, side);
+        }
+        f.kept = kept;
+        f
+    }
+
+    /// Rows `a..b` of `level`, its full side wide.
+    fn rows(&self, level: usize, a: u32, b: u32) -> Vec<f32> {
+        let side = fbm_side(level);
+        if level <= self.kept {
+            let s = side as usize;
+            if level == self.kept {
+                return self.coarse[a as usize * s..b as usize * s].to_vec();
+            }
+        }
+        let ps = fbm_side(level - 1);
+        // Rows of the level below that rows a..b read (see refine_row), clamped.
+        let pa = (i64::from(a / 2) - 1).max(0) as u32;
+        let pb = ((b - 1) / 2 + 3).min(ps);
+        let prev = self.rows(level - 1, pa, pb);
+        let s = ps as usize;
+        let get = |c: i64, r: i64| -> f32 {
+            let c = c.clamp(0, i64::from(ps) - 1) as usize;
+            let r = r.clamp(0, i64::from(ps) - 1) as u32;
+            prev[(r - pa) as usize * s + c]
+        };
+        let mut out = vec![0f32; (b - a) as usize * side as usize];
+        let amp = self.amps[level - 1];
+        out.par_chunks_mut(side as usize)
+            .enumerate()
+            .for_each(|(k, row)| {
+                refine_row(&get, level as u32, self.seed, amp, a as usize + k, row)
+            });
+        out
+    }
+
+    /// Rows `a..b` of the field, cropped to its width.
+    fn field_rows(&self, a: u32, b: u32) -> Vec<f32> {
+        let level = self.amps.len();
+        let rows = self.rows(level, a, b);
+        let s = fbm_side(level) as usize;
+        rows.chunks_exact(s)
+            .flat_map(|r| r[..self.w as usize].iter().copied())
+            .collect()
+    }
+}
+
+/// `(lo, span)` to normalise fBm values to [0, 1], as the in-memory generator does.
+fn range_to_norm(lo: f32, hi: f32) -> (f32, f32) {
+    (lo, (hi - lo).max(1e-6))
+}
+
+/// The fBm fields each kind is made of, and their roughness.
+fn fields_of(kind: Kind, seed: u64) -> Vec<(u64, f32)> {
+    match kind {
+        Kind::Flat => vec![],
+        Kind::Fbm | Kind::Ridged | Kind::Terraces => vec![(seed, 0.8)],
+        Kind::Cliffs => vec![(seed, 0.9), (seed ^ 0xC11F, 1.4)],
+        Kind::Spikes => vec![(seed, 1.0)],
+    }
+}
+
+/// Mountains do not grow with the map: relief is a fifth of the extent, at most 4 km.
+fn relief_dm(width: u32, depth: u32) -> f32 {
+    let extent_m = CELL_METRES * f64::from(width.max(depth));
+    ((0.2 * extent_m).min(4000.0) / Z_SCALE) as f32
+}
+
+/// Sample `(c, r)` of a terrain of `kind` from its normalised fields `u` (in [0, 1]).
+#[inline]
+fn sample(kind: Kind, u: &[f32], c: u32, r: u32, seed: u64, relief_dm: f32) -> u16 {
+    let to_dm = |x: f32| x.clamp(0.0, 65535.0).round() as u16;
+    match kind {
+        Kind::Flat => 1000,
+        Kind::Fbm => to_dm(200.0 + u[0] * relief_dm),
+        Kind::Ridged => to_dm(200.0 + (1.0 - (2.0 * u[0] - 1.0).abs()) * relief_dm),
+        Kind::Terraces => {
+            // Eight plateaus: flat tops, vertical risers between them.
+            let step = relief_dm / 8.0;
+            to_dm(200.0 + ((u[0] * relief_dm) / step).floor() * step)
+        }
+        Kind::Cliffs => {
+            // Steps of 300 m where the smooth field crosses each fifth of its range.
+            to_dm(200.0 + u[0] * relief_dm * 0.5 + (u[1] * 5.0).floor().min(4.0) * 3000.0)
+        }
+        Kind::Spikes => {
+            let ground = 200.0 + u[0] * relief_dm * 0.1;
+            // About one sample in 2000 is a spike of 100 to 500 m.
+            let h = hash(seed ^ 0x5B1C, 99, c, r);
+            if h.is_multiple_of(2000) {
+                to_dm(ground + 1000.0 + (h >> 48) as f32 / 65536.0 * 4000.0)
+            } else {
+                to_dm(ground)
+            }
+        }
+    }
+}
+
 /// Generates a `width x depth` terrain of `kind` from `seed`.
 ///
 /// # Panics
 /// If a side is zero.
 pub fn generate(kind: Kind, width: u32, depth: u32, seed: u64) -> Terrain {
     assert!(width > 0 && depth > 0, "terrain sides must be positive");
-    let n = width as usize * depth as usize;
-    let extent_m = CELL_METRES * f64::from(width.max(depth));
-    // Mountains do not grow with the map: relief is a fifth of the extent, at most 4 km.
-    let relief_dm = ((0.2 * extent_m).min(4000.0) / Z_SCALE) as f32;
-    let to_dm = |x: f32| x.clamp(0.0, 65535.0).round() as u16;
-    let normalise = |v: &mut [f32]| {
-        let (lo, hi) = v
-            .iter()
-            .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| {
-                (a.min(x), b.max(x))
-            });
-        let span = (hi - lo).max(1e-6);
-        v.par_iter_mut().for_each(|x| *x = (*x - lo) / span);
-    };
-    let decimetres: Vec<u16> = match kind {
-        Kind::Flat => vec![1000; n],
-        Kind::Fbm | Kind::Ridged | Kind::Terraces => {
-            let mut v = fbm(width, depth, seed, 0.8);
-            normalise(&mut v);
-            match kind {
-                Kind::Fbm => v.iter().map(|&u| to_dm(200.0 + u * relief_dm)).collect(),
-                Kind::Ridged => v
-                    .iter()
-                    .map(|&u| to_dm(200.0 + (1.0 - (2.0 * u - 1.0).abs()) * relief_dm))
-                    .collect(),
-                _ => {
-                    // Eight plateaus: flat tops, vertical risers between them.
-                    let step = relief_dm / 8.0;
-                    v.iter()
-                        .map(|&u| to_dm(200.0 + ((u * relief_dm) / step).floor() * step))
-                        .collect()
-                }
+    let relief = relief_dm(width, depth);
+    let fields: Vec<Vec<f32>> = fields_of(kind, seed)
+        .into_iter()
+        .map(|(s, h)| {
+            let mut v = fbm(width, depth, s, h);
+            let (lo, hi) = v
+                .iter()
+                .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| {
+                    (a.min(x), b.max(x))
+                });
+            let (lo, span) = range_to_norm(lo, hi);
+            v.par_iter_mut().for_each(|x| *x = (*x - lo) / span);
+            v
+        })
+        .collect();
+    let w = width as usize;
+    let decimetres = (0..w * depth as usize)
+        .into_par_iter()
+        .map(|i| {
+            let mut u = [0f32; 2];
+            for (x, f) in u.iter_mut().zip(&fields) {
+                *x = f[i];
             }
-        }
-        Kind::Cliffs => {
-            let mut base = fbm(width, depth, seed, 0.9);
-            normalise(&mut base);
-            let mut steps = fbm(width, depth, seed ^ 0xC11F, 1.4);
-            normalise(&mut steps);
-            // Steps of 300 m where the smooth field crosses each fifth of its range.
-            base.iter()
-                .zip(&steps)
-                .map(|(&b, &s)| {
-                    to_dm(200.0 + b * relief_dm * 0.5 + (s * 5.0).floor().min(4.0) * 3000.0)
-                })
-                .collect()
-        }
-        Kind::Spikes => {
-            let mut v = fbm(width, depth, seed, 1.0);
-            normalise(&mut v);
-            (0..n)
-                .map(|i| {
-                    let (c, r) = ((i % width as usize) as u32, (i / width as usize) as u32);
-                    let ground = 200.0 + v[i] * relief_dm * 0.1;
-                    // About one sample in 2000 is a spike of 100 to 500 m.
-                    let h = hash(seed ^ 0x5B1C, 99, c, r);
-                    if h.is_multiple_of(2000) {
-                        to_dm(ground + 1000.0 + (h >> 48) as f32 / 65536.0 * 4000.0)
-                    } else {
-                        to_dm(ground)
-                    }
-                })
-                .collect()
-        }
-    };
+            sample(kind, &u, (i % w) as u32, (i / w) as u32, seed, relief)
+        })
+        .collect();
     Terrain {
         width,
         depth,
@@ -252,9 +366,165 @@ pub fn generate(kind: Kind, width: u32, depth: u32, seed: u64) -> Terrain {
     }
 }
 
+/// Bytes of coarse fBm levels [`TerrainRows`] keeps whole.
+const KEEP_BYTES: u64 = 256 << 20;
+
+/// A terrain generated a band of rows at a time, in memory independent of its size (the
+/// coarse levels of its fields, a quarter GiB at most, and one band): the same heights as
+/// [`generate`], for fields too large to hold. Opening it runs the fields once to find their
+/// ranges (they are normalised); the rows then come from a second run.
+#[derive(Clone)]
+pub struct TerrainRows {
+    kind: Kind,
+    width: u32,
+    depth: u32,
+    seed: u64,
+    relief: f32,
+    /// Each field with its normalisation, shared by the clones [`TerrainRows::restart`] makes.
+    fields: std::sync::Arc<Vec<(FbmRows, (f32, f32))>>,
+    next: u32,
+    info: hc_field::SourceInfo,
+}
+
+/// Rows [`TerrainRows`] computes together.
+pub const BAND_ROWS: u32 = 256;
+
+impl TerrainRows {
+    /// Opens `kind` at `width x depth` from `seed` (described as `source` in reports).
+    ///
+    /// # Panics
+    /// If a side is zero.
+    pub fn new(kind: Kind, width: u32, depth: u32, seed: u64, source: String) -> TerrainRows {
+        Self::with_keep(kind, width, depth, seed, source, KEEP_BYTES)
+    }
+
+    fn with_keep(
+        kind: Kind,
+        width: u32,
+        depth: u32,
+        seed: u64,
+        source: String,
+        keep: u64,
+    ) -> TerrainRows {
+        assert!(width > 0 && depth > 0, "terrain sides must be positive");
+        let fields = fields_of(kind, seed)
+            .into_iter()
+            .map(|(s, h)| {
+                let f = FbmRows::new(width, depth, s, h, keep);
+                let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+                let mut a = 0;
+                while a < depth {
+                    let b = (a + BAND_ROWS).min(depth);
+                    for x in f.field_rows(a, b) {
+                        lo = lo.min(x);
+                        hi = hi.max(x);
+                    }
+                    a = b;
+                }
+                (f, range_to_norm(lo, hi))
+            })
+            .collect::<Vec<_>>()
+            .into();
+        TerrainRows {
+            kind,
+            width,
+            depth,
+            seed,
+            relief: relief_dm(width, depth),
+            fields,
+            next: 0,
+            info: hc_field::SourceInfo {
+                width,
+                depth,
+                base: Some(0),
+                has_nodata: false,
+                spacing: hc_field::Spacing::Unknown,
+                source,
+            },
+        }
+    }
+
+    /// The same terrain from its first row again, without finding the ranges again.
+    pub fn restart(&self) -> TerrainRows {
+        TerrainRows {
+            next: 0,
+            ..self.clone()
+        }
+    }
+
+    /// Appends the next `n` rows (decimetres, row-major) to `out`.
+    ///
+    /// # Panics
+    /// Past the last row.
+    pub fn next_rows(&mut self, n: u32, out: &mut Vec<u16>) {
+        assert!(self.next + n <= self.depth, "reading past the last row");
+        let (a, b) = (self.next, self.next + n);
+        let fields: Vec<Vec<f32>> = self
+            .fields
+            .iter()
+            .map(|(f, (lo, span))| {
+                let mut v = f.field_rows(a, b);
+                v.par_iter_mut().for_each(|x| *x = (*x - lo) / span);
+                v
+            })
+            .collect();
+        let w = self.width as usize;
+        let (kind, seed, relief) = (self.kind, self.seed, self.relief);
+        let start = out.len();
+        out.resize(start + n as usize * w, 0);
+        out[start..].par_iter_mut().enumerate().for_each(|(i, o)| {
+            let mut u = [0f32; 2];
+            for (x, f) in u.iter_mut().zip(&fields) {
+                *x = f[i];
+            }
+            *o = sample(kind, &u, (i % w) as u32, a + (i / w) as u32, seed, relief);
+        });
+        self.next = b;
+    }
+}
+
+impl hc_field::RowReader for TerrainRows {
+    fn info(&self) -> &hc_field::SourceInfo {
+        &self.info
+    }
+    fn read_rows(&mut self, n: u32, out: &mut hc_field::RowBuf) -> hc_field::Result<()> {
+        let hc_field::RowValues::Int(q) = &mut out.values else {
+            unreachable!("a terrain's rows are integers")
+        };
+        let mut done = 0;
+        while done < n {
+            let k = BAND_ROWS.min(n - done);
+            self.next_rows(k, q);
+            done += k;
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn streamed_rows_are_the_whole_terrain() {
+        // Small fields keep every level; a tiny budget makes every level stream.
+        for kind in Kind::ALL {
+            for (w, d) in [(37, 20), (130, 257), (300, 9)] {
+                let whole = generate(kind, w, d, 11);
+                for keep in [0, 1 << 30] {
+                    let mut t = TerrainRows::with_keep(kind, w, d, 11, String::new(), keep);
+                    let mut rows = Vec::new();
+                    let mut r = 0;
+                    while r < d {
+                        let n = 7.min(d - r);
+                        t.next_rows(n, &mut rows);
+                        r += n;
+                    }
+                    assert_eq!(rows, whole.decimetres, "{kind:?} {w}x{d} keep {keep}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn deterministic_and_sized() {

@@ -37,7 +37,7 @@ pub use mipmap::build_cell_mipmap;
 pub use normals::bake_normals;
 pub use pyramid::build_max_pyramid;
 pub use shadows::bake_shadows;
-pub use stream::prepare_streamed;
+pub use stream::{prepare_from, prepare_streamed};
 pub use tin::{TinLimit, build_tin};
 
 /// Fields with more samples than this get a progress bar (when stderr is a terminal).

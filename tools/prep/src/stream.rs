@@ -48,7 +48,23 @@ pub fn prepare_streamed(
     band: Option<u32>,
 ) -> Result<PrepReport, FieldError> {
     let t = Instant::now();
-    let mut import = StreamedImport::open(input, &opts.import, budget)?;
+    let import = StreamedImport::open(input, &opts.import, budget)?;
+    prepare_from(import, t, output, opts, budget, band)
+}
+
+/// [`prepare_streamed`] from an opened import (of any [`hc_field::RowReader`]: a file, a
+/// generator, a mosaic); `t` is when opening it began. `opts.import` must be the options it was
+/// opened with.
+pub fn prepare_from(
+    mut import: StreamedImport,
+    t: Instant,
+    output: &Path,
+    opts: &PrepOptions,
+    budget: u64,
+    band: Option<u32>,
+) -> Result<PrepReport, FieldError> {
+    let input = import.path().to_path_buf();
+    let input = input.as_path();
     let (w, d) = (import.width(), import.depth());
     let shift = opts.import.tile_shift;
     let (kind, quant) = (import.kind(), import.quant());
@@ -240,6 +256,9 @@ pub fn prepare_streamed(
     })
 }
 
+/// Bytes of a band at most, whatever the budget.
+const MAX_BAND_BYTES: u64 = 64 << 20;
+
 /// How many rows a band holds.
 struct Bands {
     budget: u64,
@@ -252,9 +271,12 @@ impl Bands {
     /// Rows of a band of a `depth`-row level whose rows cost `row_bytes` each while built.
     fn rows(&self, depth: u32, row_bytes: u64) -> u32 {
         let n = match self.fixed {
-            Some(n) => n,
-            None => (self.budget / 4 / row_bytes.max(1)).min(u64::from(u32::MAX)) as u32,
+            Some(n) => u64::from(n),
+            // A quarter of the budget, and no more than a band that stays in the caches'
+            // reach: larger bands measured slower (16384^2: 19 s at 3 GiB bands, 12 s at 64 MiB).
+            None => (self.budget / 4).min(MAX_BAND_BYTES) / row_bytes.max(1),
         };
+        let n = n.min(u64::from(u32::MAX)) as u32;
         let n = (n / self.unit).max(1) * self.unit;
         n.min(depth.div_ceil(self.unit) * self.unit)
     }

@@ -22,7 +22,7 @@ use crate::grid::{Grid, Quant};
 use crate::layout::DEFAULT_TILE_SHIFT;
 
 pub use raw::{RawSpec, RawType};
-pub use stream::{StoredRows, StreamedImport};
+pub use stream::{RowOpener, StoredRows, StreamedImport};
 
 /// What to do with samples marked as no-data (voids) in the source.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -110,26 +110,32 @@ pub(crate) enum Values {
 
 /// What a format's reader knows once the file's header is read.
 #[derive(Clone, Debug)]
-pub(crate) struct SourceInfo {
+pub struct SourceInfo {
+    /// Columns.
     pub width: u32,
+    /// Rows.
     pub depth: u32,
     /// `Some(base)` for integer samples (`base + q`), `None` for floats.
     pub base: Option<i32>,
-    /// Whether the reader marks no-data samples (then every row comes with its mask).
+    /// Whether the reader marks no-data samples (then every row comes with its flags).
     pub has_nodata: bool,
+    /// What the source says about horizontal spacing.
     pub spacing: Spacing,
+    /// Format and sample type, for the import report.
     pub source: String,
 }
 
 /// Rows as a reader appends them: row-major values of the source's kind and, when the source
 /// marks no-data, a flag per value.
-pub(crate) struct RowBuf {
+pub struct RowBuf {
+    /// The values.
     pub values: RowValues,
+    /// `true` for a no-data sample (only filled when [`SourceInfo::has_nodata`]).
     pub mask: Vec<bool>,
 }
 
 /// Row-major values of one kind.
-pub(crate) enum RowValues {
+pub enum RowValues {
     /// Integers `base + q` (the base is the source's).
     Int(Vec<u16>),
     /// Floats.
@@ -137,7 +143,8 @@ pub(crate) enum RowValues {
 }
 
 impl RowValues {
-    pub(crate) fn clear(&mut self) {
+    /// Empties the values.
+    pub fn clear(&mut self) {
         match self {
             RowValues::Int(q) => q.clear(),
             RowValues::Float(v) => v.clear(),
@@ -147,7 +154,7 @@ impl RowValues {
 
 impl RowBuf {
     /// An empty buffer for `info`'s kind, with room for `capacity` values.
-    pub(crate) fn new(info: &SourceInfo, capacity: usize) -> RowBuf {
+    pub fn new(info: &SourceInfo, capacity: usize) -> RowBuf {
         RowBuf {
             values: match info.base {
                 Some(_) => RowValues::Int(Vec::with_capacity(capacity)),
@@ -156,16 +163,18 @@ impl RowBuf {
             mask: Vec::new(),
         }
     }
-    pub(crate) fn clear(&mut self) {
+    /// Empties the buffer.
+    pub fn clear(&mut self) {
         self.values.clear();
         self.mask.clear();
     }
 }
 
 /// One format's decoder: the header read at opening, then rows in order, top to bottom. Every
-/// format is read this way, whole ([`import_heights`]) or a band at a time (the streamed
-/// import), so both see the same samples.
-pub(crate) trait RowReader: Send {
+/// format is read this way, whole ([`import_heights`]) or a band at a time
+/// ([`StreamedImport`]), so both see the same samples; other sources (a generator, a mosaic of
+/// tiles) stream into a pack by implementing it.
+pub trait RowReader: Send {
     /// Size, sample kind, spacing and description.
     fn info(&self) -> &SourceInfo;
     /// Appends the next `n` rows to `out` (values, and their no-data flags when the source
@@ -222,16 +231,24 @@ fn decode_all(mut reader: Box<dyn RowReader>) -> Result<Decoded> {
 }
 
 /// What the file says about horizontal spacing.
-#[derive(Clone, Copy, Debug)]
-pub(crate) enum Spacing {
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Spacing {
     /// Nothing: cell size 1 unless given.
     Unknown,
     /// Projected, in metres along x (columns) and z (rows).
-    Metres { dx: f64, dz: f64 },
+    Metres {
+        /// Metres between columns.
+        dx: f64,
+        /// Metres between rows.
+        dz: f64,
+    },
     /// Geographic: spacing in degrees along x (longitude) and z (latitude) at a latitude.
     Degrees {
+        /// Degrees of longitude between columns.
         dx_deg: f64,
+        /// Degrees of latitude between rows.
         dz_deg: f64,
+        /// Latitude of the grid's middle.
         lat_deg: f64,
     },
 }

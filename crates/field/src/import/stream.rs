@@ -31,6 +31,9 @@ use super::{
 use crate::error::{FieldError, Result};
 use crate::grid::{Quant, SampleKind};
 
+/// Opens a source's rows from the top (each pass of a streamed import opens them anew).
+pub type RowOpener<'a> = dyn Fn(&Path, &ImportOptions) -> Result<Box<dyn RowReader>> + 'a;
+
 /// Bytes the band fill uses per sample of its window at most (values, flag, ring, queue and
 /// order entries).
 const FILL_BYTES_PER_SAMPLE: u64 = 28;
@@ -380,6 +383,18 @@ impl StreamedImport {
     /// Opens `path` and scans it (one or two passes) to decide how it is stored, using at most
     /// about `budget` bytes.
     pub fn open(path: &Path, opts: &ImportOptions, budget: u64) -> Result<StreamedImport> {
+        let opener = |p: &Path, o: &ImportOptions| open_reader(p, o);
+        Self::open_with(path, opts, budget, &opener)
+    }
+
+    /// [`StreamedImport::open`] from rows `open` gives (once per pass; `path` names the source
+    /// in messages and reports): a generator, a mosaic of tiles.
+    pub fn open_with(
+        path: &Path,
+        opts: &ImportOptions,
+        budget: u64,
+        open_reader: &RowOpener<'_>,
+    ) -> Result<StreamedImport> {
         super::check_options(path, opts)?;
         let mut reader = open_reader(path, opts)?;
         let info = reader.info().clone();
@@ -438,7 +453,7 @@ impl StreamedImport {
         let first_valid = scan.first_valid_row.unwrap_or(0);
         let lead = match fill {
             Some((band, halo)) if first_valid >= band + halo => {
-                Some(lead_row(path, opts, first_valid, halo)?)
+                Some(lead_row(open_reader(path, opts)?, opts, first_valid, halo)?)
             }
             _ => None,
         };
@@ -669,7 +684,7 @@ impl StreamedImport {
 fn scan(reader: &mut dyn RowReader, nan_is_nodata: bool, budget: u64) -> Result<Scan> {
     let info = reader.info().clone();
     let (w, d) = (info.width, info.depth);
-    let band = (budget / 8 / (8 * u64::from(w))).clamp(1, u64::from(d)) as u32;
+    let band = ((budget / 8).min(64 << 20) / (8 * u64::from(w))).clamp(1, u64::from(d)) as u32;
     let mut s = Scan::default();
     let mut buf = RowBuf::new(&info, 0);
     let mut row = 0u32;
@@ -725,8 +740,12 @@ fn scan(reader: &mut dyn RowReader, nan_is_nodata: bool, budget: u64) -> Result<
 }
 
 /// Row `first` (the first holding data) filled within `first - halo ..= first + halo`.
-fn lead_row(path: &Path, opts: &ImportOptions, first: u32, halo: u32) -> Result<Row> {
-    let reader = open_reader(path, opts)?;
+fn lead_row(
+    reader: Box<dyn RowReader>,
+    opts: &ImportOptions,
+    first: u32,
+    halo: u32,
+) -> Result<Row> {
     let d = reader.info().depth;
     let mut f = Filled::new(reader, opts.nan_is_nodata, None);
     let lo = first.saturating_sub(halo);
