@@ -341,3 +341,102 @@ fn voids_deeper_than_the_halo_are_filled_from_the_nearest_rows() {
     let (a, b) = prep_both(dir.path(), &p, opts.import.clone(), 1 << 30, None);
     assert!(a == b);
 }
+
+/// ASCII-grid tiles placed by their corners (sharing edges, one missing: a gap of voids), and
+/// PNG tiles placed by a list: the mosaic's samples are the tiles', streamed and in-memory
+/// packs identical.
+#[test]
+fn mosaics_place_tiles_and_match_in_memory() {
+    use hc_field::MosaicTile;
+    use hc_prep::{prepare_streamed_tiles, prepare_tiles};
+    let dir = tempfile::tempdir().unwrap();
+    let (w, d, cs) = (30u32, 20u32, 25.0);
+    let value = |gc: u32, gr: u32| (1000 + gc * 3 + gr * 7) as f32;
+    // A 2 x 2 layout of tiles sharing their edge samples; the south-east one is missing.
+    let mut tiles = Vec::new();
+    for (tx, ty) in [(0u32, 0u32), (1, 0), (0, 1)] {
+        let (c0, r0) = (tx * (w - 1), ty * (d - 1));
+        let rows: Vec<Vec<f32>> = (0..d)
+            .map(|r| (0..w).map(|c| value(c0 + c, r0 + r)).collect())
+            .collect();
+        // The mosaic's row 0 is at the north: y of the lower-left corner from the top.
+        let total_rows = 2 * (d - 1) + 1;
+        let yll = f64::from(total_rows - (r0 + d)) * cs;
+        let header = format!(
+            "ncols {w}\nnrows {d}\nxllcenter {}\nyllcenter {yll}\ncellsize {cs}\n",
+            f64::from(c0) * cs
+        );
+        let p = dir.path().join(format!("t{tx}{ty}.asc"));
+        write_asc(&p, &header, &rows);
+        tiles.push(MosaicTile { path: p, at: None });
+    }
+    let opts = PrepOptions::default();
+    let (a, b) = (dir.path().join("m.hcf"), dir.path().join("s.hcf"));
+    let r = prepare_tiles(&tiles, &a, &opts).unwrap();
+    prepare_streamed_tiles(&tiles, &b, &opts, 1, Some(16)).unwrap();
+    assert!(std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap());
+    let imp = r.import.unwrap();
+    assert_eq!(imp.source_size, (2 * w - 1, 2 * d - 1));
+    // The missing quarter is void, filled.
+    assert_eq!(imp.nodata_found, u64::from((w - 1) * (d - 1)));
+    let pack = Pack::open(&b).unwrap();
+    let g = pack.field().grid();
+    for (c, r) in [
+        (0, 0),
+        (29, 0),
+        (30, 5),
+        (58, 19),
+        (3, 38),
+        (29, 19),
+        (28, 37),
+    ] {
+        assert_eq!(g.get(c, r), value(c, r), "({c}, {r})");
+    }
+
+    // PNG tiles record no place: a list gives it.
+    let list = dir.path().join("tiles.txt");
+    let mut text = String::from("# tile col row\n");
+    for (k, (c0, r0)) in [(0u32, 0u32), (10, 0), (0, 12), (10, 12)]
+        .iter()
+        .enumerate()
+    {
+        let q: Vec<u16> = (0..12 * 10)
+            .map(|i| value(c0 + i % 10, r0 + i / 10) as u16)
+            .collect();
+        write_png(&dir.path().join(format!("p{k}.png")), 10, 12, &q, true);
+        text.push_str(&format!("p{k}.png {c0} {r0}\n"));
+    }
+    std::fs::write(&list, text).unwrap();
+    let tiles = hc_field::read_tile_list(&list).unwrap();
+    prepare_tiles(&tiles, &a, &opts).unwrap();
+    prepare_streamed_tiles(&tiles, &b, &opts, 1 << 30, None).unwrap();
+    assert!(std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap());
+    let pack = Pack::open(&b).unwrap();
+    assert_eq!((pack.field().width(), pack.field().depth()), (20, 24));
+    assert_eq!(pack.field().grid().get(15, 20), value(15, 20));
+
+    // Tiles on different grids are refused, naming the tile.
+    let odd = dir.path().join("odd.asc");
+    write_asc(
+        &odd,
+        "ncols 4\nnrows 4\nxllcorner 3\nyllcorner 0\ncellsize 25\n",
+        &vec![vec![1.0; 4]; 4],
+    );
+    let mut bad = hc_field::read_tile_list(&list).unwrap();
+    bad.truncate(0);
+    bad.push(MosaicTile {
+        path: dir.path().join("t00.asc"),
+        at: None,
+    });
+    bad.push(MosaicTile {
+        path: odd.clone(),
+        at: None,
+    });
+    let e = prepare_streamed_tiles(&bad, &b, &opts, 1 << 30, None)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("odd.asc") && e.contains("not on its grid"),
+        "{e}"
+    );
+}

@@ -44,8 +44,9 @@ pub use error::{FieldError, Result};
 pub use field::HeightField;
 pub use grid::{Grid, GridView, Quant, Sample, SampleKind, TypedView, padded_capacity};
 pub use import::{
-    HIGHEST_SUMMIT, ImportOptions, ImportReport, NoDataPolicy, RawSpec, RawType, RowBuf, RowOpener,
-    RowReader, RowValues, SourceInfo, Spacing, StoredRows, StreamedImport, import_heights,
+    Georef, HIGHEST_SUMMIT, ImportOptions, ImportReport, MosaicTile, NoDataPolicy, RawSpec,
+    RawType, RowBuf, RowOpener, RowReader, RowValues, SourceInfo, Spacing, StoredRows,
+    StreamedImport, import_heights, import_tiles, open_mosaic, read_tile_list,
 };
 pub use layout::{DEFAULT_TILE_SHIFT, MAX_TILE_SHIFT, TileLayout, morton};
 pub use normals::{

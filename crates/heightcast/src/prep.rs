@@ -6,7 +6,7 @@ use std::time::Instant;
 use anyhow::Result;
 use clap::{Args, ValueEnum};
 use hc_field::{ImportOptions, NoDataPolicy, RawSpec};
-use hc_prep::{PrepOptions, TinLimit, prepare_streamed};
+use hc_prep::{PrepOptions, TinLimit, prepare_streamed_tiles};
 
 #[derive(Clone, Copy, ValueEnum)]
 pub(crate) enum NoData {
@@ -19,8 +19,14 @@ pub(crate) enum NoData {
 #[derive(Args)]
 pub(crate) struct PrepArgs {
     /// The DEM: .png (8/16-bit greyscale), .tif (u8/u16/i16/f32), .hgt (SRTM), .asc (ESRI
-    /// ASCII grid), or any file with --raw.
-    input: PathBuf,
+    /// ASCII grid), or any file with --raw. Several tiles make one mosaic, placed by their
+    /// georeferencing (SRTM names, GeoTIFF tie points, ASCII grid corners).
+    #[arg(required_unless_present = "list")]
+    input: Vec<PathBuf>,
+    /// A file listing the tiles of a mosaic, one a line: `path`, or `path col row` for tiles
+    /// that record no place (PNG, raw); relative paths from the list's directory.
+    #[arg(long, conflicts_with = "input")]
+    list: Option<PathBuf>,
     /// The pack to write.
     #[arg(short, long)]
     output: PathBuf,
@@ -68,6 +74,10 @@ pub(crate) struct PrepArgs {
     /// the machine's RAM.
     #[arg(long, value_parser = crate::mem::parse_size)]
     memory: Option<u64>,
+    /// Read the whole DEM and build everything in memory instead (the streamed path's twin,
+    /// writing the same pack; it needs about 1.7 times the field's heights in memory).
+    #[arg(long, conflicts_with = "memory")]
+    in_memory: bool,
     /// Print nothing but errors.
     #[arg(short, long)]
     quiet: bool,
@@ -147,17 +157,38 @@ pub(crate) fn run(a: &PrepArgs) -> Result<()> {
             .collect(),
     };
     let budget = a.memory.unwrap_or_else(crate::mem::default_budget);
-    let r = prepare_streamed(&a.input, &a.output, &opts, budget, None)?;
+    let tiles = match &a.list {
+        Some(list) => hc_field::read_tile_list(list)?,
+        None => a
+            .input
+            .iter()
+            .map(|p| hc_field::MosaicTile {
+                path: p.clone(),
+                at: None,
+            })
+            .collect(),
+    };
+    let input = tiles[0].path.clone();
+    let r = if a.in_memory {
+        hc_prep::prepare_tiles(&tiles, &a.output, &opts)?
+    } else {
+        prepare_streamed_tiles(&tiles, &a.output, &opts, budget, None)?
+    };
     if a.quiet {
         return Ok(());
     }
     if let Some(n) = r.import.as_ref().and_then(|i| i.notice.as_ref()) {
-        eprintln!("heightcast: notice: {}: {n}", a.input.display());
+        eprintln!("heightcast: notice: {}: {n}", input.display());
     }
     if let Some(i) = &r.import {
         println!(
-            "read     {}: {}, {} x {}",
-            a.input.display(),
+            "read     {}{}: {}, {} x {}",
+            input.display(),
+            if tiles.len() > 1 {
+                format!(" and {} more tiles", tiles.len() - 1)
+            } else {
+                String::new()
+            },
             i.source,
             i.source_size.0,
             i.source_size.1
@@ -202,9 +233,13 @@ pub(crate) fn run(a: &PrepArgs) -> Result<()> {
     );
     if let Some((_, peak)) = crate::mem::rss() {
         println!(
-            "memory   peak resident {} (budget {})",
+            "memory   peak resident {}{}",
             crate::bytes(peak),
-            crate::bytes(budget)
+            if a.in_memory {
+                " (in memory)".to_string()
+            } else {
+                format!(" (budget {})", crate::bytes(budget))
+            }
         );
     }
     Ok(())

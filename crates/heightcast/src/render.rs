@@ -54,6 +54,10 @@ pub(crate) struct RenderArgs {
     /// Write timings and statistics as one JSON object.
     #[arg(long)]
     stats_json: Option<PathBuf>,
+    /// Drop the pack from the page cache before opening it: the open and the first frames
+    /// read it from the disk (cold-cache measurements).
+    #[arg(long)]
+    cold: bool,
 }
 
 pub(crate) fn run(a: &RenderArgs) -> Result<()> {
@@ -80,7 +84,12 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
         );
     }
     let cfg = a.session.config()?;
+    if a.cold {
+        hc_field::pack::evict_file(&cfg.pack)?;
+    }
+    let t_open = Instant::now();
     let pack = hc_field::Pack::open(&cfg.pack)?;
+    let open_ms = t_open.elapsed().as_secs_f64() * 1e3;
     let mut session = Session::new(&cfg, &pack, GpuAccess::Open)?;
     for n in session.notices() {
         eprintln!("heightcast: notice: {n}");
@@ -225,6 +234,13 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
                 "shadow_triangle_tests": recorder.object_shadow_work.tests,
             },
             "resident_bytes": session.resident_bytes(method),
+            "open_ms": open_ms,
+            "cold": a.cold,
+            "prefetch": cfg.prefetch,
+            // Per frame with --resident: the pack's bytes in memory after its distance stage.
+            "pack_resident": recorder.resident,
+            "prefetch_pages_ms": recorder.prefetch,
+            "frame_ms": recorder.interval,
         });
         let text = serde_json::to_string_pretty(&json)? + "\n";
         hc_field::write_atomically(p, |f| std::io::Write::write_all(f, text.as_bytes()))
@@ -254,6 +270,24 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
         median(&recorder.display),
         recorder.hits,
     );
+    if let (Some(first), Some(last)) = (recorder.resident.first(), recorder.resident.last()) {
+        println!(
+            "pack     {} of {} resident after the first frame's distance stage, {} after the last; opened in {open_ms:.0} ms{}",
+            crate::bytes(*first),
+            crate::bytes(pack.file_len()),
+            crate::bytes(*last),
+            if a.cold { " (cold)" } else { "" }
+        );
+    }
+    if !recorder.prefetch.is_empty() {
+        let pages: u64 = recorder.prefetch.iter().map(|p| p.0).sum();
+        let ms: Vec<f64> = recorder.prefetch.iter().map(|p| p.1).collect();
+        println!(
+            "prefetch {pages} pages asked over {} frames, median {:.1} ms a frame",
+            ms.len(),
+            median(&ms)
+        );
+    }
     if recorder.object_hits + recorder.object_work.nodes + recorder.object_shadow_work.nodes > 0 {
         let rays = recorder.rays.max(1) as f64;
         println!(

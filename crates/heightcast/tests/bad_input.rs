@@ -563,6 +563,51 @@ fn prep_and_info_report_what_they_did() {
 }
 
 #[test]
+fn prep_refuses_bad_budgets_tile_lists_and_mosaics() {
+    let c = Case::new();
+    png_u16(&c.path("dem.png"), 40, 30);
+    // An argument error (clap's, with its usage hint).
+    let out = Command::new(env!("CARGO_BIN_EXE_heightcast"))
+        .args(["prep", "dem.png", "--memory", "lots", "-o", "p.hcf"])
+        .current_dir(c.dir.path())
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("bad size 'lots'"));
+    c.write("tiles.txt", b"dem.png 0 0\nmissing.png 40 0\n");
+    c.fails(
+        &["prep", "--list", "tiles.txt", "-o", "p.hcf"],
+        &["missing.png", "cannot open"],
+    );
+    c.write("bad.txt", b"dem.png 0\n");
+    c.fails(
+        &["prep", "--list", "bad.txt", "-o", "p.hcf"],
+        &["bad.txt", "line 1", "path col row"],
+    );
+    // PNG tiles record no place: two of them without a list cannot be placed.
+    png_u16(&c.path("dem2.png"), 40, 30);
+    c.fails(
+        &["prep", "dem.png", "dem2.png", "-o", "p.hcf"],
+        &["dem.png", "records no place"],
+    );
+    // Placed by a list they make one field; the in-memory twin writes the same pack.
+    c.write(
+        "ok.txt",
+        b"# two PNG tiles side by side\ndem.png 0 0\ndem2.png 40 0\n",
+    );
+    let out = c.ok(&[
+        "prep", "--list", "ok.txt", "--memory", "64MiB", "-o", "m.hcf",
+    ]);
+    assert!(
+        out.contains("and 1 more tiles") && out.contains("80 x 30"),
+        "{out}"
+    );
+    assert!(out.contains("budget 64.0 MiB"), "{out}");
+    c.ok(&["prep", "--list", "ok.txt", "--in-memory", "-o", "n.hcf"]);
+    assert!(std::fs::read(c.path("m.hcf")).unwrap() == std::fs::read(c.path("n.hcf")).unwrap());
+}
+
+#[test]
 fn render_refuses_bad_scenes_and_options() {
     let c = Case::new();
     good_pack(&c);

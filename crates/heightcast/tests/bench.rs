@@ -70,7 +70,7 @@ fn quick_bench_writes_every_output() {
             .unwrap();
     for key in [
         "machine", "config", "prep", "methods", "gpu", "accuracy", "memory", "scenes", "bounds",
-        "auto", "targets",
+        "auto", "scale", "targets",
     ] {
         assert!(json.get(key).is_some(), "results.json lacks {key}");
     }
@@ -82,7 +82,7 @@ fn quick_bench_writes_every_output() {
     assert_eq!(
         json["sections"]["finished"],
         serde_json::json!([
-            "prep", "methods", "gpu", "accuracy", "memory", "scenes", "bounds", "auto"
+            "prep", "methods", "gpu", "accuracy", "memory", "scenes", "bounds", "auto", "scale"
         ])
     );
     assert_eq!(json["sections"]["pending"], serde_json::json!([]));
@@ -182,6 +182,19 @@ fn quick_bench_writes_every_output() {
     );
     let report = std::fs::read_to_string(out.path().join("report.md")).unwrap();
     assert!(report.contains("## `--level auto` and the default configuration"));
+    // Each generated terrain cold and warm, without and with the prefetch; the pack resident
+    // by the last frame, the prefetch asking for pages on the cold runs.
+    let scale = json["scale"].as_array().unwrap();
+    assert_eq!(csv_rows(&out.path().join("scale.csv")).len(), scale.len());
+    assert_eq!(scale.len(), 2 * 4, "{scale:?}");
+    for r in scale {
+        assert!(r["fps"].as_f64().unwrap() > 0.0, "{r}");
+        assert!(r["resident_last"].as_u64().unwrap() > 0, "{r}");
+        if r["prefetch"] == true && r["cache"] == "cold" {
+            assert!(r["prefetch_pages"].as_u64().unwrap() > 0, "{r}");
+        }
+    }
+    assert!(report.contains("## Fields from the mapped pack, cold and warm"));
     let gpu = json["machine"]["vulkan_device"] != "none";
     if gpu {
         assert!(csv_rows(&out.path().join("gpu_levels.csv")).len() >= 3);
@@ -280,7 +293,7 @@ fn a_stopped_bench_keeps_its_finished_sections() {
     assert_eq!(json["sections"]["pending"], serde_json::json!(["accuracy"]));
     assert_eq!(
         json["sections"]["not_selected"],
-        serde_json::json!(["gpu", "memory", "scenes", "bounds", "auto"])
+        serde_json::json!(["gpu", "memory", "scenes", "bounds", "auto", "scale"])
     );
     assert!(json["accuracy"].is_null() && json["gpu"].is_null());
     // 1 generated size + 2 real DEMs, 6 methods each.

@@ -240,6 +240,7 @@ impl DistanceStage for VulkanStage<'_> {
             wait_ns: ((t.wait_ms + o.wait_ms) * 1e6) as u64,
             readback_ns: ((t.readback_ms + o.readback_ms) * 1e6) as u64,
             triangles: (t.triangles + o.triangles) as u64,
+            ..DistanceDetail::default()
         }
     }
     fn device(&self) -> Option<(&str, bool)> {

@@ -124,6 +124,15 @@ pub struct FrameRecord {
     /// Of it, copying the result back.
     #[serde(default)]
     pub readback_ms: f64,
+    /// Of it, prefetching the pages the rays start in (`--prefetch`).
+    #[serde(default)]
+    pub prefetch_ms: f64,
+    /// Pages the prefetch asked for.
+    #[serde(default)]
+    pub prefetch_pages: u64,
+    /// Bytes of the pack resident when the distance stage ended (`--resident`).
+    #[serde(default)]
+    pub resident_bytes: Option<u64>,
     /// When each stage ran.
     #[serde(default)]
     pub spans: Spans,
@@ -291,6 +300,9 @@ impl FrameRecord {
             triangles: l.triangles,
             wait_ms: l.wait_ms,
             readback_ms: l.readback_ms,
+            prefetch_ms: l.prefetch_ms,
+            prefetch_pages: l.prefetch_pages,
+            resident_bytes: l.resident_bytes,
             spans: l.spans,
             workers: st.jobs.workers.iter().map(WorkerShare::of).collect(),
             tiles: st
@@ -405,6 +417,10 @@ pub(crate) struct Line<'a> {
     triangles: u64,
     wait_ms: f64,
     readback_ms: f64,
+    prefetch_ms: f64,
+    prefetch_pages: u64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    resident_bytes: Option<u64>,
     spans: Spans,
     workers: Workers<'a>,
     tiles: Tiles<'a>,
@@ -450,6 +466,9 @@ impl<'a> Line<'a> {
             triangles: t.detail.triangles,
             wait_ms: t.detail.wait_ns as f64 * 1e-6,
             readback_ms: t.detail.readback_ns as f64 * 1e-6,
+            prefetch_ms: t.detail.prefetch_ns as f64 * 1e-6,
+            prefetch_pages: t.detail.prefetch_pages,
+            resident_bytes: t.detail.resident_bytes,
             spans: Spans {
                 distance: span_ms(t.distance),
                 cast: span_ms(t.cast),

@@ -55,6 +55,12 @@ pub struct DistanceDetail {
     pub readback_ns: u64,
     /// Triangles drawn.
     pub triangles: u64,
+    /// Prefetching the pages the frame's rays start in, after the buffer was filled.
+    pub prefetch_ns: u64,
+    /// Pages it asked for.
+    pub prefetch_pages: u64,
+    /// Bytes of the pack resident when the buffer was filled, where measured.
+    pub resident_bytes: Option<u64>,
 }
 
 /// One tile's pixels, in the tile's own row-major order, owned by the tile so that a worker

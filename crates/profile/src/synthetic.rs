@@ -95,6 +95,9 @@ pub fn frame(k: u64, distance: f64, cast: f64, display: f64) -> FrameRecord {
         triangles: 120_000,
         wait_ms: (t0 + distance * 0.9 - collect_start).max(0.0),
         readback_ms: distance * 0.1,
+        prefetch_ms: 0.0,
+        prefetch_pages: 0,
+        resident_bytes: None,
         spans: Spans {
             distance: [t0, t0 + distance],
             cast: [cast_start, cast_start + cast],

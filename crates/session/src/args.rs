@@ -116,6 +116,14 @@ pub struct SessionArgs {
     /// Anti-aliasing: cast N x N rays per pixel (the distance buffer N times larger each way).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=4))]
     pub supersample: u32,
+    /// Once a frame's distance buffer is filled, ask the kernel for the pages of the heights
+    /// its rays start in (`madvise(WILLNEED)`): for packs larger than the page cache holds.
+    #[arg(long)]
+    pub prefetch: bool,
+    /// Measure the pack's resident bytes after each frame's distance stage (`mincore`; the
+    /// stream's `resident_bytes`).
+    #[arg(long)]
+    pub resident: bool,
 }
 
 /// `--distance`.
@@ -279,6 +287,8 @@ impl SessionArgs {
         c.size = self.size;
         c.supersample = self.supersample;
         c.kernel = self.kernel;
+        c.prefetch = self.prefetch;
+        c.resident = self.resident;
         c.objects.proxies = self.proxies;
         c.objects.proxy_budget = self.proxy_budget;
         c.objects.from = self.objects_from;

@@ -133,6 +133,12 @@ pub struct RenderConfig {
     pub kernel: hc_cast::Kernel,
     /// The scene's objects and how they are cast (empty: the terrain alone).
     pub objects: ObjectsConfig,
+    /// Prefetch the pages of the heights each frame's rays start in, once its distance
+    /// buffer is filled (`madvise(WILLNEED)`; see `crates/session/src/prefetch.rs`).
+    pub prefetch: bool,
+    /// Measure how much of the pack is resident after each frame's distance stage (`mincore`
+    /// over the mapping: a few ms a frame on packs of many GiB).
+    pub resident: bool,
 }
 
 /// A scene's objects and how they are cast and bounded.
@@ -191,6 +197,8 @@ impl RenderConfig {
             distance_threads: 1,
             kernel: hc_cast::Kernel::Auto,
             objects: ObjectsConfig::default(),
+            prefetch: false,
+            resident: false,
         }
     }
 

@@ -35,6 +35,7 @@ mod auto;
 mod config;
 mod error;
 mod ground;
+mod prefetch;
 mod scene;
 mod session;
 

@@ -95,6 +95,12 @@ pub struct SessionDistance<'p> {
     /// the GPU module draws them into its own frames; for the other sources they are folded
     /// in on the host (`fold_proxies`, the module's exact twin).
     proxies: Option<(Arc<Vec<hc_scene::OrientedBox>>, f32)>,
+    /// Prefetching the pages each frame's rays start in (`RenderConfig::prefetch`).
+    prefetch: Option<crate::prefetch::Prefetch<'p>>,
+    /// Measuring the pack's residency each frame (`RenderConfig::resident`).
+    resident: bool,
+    /// What the last frame's prefetch and residency measurement found.
+    after: (crate::prefetch::PrefetchStats, Option<u64>),
 }
 
 impl<'p> SessionDistance<'p> {
@@ -144,6 +150,20 @@ impl<'p> SessionDistance<'p> {
         }
     }
 
+    /// After a frame's buffer is filled: its prefetch and residency.
+    fn after_fill(&mut self, view: &View, out: &hc_cast::DistanceBuffer) {
+        let stats = match &mut self.prefetch {
+            Some(p) => p.run(view, out),
+            None => crate::prefetch::PrefetchStats::default(),
+        };
+        let resident = if self.resident {
+            self.pack.resident().ok().map(|r| r.total)
+        } else {
+            None
+        };
+        self.after = (stats, resident);
+    }
+
     /// The GPU module, when it runs.
     pub fn vulkan(&self) -> Option<&VulkanDistance<'p>> {
         self.vulkan.as_ref().map(|v| &v.module)
@@ -160,6 +180,7 @@ impl DistanceStage for SessionDistance<'_> {
         s.fill(view, out)?;
         self.last = name;
         self.fold_proxies(name, view, out);
+        self.after_fill(view, out);
         Ok(())
     }
     fn submit(&mut self, view: &View) -> Result<(), StageError> {
@@ -175,6 +196,7 @@ impl DistanceStage for SessionDistance<'_> {
         s.collect(view, out)?;
         self.last = name;
         self.fold_proxies(name, view, out);
+        self.after_fill(view, out);
         let triangles = match (&self.vulkan, name) {
             (Some(v), "vulkan") => {
                 (v.module.last.triangles + v.module.last_objects.triangles) as u64
@@ -185,9 +207,15 @@ impl DistanceStage for SessionDistance<'_> {
         Ok(())
     }
     fn detail(&self) -> DistanceDetail {
-        match (&self.vulkan, self.last) {
+        let d = match (&self.vulkan, self.last) {
             (Some(v), "vulkan") => v.detail(),
             _ => DistanceDetail::default(),
+        };
+        DistanceDetail {
+            prefetch_ns: self.after.0.ns,
+            prefetch_pages: self.after.0.pages,
+            resident_bytes: self.after.1,
+            ..d
         }
     }
     fn device(&self) -> Option<(&str, bool)> {
@@ -470,6 +498,9 @@ impl<'p> Session<'p> {
                 params: params.clone(),
                 last: "none",
                 proxies,
+                prefetch: cfg.prefetch.then(|| crate::prefetch::Prefetch::new(pack)),
+                resident: cfg.resident,
+                after: Default::default(),
             },
             near,
             far,
@@ -1052,6 +1083,10 @@ pub struct Recorder {
     pub object_work: hc_scene::BvhStats,
     /// The last frame's shadow rays' work there.
     pub object_shadow_work: hc_scene::BvhStats,
+    /// Bytes of the pack resident after each frame's distance stage (`--resident`).
+    pub resident: Vec<u64>,
+    /// Pages each frame's prefetch asked for, and its ms (`--prefetch`).
+    pub prefetch: Vec<(u64, f64)>,
 }
 
 impl Recorder {
@@ -1084,6 +1119,13 @@ impl Observer for Recorder {
         (self.rays, self.hits, self.cells) = (sum.rays, sum.hits, sum.work.cells);
         (self.object_hits, self.object_work, self.object_shadow_work) =
             (sum.object_hits, sum.object_work, sum.object_shadow_work);
+        if let Some(r) = t.detail.resident_bytes {
+            self.resident.push(r);
+        }
+        if t.detail.prefetch_pages > 0 {
+            self.prefetch
+                .push((t.detail.prefetch_pages, t.detail.prefetch_ns as f64 * 1e-6));
+        }
         Ok(())
     }
 }

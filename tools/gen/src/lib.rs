@@ -440,6 +440,7 @@ impl TerrainRows {
                 has_nodata: false,
                 spacing: hc_field::Spacing::Unknown,
                 source,
+                georef: None,
             },
         }
     }

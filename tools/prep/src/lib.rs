@@ -37,7 +37,7 @@ pub use mipmap::build_cell_mipmap;
 pub use normals::bake_normals;
 pub use pyramid::build_max_pyramid;
 pub use shadows::bake_shadows;
-pub use stream::{prepare_from, prepare_streamed};
+pub use stream::{prepare_from, prepare_streamed, prepare_streamed_tiles};
 pub use tin::{TinLimit, build_tin};
 
 /// Fields with more samples than this get a progress bar (when stderr is a terminal).
@@ -98,6 +98,30 @@ pub struct PrepReport {
 pub fn prepare(input: &Path, output: &Path, opts: &PrepOptions) -> Result<PrepReport, FieldError> {
     let t = Instant::now();
     let (field, import) = import_heights(input, &opts.import)?;
+    prepare_field(field, import, t, input, output, opts)
+}
+
+/// [`prepare`] of a mosaic of tiles ([`hc_field::open_mosaic`]), in memory: the twin of
+/// [`prepare_streamed_tiles`].
+pub fn prepare_tiles(
+    tiles: &[hc_field::MosaicTile],
+    output: &Path,
+    opts: &PrepOptions,
+) -> Result<PrepReport, FieldError> {
+    let t = Instant::now();
+    let (field, import) = hc_field::import_tiles(tiles, &opts.import)?;
+    let input = tiles.first().map_or(Path::new("."), |t| t.path.as_path());
+    prepare_field(field, import, t, input, output, opts)
+}
+
+fn prepare_field(
+    field: HeightField,
+    import: ImportReport,
+    t: Instant,
+    input: &Path,
+    output: &Path,
+    opts: &PrepOptions,
+) -> Result<PrepReport, FieldError> {
     let mut stages = vec![("import", t.elapsed())];
     let (texture, tex_report) = match &opts.texture {
         Some(p) => {

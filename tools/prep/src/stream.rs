@@ -52,6 +52,22 @@ pub fn prepare_streamed(
     prepare_from(import, t, output, opts, budget, band)
 }
 
+/// [`prepare_streamed`] of a mosaic of tiles ([`hc_field::open_mosaic`]; one tile without a
+/// place is that file).
+pub fn prepare_streamed_tiles(
+    tiles: &[hc_field::MosaicTile],
+    output: &Path,
+    opts: &PrepOptions,
+    budget: u64,
+    band: Option<u32>,
+) -> Result<PrepReport, FieldError> {
+    let t = Instant::now();
+    let first = tiles.first().map_or(Path::new("."), |t| t.path.as_path());
+    let open = |_: &Path, o: &hc_field::ImportOptions| hc_field::open_mosaic(tiles, o);
+    let import = StreamedImport::open_with(first, &opts.import, budget, &open)?;
+    prepare_from(import, t, output, opts, budget, band)
+}
+
 /// [`prepare_streamed`] from an opened import (of any [`hc_field::RowReader`]: a file, a
 /// generator, a mosaic); `t` is when opening it began. `opts.import` must be the options it was
 /// opened with.

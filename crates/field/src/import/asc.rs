@@ -6,7 +6,7 @@ use std::fs::File;
 use std::io::{BufRead, BufReader};
 use std::path::Path;
 
-use super::{RowBuf, RowReader, RowValues, SourceInfo, Spacing, check_dims, p};
+use super::{Georef, RowBuf, RowReader, RowValues, SourceInfo, Spacing, check_dims, p};
 use crate::error::{FieldError, Result};
 
 /// An ASCII grid, a line (one row) at a time.
@@ -110,8 +110,10 @@ pub(crate) fn open(path: &Path) -> Result<AscRows> {
             "cellsize" => cellsize = Some(num(value)?),
             "dx" => dx = Some(num(value)?),
             "dy" => dy = Some(num(value)?),
-            "xllcorner" | "xllcenter" => xll = Some(num(value)?),
-            "yllcorner" | "yllcenter" => yll = Some(num(value)?),
+            "xllcorner" => xll = Some((num(value)?, true)),
+            "xllcenter" => xll = Some((num(value)?, false)),
+            "yllcorner" => yll = Some((num(value)?, true)),
+            "yllcenter" => yll = Some((num(value)?, false)),
             "nodata_value" => nodata = Some(num(value)?),
             other => {
                 return Err(FieldError::malformed(
@@ -149,10 +151,22 @@ pub(crate) fn open(path: &Path) -> Result<AscRows> {
         ));
     }
     // Degrees when the cell is tiny and the corner looks like a longitude/latitude.
-    let geographic =
-        cx < 0.1 && xll.is_some_and(|x| x.abs() <= 360.0) && yll.is_some_and(|y| y.abs() <= 90.0);
+    let geographic = cx < 0.1
+        && xll.is_some_and(|x| x.0.abs() <= 360.0)
+        && yll.is_some_and(|y| y.0.abs() <= 90.0);
+    // Sample (0, 0) is the north-west one: its centre from the lower-left corner or centre.
+    let georef = match (xll, yll) {
+        (Some((x, xc)), Some((y, yc))) => Some(Georef {
+            x0: x + if xc { cx / 2.0 } else { 0.0 },
+            y0: y + cz * f64::from(depth - 1) + if yc { cz / 2.0 } else { 0.0 },
+            dx: cx,
+            dy: cz,
+            degrees: geographic,
+        }),
+        _ => None,
+    };
     let spacing = if geographic {
-        let lat = yll.unwrap_or(0.0) + cz * f64::from(depth) / 2.0;
+        let lat = yll.map_or(0.0, |y| y.0) + cz * f64::from(depth) / 2.0;
         Spacing::Degrees {
             dx_deg: cx,
             dz_deg: cz,
@@ -173,6 +187,7 @@ pub(crate) fn open(path: &Path) -> Result<AscRows> {
             has_nodata: nodata.is_some(),
             spacing,
             source: "ESRI ASCII grid".to_string(),
+            georef,
         },
     })
 }

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use super::{RowBuf, RowReader, RowValues, SourceInfo, Spacing, p};
+use super::{Georef, RowBuf, RowReader, RowValues, SourceInfo, Spacing, p};
 use crate::error::{FieldError, Result};
 
 const VOID: i16 = -32768;
@@ -37,14 +37,23 @@ pub(crate) fn open(path: &Path) -> Result<HgtRows> {
         }
     };
     let arc = if side == 1201 { 3.0 } else { 1.0 } / 3600.0;
-    let spacing = match latitude_from_name(path) {
-        Some(lat) => Spacing::Degrees {
+    let corner = corner_from_name(path);
+    let spacing = match corner {
+        Some((lat, _)) => Spacing::Degrees {
             dx_deg: arc,
             dz_deg: arc,
             lat_deg: lat + 0.5,
         },
         None => Spacing::Unknown,
     };
+    // Sample (0, 0) is the north-west corner: the tile spans its name's degree square.
+    let georef = corner.map(|(lat, lon)| Georef {
+        x0: lon,
+        y0: lat + 1.0,
+        dx: arc,
+        dy: arc,
+        degrees: true,
+    });
     Ok(HgtRows {
         path: p(path),
         file: std::io::BufReader::with_capacity(1 << 16, file),
@@ -54,6 +63,7 @@ pub(crate) fn open(path: &Path) -> Result<HgtRows> {
             base: Some(-32768),
             has_nodata: true,
             spacing,
+            georef,
             source: format!(
                 "SRTM hgt {side}x{side} (big-endian i16, {} arc-second)",
                 if side == 1201 { 3 } else { 1 }
@@ -97,6 +107,21 @@ fn latitude_from_name(path: &Path) -> Option<f64> {
     (lat <= 90.0).then_some(sign * lat)
 }
 
+/// South-west corner (latitude, longitude) from an SRTM name such as `N46W122.hgt`.
+fn corner_from_name(path: &Path) -> Option<(f64, f64)> {
+    let lat = latitude_from_name(path)?;
+    let name = p(path).file_stem()?.to_str()?.to_ascii_uppercase();
+    let rest = name[1..].trim_start_matches(|c: char| c.is_ascii_digit());
+    let sign = match rest.as_bytes().first()? {
+        b'E' => 1.0,
+        b'W' => -1.0,
+        _ => return None,
+    };
+    let digits: String = rest[1..].chars().take_while(char::is_ascii_digit).collect();
+    let lon: f64 = digits.parse().ok()?;
+    (lon <= 180.0).then_some((lat, sign * lon))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -106,5 +131,13 @@ mod tests {
         assert_eq!(latitude_from_name(Path::new("/x/N46W122.hgt")), Some(46.0));
         assert_eq!(latitude_from_name(Path::new("s12e044.hgt")), Some(-12.0));
         assert_eq!(latitude_from_name(Path::new("tile.hgt")), None);
+        assert_eq!(
+            corner_from_name(Path::new("N46W122.hgt")),
+            Some((46.0, -122.0))
+        );
+        assert_eq!(
+            corner_from_name(Path::new("s12e044.hgt")),
+            Some((-12.0, 44.0))
+        );
     }
 }

@@ -7,6 +7,7 @@
 
 mod asc;
 mod hgt;
+mod mosaic;
 mod nodata;
 mod png16;
 mod raw;
@@ -21,6 +22,7 @@ use crate::field::HeightField;
 use crate::grid::{Grid, Quant};
 use crate::layout::DEFAULT_TILE_SHIFT;
 
+pub use mosaic::{MosaicTile, open_mosaic, read_tile_list};
 pub use raw::{RawSpec, RawType};
 pub use stream::{RowOpener, StoredRows, StreamedImport};
 
@@ -123,6 +125,24 @@ pub struct SourceInfo {
     pub spacing: Spacing,
     /// Format and sample type, for the import report.
     pub source: String,
+    /// Where the grid lies, when the file says (placing tiles of a mosaic).
+    pub georef: Option<Georef>,
+}
+
+/// Where a grid lies: the centre of its sample `(0, 0)` (the north-west corner sample) and the
+/// spacing of its columns (east) and rows (south), in degrees or in projected units.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Georef {
+    /// Easting (or longitude) of sample `(0, 0)`.
+    pub x0: f64,
+    /// Northing (or latitude) of sample `(0, 0)`.
+    pub y0: f64,
+    /// Spacing of columns, eastwards, positive.
+    pub dx: f64,
+    /// Spacing of rows, southwards, positive.
+    pub dy: f64,
+    /// Degrees of longitude and latitude (else projected units).
+    pub degrees: bool,
 }
 
 /// Rows as a reader appends them: row-major values of the source's kind and, when the source
@@ -341,6 +361,18 @@ pub(crate) fn units_text(top: f64, slope: f64) -> Option<String> {
 pub fn import_heights(path: &Path, opts: &ImportOptions) -> Result<(HeightField, ImportReport)> {
     check_options(path, opts)?;
     let decoded = decode_all(open_reader(path, opts)?)?;
+    finish(path, decoded, opts)
+}
+
+/// [`import_heights`] of a mosaic of tiles ([`open_mosaic`]); messages about the whole name
+/// the first tile.
+pub fn import_tiles(
+    tiles: &[MosaicTile],
+    opts: &ImportOptions,
+) -> Result<(HeightField, ImportReport)> {
+    let path = tiles.first().map_or(Path::new("."), |t| t.path.as_path());
+    check_options(path, opts)?;
+    let decoded = decode_all(open_mosaic(tiles, opts)?)?;
     finish(path, decoded, opts)
 }
 

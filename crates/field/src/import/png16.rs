@@ -62,6 +62,7 @@ pub(crate) fn open(path: &Path) -> Result<PngRows> {
             base: Some(0),
             has_nodata: false,
             spacing: Spacing::Unknown,
+            georef: None,
             source: format!("{bits}-bit greyscale PNG"),
         },
     })

@@ -123,6 +123,7 @@ pub(crate) fn open(path: &Path, spec: &RawSpec) -> Result<RawRows> {
             },
             has_nodata: false,
             spacing: Spacing::Unknown,
+            georef: None,
             source: format!("raw little-endian {:?}", spec.ty).to_lowercase(),
         },
         bytes: Vec::new(),

@@ -9,7 +9,7 @@ use std::path::Path;
 use tiff::decoder::{Decoder, DecodingResult, Limits};
 use tiff::tags::Tag;
 
-use super::{RowBuf, RowReader, RowValues, SourceInfo, Spacing, check_dims, p};
+use super::{Georef, RowBuf, RowReader, RowValues, SourceInfo, Spacing, check_dims, p};
 use crate::error::{FieldError, Result};
 
 const GDAL_NODATA: u16 = 42113;
@@ -83,12 +83,23 @@ pub(crate) fn open(path: &Path) -> Result<TiffRows> {
         .find_tag(Tag::Unknown(MODEL_TIEPOINT))
         .map_err(|e| tiff_err(path, e))?
         .and_then(|v| v.into_f64_vec().ok());
+    let mut georef = None;
     let spacing = match scale.as_deref() {
         Some([sx, sy, ..]) if *sx > 0.0 && *sy > 0.0 => {
             let (tx, ty) = match tie.as_deref() {
                 Some([_, _, _, x, y, ..]) => (*x, *y),
                 _ => (f64::NAN, f64::NAN),
             };
+            if let Some([i, j, _, x, y, ..]) = tie.as_deref() {
+                // The tie point maps raster (i, j) to model (x, y); rows go south.
+                georef = Some(Georef {
+                    x0: x - i * sx,
+                    y0: y + j * sy,
+                    dx: *sx,
+                    dy: *sy,
+                    degrees: *sx < 0.1 && tx.abs() <= 360.0 && ty.abs() <= 90.0,
+                });
+            }
             if *sx < 0.1 && tx.abs() <= 360.0 && ty.abs() <= 90.0 {
                 Spacing::Degrees {
                     dx_deg: *sx,
@@ -130,6 +141,7 @@ pub(crate) fn open(path: &Path) -> Result<TiffRows> {
             has_nodata: nodata.is_some(),
             spacing,
             source: String::new(),
+            georef,
         },
     };
     // The sample type is known once a chunk is decoded.

@@ -5,7 +5,7 @@ pub mod format;
 mod read;
 mod write;
 
-pub use read::{Checked, Pack};
+pub use read::{Checked, Pack, Residency, evict_file, page_size};
 pub use write::{
     PackContents, PackMeta, PackWriter, grid_section, normals_section, shadow_section,
     texture_sections, tin_sections, write_pack,

@@ -39,6 +39,8 @@ pub struct Checked {
 /// checksums checked when opened for rendering.
 pub struct Pack {
     path: PathBuf,
+    /// The file, for dropping its pages from the page cache ([`Pack::evict`]).
+    file: File,
     map: Arc<Mmap>,
     header: PackHeader,
     field: HeightField,
@@ -449,6 +451,7 @@ impl Pack {
         let mipmap = CellMipmap::new(mip.iter().map(|e| grid_of(e)).collect());
         Ok(Pack {
             path: path.to_path_buf(),
+            file,
             map,
             header,
             field,
@@ -565,4 +568,113 @@ impl Pack {
     pub fn file_len(&self) -> u64 {
         self.map.len() as u64
     }
+
+    /// The entry of the heights section.
+    pub fn heights_entry(&self) -> &SectionEntry {
+        self.header
+            .sections
+            .iter()
+            .find(|e| e.kind == SectionKind::Heights)
+            .unwrap_or_else(|| unreachable!("open checked there is one heights section"))
+    }
+
+    /// Bytes of the pack resident in memory now (`mincore` over its mapping): all of it, and
+    /// of the heights section.
+    pub fn resident(&self) -> std::io::Result<Residency> {
+        let page = page_size();
+        let pages = self.map.len().div_ceil(page);
+        let mut vec = vec![0u8; pages];
+        // SAFETY: the range is this process's mapping of `map.len()` bytes, whose start is
+        // page-aligned (mmap returns aligned addresses); `vec` holds one byte per page of it.
+        let rc = unsafe {
+            libc::mincore(
+                self.map.as_ptr() as *mut libc::c_void,
+                self.map.len(),
+                vec.as_mut_ptr().cast(),
+            )
+        };
+        if rc != 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+        let h = self.heights_entry();
+        let (h0, h1) = (
+            h.offset as usize / page,
+            (h.offset + h.length).div_ceil(page as u64) as usize,
+        );
+        let count = |v: &[u8]| v.iter().filter(|&&b| b & 1 != 0).count() as u64 * page as u64;
+        Ok(Residency {
+            total: count(&vec),
+            heights: count(&vec[h0..h1.min(pages)]),
+            file: self.map.len() as u64,
+        })
+    }
+
+    /// Drops the pack's pages from this process and from the page cache (when no other
+    /// process maps them), so that the next frames read it from the disk: cold-cache
+    /// measurements.
+    pub fn evict(&self) -> std::io::Result<()> {
+        use std::os::fd::AsRawFd;
+        // SAFETY: the mapping is private and read-only: dropping its pages only makes later
+        // reads fault them in again from the file, with the same contents.
+        unsafe {
+            self.map
+                .unchecked_advise(memmap2::UncheckedAdvice::DontNeed)
+        }?;
+        // SAFETY: a plain advisory call on an open descriptor.
+        let rc =
+            unsafe { libc::posix_fadvise(self.file.as_raw_fd(), 0, 0, libc::POSIX_FADV_DONTNEED) };
+        if rc != 0 {
+            return Err(std::io::Error::from_raw_os_error(rc));
+        }
+        Ok(())
+    }
+
+    /// Asks the kernel to start reading bytes `offset..offset + len` of the pack
+    /// (`madvise(WILLNEED)`), rounded out to whole pages; returns at once.
+    pub fn will_need(&self, offset: u64, len: u64) -> std::io::Result<()> {
+        let page = page_size() as u64;
+        let a = offset / page * page;
+        let b = (offset + len).div_ceil(page) * page;
+        let b = b.min(self.map.len() as u64);
+        if b <= a {
+            return Ok(());
+        }
+        self.map
+            .advise_range(memmap2::Advice::WillNeed, a as usize, (b - a) as usize)
+    }
+}
+
+/// Drops the pages of the file at `path` from the page cache (`posix_fadvise(DONTNEED)`;
+/// pages some process maps stay): the next reads come from the disk.
+pub fn evict_file(path: &Path) -> Result<()> {
+    use std::os::fd::AsRawFd;
+    let f = File::open(path).map_err(|e| FieldError::io(path, "cannot open", e))?;
+    // SAFETY: a plain advisory call on an open descriptor.
+    let rc = unsafe { libc::posix_fadvise(f.as_raw_fd(), 0, 0, libc::POSIX_FADV_DONTNEED) };
+    if rc != 0 {
+        return Err(FieldError::io(
+            path,
+            "cannot drop from the page cache",
+            std::io::Error::from_raw_os_error(rc),
+        ));
+    }
+    Ok(())
+}
+
+/// What of a pack is resident ([`Pack::resident`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Residency {
+    /// Bytes of the pack in memory.
+    pub total: u64,
+    /// Of them, the heights section's.
+    pub heights: u64,
+    /// Bytes of the pack file.
+    pub file: u64,
+}
+
+/// The page size.
+pub fn page_size() -> usize {
+    // SAFETY: sysconf has no preconditions.
+    let p = unsafe { libc::sysconf(libc::_SC_PAGESIZE) };
+    if p > 0 { p as usize } else { 4096 }
 }

@@ -17,7 +17,11 @@
 //!    proxies' start or the camera, turned or world boxes, by budget, beside the terrain
 //!    alone;
 //! 7. bounding volumes (issue 15): pyramid levels against conservative TINs of the same
-//!    triangle budgets (mean gap from start to hit, cells a ray, cast and distance ms, fps).
+//!    triangle budgets (mean gap from start to hit, cells a ray, cast and distance ms, fps);
+//! 8. `--level auto` against fixed budgets (issue 15);
+//! 9. scale (issue 16): every generated terrain from its mapped pack, cold and warm, with and
+//!    without the prefetch, with its resident bytes. Terrains past 16384^2 (32768^2 by
+//!    default) go through `prep` and this section only.
 //!
 //! Everything lands in `DIR/results.json`, CSV tables, PNG plots and `DIR/report.md`, each
 //! section's part as soon as it ends ([`stop`]): a run stopped by a signal keeps every finished
@@ -34,6 +38,7 @@ mod plot;
 mod prep;
 mod report;
 mod rig;
+mod scale;
 mod scene;
 mod stop;
 
@@ -48,10 +53,14 @@ use serde::Serialize;
 
 use hc_session::DistanceArg;
 
+/// Fields past this many samples are left to the `scale` section (16384^2).
+const SECTIONS_MAX_SAMPLES: u64 = 16384 * 16384;
+
 #[derive(Args)]
 pub(crate) struct BenchArgs {
-    /// Sides of the generated fBm terrains, comma-separated (default 1024,2048,4096,8192,16384;
-    /// with --quick 512,1024).
+    /// Sides of the generated fBm terrains, comma-separated (default
+    /// 1024,2048,4096,8192,16384,32768; with --quick 512,1024). Sides past 16384 are prepared
+    /// and rendered cold and warm (sections `prep`, `scale`), not compared method by method.
     #[arg(long, value_delimiter = ',')]
     sizes: Option<Vec<u32>>,
     /// Image size WIDTHxHEIGHT (default 800x600; with --quick 320x240).
@@ -153,6 +162,7 @@ pub(crate) struct Results {
     pub scenes: Option<scene::SceneSection>,
     pub bounds: Option<bounds::BoundsSection>,
     pub auto: Option<auto::AutoSection>,
+    pub scale: Option<Vec<scale::ScaleRow>>,
     /// Issue 6's targets, judged from the methods section.
     pub targets: Vec<Target>,
     /// Notices about what was rendered (a camera below the ground), one line each.
@@ -232,7 +242,7 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
         if quick {
             vec![512, 1024]
         } else {
-            vec![1024, 2048, 4096, 8192, 16384]
+            vec![1024, 2048, 4096, 8192, 16384, 32768]
         }
     });
     if sizes.is_empty() || sizes.iter().any(|&s| !(17..=65536).contains(&s)) {
@@ -316,14 +326,24 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
     let steps = prep::steps(&terrains)
         + steps_of(
             stop::Section::Methods,
-            methods::steps(&plan, terrains.len()),
+            methods::steps(
+                &plan,
+                terrains
+                    .iter()
+                    .filter(|t| {
+                        t.side
+                            .is_none_or(|s| u64::from(s).pow(2) <= SECTIONS_MAX_SAMPLES)
+                    })
+                    .count(),
+            ),
         )
         + steps_of(stop::Section::Gpu, gpu::steps(&plan, gpu.is_some()))
         + steps_of(stop::Section::Accuracy, accuracy::steps(&plan))
         + steps_of(stop::Section::Memory, 1)
         + steps_of(stop::Section::Scenes, scene::steps(&plan))
         + steps_of(stop::Section::Bounds, bounds::steps(&plan))
-        + steps_of(stop::Section::Auto, auto::steps(&plan));
+        + steps_of(stop::Section::Auto, auto::steps(&plan))
+        + steps_of(stop::Section::Scale, scale::steps(plan.sizes.len()));
     let progress = Progress::new(steps);
     let mut results = Results {
         machine,
@@ -347,6 +367,7 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
         scenes: None,
         bounds: None,
         auto: None,
+        scale: None,
         targets: Vec::new(),
         notices: Vec::new(),
         elapsed_s: 0.0,
@@ -365,7 +386,13 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
             report::write(&plan, results)
         })
     };
-    let (prep_rows, packs) = prep::run(&plan, &terrains, &progress)?;
+    let (prep_rows, all_packs) = prep::run(&plan, &terrains, &progress)?;
+    // The sections comparing methods keep to fields up to 16384^2; larger ones are `scale`'s.
+    let packs: Vec<prep::PackInfo> = all_packs
+        .iter()
+        .filter(|p| p.samples() <= SECTIONS_MAX_SAMPLES)
+        .cloned()
+        .collect();
     results.prep = Some(prep_rows);
     finish(&mut results, stop::Section::Prep)?;
     if on(stop::Section::Methods) {
@@ -399,6 +426,11 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
     if on(stop::Section::Auto) {
         results.auto = Some(auto::run(&plan, &packs, gpu.as_ref(), &progress)?);
         finish(&mut results, stop::Section::Auto)?;
+    }
+    if on(stop::Section::Scale) {
+        // Last: it drops every pack from the page cache.
+        results.scale = Some(scale::run(&plan, &all_packs, gpu.as_ref(), &progress)?);
+        finish(&mut results, stop::Section::Scale)?;
     }
     progress.bar.finish_and_clear();
     drop(ledger);

@@ -139,10 +139,8 @@ pub(crate) fn run(
         let (input, opts, generate_s, raw) = match (&t.side, &t.input) {
             (Some(side), _) => {
                 let g = Instant::now();
-                let terrain = hc_gen::generate(hc_gen::Kind::Fbm, *side, *side, 1);
                 let raw = dir.join(format!("{file}.u16"));
-                write_raw_u16(&raw, &terrain.decimetres)?;
-                drop(terrain);
+                write_raw_u16(&raw, *side)?;
                 let opts = ImportOptions {
                     raw: Some(RawSpec {
                         width: u64::from(*side),
@@ -197,10 +195,11 @@ pub(crate) fn run(
             depth,
             samples,
             generate_s,
-            import_s: secs(&report, "import"),
+            // The streamed prep reads the DEM in its scan and while writing the heights.
+            import_s: secs(&report, "scan") + secs(&report, "heights"),
             pyramid_s: secs(&report, "pyramid"),
             mipmap_s: secs(&report, "mipmap"),
-            write_s: secs(&report, "write"),
+            write_s: secs(&report, "finish"),
             total_s,
             msamples_per_s: samples as f64 / total_s.max(1e-9) * 1e-6,
             peak_bytes,
@@ -219,15 +218,23 @@ pub(crate) fn run(
     Ok((rows, packs))
 }
 
-fn write_raw_u16(path: &Path, samples: &[u16]) -> Result<()> {
+/// Generates the `side x side` fBm terrain a band at a time into raw 16-bit samples.
+fn write_raw_u16(path: &Path, side: u32) -> Result<()> {
     use std::io::Write;
     let f =
         std::fs::File::create(path).with_context(|| format!("{}: cannot write", path.display()))?;
     let mut w = std::io::BufWriter::with_capacity(1 << 20, f);
-    for chunk in samples.chunks(1 << 16) {
-        let bytes: Vec<u8> = chunk.iter().flat_map(|v| v.to_le_bytes()).collect();
+    let mut rows = hc_gen::TerrainRows::new(hc_gen::Kind::Fbm, side, side, 1, String::new());
+    let mut band = Vec::new();
+    let mut r = 0;
+    while r < side {
+        let n = hc_gen::BAND_ROWS.min(side - r);
+        band.clear();
+        rows.next_rows(n, &mut band);
+        let bytes: Vec<u8> = band.iter().flat_map(|v| v.to_le_bytes()).collect();
         w.write_all(&bytes)
             .with_context(|| format!("{}: cannot write", path.display()))?;
+        r += n;
     }
     w.flush()
         .with_context(|| format!("{}: cannot write", path.display()))?;

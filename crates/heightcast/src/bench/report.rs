@@ -54,7 +54,7 @@ fn csv<T: Serialize>(path: &Path, rows: &[T]) -> Result<()> {
 
 /// Every file a run writes into its directory: `results.json` and `report.md` (rewritten as
 /// each section finishes), then each section's tables and plots.
-const OUTPUTS: [&str; 21] = [
+const OUTPUTS: [&str; 22] = [
     "results.json",
     "report.md",
     "prep.csv",
@@ -76,6 +76,7 @@ const OUTPUTS: [&str; 21] = [
     "scenes.csv",
     "bounds.csv",
     "auto.csv",
+    "scale.csv",
 ];
 
 /// Removes an earlier run's outputs from `dir`, so that a section this run does not finish
@@ -128,6 +129,9 @@ pub(crate) fn write(plan: &Plan, r: &Results) -> Result<()> {
     }
     if let Some(a) = &r.auto {
         csv(&dir.join("auto.csv"), &a.rows)?;
+    }
+    if let Some(sc) = &r.scale {
+        csv(&dir.join("scale.csv"), sc)?;
     }
     plots(plan, r)?;
     write_text(&dir.join("report.md"), &markdown(plan, r))?;
@@ -654,6 +658,45 @@ fn markdown(plan: &Plan, r: &Results) -> String {
                         f1(a.cast_ms),
                         f1(a.cells_per_ray),
                         a.auto.clone().unwrap_or_default(),
+                    ]
+                }),
+            );
+        }
+    }
+
+    o += "## Fields from the mapped pack, cold and warm (issue 16)\n\n";
+    match &r.scale {
+        None => absent(&mut o, r, Section::Scale),
+        Some(rows) => {
+            o += "Each generated terrain along the path, pipelined: cold (the pack dropped from the page cache before `Pack::open`, whose checksum pass over the bounds and the first frames then read it from the disk) and warm (run again at once), each without and with `--prefetch` (the pages the distance buffer's start cells fall in, asked for as soon as it is filled). Resident: the pack's bytes in memory (`mincore`) after the first and the last frame's distance stage.\n\n";
+            table(
+                &mut o,
+                &[
+                    "terrain",
+                    "pack",
+                    "cache",
+                    "prefetch",
+                    "open ms",
+                    "fps",
+                    "first frame ms",
+                    "frame ms",
+                    "resident first",
+                    "resident last",
+                    "pages asked",
+                ],
+                rows.iter().map(|x| {
+                    vec![
+                        x.terrain.clone(),
+                        bytes(x.pack_bytes),
+                        x.cache.to_string(),
+                        if x.prefetch { "on" } else { "off" }.to_string(),
+                        f1(x.open_ms),
+                        f2(x.fps),
+                        f1(x.first_frame_ms),
+                        f1(x.frame_ms),
+                        bytes(x.resident_first),
+                        bytes(x.resident_last),
+                        x.prefetch_pages.to_string(),
                     ]
                 }),
             );

@@ -33,10 +33,12 @@ pub(crate) enum Section {
     Bounds,
     /// `--level auto` against fixed budgets, the default against the best exact method.
     Auto,
+    /// Every generated terrain from its mapped pack, cold and warm, with and without prefetch.
+    Scale,
 }
 
 impl Section {
-    pub(crate) const ALL: [Section; 8] = [
+    pub(crate) const ALL: [Section; 9] = [
         Section::Prep,
         Section::Methods,
         Section::Gpu,
@@ -45,6 +47,7 @@ impl Section {
         Section::Scenes,
         Section::Bounds,
         Section::Auto,
+        Section::Scale,
     ];
 
     pub(crate) fn name(self) -> &'static str {
@@ -57,6 +60,7 @@ impl Section {
             Section::Scenes => "scenes",
             Section::Bounds => "bounds",
             Section::Auto => "auto",
+            Section::Scale => "scale",
         }
     }
 }
