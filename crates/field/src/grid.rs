@@ -207,22 +207,7 @@ impl Grid {
     {
         let layout = TileLayout::new(width, depth, shift);
         let v: Vec<S> = fill_tiled(width, depth, &layout, f);
-        // `S` is u16 or f32 (sealed), matching `S::KIND`, so these casts are identities.
-        let data = match S::KIND {
-            SampleKind::U16 => Data::U16 {
-                store: Store::Owned(Arc::new(bytemuck::allocation::cast_vec(v))),
-                quant,
-            },
-            SampleKind::F32 => Data::F32 {
-                store: Store::Owned(Arc::new(bytemuck::allocation::cast_vec(v))),
-            },
-        };
-        Grid {
-            width,
-            depth,
-            layout,
-            data,
-        }
+        Self::from_tiled_vec(width, depth, v, quant, shift)
     }
 
     /// A grid from row-major samples (`data[row * width + col]`), rearranged into tiles in
@@ -267,21 +252,7 @@ impl Grid {
                 }
             }
         }
-        let data = match S::KIND {
-            SampleKind::U16 => Data::U16 {
-                store: Store::Owned(Arc::new(bytemuck::allocation::cast_vec(data))),
-                quant,
-            },
-            SampleKind::F32 => Data::F32 {
-                store: Store::Owned(Arc::new(bytemuck::allocation::cast_vec(data))),
-            },
-        };
-        Grid {
-            width,
-            depth,
-            layout,
-            data,
-        }
+        Self::from_tiled_vec(width, depth, data, quant, shift)
     }
 
     /// A grid from samples already in the tile layout of `shift`, padding included (as a pack
@@ -298,6 +269,7 @@ impl Grid {
     ) -> Grid {
         let layout = TileLayout::new(width, depth, shift);
         assert_eq!(data.len(), layout.storage_len());
+        // `S` is u16 or f32 (sealed), matching `S::KIND`, so these casts are identities.
         let data = match S::KIND {
             SampleKind::U16 => Data::U16 {
                 store: Store::Owned(Arc::new(bytemuck::allocation::cast_vec(data))),

@@ -123,18 +123,7 @@ fn prepare_field(
     opts: &PrepOptions,
 ) -> Result<PrepReport, FieldError> {
     let mut stages = vec![("import", t.elapsed())];
-    let (texture, tex_report) = match &opts.texture {
-        Some(p) => {
-            let t = Instant::now();
-            let max = opts
-                .max_texture_side
-                .unwrap_or(hc_field::DEFAULT_MAX_TEXTURE_SIDE);
-            let (tex, rep) = Texture::load(p, (field.width(), field.depth()), max)?;
-            stages.push(("texture", t.elapsed()));
-            (Some(tex), Some(rep))
-        }
-        None => (None, None),
-    };
+    let (texture, tex_report) = load_texture(opts, (field.width(), field.depth()), &mut stages)?;
     let name = input
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
@@ -163,6 +152,24 @@ fn prepare_field(
     stages.append(&mut report.stages);
     report.stages = stages;
     Ok(report)
+}
+
+/// `opts.texture` loaded for a `size` field (its stage timed into `stages`), if given.
+pub(crate) fn load_texture(
+    opts: &PrepOptions,
+    size: (u32, u32),
+    stages: &mut Vec<(&'static str, Duration)>,
+) -> Result<(Option<Texture>, Option<TextureReport>), FieldError> {
+    let Some(p) = &opts.texture else {
+        return Ok((None, None));
+    };
+    let t = Instant::now();
+    let max = opts
+        .max_texture_side
+        .unwrap_or(hc_field::DEFAULT_MAX_TEXTURE_SIDE);
+    let (tex, rep) = Texture::load(p, size, max)?;
+    stages.push(("texture", t.elapsed()));
+    Ok((Some(tex), Some(rep)))
 }
 
 /// The baked extras of `bake` for `field`, each stage timed into `stages`.

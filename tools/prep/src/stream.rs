@@ -20,7 +20,7 @@ use hc_field::pack::{
 };
 use hc_field::{
     FieldError, Grid, HeightField, PackMeta, PackWriter, Quant, Sample, SampleKind, StoredRows,
-    StreamedImport, Texture, mipmap_sizes, pyramid_sizes,
+    StreamedImport, mipmap_sizes, pyramid_sizes,
 };
 use indicatif::ProgressBar;
 use rayon::prelude::{
@@ -47,9 +47,12 @@ pub fn prepare_streamed(
     budget: u64,
     band: Option<u32>,
 ) -> Result<PrepReport, FieldError> {
-    let t = Instant::now();
-    let import = StreamedImport::open(input, &opts.import, budget)?;
-    prepare_from(import, t, output, opts, budget, band)
+    let tile = hc_field::MosaicTile {
+        path: input.to_path_buf(),
+        at: None,
+    };
+    // A mosaic of one tile without a place is that file.
+    prepare_streamed_tiles(&[tile], output, opts, budget, band)
 }
 
 /// [`prepare_streamed`] of a mosaic of tiles ([`hc_field::open_mosaic`]; one tile without a
@@ -105,18 +108,7 @@ pub fn prepare_from(
         }
     }
     let mut stages = vec![("scan", t.elapsed())];
-    let (texture, tex_report) = match &opts.texture {
-        Some(p) => {
-            let t = Instant::now();
-            let max = opts
-                .max_texture_side
-                .unwrap_or(hc_field::DEFAULT_MAX_TEXTURE_SIDE);
-            let (tex, rep) = Texture::load(p, (w, d), max)?;
-            stages.push(("texture", t.elapsed()));
-            (Some(tex), Some(rep))
-        }
-        None => (None, None),
-    };
+    let (texture, tex_report) = crate::load_texture(opts, (w, d), &mut stages)?;
     let pyr = pyramid_sizes(w, d);
     let mip = mipmap_sizes(w, d);
     let count = 1
