@@ -368,7 +368,7 @@ impl<'a> BoundChunks<'a> {
     }
 
     /// [`Bounding::entry`] by every drawn chunk's column, cell by cell: the exact twin.
-    pub fn entry_brute(&self, o: glam::Vec3, d: glam::Vec3) -> Option<f32> {
+    pub fn entry_brute(&self, o: DVec3, d: glam::Vec3) -> Option<f32> {
         self.drawn()
             .filter_map(|(k, l)| {
                 let column = self.grid.column(k, l);
@@ -379,7 +379,7 @@ impl<'a> BoundChunks<'a> {
 }
 
 impl Bounding for BoundChunks<'_> {
-    fn entry(&self, o: glam::Vec3, d: glam::Vec3) -> Option<f32> {
+    fn entry(&self, o: DVec3, d: glam::Vec3) -> Option<f32> {
         let grid = &self.grid;
         let side = grid.cell * (1u32 << grid.shift) as f32;
         let g = GridRay::new(&Ray { o, d }, side);

@@ -16,10 +16,10 @@
 //! caught by both of its triangles, never by neither. [`BoundTin::entry_brute`], every
 //! triangle of the TIN, is the exact twin a test holds the walk to.
 
-use glam::Vec3;
+use glam::{DVec3, Vec3};
 use hc_field::{Tin, clip_convex};
 
-use crate::camera::Ray;
+use crate::camera::{Ray, RayD};
 use crate::distance::Bounding;
 use crate::traverse::{GridRay, NodeWalk, clip_box, y_slack};
 
@@ -231,13 +231,9 @@ impl BoundTin {
 
     /// The volume's box in the cell frame and the ray's span in it; `Err` holds the answer
     /// when there is no walk to do.
-    fn clip(&self, o: Vec3, d: Vec3) -> Result<(GridRay<f64>, f64, f64), Option<f32>> {
-        let ray = Ray { o, d };
-        let g32 = GridRay::new(&ray, self.cell);
-        let g = GridRay {
-            o: g32.o.map(f64::from),
-            d: g32.d.map(f64::from),
-        };
+    fn clip(&self, o: DVec3, d: Vec3) -> Result<(GridRay<f64>, f64, f64), Option<f32>> {
+        let ray = RayD { o, d: d.as_dvec3() };
+        let g = GridRay::new_f64(&ray, f64::from(self.cell));
         let slack = y_slack(f64::from(self.h_min), f64::from(self.top));
         let lo = [0.0, f64::from(self.h_min) - 2.0 * slack, 0.0];
         let hi = [
@@ -282,7 +278,7 @@ impl BoundTin {
     }
 
     /// [`Bounding::entry`] testing every triangle: the slow exact twin of the walk.
-    pub fn entry_brute(&self, o: Vec3, d: Vec3) -> Option<f32> {
+    pub fn entry_brute(&self, o: DVec3, d: Vec3) -> Option<f32> {
         let (g, t0, t1) = match self.clip(o, d) {
             Ok(x) => x,
             Err(answer) => return answer,
@@ -299,7 +295,7 @@ impl BoundTin {
     }
 
     /// The bucket walk (module text).
-    fn entry_walk(&self, o: Vec3, d: Vec3) -> Option<f32> {
+    fn entry_walk(&self, o: DVec3, d: Vec3) -> Option<f32> {
         let (g, t0, t_end) = match self.clip(o, d) {
             Ok(x) => x,
             Err(answer) => return answer,
@@ -358,7 +354,7 @@ fn up(v: f64) -> f32 {
 }
 
 impl Bounding for BoundTin {
-    fn entry(&self, o: Vec3, d: Vec3) -> Option<f32> {
+    fn entry(&self, o: DVec3, d: Vec3) -> Option<f32> {
         self.entry_walk(o, d)
     }
     fn cell(&self) -> f32 {

@@ -25,11 +25,14 @@ pub struct Camera {
     pub height: u32,
 }
 
-/// A ray in f32: origin and unit direction; `t` is distance along it.
+/// A ray for the f32 casters: unit direction in f32, origin kept in f64 (the eye exactly), so
+/// that [`crate::GridRay::new`] can place it relative to the cell it starts in before anything
+/// is rounded to f32 (world-scale coordinates: at 1e7 m an f32 origin is off by up to 0.5 m);
+/// `t` is distance along it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Ray {
-    /// Origin.
-    pub o: Vec3,
+    /// Origin (exact).
+    pub o: DVec3,
     /// Unit direction.
     pub d: Vec3,
 }
@@ -90,7 +93,8 @@ impl Camera {
         self.rays().ray_f64(px, py)
     }
 
-    /// The f32 ray through pixel `(px, py)` (the f64 ray rounded, direction renormalised).
+    /// The ray through pixel `(px, py)` for the f32 casters (the f64 direction rounded and
+    /// renormalised, the eye as it is).
     pub fn ray(&self, px: u32, py: u32) -> Ray {
         self.rays().ray(px, py)
     }
@@ -140,12 +144,13 @@ impl RayGen {
         }
     }
 
-    /// The f32 ray through pixel `(px, py)` (the f64 ray rounded, direction renormalised).
+    /// The ray through pixel `(px, py)` for the f32 casters (the f64 direction rounded and
+    /// renormalised, the eye as it is).
     #[inline]
     pub fn ray(&self, px: u32, py: u32) -> Ray {
         let r = self.ray_f64(px, py);
         Ray {
-            o: r.o.as_vec3(),
+            o: r.o,
             d: r.d.as_vec3().normalize(),
         }
     }
@@ -155,7 +160,7 @@ impl RayGen {
     /// The same rays computed in f32 (see [`RayGen32`]).
     pub fn f32(&self) -> RayGen32 {
         RayGen32 {
-            eye: self.eye.as_vec3().to_array(),
+            eye: self.eye,
             forward: self.forward.as_vec3().to_array(),
             right: self.right.as_vec3().to_array(),
             up: self.up.as_vec3().to_array(),
@@ -169,11 +174,12 @@ impl RayGen {
 /// each direction is `forward + right x + up y` evaluated and normalised in f32 — a handful of
 /// operations and no f64 a pixel. The SIMD packet kernels evaluate exactly these operations in
 /// this order, lane by lane, so a scalar and a packet cast of one pixel see the same bits.
-/// Within a few units of 2^-24 of the f64 ray rounded (a test keeps it so).
+/// Within a few units of 2^-24 of the f64 ray rounded (a test keeps it so). The eye stays f64:
+/// the casters' grid frames start at its cell ([`crate::GridRay::new`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RayGen32 {
-    /// Eye.
-    pub eye: [f32; 3],
+    /// Eye (exact).
+    pub eye: DVec3,
     /// Forward unit vector.
     pub forward: [f32; 3],
     /// Right, scaled by `tan(fov/2) * aspect`.
@@ -206,7 +212,7 @@ impl RayGen32 {
     #[inline(always)]
     pub fn ray(&self, px: u32, py: u32) -> Ray {
         Ray {
-            o: Vec3::from_array(self.eye),
+            o: self.eye,
             d: Vec3::from_array(self.dir(px, py)),
         }
     }
@@ -273,7 +279,7 @@ mod tests {
                         err < 4e-7,
                         "pixel ({px}, {py}) of {cam:?}: direction off by {err}"
                     );
-                    assert_eq!(got.o, cam.eye.as_vec3());
+                    assert_eq!(got.o, cam.eye);
                 }
             }
         }

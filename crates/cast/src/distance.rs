@@ -68,15 +68,15 @@ impl DistanceBuffer {
 /// A bounding volume the `cpu` source casts against: a pyramid level ([`BoundLevel`]) or a
 /// conservative TIN ([`crate::BoundTin`]).
 pub trait Bounding: Sync {
-    /// Entry distance of one ray (world origin and unit direction) into the volume, before the
-    /// margin; `<= 0` when the origin is inside it, `None` when the ray misses it.
-    fn entry(&self, o: glam::Vec3, d: glam::Vec3) -> Option<f32>;
+    /// Entry distance of one ray (world origin, exact, and unit direction) into the volume,
+    /// before the margin; `<= 0` when the origin is inside it, `None` when the ray misses it.
+    fn entry(&self, o: glam::DVec3, d: glam::Vec3) -> Option<f32>;
     /// The field's cell size (the margin's scale).
     fn cell(&self) -> f32;
 }
 
 impl Bounding for BoundLevel<'_> {
-    fn entry(&self, o: glam::Vec3, d: glam::Vec3) -> Option<f32> {
+    fn entry(&self, o: glam::DVec3, d: glam::Vec3) -> Option<f32> {
         BoundLevel::entry(self, o, d)
     }
     fn cell(&self) -> f32 {
@@ -150,18 +150,18 @@ impl<'a> BoundLevel<'a> {
     }
 
     /// Entry distance of one ray (world origin and unit direction), before the margin.
-    pub fn entry(&self, o: glam::Vec3, d: glam::Vec3) -> Option<f32> {
+    pub fn entry(&self, o: glam::DVec3, d: glam::Vec3) -> Option<f32> {
         self.entry_in(o, d, None)
     }
 
     /// [`BoundLevel::entry`] by visiting every level-`L` cell along the ray: the exact twin.
-    pub fn entry_dda(&self, o: glam::Vec3, d: glam::Vec3) -> Option<f32> {
+    pub fn entry_dda(&self, o: glam::DVec3, d: glam::Vec3) -> Option<f32> {
         self.entry_in_dda(o, d, None)
     }
 
     /// The entry into the part of the volume inside `column` (the whole volume for `None`):
     /// a chunk's column of [`crate::BoundChunks`].
-    pub fn entry_in(&self, o: glam::Vec3, d: glam::Vec3, column: Option<&Column>) -> Option<f32> {
+    pub fn entry_in(&self, o: glam::DVec3, d: glam::Vec3, column: Option<&Column>) -> Option<f32> {
         match (self.grid.view(), &self.above) {
             (GridView::U16(v), Above::U16(a)) => self.entry_walk(&v, a, o, d, column),
             (GridView::F32(v), Above::F32(a)) => self.entry_walk(&v, a, o, d, column),
@@ -172,7 +172,7 @@ impl<'a> BoundLevel<'a> {
     /// [`BoundLevel::entry_in`] cell by cell: its exact twin.
     pub fn entry_in_dda(
         &self,
-        o: glam::Vec3,
+        o: glam::DVec3,
         d: glam::Vec3,
         column: Option<&Column>,
     ) -> Option<f32> {
@@ -198,7 +198,7 @@ impl<'a> BoundLevel<'a> {
     fn clip<S: Sample>(
         &self,
         v: &TypedView<'_, S>,
-        o: glam::Vec3,
+        o: glam::DVec3,
         d: glam::Vec3,
         column: Option<&Column>,
     ) -> Result<(GridRay<f32>, f32, f32), Option<f32>> {
@@ -230,7 +230,7 @@ impl<'a> BoundLevel<'a> {
     fn entry_typed<S: Sample>(
         &self,
         v: &TypedView<'_, S>,
-        o: glam::Vec3,
+        o: glam::DVec3,
         d: glam::Vec3,
         column: Option<&Column>,
     ) -> Option<f32> {
@@ -252,7 +252,7 @@ impl<'a> BoundLevel<'a> {
         &self,
         v: &TypedView<'_, S>,
         above: &[TypedView<'_, S>],
-        o: glam::Vec3,
+        o: glam::DVec3,
         d: glam::Vec3,
         column: Option<&Column>,
     ) -> Option<f32> {

@@ -189,12 +189,15 @@ impl<S: Sample> Frame<'_, S> {
                 None => return (None, g, false),
                 Some(_) => raster::cast_hybrid(f, k, &g, dist(), work),
             },
-            Method::Reference => cast_reference(f, k.kind, &self.rays.ray_f64(px, py)).map(|t| {
-                let p = g.at(t as f32);
-                let c = (p[0].floor().max(0.0) as u32).min(f.h.width() - 2);
-                let r = (p[2].floor().max(0.0) as u32).min(f.h.depth() - 2);
-                Hit { t: t as f32, c, r }
-            }),
+            Method::Reference => {
+                let rd = self.rays.ray_f64(px, py);
+                cast_reference(f, k.kind, &rd).map(|t| {
+                    let (p, cell) = (rd.o + rd.d * t, f64::from(f.cell));
+                    let c = ((p.x / cell).floor().max(0.0) as u32).min(f.h.width() - 2);
+                    let r = ((p.z / cell).floor().max(0.0) as u32).min(f.h.depth() - 2);
+                    Hit { t: t as f32, c, r }
+                })
+            }
         };
         (hit, g, true)
     }
@@ -421,13 +424,8 @@ impl<S: Sample> Frame<'_, S> {
             || (self.effects.traced_shadows
                 && self.effects.normals
                 && hit.is_some_and(|h| {
-                    let p = g.at(h.t);
                     let cell = self.field.cell;
-                    let w = glam::DVec3::new(
-                        f64::from(p[0] * cell),
-                        f64::from(p[1]),
-                        f64::from(p[2] * cell),
-                    );
+                    let w = g.world(h.t, cell);
                     // The shadow ray starts a lift above the hit (`in_shadow`): well inside
                     // a cell's slack.
                     objects
@@ -506,15 +504,16 @@ impl<S: Sample> Frame<'_, S> {
         let p = g.at(h.t);
         let cell = self.field.cell;
         let lift = 1e-3 * cell + 1e-5 * p[1].abs();
+        // In the primary ray's frame (relative to its base cell), as the packet kernels do.
         let o = glam::Vec3::new(p[0] * cell, p[1], p[2] * cell) + n * lift;
-        let ray = Ray {
-            o,
-            d: self.shading.sun,
-        };
-        let sg = GridRay::new(&ray, cell);
+        let sg = GridRay::from_local(o, self.shading.sun, cell, g.base);
         quadtree::occluded(self.field, self.surface, &sg, work)
             || self.objects.as_ref().is_some_and(|objects| {
-                objects.occluded(o.as_dvec3(), self.shading.sun.as_dvec3(), object_work)
+                objects.occluded(
+                    g.world_of(o, cell),
+                    self.shading.sun.as_dvec3(),
+                    object_work,
+                )
             })
     }
 
@@ -522,7 +521,7 @@ impl<S: Sample> Frame<'_, S> {
     /// by the terrain (max-mipmap traversal) or by an object.
     fn sun_hidden(&self, p: glam::DVec3, work: &mut RayStats, object_work: &mut BvhStats) -> bool {
         let ray = Ray {
-            o: p.as_vec3(),
+            o: p,
             d: self.shading.sun,
         };
         let sg = GridRay::new(&ray, self.field.cell);

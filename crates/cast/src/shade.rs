@@ -163,11 +163,8 @@ pub fn srgb8(c: Vec3) -> [u8; 4] {
 /// World-space unit normal of the bilinear patch of the hit's cell at the hit point.
 pub fn normal<S: Sample>(f: &CastField<'_, S>, g: &GridRay<f32>, hit: &Hit) -> Vec3 {
     let h = f.h.cell_corners(hit.c, hit.r);
-    let p = g.at(hit.t);
-    let (u, v) = (
-        (p[0] - hit.c as f32).clamp(0.0, 1.0),
-        (p[2] - hit.r as f32).clamp(0.0, 1.0),
-    );
+    let (u, v) = g.uv(hit.c, hit.r, hit.t);
+    let (u, v) = (u.clamp(0.0, 1.0), v.clamp(0.0, 1.0));
     let (b, c, e) = (h[1] - h[0], h[2] - h[0], h[0] - h[1] - h[2] + h[3]);
     // dy/dx and dy/dz in world units (grid units are cells).
     let (dx, dz) = ((b + e * v) / f.cell, (c + e * u) / f.cell);
@@ -178,11 +175,8 @@ pub fn normal<S: Sample>(f: &CastField<'_, S>, g: &GridRay<f32>, hit: &Hit) -> V
 /// differences), interpolated bilinearly. Continuous across cells, unlike [`normal`], whose
 /// patch normals show each cell's facet up close.
 pub fn smooth_normal<S: Sample>(f: &CastField<'_, S>, g: &GridRay<f32>, hit: &Hit) -> Vec3 {
-    let p = g.at(hit.t);
-    let (u, v) = (
-        (p[0] - hit.c as f32).clamp(0.0, 1.0),
-        (p[2] - hit.r as f32).clamp(0.0, 1.0),
-    );
+    let (u, v) = g.uv(hit.c, hit.r, hit.t);
+    let (u, v) = (u.clamp(0.0, 1.0), v.clamp(0.0, 1.0));
     let (c, r) = (hit.c, hit.r);
     let grad = |c, r| hc_field::vertex_gradient(&f.h, c, r, f.cell);
     blend_gradients(
@@ -204,11 +198,8 @@ pub fn baked_normal<S: Sample>(f: &CastField<'_, S>, g: &GridRay<f32>, hit: &Hit
     let Some(words) = f.normals else {
         return smooth_normal(f, g, hit);
     };
-    let p = g.at(hit.t);
-    let (u, v) = (
-        (p[0] - hit.c as f32).clamp(0.0, 1.0),
-        (p[2] - hit.r as f32).clamp(0.0, 1.0),
-    );
+    let (u, v) = g.uv(hit.c, hit.r, hit.t);
+    let (u, v) = (u.clamp(0.0, 1.0), v.clamp(0.0, 1.0));
     let w = f.h.width() as usize;
     let (c, r) = (hit.c as usize, hit.r as usize);
     let at = |c: usize, r: usize| hc_field::decode_gradient(words[r * w + c]);
@@ -553,10 +544,11 @@ pub fn shade_hit<S: Sample>(
     stats: &mut EffectStats,
     shadowed: impl FnOnce(Vec3) -> bool,
 ) -> Vec3 {
-    let p = g.at(hit.t);
-    let y = p[1];
+    let y = g.at(hit.t)[1];
+    // Absolute grid coordinates, for the texture and the shadow mask.
+    let [x, z] = g.grid_xz(hit.t);
     let albedo = match drape.filter(|_| fx.texture) {
-        Some(d) => d.sample(p[0], p[2], hit.t, fx.mip, stats),
+        Some(d) => d.sample(x, z, hit.t, fx.mip, stats),
         None => albedo(s, y),
     };
     let mut colour = if fx.normals {
@@ -576,7 +568,7 @@ pub fn shade_hit<S: Sample>(
             && diffuse > 0.0
         {
             stats.mask_reads += 1;
-            diffuse *= m.sample(p[0], p[2]);
+            diffuse *= m.sample(x, z);
         }
         albedo * (s.ambient + (1.0 - s.ambient) * diffuse)
     } else {

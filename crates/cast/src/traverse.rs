@@ -3,8 +3,16 @@
 //! Casters work in *grid units*: `x / cell` and `z / cell` horizontally (one cell = 1), `y` in
 //! world units, and `t` still the distance along the unit world ray, so distances never need
 //! converting. Cell `(c, r)` covers `[c, c+1] x [r, r+1]`.
+//!
+//! World-scale coordinates: an f32 ray's positions are *relative to the corner of the cell its
+//! origin lies in* ([`GridRay::base`]), while cells stay absolute integers. A point along the
+//! ray is then `o + d t` with `o` in `[0, 1)`, so its rounding grows with the distance walked,
+//! not with how far from the field's corner the eye is: the f32 casters keep the tolerance
+//! they have near the origin at 2e6 m and beyond (at 2e5 cells an absolute f32 position is a
+//! 64th of a cell coarse). Every integer that meets a float here (cell faces, box sides) is the
+//! difference `cell - base`, converted exactly below 2^24 cells.
 
-use glam::Vec3;
+use glam::{DVec3, Vec3};
 use hc_field::{CellMipmap, Grid, GridView, HeightField, Sample, TypedView};
 
 use crate::camera::{Ray, RayD};
@@ -108,40 +116,100 @@ macro_rules! with_field {
     };
 }
 
-/// A ray in grid units (see the module docs).
+/// A ray in grid units (see the module docs), positions relative to cell `base`.
 #[derive(Clone, Copy, Debug)]
 pub struct GridRay<R: Real> {
-    /// Origin.
+    /// Origin, relative to the corner of cell `base`.
     pub o: [R; 3],
     /// Direction: per unit of `t`.
     pub d: [R; 3],
+    /// The cell (column, row) positions are relative to: the origin's own for f32 rays, `[0, 0]`
+    /// for the f64 reference's (absolute).
+    pub base: [i64; 2],
 }
 
+/// Largest base cell magnitude: cell faces `c - base` stay exact in f32 for fields below 2^24
+/// cells a side; an origin farther out than that is placed relative to this cell instead.
+const BASE_LIMIT: f64 = 16_777_216.0;
+
 impl GridRay<f32> {
-    /// From a world ray.
+    /// From a ray for the f32 casters: its f64 origin placed relative to its own cell (in f64,
+    /// then rounded), the direction in grid units.
     pub fn new(ray: &Ray, cell: f32) -> Self {
+        let c = f64::from(cell);
+        let of = |v: f64| {
+            let b = (v / c).floor();
+            // NaN stays 0; beyond the limit, clamped (rounding grows there, nothing breaks).
+            if b.is_nan() {
+                0
+            } else {
+                b.clamp(-BASE_LIMIT, BASE_LIMIT) as i64
+            }
+        };
+        let base = [of(ray.o.x), of(ray.o.z)];
+        let local = Vec3::new(
+            (ray.o.x - base[0] as f64 * c) as f32,
+            ray.o.y as f32,
+            (ray.o.z - base[1] as f64 * c) as f32,
+        );
+        Self::from_local(local, ray.d, cell, base)
+    }
+
+    /// From an origin `o` in world units relative to the corner of cell `base` (world
+    /// `base * cell`) and a world direction `d`: `o` and `d` scaled to grid units in f32, the
+    /// operations the packet kernels repeat lane by lane.
+    #[inline(always)]
+    pub fn from_local(o: Vec3, d: Vec3, cell: f32, base: [i64; 2]) -> Self {
         let inv = 1.0 / cell;
-        let (o, d): (Vec3, Vec3) = (ray.o, ray.d);
         GridRay {
             o: [o.x * inv, o.y, o.z * inv],
             d: [d.x * inv, d.y, d.z * inv],
+            base,
         }
+    }
+
+    /// The world point at `t` (f64: exact where the ray's positions are).
+    #[inline]
+    pub fn world(&self, t: f32, cell: f32) -> DVec3 {
+        let p = self.at(t);
+        self.world_of(Vec3::new(p[0] * cell, p[1], p[2] * cell), cell)
+    }
+
+    /// The world point of `local`, world units relative to the corner of cell `base` (as
+    /// [`GridRay::from_local`] takes them).
+    #[inline]
+    pub fn world_of(&self, local: Vec3, cell: f32) -> DVec3 {
+        let c = f64::from(cell);
+        DVec3::new(
+            self.base[0] as f64 * c + f64::from(local.x),
+            f64::from(local.y),
+            self.base[1] as f64 * c + f64::from(local.z),
+        )
     }
 }
 
 impl GridRay<f64> {
-    /// From an f64 world ray.
+    /// From an f64 world ray (absolute: `base` is `[0, 0]`).
     pub fn new_f64(ray: &RayD, cell: f64) -> Self {
         let (o, d) = (ray.o, ray.d);
         GridRay {
             o: [o.x / cell, o.y, o.z / cell],
             d: [d.x / cell, d.y, d.z / cell],
+            base: [0, 0],
         }
     }
 }
 
 impl<R: Real> GridRay<R> {
-    /// Point at `t`.
+    /// A box corner in absolute grid coordinates, relative to cell `base` (exact for the
+    /// integer sides of cells and nodes below 2^24 cells).
+    #[inline(always)]
+    pub fn local_box(&self, p: [R; 3]) -> [R; 3] {
+        let k = self.corner(0, 0);
+        [p[0] + k[0], p[1], p[2] + k[1]]
+    }
+
+    /// Point at `t`, relative to cell `base`.
     #[inline(always)]
     pub fn at(&self, t: R) -> [R; 3] {
         [
@@ -151,14 +219,37 @@ impl<R: Real> GridRay<R> {
         ]
     }
 
+    /// The corner of cell `(c, r)` relative to cell `base` (exact below 2^24 cells).
+    #[inline(always)]
+    pub fn corner(&self, c: i64, r: i64) -> [R; 2] {
+        [R::from_i64(c - self.base[0]), R::from_i64(r - self.base[1])]
+    }
+
+    /// The point at `t` in the frame of cell `(c, r)`: `(u, v)`, 0..1 across it when inside.
+    #[inline(always)]
+    pub fn uv(&self, c: u32, r: u32, t: R) -> (R, R) {
+        let p = self.at(t);
+        let k = self.corner(i64::from(c), i64::from(r));
+        (p[0] - k[0], p[2] - k[1])
+    }
+
+    /// Absolute grid coordinates `(x, z)` of the point at `t` (rounded to the precision of
+    /// their magnitude: for lookups such as a texture's, never for the walk).
+    #[inline(always)]
+    pub fn grid_xz(&self, t: R) -> [R; 2] {
+        let p = self.at(t);
+        let k = self.corner(0, 0);
+        [p[0] - k[0], p[2] - k[1]]
+    }
+
     /// The ray over `[ta, tb]` in the frame of cell `(c, r)`.
     #[inline(always)]
     pub fn in_cell(&self, c: u32, r: u32, ta: R, tb: R) -> CellRay<R> {
-        let p = self.at(ta);
+        let (u0, v0) = self.uv(c, r, ta);
         CellRay {
-            u0: p[0] - R::from_i64(i64::from(c)),
-            v0: p[2] - R::from_i64(i64::from(r)),
-            y0: p[1],
+            u0,
+            v0,
+            y0: self.o[1] + self.d[1] * ta,
             du: self.d[0],
             dv: self.d[2],
             dy: self.d[1],
@@ -175,9 +266,11 @@ pub fn y_slack<R: Real>(h_min: R, h_max: R) -> R {
     (R::ONE + h_min.abs().max(h_max.abs())) * R::c(1e-5)
 }
 
-/// `[t0, t1]` (with `t0 >= t_min`) where the ray is inside the box `lo..hi` (closed), or `None`.
+/// `[t0, t1]` (with `t0 >= t_min`) where the ray is inside the box `lo..hi` (closed, absolute
+/// grid coordinates), or `None`.
 #[inline]
 pub fn clip_box<R: Real>(ray: &GridRay<R>, lo: [R; 3], hi: [R; 3], t_min: R) -> Option<(R, R)> {
+    let (lo, hi) = (ray.local_box(lo), ray.local_box(hi));
     let mut t0 = t_min;
     let mut t1 = R::inf();
     for k in 0..3 {
@@ -213,19 +306,22 @@ impl<R: Real> Dda<R> {
     /// A walk over `cells_x x cells_z` cells from `t0` (inside or on the box) to `t1`.
     pub fn new(ray: &GridRay<R>, t0: R, t1: R, cells_x: u32, cells_z: u32) -> Self {
         let p = ray.at(t0);
-        let clamp = |v: R, n: u32| v.floor().to_i64().clamp(0, i64::from(n) - 1);
-        let (c, r) = (clamp(p[0], cells_x), clamp(p[2], cells_z));
-        let axis = |o: R, d: R, cell: i64| -> (i64, R, R) {
+        let clamp = |v: R, b: i64, n: u32| (v.floor().to_i64() + b).clamp(0, i64::from(n) - 1);
+        let (c, r) = (
+            clamp(p[0], ray.base[0], cells_x),
+            clamp(p[2], ray.base[1], cells_z),
+        );
+        let axis = |o: R, d: R, cell: i64, b: i64| -> (i64, R, R) {
             if d > R::ZERO {
-                (1, (R::from_i64(cell + 1) - o) / d, R::ONE / d)
+                (1, (R::from_i64(cell + 1 - b) - o) / d, R::ONE / d)
             } else if d < R::ZERO {
-                (-1, (R::from_i64(cell) - o) / d, -R::ONE / d)
+                (-1, (R::from_i64(cell - b) - o) / d, -R::ONE / d)
             } else {
                 (0, R::inf(), R::inf())
             }
         };
-        let (sx, tx, dx) = axis(ray.o[0], ray.d[0], c);
-        let (sz, tz, dz) = axis(ray.o[2], ray.d[2], r);
+        let (sx, tx, dx) = axis(ray.o[0], ray.d[0], c, ray.base[0]);
+        let (sz, tz, dz) = axis(ray.o[2], ray.d[2], r, ray.base[1]);
         Dda {
             c,
             r,
@@ -341,8 +437,8 @@ impl NodeWalk {
     pub fn new(g: &GridRay<f32>, t0: f32, cells_x: i64, cells_z: i64, top: usize) -> Self {
         let p = g.at(t0);
         NodeWalk {
-            c: (p[0].floor() as i64).clamp(0, cells_x - 1),
-            r: (p[2].floor() as i64).clamp(0, cells_z - 1),
+            c: (p[0].floor() as i64 + g.base[0]).clamp(0, cells_x - 1),
+            r: (p[2].floor() as i64 + g.base[1]).clamp(0, cells_z - 1),
             m: top,
             t: t0,
             cells_x,
@@ -370,13 +466,13 @@ impl NodeWalk {
         let (nc, nr) = (self.c >> m, self.r >> m);
         let t_x = if g.d[0] != 0.0 {
             let x = if g.d[0] > 0.0 { (nc + 1) << m } else { nc << m };
-            (x as f32 - g.o[0]) * self.inv_x
+            ((x - g.base[0]) as f32 - g.o[0]) * self.inv_x
         } else {
             f32::INFINITY
         };
         let t_z = if g.d[2] != 0.0 {
             let z = if g.d[2] > 0.0 { (nr + 1) << m } else { nr << m };
-            (z as f32 - g.o[2]) * self.inv_z
+            ((z - g.base[1]) as f32 - g.o[2]) * self.inv_z
         } else {
             f32::INFINITY
         };
@@ -403,7 +499,7 @@ impl NodeWalk {
             } else {
                 (nc << m) - 1
             };
-            self.r = (p[2].floor() as i64)
+            self.r = (p[2].floor() as i64 + g.base[1])
                 .clamp(nr << m, (nr << m) + span)
                 .min(self.cells_z - 1);
         } else {
@@ -412,7 +508,7 @@ impl NodeWalk {
             } else {
                 (nr << m) - 1
             };
-            self.c = (p[0].floor() as i64)
+            self.c = (p[0].floor() as i64 + g.base[0])
                 .clamp(nc << m, (nc << m) + span)
                 .min(self.cells_x - 1);
         }

@@ -49,9 +49,8 @@ proptest! {
                         continue;
                     }
                     // Either walk over a nearby ray giving the other's answer.
-                    let scale = AMBIGUITY_REL as f32
-                        * (ray.o.length() + walk.or(dda).unwrap_or(0.0) + 100.0 * t.field.cell() as f32);
-                    let near = [Vec3::X, Vec3::Y, Vec3::Z, -Vec3::X, -Vec3::Y, -Vec3::Z].iter().any(|&a| {
+                    let scale = common::nudge_scale(AMBIGUITY_REL, walk.map(f64::from), dda.map(f64::from), t.field.cell() as f32);
+                    let near = [DVec3::X, DVec3::Y, DVec3::Z, -DVec3::X, -DVec3::Y, -DVec3::Z].iter().any(|&a| {
                         let o = ray.o + a * scale;
                         same(b.entry_dda(o, ray.d), walk) || same(b.entry(o, ray.d), dda)
                     });
@@ -137,7 +136,7 @@ fn twin_and_reference<B: Bounding>(
     surface: SurfaceKind,
     b: &mut B,
     mut prepare: impl FnMut(&mut B, &Camera),
-    twin: impl Fn(&B, Vec3, Vec3) -> Option<f32>,
+    twin: impl Fn(&B, DVec3, Vec3) -> Option<f32>,
     what: impl Fn(&B) -> String,
 ) -> Result<(), TestCaseError> {
     let (w, d) = (t.field.grid().width(), t.field.grid().depth());

@@ -31,7 +31,7 @@ fn errors(t: &Terrain, cam: &Camera) -> (u32, u32, u32, u32) {
                 if same(want, got) {
                     continue;
                 }
-                if ambiguous(f, SurfaceKind::Bilinear, &ray, got) {
+                if ambiguous(f, SurfaceKind::Bilinear, &ray, want, got) {
                     amb += 1;
                 } else if want.is_some() == got.is_some() {
                     off += 1;

@@ -158,10 +158,12 @@ fn baked_normals_are_smooth_normals_within_half_precision() {
                 (rnd() * (t.field.width() - 1) as f32) as u32,
                 (rnd() * (t.field.depth() - 1) as f32) as u32,
             );
-            let (x, z) = (c as f32 + rnd(), r as f32 + rnd());
+            // Relative to the hit's own cell, as a primary ray's positions are.
+            let (x, z) = (rnd(), rnd());
             let g = hc_cast::GridRay {
                 o: [x, 1e4, z],
                 d: [0.0, -1.0, 0.0],
+                base: [i64::from(c), i64::from(r)],
             };
             let hit = hc_cast::Hit { t: 1e4, c, r };
             let smooth = hc_cast::shade::smooth_normal(p, &g, &hit);

@@ -44,7 +44,7 @@ fn plane_lod_error_by_profile() {
                     if let (Some(a), Some(b)) = (want, got) {
                         max_rel = max_rel.max((a - b).abs() / a);
                     }
-                    if same(want, got) || ambiguous(f, SurfaceKind::Bilinear, &ray, got) {
+                    if same(want, got) || ambiguous(f, SurfaceKind::Bilinear, &ray, want, got) {
                         continue;
                     }
                     if want.is_some() == got.is_some() { off += 1 } else { wrong += 1 }

@@ -486,9 +486,7 @@ fn near_plane_and_skirts_lose_nothing() {
     for (fx, fz) in [(0.3, 0.4), (0.55, 0.5), (0.8, 0.7)] {
         let top = f64::from(h_max) + 100.0;
         let (x, z) = (ex * fx, ez * fz);
-        let s = b
-            .entry(DVec3::new(x, top, z).as_vec3(), glam::Vec3::NEG_Y)
-            .unwrap();
+        let s = b.entry(DVec3::new(x, top, z), glam::Vec3::NEG_Y).unwrap();
         let y = top - f64::from(s) + 0.3 * near;
         for target in [
             DVec3::new(x + 50.0, y - 20.0, z + 10.0),
@@ -534,6 +532,124 @@ fn near_plane_and_skirts_lose_nothing() {
     assert!(
         zero > 0,
         "no pixel had geometry nearer than the near plane: the test missed its case"
+    );
+    assert!(gpu.validation_messages().is_empty());
+}
+
+/// World-scale coordinates (issue 16, item 3): strips whose far end lies 1.05e7 m from the
+/// corner (2^20 cells of 10 m, along x and along z), cameras near that end. Every pixel's
+/// device `t_start` (pass 2 on the host and on the device) is at or before the reference hit,
+/// and `raster` from it agrees with the reference as the agreement test demands.
+#[test]
+fn world_scale_starts_never_pass_the_hit() {
+    let Some(gpu) = hc_gpu::gpu_for_tests() else {
+        return;
+    };
+    let gpu = std::sync::Arc::new(gpu);
+    let (mut pixels, mut hits, mut ambiguous) = (0u64, 0u64, 0u64);
+    for (along_x, kind) in [(true, hc_gen::Kind::Spikes), (false, hc_gen::Kind::Cliffs)] {
+        const CELLS: u32 = 1 << 20;
+        const ACROSS: u32 = 17;
+        let t = if along_x {
+            hc_gen::generate(kind, 4096, ACROSS, 3).tiled(CELLS + 1, ACROSS)
+        } else {
+            hc_gen::generate(kind, ACROSS, 4096, 3).tiled(ACROSS, CELLS + 1)
+        };
+        let t = common::from_decimetres(&t);
+        let (h_min, h_max) = t.field.height_range();
+        let cell = t.field.cell();
+        let end = f64::from(CELLS) * cell;
+        let across = f64::from(ACROSS - 1) * cell;
+        let at = |l: f64, a: f64, y: f64| {
+            if along_x {
+                DVec3::new(l, y, a)
+            } else {
+                DVec3::new(a, y, l)
+            }
+        };
+        let mut m = VulkanDistance::new(
+            gpu.clone(),
+            &t.pyramid,
+            cell,
+            h_min,
+            DepthMode::ReverseZ { near: 1e-3 },
+            1.0,
+        )
+        .unwrap();
+        let any = AnyField::new(&t.field, &t.mipmap);
+        let top = f64::from(h_max);
+        let cams = [
+            (
+                at(end - 300.0, 0.5 * across, 0.6 * top),
+                at(end - 100.0, 0.5 * across, 0.0),
+                40.0,
+            ),
+            (
+                at(end + 200.0, 0.3 * across, 0.3 * top),
+                at(end - 400.0, 0.6 * across, 0.1 * top),
+                30.0,
+            ),
+            (
+                at(end - 2000.0, -0.5 * across, 1.5 * top),
+                at(end - 1500.0, across, 0.0),
+                60.0,
+            ),
+            (
+                at(end - 50.0, 0.8 * across, 0.2 * top),
+                at(end - 3000.0, 0.2 * across, 0.2 * top),
+                20.0,
+            ),
+        ];
+        for (eye, target, fov) in cams {
+            let cam = Camera::look_at(eye, target, fov, 48, 32).unwrap();
+            for level in 2..=4 {
+                for pass2 in [hc_gpu::Pass2::Host, hc_gpu::Pass2::Device] {
+                    m.set_pass2(pass2);
+                    let mut dist = DistanceBuffer::new(cam.width, cam.height);
+                    m.fill(&cam, level, &mut dist).unwrap();
+                    with_field!(&any, f => {
+                        for py in 0..cam.height {
+                            for px in 0..cam.width {
+                                let ts = dist.get(px, py);
+                                let ray = cam.ray_f64(px, py);
+                                let hit = cast_reference(f, SurfaceKind::Bilinear, &ray);
+                                pixels += 1;
+                                if let Some(th) = hit {
+                                    hits += 1;
+                                    assert!(ts != BYPASS && (ts == INSIDE || f64::from(ts) <= th),
+                                        "{kind:?} level {level} {pass2:?} pixel ({px}, {py}) of {cam:?}: t_start {ts} past the hit {th}");
+                                }
+                                let g = hc_cast::GridRay::new(&cam.ray(px, py), f.cell);
+                                let got = hc_cast::raster::cast_raster(f, SurfaceKind::Bilinear, &g, ts, &mut hc_cast::RayStats::default()).map(|h| f64::from(h.t));
+                                let close = |a: Option<f64>, b: Option<f64>| match (a, b) {
+                                    (None, None) => true,
+                                    (Some(a), Some(b)) => (a - b).abs() <= 2e-4 * a.max(1.0),
+                                    _ => false,
+                                };
+                                if !close(hit, got) {
+                                    // The agreement test's f32 ambiguity: its nudge scales with
+                                    // the distance, not with the eye's 1e7 m from the corner.
+                                    let far = hit.unwrap_or(0.0).max(got.unwrap_or(0.0));
+                                    let scale = 1e-6 * (2.0 * far + cell * 100.0);
+                                    let moved = [DVec3::X, DVec3::Y, DVec3::Z, -DVec3::X, -DVec3::Y, -DVec3::Z].iter().any(|&a| {
+                                        close(cast_reference(f, SurfaceKind::Bilinear, &hc_cast::RayD { o: ray.o + a * scale, d: ray.d }), got)
+                                    });
+                                    assert!(moved, "{kind:?} level {level} {pass2:?} pixel ({px}, {py}) of {cam:?}: raster {got:?}, reference {hit:?}");
+                                    ambiguous += 1;
+                                }
+                            }
+                        }
+                    });
+                }
+            }
+        }
+    }
+    println!(
+        "world scale: {pixels} pixels, {hits} hits, 0 t_start past the hit, {ambiguous} f32-ambiguous raster results"
+    );
+    assert!(
+        hits * 4 >= pixels,
+        "only {hits} of {pixels} pixels hit: the views missed the strips"
     );
     assert!(gpu.validation_messages().is_empty());
 }

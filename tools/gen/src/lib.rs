@@ -93,6 +93,24 @@ pub struct Terrain {
     pub decimetres: Vec<u16>,
 }
 
+impl Terrain {
+    /// This terrain repeated over `width x depth` samples (sample `(c, r)` is this one's
+    /// `(c mod width, r mod depth)`): fields far larger than the synthesis, as rough at their
+    /// far end as near the corner (the world-scale tests' long strips).
+    pub fn tiled(&self, width: u32, depth: u32) -> Terrain {
+        let mut decimetres = Vec::with_capacity(width as usize * depth as usize);
+        for r in 0..depth {
+            let row = (r % self.depth) as usize * self.width as usize;
+            decimetres.extend((0..width).map(|c| self.decimetres[row + (c % self.width) as usize]));
+        }
+        Terrain {
+            width,
+            depth,
+            decimetres,
+        }
+    }
+}
+
 /// 64-bit mix of the inputs (SplitMix64 finaliser over a combination): the only source of
 /// randomness, so results are independent of evaluation order.
 #[inline]
@@ -505,6 +523,23 @@ impl hc_field::RowReader for TerrainRows {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn tiled_repeats_every_sample() {
+        let t = generate(Kind::Spikes, 5, 3, 2);
+        let big = t.tiled(12, 7);
+        assert_eq!((big.width, big.depth, big.decimetres.len()), (12, 7, 84));
+        for r in 0..7 {
+            for c in 0..12 {
+                assert_eq!(
+                    big.decimetres[(r * 12 + c) as usize],
+                    t.decimetres[((r % 3) * 5 + c % 5) as usize],
+                    "({c}, {r})"
+                );
+            }
+        }
+        assert_eq!(t.tiled(5, 3), t);
+    }
 
     #[test]
     fn streamed_rows_are_the_whole_terrain() {

@@ -120,8 +120,15 @@ macro_rules! packet_kernel {
             shadow_rays: std::cell::Cell<u64>,
             cells_x: I,
             cells_z: I,
-            /// The eye in grid units (`GridRay::new`'s origin): the origin of every lane's ray.
+            /// The eye in grid units relative to its cell (`GridRay::new`'s origin): the origin
+            /// of every lane's ray.
             og: [f32; 3],
+            /// That cell (`GridRay::base`), and splatted: positions are relative to it, cells
+            /// absolute.
+            base: [i64; 2],
+            bx: I,
+            bz: I,
+            /// The field's box relative to `base` (`clip_box`'s `local_box`).
             lo: [f32; 3],
             hi: [f32; 3],
             inv_cell: f32,
@@ -339,8 +346,8 @@ macro_rules! packet_kernel {
             h: [F; 4],
             cell: F,
         ) -> [F; 3] {
-            let u = clamp01(fsub(px, itof(l.c)));
-            let v = clamp01(fsub(pz, itof(l.r)));
+            let u = clamp01(fsub(px, itof(isub(l.c, ctx.bx))));
+            let v = clamp01(fsub(pz, itof(isub(l.r, ctx.bz))));
             let (nx, nz) = match source {
                 crate::params::NormalSource::Cell => {
                     // shade::normal: the patch's gradient at the hit point.
@@ -477,11 +484,11 @@ macro_rules! packet_kernel {
             let (cells_x, cells_z) = (ctx.cells_x, ctx.cells_z);
             let (one, zi) = (iset(1), izero());
             // NodeWalk::new.
-            let cell_of = |i: usize, n: I| {
+            let cell_of = |i: usize, b: I, n: I| {
                 let p = fadd(o[i], fmul(d[i], t0));
-                ftoi(fmin(fmax(floor(p), z()), fsub(itof(n), splat(1.0))))
+                imin(imax(iadd(ftoi(floor(p)), b), zi), isub(n, one))
             };
-            let (mut c, mut r) = (cell_of(0, cells_x), cell_of(2, cells_z));
+            let (mut c, mut r) = (cell_of(0, ctx.bx, cells_x), cell_of(2, ctx.bz, cells_z));
             let top = ctx.mips.len();
             let mut m = iset(start.min(top) as i32);
             let top = iset(top as i32);
@@ -517,13 +524,13 @@ macro_rules! packet_kernel {
                 work[0] += u64::from(a.count_ones());
                 // NodeWalk::node: the node and the planes of its far faces.
                 let (nc, nr) = (israv(c, m), israv(r, m));
-                let face = |n: I, moving: M, forward: M, oi: F, inv| {
+                let face = |n: I, moving: M, forward: M, oi: F, b: I, inv| {
                     let n = imask_add(n, forward, n, one);
-                    let t = fmul(fsub(itof(isllv(n, m)), oi), inv);
+                    let t = fmul(fsub(itof(isub(isllv(n, m), b)), oi), inv);
                     sel(moving, splat(f32::INFINITY), t)
                 };
-                let t_x = face(nc, mx, fx, o[0], inv_x);
-                let t_z = face(nr, mz, fz, o[2], inv_z);
+                let t_x = face(nc, mx, fx, o[0], ctx.bx, inv_x);
+                let t_z = face(nr, mz, fz, o[2], ctx.bz, inv_z);
                 let t_exit = fmax(fmin(fmin(t_x, t_z), tend), t);
                 // The node's maximum: the cell's corners at level 0, the stored levels above.
                 let cells = a & ieq(m, zi);
@@ -567,8 +574,8 @@ macro_rules! packet_kernel {
                 if test != 0 {
                     work[1] += u64::from(test.count_ones());
                     let seg = Seg {
-                        u0: fsub(fadd(o[0], fmul(d[0], t)), itof(c)),
-                        v0: fsub(fadd(o[2], fmul(d[2], t)), itof(r)),
+                        u0: fsub(fadd(o[0], fmul(d[0], t)), itof(isub(c, ctx.bx))),
+                        v0: fsub(fadd(o[2], fmul(d[2], t)), itof(isub(r, ctx.bz))),
                         y0: ya,
                         du: d[0],
                         dv: d[2],
@@ -597,17 +604,17 @@ macro_rules! packet_kernel {
                     let across = |n: I, b: I, forward: M| {
                         imov(isub(b, one), forward, isllv(iadd(n, one), m))
                     };
-                    let along = |i: usize, b: I, n: I| {
+                    let along = |i: usize, base: I, b: I, n: I| {
                         let p = fadd(o[i], fmul(d[i], t_exit));
-                        let f = ftoi(floor(p));
+                        let f = iadd(ftoi(floor(p)), base);
                         imin(imin(imax(f, b), iadd(b, span)), isub(n, one))
                     };
                     let xf = sk & le(t_x, t_z);
                     let zf = sk & !xf;
                     c = imov(c, xf, across(nc, bc, fx));
-                    r = imov(r, xf, along(2, br, cells_z));
+                    r = imov(r, xf, along(2, ctx.bz, br, cells_z));
                     r = imov(r, zf, across(nr, br, fz));
-                    c = imov(c, zf, along(0, bc, cells_x));
+                    c = imov(c, zf, along(0, ctx.bx, bc, cells_x));
                     t = sel(sk, t, t_exit);
                     m = imov(m, sk, imin(iadd(m, one), top));
                 }
@@ -947,6 +954,7 @@ macro_rules! packet_kernel {
                 let g = GridRay {
                     o,
                     d: [dx[i], dy[i], dz[i]],
+                    base: ctx.base,
                 };
                 let h = hit.map(|_| Hit {
                     t: t[i],
@@ -974,6 +982,18 @@ macro_rules! packet_kernel {
         ) {
             let (w, d) = (f.h.width(), f.h.depth());
             let slack = y_slack(f.h_min, f.h_max);
+            // Every lane's origin: the eye, relative to its cell, as `GridRay::new` places it.
+            let eye = GridRay::new(
+                &crate::camera::Ray {
+                    o: rays.eye,
+                    d: glam::Vec3::ZERO,
+                },
+                f.cell,
+            );
+            let (lo, hi) = (
+                eye.local_box([0.0, f.h_min - slack, 0.0]),
+                eye.local_box([(w - 1) as f32, f.h_max + slack, (d - 1) as f32]),
+            );
             let ctx = Ctx {
                 h: Level::of(&f.h),
                 mips: &f.mips,
@@ -981,12 +1001,12 @@ macro_rules! packet_kernel {
                 shadow_rays: std::cell::Cell::new(0),
                 cells_x: iset(w as i32 - 1),
                 cells_z: iset(d as i32 - 1),
-                lo: [0.0, f.h_min - slack, 0.0],
-                hi: [(w - 1) as f32, f.h_max + slack, (d - 1) as f32],
-                og: {
-                    let inv = 1.0 / f.cell;
-                    [rays.eye[0] * inv, rays.eye[1], rays.eye[2] * inv]
-                },
+                lo,
+                hi,
+                og: eye.o,
+                base: eye.base,
+                bx: iset(eye.base[0] as i32),
+                bz: iset(eye.base[1] as i32),
                 inv_cell: 1.0 / f.cell,
                 recon,
                 rays,
@@ -1156,17 +1176,17 @@ macro_rules! packet_kernel {
             let cast = fresh & !bypass;
             let start = cast & !out & le(t0, t1);
             // Dda::new.
-            let cx = itof(ctx.cells_x);
-            let cz = itof(ctx.cells_z);
-            let cell_of = |o: f32, dk: F, n: F| {
+            let (cx, cz) = (ctx.cells_x, ctx.cells_z);
+            let cell_of = |o: f32, dk: F, b: I, n: I| {
                 let p = fadd(splat(o), fmul(dk, t0));
-                ftoi(fmin(fmax(floor(p), z()), fsub(n, splat(1.0))))
+                imin(imax(iadd(ftoi(floor(p)), b), izero()), isub(n, iset(1)))
             };
-            let c = cell_of(og[0], dg[0], cx);
-            let r = cell_of(og[2], dg[2], cz);
-            let axis = |o: f32, dk: F, cell: I| {
+            let c = cell_of(og[0], dg[0], ctx.bx, cx);
+            let r = cell_of(og[2], dg[2], ctx.bz, cz);
+            let axis = |o: f32, dk: F, cell: I, b: I| {
                 let pos = fcmp::<_CMP_GT_OQ>(dk, z());
                 let neg = fcmp::<_CMP_LT_OQ>(dk, z());
+                let cell = isub(cell, b);
                 let face = sel(pos, itof(cell), itof(iadd(cell, iset(1))));
                 let tmax = fdiv(fsub(face, splat(o)), dk);
                 let one = sel(pos, splat(-1.0), splat(1.0));
@@ -1176,8 +1196,8 @@ macro_rules! packet_kernel {
                 let step = imov(imov(izero(), pos, iset(1)), neg, iset(-1));
                 (step, sel(moving, inf, tmax), sel(moving, inf, tdelta))
             };
-            let (sx, tmx, tdx) = axis(og[0], dg[0], c);
-            let (sz, tmz, tdz) = axis(og[2], dg[2], r);
+            let (sx, tmx, tdx) = axis(og[0], dg[0], c, ctx.bx);
+            let (sz, tmz, tdz) = axis(og[2], dg[2], r, ctx.bz);
             l.c = imov(l.c, start, c);
             l.r = imov(l.r, start, r);
             l.sx = imov(l.sx, start, sx);
@@ -1239,8 +1259,8 @@ macro_rules! packet_kernel {
                 let px = fadd(splat(ctx.og[0]), fmul(l.dx, ta));
                 let pz = fadd(splat(ctx.og[2]), fmul(l.dz, ta));
                 let seg = Seg {
-                    u0: fsub(px, itof(l.c)),
-                    v0: fsub(pz, itof(l.r)),
+                    u0: fsub(px, itof(isub(l.c, ctx.bx))),
+                    v0: fsub(pz, itof(isub(l.r, ctx.bz))),
                     y0: ya,
                     du: l.dx,
                     dv: l.dz,

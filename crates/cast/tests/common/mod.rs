@@ -47,15 +47,27 @@ pub const AMBIGUITY_REL: f64 = 1e-6;
 /// Whether `got` is the exact answer for a ray within [`AMBIGUITY_REL`] of `ray`: the fast
 /// methods compute in f32, so a ray passing within rounding distance of a decision boundary
 /// (a field edge, a tangent) may legitimately come out either way. Such pixels are counted
-/// and reported, never silently passed.
+/// and reported, never silently passed. The nudge scales with the distance along the ray
+/// (twice the farther of `want`, the reference's, and `got`: the DDA's `t` accumulates a
+/// rounding per cell crossed) and the cell, never with how far the eye is from the field's
+/// corner: the f32 casters place their rays relative to the eye's cell, so their rounding does
+/// not grow with that (`tests/world_scale.rs` holds them to this at 1e7 m).
 pub fn ambiguous<S: hc_field::Sample>(
     f: &hc_cast::CastField<'_, S>,
     kind: SurfaceKind,
     ray: &hc_cast::RayD,
+    want: Option<f64>,
     got: Option<f64>,
 ) -> bool {
-    let scale = AMBIGUITY_REL * (ray.o.length() + got.unwrap_or(0.0) + f64::from(f.cell) * 100.0);
+    let scale = nudge_scale(AMBIGUITY_REL, want, got, f.cell);
     nudged(ray, scale).any(|moved| same(cast_reference(f, kind, &moved), got))
+}
+
+/// `rel` times twice the farther of the two distances plus 100 cells: how far [`nudged`]
+/// moves a ray.
+pub fn nudge_scale(rel: f64, want: Option<f64>, got: Option<f64>, cell: f32) -> f64 {
+    let far = want.unwrap_or(0.0).max(got.unwrap_or(0.0));
+    rel * (2.0 * far + f64::from(cell) * 100.0)
 }
 
 /// `ray` with its origin moved by `scale` along each of the six axis directions: where an
@@ -169,7 +181,7 @@ pub fn compare_from(
                     if same(want, got) {
                         continue;
                     }
-                    if ambiguous(f, kind, &cam.ray_f64(px, py), got) {
+                    if ambiguous(f, kind, &cam.ray_f64(px, py), want, got) {
                         seen.ambiguous += 1;
                         continue;
                     }

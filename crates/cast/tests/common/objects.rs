@@ -113,9 +113,10 @@ pub fn ambiguous(
     f: &hc_cast::CastField<'_, impl hc_field::Sample>,
     scene: &Scene,
     r: &RayD,
+    want: Option<f64>,
     got: Option<f64>,
 ) -> bool {
-    let scale = 2e-6 * (r.o.length() + got.unwrap_or(0.0) + f64::from(f.cell) * 100.0);
+    let scale = super::nudge_scale(2e-6, want, got, f.cell);
     super::nudged(r, scale).any(|moved| same(reference(f, scene, &moved), got))
 }
 
@@ -319,7 +320,7 @@ pub fn check_frame(
             }
             let (px, py) = (i as u32 % cam.width, i as u32 / cam.width);
             assert!(
-                ambiguous(f, scene, &cam.ray_f64(px, py), got),
+                ambiguous(f, scene, &cam.ray_f64(px, py), *w, got),
                 "{what}: {} ({}, objects from {}) pixel ({px}, {py}) of {cam:?}: {got:?}, reference {w:?}",
                 method.name(),
                 kernel.name(),

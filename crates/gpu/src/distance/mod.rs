@@ -649,7 +649,7 @@ impl<'a> VulkanDistance<'a> {
         self.bounds
             .get(bound, cam)
             .ok()
-            .and_then(|b| b.entry(cam.eye.as_vec3(), glam::Vec3::NEG_Y))
+            .and_then(|b| b.entry(cam.eye, glam::Vec3::NEG_Y))
             .is_some_and(|t| t <= 0.0)
     }
 

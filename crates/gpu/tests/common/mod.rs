@@ -12,13 +12,17 @@ pub struct Terrain {
 
 /// A `side x side` terrain of `kind` (decimetre heights, 10 m cells, 16x16 tiles).
 pub fn terrain(kind: hc_gen::Kind, side: u32, seed: u64) -> Terrain {
-    let t = hc_gen::generate(kind, side, side, seed);
+    from_decimetres(&hc_gen::generate(kind, side, side, seed))
+}
+
+/// A generated terrain's field (10 m cells, 16x16 tiles) with its pyramid and mipmap.
+pub fn from_decimetres(t: &hc_gen::Terrain) -> Terrain {
     let q = Quant {
         scale: hc_gen::Z_SCALE as f32,
         offset: 0.0,
     };
     let field = HeightField::new(
-        Grid::from_row_major_u16(side, side, &t.decimetres, q, 4),
+        Grid::from_row_major_u16(t.width, t.depth, &t.decimetres, q, 4),
         hc_gen::CELL_METRES,
     );
     let bar = indicatif::ProgressBar::hidden();
