@@ -29,7 +29,7 @@
 use glam::DVec3;
 use hc_field::{Grid, MaxPyramid};
 
-use crate::camera::{Camera, Ray};
+use crate::camera::Camera;
 use crate::distance::{BoundLevel, Bounding, Column};
 use crate::traverse::{Dda, GridRay, clip_box, y_slack};
 
@@ -369,20 +369,21 @@ impl<'a> BoundChunks<'a> {
 
     /// [`Bounding::entry`] by every drawn chunk's column, cell by cell: the exact twin.
     pub fn entry_brute(&self, o: DVec3, d: glam::Vec3) -> Option<f32> {
+        let eye = GridRay::eye(o, self.grid.cell);
         self.drawn()
             .filter_map(|(k, l)| {
                 let column = self.grid.column(k, l);
-                self.grid.levels[l - self.grid.lmin].entry_in_dda(o, d, Some(&column))
+                self.grid.levels[l - self.grid.lmin].entry_in_dda(&eye, d, Some(&column))
             })
             .reduce(f32::min)
     }
 }
 
 impl Bounding for BoundChunks<'_> {
-    fn entry(&self, o: DVec3, d: glam::Vec3) -> Option<f32> {
+    fn entry_from(&self, eye: &GridRay<f32>, d: glam::Vec3) -> Option<f32> {
         let grid = &self.grid;
         let side = grid.cell * (1u32 << grid.shift) as f32;
-        let g = GridRay::new(&Ray { o, d }, side);
+        let g = eye.coarser(1 << grid.shift).toward(d, side);
         let lo = [0.0, grid.floor, 0.0];
         let hi = [grid.nx as f32, grid.top + grid.slack, grid.nz as f32];
         let (t0, t1) = clip_box(&g, lo, hi, 0.0)?;
@@ -393,7 +394,7 @@ impl Bounding for BoundChunks<'_> {
                 continue;
             }
             let column = grid.column(k, l);
-            if let Some(t) = grid.levels[l - grid.lmin].entry_in(o, d, Some(&column)) {
+            if let Some(t) = grid.levels[l - grid.lmin].entry_in(eye, d, Some(&column)) {
                 return Some(t);
             }
         }

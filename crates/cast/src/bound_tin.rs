@@ -19,7 +19,6 @@
 use glam::{DVec3, Vec3};
 use hc_field::{Tin, clip_convex};
 
-use crate::camera::{Ray, RayD};
 use crate::distance::Bounding;
 use crate::traverse::{GridRay, NodeWalk, clip_box, y_slack};
 
@@ -231,9 +230,8 @@ impl BoundTin {
 
     /// The volume's box in the cell frame and the ray's span in it; `Err` holds the answer
     /// when there is no walk to do.
-    fn clip(&self, o: DVec3, d: Vec3) -> Result<(GridRay<f64>, f64, f64), Option<f32>> {
-        let ray = RayD { o, d: d.as_dvec3() };
-        let g = GridRay::new_f64(&ray, f64::from(self.cell));
+    fn clip(&self, eye: &GridRay<f32>, d: Vec3) -> Result<(GridRay<f64>, f64, f64), Option<f32>> {
+        let g = eye.absolute_f64(d, self.cell);
         let slack = y_slack(f64::from(self.h_min), f64::from(self.top));
         let lo = [0.0, f64::from(self.h_min) - 2.0 * slack, 0.0];
         let hi = [
@@ -279,7 +277,7 @@ impl BoundTin {
 
     /// [`Bounding::entry`] testing every triangle: the slow exact twin of the walk.
     pub fn entry_brute(&self, o: DVec3, d: Vec3) -> Option<f32> {
-        let (g, t0, t1) = match self.clip(o, d) {
+        let (g, t0, t1) = match self.clip(&GridRay::eye(o, self.cell), d) {
             Ok(x) => x,
             Err(answer) => return answer,
         };
@@ -295,8 +293,8 @@ impl BoundTin {
     }
 
     /// The bucket walk (module text).
-    fn entry_walk(&self, o: DVec3, d: Vec3) -> Option<f32> {
-        let (g, t0, t_end) = match self.clip(o, d) {
+    fn entry_walk(&self, eye: &GridRay<f32>, d: Vec3) -> Option<f32> {
+        let (g, t0, t_end) = match self.clip(eye, d) {
             Ok(x) => x,
             Err(answer) => return answer,
         };
@@ -304,7 +302,9 @@ impl BoundTin {
             return Some(t0 as f32);
         }
         // The walk's frame: buckets as cells, `t` still world distance.
-        let gb = GridRay::new(&Ray { o, d }, self.cell * self.bucket as f32);
+        let gb = eye
+            .coarser(self.bucket)
+            .toward(d, self.cell * self.bucket as f32);
         let (t0f, t_endf) = (t0 as f32, t_end as f32);
         let mut walk = NodeWalk::new(
             &gb,
@@ -354,8 +354,8 @@ fn up(v: f64) -> f32 {
 }
 
 impl Bounding for BoundTin {
-    fn entry(&self, o: DVec3, d: Vec3) -> Option<f32> {
-        self.entry_walk(o, d)
+    fn entry_from(&self, eye: &GridRay<f32>, d: Vec3) -> Option<f32> {
+        self.entry_walk(eye, d)
     }
     fn cell(&self) -> f32 {
         self.cell

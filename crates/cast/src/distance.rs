@@ -68,16 +68,22 @@ impl DistanceBuffer {
 /// A bounding volume the `cpu` source casts against: a pyramid level ([`BoundLevel`]) or a
 /// conservative TIN ([`crate::BoundTin`]).
 pub trait Bounding: Sync {
-    /// Entry distance of one ray (world origin, exact, and unit direction) into the volume,
-    /// before the margin; `<= 0` when the origin is inside it, `None` when the ray misses it.
-    fn entry(&self, o: glam::DVec3, d: glam::Vec3) -> Option<f32>;
+    /// Entry distance of one ray into the volume, before the margin: from `eye`, an origin
+    /// placed at the field's cell ([`GridRay::eye`]; once a frame, the rays share it), along
+    /// the world unit direction `d`; `<= 0` when the origin is inside it, `None` when the ray
+    /// misses it.
+    fn entry_from(&self, eye: &GridRay<f32>, d: glam::Vec3) -> Option<f32>;
     /// The field's cell size (the margin's scale).
     fn cell(&self) -> f32;
+    /// [`Bounding::entry_from`] of a world origin (exact).
+    fn entry(&self, o: glam::DVec3, d: glam::Vec3) -> Option<f32> {
+        self.entry_from(&GridRay::eye(o, self.cell()), d)
+    }
 }
 
 impl Bounding for BoundLevel<'_> {
-    fn entry(&self, o: glam::DVec3, d: glam::Vec3) -> Option<f32> {
-        BoundLevel::entry(self, o, d)
+    fn entry_from(&self, eye: &GridRay<f32>, d: glam::Vec3) -> Option<f32> {
+        self.entry_in(eye, d, None)
     }
     fn cell(&self) -> f32 {
         self.cell
@@ -149,36 +155,36 @@ impl<'a> BoundLevel<'a> {
         })
     }
 
-    /// Entry distance of one ray (world origin and unit direction), before the margin.
-    pub fn entry(&self, o: glam::DVec3, d: glam::Vec3) -> Option<f32> {
-        self.entry_in(o, d, None)
-    }
-
-    /// [`BoundLevel::entry`] by visiting every level-`L` cell along the ray: the exact twin.
+    /// [`Bounding::entry`] by visiting every level-`L` cell along the ray: the exact twin.
     pub fn entry_dda(&self, o: glam::DVec3, d: glam::Vec3) -> Option<f32> {
-        self.entry_in_dda(o, d, None)
+        self.entry_in_dda(&GridRay::eye(o, self.cell), d, None)
     }
 
     /// The entry into the part of the volume inside `column` (the whole volume for `None`):
-    /// a chunk's column of [`crate::BoundChunks`].
-    pub fn entry_in(&self, o: glam::DVec3, d: glam::Vec3, column: Option<&Column>) -> Option<f32> {
+    /// a chunk's column of [`crate::BoundChunks`]. `eye` as [`Bounding::entry_from`] takes it.
+    pub fn entry_in(
+        &self,
+        eye: &GridRay<f32>,
+        d: glam::Vec3,
+        column: Option<&Column>,
+    ) -> Option<f32> {
         match (self.grid.view(), &self.above) {
-            (GridView::U16(v), Above::U16(a)) => self.entry_walk(&v, a, o, d, column),
-            (GridView::F32(v), Above::F32(a)) => self.entry_walk(&v, a, o, d, column),
-            _ => self.entry_in_dda(o, d, column),
+            (GridView::U16(v), Above::U16(a)) => self.entry_walk(&v, a, eye, d, column),
+            (GridView::F32(v), Above::F32(a)) => self.entry_walk(&v, a, eye, d, column),
+            _ => self.entry_in_dda(eye, d, column),
         }
     }
 
     /// [`BoundLevel::entry_in`] cell by cell: its exact twin.
     pub fn entry_in_dda(
         &self,
-        o: glam::DVec3,
+        eye: &GridRay<f32>,
         d: glam::Vec3,
         column: Option<&Column>,
     ) -> Option<f32> {
         match self.grid.view() {
-            GridView::U16(v) => self.entry_typed(&v, o, d, column),
-            GridView::F32(v) => self.entry_typed(&v, o, d, column),
+            GridView::U16(v) => self.entry_typed(&v, eye, d, column),
+            GridView::F32(v) => self.entry_typed(&v, eye, d, column),
         }
     }
 
@@ -198,15 +204,14 @@ impl<'a> BoundLevel<'a> {
     fn clip<S: Sample>(
         &self,
         v: &TypedView<'_, S>,
-        o: glam::DVec3,
+        eye: &GridRay<f32>,
         d: glam::Vec3,
         column: Option<&Column>,
     ) -> Result<(GridRay<f32>, f32, f32), Option<f32>> {
         let (w, dd) = (v.width(), v.depth());
-        let g = GridRay::new(
-            &crate::camera::Ray { o, d },
-            self.cell * self.spacing as f32,
-        );
+        let g = eye
+            .coarser(self.spacing)
+            .toward(d, self.cell * self.spacing as f32);
         // The volume: the level's footprint, from below the field's lowest point up to the
         // level's highest vertex; or the column asked for.
         let (lo, hi) = match column {
@@ -230,11 +235,11 @@ impl<'a> BoundLevel<'a> {
     fn entry_typed<S: Sample>(
         &self,
         v: &TypedView<'_, S>,
-        o: glam::DVec3,
+        eye: &GridRay<f32>,
         d: glam::Vec3,
         column: Option<&Column>,
     ) -> Option<f32> {
-        let (g, t0, t1) = match self.clip(v, o, d, column) {
+        let (g, t0, t1) = match self.clip(v, eye, d, column) {
             Ok(x) => x,
             Err(answer) => return answer,
         };
@@ -252,11 +257,11 @@ impl<'a> BoundLevel<'a> {
         &self,
         v: &TypedView<'_, S>,
         above: &[TypedView<'_, S>],
-        o: glam::DVec3,
+        eye: &GridRay<f32>,
         d: glam::Vec3,
         column: Option<&Column>,
     ) -> Option<f32> {
-        let (g, t0, t_end) = match self.clip(v, o, d, column) {
+        let (g, t0, t_end) = match self.clip(v, eye, d, column) {
             Ok(x) => x,
             Err(answer) => return answer,
         };
@@ -322,12 +327,14 @@ pub fn fill_cpu_rows<B: Bounding + ?Sized>(
 ) {
     let scale = margin_scale.max(1.0);
     let rays = cam.rays();
+    // The rays' shared origin, placed once.
+    let eye = GridRay::eye(cam.eye, bound.cell());
     let w = cam.width as usize;
     for (k, row) in rows.chunks_exact_mut(w).enumerate() {
         let py = y0 + k as u32;
         for (px, v) in row.iter_mut().enumerate() {
             let ray = rays.ray(px as u32, py);
-            *v = match bound.entry(ray.o, ray.d) {
+            *v = match bound.entry_from(&eye, ray.d) {
                 None => BYPASS,
                 Some(t) if t <= 0.0 => INSIDE,
                 Some(t) => (t - scale * margin(t, bound.cell())).max(0.0),

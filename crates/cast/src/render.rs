@@ -163,17 +163,24 @@ pub struct Frame<'a, S: Sample> {
 }
 
 impl<S: Sample> Frame<'_, S> {
-    /// First hit of pixel `(px, py)`'s ray `ray` (the frame's [`RayGen32`] ray: build that
-    /// once a frame with `rays.f32()`), one ray at a time.
+    /// The frame's eye in grid units, relative to its cell ([`GridRay::eye`]): what every
+    /// primary ray of `rays` starts from.
+    #[inline]
+    pub fn eye(&self, rays: &RayGen32) -> GridRay<f32> {
+        GridRay::eye(rays.eye, self.field.cell)
+    }
+
+    /// First hit of pixel `(px, py)`'s ray `g` (the frame's [`RayGen32`] ray in grid units:
+    /// `rays.f32()` once a frame, [`Frame::eye`] once, then `toward` each direction), one ray
+    /// at a time.
     #[inline]
     pub fn cast_ray(
         &self,
         px: u32,
         py: u32,
-        ray: &Ray,
+        g: GridRay<f32>,
         work: &mut RayStats,
     ) -> (Option<Hit>, GridRay<f32>, bool) {
-        let g = GridRay::new(ray, self.field.cell);
         let f = self.field;
         let k = self.surface;
         let dist = || self.dist.map_or(0.0, |d| d.get(px, py));
@@ -318,6 +325,7 @@ impl<S: Sample> Frame<'_, S> {
     ) {
         // Coherence walks each column of the tile bottom to top, carrying its state.
         let coherent = self.method == Method::Coherence;
+        let (eye, cell) = (self.eye(rays), self.field.cell);
         for px in tile.x0..tile.x0 + tile.w {
             let mut column = crate::methods::coherence::Column::default();
             for k in 0..tile.h {
@@ -326,8 +334,8 @@ impl<S: Sample> Frame<'_, S> {
                 } else {
                     tile.y0 + k
                 };
+                let g = eye.toward(glam::Vec3::from_array(rays.dir(px, py)), cell);
                 let (hit, g, cast) = if coherent {
-                    let g = GridRay::new(&rays.ray(px, py), self.field.cell);
                     (
                         crate::methods::coherence::cast_coherent(
                             self.field,
@@ -340,7 +348,7 @@ impl<S: Sample> Frame<'_, S> {
                         true,
                     )
                 } else {
-                    self.cast_ray(px, py, &rays.ray(px, py), &mut st.work)
+                    self.cast_ray(px, py, g, &mut st.work)
                 };
                 st.rays += u64::from(cast);
                 self.finish(px, py, hit.as_ref(), &g, st, put);

@@ -134,8 +134,16 @@ const BASE_LIMIT: f64 = 16_777_216.0;
 
 impl GridRay<f32> {
     /// From a ray for the f32 casters: its f64 origin placed relative to its own cell (in f64,
-    /// then rounded), the direction in grid units.
+    /// then rounded), the direction in grid units. [`GridRay::eye`] then
+    /// [`GridRay::toward`]: rays sharing an origin (a frame's primary rays) place it once.
+    #[inline]
     pub fn new(ray: &Ray, cell: f32) -> Self {
+        Self::eye(ray.o, cell).toward(ray.d, cell)
+    }
+
+    /// The origin `o` alone (no direction), relative to the cell it lies in: what every ray
+    /// from it shares.
+    pub fn eye(o: DVec3, cell: f32) -> Self {
         let c = f64::from(cell);
         let of = |v: f64| {
             let b = (v / c).floor();
@@ -146,13 +154,64 @@ impl GridRay<f32> {
                 b.clamp(-BASE_LIMIT, BASE_LIMIT) as i64
             }
         };
-        let base = [of(ray.o.x), of(ray.o.z)];
+        let base = [of(o.x), of(o.z)];
         let local = Vec3::new(
-            (ray.o.x - base[0] as f64 * c) as f32,
-            ray.o.y as f32,
-            (ray.o.z - base[1] as f64 * c) as f32,
+            (o.x - base[0] as f64 * c) as f32,
+            o.y as f32,
+            (o.z - base[1] as f64 * c) as f32,
         );
-        Self::from_local(local, ray.d, cell, base)
+        Self::from_local(local, Vec3::ZERO, cell, base)
+    }
+
+    /// The origin (and direction) in the grid of cells `s` times as large, placed relative to
+    /// the coarse cell it lies in — integer arithmetic and two f32 operations an axis, no f64:
+    /// how a bounding volume over a coarser grid (a pyramid level, TIN buckets, chunks) takes
+    /// a frame's eye placed once at the field's cell.
+    #[inline]
+    pub fn coarser(&self, s: u32) -> Self {
+        let s64 = i64::from(s);
+        let base = [self.base[0].div_euclid(s64), self.base[1].div_euclid(s64)];
+        let rest = [
+            (self.base[0] - base[0] * s64) as f32,
+            (self.base[1] - base[1] * s64) as f32,
+        ];
+        let inv = 1.0 / s as f32;
+        GridRay {
+            o: [
+                (self.o[0] + rest[0]) * inv,
+                self.o[1],
+                (self.o[2] + rest[1]) * inv,
+            ],
+            d: [self.d[0] * inv, self.d[1], self.d[2] * inv],
+            base,
+        }
+    }
+
+    /// The absolute f64 ray of this origin (grid units, `base` 0) along the world direction
+    /// `d`: the TIN's exact tests.
+    #[inline]
+    pub fn absolute_f64(&self, d: Vec3, cell: f32) -> GridRay<f64> {
+        let c = f64::from(cell);
+        GridRay {
+            o: [
+                self.base[0] as f64 + f64::from(self.o[0]),
+                f64::from(self.o[1]),
+                self.base[1] as f64 + f64::from(self.o[2]),
+            ],
+            d: [f64::from(d.x) / c, f64::from(d.y), f64::from(d.z) / c],
+            base: [0, 0],
+        }
+    }
+
+    /// The ray from this one's origin along the world direction `d` (scaled to grid units as
+    /// [`GridRay::from_local`] does).
+    #[inline(always)]
+    pub fn toward(&self, d: Vec3, cell: f32) -> Self {
+        let inv = 1.0 / cell;
+        GridRay {
+            d: [d.x * inv, d.y, d.z * inv],
+            ..*self
+        }
     }
 
     /// From an origin `o` in world units relative to the corner of cell `base` (world

@@ -11,7 +11,8 @@ use common::{Terrain, terrain};
 
 use glam::DVec3;
 use hc_cast::{
-    AnyField, BYPASS, Camera, DistanceBuffer, INSIDE, SurfaceKind, cast_reference, with_field,
+    AnyField, BYPASS, Bounding, Camera, DistanceBuffer, INSIDE, SurfaceKind, cast_reference,
+    with_field,
 };
 use hc_gpu::{DepthMode, VulkanDistance, twin};
 
@@ -34,15 +35,33 @@ fn map_of(dist: &DistanceBuffer, px: u32, py: u32) -> String {
     out
 }
 
-/// Whether the reference gives `got` for the ray moved by 1e-6 relative along an axis: an f32
+/// Hit distances equal within 2e-4 relative (hc-cast's agreement tolerance), or both misses.
+fn close(a: Option<f64>, b: Option<f64>) -> bool {
+    match (a, b) {
+        (None, None) => true,
+        (Some(a), Some(b)) => (a - b).abs() <= 2e-4 * a.max(1.0),
+        _ => false,
+    }
+}
+
+/// `1e-6 (|eye| + t + 100 cell)`: the nudge of the tests over fields near the corner (the
+/// world-scale test's grows with the distance alone, as hc-cast's agreement test's does).
+fn eye_scale<S: hc_field::Sample>(
+    f: &hc_cast::CastField<'_, S>,
+    ray: &hc_cast::RayD,
+    got: Option<f64>,
+) -> f64 {
+    1e-6 * (ray.o.length() + got.unwrap_or(0.0) + f64::from(f.cell) * 100.0)
+}
+
+/// Whether the reference gives `got` for the ray moved by `scale` along an axis: an f32
 /// result at a decision boundary, as hc-cast's agreement test accepts (and counts).
 fn moved_ray_agrees<S: hc_field::Sample>(
     f: &hc_cast::CastField<'_, S>,
     ray: &hc_cast::RayD,
     got: Option<f64>,
-    close: impl Fn(Option<f64>, Option<f64>) -> bool,
+    scale: f64,
 ) -> bool {
-    let scale = 1e-6 * (ray.o.length() + got.unwrap_or(0.0) + f64::from(f.cell) * 100.0);
     [
         DVec3::X,
         DVec3::Y,
@@ -296,16 +315,12 @@ fn random_frames(gpu: &std::sync::Arc<hc_gpu::Gpu>, seed: u64) -> ((u64, u64, u6
                             ] {
                                 let got = got.map(|h| f64::from(h.t));
                                 let twin = twin.map(|h| f64::from(h.t));
-                                let close = |a: Option<f64>, b: Option<f64>| match (a, b) {
-                                    (None, None) => true,
-                                    (Some(a), Some(b)) => (a - b).abs() <= 2e-4 * a.max(1.0),
-                                    _ => false,
-                                };
                                 if !close(hit, got) {
                                     // f32 at a decision boundary: the reference gives the same
                                     // answer for the ray moved by 1e-6 relative (hc-cast's
                                     // agreement test accepts exactly this, and counts it).
-                                    let moved = moved_ray_agrees(f, &cam.ray_f64(px, py), got, close);
+                                    let ray = cam.ray_f64(px, py);
+                                    let moved = moved_ray_agrees(f, &ray, got, eye_scale(f, &ray, got));
                                     assert!(moved || close(twin, got), "seed {seed} {kind:?} level {level} pixel ({px}, {py}) of {cam:?}: {name} from the device {got:?}, from the cpu source {twin:?}, reference {hit:?}");
                                     ambiguous += 1;
                                 }
@@ -621,20 +636,12 @@ fn world_scale_starts_never_pass_the_hit() {
                                 }
                                 let g = hc_cast::GridRay::new(&cam.ray(px, py), f.cell);
                                 let got = hc_cast::raster::cast_raster(f, SurfaceKind::Bilinear, &g, ts, &mut hc_cast::RayStats::default()).map(|h| f64::from(h.t));
-                                let close = |a: Option<f64>, b: Option<f64>| match (a, b) {
-                                    (None, None) => true,
-                                    (Some(a), Some(b)) => (a - b).abs() <= 2e-4 * a.max(1.0),
-                                    _ => false,
-                                };
                                 if !close(hit, got) {
                                     // The agreement test's f32 ambiguity: its nudge scales with
                                     // the distance, not with the eye's 1e7 m from the corner.
                                     let far = hit.unwrap_or(0.0).max(got.unwrap_or(0.0));
                                     let scale = 1e-6 * (2.0 * far + cell * 100.0);
-                                    let moved = [DVec3::X, DVec3::Y, DVec3::Z, -DVec3::X, -DVec3::Y, -DVec3::Z].iter().any(|&a| {
-                                        close(cast_reference(f, SurfaceKind::Bilinear, &hc_cast::RayD { o: ray.o + a * scale, d: ray.d }), got)
-                                    });
-                                    assert!(moved, "{kind:?} level {level} {pass2:?} pixel ({px}, {py}) of {cam:?}: raster {got:?}, reference {hit:?}");
+                                    assert!(moved_ray_agrees(f, &ray, got, scale), "{kind:?} level {level} {pass2:?} pixel ({px}, {py}) of {cam:?}: raster {got:?}, reference {hit:?}");
                                     ambiguous += 1;
                                 }
                             }
@@ -864,13 +871,9 @@ fn tin_and_chunk_starts_never_pass_the_hit() {
                                 let mut st = hc_cast::RayStats::default();
                                 let got = hc_cast::raster::cast_raster(f, SurfaceKind::Bilinear, &g, ts, &mut st).map(|h| f64::from(h.t));
                                 let twin = hc_cast::raster::cast_raster(f, SurfaceKind::Bilinear, &g, cpu.get(px, py), &mut st).map(|h| f64::from(h.t));
-                                let close = |a: Option<f64>, b: Option<f64>| match (a, b) {
-                                    (None, None) => true,
-                                    (Some(a), Some(b)) => (a - b).abs() <= 2e-4 * a.max(1.0),
-                                    _ => false,
-                                };
                                 if !close(Some(th), got) {
-                                    let moved = moved_ray_agrees(f, &cam.ray_f64(px, py), got, close);
+                                    let ray = cam.ray_f64(px, py);
+                                    let moved = moved_ray_agrees(f, &ray, got, eye_scale(f, &ray, got));
                                     assert!(moved || close(twin, got), "{what}: pixel ({px}, {py}) raster from the device {got:?}, from the cpu source {twin:?}, reference {th}");
                                     ambiguous += 1;
                                 }

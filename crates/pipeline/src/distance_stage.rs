@@ -199,9 +199,11 @@ impl DistanceStage for ExactDistance<'_> {
             let exact = &mut self.scratch;
             exact.clear();
             let rays = frame.rays.f32();
+            let eye = frame.eye(&rays);
             for py in 0..cam.height {
                 for px in 0..cam.width {
-                    let (hit, _, _) = frame.cast_ray(px, py, &rays.ray(px, py), &mut work);
+                    let g = eye.toward(glam::Vec3::from_array(rays.dir(px, py)), f.cell);
+                    let (hit, _, _) = frame.cast_ray(px, py, g, &mut work);
                     exact.push(hit.map_or(BYPASS, |h| (h.t - margin(h.t, cell)).max(0.0)));
                 }
             }

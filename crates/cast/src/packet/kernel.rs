@@ -120,7 +120,7 @@ macro_rules! packet_kernel {
             shadow_rays: std::cell::Cell<u64>,
             cells_x: I,
             cells_z: I,
-            /// The eye in grid units relative to its cell (`GridRay::new`'s origin): the origin
+            /// The eye in grid units relative to its cell (`GridRay::eye`): the origin
             /// of every lane's ray.
             og: [f32; 3],
             /// That cell (`GridRay::base`), and splatted: positions are relative to it, cells
@@ -982,14 +982,8 @@ macro_rules! packet_kernel {
         ) {
             let (w, d) = (f.h.width(), f.h.depth());
             let slack = y_slack(f.h_min, f.h_max);
-            // Every lane's origin: the eye, relative to its cell, as `GridRay::new` places it.
-            let eye = GridRay::new(
-                &crate::camera::Ray {
-                    o: rays.eye,
-                    d: glam::Vec3::ZERO,
-                },
-                f.cell,
-            );
+            // Every lane's origin: the eye, relative to its cell (`GridRay::eye`).
+            let eye = GridRay::eye(rays.eye, f.cell);
             let (lo, hi) = (
                 eye.local_box([0.0, f.h_min - slack, 0.0]),
                 eye.local_box([(w - 1) as f32, f.h_max + slack, (d - 1) as f32]),
