@@ -45,7 +45,7 @@ pub use distance::{
 };
 pub use methods::{naive, quadtree, raster};
 pub use objects::{ObjectStart, Objects};
-pub use packet::{Kernel, avx2_available, avx512_available};
+pub use packet::{Kernel, Starts, avx2_available, avx512_available};
 pub use params::{NormalSource, ParamsError, Recon, RenderParams};
 pub use reference::cast_reference;
 pub use render::{Frame, Method, Tile, TileStats, UnknownMethod, tiles, tiles_for};

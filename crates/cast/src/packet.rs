@@ -30,10 +30,10 @@ use crate::traverse::{CastField, GridRay, Hit, RayStats};
 pub enum Kernel {
     /// One ray at a time (every method; the twin of the packet kernels).
     Scalar,
-    /// 8-ray AVX2 packets (with F16C) for `raster`, `oracle` and `hybrid` (other methods run
+    /// 8-ray AVX2 packets (with F16C) for `raster`, `oracle`, `hybrid`, `quadtree` (others run
     /// scalar).
     Avx2,
-    /// 16-ray AVX-512 packets for `raster`, `oracle` and `hybrid` (other methods run scalar).
+    /// 16-ray AVX-512 packets for `raster`, `oracle`, `hybrid`, `quadtree` (others scalar).
     Avx512,
     /// The best this CPU runs: [`Kernel::Avx512`], else [`Kernel::Avx2`], else scalar.
     #[default]
@@ -154,6 +154,18 @@ pub fn fits(width: u32, height: u32) -> bool {
     width <= 0xffff && height <= 0xffff && u64::from(width) * u64::from(height) < (1 << 29)
 }
 
+/// Where each pixel's ray starts, for [`cast_tile`].
+#[derive(Clone, Copy, Debug)]
+pub enum Starts<'a> {
+    /// The frame's distance buffer (`raster`, `hybrid`, `oracle` after a distance stage).
+    Frame(&'a DistanceBuffer),
+    /// The tile's own buffer of `t_start` values, row-major and `tile.w` wide (starts
+    /// rasterized by the cast job itself, [`crate::TileRaster`]).
+    Tile(&'a [f32]),
+    /// Every ray at the eye, `t = 0` (`quadtree`, which is `hybrid` from 0: the same walk).
+    Eye,
+}
+
 /// How the packets walk from each ray's start.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Walk {
@@ -163,23 +175,24 @@ pub enum Walk {
     Mipmap,
 }
 
-/// Casts every pixel of `tile` with `raster` (or `hybrid`, by `walk`) from `dist` in the
+/// Casts every pixel of `tile` with `raster` (or `hybrid`, by `walk`) from `starts` in the
 /// packets of `kernel` ([`Kernel::Avx512`] or [`Kernel::Avx2`]), calling `emit` for each pixel
 /// as its ray finishes (in no particular order), shaded when `shade` says how. Work counters
 /// go to `stats` (shadow rays' walks included) and `effects`.
 ///
 /// # Panics
 /// If `kernel` is not a packet kernel this CPU runs ([`Kernel::is_packet`],
-/// [`Kernel::available`]), or [`supports`] is false for `f`, or [`fits`] for `dist`, or
-/// `tile` is not inside `dist` (all callers' bugs: check [`Kernel::resolve`], [`supports`] and
-/// [`fits`] first).
+/// [`Kernel::available`]), or [`supports`] is false for `f`, or [`fits`] for the image, or
+/// `tile` is not inside a [`Starts::Frame`] buffer, or a [`Starts::Tile`] buffer is smaller
+/// than the tile (all callers' bugs: check [`Kernel::resolve`], [`supports`] and [`fits`]
+/// first).
 #[allow(clippy::too_many_arguments)]
 pub fn cast_tile<S: Sample>(
     kernel: Kernel,
     f: &CastField<'_, S>,
     recon: Recon,
     rays: &RayGen32,
-    dist: &DistanceBuffer,
+    starts: Starts<'_>,
     walk: Walk,
     tile: Tile,
     shade: Option<&PacketShade>,
@@ -193,9 +206,19 @@ pub fn cast_tile<S: Sample>(
         kernel.name()
     );
     assert!(supports(f), "field unsupported by the packet kernel");
-    assert!(tile.x0 + tile.w <= dist.width && tile.y0 + tile.h <= dist.height);
+    match starts {
+        Starts::Frame(dist) => {
+            assert!(tile.x0 + tile.w <= dist.width && tile.y0 + tile.h <= dist.height);
+            assert!(
+                fits(dist.width, dist.height),
+                "image too large for the packet kernel"
+            );
+        }
+        Starts::Tile(t) => assert!(t.len() >= (tile.w * tile.h) as usize),
+        Starts::Eye => {}
+    }
     assert!(
-        fits(dist.width, dist.height),
+        fits(tile.x0 + tile.w, tile.y0 + tile.h),
         "image too large for the packet kernel"
     );
     #[cfg(target_arch = "x86_64")]
@@ -204,11 +227,11 @@ pub fn cast_tile<S: Sample>(
     unsafe {
         if kernel == Kernel::Avx512 {
             avx512::cast_tile(
-                f, recon, rays, dist, walk, tile, shade, stats, effects, emit,
+                f, recon, rays, starts, walk, tile, shade, stats, effects, emit,
             );
         } else {
             avx2::cast_tile(
-                f, recon, rays, dist, walk, tile, shade, stats, effects, emit,
+                f, recon, rays, starts, walk, tile, shade, stats, effects, emit,
             );
         }
     }

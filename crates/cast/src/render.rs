@@ -78,7 +78,10 @@ impl Method {
     /// Whether the method runs in SIMD packets where the kernel and the CPU allow
     /// ([`crate::packet`]); the others cast one ray at a time.
     pub fn has_packets(self) -> bool {
-        matches!(self, Method::Raster | Method::Oracle | Method::Hybrid)
+        matches!(
+            self,
+            Method::Raster | Method::Oracle | Method::Hybrid | Method::Quadtree
+        )
     }
 }
 
@@ -235,8 +238,8 @@ impl<S: Sample> Frame<'_, S> {
     }
 
     /// The tile kernel: casts and shades every pixel of `tile` and hands each result to `put`
-    /// (pixel, RGBA8, hit distance or -1). No allocation, no locking. `raster`, `oracle` and
-    /// `hybrid` run in SIMD packets where the frame's [`Kernel`] and the CPU allow
+    /// (pixel, RGBA8, hit distance or -1). No allocation, no locking. `raster`, `oracle`,
+    /// `hybrid` and `quadtree` run in SIMD packets where the frame's [`Kernel`] and the CPU allow
     /// ([`crate::packet`]), every other method (and the scalar kernel) one ray at a time.
     pub fn render_tile_with(
         &self,
@@ -251,8 +254,14 @@ impl<S: Sample> Frame<'_, S> {
             && kernel.is_packet()
             && crate::packet::supports(self.field)
             && crate::packet::fits(self.cam.width, self.cam.height);
-        match self.dist {
-            Some(dist) if packets => {
+        // `quadtree` is `hybrid` from the eye: the same packet walk with every start at 0.
+        let starts = match (self.method, self.dist) {
+            (Method::Quadtree, _) => Some(crate::packet::Starts::Eye),
+            (_, Some(dist)) => Some(crate::packet::Starts::Frame(dist)),
+            _ => None,
+        };
+        match starts {
+            Some(starts) if packets => {
                 let mut work = RayStats::default();
                 let mut effects = EffectStats::default();
                 let shade = self.packet_shade();
@@ -261,8 +270,8 @@ impl<S: Sample> Frame<'_, S> {
                     self.field,
                     self.surface,
                     &rays,
-                    dist,
-                    if self.method == Method::Hybrid {
+                    starts,
+                    if matches!(self.method, Method::Hybrid | Method::Quadtree) {
                         crate::packet::Walk::Mipmap
                     } else {
                         crate::packet::Walk::Cells

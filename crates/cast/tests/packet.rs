@@ -13,8 +13,8 @@ use common::{Terrain, from_heights, terrain};
 use glam::DVec3;
 use hc_cast::{
     AnyField, BoundLevel, Camera, DistanceBuffer, Effects, Frame, GridRay, Hit, Kernel, Method,
-    NormalSource, RayStats, Recon, Shading, SurfaceKind, TileStats, fill_cpu, packet, raster,
-    with_field,
+    NormalSource, RayStats, Recon, Shading, SurfaceKind, TileStats, fill_cpu, packet, quadtree,
+    raster, with_field,
 };
 use proptest::prelude::*;
 
@@ -51,6 +51,7 @@ fn check(
     recon: Recon,
     dist: &DistanceBuffer,
     walk: packet::Walk,
+    from: From,
     tile_w: u32,
     tile_h: u32,
 ) -> Result<u64, String> {
@@ -67,7 +68,17 @@ fn check(
         }) {
             let mut got: Vec<Option<Emitted>> = vec![None; (tile.w * tile.h) as usize];
             let mut st = RayStats::default();
-            packet::cast_tile(kernel, f, recon, &rays, dist, walk, tile, None, &mut st, &mut Default::default(), &mut |px, py, hit, g, cast, _| {
+            // The tile's own copy of its starts, row-major `tile.w` wide.
+            let local: Vec<f32> = (tile.y0..tile.y0 + tile.h)
+                .flat_map(|py| (tile.x0..tile.x0 + tile.w).map(move |px| (px, py)))
+                .map(|(px, py)| dist.get(px, py))
+                .collect();
+            let starts = match from {
+                From::Frame => packet::Starts::Frame(dist),
+                From::Tile => packet::Starts::Tile(&local),
+                From::Eye => packet::Starts::Eye,
+            };
+            packet::cast_tile(kernel, f, recon, &rays, starts, walk, tile, None, &mut st, &mut Default::default(), &mut |px, py, hit, g, cast, _| {
                 let i = ((py - tile.y0) * tile.w + (px - tile.x0)) as usize;
                 assert!(got[i].is_none(), "pixel ({px}, {py}) emitted twice");
                 got[i] = Some((hit, cast, g.d));
@@ -76,11 +87,12 @@ fn check(
             for py in tile.y0..tile.y0 + tile.h {
                 for px in tile.x0..tile.x0 + tile.w {
                     let g = GridRay::new(&rays.ray(px, py), f.cell);
-                    let v = dist.get(px, py);
+                    let v = if from == From::Eye { 0.0 } else { dist.get(px, py) };
                     let cast = raster::start_of(v).is_some();
-                    let want = match walk {
-                        packet::Walk::Cells => raster::cast_raster(f, recon, &g, v, &mut want_st),
-                        packet::Walk::Mipmap => raster::cast_hybrid(f, recon, &g, v, &mut want_st),
+                    let want = match (walk, from) {
+                        (_, From::Eye) => quadtree::cast_quadtree(f, recon, &g, 0.0, &mut want_st),
+                        (packet::Walk::Cells, _) => raster::cast_raster(f, recon, &g, v, &mut want_st),
+                        (packet::Walk::Mipmap, _) => raster::cast_hybrid(f, recon, &g, v, &mut want_st),
                     };
                     let i = ((py - tile.y0) * tile.w + (px - tile.x0)) as usize;
                     let Some((hit, was_cast, d)) = got[i] else {
@@ -101,6 +113,15 @@ fn check(
         }
         Ok(hits)
     })
+}
+
+/// Where the packets take their starts in [`check`]: the frame's buffer, a copy of the tile's
+/// part of it, or the eye (`quadtree`, which the scalar walk casts from `t = 0`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum From {
+    Frame,
+    Tile,
+    Eye,
 }
 
 /// The cpu distance source's buffer at `level`, with a few pixels forced to `INSIDE` and
@@ -134,7 +155,7 @@ proptest! {
         shift in 0u32..5,
         float in any::<bool>(),
         level in 1usize..5,
-        (triangles, hybrid) in (any::<bool>(), any::<bool>()),
+        (triangles, hybrid, from) in (any::<bool>(), any::<bool>(), prop::sample::select(vec![From::Frame, From::Tile, From::Eye])),
         plane_beyond in prop::option::of(1.0f32..400.0),
         (tile_w, tile_h) in (1u32..40, 1u32..40),
         ((ex, ez, ey), (tx, tz), fov) in ((-0.5f64..1.5, -0.5f64..1.5, -0.2f64..3.0), (0.0f64..1.0, 0.0f64..1.0), 10.0f64..100.0),
@@ -152,9 +173,9 @@ proptest! {
             plane_beyond: plane_beyond.unwrap_or(f32::INFINITY),
         };
         let dist = distances(&t, &cam, level, seed);
-        let walk = if hybrid { packet::Walk::Mipmap } else { packet::Walk::Cells };
+        let walk = if hybrid || from == From::Eye { packet::Walk::Mipmap } else { packet::Walk::Cells };
         for k in kernels {
-            let r = check(k, &t, &cam, recon, &dist, walk, tile_w, tile_h);
+            let r = check(k, &t, &cam, recon, &dist, walk, from, tile_w, tile_h);
             prop_assert!(r.is_ok(), "{}", r.unwrap_err());
         }
     }
@@ -218,7 +239,7 @@ proptest! {
         (w, d) in (2u32..80, 2u32..80),
         seed in 0u64..1000,
         level in 1usize..4,
-        method in prop::sample::select(vec![Method::Raster, Method::Oracle, Method::Hybrid]),
+        method in prop::sample::select(vec![Method::Raster, Method::Oracle, Method::Hybrid, Method::Quadtree]),
         (normals, sky, fog, shadows, cell) in (any::<bool>(), any::<bool>(), any::<bool>(), any::<bool>(), 0u8..3),
         tile in 1u32..40,
         (shift, f32_samples) in (0u32..5, any::<bool>()),
@@ -235,7 +256,7 @@ proptest! {
         (w, d) in (80u32..400, 80u32..400),
         seed in 0u64..1000,
         (shift, f32_samples, fog, cell) in (0u32..5, any::<bool>(), any::<bool>(), 0u8..3),
-        method in prop::sample::select(vec![Method::Raster, Method::Hybrid]),
+        method in prop::sample::select(vec![Method::Raster, Method::Hybrid, Method::Quadtree]),
         ((ex, ez, ey), (tx, tz), fov) in ((-0.5f64..1.5, -0.5f64..1.5, 0.0f64..3.0), (0.0f64..1.0, 0.0f64..1.0), 20.0f64..90.0),
     ) {
         let t = stored(kind, w, d, seed, shift, f32_samples);
@@ -369,9 +390,14 @@ fn straight_down_level_and_from_below() {
         for cam in &cams {
             for kind in [SurfaceKind::Bilinear, SurfaceKind::Triangles] {
                 let dist = distances(t, cam, 1, 3);
-                for walk in [packet::Walk::Cells, packet::Walk::Mipmap] {
+                for (walk, from) in [
+                    (packet::Walk::Cells, From::Frame),
+                    (packet::Walk::Mipmap, From::Frame),
+                    (packet::Walk::Cells, From::Tile),
+                    (packet::Walk::Mipmap, From::Eye),
+                ] {
                     for &k in &kernels {
-                        hits += check(k, t, cam, kind.into(), &dist, walk, 16, 16).unwrap();
+                        hits += check(k, t, cam, kind.into(), &dist, walk, from, 16, 16).unwrap();
                     }
                 }
             }

@@ -11,9 +11,9 @@ macro_rules! packet_kernel {
     ($feat:literal) => {
         use hc_field::{Sample, SampleKind};
 
-        use super::{Emit, PacketShade, Walk};
+        use super::{Emit, PacketShade, Starts, Walk};
         use crate::camera::RayGen32;
-        use crate::distance::{BYPASS, DistanceBuffer, INSIDE};
+        use crate::distance::{BYPASS, INSIDE};
         use crate::params::Recon;
         use crate::render::Tile;
         use crate::surface::SurfaceKind;
@@ -134,7 +134,7 @@ macro_rules! packet_kernel {
             inv_cell: f32,
             recon: Recon,
             rays: &'a RayGen32,
-            dist: &'a DistanceBuffer,
+            starts: Starts<'a>,
             tile: Tile,
             shade: Option<&'a PacketShade>,
             /// Water's RGBA8 when flat, and albedo.
@@ -972,7 +972,7 @@ macro_rules! packet_kernel {
             f: &CastField<'_, S>,
             recon: Recon,
             rays: &RayGen32,
-            dist: &DistanceBuffer,
+            starts: Starts<'_>,
             walk: Walk,
             tile: Tile,
             shade: Option<&PacketShade>,
@@ -1004,7 +1004,7 @@ macro_rules! packet_kernel {
                 inv_cell: 1.0 / f.cell,
                 recon,
                 rays,
-                dist,
+                starts,
                 tile,
                 shade,
                 water_rgba: u32::from_le_bytes(crate::shade::srgb8(crate::shade::WATER)),
@@ -1107,11 +1107,19 @@ macro_rules! packet_kernel {
             let col = isub(ids, imul(row, iset(tile.w as i32)));
             let gx = iadd(col, iset(tile.x0 as i32));
             let gy = iadd(row, iset(tile.y0 as i32));
-            // t_start from the distance buffer.
-            let di = iadd(imul(gy, iset(ctx.dist.width as i32)), gx);
-            // SAFETY: gx < width and gy < height (the tile lies in the buffer, asserted by the
-            // caller), so every index is inside `dist.t`.
-            let ts = unsafe { gather_f(z(), fresh, di, ctx.dist.t.as_ptr()) };
+            // t_start from the distance buffer, the tile's own, or the eye.
+            let ts = match ctx.starts {
+                Starts::Frame(dist) => {
+                    let di = iadd(imul(gy, iset(dist.width as i32)), gx);
+                    // SAFETY: gx < width and gy < height (the tile lies in the buffer,
+                    // asserted by the caller), so every index is inside `dist.t`.
+                    unsafe { gather_f(z(), fresh, di, dist.t.as_ptr()) }
+                }
+                // SAFETY: the lanes of `fresh` hold ids below tile.w * tile.h, and the
+                // caller asserted the buffer holds that many.
+                Starts::Tile(t) => unsafe { gather_f(z(), fresh, ids, t.as_ptr()) },
+                Starts::Eye => z(),
+            };
             let bypass = fresh & fcmp::<_CMP_EQ_OQ>(ts, splat(BYPASS));
             let inside = fcmp::<_CMP_EQ_OQ>(ts, splat(INSIDE));
             let t_from = sel(inside, ts, z());

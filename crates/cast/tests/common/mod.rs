@@ -148,9 +148,16 @@ pub fn compare_from(
         // Every packet kernel this CPU runs, both walks.
         let packets: Vec<(String, Vec<Option<Hit>>)> = hc_cast::Kernel::packets_here()
             .into_iter()
-            .flat_map(|k| [("raster", packet::Walk::Cells), ("hybrid", packet::Walk::Mipmap)].map(|(m, w)| (k, m, w)))
-            .filter_map(|(k, m, w)| {
-                packet_hits(k, f, kind.into(), cam, &dist, w).map(|hits| (format!("{m}, {} packets", k.name()), hits))
+            .flat_map(|k| {
+                [
+                    ("raster", packet::Walk::Cells, packet::Starts::Frame(&dist)),
+                    ("hybrid", packet::Walk::Mipmap, packet::Starts::Frame(&dist)),
+                    ("quadtree", packet::Walk::Mipmap, packet::Starts::Eye),
+                ]
+                .map(|(m, w, s)| (k, m, w, s))
+            })
+            .filter_map(|(k, m, w, s)| {
+                packet_hits(k, f, kind.into(), cam, s, w).map(|hits| (format!("{m}, {} packets", k.name()), hits))
             })
             .collect();
         for py in 0..cam.height {
@@ -200,7 +207,7 @@ pub fn packet_hits<S: hc_field::Sample>(
     f: &hc_cast::CastField<'_, S>,
     recon: hc_cast::Recon,
     cam: &Camera,
-    dist: &DistanceBuffer,
+    starts: packet::Starts<'_>,
     walk: packet::Walk,
 ) -> Option<Vec<Option<Hit>>> {
     if !(kernel.is_packet()
@@ -223,7 +230,7 @@ pub fn packet_hits<S: hc_field::Sample>(
         f,
         recon,
         &cam.rays().f32(),
-        dist,
+        starts,
         walk,
         tile,
         None,
