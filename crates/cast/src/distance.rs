@@ -46,6 +46,10 @@ pub struct DistanceBuffer {
     /// Kept apart from `t`, so the terrain's walk starts at its own bound and pixels that see
     /// no proxy skip the BVH (`crate::objects::fold_proxies`).
     pub objects: Vec<f32>,
+    /// `Some(L)`: the terrain's starts are not in `t` — each tile's casting job rasterizes
+    /// pyramid level `L` into the tile's own buffer first (the `tiles` source,
+    /// [`crate::TileRaster`]); `t` is then stale and not to be read.
+    pub in_tiles: Option<usize>,
 }
 
 impl DistanceBuffer {
@@ -56,6 +60,7 @@ impl DistanceBuffer {
             height,
             t: vec![BYPASS; width as usize * height as usize],
             objects: Vec::new(),
+            in_tiles: None,
         }
     }
     /// The value for pixel `(px, py)`.

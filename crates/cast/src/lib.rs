@@ -32,6 +32,7 @@ mod reference;
 mod render;
 pub mod shade;
 pub mod surface;
+mod tile_raster;
 mod traverse;
 
 pub use bound_chunks::{
@@ -51,4 +52,5 @@ pub use reference::cast_reference;
 pub use render::{Frame, Method, Tile, TileStats, UnknownMethod, tiles, tiles_for};
 pub use shade::{Drape, Effect, EffectStats, Effects, EffectsError, Shading};
 pub use surface::SurfaceKind;
+pub use tile_raster::{RasterFrame, RasterStats, TileRaster};
 pub use traverse::{AnyField, CastField, Dda, GridRay, Hit, RayStats, clip_box, y_slack};

@@ -133,8 +133,12 @@ pub struct TileStats {
     pub object_shadow_work: BvhStats,
     /// Pixels whose nearest hit is an object.
     pub object_hits: u64,
-    /// Wall time of the tile in nanoseconds.
+    /// Wall time of the tile in nanoseconds (the starts' rasterization included).
     pub nanos: u64,
+    /// Of which rasterizing the tile's own starts (the `tiles` source; 0 for the others).
+    pub start_nanos: u64,
+    /// Triangles rasterized for the tile's own starts.
+    pub start_triangles: u64,
 }
 
 /// Everything a tile needs to know about the frame.
@@ -184,9 +188,24 @@ impl<S: Sample> Frame<'_, S> {
         g: GridRay<f32>,
         work: &mut RayStats,
     ) -> (Option<Hit>, GridRay<f32>, bool) {
+        let start = self.dist.map_or(0.0, |d| d.get(px, py));
+        self.cast_ray_from(px, py, g, start, work)
+    }
+
+    /// [`Frame::cast_ray`] with the pixel's start given (`t_start`, BYPASS or INSIDE, read
+    /// by the methods that read a distance buffer): a tile's own starts.
+    #[inline]
+    pub fn cast_ray_from(
+        &self,
+        px: u32,
+        py: u32,
+        g: GridRay<f32>,
+        start: f32,
+        work: &mut RayStats,
+    ) -> (Option<Hit>, GridRay<f32>, bool) {
         let f = self.field;
         let k = self.surface;
-        let dist = || self.dist.map_or(0.0, |d| d.get(px, py));
+        let dist = || start;
         let hit = match self.method {
             // Without the column state a coherent ray is a naive one; `render_tile` carries it.
             Method::Naive | Method::Coherence => naive::cast_dda(f, k, &g, 0.0, work),
@@ -226,11 +245,24 @@ impl<S: Sample> Frame<'_, S> {
     /// Casts and shades one tile into the tile's own buffers (row-major, `tile.w` wide): what
     /// a worker thread owns while its tile is in flight.
     pub fn render_tile_local(&self, tile: Tile, rgba: &mut [u8], t_hit: &mut [f32]) -> TileStats {
+        self.render_tile_local_from(tile, None, rgba, t_hit)
+    }
+
+    /// [`Frame::render_tile_local`], the rays starting from `starts` where given (the tile's
+    /// own, row-major `tile.w` wide: the `tiles` source, [`crate::TileRaster`]) instead of the
+    /// frame's distance buffer.
+    pub fn render_tile_local_from(
+        &self,
+        tile: Tile,
+        starts: Option<&[f32]>,
+        rgba: &mut [u8],
+        t_hit: &mut [f32],
+    ) -> TileStats {
         debug_assert!(
             rgba.len() >= 4 * (tile.w * tile.h) as usize
                 && t_hit.len() >= (tile.w * tile.h) as usize
         );
-        self.render_tile_with(tile, |px, py, c, t| {
+        self.render_tile_from(tile, starts, |px, py, c, t| {
             let i = ((py - tile.y0) * tile.w + (px - tile.x0)) as usize;
             rgba[4 * i..4 * i + 4].copy_from_slice(&c);
             t_hit[i] = t;
@@ -244,8 +276,20 @@ impl<S: Sample> Frame<'_, S> {
     pub fn render_tile_with(
         &self,
         tile: Tile,
+        put: impl FnMut(u32, u32, [u8; 4], f32),
+    ) -> TileStats {
+        self.render_tile_from(tile, None, put)
+    }
+
+    /// [`Frame::render_tile_with`] from the tile's own starts where given (see
+    /// [`Frame::render_tile_local_from`]).
+    pub fn render_tile_from(
+        &self,
+        tile: Tile,
+        local: Option<&[f32]>,
         mut put: impl FnMut(u32, u32, [u8; 4], f32),
     ) -> TileStats {
+        debug_assert!(local.is_none_or(|s| s.len() >= (tile.w * tile.h) as usize));
         let start = std::time::Instant::now();
         let mut st = TileStats::default();
         let rays = self.rays.f32();
@@ -255,9 +299,10 @@ impl<S: Sample> Frame<'_, S> {
             && crate::packet::supports(self.field)
             && crate::packet::fits(self.cam.width, self.cam.height);
         // `quadtree` is `hybrid` from the eye: the same packet walk with every start at 0.
-        let starts = match (self.method, self.dist) {
-            (Method::Quadtree, _) => Some(crate::packet::Starts::Eye),
-            (_, Some(dist)) => Some(crate::packet::Starts::Frame(dist)),
+        let starts = match (self.method, local, self.dist) {
+            (Method::Quadtree, _, _) => Some(crate::packet::Starts::Eye),
+            (_, Some(s), _) if self.method.needs_distance() => Some(crate::packet::Starts::Tile(s)),
+            (_, _, Some(dist)) => Some(crate::packet::Starts::Frame(dist)),
             _ => None,
         };
         match starts {
@@ -302,7 +347,7 @@ impl<S: Sample> Frame<'_, S> {
                 st.work.tests += work.tests;
                 st.effects.shadow_rays += effects.shadow_rays;
             }
-            _ => self.tile_scalar(tile, &rays, &mut st, &mut put),
+            _ => self.tile_scalar(tile, local, &rays, &mut st, &mut put),
         }
         st.nanos = start.elapsed().as_nanos() as u64;
         st
@@ -328,6 +373,7 @@ impl<S: Sample> Frame<'_, S> {
     fn tile_scalar(
         &self,
         tile: Tile,
+        local: Option<&[f32]>,
         rays: &RayGen32,
         st: &mut TileStats,
         put: &mut impl FnMut(u32, u32, [u8; 4], f32),
@@ -357,7 +403,11 @@ impl<S: Sample> Frame<'_, S> {
                         true,
                     )
                 } else {
-                    self.cast_ray(px, py, g, &mut st.work)
+                    let start = match local {
+                        Some(s) => s[((py - tile.y0) * tile.w + (px - tile.x0)) as usize],
+                        None => self.dist.map_or(0.0, |d| d.get(px, py)),
+                    };
+                    self.cast_ray_from(px, py, g, start, &mut st.work)
                 };
                 st.rays += u64::from(cast);
                 self.finish(px, py, hit.as_ref(), &g, st, put);

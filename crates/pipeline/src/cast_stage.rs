@@ -3,9 +3,10 @@
 
 use hc_cast::objects::ShadowBound;
 use hc_cast::{
-    AnyField, Drape, Frame, Kernel, Method, ObjectStart, Objects, RenderParams, Shading, with_field,
+    AnyField, Drape, Frame, Kernel, Method, ObjectStart, Objects, RasterStats, RenderParams,
+    Shading, TileRaster, with_field,
 };
-use hc_field::{CellMipmap, HeightField, ShadowMask, Texture};
+use hc_field::{CellMipmap, HeightField, MaxPyramid, ShadowMask, Texture};
 use hc_jobs::{JobError, JobSystem};
 
 use crate::stages::{CastStage, StageError};
@@ -34,6 +35,11 @@ pub struct TileCaster<'a> {
         ObjectStart,
         Option<ShadowBound>,
     )>,
+    /// The pyramid the `tiles` source rasterizes in the casting jobs, with the field's lowest
+    /// height, and its levels as opened (by level number).
+    pyramid: Option<&'a MaxPyramid>,
+    h_min: f32,
+    rasters: Vec<Option<TileRaster<'a>>>,
 }
 
 impl<'a> TileCaster<'a> {
@@ -60,7 +66,34 @@ impl<'a> TileCaster<'a> {
             shadow_mask: None,
             kernel: Kernel::Auto,
             objects: None,
+            pyramid: None,
+            h_min,
+            rasters: Vec::new(),
         })
+    }
+
+    /// Lets the casting jobs rasterize their tiles' starts from `pyramid` (the `tiles`
+    /// source: frames whose distance buffer says `in_tiles`).
+    pub fn with_pyramid(mut self, pyramid: &'a MaxPyramid) -> Self {
+        self.rasters = (0..=pyramid.len()).map(|_| None).collect();
+        self.pyramid = Some(pyramid);
+        self
+    }
+
+    /// Opens the level-`level` rasterizer if it is not yet.
+    fn open_raster(&mut self, level: usize) -> Result<(), StageError> {
+        let Some(pyramid) = self.pyramid else {
+            return Err("the frame's starts are to be rasterized in its tiles, but the caster has no pyramid".into());
+        };
+        let missing = || format!("no pyramid level {level} (levels 1..={})", pyramid.len());
+        let slot = self.rasters.get_mut(level).ok_or_else(missing)?;
+        if slot.is_none() {
+            *slot = TileRaster::new(pyramid, level, self.cell, self.h_min);
+        }
+        if slot.is_none() {
+            return Err(missing().into());
+        }
+        Ok(())
     }
 
     /// Casts `scene`'s objects with the terrain, their search starting `from` there;
@@ -174,6 +207,17 @@ impl CastStage for TileCaster<'_> {
             _ => None,
         };
         let dist = view.method.needs_distance().then_some(&ws.distance);
+        let tiles_level = ws
+            .distance
+            .in_tiles
+            .filter(|_| view.method.needs_distance());
+        if let Some(level) = tiles_level {
+            self.open_raster(level)?;
+        }
+        let params = &self.profiles[k];
+        let raster = tiles_level
+            .and_then(|level| self.rasters[level].as_ref())
+            .map(|r| r.frame(cam, params.margin_scale));
         let shadow_mask = self.shadow_mask.filter(|_| view.effects.baked_shadows);
         with_field!(&self.field, f => {
             let frame = Frame {
@@ -201,7 +245,24 @@ impl CastStage for TileCaster<'_> {
                     }),
             };
             self.jobs.run(&mut ws.color.tiles, &mut ws.jobs, |_, tb| {
-                tb.stats = frame.render_tile_local(tb.tile, &mut tb.rgba, &mut tb.t_hit);
+                let Some(raster) = &raster else {
+                    tb.stats = frame.render_tile_local(tb.tile, &mut tb.rgba, &mut tb.t_hit);
+                    return;
+                };
+                // The `tiles` source: this tile's starts first, cache-hot, then the casts.
+                let start = std::time::Instant::now();
+                let mut rs = RasterStats::default();
+                raster.fill(tb.tile, &mut tb.starts, &mut rs);
+                let ns = start.elapsed().as_nanos() as u64;
+                tb.stats = frame.render_tile_local_from(
+                    tb.tile,
+                    Some(&tb.starts),
+                    &mut tb.rgba,
+                    &mut tb.t_hit,
+                );
+                tb.stats.nanos += ns;
+                tb.stats.start_nanos = ns;
+                tb.stats.start_triangles = rs.triangles;
             })?;
         });
         Ok(())

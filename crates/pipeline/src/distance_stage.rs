@@ -213,6 +213,27 @@ impl DistanceStage for ExactDistance<'_> {
     }
 }
 
+/// The `tiles` source as the distance stage: nothing to do before the casts — it marks the
+/// buffer (`DistanceBuffer::in_tiles`) with the frame's pyramid level, and each casting job
+/// rasterizes its tile's starts from it ([`hc_cast::TileRaster`], `TileCaster::with_pyramid`).
+/// Frames over another kind of volume take another source.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct TilesStage;
+
+impl DistanceStage for TilesStage {
+    fn name(&self) -> &'static str {
+        "tiles"
+    }
+    fn fill(&mut self, view: &View, out: &mut DistanceBuffer) -> Result<(), StageError> {
+        let sel = view.bound_sel();
+        if sel.kind != hc_cast::BoundKind::Pyramid {
+            return Err(format!("the tiles source draws pyramid levels, not {sel}").into());
+        }
+        out.in_tiles = Some(sel.level);
+        Ok(())
+    }
+}
+
 /// The GPU module as the distance stage (`vulkan`): level and camera from each frame's view.
 pub struct VulkanStage<'a> {
     /// The module.

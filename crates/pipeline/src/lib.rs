@@ -50,7 +50,7 @@ mod view;
 mod workspace;
 
 pub use cast_stage::TileCaster;
-pub use distance_stage::{CpuDistanceStage, ExactDistance, VulkanStage};
+pub use distance_stage::{CpuDistanceStage, ExactDistance, TilesStage, VulkanStage};
 pub use observers::{ChannelObserver, JsonLines};
 pub use path::{CameraPath, Extent, FixedSource, Key, PathError, PathSource, Units};
 pub use record::{FrameRecord, Spans, TileRecord, WorkerShare};

@@ -73,6 +73,8 @@ pub struct TileBuf {
     pub rgba: Vec<u8>,
     /// Hit distance per pixel, -1 for a miss.
     pub t_hit: Vec<f32>,
+    /// The tile's own starts, when the `tiles` source rasterizes them in the casting job.
+    pub starts: Vec<f32>,
     /// What casting it cost.
     pub stats: TileStats,
 }
@@ -112,6 +114,7 @@ impl TiledImage {
                     tile,
                     rgba: vec![0; 4 * n],
                     t_hit: vec![-1.0; n],
+                    starts: vec![0.0; n],
                     stats: TileStats::default(),
                 }
             })
@@ -189,6 +192,8 @@ pub fn sum_tiles(tiles: &[TileBuf]) -> TileStats {
         s.effects.shadow_rays += t.effects.shadow_rays;
         s.effects.mask_reads += t.effects.mask_reads;
         s.nanos += t.nanos;
+        s.start_nanos += t.start_nanos;
+        s.start_triangles += t.start_triangles;
     }
     s
 }
@@ -227,6 +232,7 @@ impl Workspace {
                 height: 0,
                 t: Vec::new(),
                 objects: Vec::new(),
+                in_tiles: None,
             },
             color: TiledImage::default(),
             timings: StageTimings::default(),

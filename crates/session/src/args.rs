@@ -135,6 +135,9 @@ pub enum DistanceArg {
     Vulkan,
     /// Exact entry into the level-L bounding volume, on the CPU.
     Cpu,
+    /// The level-L volume rasterized tile by tile in the casting jobs (a pyramid level; no
+    /// distance stage of its own).
+    Tiles,
 }
 
 /// `--gpu-variant`.
@@ -315,6 +318,7 @@ impl SessionArgs {
             DistanceArg::Auto => DistanceChoice::Auto,
             DistanceArg::Vulkan => DistanceChoice::Vulkan,
             DistanceArg::Cpu => DistanceChoice::Cpu,
+            DistanceArg::Tiles => DistanceChoice::Tiles,
         };
         c.gpu = GpuChoice {
             variant: match self.gpu_variant {

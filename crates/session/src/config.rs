@@ -18,6 +18,9 @@ pub enum DistanceChoice {
     Vulkan,
     /// The exact entry into the level's bounding volume, on the CPU; Vulkan is never opened.
     Cpu,
+    /// The `cpu` source's volume (a pyramid level) rasterized tile by tile by the jobs that
+    /// cast the tiles ([`hc_cast::TileRaster`]); Vulkan is never opened.
+    Tiles,
 }
 
 /// How the GPU module turns depth into distance.
@@ -210,6 +213,8 @@ impl RenderConfig {
         use hc_cast::BoundKind;
         match self.best_bound {
             false => self.bound,
+            // The `tiles` source rasterizes pyramid levels.
+            true if self.distance == DistanceChoice::Tiles => BoundKind::Pyramid,
             true if !pack.tins().is_empty() => BoundKind::Tin,
             true if !pack.pyramid().is_empty() => BoundKind::Chunks,
             true => BoundKind::Pyramid,

@@ -13,7 +13,7 @@ use hc_gpu::{DepthMode, Gpu, GpuOptions, Variant, VulkanDistance};
 use hc_pipeline::{
     CameraPath, CpuDistanceStage, DistanceDetail, DistanceStage, ExactDistance, Extent,
     FixedSource, FrameStats, Observer, PathSource, PipelineConfig, RunSummary, Sink, StageError,
-    Stages, TileCaster, View, VulkanStage, run_pipelined, run_sequential,
+    Stages, TileCaster, TilesStage, View, VulkanStage, run_pipelined, run_sequential,
 };
 
 use crate::config::{CameraSpec, DepthChoice, DistanceChoice, GpuChoice, RenderConfig};
@@ -86,6 +86,9 @@ pub struct SessionDistance<'p> {
     exact: Option<ExactDistance<'p>>,
     /// The GPU module is used when it runs (else the `cpu` source).
     use_vulkan: bool,
+    /// Frames over a pyramid level take the `tiles` source (before the GPU module).
+    use_tiles: bool,
+    tiles: TilesStage,
     /// Switches another thread may flip while the pipeline runs (the viewer's keys).
     live: Arc<DistanceSwitch>,
     params: RenderParams,
@@ -117,6 +120,9 @@ impl<'p> SessionDistance<'p> {
                     params.clone(),
                 )
             });
+        }
+        if self.use_tiles && view.bound == BoundKind::Pyramid {
+            return &mut self.tiles;
         }
         let cpu = self.live.cpu.load(Ordering::Relaxed);
         match &mut self.vulkan {
@@ -153,8 +159,9 @@ impl<'p> SessionDistance<'p> {
     /// After a frame's buffer is filled: its prefetch and residency.
     fn after_fill(&mut self, view: &View, out: &hc_cast::DistanceBuffer) {
         let stats = match &mut self.prefetch {
-            Some(p) => p.run(view, out),
-            None => crate::prefetch::PrefetchStats::default(),
+            // The `tiles` source's starts are made where they are read: nothing to prefetch.
+            Some(p) if out.in_tiles.is_none() => p.run(view, out),
+            _ => crate::prefetch::PrefetchStats::default(),
         };
         let resident = if self.resident {
             self.pack.resident().ok().map(|r| r.total)
@@ -177,6 +184,7 @@ impl DistanceStage for SessionDistance<'_> {
     fn fill(&mut self, view: &View, out: &mut hc_cast::DistanceBuffer) -> Result<(), StageError> {
         let s = self.pick(view);
         let name = s.name();
+        out.in_tiles = None;
         s.fill(view, out)?;
         self.last = name;
         self.fold_proxies(name, view, out);
@@ -193,6 +201,7 @@ impl DistanceStage for SessionDistance<'_> {
     ) -> Result<(), StageError> {
         let s = self.pick(view);
         let name = s.name();
+        out.in_tiles = None;
         s.collect(view, out)?;
         self.last = name;
         self.fold_proxies(name, view, out);
@@ -492,6 +501,8 @@ impl<'p> Session<'p> {
                 pack,
                 cpu,
                 use_vulkan: vulkan.is_some(),
+                use_tiles: cfg.distance == DistanceChoice::Tiles,
+                tiles: TilesStage,
                 live: Arc::new(DistanceSwitch::default()),
                 vulkan,
                 exact: None,
@@ -607,6 +618,7 @@ impl<'p> Session<'p> {
         match method {
             m if !m.needs_distance() => "none",
             Method::Oracle => "exact",
+            _ if self.distance.use_tiles && self.view.bound == BoundKind::Pyramid => "tiles",
             _ if self.distance.use_vulkan
                 && self.distance.vulkan.is_some()
                 && !self.distance.live.cpu.load(Ordering::Relaxed) =>
@@ -620,6 +632,7 @@ impl<'p> Session<'p> {
     /// Chooses between the GPU module (when it runs) and the `cpu` source for later runs.
     pub fn set_distance(&mut self, choice: DistanceChoice) {
         self.distance.use_vulkan = choice != DistanceChoice::Cpu && self.distance.vulkan.is_some();
+        self.distance.use_tiles = choice == DistanceChoice::Tiles;
         self.cfg.distance = choice;
     }
 
@@ -944,7 +957,8 @@ fn build_caster<'p>(
             cause,
         })?
         .with_profiles(table)
-        .with_kernel(kernel);
+        .with_kernel(kernel)
+        .with_pyramid(pack.pyramid());
     // The texture is handed over whenever the pack has one: frames that do not list it never
     // touch its mapped pages. The shadow mask changes the sun, so only when it is used.
     if let Some(t) = pack.texture() {
@@ -976,7 +990,9 @@ fn open_gpu(
     notices: &mut Vec<String>,
 ) -> Result<Option<Arc<Gpu>>, SessionError> {
     let wanted = cfg.method.needs_distance() && cfg.method != Method::Oracle;
-    if cfg.distance == DistanceChoice::Cpu || (!wanted && cfg.distance == DistanceChoice::Auto) {
+    if matches!(cfg.distance, DistanceChoice::Cpu | DistanceChoice::Tiles)
+        || (!wanted && cfg.distance == DistanceChoice::Auto)
+    {
         return Ok(None);
     }
     let opts = GpuOptions {

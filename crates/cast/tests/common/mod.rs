@@ -137,21 +137,33 @@ pub fn compare_from(
     what: &str,
     seen: &mut Seen,
 ) -> Result<(), String> {
-    let any = AnyField::new(&t.field, &t.mipmap);
     let mut dist = DistanceBuffer::new(cam.width, cam.height);
     if let Some(b) = bound {
         fill_cpu(&mut dist, cam, b);
     } else {
         dist.t.fill(0.0);
     }
+    compare_buffer(t, cam, kind, &dist, what, seen)
+}
+
+/// [`compare`] with every method that reads starts starting from `dist` (any source's).
+pub fn compare_buffer(
+    t: &Terrain,
+    cam: &Camera,
+    kind: SurfaceKind,
+    dist: &DistanceBuffer,
+    what: &str,
+    seen: &mut Seen,
+) -> Result<(), String> {
+    let any = AnyField::new(&t.field, &t.mipmap);
     with_field!(&any, f => {
         // Every packet kernel this CPU runs, both walks.
         let packets: Vec<(String, Vec<Option<Hit>>)> = hc_cast::Kernel::packets_here()
             .into_iter()
             .flat_map(|k| {
                 [
-                    ("raster", packet::Walk::Cells, packet::Starts::Frame(&dist)),
-                    ("hybrid", packet::Walk::Mipmap, packet::Starts::Frame(&dist)),
+                    ("raster", packet::Walk::Cells, packet::Starts::Frame(dist)),
+                    ("hybrid", packet::Walk::Mipmap, packet::Starts::Frame(dist)),
                     ("quadtree", packet::Walk::Mipmap, packet::Starts::Eye),
                 ]
                 .map(|(m, w, s)| (k, m, w, s))
@@ -281,8 +293,73 @@ pub fn check_all(t: &Terrain, cam: &Camera) -> Seen {
         for kind in [SurfaceKind::Bilinear, SurfaceKind::Triangles] {
             compare(t, cam, kind, level, &mut seen).unwrap();
         }
+        // The `tiles` source at the level, in tiles of 8 (edge tiles narrower).
+        if let Some(dist) = tile_starts(t, cam, level, 8) {
+            let what = format!("tiles source at level {level}");
+            twin_of_tiles(t, cam, level, &dist).unwrap();
+            for kind in [SurfaceKind::Bilinear, SurfaceKind::Triangles] {
+                compare_buffer(t, cam, kind, &dist, &what, &mut seen).unwrap();
+            }
+        }
     }
     seen
+}
+
+/// The `tiles` source's starts for the whole of `cam`'s frame at `level`, in tiles of `size`
+/// (`None`: the field is too small for the level).
+pub fn tile_starts(t: &Terrain, cam: &Camera, level: usize, size: u32) -> Option<DistanceBuffer> {
+    let (h_min, _) = t.field.grid().min_max();
+    let raster = hc_cast::TileRaster::new(&t.pyramid, level, t.field.cell() as f32, h_min)?;
+    let mut dist = DistanceBuffer::new(cam.width, cam.height);
+    raster.frame(cam, 1.0).fill_buffer(&mut dist, size);
+    Some(dist)
+}
+
+/// The `tiles` source's starts `dist` against its twin, the `cpu` source's per-ray walk into
+/// the same volume: both are the exact entry less the margin, so they agree to rounding. Never
+/// later than the twin; a bypass where the twin starts only for a ray grazing the volume
+/// within rounding (at most one pixel in a hundred); earlier only where the f64 walk widens an
+/// edge the f32 one passes (a ray in the plane of a face: at most one pixel in ten, so a source
+/// that starts everything at the eye fails).
+pub fn twin_of_tiles(
+    t: &Terrain,
+    cam: &Camera,
+    level: usize,
+    dist: &DistanceBuffer,
+) -> Result<(), String> {
+    let (h_min, _) = t.field.grid().min_max();
+    let cell = t.field.cell() as f32;
+    let Some(b) = BoundLevel::new(&t.pyramid, level, cell, h_min) else {
+        return Ok(());
+    };
+    let mut cpu = DistanceBuffer::new(cam.width, cam.height);
+    fill_cpu(&mut cpu, cam, &b);
+    let (mut bypassed, mut earlier) = (0usize, 0usize);
+    for (i, (&got, &want)) in dist.t.iter().zip(&cpu.t).enumerate() {
+        let (px, py) = (i as u32 % cam.width, i as u32 / cam.width);
+        match (raster::start_of(got), raster::start_of(want)) {
+            (None, None) => {}
+            (None, Some(_)) => bypassed += 1,
+            (Some(_), None) => earlier += 1,
+            (Some(g), Some(w)) => {
+                let tol = 2e-5 * w.max(g) + 0.02 * cell;
+                if g > w + tol {
+                    return Err(format!(
+                        "pixel ({px}, {py}) of {cam:?}, level {level}: tiles start {g}, after the cpu source's {w}"
+                    ));
+                }
+                earlier += usize::from(g < w - tol);
+            }
+        }
+    }
+    let n = dist.t.len().max(100);
+    if bypassed * 100 > n || earlier * 10 > n {
+        return Err(format!(
+            "{cam:?}, level {level}: of {} pixels, {bypassed} bypassed and {earlier} earlier than the cpu source",
+            dist.t.len()
+        ));
+    }
+    Ok(())
 }
 
 /// Property-test cases: `default`, or `PROPTEST_CASES` from the environment for a local stress
