@@ -127,6 +127,23 @@ pub struct RayGen {
 }
 
 impl RayGen {
+    /// The unnormalised direction through pixel `(px, py)`'s centre as a linear function of
+    /// the pixel: `d0 + dx px + dy py` (the same `forward + right x + up y` the rays are).
+    pub fn linear(&self) -> (DVec3, DVec3, DVec3) {
+        let (dx, dy) = (
+            self.right * (2.0 * self.inv_w),
+            self.up * (-2.0 * self.inv_h),
+        );
+        let d0 = self.forward + self.right * (self.inv_w - 1.0) + self.up * (1.0 - self.inv_h);
+        (d0, dx, dy)
+    }
+
+    /// Forward (unit), right and up (scaled by the field of view), as [`RayGen::linear`]
+    /// combines them.
+    pub fn basis(&self) -> (DVec3, DVec3, DVec3) {
+        (self.forward, self.right, self.up)
+    }
+
     /// Unit direction through image point `(px, py)` (pixel centres are at `+0.5`).
     #[inline]
     pub fn dir_f64(&self, px: f64, py: f64) -> DVec3 {

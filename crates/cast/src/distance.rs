@@ -320,6 +320,18 @@ pub fn fill_cpu_scaled<B: Bounding + ?Sized>(
     fill_cpu_rows(&mut out.t, 0, cam, bound, margin_scale);
 }
 
+/// A distance buffer's value for a ray whose entry into the bounding volume is `entry`
+/// (`None`: it misses, BYPASS; at most 0: the eye is inside, INSIDE): the entry less the
+/// margin times `scale`, never below 0. Every source ends in it.
+#[inline]
+pub fn start_of_entry(entry: Option<f32>, cell: f32, scale: f32) -> f32 {
+    match entry {
+        None => BYPASS,
+        Some(t) if t <= 0.0 => INSIDE,
+        Some(t) => (t - scale * margin(t, cell)).max(0.0),
+    }
+}
+
 /// The rows of a distance buffer from row `y0` on, as many as `rows` holds (`rows` is
 /// row-major, `cam.width` values a row): a band of [`fill_cpu_scaled`], for running bands on
 /// several threads.
@@ -330,20 +342,33 @@ pub fn fill_cpu_rows<B: Bounding + ?Sized>(
     bound: &B,
     margin_scale: f32,
 ) {
+    let band = crate::Tile {
+        x0: 0,
+        y0,
+        w: cam.width,
+        h: (rows.len() / cam.width.max(1) as usize) as u32,
+    };
+    fill_cpu_tile(rows, band, cam, bound, margin_scale);
+}
+
+/// The `cpu` source over the pixels of `tile` into `out` (row-major, `tile.w` wide).
+pub fn fill_cpu_tile<B: Bounding + ?Sized>(
+    out: &mut [f32],
+    tile: crate::Tile,
+    cam: &Camera,
+    bound: &B,
+    margin_scale: f32,
+) {
     let scale = margin_scale.max(1.0);
     let rays = cam.rays();
     // The rays' shared origin, placed once.
     let eye = GridRay::eye(cam.eye, bound.cell());
-    let w = cam.width as usize;
-    for (k, row) in rows.chunks_exact_mut(w).enumerate() {
-        let py = y0 + k as u32;
-        for (px, v) in row.iter_mut().enumerate() {
-            let ray = rays.ray(px as u32, py);
-            *v = match bound.entry_from(&eye, ray.d) {
-                None => BYPASS,
-                Some(t) if t <= 0.0 => INSIDE,
-                Some(t) => (t - scale * margin(t, bound.cell())).max(0.0),
-            };
+    let w = tile.w as usize;
+    for (k, row) in out.chunks_exact_mut(w).take(tile.h as usize).enumerate() {
+        let py = tile.y0 + k as u32;
+        for (x, v) in row.iter_mut().enumerate() {
+            let ray = rays.ray(tile.x0 + x as u32, py);
+            *v = start_of_entry(bound.entry_from(&eye, ray.d), bound.cell(), scale);
         }
     }
 }

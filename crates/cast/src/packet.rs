@@ -166,6 +166,19 @@ pub enum Starts<'a> {
     Eye,
 }
 
+impl Starts<'_> {
+    /// The start of pixel `(px, py)` of `tile` (the scalar kernel's read; the packets gather
+    /// the same values).
+    #[inline]
+    pub fn at(&self, tile: Tile, px: u32, py: u32) -> f32 {
+        match self {
+            Starts::Frame(dist) => dist.get(px, py),
+            Starts::Tile(t) => t[((py - tile.y0) * tile.w + (px - tile.x0)) as usize],
+            Starts::Eye => 0.0,
+        }
+    }
+}
+
 /// How the packets walk from each ray's start.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Walk {

@@ -205,18 +205,17 @@ impl<S: Sample> Frame<'_, S> {
     ) -> (Option<Hit>, GridRay<f32>, bool) {
         let f = self.field;
         let k = self.surface;
-        let dist = || start;
         let hit = match self.method {
             // Without the column state a coherent ray is a naive one; `render_tile` carries it.
             Method::Naive | Method::Coherence => naive::cast_dda(f, k, &g, 0.0, work),
             Method::Quadtree => quadtree::cast_quadtree(f, k, &g, 0.0, work),
-            Method::Raster | Method::Oracle => match raster::start_of(dist()) {
+            Method::Raster | Method::Oracle => match raster::start_of(start) {
                 None => return (None, g, false),
-                Some(_) => raster::cast_raster(f, k, &g, dist(), work),
+                Some(_) => raster::cast_raster(f, k, &g, start, work),
             },
-            Method::Hybrid => match raster::start_of(dist()) {
+            Method::Hybrid => match raster::start_of(start) {
                 None => return (None, g, false),
-                Some(_) => raster::cast_hybrid(f, k, &g, dist(), work),
+                Some(_) => raster::cast_hybrid(f, k, &g, start, work),
             },
             Method::Reference => {
                 let rd = self.rays.ray_f64(px, py);
@@ -235,7 +234,7 @@ impl<S: Sample> Frame<'_, S> {
     /// whole frame's hit distances, -1 for a miss).
     pub fn render_tile(&self, tile: Tile, rgba: &mut [u8], t_hit: &mut [f32]) -> TileStats {
         let width = self.cam.width as usize;
-        self.render_tile_with(tile, |px, py, c, t| {
+        self.render_tile_with(tile, None, |px, py, c, t| {
             let i = py as usize * width + px as usize;
             rgba[4 * i..4 * i + 4].copy_from_slice(&c);
             t_hit[i] = t;
@@ -262,7 +261,7 @@ impl<S: Sample> Frame<'_, S> {
             rgba.len() >= 4 * (tile.w * tile.h) as usize
                 && t_hit.len() >= (tile.w * tile.h) as usize
         );
-        self.render_tile_from(tile, starts, |px, py, c, t| {
+        self.render_tile_with(tile, starts, |px, py, c, t| {
             let i = ((py - tile.y0) * tile.w + (px - tile.x0)) as usize;
             rgba[4 * i..4 * i + 4].copy_from_slice(&c);
             t_hit[i] = t;
@@ -270,20 +269,12 @@ impl<S: Sample> Frame<'_, S> {
     }
 
     /// The tile kernel: casts and shades every pixel of `tile` and hands each result to `put`
-    /// (pixel, RGBA8, hit distance or -1). No allocation, no locking. `raster`, `oracle`,
-    /// `hybrid` and `quadtree` run in SIMD packets where the frame's [`Kernel`] and the CPU allow
-    /// ([`crate::packet`]), every other method (and the scalar kernel) one ray at a time.
+    /// (pixel, RGBA8, hit distance or -1). No allocation, no locking. The rays start from
+    /// `local` where given (the tile's own starts, see [`Frame::render_tile_local_from`]),
+    /// else from the frame's distance buffer. `raster`, `oracle`, `hybrid` and `quadtree` run
+    /// in SIMD packets where the frame's [`Kernel`] and the CPU allow ([`crate::packet`]),
+    /// every other method (and the scalar kernel) one ray at a time.
     pub fn render_tile_with(
-        &self,
-        tile: Tile,
-        put: impl FnMut(u32, u32, [u8; 4], f32),
-    ) -> TileStats {
-        self.render_tile_from(tile, None, put)
-    }
-
-    /// [`Frame::render_tile_with`] from the tile's own starts where given (see
-    /// [`Frame::render_tile_local_from`]).
-    pub fn render_tile_from(
         &self,
         tile: Tile,
         local: Option<&[f32]>,
@@ -347,7 +338,7 @@ impl<S: Sample> Frame<'_, S> {
                 st.work.tests += work.tests;
                 st.effects.shadow_rays += effects.shadow_rays;
             }
-            _ => self.tile_scalar(tile, local, &rays, &mut st, &mut put),
+            _ => self.tile_scalar(tile, starts, &rays, &mut st, &mut put),
         }
         st.nanos = start.elapsed().as_nanos() as u64;
         st
@@ -373,7 +364,7 @@ impl<S: Sample> Frame<'_, S> {
     fn tile_scalar(
         &self,
         tile: Tile,
-        local: Option<&[f32]>,
+        starts: Option<crate::packet::Starts<'_>>,
         rays: &RayGen32,
         st: &mut TileStats,
         put: &mut impl FnMut(u32, u32, [u8; 4], f32),
@@ -403,10 +394,7 @@ impl<S: Sample> Frame<'_, S> {
                         true,
                     )
                 } else {
-                    let start = match local {
-                        Some(s) => s[((py - tile.y0) * tile.w + (px - tile.x0)) as usize],
-                        None => self.dist.map_or(0.0, |d| d.get(px, py)),
-                    };
+                    let start = starts.map_or(0.0, |s| s.at(tile, px, py));
                     self.cast_ray_from(px, py, g, start, &mut st.work)
                 };
                 st.rays += u64::from(cast);

@@ -32,10 +32,10 @@
 use glam::DVec3;
 use hc_field::{Grid, GridView, MaxPyramid};
 
-use crate::camera::{Camera, RayGen32};
-use crate::distance::{BYPASS, BoundLevel, Bounding, INSIDE, margin};
+use crate::camera::Camera;
+use crate::distance::{BoundLevel, Bounding, INSIDE, fill_cpu_tile, start_of_entry};
 use crate::render::Tile;
-use crate::traverse::{GridRay, y_slack};
+use crate::traverse::y_slack;
 
 /// A pyramid level, ready to be rasterized tile by tile. Made once per level and kept: it
 /// holds views of the pyramid's levels, nothing per frame.
@@ -101,16 +101,10 @@ impl<'a> TileRaster<'a> {
     /// The frame's setup for camera `cam`, the margin multiplied by `margin_scale` (at least
     /// 1): what every tile of the frame shares.
     pub fn frame(&self, cam: &Camera, margin_scale: f32) -> RasterFrame<'_, 'a> {
-        let (forward, right, up) = cam.basis();
-        let t = (cam.fov_y * 0.5).tan();
-        let (right, up) = (
-            right * (t * f64::from(cam.width) / f64::from(cam.height)),
-            up * t,
-        );
+        let rays = cam.rays();
+        let (forward, right, up) = rays.basis();
+        let (d0, dx, dy) = rays.linear();
         let (tiw, tih) = (2.0 / f64::from(cam.width), 2.0 / f64::from(cam.height));
-        // d(px, py) = forward + right x + up y, x = (px + 0.5) tiw - 1, y = 1 - (py + 0.5) tih.
-        let d0 = forward + right * (0.5 * tiw - 1.0) + up * (1.0 - 0.5 * tih);
-        let (dx, dy) = (right * tiw, up * -tih);
         let (w, d) = dims(&self.levels[0]);
         let degenerate = w < 2 || d < 2;
         let mode = if self
@@ -126,6 +120,7 @@ impl<'a> TileRaster<'a> {
         };
         RasterFrame {
             r: self,
+            cam: *cam,
             eye: cam.eye,
             d0,
             dx,
@@ -135,7 +130,6 @@ impl<'a> TileRaster<'a> {
             up_s: up / up.length_squared(),
             tiw,
             tih,
-            rays: cam.rays().f32(),
             mode,
             margin_scale: margin_scale.max(1.0),
             pad: {
@@ -239,6 +233,8 @@ enum Mode {
 /// One frame of a [`TileRaster`]: the camera's rays as linear functions of the pixel.
 pub struct RasterFrame<'r, 'a> {
     r: &'r TileRaster<'a>,
+    /// The camera (for the per-ray fallback).
+    cam: Camera,
     eye: DVec3,
     /// Direction (unnormalised) through pixel (0, 0)'s centre, and its steps per pixel.
     d0: DVec3,
@@ -250,8 +246,6 @@ pub struct RasterFrame<'r, 'a> {
     up_s: DVec3,
     tiw: f64,
     tih: f64,
-    /// The casters' rays, for the per-ray fallback.
-    rays: RayGen32,
     mode: Mode,
     margin_scale: f32,
     /// How far (pixels) a covered centre may lie outside a triangle's projected bounds: the
@@ -260,7 +254,8 @@ pub struct RasterFrame<'r, 'a> {
 }
 
 /// The largest stack a walk can need: each pop of a node pushes at most four children, so at
-/// most three wait per level, plus the root's cells (one: the top level has one cell).
+/// most three wait per level, plus the root's cells (one: the pyramid's top level has one
+/// cell); 40 levels are more than a u32-sided field has.
 const STACK: usize = 3 * 40 + 8;
 
 /// Relative angular slack of an edge test (see the module's documentation).
@@ -279,7 +274,7 @@ impl RasterFrame<'_, '_> {
         let out = &mut out[..n];
         match self.mode {
             Mode::Inside => out.fill(INSIDE),
-            Mode::PerRay => self.fill_per_ray(tile, out),
+            Mode::PerRay => fill_cpu_tile(out, tile, &self.cam, &self.r.bound, self.margin_scale),
             Mode::Raster => self.fill_raster(tile, out, st),
         }
     }
@@ -300,21 +295,6 @@ impl RasterFrame<'_, '_> {
             }
         }
         st
-    }
-
-    fn fill_per_ray(&self, tile: Tile, out: &mut [f32]) {
-        let b = &self.r.bound;
-        let eye = GridRay::eye(self.eye, b.cell());
-        for y in 0..tile.h {
-            for x in 0..tile.w {
-                let d = glam::Vec3::from_array(self.rays.dir(tile.x0 + x, tile.y0 + y));
-                out[(y * tile.w + x) as usize] = match b.entry_from(&eye, d) {
-                    None => BYPASS,
-                    Some(t) if t <= 0.0 => INSIDE,
-                    Some(t) => (t - self.margin_scale * margin(t, b.cell())).max(0.0),
-                };
-            }
-        }
     }
 
     fn fill_raster(&self, tile: Tile, out: &mut [f32], st: &mut RasterStats) {
@@ -361,10 +341,8 @@ impl RasterFrame<'_, '_> {
         let (tcx, tcz) = r.cells_at(top);
         for j in 0..tcz {
             for i in 0..tcx {
-                if sp < STACK {
-                    stack[sp] = (top as u8, 0b1111, i, j);
-                    sp += 1;
-                }
+                stack[sp] = (top as u8, 0b1111, i, j);
+                sp += 1;
             }
         }
         while sp > 0 {
@@ -433,32 +411,33 @@ impl RasterFrame<'_, '_> {
             }
             // Children front to back: the quadrant holding the eye's side first.
             let (cx, cz) = r.cells_at(k - 1);
-            let mid = (-lo.x).ge(&(0.5 * size)); // the eye is past the node's middle in x
-            let midz = (-lo.z).ge(&(0.5 * size));
-            let (ax, az) = (u32::from(mid), u32::from(midz));
+            // 1 where the eye is past the node's middle (`lo` is relative to the eye).
+            let (ax, az) = (
+                u32::from(-lo.x >= 0.5 * size),
+                u32::from(-lo.z >= 0.5 * size),
+            );
             let order = [(ax, az), (1 - ax, az), (ax, 1 - az), (1 - ax, 1 - az)];
             for &(a, b) in order.iter().rev() {
                 let (ci, cj) = (2 * i + a, 2 * j + b);
-                if ci < cx && cj < cz && sp < STACK {
+                if ci < cx && cj < cz {
                     stack[sp] = ((k - 1) as u8, mask, ci, cj);
                     sp += 1;
                 }
             }
         }
-        // Raw entries to starts.
-        let scale = self.margin_scale;
-        let cell = r.cell as f32;
+        // Raw entries (along the unnormalised directions) to starts.
+        let (scale, cell) = (self.margin_scale, r.cell as f32);
         for y in 0..tile.h {
             for x in 0..tile.w {
                 let p = (y * tile.w + x) as usize;
                 let raw = t.out[p];
-                t.out[p] = if raw == f32::INFINITY {
-                    BYPASS
-                } else {
+                let entry = (raw != f32::INFINITY).then(|| {
                     let d = self.dir(f64::from(tile.x0 + x), f64::from(tile.y0 + y));
-                    let tw = (f64::from(raw) * d.length()) as f32;
-                    (tw - scale * margin(tw, cell)).max(0.0)
-                };
+                    // An entry of 0 (a widened pixel whose plane met the eye) stays 0, not
+                    // INSIDE: the same start.
+                    ((f64::from(raw) * d.length()) as f32).max(f32::MIN_POSITIVE)
+                });
+                t.out[p] = start_of_entry(entry, cell, scale);
             }
         }
     }

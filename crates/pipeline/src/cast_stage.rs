@@ -180,6 +180,14 @@ impl CastStage for TileCaster<'_> {
         let cam = &ws.view.camera;
         let k = usize::from(view.profile);
         let k = if k < self.profiles.len() { k } else { 0 };
+        // The `tiles` source: the level each job rasterizes its tile's starts from.
+        let tiles_level = ws
+            .distance
+            .in_tiles
+            .filter(|_| view.method.needs_distance());
+        if let Some(level) = tiles_level {
+            self.open_raster(level)?;
+        }
         let params = &self.profiles[k];
         // A shared name, not a copy: nothing is allocated per frame.
         ws.profile_name = Some(self.names[k].clone());
@@ -207,14 +215,6 @@ impl CastStage for TileCaster<'_> {
             _ => None,
         };
         let dist = view.method.needs_distance().then_some(&ws.distance);
-        let tiles_level = ws
-            .distance
-            .in_tiles
-            .filter(|_| view.method.needs_distance());
-        if let Some(level) = tiles_level {
-            self.open_raster(level)?;
-        }
-        let params = &self.profiles[k];
         let raster = tiles_level
             .and_then(|level| self.rasters[level].as_ref())
             .map(|r| r.frame(cam, params.margin_scale));
@@ -252,6 +252,8 @@ impl CastStage for TileCaster<'_> {
                 // The `tiles` source: this tile's starts first, cache-hot, then the casts.
                 let start = std::time::Instant::now();
                 let mut rs = RasterStats::default();
+                // Sized on a tile's first such frame, kept after.
+                tb.starts.resize((tb.tile.w * tb.tile.h) as usize, 0.0);
                 raster.fill(tb.tile, &mut tb.starts, &mut rs);
                 let ns = start.elapsed().as_nanos() as u64;
                 tb.stats = frame.render_tile_local_from(

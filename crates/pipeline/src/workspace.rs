@@ -73,7 +73,8 @@ pub struct TileBuf {
     pub rgba: Vec<u8>,
     /// Hit distance per pixel, -1 for a miss.
     pub t_hit: Vec<f32>,
-    /// The tile's own starts, when the `tiles` source rasterizes them in the casting job.
+    /// The tile's own starts, when the `tiles` source rasterizes them in the casting job
+    /// (empty until it first does).
     pub starts: Vec<f32>,
     /// What casting it cost.
     pub stats: TileStats,
@@ -114,7 +115,7 @@ impl TiledImage {
                     tile,
                     rgba: vec![0; 4 * n],
                     t_hit: vec![-1.0; n],
-                    starts: vec![0.0; n],
+                    starts: Vec::new(),
                     stats: TileStats::default(),
                 }
             })

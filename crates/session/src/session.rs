@@ -107,8 +107,25 @@ pub struct SessionDistance<'p> {
 }
 
 impl<'p> SessionDistance<'p> {
+    /// The name of the source that serves a frame of `method` over a volume of kind `bound`
+    /// (of a method that reads starts): the one choice [`SessionDistance::pick`] makes.
+    fn source(&self, method: Method, bound: BoundKind) -> &'static str {
+        match method {
+            Method::Oracle => "exact",
+            _ if self.use_tiles && bound == BoundKind::Pyramid => "tiles",
+            _ if self.use_vulkan
+                && self.vulkan.is_some()
+                && !self.live.cpu.load(Ordering::Relaxed) =>
+            {
+                "vulkan"
+            }
+            _ => "cpu",
+        }
+    }
+
     fn pick(&mut self, view: &View) -> &mut dyn DistanceStage {
-        if view.method == Method::Oracle {
+        let source = self.source(view.method, view.bound);
+        if source == "exact" {
             let (pack, params) = (self.pack, &self.params);
             let field = pack.field();
             return self.exact.get_or_insert_with(|| {
@@ -121,12 +138,9 @@ impl<'p> SessionDistance<'p> {
                 )
             });
         }
-        if self.use_tiles && view.bound == BoundKind::Pyramid {
-            return &mut self.tiles;
-        }
-        let cpu = self.live.cpu.load(Ordering::Relaxed);
-        match &mut self.vulkan {
-            Some(v) if self.use_vulkan && !cpu => {
+        match (&mut self.vulkan, source) {
+            (_, "tiles") => &mut self.tiles,
+            (Some(v), "vulkan") => {
                 v.module
                     .set_variant(if self.live.single_pass.load(Ordering::Relaxed) {
                         Variant::SinglePass
@@ -617,15 +631,7 @@ impl<'p> Session<'p> {
     pub fn distance_name(&self, method: Method) -> &'static str {
         match method {
             m if !m.needs_distance() => "none",
-            Method::Oracle => "exact",
-            _ if self.distance.use_tiles && self.view.bound == BoundKind::Pyramid => "tiles",
-            _ if self.distance.use_vulkan
-                && self.distance.vulkan.is_some()
-                && !self.distance.live.cpu.load(Ordering::Relaxed) =>
-            {
-                "vulkan"
-            }
-            _ => "cpu",
+            m => self.distance.source(m, self.view.bound),
         }
     }
 

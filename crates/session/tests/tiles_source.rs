@@ -48,17 +48,30 @@ fn tiles_render_what_the_cpu_source_renders() {
                     fov: 55.0,
                 };
                 let mut s = Session::new(&cfg, &pack, GpuAccess::Open).unwrap();
-                let want = if distance == DistanceChoice::Tiles { "tiles" } else { "cpu" };
+                let want = if distance == DistanceChoice::Tiles {
+                    "tiles"
+                } else {
+                    "cpu"
+                };
                 assert_eq!(s.distance_name(method), want);
                 let (mut source, mut sink, mut rec) =
                     (s.fixed_source(3), Capture::default(), Recorder::default());
-                s.run(&mut source, &mut sink, &mut [&mut rec], mode).unwrap();
-                assert!(rec.hits > 0 && rec.hits < rec.rays, "{} of {}", rec.hits, rec.rays);
+                s.run(&mut source, &mut sink, &mut [&mut rec], mode)
+                    .unwrap();
+                assert!(
+                    rec.hits > 0 && rec.hits < rec.rays,
+                    "{} of {}",
+                    rec.hits,
+                    rec.rays
+                );
                 images.push((sink.rgba.clone(), rec.hits));
             }
             assert!(!images[0].0.is_empty());
             assert_eq!(images[0].1, images[1].1, "{method} {mode:?}: hits differ");
-            assert!(images[0].0 == images[1].0, "{method} {mode:?}: the tiles source changed the image");
+            assert!(
+                images[0].0 == images[1].0,
+                "{method} {mode:?}: the tiles source changed the image"
+            );
         }
     }
 }
