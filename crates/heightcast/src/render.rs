@@ -199,18 +199,24 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
             "level": level,
             "volume": bound.kind.name(),
             // `--level auto`: the rung now, the moves, the frames each rung got.
+            // `--distance auto` too: the source now and its switches.
             "auto": session.auto().filter(|_| session.view().auto).map(|a| serde_json::json!({
-                "now": a.current().describe(),
-                "moves": a.moves.len(),
-                "frames": a.rungs().iter().zip(a.frames()).filter(|(_, n)| **n > 0)
-                    .map(|(r, n)| (r.describe(), *n)).collect::<std::collections::BTreeMap<_, _>>(),
+                "now": a.ladder().current().describe(),
+                "source": a.source().map_or(session.distance_name(method), |s| s.name()),
+                "moves": a.moves(),
+                "switches": a.switches.len(),
+                "frames": a.rung_frames(),
             })),
+            // The frames each distance source served.
+            "distance_sources": recorder.source_counts(),
             "profile": session.params().name,
             "fps": summary.fps(),
             "stages": {
                 "distance": Summary::of(&recorder.distance),
                 "cast": Summary::of(&recorder.cast),
                 "display": Summary::of(&recorder.display),
+                // The `tiles` source's rasterization inside the cast stage (CPU ms over jobs).
+                "tile_starts": Summary::of(&recorder.tile_starts),
                 "interval": Summary::of(&recorder.interval),
                 "total": Summary::of(&recorder.latency),
                 "write_png": t_write,

@@ -70,7 +70,7 @@ fn quick_bench_writes_every_output() {
             .unwrap();
     for key in [
         "machine", "config", "prep", "methods", "gpu", "accuracy", "memory", "scenes", "bounds",
-        "auto", "scale", "targets",
+        "auto", "frames", "scale", "targets",
     ] {
         assert!(json.get(key).is_some(), "results.json lacks {key}");
     }
@@ -82,7 +82,8 @@ fn quick_bench_writes_every_output() {
     assert_eq!(
         json["sections"]["finished"],
         serde_json::json!([
-            "prep", "methods", "gpu", "accuracy", "memory", "scenes", "bounds", "auto", "scale"
+            "prep", "methods", "gpu", "accuracy", "memory", "scenes", "bounds", "auto", "frames",
+            "scale"
         ])
     );
     assert_eq!(json["sections"]["pending"], serde_json::json!([]));
@@ -182,6 +183,24 @@ fn quick_bench_writes_every_output() {
     );
     let report = std::fs::read_to_string(out.path().join("report.md")).unwrap();
     assert!(report.contains("## `--level auto` and the default configuration"));
+    assert!(report.contains("## Whole frames by distance source"));
+    // Whole frames: 2 generated sizes, each with the default, tiles, (vulkan,) quadtree and
+    // oracle; the default and tiles rows on the tiles source where no real device runs.
+    let frames = json["frames"]["rows"].as_array().unwrap();
+    let configs = if json["machine"]["vulkan_device"] != "none" {
+        5
+    } else {
+        4
+    };
+    assert_eq!(frames.len(), 2 * configs, "{frames:?}");
+    for r in frames {
+        assert!(r["fps"].as_f64().unwrap() > 0.0, "{r}");
+        if r["config"] == "tiles" {
+            assert!(r["sources"].as_str().unwrap().contains("tiles"), "{r}");
+            assert!(r["tile_starts_ms"].as_f64().unwrap() > 0.0, "{r}");
+        }
+    }
+    assert_eq!(csv_rows(&out.path().join("frames.csv")).len(), 2 * configs);
     // Each generated terrain cold and warm, without and with the prefetch; the pack resident
     // by the last frame, the prefetch asking for pages on the cold runs.
     let scale = json["scale"].as_array().unwrap();
@@ -293,7 +312,9 @@ fn a_stopped_bench_keeps_its_finished_sections() {
     assert_eq!(json["sections"]["pending"], serde_json::json!(["accuracy"]));
     assert_eq!(
         json["sections"]["not_selected"],
-        serde_json::json!(["gpu", "memory", "scenes", "bounds", "auto", "scale"])
+        serde_json::json!([
+            "gpu", "memory", "scenes", "bounds", "auto", "frames", "scale"
+        ])
     );
     assert!(json["accuracy"].is_null() && json["gpu"].is_null());
     // 1 generated size + 2 real DEMs, 6 methods each.

@@ -117,7 +117,8 @@ fn the_profiler_runs_in_tmux_shows_changing_numbers_and_switches_the_method() {
         s.contains("pipeline timeline") && s.contains("stage balance"),
         "{s}"
     );
-    // The default: `--level auto` over the chunks, which the header says.
+    // The default: `--level auto` (over the pyramid's levels on the `tiles` source, over the
+    // chunks on the GPU module), which the header says.
     assert!(s.contains("(auto)"), "{s}");
     assert!(s.contains("-bound"), "no verdict:\n{s}");
     let first = header_frame(&s).unwrap();
@@ -128,7 +129,7 @@ fn the_profiler_runs_in_tmux_shows_changing_numbers_and_switches_the_method() {
     let (ok, s) = t.wait(60, |s| {
         s.lines()
             .next()
-            .is_some_and(|h| h.contains("hybrid chunks at"))
+            .is_some_and(|h| h.contains("· hybrid ") && h.contains("(auto)"))
     });
     assert!(ok, "the method did not switch:\n{s}");
     assert!(s.contains("ok: method hybrid"), "{s}");

@@ -490,8 +490,9 @@ fn the_cpu_blit_shows_frames_where_vulkan_cannot_present() {
         "{stdout}\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    // Without the GPU module, `--distance auto` is the `tiles` source.
     assert!(
-        stdout.contains("cpu blit") && stdout.contains("(cpu)"),
+        stdout.contains("cpu blit") && stdout.contains("(tiles)"),
         "{stdout}"
     );
     assert!(colours > 50, "the X screen looks blank: {colours} colours");

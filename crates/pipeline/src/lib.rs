@@ -22,7 +22,7 @@
 //! let view = View {
 //!     camera, method: Method::Raster, bound: hc_cast::BoundKind::Pyramid, level: 1,
 //!     effects: Effects::BASIC,
-//!     surface: SurfaceKind::Bilinear, profile: 0, supersample: 1, auto: false,
+//!     surface: SurfaceKind::Bilinear, profile: 0, supersample: 1, auto: false, source: None,
 //! };
 //! let mut caster = TileCaster::new(&field, &mipmap, RenderParams::exact(), 2).unwrap();
 //! let mut distance = CpuDistanceStage::new(&pyramid, 10.0, 0.0, 1.0);
@@ -58,5 +58,5 @@ pub use run::{PipelineConfig, PipelineError, RunSummary, Stages, run_pipelined, 
 pub use sinks::{Capture, NullSink, PngSequence, SinkError, downsample_into, write_png};
 pub use stages::{CastStage, DistanceStage, FrameSource, Observer, Sink, StageError};
 pub use stats::{FrameStats, Stage, Summary, bound_of, median, percentile};
-pub use view::{Changes, View};
+pub use view::{Changes, Source, View};
 pub use workspace::{DistanceDetail, Span, StageTimings, TileBuf, TiledImage, Workspace};

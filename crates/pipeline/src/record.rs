@@ -67,7 +67,7 @@ pub struct FrameRecord {
     /// The effects computed.
     #[serde(default)]
     pub effects: Vec<String>,
-    /// The distance source (`vulkan`, `cpu`, `exact`, `none`).
+    /// The distance source (`vulkan`, `tiles`, `cpu`, `exact`, `none`).
     pub distance_source: String,
     /// The device it ran on, when a device did the work.
     #[serde(default)]
@@ -118,6 +118,12 @@ pub struct FrameRecord {
     /// Triangles the distance stage drew.
     #[serde(default)]
     pub triangles: u64,
+    /// The `tiles` source's rasterization inside the cast stage: CPU ms over the tiles.
+    #[serde(default)]
+    pub tile_starts_ms: f64,
+    /// Triangles (cells' pairs and skirts) it rasterized, over the tiles.
+    #[serde(default)]
+    pub tile_starts_triangles: u64,
     /// Of the distance time, waiting for the device's fence.
     #[serde(default)]
     pub wait_ms: f64,
@@ -298,6 +304,8 @@ impl FrameRecord {
             steals: l.steals,
             utilisation: l.utilisation,
             triangles: l.triangles,
+            tile_starts_ms: l.tile_starts_ms,
+            tile_starts_triangles: l.tile_starts_triangles,
             wait_ms: l.wait_ms,
             readback_ms: l.readback_ms,
             prefetch_ms: l.prefetch_ms,
@@ -415,6 +423,8 @@ pub(crate) struct Line<'a> {
     steals: u32,
     utilisation: f64,
     triangles: u64,
+    tile_starts_ms: f64,
+    tile_starts_triangles: u64,
     wait_ms: f64,
     readback_ms: f64,
     prefetch_ms: f64,
@@ -464,6 +474,8 @@ impl<'a> Line<'a> {
             steals: st.jobs.steals(),
             utilisation: st.jobs.utilisation(),
             triangles: t.detail.triangles,
+            tile_starts_ms: sum.start_nanos as f64 * 1e-6,
+            tile_starts_triangles: sum.start_triangles,
             wait_ms: t.detail.wait_ns as f64 * 1e-6,
             readback_ms: t.detail.readback_ns as f64 * 1e-6,
             prefetch_ms: t.detail.prefetch_ns as f64 * 1e-6,

@@ -364,6 +364,7 @@ fn placeholder_view() -> View {
         profile: 0,
         supersample: 1,
         auto: false,
+        source: None,
     }
 }
 

@@ -28,6 +28,29 @@ pub struct View {
     /// The method and volume were chosen by `--level auto` (the session's controller sets
     /// them on every such frame; sources that want it mark their views).
     pub auto: bool,
+    /// The distance source this frame asks for (`--distance auto` picks one per frame);
+    /// `None`: the session's own choice.
+    pub source: Option<Source>,
+}
+
+/// A distance source a frame may ask for by name ([`View::source`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Source {
+    /// The GPU module, where a device runs.
+    Vulkan,
+    /// The cast jobs rasterize their own tiles' starts from a pyramid level
+    /// ([`crate::TilesStage`]).
+    Tiles,
+}
+
+impl Source {
+    /// The name frames' statistics give the source (`distance_source`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Source::Vulkan => "vulkan",
+            Source::Tiles => "tiles",
+        }
+    }
 }
 
 impl View {

@@ -49,6 +49,7 @@ fn view() -> View {
         profile: 0,
         supersample: 1,
         auto: false,
+        source: None,
     }
 }
 

@@ -72,6 +72,7 @@ fn view_of(k: u64, w: u32, h: u32) -> View {
         profile: 0,
         supersample: 1,
         auto: false,
+        source: None,
     }
 }
 

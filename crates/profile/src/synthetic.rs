@@ -93,6 +93,8 @@ pub fn frame(k: u64, distance: f64, cast: f64, display: f64) -> FrameRecord {
         steals: 1,
         utilisation: (busy(0) + busy(1)) / (2.0 * cast),
         triangles: 120_000,
+        tile_starts_ms: 0.0,
+        tile_starts_triangles: 0,
         wait_ms: (t0 + distance * 0.9 - collect_start).max(0.0),
         readback_ms: distance * 0.1,
         prefetch_ms: 0.0,

@@ -80,11 +80,26 @@ impl Verdict {
         let (label, headline, advice) = match bound {
             Stage::Cast => {
                 let label = "cast-bound".to_string();
+                // The `tiles` source's starts are rasterized in the cast jobs: their share of
+                // the casters' busy time.
+                let busy: f64 = last.workers.iter().map(|w| w.busy_ms).sum();
+                let share = if busy > 0.0 {
+                    last.tile_starts_ms / busy
+                } else {
+                    0.0
+                };
                 let headline = if source == "none" {
                     format!(
                         "{label}: cast {} ({} has no distance stage), display {}",
                         ms(c),
                         last.method,
+                        ms(s)
+                    )
+                } else if source == "tiles" {
+                    format!(
+                        "{label}: cast {}, the tiles source's starts {:.0}% of it (rasterized in the cast jobs), display {}",
+                        ms(c),
+                        100.0 * share,
                         ms(s)
                     )
                 } else {
@@ -100,6 +115,18 @@ impl Verdict {
                         "{} reads no distance buffer: raster or hybrid would start rays at the bounding mesh",
                         last.method
                     )
+                } else if source == "tiles" {
+                    match (finer, coarser) {
+                        (_, Some(l)) if share >= 0.4 => format!(
+                            "the starts take {:.0}% of the casters' time: a coarser bounding level ({l}) rasterizes fewer triangles",
+                            100.0 * share
+                        ),
+                        (Some(l), _) => format!(
+                            "the starts take {:.0}% of the casters' time: a finer bounding level ({l}) shortens the rays",
+                            100.0 * share
+                        ),
+                        _ => "the bounding level is at its end: more casting threads, a cheaper profile or method".to_string(),
+                    }
                 } else {
                     let room = if other > 0.0 {
                         c / other
@@ -221,6 +248,34 @@ mod tests {
             "{}",
             v.advice
         );
+    }
+
+    #[test]
+    fn the_tiles_source_is_judged_by_its_share_of_the_cast() {
+        for (starts, want) in [
+            (10.0, "a finer bounding level (3)"),
+            (60.0, "a coarser bounding level (5)"),
+        ] {
+            let mut frames = stream(20, 0.01, 88.0, 0.5);
+            for f in &mut frames {
+                f.distance_source = "tiles".into();
+                f.tile_starts_ms = starts;
+                f.workers = vec![hc_pipeline::WorkerShare {
+                    jobs: 10,
+                    steals: 0,
+                    busy_ms: 100.0,
+                }];
+            }
+            let refs: Vec<_> = frames.iter().collect();
+            let v = Verdict::of(&refs, Some(8)).unwrap();
+            assert_eq!(v.bound, Stage::Cast);
+            assert!(
+                v.headline.contains(&format!("starts {starts:.0}% of it")),
+                "{}",
+                v.headline
+            );
+            assert!(v.advice.contains(want), "{}", v.advice);
+        }
     }
 
     #[test]

@@ -224,6 +224,22 @@ impl AutoLevel {
         view.auto = true;
     }
 
+    /// [`AutoLevel::apply`] at the current rung, without counting the frame toward a probe
+    /// (a frame another controller sent here to measure this ladder as it stands).
+    pub fn apply_current(&mut self, view: &mut View) {
+        if !view.method.needs_distance() || view.method == Method::Oracle {
+            return;
+        }
+        let r = self.current();
+        self.frames[self.at] += 1;
+        if !r.method.needs_distance() {
+            view.method = r.method;
+        }
+        view.bound = r.bound;
+        view.level = r.level;
+        view.auto = true;
+    }
+
     /// Whether the current rung has neighbours on both sides.
     fn has_both_sides(&self) -> bool {
         self.at > 0 && self.at + 1 < self.rungs.len()
@@ -350,6 +366,7 @@ mod tests {
             profile: 0,
             supersample: 1,
             auto: true,
+            source: None,
         }
     }
 

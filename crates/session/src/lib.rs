@@ -32,6 +32,7 @@
 
 mod args;
 mod auto;
+mod auto_source;
 mod config;
 mod error;
 mod ground;
@@ -44,6 +45,7 @@ pub use args::{
     parse_vec3,
 };
 pub use auto::{AutoLevel, Rung};
+pub use auto_source::AutoChoice;
 pub use config::{CameraSpec, DepthChoice, DistanceChoice, GpuChoice, RenderConfig, load_profile};
 pub use error::SessionError;
 pub use ground::{Below, Underground};

@@ -12,10 +12,11 @@ use hc_field::Pack;
 use hc_gpu::{DepthMode, Gpu, GpuOptions, Variant, VulkanDistance};
 use hc_pipeline::{
     CameraPath, CpuDistanceStage, DistanceDetail, DistanceStage, ExactDistance, Extent,
-    FixedSource, FrameStats, Observer, PathSource, PipelineConfig, RunSummary, Sink, StageError,
-    Stages, TileCaster, TilesStage, View, VulkanStage, run_pipelined, run_sequential,
+    FixedSource, FrameStats, Observer, PathSource, PipelineConfig, RunSummary, Sink, Source,
+    StageError, Stages, TileCaster, TilesStage, View, VulkanStage, run_pipelined, run_sequential,
 };
 
+use crate::auto_source::AutoChoice;
 use crate::config::{CameraSpec, DepthChoice, DistanceChoice, GpuChoice, RenderConfig};
 
 /// The chunk threshold step `--bound chunks` takes without `--level`: the one whose plan for
@@ -89,6 +90,8 @@ pub struct SessionDistance<'p> {
     /// Frames over a pyramid level take the `tiles` source (before the GPU module).
     use_tiles: bool,
     tiles: TilesStage,
+    /// The GPU module's device is a CPU implementation of Vulkan (lavapipe).
+    device_cpu: bool,
     /// Switches another thread may flip while the pipeline runs (the viewer's keys).
     live: Arc<DistanceSwitch>,
     params: RenderParams,
@@ -108,23 +111,26 @@ pub struct SessionDistance<'p> {
 
 impl<'p> SessionDistance<'p> {
     /// The name of the source that serves a frame of `method` over a volume of kind `bound`
-    /// (of a method that reads starts): the one choice [`SessionDistance::pick`] makes.
-    fn source(&self, method: Method, bound: BoundKind) -> &'static str {
-        match method {
-            Method::Oracle => "exact",
-            _ if self.use_tiles && bound == BoundKind::Pyramid => "tiles",
-            _ if self.use_vulkan
-                && self.vulkan.is_some()
-                && !self.live.cpu.load(Ordering::Relaxed) =>
-            {
-                "vulkan"
-            }
+    /// (of a method that reads starts) that asks for `asked` (`--distance auto`'s pick): the
+    /// one choice [`SessionDistance::pick`] makes. The viewer's `C` switch sends every frame
+    /// to the `cpu` source; a source asked for serves where it can (the GPU module where it
+    /// runs, the `tiles` source over pyramid levels); else the session's own choice.
+    fn source(&self, method: Method, bound: BoundKind, asked: Option<Source>) -> &'static str {
+        let gpu = self.vulkan.is_some();
+        let tiles = bound == BoundKind::Pyramid;
+        match asked {
+            _ if method == Method::Oracle => "exact",
+            _ if self.live.cpu.load(Ordering::Relaxed) => "cpu",
+            Some(Source::Tiles) if tiles => "tiles",
+            Some(Source::Vulkan) if gpu => "vulkan",
+            _ if self.use_tiles && tiles => "tiles",
+            _ if self.use_vulkan && gpu => "vulkan",
             _ => "cpu",
         }
     }
 
     fn pick(&mut self, view: &View) -> &mut dyn DistanceStage {
-        let source = self.source(view.method, view.bound);
+        let source = self.source(view.method, view.bound, view.source);
         if source == "exact" {
             let (pack, params) = (self.pack, &self.params);
             let field = pack.field();
@@ -288,7 +294,7 @@ pub struct Session<'p> {
     /// The last run's frames with the eye below the ground.
     underground: crate::ground::Underground,
     /// `--level auto`'s controller (frames whose view says `auto`).
-    auto: Option<std::cell::RefCell<crate::AutoLevel>>,
+    auto: Option<std::cell::RefCell<AutoChoice>>,
 }
 
 impl<'p> Session<'p> {
@@ -381,6 +387,7 @@ impl<'p> Session<'p> {
             profile: 0,
             supersample: cfg.supersample as u8,
             auto: cfg.auto && cfg.method.needs_distance() && cfg.method != Method::Oracle,
+            source: None,
         };
         let auto_pyramid = RenderParams::exact().level_for(side, levels);
         let (auto_level, count) = match bound {
@@ -479,6 +486,9 @@ impl<'p> Session<'p> {
             GpuAccess::Shared(g) => g,
             GpuAccess::Open => open_gpu(cfg, &mut notices)?,
         };
+        let device_cpu = device_gpu
+            .as_ref()
+            .is_some_and(|g| g.kind() == hc_gpu::DeviceKind::Cpu);
         let device = device_gpu
             .as_ref()
             .map(|g| format!("{} ({}, {})", g.name(), g.kind().name(), g.driver()));
@@ -514,8 +524,9 @@ impl<'p> Session<'p> {
             distance: SessionDistance {
                 pack,
                 cpu,
-                use_vulkan: vulkan.is_some(),
-                use_tiles: cfg.distance == DistanceChoice::Tiles,
+                device_cpu,
+                use_vulkan: false,
+                use_tiles: false,
                 tiles: TilesStage,
                 live: Arc::new(DistanceSwitch::default()),
                 vulkan,
@@ -534,7 +545,6 @@ impl<'p> Session<'p> {
             underground: crate::ground::Underground::default(),
             auto: None,
         };
-        s.auto = s.auto_ladder().map(std::cell::RefCell::new);
         s.cfg.params = params;
         s.set_gpu(&cfg.gpu.clone());
         s.set_distance(cfg.distance);
@@ -567,17 +577,18 @@ impl<'p> Session<'p> {
             && self
                 .auto
                 .as_ref()
-                .is_none_or(|a| a.borrow().base() != Some((view.method, view.bound)));
+                .is_none_or(|a| a.borrow().base() != (view.method, view.bound));
         self.view = view;
         // A new ladder for another kind of volume or method; the same one goes on learning.
         if fresh {
-            self.auto = self.auto_ladder().map(std::cell::RefCell::new);
+            self.reset_auto();
         }
     }
 
-    /// Starts `--level auto` over again from the view's level (forgetting what it measured).
+    /// Starts `--level auto` (and `--distance auto`'s choice of source) over again from the
+    /// view's level (forgetting what it measured).
     pub fn reset_auto(&mut self) {
-        self.auto = self.auto_ladder().map(std::cell::RefCell::new);
+        self.auto = self.auto_choice().map(std::cell::RefCell::new);
     }
 
     /// The fog distance the effects use.
@@ -628,18 +639,35 @@ impl<'p> Session<'p> {
 
     /// The name of the distance source that frames of `method` use (`none` when the method
     /// reads no distance buffer).
+    /// (With `--level auto`, the source its controller sends frames to now.)
     pub fn distance_name(&self, method: Method) -> &'static str {
-        match method {
-            m if !m.needs_distance() => "none",
-            m => self.distance.source(m, self.view.bound),
+        let auto = self
+            .auto()
+            .filter(|_| self.view.auto)
+            .map(|a| (a.source(), a.ladder().current()));
+        match (method, auto) {
+            (m, _) if !m.needs_distance() => "none",
+            (m, Some((_, rung))) if m != Method::Oracle && !rung.method.needs_distance() => "none",
+            (m, Some((asked, rung))) => self.distance.source(m, rung.bound, asked),
+            (m, None) => self.distance.source(m, self.view.bound, None),
         }
     }
 
-    /// Chooses between the GPU module (when it runs) and the `cpu` source for later runs.
+    /// The distance source for later runs. `auto` sends frames over pyramid levels to the
+    /// `tiles` source unless the GPU module runs on a real device (a CPU implementation of
+    /// Vulkan costs the casters' own cores more: ARCHITECTURE.md's figures), and with
+    /// `--level auto` measures the other source too ([`AutoChoice`]).
     pub fn set_distance(&mut self, choice: DistanceChoice) {
-        self.distance.use_vulkan = choice != DistanceChoice::Cpu && self.distance.vulkan.is_some();
-        self.distance.use_tiles = choice == DistanceChoice::Tiles;
+        let d = &mut self.distance;
+        let real_gpu = d.vulkan.is_some() && !d.device_cpu;
+        d.use_vulkan = choice != DistanceChoice::Cpu && d.vulkan.is_some();
+        d.use_tiles = match choice {
+            DistanceChoice::Tiles => true,
+            DistanceChoice::Auto => !real_gpu,
+            DistanceChoice::Vulkan | DistanceChoice::Cpu => false,
+        };
         self.cfg.distance = choice;
+        self.reset_auto();
     }
 
     /// The GPU module's variant and depth mode for later runs.
@@ -823,10 +851,18 @@ impl<'p> Session<'p> {
     /// stall a frame). Below the chunks' coarsest step come the pyramid levels coarser than
     /// any chunk level (a chunk draws at least its two triangles and walls; on a CPU device
     /// fewer can be faster). `None` where the method has no distance stage to tune.
-    fn auto_ladder(&self) -> Option<crate::AutoLevel> {
-        let v = self.view;
+    fn auto_ladder(&self, tiles: bool) -> Option<crate::AutoLevel> {
+        let mut v = self.view;
         if !v.method.needs_distance() || v.method == Method::Oracle {
             return None;
+        }
+        if tiles && v.bound != BoundKind::Pyramid {
+            // The `tiles` source's ladder is over pyramid levels, from the one the size rule
+            // picks.
+            let f = self.pack.field();
+            v.bound = BoundKind::Pyramid;
+            v.level = RenderParams::exact()
+                .level_for(f.width().max(f.depth()), self.pack.pyramid().len());
         }
         let pixels = u64::from(v.camera.width) * u64::from(v.camera.height);
         let cap = (4 * pixels).max(1 << 20);
@@ -836,7 +872,10 @@ impl<'p> Session<'p> {
                 2 * u64::from(g.width().max(2) - 1) * u64::from(g.depth().max(2) - 1) <= cap
             })
         };
-        let n = self.volumes();
+        let n = match v.bound {
+            BoundKind::Pyramid => pyramid.len(),
+            _ => self.volumes(),
+        };
         let volumes: Vec<(BoundKind, usize)> = match v.bound {
             BoundKind::Pyramid => (1..=n)
                 .rev()
@@ -861,8 +900,33 @@ impl<'p> Session<'p> {
         ))
     }
 
+    /// The controller of frames marked `auto`: one ladder per source the session may choose
+    /// (`--distance auto`: the `tiles` source and the GPU module where it runs, the one
+    /// expected to win first), else one for the session's own source.
+    fn auto_choice(&self) -> Option<AutoChoice> {
+        let d = &self.distance;
+        let arms = match self.cfg.distance {
+            DistanceChoice::Auto if !self.pack.pyramid().is_empty() => {
+                let mut arms = vec![(Some(Source::Tiles), self.auto_ladder(true)?)];
+                if d.vulkan.is_some() {
+                    let gpu = (Some(Source::Vulkan), self.auto_ladder(false)?);
+                    match d.device_cpu {
+                        true => arms.push(gpu),
+                        false => arms.insert(0, gpu),
+                    }
+                }
+                arms
+            }
+            _ => vec![(
+                None,
+                self.auto_ladder(self.cfg.distance == DistanceChoice::Tiles)?,
+            )],
+        };
+        Some(AutoChoice::new((self.view.method, self.view.bound), arms))
+    }
+
     /// `--level auto`'s controller, when the session has one (its choices so far).
-    pub fn auto(&self) -> Option<std::cell::Ref<'_, crate::AutoLevel>> {
+    pub fn auto(&self) -> Option<std::cell::Ref<'_, AutoChoice>> {
         self.auto.as_ref().map(std::cell::RefCell::borrow)
     }
 
@@ -1049,7 +1113,7 @@ fn camera_of(spec: &CameraSpec, pack: &Pack, w: u32, h: u32) -> Result<Camera, S
 /// A frame source whose `auto` views get their volume from the controller.
 struct AutoSource<'a, 'b> {
     inner: &'a mut dyn hc_pipeline::FrameSource,
-    auto: &'b std::cell::RefCell<crate::AutoLevel>,
+    auto: &'b std::cell::RefCell<AutoChoice>,
 }
 
 impl hc_pipeline::FrameSource for AutoSource<'_, '_> {
@@ -1064,16 +1128,20 @@ impl hc_pipeline::FrameSource for AutoSource<'_, '_> {
 
 /// Feeds the controller every `auto` frame's stage times.
 struct AutoObserver<'b> {
-    auto: &'b std::cell::RefCell<crate::AutoLevel>,
+    auto: &'b std::cell::RefCell<AutoChoice>,
 }
 
 impl Observer for AutoObserver<'_> {
     fn frame(&mut self, st: &FrameStats<'_>) -> Result<(), StageError> {
         if st.view.auto {
             let t = st.timings;
-            self.auto
-                .borrow_mut()
-                .record(st.view, t.distance.ms(), t.cast.ms(), st.pipelined);
+            self.auto.borrow_mut().record(
+                st.view,
+                st.distance_source,
+                t.distance.ms(),
+                t.cast.ms(),
+                st.pipelined,
+            );
         }
         Ok(())
     }
@@ -1109,6 +1177,11 @@ pub struct Recorder {
     pub resident: Vec<u64>,
     /// Pages each frame's prefetch asked for, and its ms (`--prefetch`).
     pub prefetch: Vec<(u64, f64)>,
+    /// The distance source that served each frame (`none` for a method without one).
+    pub sources: Vec<&'static str>,
+    /// Per frame, the `tiles` source's rasterization in the cast jobs: CPU ms summed over
+    /// the tiles (0 for the other sources, whose time is the distance stage's).
+    pub tile_starts: Vec<f64>,
 }
 
 impl Recorder {
@@ -1126,6 +1199,15 @@ impl Recorder {
     pub fn steady(&self) -> std::ops::RangeFrom<usize> {
         usize::from(self.cast.len() >= 3)..
     }
+
+    /// Frames each distance source served, by name.
+    pub fn source_counts(&self) -> std::collections::BTreeMap<&'static str, u64> {
+        let mut m = std::collections::BTreeMap::new();
+        for s in &self.sources {
+            *m.entry(*s).or_insert(0) += 1;
+        }
+        m
+    }
 }
 
 impl Observer for Recorder {
@@ -1138,6 +1220,8 @@ impl Observer for Recorder {
         self.latency
             .push(t.display.end_ns.saturating_sub(t.distance.start_ns) as f64 * 1e-6);
         let sum = st.totals();
+        self.sources.push(st.distance_source);
+        self.tile_starts.push(sum.start_nanos as f64 * 1e-6);
         (self.rays, self.hits, self.cells) = (sum.rays, sum.hits, sum.work.cells);
         (self.object_hits, self.object_work, self.object_shadow_work) =
             (sum.object_hits, sum.object_work, sum.object_shadow_work);

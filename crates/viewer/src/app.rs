@@ -143,21 +143,21 @@ pub fn run(
             Ok(g) if g.can_present() => Some(Arc::new(g)),
             Ok(g) => {
                 eprintln!(
-                    "heightcast: notice: Vulkan device '{}' cannot present to this display; showing frames with a CPU blit and the cpu distance source",
+                    "heightcast: notice: Vulkan device '{}' cannot present to this display; showing frames with a CPU blit and a CPU distance source",
                     g.name()
                 );
                 None
             }
             Err(e) => {
                 eprintln!(
-                    "heightcast: notice: {e}; showing frames with a CPU blit and the cpu distance source"
+                    "heightcast: notice: {e}; showing frames with a CPU blit and a CPU distance source"
                 );
                 None
             }
         }
     };
     if gpu.is_none() {
-        cfg.distance = hc_session::DistanceChoice::Cpu;
+        cfg.distance = without_gpu(cfg.distance);
     }
     let cfg = &cfg;
     let field = pack.field();
@@ -302,9 +302,9 @@ impl App {
                     Ok(s) => Some(s),
                     Err(e) => {
                         eprintln!(
-                            "heightcast: notice: {e}; showing frames with a CPU blit and the cpu distance source"
+                            "heightcast: notice: {e}; showing frames with a CPU blit and a CPU distance source"
                         );
-                        self.cfg.distance = hc_session::DistanceChoice::Cpu;
+                        self.cfg.distance = without_gpu(self.cfg.distance);
                         None
                     }
                 }
@@ -526,6 +526,17 @@ fn render_thread(
         );
     }
     Ok((summary, mode))
+}
+
+/// The distance source where the viewer has no GPU module: the one asked for if it runs on
+/// the CPU, else `auto` (which, without a device, is the `tiles` source).
+fn without_gpu(asked: hc_session::DistanceChoice) -> hc_session::DistanceChoice {
+    use hc_session::DistanceChoice::{Auto, Cpu, Tiles, Vulkan};
+    match asked {
+        Cpu => Cpu,
+        Tiles => Tiles,
+        Auto | Vulkan => Auto,
+    }
 }
 
 fn key_of(code: KeyCode) -> Option<Key> {

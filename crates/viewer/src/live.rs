@@ -278,7 +278,7 @@ impl State {
                     sw.cpu.store(cpu, Relaxed);
                     Some(format!(
                         "distance source {}",
-                        if cpu { "cpu" } else { "GPU module" }
+                        if cpu { "cpu" } else { "as chosen" }
                     ))
                 }
             }
@@ -431,6 +431,7 @@ impl FrameSource for LiveSource<'_> {
             profile: st.profile,
             supersample: ss as u8,
             auto: st.level == LevelChoice::Auto && st.method.needs_distance(),
+            source: None,
         }))
     }
 }
@@ -788,6 +789,7 @@ mod tests {
             profile: 0,
             supersample: 1,
             auto: false,
+            source: None,
         };
         State::new(
             Controller::new(&cam, 1000.0, 1.0),

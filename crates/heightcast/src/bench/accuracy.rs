@@ -293,6 +293,7 @@ pub(crate) fn path_camera_at(
         profile: 0,
         supersample: 1,
         auto: false,
+        source: None,
     };
     let src = PathSource::new(
         plan.path.clone(),

@@ -19,9 +19,11 @@
 //! 7. bounding volumes (issue 15): pyramid levels against conservative TINs of the same
 //!    triangle budgets (mean gap from start to hit, cells a ray, cast and distance ms, fps);
 //! 8. `--level auto` against fixed budgets (issue 15);
-//! 9. scale (issue 16): every generated terrain from its mapped pack, cold and warm, with and
-//!    without the prefetch, with its resident bytes. Terrains past 16384^2 (32768^2 by
-//!    default) go through `prep` and this section only.
+//! 9. whole frames by distance source (issue 30): the default (`--distance auto`), the
+//!    `tiles` source, the GPU module, `quadtree` and `oracle`, pipelined, levels auto;
+//! 10. scale (issue 16): every generated terrain from its mapped pack, cold and warm, with and
+//!     without the prefetch, with its resident bytes. Terrains past 16384^2 (32768^2 by
+//!     default) go through `prep` and this section only.
 //!
 //! Everything lands in `DIR/results.json`, CSV tables, PNG plots and `DIR/report.md`, each
 //! section's part as soon as it ends ([`stop`]): a run stopped by a signal keeps every finished
@@ -30,6 +32,7 @@
 mod accuracy;
 mod auto;
 mod bounds;
+mod frames;
 mod gpu;
 mod machine;
 mod memory;
@@ -162,6 +165,7 @@ pub(crate) struct Results {
     pub scenes: Option<scene::SceneSection>,
     pub bounds: Option<bounds::BoundsSection>,
     pub auto: Option<auto::AutoSection>,
+    pub frames: Option<frames::FramesSection>,
     pub scale: Option<Vec<scale::ScaleRow>>,
     /// Issue 6's targets, judged from the methods section.
     pub targets: Vec<Target>,
@@ -343,6 +347,19 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
         + steps_of(stop::Section::Scenes, scene::steps(&plan))
         + steps_of(stop::Section::Bounds, bounds::steps(&plan))
         + steps_of(stop::Section::Auto, auto::steps(&plan))
+        + steps_of(
+            stop::Section::Frames,
+            frames::steps(
+                &plan,
+                terrains
+                    .iter()
+                    .filter(|t| {
+                        t.side
+                            .is_some_and(|s| u64::from(s).pow(2) <= SECTIONS_MAX_SAMPLES)
+                    })
+                    .count(),
+            ),
+        )
         + steps_of(stop::Section::Scale, scale::steps(plan.sizes.len()));
     let progress = Progress::new(steps);
     let mut results = Results {
@@ -367,6 +384,7 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
         scenes: None,
         bounds: None,
         auto: None,
+        frames: None,
         scale: None,
         targets: Vec::new(),
         notices: Vec::new(),
@@ -426,6 +444,10 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
     if on(stop::Section::Auto) {
         results.auto = Some(auto::run(&plan, &packs, gpu.as_ref(), &progress)?);
         finish(&mut results, stop::Section::Auto)?;
+    }
+    if on(stop::Section::Frames) {
+        results.frames = Some(frames::run(&plan, &packs, gpu.as_ref(), &progress)?);
+        finish(&mut results, stop::Section::Frames)?;
     }
     if on(stop::Section::Scale) {
         // Last: it drops every pack from the page cache.

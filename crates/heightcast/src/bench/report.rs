@@ -54,7 +54,7 @@ fn csv<T: Serialize>(path: &Path, rows: &[T]) -> Result<()> {
 
 /// Every file a run writes into its directory: `results.json` and `report.md` (rewritten as
 /// each section finishes), then each section's tables and plots.
-const OUTPUTS: [&str; 22] = [
+const OUTPUTS: [&str; 23] = [
     "results.json",
     "report.md",
     "prep.csv",
@@ -76,6 +76,7 @@ const OUTPUTS: [&str; 22] = [
     "scenes.csv",
     "bounds.csv",
     "auto.csv",
+    "frames.csv",
     "scale.csv",
 ];
 
@@ -129,6 +130,9 @@ pub(crate) fn write(plan: &Plan, r: &Results) -> Result<()> {
     }
     if let Some(a) = &r.auto {
         csv(&dir.join("auto.csv"), &a.rows)?;
+    }
+    if let Some(f) = &r.frames {
+        csv(&dir.join("frames.csv"), &f.rows)?;
     }
     if let Some(sc) = &r.scale {
         csv(&dir.join("scale.csv"), sc)?;
@@ -302,7 +306,7 @@ fn prep_plot(dir: &Path, rows: &[super::prep::PrepRow]) -> Result<()> {
     )
 }
 
-fn table(out: &mut String, head: &[&str], rows: impl IntoIterator<Item = Vec<String>>) {
+pub(super) fn table(out: &mut String, head: &[&str], rows: impl IntoIterator<Item = Vec<String>>) {
     let _ = writeln!(out, "| {} |", head.join(" | "));
     let _ = writeln!(
         out,
@@ -315,11 +319,11 @@ fn table(out: &mut String, head: &[&str], rows: impl IntoIterator<Item = Vec<Str
     out.push('\n');
 }
 
-fn f1(v: f64) -> String {
+pub(super) fn f1(v: f64) -> String {
     format!("{v:.1}")
 }
 
-fn f2(v: f64) -> String {
+pub(super) fn f2(v: f64) -> String {
     format!("{v:.2}")
 }
 
@@ -662,6 +666,12 @@ fn markdown(plan: &Plan, r: &Results) -> String {
                 }),
             );
         }
+    }
+
+    o += "## Whole frames by distance source (issue 30)\n\n";
+    match &r.frames {
+        None => absent(&mut o, r, Section::Frames),
+        Some(f) => f.markdown(&mut o),
     }
 
     o += "## Fields from the mapped pack, cold and warm (issue 16)\n\n";

@@ -27,6 +27,10 @@ pub(crate) enum Dist {
     },
     /// The `cpu` source (exact entry into the level's bounding volume, one thread).
     Cpu,
+    /// The `tiles` source (each cast job rasterizes its tile's starts from a pyramid level).
+    Tiles,
+    /// `--distance auto`: the session's choice (with `auto`, measured frame by frame).
+    Auto,
 }
 
 impl Dist {
@@ -111,8 +115,12 @@ pub(crate) struct Outcome {
     pub object_hits: u64,
     pub object_work: hc_scene::BvhStats,
     pub object_shadow_work: hc_scene::BvhStats,
-    /// Which distance source ran.
+    /// Which distance source ran (for auto, the one it started on).
     pub source: &'static str,
+    /// Frames each distance source served.
+    pub sources: std::collections::BTreeMap<&'static str, u64>,
+    /// The `tiles` source's rasterization in the cast jobs, CPU ms over the tiles (median).
+    pub tile_starts_ms: f64,
     /// The GPU module's last frame, when it ran.
     pub gpu: Option<hc_gpu::FrameTiming>,
     pub capture: Option<Capture>,
@@ -229,6 +237,8 @@ impl<'a> Rig<'a> {
                 });
             }
             Dist::Cpu => s.set_distance(DistanceChoice::Cpu),
+            Dist::Tiles => s.set_distance(DistanceChoice::Tiles),
+            Dist::Auto => s.set_distance(DistanceChoice::Auto),
         }
         let camera = match job.views {
             Views::Fixed(c) => *c,
@@ -249,6 +259,7 @@ impl<'a> Rig<'a> {
             profile: 0,
             supersample: 1,
             auto: job.auto,
+            source: None,
         });
         if job.auto {
             s.reset_auto();
@@ -292,7 +303,9 @@ impl<'a> Rig<'a> {
             fps: summary.fps(),
             cast_ms: median(&rec.cast[steady.clone()]),
             distance_ms: median(&rec.distance[steady.clone()]),
-            frame_ms: median(&frame[steady]),
+            frame_ms: median(&frame[steady.clone()]),
+            sources: rec.source_counts(),
+            tile_starts_ms: median(&rec.tile_starts[steady]),
             cells_per_ray: rec.cells_per_ray(),
             hits: rec.hits,
             rays: rec.rays,

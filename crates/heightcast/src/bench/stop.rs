@@ -33,12 +33,14 @@ pub(crate) enum Section {
     Bounds,
     /// `--level auto` against fixed budgets, the default against the best exact method.
     Auto,
+    /// Whole frames by distance source (issue 30).
+    Frames,
     /// Every generated terrain from its mapped pack, cold and warm, with and without prefetch.
     Scale,
 }
 
 impl Section {
-    pub(crate) const ALL: [Section; 9] = [
+    pub(crate) const ALL: [Section; 10] = [
         Section::Prep,
         Section::Methods,
         Section::Gpu,
@@ -47,6 +49,7 @@ impl Section {
         Section::Scenes,
         Section::Bounds,
         Section::Auto,
+        Section::Frames,
         Section::Scale,
     ];
 
@@ -60,6 +63,7 @@ impl Section {
             Section::Scenes => "scenes",
             Section::Bounds => "bounds",
             Section::Auto => "auto",
+            Section::Frames => "frames",
             Section::Scale => "scale",
         }
     }

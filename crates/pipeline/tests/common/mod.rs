@@ -65,6 +65,7 @@ pub fn base_view(method: Method, w: u32, h: u32) -> View {
         profile: 0,
         supersample: 1,
         auto: false,
+        source: None,
     }
 }
 
