@@ -482,10 +482,21 @@ impl<'p> Session<'p> {
         let near = 1e-3 * field.cell();
         let far = 4.0 * ex.max(ez) + f64::from(hdr.h_max);
         let mut notices = Vec::new();
-        let device_gpu = match gpu {
+        let mut device_gpu = match gpu {
             GpuAccess::Shared(g) => g,
             GpuAccess::Open => open_gpu(cfg, &mut notices)?,
         };
+        // `auto` keeps the GPU module for real devices: beside a CPU implementation of Vulkan
+        // the `tiles` source wins (ARCHITECTURE.md, "Auto over sources"), and building the
+        // module there would only take the casters' cores.
+        if cfg.distance == DistanceChoice::Auto
+            && let Some(g) = device_gpu.take_if(|g| g.kind() == hc_gpu::DeviceKind::Cpu)
+        {
+            notices.push(format!(
+                "Vulkan device '{}' is a CPU implementation: the tiles source serves the frames (--distance vulkan uses the device)",
+                g.name()
+            ));
+        }
         let device_cpu = device_gpu
             .as_ref()
             .is_some_and(|g| g.kind() == hc_gpu::DeviceKind::Cpu);
@@ -655,8 +666,8 @@ impl<'p> Session<'p> {
 
     /// The distance source for later runs. `auto` sends frames over pyramid levels to the
     /// `tiles` source unless the GPU module runs on a real device (a CPU implementation of
-    /// Vulkan costs the casters' own cores more: ARCHITECTURE.md's figures), and with
-    /// `--level auto` measures the other source too ([`AutoChoice`]).
+    /// Vulkan costs the casters' own cores more: ARCHITECTURE.md's figures); on a real device,
+    /// with `--level auto`, it measures both ([`AutoChoice`]).
     pub fn set_distance(&mut self, choice: DistanceChoice) {
         let d = &mut self.distance;
         let real_gpu = d.vulkan.is_some() && !d.device_cpu;
@@ -901,19 +912,16 @@ impl<'p> Session<'p> {
     }
 
     /// The controller of frames marked `auto`: one ladder per source the session may choose
-    /// (`--distance auto`: the `tiles` source and the GPU module where it runs, the one
-    /// expected to win first), else one for the session's own source.
+    /// (`--distance auto`: the GPU module on a real device first, then the `tiles` source;
+    /// the `tiles` source alone beside a CPU device or none), else one for the session's own
+    /// source.
     fn auto_choice(&self) -> Option<AutoChoice> {
         let d = &self.distance;
         let arms = match self.cfg.distance {
             DistanceChoice::Auto if !self.pack.pyramid().is_empty() => {
                 let mut arms = vec![(Some(Source::Tiles), self.auto_ladder(true)?)];
-                if d.vulkan.is_some() {
-                    let gpu = (Some(Source::Vulkan), self.auto_ladder(false)?);
-                    match d.device_cpu {
-                        true => arms.push(gpu),
-                        false => arms.insert(0, gpu),
-                    }
+                if d.vulkan.is_some() && !d.device_cpu {
+                    arms.insert(0, (Some(Source::Vulkan), self.auto_ladder(false)?));
                 }
                 arms
             }

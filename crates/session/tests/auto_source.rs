@@ -1,8 +1,9 @@
 //! `--distance auto` over sources (issue 30, item 2), through whole sessions: without a
-//! device every frame's starts come from the `tiles` source; beside a CPU implementation of
-//! Vulkan (lavapipe, in CI) frames start on the `tiles` source and the GPU module is measured
-//! too, and both give the image the `cpu` source gives at the same level; each frame's
-//! statistics name the source that served it.
+//! device, and beside a CPU implementation of Vulkan (lavapipe, in CI), every frame's starts
+//! come from the `tiles` source; on a real device the GPU module serves first and the `tiles`
+//! source is measured beside it; `--distance vulkan` still takes a CPU device, and every
+//! source gives the image the `cpu` source gives at the same level; each frame's statistics
+//! name the source that served it.
 #![allow(clippy::unwrap_used)]
 
 use std::sync::Arc;
@@ -93,16 +94,10 @@ fn without_a_device_auto_is_the_tiles_source() {
 }
 
 #[test]
-fn beside_a_cpu_device_auto_measures_both_sources() {
+fn beside_a_cpu_device_auto_is_the_tiles_source_and_vulkan_stays_selectable() {
     let Some(gpu) = hc_gpu::gpu_for_tests() else {
         return;
     };
-    if gpu.kind() != hc_gpu::DeviceKind::Cpu {
-        println!(
-            "SKIPPED in part: {} is a real device (auto starts on the GPU module there)",
-            gpu.name()
-        );
-    }
     let cpu_device = gpu.kind() == hc_gpu::DeviceKind::Cpu;
     let gpu = Arc::new(gpu);
     let dir = tempfile::tempdir().unwrap();
@@ -111,24 +106,35 @@ fn beside_a_cpu_device_auto_measures_both_sources() {
     let cfg = config(&path, &pack);
     for mode in [RunMode::Sequential, RunMode::Pipelined { workspaces: 3 }] {
         let mut s = Session::new(&cfg, &pack, GpuAccess::Shared(Some(gpu.clone()))).unwrap();
-        let first = if cpu_device {
-            Source::Tiles
-        } else {
-            Source::Vulkan
-        };
-        assert_eq!(s.auto().unwrap().source(), Some(first));
-        assert_eq!(s.distance_name(cfg.method), first.name());
-        // Enough frames for the first probe of the other source (6 frames in, 3 long).
         let (rec, _) = run(&mut s, 16, mode);
         let counts = rec.source_counts();
-        for source in ["tiles", "vulkan"] {
+        if cpu_device {
+            // No GPU module is built beside a CPU device, and the session says why.
+            assert!(!s.has_gpu());
             assert!(
-                counts.get(source).copied().unwrap_or(0) >= 2,
-                "{mode:?}: {source} served too few frames: {counts:?}; {}",
-                s.auto().unwrap().summary()
+                s.notices().iter().any(|n| n.contains("CPU implementation")),
+                "{:?}",
+                s.notices()
             );
+            assert_eq!(s.auto().unwrap().sources(), vec![Some(Source::Tiles)]);
+            assert!(
+                counts.keys().all(|k| ["tiles", "none"].contains(k)),
+                "{mode:?}: {counts:?}"
+            );
+        } else {
+            // A real device: the GPU module first, the tiles source probed beside it.
+            println!(
+                "{} is a real device: auto measures both sources",
+                gpu.name()
+            );
+            let auto = s.auto().unwrap();
+            assert_eq!(
+                auto.sources(),
+                vec![Some(Source::Vulkan), Some(Source::Tiles)]
+            );
+            assert_eq!(rec.sources[0], "vulkan", "{mode:?}: {:?}", rec.sources);
+            assert!(counts.get("tiles").copied().unwrap_or(0) >= 2, "{counts:?}");
         }
-        assert_eq!(rec.sources[0], first.name(), "{mode:?}: {:?}", rec.sources);
     }
     // Both sources, asked for at one level, give the `cpu` source's image there.
     let mut images = Vec::new();
