@@ -141,10 +141,30 @@ pub struct PacketShade {
     pub cell: f32,
 }
 
-/// Whether [`cast_tile`] can run this field: cells to walk, and sample indices whose byte
-/// offsets fit the gathers' signed 32-bit offsets (fields up to 2^29 samples, 23170^2).
+/// Whether [`cast_tile`] can run this field: cells to walk, and sample indices that fit 32
+/// bits unsigned (grids up to 2^32 samples, 65536^2; past [`wide_gathers_from`] samples the
+/// gathers form their byte offsets in 64 bits).
 pub fn supports<S: Sample>(f: &CastField<'_, S>) -> bool {
-    f.h.width() >= 2 && f.h.depth() >= 2 && f.h.storage().len() < (1usize << 29)
+    let fits = |n: usize| n <= (1usize << 32);
+    f.h.width() >= 2
+        && f.h.depth() >= 2
+        && fits(f.h.storage().len())
+        && f.mips.iter().all(|m| fits(m.storage().len()))
+        && f.normals.is_none_or(|n| fits(n.len()))
+}
+
+/// Grids of at least this many samples are gathered with 64-bit offsets (two gathers of half
+/// the lanes each; below it, one with signed 32-bit offsets, which reach 2^31 bytes: 2^29
+/// f32 samples). `HC_WIDE_GATHERS_FROM=N` lowers it, for tests of the wide gathers on small
+/// fields (read once).
+pub fn wide_gathers_from() -> usize {
+    static FROM: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *FROM.get_or_init(|| {
+        std::env::var("HC_WIDE_GATHERS_FROM")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(1 << 29)
+    })
 }
 
 /// Whether [`cast_tile`] can run an image of this size: a lane holds its pixel in 16 bits a

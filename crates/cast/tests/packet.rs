@@ -4,7 +4,10 @@
 //! and a tile's work counters are the scalar walk's sum. (That both agree with the f64
 //! reference is `agree.rs`'s check, which covers the packets too.) Every packet kernel the CPU
 //! runs is checked, and the tests print which; on a CPU with neither they say so and check
-//! nothing, and in CI that is a failure.
+//! nothing, and in CI that is a failure. The gathers of fields past 2^29 samples (64-bit
+//! offsets) are checked twice: every test here again in a child process that takes them for
+//! every field (`HC_WIDE_GATHERS_FROM=0`), and on a 65536^2 field whose samples past 2^31 are
+//! read (`packets_reach_samples_past_2_pow_31`).
 #![allow(clippy::unwrap_used)]
 
 mod common;
@@ -32,7 +35,11 @@ fn kernels() -> Vec<Kernel> {
         if k.is_empty() {
             println!("skipped: this CPU has neither AVX-512F nor AVX2 with F16C, so no packet kernel runs here");
         } else {
-            println!("packet kernels checked: {}", common::kernels_covered());
+            println!(
+                "packet kernels checked: {}; gathers wide from {} samples",
+                common::kernels_covered(),
+                packet::wide_gathers_from()
+            );
         }
     });
     k
@@ -407,4 +414,101 @@ fn straight_down_level_and_from_below() {
         hits > 1000,
         "{hits} hits: the cameras should see the ground"
     );
+}
+
+/// Every test of this file again in a child process whose packet kernels gather every field
+/// with 64-bit offsets (as fields past 2^29 samples are): the same bits as the scalar walk.
+#[test]
+fn wide_gathers_equal_the_scalar_walk() {
+    if std::env::var_os("HC_WIDE_GATHERS_FROM").is_some() {
+        return; // the child itself
+    }
+    let out = std::process::Command::new(std::env::current_exe().unwrap())
+        .args([
+            "--skip",
+            "wide_gathers_equal",
+            "--skip",
+            "past_2_pow_31",
+            "--nocapture",
+        ])
+        .env("HC_WIDE_GATHERS_FROM", "0")
+        .env("PROPTEST_CASES", "64")
+        .output()
+        .unwrap();
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(out.status.success(), "with wide gathers:\n{text}");
+    if !kernels().is_empty() {
+        assert!(text.contains("gathers wide from 0 samples"), "{text}");
+    }
+    assert!(text.contains("test result: ok"), "{text}");
+}
+
+/// A 65536^2 field (2^32 samples, zero but for a few hills at its far corner, its pages
+/// allocated lazily), cast from just above that corner: the packets read samples whose byte
+/// offsets pass 2^31 (and 2^32 for the u16 words), and every lane is the scalar walk's.
+#[test]
+fn packets_reach_samples_past_2_pow_31() {
+    let ks = kernels();
+    if ks.is_empty() {
+        return;
+    }
+    let side = 65536u32;
+    let shift = 4;
+    let layout = hc_field::TileLayout::new(side, side, shift);
+    let n = layout.storage_len();
+    assert_eq!(n, 1 << 32);
+    let mut samples = vec![0u16; n];
+    let quant = hc_field::Quant {
+        scale: 0.1,
+        offset: 0.0,
+    };
+    // Hills in the last 200 x 200 samples.
+    for r in side - 200..side {
+        for c in side - 200..side {
+            let (x, z) = (f64::from(c % 50) - 25.0, f64::from(r % 50) - 25.0);
+            let h = (4000.0 - 6.0 * (x * x + z * z)).max(0.0);
+            samples[layout.index(c, r)] = h as u16;
+        }
+    }
+    let grid = hc_field::Grid::from_tiled_vec::<u16>(side, side, samples, quant, shift);
+    let field = hc_field::HeightField::new(grid, 1.0);
+    let mipmap = hc_field::CellMipmap::default();
+    let t = Terrain {
+        field,
+        mipmap,
+        pyramid: hc_field::MaxPyramid::default(),
+    };
+    let far = f64::from(side - 1);
+    let cam = Camera::look_at(
+        DVec3::new(far - 5.0, 450.0, far - 5.0),
+        DVec3::new(far - 120.0, 0.0, far - 120.0),
+        60.0,
+        48,
+        32,
+    )
+    .unwrap();
+    // Every ray cast cell by cell from the eye.
+    let mut dist = DistanceBuffer::new(cam.width, cam.height);
+    dist.t.fill(0.0);
+    for k in ks {
+        for recon in [SurfaceKind::Bilinear, SurfaceKind::Triangles].map(Recon::from) {
+            let hits = check(
+                k,
+                &t,
+                &cam,
+                recon,
+                &dist,
+                packet::Walk::Cells,
+                From::Frame,
+                16,
+                16,
+            )
+            .unwrap_or_else(|e| panic!("{k:?} {recon:?}: {e}"));
+            assert!(hits > 100, "{k:?} {recon:?}: {hits} hits");
+        }
+    }
 }

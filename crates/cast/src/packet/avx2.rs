@@ -10,11 +10,12 @@ use std::arch::x86_64::{
     _MM_FROUND_NO_EXC, _MM_FROUND_TO_NEG_INF, _mm_packus_epi32, _mm256_add_epi32, _mm256_add_ps,
     _mm256_and_si256, _mm256_andnot_si256, _mm256_blendv_epi8, _mm256_blendv_ps,
     _mm256_castps_si256, _mm256_castsi256_ps, _mm256_castsi256_si128, _mm256_cmp_ps,
-    _mm256_cmpeq_epi32, _mm256_cmpgt_epi32, _mm256_cvtepi32_ps, _mm256_cvtph_ps,
-    _mm256_cvttps_epi32, _mm256_div_ps, _mm256_extracti128_si256, _mm256_loadu_ps,
-    _mm256_loadu_si256, _mm256_mask_i32gather_epi32, _mm256_mask_i32gather_ps, _mm256_max_epi32,
-    _mm256_max_ps, _mm256_min_epi32, _mm256_min_ps, _mm256_movemask_ps, _mm256_mul_ps,
-    _mm256_mullo_epi32, _mm256_or_si256, _mm256_round_ps, _mm256_set1_epi32, _mm256_set1_ps,
+    _mm256_cmpeq_epi32, _mm256_cmpgt_epi32, _mm256_cvtepi32_ps, _mm256_cvtepu32_epi64,
+    _mm256_cvtph_ps, _mm256_cvttps_epi32, _mm256_div_ps, _mm256_extracti128_si256, _mm256_loadu_ps,
+    _mm256_loadu_si256, _mm256_mask_i32gather_epi32, _mm256_mask_i32gather_ps,
+    _mm256_mask_i64gather_epi32, _mm256_max_epi32, _mm256_max_ps, _mm256_min_epi32,
+    _mm256_min_epu32, _mm256_min_ps, _mm256_movemask_ps, _mm256_mul_ps, _mm256_mullo_epi32,
+    _mm256_or_si256, _mm256_round_ps, _mm256_set_m128i, _mm256_set1_epi32, _mm256_set1_ps,
     _mm256_setr_epi32, _mm256_setzero_ps, _mm256_setzero_si256, _mm256_slli_epi32,
     _mm256_sllv_epi32, _mm256_sqrt_ps, _mm256_srav_epi32, _mm256_srli_epi32, _mm256_srlv_epi32,
     _mm256_storeu_ps, _mm256_storeu_si256, _mm256_sub_epi32, _mm256_sub_ps, _mm256_xor_si256,
@@ -223,6 +224,42 @@ unsafe fn gather_f(src: F, k: M, idx: I, base: *const f32) -> F {
 unsafe fn gather_i<const SCALE: i32>(src: I, k: M, idx: I, base: *const i32) -> I {
     // SAFETY: as the caller promises.
     unsafe { _mm256_mask_i32gather_epi32::<SCALE>(src, base.cast(), idx, lanes_of(k)) }
+}
+/// [`gather_i`] with each lane's index read as unsigned and its byte offset formed in 64 bits
+/// (grids past 2^29 samples, up to 2^32): two gathers of four lanes.
+///
+/// # Safety
+/// As [`gather_i`].
+#[target_feature(enable = "avx2,f16c")]
+#[inline]
+unsafe fn gather_i_wide<const SCALE: i32>(src: I, k: M, idx: I, base: *const i32) -> I {
+    let m = lanes_of(k);
+    let (lo, hi) = (
+        _mm256_castsi256_si128(idx),
+        _mm256_extracti128_si256::<1>(idx),
+    );
+    // SAFETY: as the caller promises.
+    unsafe {
+        let lo = _mm256_mask_i64gather_epi32::<SCALE>(
+            _mm256_castsi256_si128(src),
+            base,
+            _mm256_cvtepu32_epi64(lo),
+            _mm256_castsi256_si128(m),
+        );
+        let hi = _mm256_mask_i64gather_epi32::<SCALE>(
+            _mm256_extracti128_si256::<1>(src),
+            base,
+            _mm256_cvtepu32_epi64(hi),
+            _mm256_extracti128_si256::<1>(m),
+        );
+        _mm256_set_m128i(hi, lo)
+    }
+}
+/// `min(a, b)` of the lanes read as unsigned.
+#[target_feature(enable = "avx2,f16c")]
+#[inline]
+fn imin_u(a: I, b: I) -> I {
+    _mm256_min_epu32(a, b)
 }
 /// Stores the lanes of `k`, in order, to `dst`, `dst + 1`, ...
 ///

@@ -4,18 +4,20 @@
 use std::arch::x86_64::{
     __m512, __m512i, __mmask16, _CMP_EQ_OQ, _CMP_GE_OQ, _CMP_GT_OQ, _CMP_LE_OQ, _CMP_LT_OQ,
     _CMP_NGT_UQ, _MM_FROUND_NO_EXC, _MM_FROUND_TO_NEG_INF, _mm512_abs_ps, _mm512_add_epi32,
-    _mm512_add_ps, _mm512_and_si512, _mm512_andnot_si512, _mm512_castps_si512, _mm512_castsi512_ps,
-    _mm512_cmp_ps_mask, _mm512_cmpeq_epi32_mask, _mm512_cmpge_epi32_mask, _mm512_cmplt_epi32_mask,
-    _mm512_cvtepi32_epi16, _mm512_cvtepi32_ps, _mm512_cvtph_ps, _mm512_cvttps_epi32, _mm512_div_ps,
+    _mm512_add_ps, _mm512_and_si512, _mm512_andnot_si512, _mm512_castps_si512,
+    _mm512_castsi256_si512, _mm512_castsi512_ps, _mm512_castsi512_si256, _mm512_cmp_ps_mask,
+    _mm512_cmpeq_epi32_mask, _mm512_cmpge_epi32_mask, _mm512_cmplt_epi32_mask,
+    _mm512_cvtepi32_epi16, _mm512_cvtepi32_ps, _mm512_cvtepu32_epi64, _mm512_cvtph_ps,
+    _mm512_cvttps_epi32, _mm512_div_ps, _mm512_extracti64x4_epi64, _mm512_inserti64x4,
     _mm512_loadu_ps, _mm512_loadu_si512, _mm512_mask_add_epi32, _mm512_mask_add_ps,
     _mm512_mask_blend_ps, _mm512_mask_compressstoreu_epi32, _mm512_mask_compressstoreu_ps,
-    _mm512_mask_i32gather_epi32, _mm512_mask_i32gather_ps, _mm512_mask_mov_epi32,
-    _mm512_mask_sub_epi32, _mm512_maskz_expand_epi32, _mm512_max_epi32, _mm512_max_ps,
-    _mm512_min_epi32, _mm512_min_ps, _mm512_mul_ps, _mm512_mullo_epi32, _mm512_or_si512,
-    _mm512_roundscale_ps, _mm512_set1_epi32, _mm512_set1_ps, _mm512_setr_epi32, _mm512_setzero_ps,
-    _mm512_setzero_si512, _mm512_slli_epi32, _mm512_sllv_epi32, _mm512_sqrt_ps, _mm512_srav_epi32,
-    _mm512_srli_epi32, _mm512_srlv_epi32, _mm512_storeu_ps, _mm512_storeu_si512, _mm512_sub_epi32,
-    _mm512_sub_ps, _mm512_xor_si512,
+    _mm512_mask_i32gather_epi32, _mm512_mask_i32gather_ps, _mm512_mask_i64gather_epi32,
+    _mm512_mask_mov_epi32, _mm512_mask_sub_epi32, _mm512_maskz_expand_epi32, _mm512_max_epi32,
+    _mm512_max_ps, _mm512_min_epi32, _mm512_min_epu32, _mm512_min_ps, _mm512_mul_ps,
+    _mm512_mullo_epi32, _mm512_or_si512, _mm512_roundscale_ps, _mm512_set1_epi32, _mm512_set1_ps,
+    _mm512_setr_epi32, _mm512_setzero_ps, _mm512_setzero_si512, _mm512_slli_epi32,
+    _mm512_sllv_epi32, _mm512_sqrt_ps, _mm512_srav_epi32, _mm512_srli_epi32, _mm512_srlv_epi32,
+    _mm512_storeu_ps, _mm512_storeu_si512, _mm512_sub_epi32, _mm512_sub_ps, _mm512_xor_si512,
 };
 
 /// f32 lanes.
@@ -144,6 +146,41 @@ unsafe fn gather_f(src: F, k: M, idx: I, base: *const f32) -> F {
 unsafe fn gather_i<const SCALE: i32>(src: I, k: M, idx: I, base: *const i32) -> I {
     // SAFETY: as the caller promises.
     unsafe { _mm512_mask_i32gather_epi32::<SCALE>(src, k, idx, base.cast()) }
+}
+/// [`gather_i`] with each lane's index read as unsigned and its byte offset formed in 64 bits
+/// (grids past 2^29 samples, up to 2^32): two gathers of eight lanes.
+///
+/// # Safety
+/// As [`gather_i`].
+#[target_feature(enable = "avx512f")]
+#[inline]
+unsafe fn gather_i_wide<const SCALE: i32>(src: I, k: M, idx: I, base: *const i32) -> I {
+    let (lo, hi) = (
+        _mm512_cvtepu32_epi64(_mm512_castsi512_si256(idx)),
+        _mm512_cvtepu32_epi64(_mm512_extracti64x4_epi64::<1>(idx)),
+    );
+    // SAFETY: as the caller promises.
+    unsafe {
+        let lo = _mm512_mask_i64gather_epi32::<SCALE>(
+            _mm512_castsi512_si256(src),
+            k as u8,
+            lo,
+            base.cast(),
+        );
+        let hi = _mm512_mask_i64gather_epi32::<SCALE>(
+            _mm512_extracti64x4_epi64::<1>(src),
+            (k >> 8) as u8,
+            hi,
+            base.cast(),
+        );
+        _mm512_inserti64x4::<1>(_mm512_castsi256_si512(lo), hi)
+    }
+}
+/// `min(a, b)` of the lanes read as unsigned.
+#[target_feature(enable = "avx512f")]
+#[inline]
+fn imin_u(a: I, b: I) -> I {
+    _mm512_min_epu32(a, b)
 }
 /// Stores the lanes of `k`, in order, to `dst`, `dst + 1`, ...
 ///

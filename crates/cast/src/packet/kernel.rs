@@ -85,20 +85,25 @@ macro_rules! packet_kernel {
             shift2: I,
             low: I,
             tiles_x: I,
+            /// Indices are read as unsigned and byte offsets formed in 64 bits (grids of at
+            /// least [`super::wide_gathers_from`] samples: past 2^29, 32-bit offsets overflow).
+            wide: bool,
         }
 
         impl<S: Sample> Level<S> {
-            /// The gather state of `v`.
+            /// The gather state of `v`, whose gathers are wide from `wide_from` samples.
             #[target_feature(enable = $feat)]
             #[inline]
-            fn of(v: &hc_field::TypedView<'_, S>) -> Self {
+            fn of(v: &hc_field::TypedView<'_, S>, wide_from: usize) -> Self {
                 let layout = v.layout();
                 let s = layout.shift() as i32;
                 let n = v.storage().len();
                 Level {
                     data: v.storage().as_ptr(),
                     quant: v.quant(),
-                    last_pair: iset(n.saturating_sub(2) as i32),
+                    // Up to 2^32 samples (`supports`): the bits of the u32 index.
+                    last_pair: iset(n.saturating_sub(2) as u32 as i32),
+                    wide: n >= wide_from,
                     single: (n < 2 && S::KIND == SampleKind::U16).then(|| v.get(0, 0)),
                     shift: iset(s),
                     shift2: iset(2 * s),
@@ -142,6 +147,10 @@ macro_rules! packet_kernel {
             /// The baked normals (`CastField::normals`), row-major, `width` words a row.
             normals: Option<&'a [u32]>,
             width: I,
+            /// Grids of at least this many samples are gathered wide ([`Level::wide`]).
+            wide_from: usize,
+            /// The normals' gathers are wide.
+            normals_wide: bool,
         }
 
         #[target_feature(enable = $feat)]
@@ -188,6 +197,9 @@ macro_rules! packet_kernel {
                 match S::KIND {
                     // SAFETY (every arm): the caller's indices are of samples inside the grid, so
                     // inside `storage()`; a 16-bit grid of one sample is not read at all.
+                    SampleKind::F32 if self.wide => unsafe {
+                        ffrom_bits(gather_i_wide::<4>(izero(), k, idx, self.data.cast()))
+                    },
                     SampleKind::F32 => unsafe { gather_f(fzero(), k, idx, self.data.cast()) },
                     SampleKind::U16 if self.single.is_some() => {
                         sel(k, z(), splat(self.single.unwrap_or(0.0)))
@@ -196,8 +208,17 @@ macro_rules! packet_kernel {
                         // The 32-bit word at sample min(idx, n - 2) holds the sample (low half) or,
                         // for the last sample only, its predecessor and it (high half): never a
                         // byte outside the storage, and no alignment needed.
-                        let at = imin(idx, self.last_pair);
-                        let words = unsafe { gather_i::<2>(izero(), k, at, self.data.cast()) };
+                        let (at, words) = if self.wide {
+                            let at = imin_u(idx, self.last_pair);
+                            (at, unsafe {
+                                gather_i_wide::<2>(izero(), k, at, self.data.cast())
+                            })
+                        } else {
+                            let at = imin(idx, self.last_pair);
+                            (at, unsafe {
+                                gather_i::<2>(izero(), k, at, self.data.cast())
+                            })
+                        };
                         let half = islli::<4>(isub(idx, at));
                         let q = iand(isrlv(words, half), iset(0xffff));
                         fadd(
@@ -556,7 +577,7 @@ macro_rules! packet_kernel {
                     }
                     let at = nodes & ieq(m, iset(i as i32 + 1));
                     if at != 0 {
-                        let level = Level::of(level);
+                        let level = Level::of(level, ctx.wide_from);
                         // SAFETY: a node of level i + 1 containing a cell of the grid is a sample
                         // of that level.
                         let v = unsafe { level.fetch(at, level.index(nc, nr)) };
@@ -676,7 +697,12 @@ macro_rules! packet_kernel {
         ) -> (F, F) {
             let idx = iadd(imul(r, ctx.width), c);
             // SAFETY: as the caller promises, every index of `k` is inside `words`.
-            let w = unsafe { gather_i::<4>(izero(), k, idx, words.as_ptr().cast()) };
+            let w = unsafe {
+                match ctx.normals_wide {
+                    true => gather_i_wide::<4>(izero(), k, idx, words.as_ptr().cast()),
+                    false => gather_i::<4>(izero(), k, idx, words.as_ptr().cast()),
+                }
+            };
             let m = hc_field::MAX_GRADIENT;
             let widen = |halves: I| {
                 let x = half_to_f(halves);
@@ -988,8 +1014,9 @@ macro_rules! packet_kernel {
                 eye.local_box([0.0, f.h_min - slack, 0.0]),
                 eye.local_box([(w - 1) as f32, f.h_max + slack, (d - 1) as f32]),
             );
+            let wide_from = super::wide_gathers_from();
             let ctx = Ctx {
-                h: Level::of(&f.h),
+                h: Level::of(&f.h, wide_from),
                 mips: &f.mips,
                 walk_work: std::cell::Cell::new([0; 2]),
                 shadow_rays: std::cell::Cell::new(0),
@@ -1009,6 +1036,8 @@ macro_rules! packet_kernel {
                 shade,
                 water_rgba: u32::from_le_bytes(crate::shade::srgb8(crate::shade::WATER)),
                 normals: f.normals,
+                wide_from,
+                normals_wide: f.normals.is_some_and(|n| n.len() >= wide_from),
                 width: iset(w as i32),
             };
             let n = (tile.w * tile.h) as i32;
