@@ -40,7 +40,8 @@ here = sys.argv[1]
 for line in open(f"{here}/build.json"):
     m = json.loads(line)
     if m.get("reason") == "compiler-artifact" and m.get("executable") and m["target"]["kind"] == ["test"]:
-        dst = f"{here}/tests/{m['target']['name']}"
+        crate = os.path.basename(os.path.dirname(m["manifest_path"]))
+        dst = f"{here}/tests/{crate}_{m['target']['name']}"
         shutil.copy(m["executable"], dst)
         os.chmod(dst, 0o755)
 PY

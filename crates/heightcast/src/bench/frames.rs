@@ -2,8 +2,8 @@
 //! the distance stage included, `--level auto` settling the budget — on every generated
 //! terrain the method sections render, along the benchmark's path:
 //!
-//! - `default`: `render`/`view` with no flags (`hybrid`, `--distance auto`: the `tiles`
-//!   source unless the GPU module runs on a real device, the other source measured too);
+//! - `default`: `render`/`view` with no flags (`hybrid`, `--distance auto`: on a real device
+//!   the GPU module with the `tiles` source measured beside it, else the `tiles` source);
 //! - `tiles`: the `tiles` source alone (starts rasterized in the cast jobs), levels auto;
 //! - `vulkan`: the GPU module alone over the view-dependent chunks, levels auto (on a CPU
 //!   implementation of Vulkan such as lavapipe it shares the casters' cores);
@@ -197,7 +197,7 @@ impl FramesSection {
         use std::fmt::Write as _;
         let _ = writeln!(
             o,
-            "{}x{}, {} frames a run along the path, pipelined (the distance stage included), {} casting threads, `hybrid` with `--level auto` unless named; medians over interleaved rounds. `default` is `--distance auto` (the `tiles` source unless the GPU module runs on a real device, the other measured too); `tile starts` is the `tiles` source's rasterization inside the cast (CPU ms over the tiles); `cast / oracle` compares the cast with the exact start's.\n",
+            "{}x{}, {} frames a run along the path, pipelined (the distance stage included), {} casting threads, `hybrid` with `--level auto` unless named; medians over interleaved rounds. `default` is `--distance auto` (on a real device the GPU module, the `tiles` source measured beside it; else the `tiles` source); `tile starts` is the `tiles` source's rasterization inside the cast (CPU ms over the tiles); `cast / oracle` compares the cast with the exact start's.\n",
             self.image.0, self.image.1, self.frames, self.threads
         );
         table(
