@@ -301,13 +301,20 @@ impl<R: Real> GridRay<R> {
         [p[0] - k[0], p[2] - k[1]]
     }
 
-    /// The ray over `[ta, tb]` in the frame of cell `(c, r)`.
+    /// The ray over `[ta, tb]` in the frame of cell `(c, r)`, its start held inside the cell.
+    /// `ta` comes from a walk whose `t` is rounded (the DDA adds a rounding for every cell it
+    /// crosses), so the point at `ta` can lie a hair outside the cell, where the cell's surface,
+    /// extrapolated, rises by the wall's slope times the hair: a 50 m terrace wall across a 1 m
+    /// cell stands 2.5 cm higher 5e-4 of a cell beyond the edge, above a ray that clears the
+    /// wall's top by 1 cm (a false hit at the start, found by `tests/world_scale.rs` 240 cells
+    /// from the eye). Held inside, the start errs by the ray's own slope times the hair.
     #[inline(always)]
     pub fn in_cell(&self, c: u32, r: u32, ta: R, tb: R) -> CellRay<R> {
         let (u0, v0) = self.uv(c, r, ta);
+        let inside = |x: R| x.max(R::ZERO).min(R::ONE);
         CellRay {
-            u0,
-            v0,
+            u0: inside(u0),
+            v0: inside(v0),
             y0: self.o[1] + self.d[1] * ta,
             du: self.d[0],
             dv: self.d[2],

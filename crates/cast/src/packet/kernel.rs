@@ -595,8 +595,9 @@ macro_rules! packet_kernel {
                 if test != 0 {
                     work[1] += u64::from(test.count_ones());
                     let seg = Seg {
-                        u0: fsub(fadd(o[0], fmul(d[0], t)), itof(isub(c, ctx.bx))),
-                        v0: fsub(fadd(o[2], fmul(d[2], t)), itof(isub(r, ctx.bz))),
+                        // Held inside the cell, as `GridRay::in_cell`.
+                        u0: clamp01(fsub(fadd(o[0], fmul(d[0], t)), itof(isub(c, ctx.bx)))),
+                        v0: clamp01(fsub(fadd(o[2], fmul(d[2], t)), itof(isub(r, ctx.bz)))),
                         y0: ya,
                         du: d[0],
                         dv: d[2],
@@ -1290,8 +1291,9 @@ macro_rules! packet_kernel {
                 let px = fadd(splat(ctx.og[0]), fmul(l.dx, ta));
                 let pz = fadd(splat(ctx.og[2]), fmul(l.dz, ta));
                 let seg = Seg {
-                    u0: fsub(px, itof(isub(l.c, ctx.bx))),
-                    v0: fsub(pz, itof(isub(l.r, ctx.bz))),
+                    // Held inside the cell, as `GridRay::in_cell`.
+                    u0: clamp01(fsub(px, itof(isub(l.c, ctx.bx)))),
+                    v0: clamp01(fsub(pz, itof(isub(l.r, ctx.bz)))),
                     y0: ya,
                     du: l.dx,
                     dv: l.dz,
