@@ -463,7 +463,7 @@ macro_rules! packet_kernel {
                 [splat(d[0]), splat(d[1]), splat(d[2])],
                 t0,
                 t1,
-                0,
+                izero(),
             )
             .hit
         }
@@ -500,7 +500,7 @@ macro_rules! packet_kernel {
             d: [F; 3],
             t0: F,
             t1: F,
-            start: usize,
+            start: I,
         ) -> WalkHits {
             let (cells_x, cells_z) = (ctx.cells_x, ctx.cells_z);
             let (one, zi) = (iset(1), izero());
@@ -510,9 +510,8 @@ macro_rules! packet_kernel {
                 imin(imax(iadd(ftoi(floor(p)), b), zi), isub(n, one))
             };
             let (mut c, mut r) = (cell_of(0, ctx.bx, cells_x), cell_of(2, ctx.bz, cells_z));
-            let top = ctx.mips.len();
-            let mut m = iset(start.min(top) as i32);
-            let top = iset(top as i32);
+            let top = iset(ctx.mips.len() as i32);
+            let mut m = imin(start, top);
             let mut t = t0;
             let tend = t1;
             // Per axis: moving (d != 0), forward (d > 0), and 1/d (0 when not moving).
@@ -914,7 +913,7 @@ macro_rules! packet_kernel {
                     [l.dx, l.dy, l.dz],
                     t,
                     tend,
-                    crate::raster::MIPMAP_FROM_LEVEL,
+                    iset(crate::raster::MIPMAP_FROM_LEVEL as i32),
                 );
                 l.c = w.c;
                 l.r = w.r;
@@ -1048,6 +1047,13 @@ macro_rules! packet_kernel {
             let mut mip_queue = MipQueue::new();
             let mut next = 0i32;
             if walk == Walk::Mipmap {
+                // Where each lane's walk begins (`raster::hybrid_from_level`): at
+                // `HYBRID_FROM_LEVEL` for a start from a distance buffer, at the root from the
+                // eye.
+                let (top, near) = (
+                    iset(f.mips.len() as i32),
+                    iset(crate::raster::HYBRID_FROM_LEVEL.min(f.mips.len()) as i32),
+                );
                 // `hybrid`: 16 rays set up together walk the max mipmap from their starts until
                 // all have finished (no refill: a lane's walk has no step to refill between).
                 while next < n {
@@ -1057,8 +1063,9 @@ macro_rules! packet_kernel {
                     let fresh = ilt(ids, iset(n));
                     next = (next + LANES as i32).min(n);
                     // SAFETY: the lanes of `fresh` hold pixels of the tile.
-                    unsafe { setup(&ctx, l, fresh, ids, emit) };
+                    let past_eye = unsafe { setup(&ctx, l, fresh, ids, emit) };
                     if l.active != 0 {
+                        let from = imov(top, past_eye, near);
                         let og = ctx.og;
                         let w = mip_walk(
                             &ctx,
@@ -1067,7 +1074,7 @@ macro_rules! packet_kernel {
                             [l.dx, l.dy, l.dz],
                             l.t,
                             l.tend,
-                            f.mips.len(),
+                            from,
                         );
                         l.c = imov(l.c, w.hit, w.c);
                         l.r = imov(l.r, w.hit, w.r);
@@ -1090,7 +1097,7 @@ macro_rules! packet_kernel {
                         let fresh = idle & ilt(ids, iset(n));
                         next = (next + idle.count_ones() as i32).min(n);
                         // SAFETY: the lanes of `fresh` hold pixels of the tile.
-                        unsafe { setup(&ctx, l, fresh, ids, emit) };
+                        let _ = unsafe { setup(&ctx, l, fresh, ids, emit) };
                     }
                     if l.active != 0 {
                         any = true;
@@ -1115,6 +1122,8 @@ macro_rules! packet_kernel {
         /// Starts the rays of pixels `ids` in the lanes of `fresh`: direction, `t_start`, the clip
         /// to the field's box and the DDA's set-up, as `RayGen32::ray`, `raster::start_of`,
         /// `CastField::clip` and `Dda::new` do. Rays that are not cast or miss the box are emitted.
+        /// Returns the lanes started whose `t_start` lies past the eye (a distance buffer's
+        /// start, not `INSIDE` or the eye's 0).
         #[target_feature(enable = $feat)]
         #[inline]
         unsafe fn setup<S: Sample>(
@@ -1123,9 +1132,9 @@ macro_rules! packet_kernel {
             fresh: M,
             ids: I,
             emit: &mut impl Emit,
-        ) {
+        ) -> M {
             if fresh == 0 {
-                return;
+                return 0;
             }
             let tile = ctx.tile;
             // Pixel of each id: row = floor((id + 0.5) / tw), exact for ids far below 2^22.
@@ -1244,6 +1253,7 @@ macro_rules! packet_kernel {
             l.active |= start;
             emit_lanes(ctx, l, bypass, None, false, emit);
             emit_lanes(ctx, l, cast & !start, None, true, emit);
+            start & lt(z(), t_from)
         }
 
         #[target_feature(enable = $feat)]
