@@ -16,11 +16,12 @@ bin=target/release/heightcast
 "$bin" prep data/ps_height_1k.png --cell 160 --z-scale 0.1 -o out/puget_sound.hcf
 "$bin" info out/puget_sound.hcf --verify
 # The scene (configs/puget_sound.toml: fog, traced shadows), 800x600, the paper's method
-# (raster: each ray starts at the cpu distance buffer).
+# (raster: each ray starts where the distance stage says; --distance auto: the GPU module on a
+# real GPU, else the tiles source, each casting job rasterizing its tile's starts).
 "$bin" render configs/puget_sound.toml --method raster -o out/puget_sound.png --stats-json out/puget_sound.json
-# 24 frames along configs/paths/flyover.toml through the pipeline (distance stage on the
-# GPU/display thread, casting on the job system), every frame a PNG, every frame's stage
-# times and tile timings a JSON line (the profiler's input).
+# 24 frames along configs/paths/flyover.toml through the pipeline (the GPU module's distance
+# stage on its own thread where there is one, casting on the job system), every frame a PNG,
+# every frame's stage times and tile timings a JSON line (the profiler's input).
 mkdir -p out/puget_flyover
 "$bin" render configs/puget_sound.toml --method raster --path configs/paths/flyover.toml --frames 24 \
   --out-dir out/puget_flyover --stats-jsonl out/puget_flyover/stats.jsonl --stats-json out/puget_flyover/summary.json

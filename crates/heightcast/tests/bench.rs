@@ -201,15 +201,19 @@ fn quick_bench_writes_every_output() {
         }
     }
     assert_eq!(csv_rows(&out.path().join("frames.csv")).len(), 2 * configs);
-    // Each generated terrain cold and warm, without and with the prefetch; the pack resident
-    // by the last frame, the prefetch asking for pages on the cold runs.
+    // Each generated terrain cold and warm, without and with the prefetch, on `--distance
+    // auto`; the pack resident by the last frame, the prefetch asking for pages on the cold
+    // runs whose frames had a distance buffer (the tiles source makes its starts where they
+    // are read: nothing to ask for ahead).
     let scale = json["scale"].as_array().unwrap();
     assert_eq!(csv_rows(&out.path().join("scale.csv")).len(), scale.len());
     assert_eq!(scale.len(), 2 * 4, "{scale:?}");
     for r in scale {
         assert!(r["fps"].as_f64().unwrap() > 0.0, "{r}");
         assert!(r["resident_last"].as_u64().unwrap() > 0, "{r}");
-        if r["prefetch"] == true && r["cache"] == "cold" {
+        let sources = r["sources"].as_str().unwrap();
+        assert!(!sources.is_empty(), "{r}");
+        if r["prefetch"] == true && r["cache"] == "cold" && !sources.contains("tiles") {
             assert!(r["prefetch_pages"].as_u64().unwrap() > 0, "{r}");
         }
     }

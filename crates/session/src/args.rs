@@ -129,7 +129,9 @@ pub struct SessionArgs {
 /// `--distance`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum DistanceArg {
-    /// The GPU module if a Vulkan device opens, else the `cpu` source (saying so).
+    /// The GPU module on a discrete or integrated Vulkan device (measured frame by frame
+    /// against the tiles source under `--level auto`); else, beside a CPU Vulkan device such
+    /// as lavapipe or with none, the tiles source (the `cpu` source for a TIN or chunks).
     Auto,
     /// The GPU module (Vulkan); an error when no device opens.
     Vulkan,

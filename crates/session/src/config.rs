@@ -12,7 +12,9 @@ use crate::scene::SceneFile;
 /// Where a frame's `t_start` comes from, as asked.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum DistanceChoice {
-    /// The GPU module if a Vulkan device opens, else the `cpu` source (saying so).
+    /// The GPU module on a discrete or integrated Vulkan device (measured frame by frame
+    /// against the tiles source under `--level auto`); else, beside a CPU Vulkan device such
+    /// as lavapipe or with none, the tiles source (the `cpu` source for a TIN or chunks).
     Auto,
     /// The GPU module; a missing device is an error.
     Vulkan,

@@ -154,16 +154,11 @@ pub(crate) fn run(
                     .run(&job)
                     .with_context(|| format!("frames: {name} on {}", info.name))?;
                 got[i].push([out.fps, out.distance_ms, out.cast_ms, out.tile_starts_ms]);
-                let sources: Vec<String> = out
-                    .sources
-                    .iter()
-                    .map(|(s, n)| format!("{s} x{n}"))
-                    .collect();
                 let at = match auto {
                     true => rig.auto_summary().unwrap_or_default(),
                     false => format!("level {level}"),
                 };
-                last[i] = (sources.join(", "), at);
+                last[i] = (sources_line(&out.sources), at);
             }
             progress.done();
         }
@@ -228,4 +223,10 @@ impl FramesSection {
             }),
         );
     }
+}
+
+/// The frames each distance source served, as `tiles x8, vulkan x2`.
+pub(super) fn sources_line(counts: &std::collections::BTreeMap<&'static str, u64>) -> String {
+    let parts: Vec<String> = counts.iter().map(|(s, n)| format!("{s} x{n}")).collect();
+    parts.join(", ")
 }

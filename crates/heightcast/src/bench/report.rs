@@ -678,7 +678,7 @@ fn markdown(plan: &Plan, r: &Results) -> String {
     match &r.scale {
         None => absent(&mut o, r, Section::Scale),
         Some(rows) => {
-            o += "Each generated terrain along the path, pipelined: cold (the pack dropped from the page cache before `Pack::open`, whose checksum pass over the bounds and the first frames then read it from the disk) and warm (run again at once), each without and with `--prefetch` (the pages the distance buffer's start cells fall in, asked for as soon as it is filled). Resident: the pack's bytes in memory (`mincore`) after the first and the last frame's distance stage.\n\n";
+            o += "Each generated terrain along the path, pipelined: cold (the pack dropped from the page cache before `Pack::open`, whose checksum pass over the bounds and the first frames then read it from the disk) and warm (run again at once), each without and with `--prefetch` (the pages the distance buffer's start cells fall in, asked for as soon as it is filled). Resident: the pack's bytes in memory (`mincore`) after the first and the last frame's distance stage. The distance stage is `--distance auto`'s (sources: the frames each served).\n\n";
             table(
                 &mut o,
                 &[
@@ -693,6 +693,7 @@ fn markdown(plan: &Plan, r: &Results) -> String {
                     "resident first",
                     "resident last",
                     "pages asked",
+                    "sources",
                 ],
                 rows.iter().map(|x| {
                     vec![
@@ -707,6 +708,7 @@ fn markdown(plan: &Plan, r: &Results) -> String {
                         bytes(x.resident_first),
                         bytes(x.resident_last),
                         x.prefetch_pages.to_string(),
+                        x.sources.clone(),
                     ]
                 }),
             );

@@ -42,6 +42,8 @@ pub(crate) struct ScaleRow {
     pub resident_last: u64,
     /// Pages the prefetch asked for over the run.
     pub prefetch_pages: u64,
+    /// The frames each distance source served (`--distance auto`).
+    pub sources: String,
 }
 
 /// Progress steps of this section.
@@ -72,11 +74,9 @@ pub(crate) fn run(
                 cfg.size = plan.image;
                 cfg.threads = Some(plan.threads);
                 cfg.effects = Some(Effects::BASIC.list().collect());
-                cfg.distance = if gpu.is_some() {
-                    DistanceChoice::Vulkan
-                } else {
-                    DistanceChoice::Cpu
-                };
+                // What a user flying over the pack gets: the GPU module on a real device, the
+                // tiles source beside a CPU Vulkan device or none.
+                cfg.distance = DistanceChoice::Auto;
                 cfg.prefetch = prefetch;
                 cfg.resident = true;
                 let mut session = Session::new(&cfg, &pack, GpuAccess::Shared(gpu.cloned()))
@@ -103,6 +103,7 @@ pub(crate) fn run(
                     resident_first: rec.resident.first().copied().unwrap_or(0),
                     resident_last: rec.resident.last().copied().unwrap_or(0),
                     prefetch_pages: rec.prefetch.iter().map(|p| p.0).sum(),
+                    sources: super::frames::sources_line(&rec.source_counts()),
                 });
             }
         }
