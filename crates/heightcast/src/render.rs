@@ -91,9 +91,6 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
     let pack = hc_field::Pack::open(&cfg.pack)?;
     let open_ms = t_open.elapsed().as_secs_f64() * 1e3;
     let mut session = Session::new(&cfg, &pack, GpuAccess::Open)?;
-    for n in session.notices() {
-        eprintln!("heightcast: notice: {n}");
-    }
     let path = a.path.as_ref().map(|p| CameraPath::load(p)).transpose()?;
     let frames = a
         .frames
@@ -102,6 +99,10 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
         Some(p) => Box::new(session.path_source(p, Some(frames))?),
         None => Box::new(session.fixed_source(u64::from(frames))),
     };
+    // Said once the input has been read: a bad path is its one error line, nothing before it.
+    for n in session.notices() {
+        eprintln!("heightcast: notice: {n}");
+    }
     let method = cfg.method;
     let ss = cfg.supersample;
     let (w, _) = cfg.buffer_size();

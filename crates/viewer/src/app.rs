@@ -460,9 +460,6 @@ fn render_thread(
     let (vsync, window) = (plan.vsync, plan.window);
     let mut session = Session::new(cfg, pack, GpuAccess::Shared(gpu))?;
     shared.lock().switch = Some((session.distance_switch(), session.has_gpu()));
-    for n in session.notices() {
-        eprintln!("heightcast: notice: {n}");
-    }
     let screen = match plan.screen {
         ScreenPlan::Vulkan(surface) => {
             Screen::Vulkan(Presenter::new(surface, window, vsync).map_err(ViewerError::Present)?)
@@ -487,6 +484,10 @@ fn render_thread(
             session.view(),
         )),
     };
+    // Said once the input has been read: a bad path is its one error line.
+    for n in session.notices() {
+        eprintln!("heightcast: notice: {n}");
+    }
     let wake = proxy.clone();
     let mut sink = WindowSink::new(
         screen,
