@@ -34,6 +34,14 @@ const PACKETS: usize = 1;
 /// Lanes per packet.
 pub(super) const LANES: usize = 8;
 
+/// A DDA packet's idle lanes are refilled once this many are idle: here only when the whole
+/// packet has finished. Set-up is a fixed cost per refill whatever the number of fresh lanes
+/// (the direction, the box clip and the DDA's divisions for all eight), and on this ISA it
+/// outweighs the idle lanes: `raster` on the 2-core EPYC (AVX2), Puget Sound's flight (normals,
+/// fog, traced shadows) cast 51.6 ms refilling at 2 idle lanes, 49.9 at 4, 48.4 at 6, 46.9 at 8
+/// (two interleaved rounds); the 1024^2 race camera 55.5, 52.1, -, 47.3.
+const REFILL_AT: u32 = LANES as u32;
+
 /// Defines the operations that are one intrinsic each.
 macro_rules! ops {
     ($( $name:ident ( $($a:ident : $t:ty),* ) -> $r:ty = $f:ident ; )*) => {$(

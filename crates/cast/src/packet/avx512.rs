@@ -33,6 +33,11 @@ const PACKETS: usize = 1;
 /// Lanes per packet.
 pub(super) const LANES: usize = 16;
 
+/// A DDA packet's idle lanes are refilled once this many are idle (a quarter of the packet; the
+/// AVX2 kernel waits for all of its eight, measured there — not measured on an AVX-512 CPU
+/// since).
+const REFILL_AT: u32 = LANES as u32 / 4;
+
 /// Defines the operations the kernel names, one intrinsic each.
 macro_rules! ops {
     ($( $name:ident ( $($a:ident : $t:ty),* ) -> $r:ty = $f:ident ; )*) => {$(

@@ -19,8 +19,6 @@ macro_rules! packet_kernel {
         use crate::surface::SurfaceKind;
         use crate::traverse::{CastField, GridRay, Hit, RayStats, y_slack};
 
-        /// Refill idle lanes once at least this many are idle.
-        const REFILL_AT: u32 = LANES as u32 / 4;
 
         /// One packet's per-lane state: the ray (grid units; the origin is the eye, shared) and
         /// the DDA of [`crate::traverse::Dda`].
