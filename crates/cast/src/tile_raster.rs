@@ -121,7 +121,6 @@ impl<'a> TileRaster<'a> {
         RasterFrame {
             r: self,
             cam: *cam,
-            eye: cam.eye,
             d0,
             dx,
             dy,
@@ -233,9 +232,8 @@ enum Mode {
 /// One frame of a [`TileRaster`]: the camera's rays as linear functions of the pixel.
 pub struct RasterFrame<'r, 'a> {
     r: &'r TileRaster<'a>,
-    /// The camera (for the per-ray fallback).
+    /// The camera: its eye, and its rays for the per-ray fallback.
     cam: Camera,
-    eye: DVec3,
     /// Direction (unnormalised) through pixel (0, 0)'s centre, and its steps per pixel.
     d0: DVec3,
     dx: DVec3,
@@ -367,7 +365,7 @@ impl RasterFrame<'_, '_> {
                 r.node_max(k, i, j),
                 (lo.z + size).min(r.extent[1]),
             );
-            let (lo, hi) = (lo - self.eye, hi - self.eye);
+            let (lo, hi) = (lo - self.cam.eye, hi - self.cam.eye);
             // Outside a frustum plane: its farthest corner along the normal is behind it;
             // inside it: its nearest corner is in front.
             let mut outside = false;
@@ -447,11 +445,11 @@ impl RasterFrame<'_, '_> {
         let r = self.r;
         let h = corners(&r.levels[0], i, j);
         let s = r.cell * f64::from(1u32 << r.level);
-        let (xa, za) = (f64::from(i) * s - self.eye.x, f64::from(j) * s - self.eye.z);
+        let (xa, za) = (f64::from(i) * s - self.cam.eye.x, f64::from(j) * s - self.cam.eye.z);
         let v = |di: u32, dj: u32, h: f32| {
             DVec3::new(
                 xa + f64::from(di) * s,
-                f64::from(h) - self.eye.y,
+                f64::from(h) - self.cam.eye.y,
                 za + f64::from(dj) * s,
             )
         };
@@ -460,7 +458,7 @@ impl RasterFrame<'_, '_> {
         // Upward normals: (00, 11, 10) and (00, 01, 11).
         self.triangle(p00, p11, p10, bounds(q[0], q[3], q[1]), t, st);
         self.triangle(p00, p01, p11, bounds(q[0], q[2], q[3]), t, st);
-        let fl = r.floor - self.eye.y;
+        let fl = r.floor - self.cam.eye.y;
         let down = |p: DVec3| DVec3::new(p.x, fl, p.z);
         // Skirts, outward: west (-x), east (+x), north (-z), south (+z).
         let mut skirt = |a: DVec3, b: DVec3, out: DVec3| {

@@ -65,22 +65,80 @@ impl Rung {
     }
 }
 
-#[derive(Clone, Copy, Debug, Default)]
-struct Estimate {
-    /// Moving average of the cost, ms (`None`: not measured yet).
-    cost: Option<f64>,
-    /// Frames measured (the first is left out).
-    seen: u64,
-    /// The last frame's distance and cast stage times.
-    last: (f64, f64),
+/// What a frame costs the controllers: the slower stage when the stages overlap (pipelined),
+/// their sum when they run one after the other.
+pub(crate) fn frame_cost(distance_ms: f64, cast_ms: f64, pipelined: bool) -> f64 {
+    if pipelined {
+        distance_ms.max(cast_ms)
+    } else {
+        distance_ms + cast_ms
+    }
 }
 
+/// A moving average of the frames' cost for one choice (a rung, a source).
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Estimate {
+    /// Moving average of the cost, ms (`None`: not measured yet).
+    pub cost: Option<f64>,
+    /// Frames measured (the first is left out where it sets up).
+    pub seen: u64,
+    /// The last frame's distance and cast stage times.
+    pub last: (f64, f64),
+}
+
+impl Estimate {
+    /// Counts a frame of `cost` whose stage times were `last`; the first is left out of the
+    /// average where it `sets_up` (builds a pipeline or uploads a mesh). Whether it counted.
+    pub fn measure(&mut self, cost: f64, last: (f64, f64), sets_up: bool) -> bool {
+        self.seen += 1;
+        self.last = last;
+        if self.seen == 1 && sets_up {
+            return false;
+        }
+        self.cost = Some(self.cost.map_or(cost, |c| c + ALPHA * (cost - c)));
+        true
+    }
+}
+
+/// A probe: [`PROBE_FRAMES`] frames sent to choice `at` (one more where it was never
+/// measured: its first frame sets up), and the costs measured there.
 #[derive(Clone, Debug)]
-struct Probe {
-    rung: usize,
-    /// Frames still to issue at the probed rung.
+pub(crate) struct Probe {
+    pub at: usize,
+    /// Frames still to issue to the probed choice.
     to_issue: usize,
     costs: Vec<f64>,
+}
+
+impl Probe {
+    pub fn new(at: usize, fresh: bool) -> Self {
+        Probe {
+            at,
+            to_issue: PROBE_FRAMES + usize::from(fresh),
+            costs: Vec::new(),
+        }
+    }
+
+    /// Where the next frame goes: the probed choice while frames remain to issue, else `here`.
+    pub fn issue(probe: &mut Option<Probe>, here: usize) -> usize {
+        match probe {
+            Some(p) if p.to_issue > 0 => {
+                p.to_issue -= 1;
+                p.at
+            }
+            _ => here,
+        }
+    }
+
+    /// A counted frame of `cost` at choice `i`: the median of the probe's costs once it has
+    /// [`PROBE_FRAMES`] of them at its choice.
+    pub fn take(&mut self, i: usize, cost: f64) -> Option<f64> {
+        if i != self.at {
+            return None;
+        }
+        self.costs.push(cost);
+        (self.costs.len() >= PROBE_FRAMES).then(|| hc_pipeline::median(&self.costs))
+    }
 }
 
 /// The controller: which rung a frame gets, from what earlier frames measured.
@@ -196,13 +254,7 @@ impl AutoLevel {
         if self.probe.is_none() && self.issued >= self.next_probe && self.rungs.len() > 1 {
             self.start_probe();
         }
-        let i = match &mut self.probe {
-            Some(p) if p.to_issue > 0 => {
-                p.to_issue -= 1;
-                p.rung
-            }
-            _ => self.at,
-        };
+        let i = Probe::issue(&mut self.probe, self.at);
         self.frames[i] += 1;
         self.rungs[i]
     }
@@ -263,12 +315,7 @@ impl AutoLevel {
             back as usize
         };
         // A rung never measured gets one more frame: its first uploads the mesh.
-        let extra = usize::from(self.est[to].seen == 0);
-        self.probe = Some(Probe {
-            rung: to,
-            to_issue: PROBE_FRAMES + extra,
-            costs: Vec::new(),
-        });
+        self.probe = Some(Probe::new(to, self.est[to].seen == 0));
     }
 
     /// A finished frame, issued with `view`: its distance and cast stage times (ms), and
@@ -281,30 +328,16 @@ impl AutoLevel {
         }) else {
             return;
         };
-        let cost = if pipelined {
-            distance_ms.max(cast_ms)
-        } else {
-            distance_ms + cast_ms
-        };
-        let e = &mut self.est[i];
-        e.seen += 1;
-        e.last = (distance_ms, cast_ms);
-        if e.seen == 1 && self.rungs[i].method.needs_distance() {
-            return; // its mesh was uploaded in this frame
+        let cost = frame_cost(distance_ms, cast_ms, pipelined);
+        // A rung's first frame uploads its mesh.
+        let sets_up = self.rungs[i].method.needs_distance();
+        if !self.est[i].measure(cost, (distance_ms, cast_ms), sets_up) {
+            return;
         }
-        e.cost = Some(e.cost.map_or(cost, |c| c + ALPHA * (cost - c)));
-        let Some(p) = &mut self.probe else {
+        let Some(probe) = self.probe.as_mut().and_then(|p| p.take(i, cost)) else {
             return;
         };
-        if p.rung != i {
-            return;
-        }
-        p.costs.push(cost);
-        if p.costs.len() < PROBE_FRAMES {
-            return;
-        }
-        let probe = hc_pipeline::median(&p.costs);
-        let to = p.rung;
+        let to = i;
         self.probe = None;
         let dir: i8 = if to > self.at { 1 } else { -1 };
         let Some(here) = self.est[self.at].cost else {

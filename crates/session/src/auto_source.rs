@@ -20,10 +20,7 @@
 use hc_cast::{BoundKind, Method};
 use hc_pipeline::{Source, View};
 
-use crate::auto::{AutoLevel, BASE_PERIOD, HYSTERESIS, MAX_PERIOD, PROBE_FRAMES};
-
-/// Weight of a new frame in a source's moving average.
-const ALPHA: f64 = 0.3;
+use crate::auto::{AutoLevel, BASE_PERIOD, Estimate, HYSTERESIS, MAX_PERIOD, Probe, frame_cost};
 
 /// One source the controller may send frames to, with its own level ladder.
 #[derive(Clone, Debug)]
@@ -31,19 +28,10 @@ struct Arm {
     /// The source frames ask for (`None`: the session's own choice, for a single arm).
     source: Option<Source>,
     ladder: AutoLevel,
-    /// Moving average of the frames' cost, ms.
-    cost: Option<f64>,
-    /// Frames measured (the first is left out).
-    seen: u64,
+    /// The frames' cost at this source.
+    est: Estimate,
     /// Frames issued.
     frames: u64,
-}
-
-#[derive(Clone, Debug)]
-struct Probe {
-    arm: usize,
-    to_issue: usize,
-    costs: Vec<f64>,
 }
 
 /// The controller: which source and which rung of its ladder a frame gets.
@@ -74,8 +62,7 @@ impl AutoChoice {
                 .map(|(source, ladder)| Arm {
                     source,
                     ladder,
-                    cost: None,
-                    seen: 0,
+                    est: Estimate::default(),
                     frames: 0,
                 })
                 .collect(),
@@ -176,19 +163,9 @@ impl AutoChoice {
             // The others in turn.
             self.turn = self.turn % (self.arms.len() - 1) + 1;
             let arm = (self.at + self.turn) % self.arms.len();
-            self.probe = Some(Probe {
-                arm,
-                to_issue: PROBE_FRAMES + usize::from(self.arms[arm].seen == 0),
-                costs: Vec::new(),
-            });
+            self.probe = Some(Probe::new(arm, self.arms[arm].est.seen == 0));
         }
-        let i = match &mut self.probe {
-            Some(p) if p.to_issue > 0 => {
-                p.to_issue -= 1;
-                p.arm
-            }
-            _ => self.at,
-        };
+        let i = Probe::issue(&mut self.probe, self.at);
         let arm = &mut self.arms[i];
         if i == self.at {
             arm.ladder.apply(view);
@@ -219,35 +196,22 @@ impl AutoChoice {
         }
         let arm = &mut self.arms[i];
         arm.ladder.record(view, distance_ms, cast_ms, pipelined);
-        let cost = if pipelined {
-            distance_ms.max(cast_ms)
-        } else {
-            distance_ms + cast_ms
-        };
-        arm.seen += 1;
-        if arm.seen == 1 && needs {
-            return; // the source's first frame builds its pipeline or uploads its mesh
+        let cost = frame_cost(distance_ms, cast_ms, pipelined);
+        // The source's first frame builds its pipeline or uploads its mesh.
+        if !arm.est.measure(cost, (distance_ms, cast_ms), needs) {
+            return;
         }
-        arm.cost = Some(arm.cost.map_or(cost, |c| c + ALPHA * (cost - c)));
-        let Some(p) = &mut self.probe else {
+        let Some(probe) = self.probe.as_mut().and_then(|p| p.take(i, cost)) else {
             return;
         };
-        if p.arm != i {
-            return;
-        }
-        p.costs.push(cost);
-        if p.costs.len() < PROBE_FRAMES {
-            return;
-        }
-        let probe = hc_pipeline::median(&p.costs);
         self.probe = None;
-        let Some(here) = self.arms[self.at].cost else {
+        let Some(here) = self.arms[self.at].est.cost else {
             self.next_probe = self.issued + BASE_PERIOD;
             return;
         };
         if probe < here * (1.0 - HYSTERESIS) {
             self.at = i;
-            self.arms[i].cost = Some(probe);
+            self.arms[i].est.cost = Some(probe);
             self.switches.push((self.issued, name(self.arms[i].source)));
             self.period = BASE_PERIOD;
         } else {
@@ -387,8 +351,8 @@ mod tests {
         for _ in 0..4 {
             auto.record(&v, "cpu", 1.0, 1.0, true);
         }
-        assert_eq!(auto.arms[0].seen, 0);
+        assert_eq!(auto.arms[0].est.seen, 0);
         auto.record(&v, "tiles", 1.0, 1.0, true);
-        assert_eq!(auto.arms[0].seen, 1);
+        assert_eq!(auto.arms[0].est.seen, 1);
     }
 }
