@@ -141,6 +141,10 @@ pub struct PacketShade {
     pub cell: f32,
 }
 
+/// Most cell-mipmap levels the kernels take (a field of 2^32 samples has at most 32; the
+/// kernels hold every level's gather state in an array of this length).
+pub const MAX_MIPS: usize = 32;
+
 /// Whether [`cast_tile`] can run this field: cells to walk, and sample indices that fit 32
 /// bits unsigned (grids up to 2^32 samples, 65536^2; past [`wide_gathers_from`] samples the
 /// gathers form their byte offsets in 64 bits).
@@ -149,6 +153,7 @@ pub fn supports<S: Sample>(f: &CastField<'_, S>) -> bool {
     f.h.width() >= 2
         && f.h.depth() >= 2
         && fits(f.h.storage().len())
+        && f.mips.len() <= MAX_MIPS
         && f.mips.iter().all(|m| fits(m.storage().len()))
         && f.normals.is_none_or(|n| fits(n.len()))
 }

@@ -11,7 +11,7 @@ macro_rules! packet_kernel {
     ($feat:literal) => {
         use hc_field::{Sample, SampleKind};
 
-        use super::{Emit, PacketShade, Starts, Walk};
+        use super::{Emit, MAX_MIPS, PacketShade, Starts, Walk};
         use crate::camera::RayGen32;
         use crate::distance::{BYPASS, INSIDE};
         use crate::params::Recon;
@@ -72,6 +72,7 @@ macro_rules! packet_kernel {
 
         /// One stored grid as the gathers read it: its samples, their quantization and the
         /// layout's constants in every lane.
+        #[derive(Clone, Copy)]
         struct Level<S> {
             data: *const S,
             quant: hc_field::Quant,
@@ -117,6 +118,9 @@ macro_rules! packet_kernel {
             h: Level<S>,
             /// The cell mipmap's levels 1.. (`CastField::mips`), read by shadow rays.
             mips: &'a [hc_field::TypedView<'a, S>],
+            /// Their gather states, made once a tile (`levels[i]` is `mips[i]`'s; the heights'
+            /// past `mips.len()`, never read).
+            levels: [Level<S>; MAX_MIPS],
             /// Max-mipmap walks' work (shadow rays, `hybrid`): nodes visited, surface tests.
             walk_work: std::cell::Cell<[u64; 2]>,
             /// Shadow rays cast.
@@ -145,8 +149,6 @@ macro_rules! packet_kernel {
             /// The baked normals (`CastField::normals`), row-major, `width` words a row.
             normals: Option<&'a [u32]>,
             width: I,
-            /// Grids of at least this many samples are gathered wide ([`Level::wide`]).
-            wide_from: usize,
             /// The normals' gathers are wide.
             normals_wide: bool,
         }
@@ -568,13 +570,12 @@ macro_rules! packet_kernel {
                     node_max = fmax(fmax(h[0], h[1]), fmax(h[2], h[3]));
                 }
                 let mut nodes = a & !cells;
-                for (i, level) in ctx.mips.iter().enumerate() {
+                for (i, level) in ctx.levels[..ctx.mips.len()].iter().enumerate() {
                     if nodes == 0 {
                         break;
                     }
                     let at = nodes & ieq(m, iset(i as i32 + 1));
                     if at != 0 {
-                        let level = Level::of(level, ctx.wide_from);
                         // SAFETY: a node of level i + 1 containing a cell of the grid is a sample
                         // of that level.
                         let v = unsafe { level.fetch(at, level.index(nc, nr)) };
@@ -1013,8 +1014,14 @@ macro_rules! packet_kernel {
                 eye.local_box([(w - 1) as f32, f.h_max + slack, (d - 1) as f32]),
             );
             let wide_from = super::wide_gathers_from();
+            let h = Level::of(&f.h, wide_from);
+            let mut levels = [h; MAX_MIPS];
+            for (dst, m) in levels.iter_mut().zip(&f.mips) {
+                *dst = Level::of(m, wide_from);
+            }
             let ctx = Ctx {
-                h: Level::of(&f.h, wide_from),
+                h,
+                levels,
                 mips: &f.mips,
                 walk_work: std::cell::Cell::new([0; 2]),
                 shadow_rays: std::cell::Cell::new(0),
@@ -1034,7 +1041,6 @@ macro_rules! packet_kernel {
                 shade,
                 water_rgba: u32::from_le_bytes(crate::shade::srgb8(crate::shade::WATER)),
                 normals: f.normals,
-                wide_from,
                 normals_wide: f.normals.is_some_and(|n| n.len() >= wide_from),
                 width: iset(w as i32),
             };
