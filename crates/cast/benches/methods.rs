@@ -9,7 +9,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use glam::DVec3;
 use hc_cast::{
     AnyField, BoundLevel, Camera, DistanceBuffer, Effects, Frame, Method, RenderParams, Shading,
-    SurfaceKind, fill_cpu, tiles, tiles_for, with_field,
+    SurfaceKind, fill_cpu, frame_tiles, tiles_for, with_field,
 };
 use hc_field::{Grid, HeightField, Quant};
 
@@ -57,7 +57,7 @@ fn methods(c: &mut Criterion) {
     let any = AnyField::new(&field, &mipmap);
     let n = 800 * 600;
     let (mut rgba, mut t_hit) = (vec![0u8; 4 * n], vec![0f32; n]);
-    let tile_list = tiles(800, 600, params.tile);
+    let tile_list = frame_tiles(800, 600, params.tile, false);
     let mut group = c.benchmark_group(format!("methods/{size}"));
     group.sample_size(10);
     group.bench_function(format!("cpu-distance-L{level}"), |b| {

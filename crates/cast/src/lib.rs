@@ -32,6 +32,7 @@ mod reference;
 mod render;
 pub mod shade;
 pub mod surface;
+mod tile;
 mod tile_raster;
 mod traverse;
 
@@ -49,8 +50,9 @@ pub use objects::{ObjectStart, Objects};
 pub use packet::{Kernel, Starts, avx2_available, avx512_available};
 pub use params::{NormalSource, ParamsError, Recon, RenderParams};
 pub use reference::cast_reference;
-pub use render::{Frame, Method, Tile, TileStats, UnknownMethod, tiles, tiles_for};
+pub use render::{Frame, Method, TileStats, UnknownMethod, tiles_for};
 pub use shade::{Drape, Effect, EffectStats, Effects, EffectsError, Shading};
 pub use surface::SurfaceKind;
+pub use tile::{Tile, frame_tiles, hilbert_index};
 pub use tile_raster::{RasterFrame, RasterStats, TileRaster};
 pub use traverse::{AnyField, CastField, Dda, GridRay, Hit, RayStats, clip_box, y_slack};

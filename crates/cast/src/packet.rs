@@ -22,7 +22,7 @@ use hc_field::Sample;
 use crate::camera::RayGen32;
 use crate::distance::DistanceBuffer;
 use crate::params::Recon;
-use crate::render::Tile;
+use crate::tile::Tile;
 use crate::traverse::{CastField, GridRay, Hit, RayStats};
 
 /// Which kernel casts the primary rays of a frame.

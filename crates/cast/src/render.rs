@@ -12,6 +12,7 @@ use crate::packet::Kernel;
 use crate::params::Recon;
 use crate::reference::cast_reference;
 use crate::shade::{Drape, EffectStats, Effects, Shading, flat_rgba, shade_hit, sky_rgba, srgb8};
+use crate::tile::{Tile, frame_tiles};
 use crate::traverse::{CastField, GridRay, Hit, RayStats};
 
 /// Traversal methods selectable by name.
@@ -71,6 +72,11 @@ impl Method {
             Method::Oracle => "oracle",
         }
     }
+    /// Whether the method carries state up whole image columns (`coherence`), and so casts
+    /// in full-height strips rather than square tiles.
+    pub fn columns(self) -> bool {
+        self == Method::Coherence
+    }
     /// Whether the method reads a distance buffer.
     pub fn needs_distance(self) -> bool {
         matches!(self, Method::Raster | Method::Hybrid | Method::Oracle)
@@ -102,19 +108,6 @@ impl std::fmt::Display for Method {
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 #[error("unknown method '{0}' (naive, coherence, quadtree, raster, hybrid, oracle, reference)")]
 pub struct UnknownMethod(pub String);
-
-/// A rectangle of pixels.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct Tile {
-    /// Left column.
-    pub x0: u32,
-    /// Top row.
-    pub y0: u32,
-    /// Width.
-    pub w: u32,
-    /// Height.
-    pub h: u32,
-}
 
 /// What casting one tile cost.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -589,33 +582,8 @@ impl<S: Sample> Frame<'_, S> {
     }
 }
 
-/// The tiles a method casts a frame in: `size x size` squares, except `coherence`, which
-/// carries state up whole image columns and so takes full-height strips `size` wide.
+/// The tiles a method casts a frame in ([`frame_tiles`]): `size x size` squares, except
+/// `coherence`'s full-height strips ([`Method::columns`]).
 pub fn tiles_for(method: Method, width: u32, height: u32, size: u32) -> Vec<Tile> {
-    if method == Method::Coherence {
-        tiles(width, height, size)
-            .into_iter()
-            .filter(|t| t.y0 == 0)
-            .map(|t| Tile { h: height, ..t })
-            .collect()
-    } else {
-        tiles(width, height, size)
-    }
-}
-
-/// Splits a `width x height` image into tiles of `size x size` (edge tiles smaller), in rows.
-pub fn tiles(width: u32, height: u32, size: u32) -> Vec<Tile> {
-    let size = size.max(1);
-    let mut v = Vec::new();
-    for y0 in (0..height).step_by(size as usize) {
-        for x0 in (0..width).step_by(size as usize) {
-            v.push(Tile {
-                x0,
-                y0,
-                w: size.min(width - x0),
-                h: size.min(height - y0),
-            });
-        }
-    }
-    v
+    frame_tiles(width, height, size, method.columns())
 }

@@ -34,7 +34,7 @@ use hc_field::{Grid, GridView, MaxPyramid};
 
 use crate::camera::Camera;
 use crate::distance::{BoundLevel, Bounding, INSIDE, fill_cpu_tile, start_of_entry};
-use crate::render::Tile;
+use crate::tile::Tile;
 use crate::traverse::y_slack;
 
 /// A pyramid level, ready to be rasterized tile by tile. Made once per level and kept: it
@@ -282,7 +282,7 @@ impl RasterFrame<'_, '_> {
     pub fn fill_buffer(&self, dist: &mut crate::DistanceBuffer, size: u32) -> RasterStats {
         let mut st = RasterStats::default();
         let mut local = Vec::new();
-        for tile in crate::tiles(dist.width, dist.height, size) {
+        for tile in crate::frame_tiles(dist.width, dist.height, size, false) {
             local.resize((tile.w * tile.h) as usize, 0.0);
             self.fill(tile, &mut local, &mut st);
             for y in 0..tile.h {
@@ -445,7 +445,10 @@ impl RasterFrame<'_, '_> {
         let r = self.r;
         let h = corners(&r.levels[0], i, j);
         let s = r.cell * f64::from(1u32 << r.level);
-        let (xa, za) = (f64::from(i) * s - self.cam.eye.x, f64::from(j) * s - self.cam.eye.z);
+        let (xa, za) = (
+            f64::from(i) * s - self.cam.eye.x,
+            f64::from(j) * s - self.cam.eye.z,
+        );
         let v = |di: u32, dj: u32, h: f32| {
             DVec3::new(
                 xa + f64::from(di) * s,

@@ -69,7 +69,7 @@ fn check(
             return Err("field unsupported".into());
         }
         let mut hits = 0;
-        for tile in hc_cast::tiles(cam.width, cam.height, tile_w.max(1)).into_iter().map(|mut tl| {
+        for tile in hc_cast::frame_tiles(cam.width, cam.height, tile_w.max(1), false).into_iter().map(|mut tl| {
             tl.h = tl.h.min(tile_h);
             tl
         }) {
@@ -224,7 +224,7 @@ fn render(
         };
         let n = (cam.width * cam.height) as usize;
         let (mut rgba, mut t_hit) = (vec![0u8; 4 * n], vec![0f32; n]);
-        let stats = hc_cast::tiles(cam.width, cam.height, tile)
+        let stats = hc_cast::frame_tiles(cam.width, cam.height, tile, false)
             .into_iter()
             .map(|tl| TileStats { nanos: 0, ..frame.render_tile(tl, &mut rgba, &mut t_hit) })
             .collect();

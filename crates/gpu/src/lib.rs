@@ -11,10 +11,14 @@ mod mesh;
 mod precision;
 mod present;
 mod sync;
+#[cfg(feature = "testing")]
+mod testing;
 pub mod twin;
 
 pub use chunks::ChunkMesh;
-pub use device::{DeviceKind, Gpu, GpuError, GpuOptions, gpu_for_tests, gpu_for_tests_with};
+pub use device::{DeviceKind, Gpu, GpuError, GpuOptions};
+#[cfg(feature = "testing")]
+pub use testing::{gpu_for_tests, gpu_for_tests_with};
 pub use distance::{FrameTiming, Margin, Pass2, Variant, VulkanDistance};
 pub use mesh::BoundMesh;
 pub use precision::{

@@ -166,7 +166,7 @@ impl JobSystem {
     }
 
     /// Runs `f` once on every item, in parallel, and fills `log` with one record per item.
-    /// Items are handed out in list order as contiguous ranges (see [`crate::frame_tiles`] for
+    /// Items are handed out in list order as contiguous ranges (see `hc_cast::frame_tiles` for
     /// a locality order). Returns when every job has finished; a panicking job is caught, the
     /// rest of the frame still runs, and the panic is reported as [`JobError::Panicked`].
     ///

@@ -3,8 +3,8 @@
 
 use hc_cast::objects::ShadowBound;
 use hc_cast::{
-    AnyField, Drape, Frame, Kernel, Method, ObjectStart, Objects, RasterStats, RenderParams,
-    Shading, TileRaster, with_field,
+    AnyField, Drape, Frame, Kernel, ObjectStart, Objects, RasterStats, RenderParams, Shading,
+    TileRaster, with_field,
 };
 use hc_field::{CellMipmap, HeightField, MaxPyramid, ShadowMask, Texture};
 use hc_jobs::{JobError, JobSystem};
@@ -197,12 +197,8 @@ impl CastStage for TileCaster<'_> {
         if view.effects.baked_shadows && self.shadow_mask.is_none() {
             return Err("effect 'baked-shadows' is on but the caster has no shadow mask".into());
         }
-        ws.color.layout(
-            cam.width,
-            cam.height,
-            params.tile,
-            view.method == Method::Coherence,
-        );
+        ws.color
+            .layout(cam.width, cam.height, params.tile, view.method.columns());
         let surface = params.recon(view.surface, cam.fov_y, cam.height, self.cell);
         let drape = match (view.effects.texture, self.texture) {
             (true, Some(texture)) => Some(Drape {

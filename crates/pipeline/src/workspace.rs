@@ -1,8 +1,9 @@
 //! Workspaces (paper section 6.1): one frame's data, handed from stage to stage by moving
 //! ownership of a box, so a swap is a pointer move and nothing is copied or allocated.
 
+use hc_cast::frame_tiles;
 use hc_cast::{BYPASS, DistanceBuffer, Tile, TileStats};
-use hc_jobs::{JobLog, frame_tiles};
+use hc_jobs::JobLog;
 
 use crate::view::{Changes, View};
 

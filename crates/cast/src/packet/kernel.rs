@@ -15,10 +15,9 @@ macro_rules! packet_kernel {
         use crate::camera::RayGen32;
         use crate::distance::{BYPASS, INSIDE};
         use crate::params::Recon;
-        use crate::render::Tile;
         use crate::surface::SurfaceKind;
+        use crate::tile::Tile;
         use crate::traverse::{CastField, GridRay, Hit, RayStats, y_slack};
-
 
         /// One packet's per-lane state: the ray (grid units; the origin is the eye, shared) and
         /// the DDA of [`crate::traverse::Dda`].

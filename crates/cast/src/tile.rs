@@ -1,13 +1,24 @@
-//! Splitting a frame into tiles and ordering them so that neighbours in the job list are
-//! neighbours on screen.
+//! Tiles: the rectangles a frame is cast in, and the one tiler that makes them, in an order
+//! that keeps neighbours in the job list neighbours on screen.
 //!
-//! The scheduler hands each worker a contiguous range of the job list and thieves take the
-//! far half of a victim's range, so locality of the *list* becomes locality of each worker's
-//! pixels: adjacent tiles look at adjacent terrain and share cached heights. A Hilbert curve
-//! over the tile grid keeps every contiguous range of the list a compact patch of the screen
-//! (a row-major list would give each worker long thin bands; a Morton order jumps).
+//! The scheduler (`hc-jobs`) hands each worker a contiguous range of the job list and thieves
+//! take the far half of a victim's range, so locality of the *list* becomes locality of each
+//! worker's pixels: adjacent tiles look at adjacent terrain and share cached heights. A Hilbert
+//! curve over the tile grid keeps every contiguous range of the list a compact patch of the
+//! screen (a row-major list would give each worker long thin bands; a Morton order jumps).
 
-use hc_cast::Tile;
+/// A rectangle of pixels.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Tile {
+    /// Left column.
+    pub x0: u32,
+    /// Top row.
+    pub y0: u32,
+    /// Width.
+    pub w: u32,
+    /// Height.
+    pub h: u32,
+}
 
 /// The tiles of a `width x height` frame, `size` pixels a side, in Hilbert order; with
 /// `columns` (the `coherence` method, which carries state up whole image columns) full-height
