@@ -17,8 +17,6 @@ pub mod twin;
 
 pub use chunks::ChunkMesh;
 pub use device::{DeviceKind, Gpu, GpuError, GpuOptions};
-#[cfg(feature = "testing")]
-pub use testing::{gpu_for_tests, gpu_for_tests_with};
 pub use distance::{FrameTiming, Margin, Pass2, Variant, VulkanDistance};
 pub use mesh::BoundMesh;
 pub use precision::{
@@ -27,4 +25,6 @@ pub use precision::{
 pub use present::{ByteOrder, PresentMode, Presented, Presenter, Surface, choose_present_mode};
 /// The raw window and display handles [`Surface::new`] takes.
 pub use raw_window_handle;
+#[cfg(feature = "testing")]
+pub use testing::{gpu_for_tests, gpu_for_tests_with};
 pub use twin::DepthMode;

@@ -89,5 +89,12 @@ pub fn cast_hybrid<S: Sample>(
     stats: &mut RayStats,
 ) -> Option<Hit> {
     let t = start_of(dist)?;
-    walk_from(f, recon.into(), g, t, hybrid_from_level(t, f.mips.len()), stats)
+    walk_from(
+        f,
+        recon.into(),
+        g,
+        t,
+        hybrid_from_level(t, f.mips.len()),
+        stats,
+    )
 }

@@ -6,15 +6,11 @@ use std::sync::Arc;
 
 use memmap2::Mmap;
 
-use super::format::{
-    FIXED_HEADER, MAGIC, MAX_SECTIONS, PackHeader, SAMPLE_F16X2, SAMPLE_F32, SAMPLE_RGBA8,
-    SAMPLE_TIN, SAMPLE_U8, SAMPLE_U16, SECTION_ALIGN, SECTION_ENTRY, SOURCE_BYTES, SectionEntry,
-    SectionKind, VERSION, f32_at, f64_at, u32_at,
-};
+use super::format::{PackHeader, SAMPLE_U16, SectionEntry, SectionKind};
 use crate::error::{FieldError, Result};
 use crate::field::HeightField;
 use crate::grid::{Grid, Quant, SampleKind, Store};
-use crate::layout::{MAX_TILE_SHIFT, TileLayout};
+use crate::layout::TileLayout;
 use crate::normals::NormalMap;
 use crate::pyramid::{CellMipmap, MaxPyramid, mipmap_sizes, pyramid_sizes};
 use crate::shadow::{ShadowMask, Sun};
@@ -101,7 +97,7 @@ impl Pack {
                     i + 1
                 )));
             }
-            let bytes = &self.map[e.offset as usize..(e.offset + e.length) as usize];
+            let bytes = &self.map[e.range()];
             let tin = Tin::from_bytes(
                 bytes,
                 e.width as usize,
@@ -127,328 +123,21 @@ impl Pack {
     /// sizes, alignment, consistency of the levels). Section data is not read: for inspecting
     /// a pack (`heightcast info`), not for rendering from it ([`Pack::open`]).
     pub fn open_unverified(path: &Path) -> Result<Pack> {
-        let file = File::open(path).map_err(|e| FieldError::io(path, "cannot open", e))?;
-        let file_len = file
-            .metadata()
-            .map_err(|e| FieldError::io(path, "cannot open", e))?
-            .len();
-        let trunc = |detail: String| FieldError::Truncated {
-            path: path.to_path_buf(),
-            detail,
-        };
-        if file_len < 8 {
-            return Err(trunc(format!("{file_len} bytes, shorter than the magic")));
-        }
-        // SAFETY: the map is read-only and private to this process. Another process truncating
-        // or rewriting the file while it is mapped would break this (SIGBUS or changed data),
-        // which is why packs are only ever replaced by rename, never rewritten in place.
-        let map = unsafe { Mmap::map(&file) }.map_err(|e| FieldError::io(path, "cannot map", e))?;
-        let map = Arc::new(map);
-        if map[0..8] != MAGIC {
-            return Err(FieldError::BadMagic {
-                path: path.to_path_buf(),
-                format: "heightcast pack",
-            });
-        }
-        if file_len < FIXED_HEADER as u64 {
-            return Err(trunc(format!(
-                "{file_len} bytes, shorter than the {FIXED_HEADER}-byte header"
-            )));
-        }
-        let version = u32_at(&map, 8);
-        if version != VERSION {
-            return Err(FieldError::UnsupportedVersion {
-                path: path.to_path_buf(),
-                found: version,
-                supported: VERSION,
-            });
-        }
-        let header_len = u32_at(&map, 12) as usize;
-        let count = u32_at(&map, 20);
-        if count > MAX_SECTIONS || header_len != FIXED_HEADER + SECTION_ENTRY * count as usize {
-            return Err(FieldError::malformed(
-                path,
-                format!("header length {header_len} does not fit {count} sections"),
-            ));
-        }
-        if (header_len as u64) > file_len {
-            return Err(trunc(format!(
-                "{file_len} bytes, shorter than the {header_len}-byte header"
-            )));
-        }
-        let mut head = map[..header_len].to_vec();
-        let crc_stored = u32_at(&head, 16);
-        head[16..20].fill(0);
-        let crc = crc32fast::hash(&head);
-        if crc != crc_stored {
-            return Err(FieldError::Checksum {
-                path: path.to_path_buf(),
-                section: "header".into(),
-                found: crc,
-                expected: crc_stored,
-            });
-        }
-        let width = u32_at(&head, 24);
-        let depth = u32_at(&head, 28);
-        let cell = f64_at(&head, 32);
-        if width == 0 || depth == 0 || u64::from(width) * u64::from(depth) > (1u64 << 40) {
-            return Err(FieldError::BadDimensions {
-                path: path.to_path_buf(),
-                width: width.into(),
-                depth: depth.into(),
-                why: "not a usable field size",
-            });
-        }
-        if !(cell.is_finite() && cell > 0.0) {
-            return Err(FieldError::malformed(
-                path,
-                format!("cell size {cell} is not positive"),
-            ));
-        }
-        let src = &head[48..48 + SOURCE_BYTES];
-        let src_end = src.iter().position(|&b| b == 0).unwrap_or(SOURCE_BYTES);
-        let source = String::from_utf8_lossy(&src[..src_end]).into_owned();
-
-        let mut sections = Vec::with_capacity(count as usize);
-        let mut unknown_sections = 0;
-        for i in 0..count as usize {
-            match SectionEntry::decode(&head[FIXED_HEADER + i * SECTION_ENTRY..]) {
-                Ok(e) => sections.push(e),
-                // Sections of kinds added by later builds are skipped, not refused.
-                Err(_) => unknown_sections += 1,
-            }
-        }
-        let header = PackHeader {
-            version,
-            width,
-            depth,
-            cell,
-            h_min: f32_at(&head, 40),
-            h_max: f32_at(&head, 44),
-            source,
-            sections,
-        };
-
+        let (file, file_len, map) = map_file(path)?;
+        let (header, unknown_sections) = PackHeader::decode(&map).map_err(|e| e.at(path))?;
         for e in &header.sections {
-            let bad =
-                |why: String| FieldError::malformed(path, format!("section {}: {why}", e.label()));
-            if e.offset % SECTION_ALIGN != 0 {
-                return Err(bad(format!(
-                    "offset {} is not {SECTION_ALIGN}-aligned",
-                    e.offset
-                )));
-            }
-            if e.offset
-                .checked_add(e.length)
-                .is_none_or(|end| end > file_len)
-            {
-                return Err(trunc(format!(
-                    "section {} needs bytes {}..{} but the file has {file_len}",
-                    e.label(),
-                    e.offset,
-                    e.offset.saturating_add(e.length)
-                )));
-            }
-            if e.width == 0 || e.depth == 0 {
-                return Err(bad("zero width or depth".into()));
-            }
-            let expected = match e.sample {
-                SAMPLE_U16 | SAMPLE_F32 => {
-                    if u32::from(e.tile_shift) > MAX_TILE_SHIFT {
-                        return Err(bad(format!("tile shift {} is out of range", e.tile_shift)));
-                    }
-                    let per = if e.sample == SAMPLE_U16 { 2 } else { 4 };
-                    TileLayout::new(e.width, e.depth, e.tile_shift.into()).storage_len() as u64
-                        * per
-                }
-                SAMPLE_RGBA8 | SAMPLE_F16X2 => 4 * u64::from(e.width) * u64::from(e.depth),
-                SAMPLE_TIN => Tin::stored_len(e.width as usize, e.depth as usize),
-                SAMPLE_U8 => u64::from(e.width) * u64::from(e.depth),
-                s => return Err(bad(format!("unknown sample encoding {s}"))),
-            };
-            if e.length != expected {
-                return Err(bad(format!(
-                    "{} bytes, its size needs {expected}",
-                    e.length
-                )));
-            }
-            if e.sample == SAMPLE_U16
-                && !(e.quant_scale.is_finite() && e.quant_scale > 0.0 && e.quant_offset.is_finite())
-            {
-                return Err(bad(format!(
-                    "bad quantization {} / {}",
-                    e.quant_scale, e.quant_offset
-                )));
-            }
-            if (e.kind == SectionKind::Texture) != (e.sample == SAMPLE_RGBA8)
-                || (e.kind == SectionKind::ShadowMask) != (e.sample == SAMPLE_U8)
-                || (e.kind == SectionKind::Normals) != (e.sample == SAMPLE_F16X2)
-                || (e.kind == SectionKind::Tin) != (e.sample == SAMPLE_TIN)
-            {
-                return Err(bad("sample encoding does not fit the section kind".into()));
-            }
+            e.check(file_len).map_err(|why| why.at(path, e))?;
         }
-
-        let grid_of = |e: &SectionEntry| -> Grid {
-            let kind = if e.sample == SAMPLE_U16 {
-                SampleKind::U16
-            } else {
-                SampleKind::F32
-            };
-            let layout = TileLayout::new(e.width, e.depth, e.tile_shift.into());
-            let quant = Quant {
-                scale: e.quant_scale,
-                offset: e.quant_offset,
-            };
-            let range = e.offset as usize..(e.offset + e.length) as usize;
-            Grid::from_mapped(
-                e.width,
-                e.depth,
-                layout,
-                kind,
-                quant,
-                Arc::clone(&map),
-                range,
-            )
+        let sections = Sections {
+            path,
+            header: &header,
+            map: &map,
         };
-        let of_kind = |k: SectionKind| -> Vec<&SectionEntry> {
-            let mut v: Vec<_> = header.sections.iter().filter(|e| e.kind == k).collect();
-            v.sort_by_key(|e| e.level);
-            v
-        };
-        let heights = of_kind(SectionKind::Heights);
-        let [h] = heights.as_slice() else {
-            return Err(FieldError::malformed(
-                path,
-                format!("{} heights sections, expected 1", heights.len()),
-            ));
-        };
-        if (h.width, h.depth) != (width, depth) {
-            return Err(FieldError::malformed(
-                path,
-                "heights section size differs from the header".to_string(),
-            ));
-        }
-        let (h_min, h_max) = (header.h_min, header.h_max);
-        if !(h_min.is_finite() && h_max.is_finite() && h_min <= h_max) {
-            return Err(FieldError::malformed(
-                path,
-                format!("height range {h_min} .. {h_max} is not a range"),
-            ));
-        }
-        let field = HeightField::with_range(grid_of(h), cell, (h_min, h_max));
-
-        let check_levels = |k: SectionKind,
-                            entries: &[&SectionEntry],
-                            sizes: &[(u32, u32)],
-                            first: u16|
-         -> Result<()> {
-            for (i, e) in entries.iter().enumerate() {
-                let level = first + i as u16;
-                if e.level != level || sizes.get(i) != Some(&(e.width, e.depth)) {
-                    return Err(FieldError::malformed(
-                        path,
-                        format!(
-                            "{} level {} is {} x {}, which does not fit a {width} x {depth} field",
-                            k.name(),
-                            e.level,
-                            e.width,
-                            e.depth
-                        ),
-                    ));
-                }
-            }
-            Ok(())
-        };
-        let pyr = of_kind(SectionKind::Pyramid);
-        check_levels(SectionKind::Pyramid, &pyr, &pyramid_sizes(width, depth), 1)?;
-        let mip = of_kind(SectionKind::CellMip);
-        check_levels(SectionKind::CellMip, &mip, &mipmap_sizes(width, depth), 1)?;
-        let tex = of_kind(SectionKind::Texture);
-        let texture = if tex.is_empty() {
-            None
-        } else {
-            let mut sizes = vec![(tex[0].width, tex[0].depth)];
-            while let Some(&(w, d)) = sizes.last().filter(|&&(w, d)| w > 1 || d > 1) {
-                sizes.push((w.div_ceil(2), d.div_ceil(2)));
-            }
-            check_levels(SectionKind::Texture, &tex, &sizes, 0)?;
-            Some(Texture::from_levels(
-                tex.iter()
-                    .map(|e| {
-                        let range = e.offset as usize..(e.offset + e.length) as usize;
-                        MipLevel::new(
-                            e.width,
-                            e.depth,
-                            Store::Mapped {
-                                map: Arc::clone(&map),
-                                bytes: range,
-                            },
-                        )
-                    })
-                    .collect(),
-            ))
-        };
-        let shadow_entries = of_kind(SectionKind::ShadowMask);
-        let shadows = match shadow_entries.as_slice() {
-            [] => None,
-            [e] => {
-                if (e.width, e.depth) != (width, depth) {
-                    return Err(FieldError::malformed(
-                        path,
-                        "shadow mask size differs from the field".to_string(),
-                    ));
-                }
-                let sun = Sun {
-                    azimuth_deg: e.quant_scale,
-                    elevation_deg: e.quant_offset,
-                };
-                if !(sun.azimuth_deg.is_finite()
-                    && sun.elevation_deg > 0.0
-                    && sun.elevation_deg <= 90.0)
-                {
-                    return Err(FieldError::malformed(
-                        path,
-                        format!("shadow mask sun {sun:?} is not a sun above the horizon"),
-                    ));
-                }
-                let range = e.offset as usize..(e.offset + e.length) as usize;
-                Some(ShadowMask::from_store(
-                    width,
-                    depth,
-                    sun,
-                    Store::Mapped {
-                        map: Arc::clone(&map),
-                        bytes: range,
-                    },
-                ))
-            }
-            _ => return Err(FieldError::malformed(path, "more than one shadow mask")),
-        };
-        let normal_entries = of_kind(SectionKind::Normals);
-        let normals = match normal_entries.as_slice() {
-            [] => None,
-            [e] => {
-                if (e.width, e.depth) != (width, depth) {
-                    return Err(FieldError::malformed(
-                        path,
-                        "normals section size differs from the field".to_string(),
-                    ));
-                }
-                let range = e.offset as usize..(e.offset + e.length) as usize;
-                Some(NormalMap::from_store(
-                    width,
-                    depth,
-                    Store::Mapped {
-                        map: Arc::clone(&map),
-                        bytes: range,
-                    },
-                ))
-            }
-            _ => return Err(FieldError::malformed(path, "more than one normals section")),
-        };
-        let pyramid = MaxPyramid::new(pyr.iter().map(|e| grid_of(e)).collect());
-        let mipmap = CellMipmap::new(mip.iter().map(|e| grid_of(e)).collect());
+        let field = sections.field()?;
+        let (pyramid, mipmap) = sections.hierarchies()?;
+        let texture = sections.texture()?;
+        let shadows = sections.shadow_mask()?;
+        let normals = sections.normals()?;
         Ok(Pack {
             path: path.to_path_buf(),
             file,
@@ -492,10 +181,7 @@ impl Pack {
             .iter()
             .filter(|e| which(e.kind))
             .collect();
-        let data: Vec<&[u8]> = entries
-            .iter()
-            .map(|e| &self.map[e.offset as usize..(e.offset + e.length) as usize])
-            .collect();
+        let data: Vec<&[u8]> = entries.iter().map(|e| &self.map[e.range()]).collect();
         let found = super::format::crc32_parallel(&data);
         // The first damaged section in file order, so that the message is the same every run.
         if let Some((e, &found)) = entries.iter().zip(&found).find(|(e, f)| **f != e.crc32) {
@@ -677,4 +363,197 @@ pub fn page_size() -> usize {
     // SAFETY: sysconf has no preconditions.
     let p = unsafe { libc::sysconf(libc::_SC_PAGESIZE) };
     if p > 0 { p as usize } else { 4096 }
+}
+
+/// Opens and maps the file: the file, its length and the map.
+fn map_file(path: &Path) -> Result<(File, u64, Arc<Mmap>)> {
+    let file = File::open(path).map_err(|e| FieldError::io(path, "cannot open", e))?;
+    let file_len = file
+        .metadata()
+        .map_err(|e| FieldError::io(path, "cannot open", e))?
+        .len();
+    if file_len < 8 {
+        // What the header's decoder says of a file this short, without mapping it.
+        return Err(FieldError::Truncated {
+            path: path.to_path_buf(),
+            detail: format!("{file_len} bytes, shorter than the magic"),
+        });
+    }
+    // SAFETY: the map is read-only and private to this process. Another process truncating
+    // or rewriting the file while it is mapped would break this (SIGBUS or changed data),
+    // which is why packs are only ever replaced by rename, never rewritten in place.
+    let map = unsafe { Mmap::map(&file) }.map_err(|e| FieldError::io(path, "cannot map", e))?;
+    Ok((file, file_len, Arc::new(map)))
+}
+
+/// A checked header's sections over the mapped file: each kind's entries made into what the
+/// pack holds, checked against the field's size.
+struct Sections<'a> {
+    path: &'a Path,
+    header: &'a PackHeader,
+    map: &'a Arc<Mmap>,
+}
+
+impl Sections<'_> {
+    /// The entries of kind `k`, by level.
+    fn of_kind(&self, k: SectionKind) -> Vec<&SectionEntry> {
+        let mut v: Vec<_> = self
+            .header
+            .sections
+            .iter()
+            .filter(|e| e.kind == k)
+            .collect();
+        v.sort_by_key(|e| e.level);
+        v
+    }
+
+    fn malformed(&self, detail: impl Into<String>) -> FieldError {
+        FieldError::malformed(self.path, detail)
+    }
+
+    /// The mapped bytes of `e`.
+    fn store<T: bytemuck::Pod>(&self, e: &SectionEntry) -> Store<T> {
+        Store::Mapped {
+            map: Arc::clone(self.map),
+            bytes: e.range(),
+        }
+    }
+
+    /// A grid section, mapped.
+    fn grid(&self, e: &SectionEntry) -> Grid {
+        let kind = if e.sample == SAMPLE_U16 {
+            SampleKind::U16
+        } else {
+            SampleKind::F32
+        };
+        let quant = Quant {
+            scale: e.quant_scale,
+            offset: e.quant_offset,
+        };
+        Grid::from_mapped(
+            e.width,
+            e.depth,
+            TileLayout::new(e.width, e.depth, e.tile_shift.into()),
+            kind,
+            quant,
+            Arc::clone(self.map),
+            e.range(),
+        )
+    }
+
+    /// The one heights section, of the header's size and height range.
+    fn field(&self) -> Result<HeightField> {
+        let h = self.header;
+        let heights = self.of_kind(SectionKind::Heights);
+        let [e] = heights.as_slice() else {
+            return Err(self.malformed(format!("{} heights sections, expected 1", heights.len())));
+        };
+        if (e.width, e.depth) != (h.width, h.depth) {
+            return Err(self.malformed("heights section size differs from the header"));
+        }
+        let (h_min, h_max) = (h.h_min, h.h_max);
+        if !(h_min.is_finite() && h_max.is_finite() && h_min <= h_max) {
+            return Err(self.malformed(format!("height range {h_min} .. {h_max} is not a range")));
+        }
+        Ok(HeightField::with_range(
+            self.grid(e),
+            h.cell,
+            (h_min, h_max),
+        ))
+    }
+
+    /// Checks that `entries` (of kind `k`) are levels `first, first + 1, ...` of the sizes
+    /// `sizes`.
+    fn check_levels(
+        &self,
+        k: SectionKind,
+        entries: &[&SectionEntry],
+        sizes: &[(u32, u32)],
+        first: u16,
+    ) -> Result<()> {
+        let (width, depth) = (self.header.width, self.header.depth);
+        for (i, e) in entries.iter().enumerate() {
+            let level = first + i as u16;
+            if e.level != level || sizes.get(i) != Some(&(e.width, e.depth)) {
+                return Err(self.malformed(format!(
+                    "{} level {} is {} x {}, which does not fit a {width} x {depth} field",
+                    k.name(),
+                    e.level,
+                    e.width,
+                    e.depth
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// The max pyramid and the cell mipmap, each level of the size the field's needs.
+    fn hierarchies(&self) -> Result<(MaxPyramid, CellMipmap)> {
+        let (width, depth) = (self.header.width, self.header.depth);
+        let pyr = self.of_kind(SectionKind::Pyramid);
+        self.check_levels(SectionKind::Pyramid, &pyr, &pyramid_sizes(width, depth), 1)?;
+        let mip = self.of_kind(SectionKind::CellMip);
+        self.check_levels(SectionKind::CellMip, &mip, &mipmap_sizes(width, depth), 1)?;
+        Ok((
+            MaxPyramid::new(pyr.iter().map(|e| self.grid(e)).collect()),
+            CellMipmap::new(mip.iter().map(|e| self.grid(e)).collect()),
+        ))
+    }
+
+    /// The texture's mip levels, each half the one before, when there are any.
+    fn texture(&self) -> Result<Option<Texture>> {
+        let tex = self.of_kind(SectionKind::Texture);
+        let Some(first) = tex.first() else {
+            return Ok(None);
+        };
+        let mut sizes = vec![(first.width, first.depth)];
+        while let Some(&(w, d)) = sizes.last().filter(|&&(w, d)| w > 1 || d > 1) {
+            sizes.push((w.div_ceil(2), d.div_ceil(2)));
+        }
+        self.check_levels(SectionKind::Texture, &tex, &sizes, 0)?;
+        Ok(Some(Texture::from_levels(
+            tex.iter()
+                .map(|e| MipLevel::new(e.width, e.depth, self.store(e)))
+                .collect(),
+        )))
+    }
+
+    /// The one entry of kind `k` (of the field's size, `what` in messages), or none.
+    fn single(&self, k: SectionKind, what: &str) -> Result<Option<&SectionEntry>> {
+        match self.of_kind(k).as_slice() {
+            [] => Ok(None),
+            [e] if (e.width, e.depth) != (self.header.width, self.header.depth) => {
+                Err(self.malformed(format!("{what} size differs from the field")))
+            }
+            [e] => Ok(Some(e)),
+            _ => Err(self.malformed(format!("more than one {what}"))),
+        }
+    }
+
+    /// The baked shadow mask, for a sun above the horizon.
+    fn shadow_mask(&self) -> Result<Option<ShadowMask>> {
+        let Some(e) = self.single(SectionKind::ShadowMask, "shadow mask")? else {
+            return Ok(None);
+        };
+        let sun = Sun {
+            azimuth_deg: e.quant_scale,
+            elevation_deg: e.quant_offset,
+        };
+        if !(sun.azimuth_deg.is_finite() && sun.elevation_deg > 0.0 && sun.elevation_deg <= 90.0) {
+            return Err(self.malformed(format!(
+                "shadow mask sun {sun:?} is not a sun above the horizon"
+            )));
+        }
+        let (w, d) = (self.header.width, self.header.depth);
+        Ok(Some(ShadowMask::from_store(w, d, sun, self.store(e))))
+    }
+
+    /// The baked normals.
+    fn normals(&self) -> Result<Option<NormalMap>> {
+        let Some(e) = self.single(SectionKind::Normals, "normals section")? else {
+            return Ok(None);
+        };
+        let (w, d) = (self.header.width, self.header.depth);
+        Ok(Some(NormalMap::from_store(w, d, self.store(e))))
+    }
 }
