@@ -13,7 +13,9 @@
 use glam::{DVec3, Vec3};
 use hc_scene::{BvhStats, ObjectHit, Scene};
 
-use crate::shade::{Effects, FOG, Shading, fog_amount, srgb_to_linear};
+use hc_field::srgb::to_linear;
+
+use crate::shade::{Effects, FOG, Shading, fog_amount};
 
 /// Where a pixel's object search begins.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -106,11 +108,7 @@ impl Objects<'_> {
     ) -> Vec3 {
         let sp = self.scene.surface(hit, d);
         let albedo = sp.texel.map_or(OBJECT_ALBEDO, |t| {
-            Vec3::new(
-                srgb_to_linear(t[0]),
-                srgb_to_linear(t[1]),
-                srgb_to_linear(t[2]),
-            )
+            Vec3::new(to_linear(t[0]), to_linear(t[1]), to_linear(t[2]))
         });
         let mut colour = if fx.normals {
             let n = sp.normal.as_vec3();

@@ -3,6 +3,7 @@
 
 use glam::Vec3;
 use hc_field::Sample;
+use hc_field::srgb::{from_linear, to_linear};
 
 use crate::params::NormalSource;
 use crate::traverse::{CastField, GridRay, Hit};
@@ -85,16 +86,11 @@ pub fn tables() -> &'static ColourTables {
     T.get_or_init(|| {
         let at = |i: usize| i as f32 / (COLOUR_LUT - 1) as f32;
         let pack = |c: Vec3| {
-            u32::from_le_bytes([
-                to_srgb8_exact(c.x),
-                to_srgb8_exact(c.y),
-                to_srgb8_exact(c.z),
-                255,
-            ])
+            u32::from_le_bytes([from_linear(c.x), from_linear(c.y), from_linear(c.z), 255])
         };
         ColourTables {
             srgb: (0..COLOUR_LUT)
-                .map(|i| u32::from(to_srgb8_exact((i as f32 + 0.5) / COLOUR_LUT as f32)))
+                .map(|i| u32::from(from_linear((i as f32 + 0.5) / COLOUR_LUT as f32)))
                 .collect(),
             albedo: (0..COLOUR_LUT).map(|i| ramp(at(i)).to_array()).collect(),
             flat: (0..COLOUR_LUT).map(|i| pack(ramp(at(i)))).collect(),
@@ -473,23 +469,6 @@ pub struct Drape<'a> {
     pub mip_bias: f32,
 }
 
-/// sRGB byte to linear light (a table).
-pub(crate) fn srgb_to_linear(c: u8) -> f32 {
-    static LUT: std::sync::OnceLock<[f32; 256]> = std::sync::OnceLock::new();
-    LUT.get_or_init(|| {
-        let mut l = [0f32; 256];
-        for (i, v) in l.iter_mut().enumerate() {
-            let c = i as f32 / 255.0;
-            *v = if c <= 0.04045 {
-                c / 12.92
-            } else {
-                ((c + 0.055) / 1.055).powf(2.4)
-            };
-        }
-        l
-    })[c as usize]
-}
-
 impl Drape<'_> {
     /// Bilinear sample (linear light) at grid position `(x, z)`, on the mip level that fits a
     /// footprint `t * pixel_angle` wide (or level 0).
@@ -517,11 +496,7 @@ impl Drape<'_> {
                 (i.max(0.0) as u32).min(w - 1),
                 (j.max(0.0) as u32).min(h - 1),
             );
-            Vec3::new(
-                srgb_to_linear(t[0]),
-                srgb_to_linear(t[1]),
-                srgb_to_linear(t[2]),
-            )
+            Vec3::new(to_linear(t[0]), to_linear(t[1]), to_linear(t[2]))
         };
         stats.texels += 4;
         let top_row = at(u0, v0).lerp(at(u0 + 1.0, v0), fu);
@@ -622,19 +597,9 @@ pub fn exp_neg(x: f32) -> f32 {
     if x > 87.0 { 0.0 } else { e }
 }
 
-/// Linear light to an 8-bit sRGB channel, exactly (slow: `powf`).
-pub fn to_srgb8_exact(x: f32) -> u8 {
-    let x = x.clamp(0.0, 1.0);
-    let c = if x <= 0.003_130_8 {
-        x * 12.92
-    } else {
-        1.055 * x.powf(1.0 / 2.4) - 0.055
-    };
-    (c * 255.0 + 0.5) as u8
-}
-
 /// Linear light to an 8-bit sRGB channel through a 4096-entry table (three `powf` a pixel
-/// cost as much as casting a short ray). Within one step of [`to_srgb8_exact`].
+/// cost as much as casting a short ray). Within one step of
+/// [`hc_field::srgb::from_linear`].
 #[inline]
 pub fn to_srgb8(x: f32) -> u8 {
     tables().srgb[srgb_index(x)] as u8
@@ -664,7 +629,7 @@ mod tests {
             let (want, got) = (sky(d), sky_rgba(x));
             for k in 0..3 {
                 assert!(
-                    to_srgb8_exact(want[k]).abs_diff(got[k]) <= 1,
+                    from_linear(want[k]).abs_diff(got[k]) <= 1,
                     "sky at {x}: {want:?} vs {got:?}"
                 );
             }
@@ -673,7 +638,7 @@ mod tests {
             let got = flat_rgba(&s, y);
             for k in 0..3 {
                 assert!(
-                    to_srgb8_exact(want[k]).abs_diff(got[k]) <= 1,
+                    from_linear(want[k]).abs_diff(got[k]) <= 1,
                     "flat at {y}: {want:?} vs {got:?}"
                 );
             }
@@ -709,7 +674,7 @@ mod tests {
     fn srgb_table_is_within_one_step() {
         for i in 0..=10000 {
             let x = i as f32 / 10000.0;
-            assert!(to_srgb8(x).abs_diff(to_srgb8_exact(x)) <= 1, "{x}");
+            assert!(to_srgb8(x).abs_diff(from_linear(x)) <= 1, "{x}");
         }
     }
 }

@@ -36,6 +36,7 @@ mod normals;
 pub mod pack;
 mod pyramid;
 mod shadow;
+pub mod srgb;
 mod texture;
 mod tin;
 

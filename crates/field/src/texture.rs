@@ -5,6 +5,7 @@ use std::sync::Arc;
 
 use crate::error::{FieldError, Result};
 use crate::grid::Store;
+use crate::srgb;
 
 /// Default largest side kept at import; larger textures lose their top mip levels.
 pub const DEFAULT_MAX_TEXTURE_SIDE: u32 = 16384;
@@ -166,32 +167,9 @@ impl Texture {
     }
 }
 
-fn srgb_to_linear_lut() -> [f32; 256] {
-    let mut lut = [0.0f32; 256];
-    for (i, v) in lut.iter_mut().enumerate() {
-        let c = i as f32 / 255.0;
-        *v = if c <= 0.04045 {
-            c / 12.92
-        } else {
-            ((c + 0.055) / 1.055).powf(2.4)
-        };
-    }
-    lut
-}
-
-fn linear_to_srgb(l: f32) -> u8 {
-    let c = if l <= 0.003_130_8 {
-        l * 12.92
-    } else {
-        1.055 * l.powf(1.0 / 2.4) - 0.055
-    };
-    (c * 255.0 + 0.5).clamp(0.0, 255.0) as u8
-}
-
 /// One 2x2 box-filter step (colour in linear light, alpha linear), odd sides clamped.
 fn downsample(w: u32, h: u32, src: &[u8]) -> (u32, u32, Vec<u8>) {
     use rayon::prelude::{IndexedParallelIterator, ParallelIterator, ParallelSliceMut};
-    let lut = srgb_to_linear_lut();
     let (nw, nh) = (w.div_ceil(2), h.div_ceil(2));
     let mut out = vec![0u8; 4 * nw as usize * nh as usize];
     out.par_chunks_mut(4 * nw as usize)
@@ -206,8 +184,8 @@ fn downsample(w: u32, h: u32, src: &[u8]) -> (u32, u32, Vec<u8>) {
                     .map(|(xx, yy)| 4 * (yy * w as usize + xx));
                 for ch in 0..4 {
                     if ch < 3 {
-                        let s: f32 = px.iter().map(|&i| lut[src[i + ch] as usize]).sum();
-                        row[4 * x + ch] = linear_to_srgb(s / 4.0);
+                        let s: f32 = px.iter().map(|&i| srgb::to_linear(src[i + ch])).sum();
+                        row[4 * x + ch] = srgb::from_linear(s / 4.0);
                     } else {
                         let s: u32 = px.iter().map(|&i| u32::from(src[i + 3])).sum();
                         row[4 * x + 3] = ((s + 2) / 4) as u8;

@@ -1,10 +1,13 @@
 //! `heightcast render`: headless rendering of a pack to a PNG.
 
+use std::fs::File;
+use std::io::BufWriter;
 use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
+use hc_field::AtomicFile;
 use hc_pipeline::{
     CameraPath, Capture, FrameSource, JsonLines, NullSink, Observer, PngSequence, Sink, Summary,
     median,
@@ -134,8 +137,8 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
     };
     let summary = {
         let mut observers: Vec<&mut dyn Observer> = vec![&mut recorder];
-        if let Some(j) = jsonl.as_mut().and_then(|j| j.lines.as_mut()) {
-            observers.push(j);
+        if let Some(j) = jsonl.as_mut() {
+            observers.push(&mut j.lines);
         }
         session.run(source.as_mut(), sink, &mut observers, mode)?
     };
@@ -308,55 +311,37 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
     Ok(())
 }
 
-/// The `--stats-jsonl` file: written beside its final name and renamed when the run succeeds,
-/// so a failed run leaves no partial statistics in place of good ones.
+/// The `--stats-jsonl` file, on the one atomic writer (`hc_field::AtomicFile`): renamed into
+/// place when the run succeeds, removed when it fails, so a failed run leaves no partial
+/// statistics in place of good ones.
 struct StatsFile {
     path: PathBuf,
-    tmp: PathBuf,
-    lines: Option<JsonLines<std::io::BufWriter<std::fs::File>>>,
+    out: AtomicFile,
+    lines: JsonLines<BufWriter<File>>,
 }
 
 impl StatsFile {
     fn create(path: &std::path::Path) -> Result<Self> {
-        let mut name = path.file_name().unwrap_or_default().to_os_string();
-        name.push(".partial");
-        let tmp = path.with_file_name(name);
-        let f = std::fs::File::create(&tmp)
-            .with_context(|| format!("{}: cannot write", path.display()))?;
+        let cannot = || format!("{}: cannot write", path.display());
+        let out = AtomicFile::create(path).with_context(cannot)?;
+        let file = out.file().try_clone().with_context(cannot)?;
         Ok(StatsFile {
             path: path.to_path_buf(),
-            tmp,
-            lines: Some(JsonLines::new(std::io::BufWriter::with_capacity(
-                1 << 20,
-                f,
-            ))),
+            out,
+            lines: JsonLines::new(BufWriter::with_capacity(1 << 20, file)),
         })
     }
 
-    fn finish(mut self) -> Result<()> {
-        let (path, tmp) = (self.path.clone(), self.tmp.clone());
-        let Some(lines) = self.lines.take() else {
-            return Ok(());
-        };
-        let done = lines
+    fn finish(self) -> Result<()> {
+        let StatsFile { path, out, lines } = self;
+        lines
             .finish()
             .and_then(|w| w.into_inner().map_err(std::io::IntoInnerError::into_error))
-            .and_then(|f| f.sync_all())
-            .and_then(|()| std::fs::rename(&tmp, &path));
-        if let Err(e) = done {
-            let _ = std::fs::remove_file(&tmp);
-            bail!("{}: cannot write: {e}", path.display());
-        }
-        Ok(())
-    }
-}
-
-impl Drop for StatsFile {
-    fn drop(&mut self) {
-        // Still holding the writer: the run failed before `finish`; leave nothing behind.
-        if self.lines.take().is_some() {
-            let _ = std::fs::remove_file(&self.tmp);
-        }
+            .and_then(|f| {
+                drop(f);
+                out.commit()
+            })
+            .with_context(|| format!("{}: cannot write", path.display()))
     }
 }
 

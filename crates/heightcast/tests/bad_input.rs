@@ -871,8 +871,13 @@ fn render_along_a_path_writes_a_sequence_and_a_stats_stream() {
             .unwrap()
             .contains(&serde_json::json!("level"))
     );
-    // No partial statistics file is left behind.
-    assert!(!c.path("s.jsonl.partial").exists());
+    // No partial statistics file is left behind (the atomic writer's temporary is gone).
+    let left: Vec<_> = std::fs::read_dir(c.dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains(".tmp-") || n.ends_with(".partial"))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
 }
 
 #[test]

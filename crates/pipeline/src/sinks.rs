@@ -158,14 +158,7 @@ fn opaque_rgb(rgba: &[u8]) -> Vec<u8> {
 /// Box filter of `n x n` blocks of an RGBA8 image `w` pixels wide, averaged in linear light,
 /// into `out` (resized to the smaller image).
 pub fn downsample_into(rgba: &[u8], w: u32, n: u32, out: &mut Vec<u8>) {
-    let to_lin = |c: u8| {
-        let c = f32::from(c) / 255.0;
-        if c <= 0.04045 {
-            c / 12.92
-        } else {
-            ((c + 0.055) / 1.055).powf(2.4)
-        }
-    };
+    let to_lin = hc_field::srgb::to_linear;
     let (w, n) = (w as usize, n.max(1) as usize);
     let h = rgba.len() / 4 / w.max(1);
     let (ow, oh) = (w / n, h / n);

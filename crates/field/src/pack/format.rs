@@ -724,14 +724,7 @@ mod tests {
             s as u8
         };
         // Lengths around the chunk size, and an empty part.
-        let lens = [
-            0,
-            1,
-            CRC_CHUNK - 1,
-            CRC_CHUNK,
-            2 * CRC_CHUNK + 17,
-            4096,
-        ];
+        let lens = [0, 1, CRC_CHUNK - 1, CRC_CHUNK, 2 * CRC_CHUNK + 17, 4096];
         let data: Vec<Vec<u8>> = lens
             .iter()
             .map(|&n| (0..n).map(|_| byte()).collect())
