@@ -68,11 +68,11 @@ pub(crate) fn run(a: &ProfileArgs) -> Result<()> {
     }
     let (tx, rx) = mpsc::channel();
     if let Some(sock) = &a.attach {
-        let ctl = Attach::connect(sock, tx).map_err(|e| anyhow!(e))?;
+        let ctl = Attach::connect(sock, tx)?;
         return drive(a, rx, Box::new(ctl), 60, 24);
     }
     if let Some(file) = &a.replay {
-        let ctl = replay(file, tx).map_err(|e| anyhow!(e))?;
+        let ctl = replay(file, tx)?;
         return drive(a, rx, Box::new(ctl), u32::MAX, 0);
     }
     let cfg = a.session.config()?;

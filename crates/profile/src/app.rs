@@ -490,7 +490,7 @@ mod tests {
 
     struct Spy(Arc<Mutex<Vec<Command>>>);
     impl Control for Spy {
-        fn send(&mut self, cmd: &Command) -> Result<Option<String>, String> {
+        fn send(&mut self, cmd: &Command) -> Result<Option<String>, crate::ControlError> {
             self.0.lock().unwrap().push(cmd.clone());
             Ok(Some(format!("ok: {cmd:?}")))
         }

@@ -10,6 +10,7 @@ use std::sync::mpsc::Sender;
 
 use hc_cast::{Effect, Method};
 use hc_pipeline::FrameRecord;
+use hc_session::{LevelCommand, LiveCommand, LiveCommandError, Switch};
 
 /// What a source sends.
 #[derive(Debug)]
@@ -44,25 +45,77 @@ pub enum Command {
 }
 
 impl Command {
-    /// The command's line in the stats socket's protocol (`None`: the socket has none).
-    pub fn socket_line(&self) -> Option<String> {
+    /// The live command it is (`None`: threads and rewind, which only the profiler's own
+    /// pipeline takes).
+    pub fn live(&self) -> Option<LiveCommand> {
         Some(match self {
-            Command::Method(m) => format!("method {}", m.name()),
-            Command::Level(l) => format!("level {l}"),
-            Command::LevelStep(true) => "level finer".into(),
-            Command::LevelStep(false) => "level coarser".into(),
-            Command::Profile(p) => format!("profile {p}"),
-            Command::Effect(e) => format!("effect {} toggle", e.name()),
+            Command::Method(m) => LiveCommand::Method(*m),
+            Command::Level(l) => LiveCommand::Level(LevelCommand::Fixed(*l)),
+            Command::LevelStep(true) => LiveCommand::Level(LevelCommand::Finer),
+            Command::LevelStep(false) => LiveCommand::Level(LevelCommand::Coarser),
+            Command::Profile(p) => LiveCommand::Profile(p.clone()),
+            Command::Effect(e) => LiveCommand::Effect(*e, Switch::Toggle),
             Command::Threads(_) | Command::Rewind => return None,
         })
     }
+
+    /// The command's line in the stats socket's protocol (`None`: the socket has none).
+    pub fn socket_line(&self) -> Option<String> {
+        self.live().map(|c| c.to_string())
+    }
+}
+
+/// Why a source did not take a command.
+#[derive(Debug, thiserror::Error)]
+pub enum ControlError {
+    /// The command itself was refused (nothing changed).
+    #[error(transparent)]
+    Live(#[from] LiveCommandError),
+    /// This source takes no such command.
+    #[error("{0}")]
+    Unsupported(String),
+    /// The attached viewer is gone.
+    #[error("the viewer went away ({0})")]
+    Gone(std::io::Error),
+    /// No casting thread.
+    #[error("threads: at least 1")]
+    NoThreads,
+}
+
+/// Why a source could not be started.
+#[derive(Debug, thiserror::Error)]
+pub enum FeedError {
+    /// No viewer listens at the socket.
+    #[error("{}: cannot attach: {cause} (is `heightcast view --stats-socket {}` running?)", .path.display(), .path.display())]
+    Attach {
+        /// The socket.
+        path: PathBuf,
+        /// Why.
+        cause: std::io::Error,
+    },
+    /// The statistics file cannot be opened.
+    #[error("{}: {cause}", .path.display())]
+    Open {
+        /// The file or socket.
+        path: PathBuf,
+        /// Why.
+        cause: std::io::Error,
+    },
+    /// The reader thread did not start.
+    #[error("cannot start the {what} reader: {cause}")]
+    Thread {
+        /// Which reader.
+        what: &'static str,
+        /// Why.
+        cause: std::io::Error,
+    },
 }
 
 /// Takes commands to whatever makes the frames.
 pub trait Control {
     /// Applies (or sends) `cmd`. `Ok(Some(reply))` when applied at once, `Ok(None)` when the
     /// reply comes later as an [`Event::Reply`], `Err` when this source cannot do it.
-    fn send(&mut self, cmd: &Command) -> Result<Option<String>, String>;
+    fn send(&mut self, cmd: &Command) -> Result<Option<String>, ControlError>;
     /// The render profiles frames can switch between (by name).
     fn profiles(&self) -> Vec<String>;
     /// The coarsest bounding level, where known.
@@ -87,22 +140,23 @@ const VIEWER_PROFILES: [&str; 3] = ["exact", "balanced", "fast"];
 
 impl Attach {
     /// Connects to `path` and starts a reader thread sending events to `tx`.
-    pub fn connect(path: &Path, tx: Sender<Event>) -> Result<Attach, String> {
-        let stream = UnixStream::connect(path).map_err(|e| {
-            format!(
-                "{}: cannot attach: {e} (is `heightcast view --stats-socket {}` running?)",
-                path.display(),
-                path.display()
-            )
+    pub fn connect(path: &Path, tx: Sender<Event>) -> Result<Attach, FeedError> {
+        let stream = UnixStream::connect(path).map_err(|cause| FeedError::Attach {
+            path: path.to_path_buf(),
+            cause,
         })?;
-        let reader = stream
-            .try_clone()
-            .map_err(|e| format!("{}: {e}", path.display()))?;
+        let reader = stream.try_clone().map_err(|cause| FeedError::Open {
+            path: path.to_path_buf(),
+            cause,
+        })?;
         let shown = path.display().to_string();
         std::thread::Builder::new()
             .name("profile-attach".into())
             .spawn(move || read_stream(BufReader::new(reader), &shown, &tx))
-            .map_err(|e| format!("cannot start the socket reader: {e}"))?;
+            .map_err(|cause| FeedError::Thread {
+                what: "socket",
+                cause,
+            })?;
         Ok(Attach {
             path: path.to_path_buf(),
             out: stream,
@@ -111,13 +165,13 @@ impl Attach {
 }
 
 impl Control for Attach {
-    fn send(&mut self, cmd: &Command) -> Result<Option<String>, String> {
-        let line = cmd
-            .socket_line()
-            .ok_or_else(|| "an attached viewer cannot change threads or rewind".to_string())?;
+    fn send(&mut self, cmd: &Command) -> Result<Option<String>, ControlError> {
+        let line = cmd.socket_line().ok_or_else(|| {
+            ControlError::Unsupported("an attached viewer cannot change threads or rewind".into())
+        })?;
         self.out
             .write_all(format!("{line}\n").as_bytes())
-            .map_err(|e| format!("the viewer went away ({e})"))?;
+            .map_err(ControlError::Gone)?;
         Ok(None)
     }
     fn profiles(&self) -> Vec<String> {
@@ -173,11 +227,11 @@ pub struct Replay {
 }
 
 impl Control for Replay {
-    fn send(&mut self, _cmd: &Command) -> Result<Option<String>, String> {
-        Err(format!(
+    fn send(&mut self, _cmd: &Command) -> Result<Option<String>, ControlError> {
+        Err(ControlError::Unsupported(format!(
             "{}: a replay cannot change the recorded frames",
             self.path.display()
-        ))
+        )))
     }
     fn profiles(&self) -> Vec<String> {
         Vec::new()
@@ -192,8 +246,11 @@ impl Control for Replay {
 
 /// Reads `path` on a thread of its own, sending each frame (and a notice per malformed line)
 /// to `tx`, then [`Event::Ended`].
-pub fn replay(path: &Path, tx: Sender<Event>) -> Result<Replay, String> {
-    let file = std::fs::File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+pub fn replay(path: &Path, tx: Sender<Event>) -> Result<Replay, FeedError> {
+    let file = std::fs::File::open(path).map_err(|cause| FeedError::Open {
+        path: path.to_path_buf(),
+        cause,
+    })?;
     let name = path.display().to_string();
     std::thread::Builder::new()
         .name("profile-replay".into())
@@ -220,7 +277,10 @@ pub fn replay(path: &Path, tx: Sender<Event>) -> Result<Replay, String> {
                 "{name}: end of the replay ({frames} frames)"
             )));
         })
-        .map_err(|e| format!("cannot start the replay reader: {e}"))?;
+        .map_err(|cause| FeedError::Thread {
+            what: "replay",
+            cause,
+        })?;
     Ok(Replay {
         path: path.to_path_buf(),
     })
@@ -269,6 +329,7 @@ mod tests {
         assert!(
             r.send(&super::Command::Rewind)
                 .unwrap_err()
+                .to_string()
                 .contains("cannot change")
         );
     }

@@ -44,7 +44,7 @@ mod verdict;
 
 pub use app::{App, AppOptions, MIN_SIZE, Mode, Right};
 pub use capture::{Capture, CaptureError, DEFAULT_DIR, Delta, compare};
-pub use feed::{Attach, Command, Control, Event, Replay, replay};
+pub use feed::{Attach, Command, Control, ControlError, Event, FeedError, Replay, replay};
 pub use model::{Config, HISTORY, Model, Series, Stat, WINDOW};
 pub use sweep::{Sweep, SweepRow};
 pub use verdict::Verdict;

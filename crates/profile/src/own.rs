@@ -9,9 +9,9 @@ use hc_cast::{Effect, Effects, Method};
 use hc_pipeline::{
     ChannelObserver, FrameRecord, FrameSource, NullSink, Observer, PathSource, StageError, View,
 };
-use hc_session::{RunMode, Session};
+use hc_session::{LiveTarget, RunMode, Session};
 
-use crate::feed::{Command, Control, Event};
+use crate::feed::{Command, Control, ControlError, Event};
 
 impl From<FrameRecord> for Event {
     fn from(f: FrameRecord) -> Self {
@@ -192,53 +192,56 @@ impl Own {
     }
 }
 
+/// The profiler's own pipeline's switches, as live commands see them.
+struct OwnTarget<'a> {
+    c: &'a mut Controls,
+    own: &'a Own,
+}
+
+impl LiveTarget for OwnTarget<'_> {
+    fn set_method(&mut self, m: Method) {
+        self.c.method = m;
+    }
+    fn levels(&self) -> (Option<usize>, usize, usize) {
+        (self.c.level, self.own.default_level, self.own.top)
+    }
+    fn set_level(&mut self, level: Option<usize>) {
+        self.c.level = level;
+    }
+    fn profiles(&self) -> &[String] {
+        &self.own.profiles
+    }
+    fn set_profile(&mut self, k: u8) {
+        self.c.profile = k;
+    }
+    fn effects(&self) -> Effects {
+        self.c.effects
+    }
+    fn set_effects(&mut self, e: Effects) {
+        self.c.effects = e;
+    }
+    fn available(&self) -> &[Effect] {
+        &self.own.available
+    }
+    fn fog_distance(&self) -> f32 {
+        self.own.fog_distance
+    }
+}
+
 impl Control for Own {
-    fn send(&mut self, cmd: &Command) -> Result<Option<String>, String> {
+    fn send(&mut self, cmd: &Command) -> Result<Option<String>, ControlError> {
         let mut c = self.live.lock();
+        if let Some(live) = cmd.live() {
+            let said = live.apply(&mut OwnTarget {
+                c: &mut c,
+                own: self,
+            })?;
+            return Ok(Some(format!("ok: {said}")));
+        }
         let said = match cmd {
-            Command::Method(m) => {
-                c.method = *m;
-                format!("method {}", m.name())
-            }
-            Command::Level(l) => {
-                if !(1..=self.top).contains(l) {
-                    return Err(format!("level {l}: not 1..{}", self.top));
-                }
-                c.level = Some(*l);
-                format!("level {l}")
-            }
-            Command::LevelStep(finer) => {
-                let now = c.level.unwrap_or(self.default_level);
-                let l = if *finer {
-                    now.saturating_sub(1).max(1)
-                } else {
-                    (now + 1).min(self.top.max(1))
-                };
-                c.level = Some(l);
-                format!("level {l}")
-            }
-            Command::Profile(name) => {
-                let k = self
-                    .profiles
-                    .iter()
-                    .position(|p| p == name)
-                    .ok_or_else(|| format!("profile '{name}': not one of {:?}", self.profiles))?;
-                c.profile = k as u8;
-                format!("profile {name}")
-            }
-            Command::Effect(e) => {
-                if !self.available.contains(e) {
-                    return Err(format!(
-                        "effect {} is not available for this pack",
-                        e.name()
-                    ));
-                }
-                let on = c.effects.toggle(*e, self.fog_distance);
-                format!("effect {} {}", e.name(), if on { "on" } else { "off" })
-            }
             Command::Threads(n) => {
                 if *n == 0 {
-                    return Err("threads: at least 1".into());
+                    return Err(ControlError::NoThreads);
                 }
                 if c.threads != *n {
                     c.threads = *n;
@@ -250,6 +253,8 @@ impl Control for Own {
                 c.rewind = true;
                 "rewind".into()
             }
+            // Live commands, above.
+            _ => return Ok(None),
         };
         Ok(Some(format!("ok: {said}")))
     }

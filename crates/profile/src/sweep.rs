@@ -347,9 +347,13 @@ mod tests {
         sent: Vec<Command>,
     }
     impl Control for Fake {
-        fn send(&mut self, cmd: &Command) -> Result<Option<String>, String> {
+        fn send(&mut self, cmd: &Command) -> Result<Option<String>, crate::ControlError> {
             match cmd {
-                Command::Level(l) if *l > 6 => return Err(format!("level {l}: not 1..6")),
+                Command::Level(l) if *l > 6 => {
+                    return Err(
+                        hc_session::LiveCommandError::LevelRange { level: *l, top: 6 }.into(),
+                    );
+                }
                 Command::Level(l) => self.level = *l,
                 Command::Threads(t) => self.threads = *t,
                 _ => {}

@@ -36,6 +36,7 @@ mod auto_source;
 mod config;
 mod error;
 mod ground;
+mod live;
 mod prefetch;
 mod scene;
 mod session;
@@ -49,6 +50,7 @@ pub use auto_source::AutoChoice;
 pub use config::{CameraSpec, DepthChoice, DistanceChoice, GpuChoice, RenderConfig, load_profile};
 pub use error::SessionError;
 pub use ground::{Below, Underground};
+pub use live::{LevelCommand, LiveCommand, LiveCommandError, LiveTarget, Switch, level_step};
 pub use scene::{SceneCamera, SceneFile};
 pub use session::{
     DistanceSwitch, GpuAccess, Recorder, Resolved, RunMode, Session, SessionDistance,

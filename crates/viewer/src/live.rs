@@ -13,6 +13,7 @@ use hc_cast::{Camera, Effect, Effects, Method};
 use hc_field::HeightField;
 use hc_gpu::{ByteOrder, Presented, Presenter};
 use hc_pipeline::{FrameSource, FrameStats, Observer, Sink, StageError, View, Workspace};
+use hc_session::{LevelCommand, LiveCommand, LiveCommandError, LiveTarget, Switch};
 
 use crate::controller::{Controller, Move};
 use crate::input::Key;
@@ -217,42 +218,35 @@ impl State {
             // pipeline adds: two cycles).
             self.pending = Some((self.stats.frames, Instant::now()));
         }
+        // The keys that are live commands go through the one `LiveCommand::apply`.
+        let live = match key {
+            Key::Digit(n) => Some(LiveCommand::Method(
+                Method::ALL[usize::from(n.clamp(1, 7) - 1)],
+            )),
+            Key::Plus => Some(LiveCommand::Level(LevelCommand::Finer)),
+            Key::Minus => Some(LiveCommand::Level(LevelCommand::Coarser)),
+            Key::L => Some(LiveCommand::Level(LevelCommand::Auto)),
+            Key::F(n) => EFFECT_KEYS
+                .iter()
+                .find(|(k, _)| *k == n)
+                .map(|&(_, e)| LiveCommand::Effect(e, Switch::Toggle)),
+            Key::P if !self.profiles.is_empty() => {
+                let next = (usize::from(self.profile) + 1) % self.profiles.len();
+                Some(LiveCommand::Profile(self.profiles[next].clone()))
+            }
+            _ => None,
+        };
+        if let Some(c) = live {
+            return Some(c.apply(self).unwrap_or_else(|e| e.to_string()));
+        }
         match key {
-            Key::Digit(n) => {
-                let m = Method::ALL[usize::from(n.clamp(1, 7) - 1)];
-                self.method = m;
-                Some(format!("method {}", m.name()))
+            Key::F(1) => {
+                self.help = !self.help;
+                None
             }
-            Key::Plus | Key::Minus => {
-                let next = self.next_level(key == Key::Plus);
-                self.level = LevelChoice::Fixed(next);
-                Some(format!("bounding level {next} (finer is lower)"))
-            }
-            Key::L => {
-                self.level = LevelChoice::Auto;
-                Some(format!("bounding level auto ({})", self.levels.0))
-            }
-            Key::F(n) => {
-                if n == 1 {
-                    self.help = !self.help;
-                    return None;
-                }
-                if n == 12 {
-                    self.screenshots.push(None);
-                    return None;
-                }
-                let (_, effect) = EFFECT_KEYS.iter().find(|(k, _)| *k == n)?;
-                Some(self.toggle(*effect))
-            }
-            Key::P => {
-                let n = self.profiles.len().max(1) as u8;
-                self.profile = (self.profile + 1) % n;
-                Some(format!(
-                    "profile {}",
-                    self.profiles
-                        .get(usize::from(self.profile))
-                        .map_or("?", String::as_str)
-                ))
+            Key::F(12) => {
+                self.screenshots.push(None);
+                None
             }
             Key::X => {
                 self.supersample = self.supersample % 3 + 1;
@@ -316,33 +310,49 @@ impl State {
             _ => None,
         }
     }
+}
 
-    /// The level one step finer (`true`, a lower level) or coarser than the one in use,
-    /// within the pack's levels.
-    pub fn next_level(&self, finer: bool) -> usize {
-        let (auto, top) = self.levels;
-        let now = match self.level {
-            LevelChoice::Auto => auto,
-            LevelChoice::Fixed(l) => l,
-        };
-        if finer {
-            now.saturating_sub(1).max(1)
-        } else {
-            (now + 1).min(top.max(1))
-        }
+/// The viewer's live state takes the live commands of its keys and its socket.
+impl LiveTarget for State {
+    fn set_method(&mut self, m: Method) {
+        self.method = m;
     }
-
-    /// Turns `effect` on or off, keeping the list valid (shadows need normals, mip needs the
-    /// texture) and within what the pack has.
-    pub(crate) fn toggle(&mut self, effect: Effect) -> String {
-        if !self.available.contains(&effect) {
-            return format!("effect {} is not available for this pack", effect.name());
-        }
-        let mut e = self.effects;
-        let on = e.toggle(effect, self.fog_distance);
+    fn levels(&self) -> (Option<usize>, usize, usize) {
+        let asked = match self.level {
+            LevelChoice::Auto => None,
+            LevelChoice::Fixed(l) => Some(l),
+        };
+        (asked, self.levels.0, self.levels.1)
+    }
+    fn set_level(&mut self, level: Option<usize>) {
+        self.level = level.map_or(LevelChoice::Auto, LevelChoice::Fixed);
+    }
+    fn profiles(&self) -> &[String] {
+        &self.profiles
+    }
+    fn set_profile(&mut self, k: u8) {
+        self.profile = k;
+    }
+    fn effects(&self) -> Effects {
+        self.effects
+    }
+    fn set_effects(&mut self, e: Effects) {
         debug_assert!(e.check().is_ok());
         self.effects = e;
-        format!("effect {} {}", effect.name(), if on { "on" } else { "off" })
+    }
+    fn available(&self) -> &[Effect] {
+        &self.available
+    }
+    fn fog_distance(&self) -> f32 {
+        self.fog_distance
+    }
+    fn set_paused(&mut self, paused: bool) -> Result<(), LiveCommandError> {
+        self.paused = paused;
+        Ok(())
+    }
+    fn screenshot(&mut self, path: Option<PathBuf>) -> Result<(), LiveCommandError> {
+        self.screenshots.push(path);
+        Ok(())
     }
 }
 

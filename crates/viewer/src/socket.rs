@@ -2,14 +2,8 @@
 //! streams every displayed frame's statistics in the `--stats-jsonl` schema (one JSON object a
 //! line) to every connected client, and takes one-line commands from each:
 //!
-//! ```text
-//! method raster            # any method name
-//! level 3 | level auto | level finer | level coarser
-//! profile balanced       # one of the session's profiles (exact, balanced, fast, a file's)
-//! effect fog on|off|toggle # any effect the pack supports
-//! pause | resume           # stop making frames / go on
-//! screenshot [PATH]
-//! ```
+//! the lines of `hc_session::LiveCommand` (`method raster`, `level 3|auto|finer|coarser`,
+//! `profile balanced`, `effect fog on|off|toggle`, `pause`, `resume`, `screenshot [PATH]`).
 //!
 //! Each command gets one line back, `ok: ...` or `error: ...`. Clients may come and go at any
 //! time; a slow client misses lines rather than slowing the viewer, a vanished one is dropped,
@@ -23,9 +17,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 use std::time::Duration;
 
-use hc_cast::{Effect, Method};
+use hc_session::{LiveCommand, LiveCommandError};
 
-use crate::live::{LevelChoice, Shared};
+use crate::live::Shared;
 
 /// Why the socket cannot be opened.
 #[derive(Debug, thiserror::Error)]
@@ -152,86 +146,11 @@ fn serve(reader: UnixStream, mut reply: UnixStream, shared: &Shared) {
     }
 }
 
-/// Applies one command to the live state.
-pub fn command(line: &str, shared: &Shared) -> Result<String, String> {
-    let words: Vec<&str> = line.split_whitespace().collect();
-    // The whole line is read before anything changes: a bad one changes nothing.
-    let said = {
-        let mut st = shared.lock();
-        match words.as_slice() {
-            ["method", m] => {
-                let m: Method = m
-                    .parse()
-                    .map_err(|e: hc_cast::UnknownMethod| e.to_string())?;
-                st.method = m;
-                format!("method {}", m.name())
-            }
-            ["level", l] => {
-                let top = st.levels.1;
-                let level = match *l {
-                    "auto" => LevelChoice::Auto,
-                    "finer" => LevelChoice::Fixed(st.next_level(true)),
-                    "coarser" => LevelChoice::Fixed(st.next_level(false)),
-                    n => match n.parse::<usize>() {
-                        Ok(n) if (1..=top).contains(&n) => LevelChoice::Fixed(n),
-                        _ => {
-                            return Err(format!(
-                                "level '{n}': not 1..{top}, auto, finer or coarser"
-                            ));
-                        }
-                    },
-                };
-                st.level = level;
-                format!("level {l}")
-            }
-            ["effect", e, how @ ..] if how.len() <= 1 => {
-                let e: Effect = e
-                    .parse()
-                    .map_err(|e: hc_cast::EffectsError| e.to_string())?;
-                let want = match how.first() {
-                    Some(&"on") => Some(true),
-                    Some(&"off") => Some(false),
-                    Some(&"toggle") | None => None,
-                    Some(x) => return Err(format!("effect: '{x}' is not on, off or toggle")),
-                };
-                if want.is_none_or(|on| on != st.effects.has(e)) {
-                    st.toggle(e)
-                } else {
-                    format!(
-                        "effect {} already {}",
-                        e.name(),
-                        if st.effects.has(e) { "on" } else { "off" }
-                    )
-                }
-            }
-            ["profile", name] => {
-                let k = st.profiles.iter().position(|p| p == name).ok_or_else(|| {
-                    format!("profile '{name}': not one of {}", st.profiles.join(", "))
-                })?;
-                st.profile = k as u8;
-                format!("profile {name}")
-            }
-            ["pause"] => {
-                st.paused = true;
-                "paused".into()
-            }
-            ["resume"] => {
-                st.paused = false;
-                "resumed".into()
-            }
-            ["screenshot", p @ ..] if p.len() <= 1 => {
-                st.screenshots.push(p.first().map(PathBuf::from));
-                "screenshot asked for".into()
-            }
-            [] => return Err("empty command".into()),
-            _ => {
-                return Err(format!(
-                    "unknown command '{}' (method NAME, level N|auto|finer|coarser, profile NAME, effect NAME [on|off|toggle], pause, resume, screenshot [PATH])",
-                    line.chars().take(80).collect::<String>()
-                ));
-            }
-        }
-    };
+/// Applies one command line ([`LiveCommand`]'s protocol) to the live state: the whole line
+/// is read before anything changes, so a bad one changes nothing.
+pub fn command(line: &str, shared: &Shared) -> Result<String, LiveCommandError> {
+    let cmd: LiveCommand = line.parse()?;
+    let said = cmd.apply(&mut *shared.lock())?;
     shared.notify();
     Ok(said)
 }
@@ -294,7 +213,8 @@ impl Write for LineCast {
 mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
-    use crate::live::test_state;
+    use crate::live::{LevelChoice, test_state};
+    use hc_cast::Method;
 
     #[test]
     fn commands_change_the_state_and_garbage_gets_an_error() {
@@ -307,6 +227,7 @@ mod tests {
         assert!(
             command("method fastest", &shared)
                 .unwrap_err()
+                .to_string()
                 .contains("unknown method")
         );
         command("level 2", &shared).unwrap();
