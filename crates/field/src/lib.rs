@@ -60,4 +60,4 @@ pub use pyramid::{
 };
 pub use shadow::{ShadowMask, Sun};
 pub use texture::{DEFAULT_MAX_TEXTURE_SIDE, MipLevel, Texture, TextureReport};
-pub use tin::{Tin, clip_convex};
+pub use tin::{Tin, TinError, clip_convex};

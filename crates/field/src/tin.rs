@@ -91,14 +91,12 @@ impl Tin {
     }
 
     /// Why this cannot be a TIN over a `width x depth` field, or `Ok` (module text).
-    pub fn check(&self, width: u32, depth: u32) -> Result<(), String> {
+    pub fn check(&self, width: u32, depth: u32) -> Result<(), TinError> {
         if width < 2 || depth < 2 {
             return if self.is_empty() {
                 Ok(())
             } else {
-                Err(format!(
-                    "a {width} x {depth} field has no area to triangulate"
-                ))
+                Err(TinError::NoArea { width, depth })
             };
         }
         let (xw, zd) = ((width - 1) as f32, (depth - 1) as f32);
@@ -110,9 +108,7 @@ impl Tin {
                 && (0.0..=xw).contains(&x)
                 && (0.0..=zd).contains(&z))
             {
-                return Err(format!(
-                    "vertex {i} at {v:?} is not a sample of the field with a finite height"
-                ));
+                return Err(TinError::Vertex { index: i, at: *v });
             }
         }
         let n = self.vertices.len();
@@ -121,7 +117,10 @@ impl Tin {
         let mut area2 = 0.0f64;
         for (k, t) in self.triangles.iter().enumerate() {
             if t.iter().any(|&i| i as usize >= n) {
-                return Err(format!("triangle {k} indexes past the {n} vertices"));
+                return Err(TinError::Index {
+                    triangle: k,
+                    vertices: n,
+                });
             }
             let p = t.map(|i| {
                 let v = self.vertices[i as usize];
@@ -130,7 +129,7 @@ impl Tin {
             let cross =
                 (p[1].0 - p[0].0) * (p[2].1 - p[0].1) - (p[1].1 - p[0].1) * (p[2].0 - p[0].0);
             if cross <= 0.0 {
-                return Err(format!("triangle {k} has no area or the wrong winding"));
+                return Err(TinError::Winding { triangle: k });
             }
             area2 += cross;
             for e in 0..3 {
@@ -140,11 +139,10 @@ impl Tin {
         }
         let full2 = 2.0 * f64::from(width - 1) * f64::from(depth - 1);
         if (area2 - full2).abs() > 1e-9 * full2 {
-            return Err(format!(
-                "the triangles cover {} cells of the {} the field has",
-                area2 / 2.0,
-                full2 / 2.0
-            ));
+            return Err(TinError::Coverage {
+                covered: area2 / 2.0,
+                cells: full2 / 2.0,
+            });
         }
         let on_border = |i: u32| {
             let v = self.vertices[i as usize];
@@ -158,13 +156,64 @@ impl Tin {
             let (va, vb) = (self.vertices[a as usize], self.vertices[b as usize]);
             let along = (va[0] == vb[0] && on_border(a).0) || (va[1] == vb[1] && on_border(a).1);
             if count.abs() != 1 || !along {
-                return Err(format!(
-                    "edge {a}-{b} is not shared by two triangles and not on the border: a hole or an overlap"
-                ));
+                return Err(TinError::Edge { a, b });
             }
         }
         Ok(())
     }
+}
+
+/// Why a TIN cannot be one over its field ([`Tin::check`]).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum TinError {
+    /// Triangles over a field without cells.
+    #[error("a {width} x {depth} field has no area to triangulate")]
+    NoArea {
+        /// Columns.
+        width: u32,
+        /// Rows.
+        depth: u32,
+    },
+    /// A vertex off the samples, or of no finite height.
+    #[error("vertex {index} at {at:?} is not a sample of the field with a finite height")]
+    Vertex {
+        /// Which.
+        index: usize,
+        /// Where (x, z, height).
+        at: [f32; 3],
+    },
+    /// A vertex index past the vertices.
+    #[error("triangle {triangle} indexes past the {vertices} vertices")]
+    Index {
+        /// Which triangle.
+        triangle: usize,
+        /// How many vertices there are.
+        vertices: usize,
+    },
+    /// A triangle of no area or wound clockwise.
+    #[error("triangle {triangle} has no area or the wrong winding")]
+    Winding {
+        /// Which.
+        triangle: usize,
+    },
+    /// The triangles' area is not the field's.
+    #[error("the triangles cover {covered} cells of the {cells} the field has")]
+    Coverage {
+        /// Cells' worth of area covered.
+        covered: f64,
+        /// The field's cells.
+        cells: f64,
+    },
+    /// An edge of one triangle (or of three) inside the footprint.
+    #[error(
+        "edge {a}-{b} is not shared by two triangles and not on the border: a hole or an overlap"
+    )]
+    Edge {
+        /// One end's vertex.
+        a: u32,
+        /// The other's.
+        b: u32,
+    },
 }
 
 /// Clips a convex polygon (points `[x, z]`) to `lo <= p[axis] <= hi` (Sutherland and
@@ -203,7 +252,7 @@ pub fn clip_convex(poly: &[[f64; 2]], axis: usize, lo: f64, hi: f64) -> Vec<[f64
 
 #[cfg(test)]
 mod tests {
-    use super::Tin;
+    use super::{Tin, TinError};
 
     fn square() -> Tin {
         // A 3 x 3 field, 4 triangles around the centre sample.
@@ -234,22 +283,31 @@ mod tests {
     fn holes_overlaps_and_bad_vertices_are_refused() {
         let mut hole = square();
         hole.triangles.pop();
-        assert!(hole.check(3, 3).unwrap_err().contains("cover"));
+        assert!(matches!(hole.check(3, 3), Err(TinError::Coverage { .. })));
         let mut overlap = square();
         overlap.triangles[3] = [0, 1, 4];
         assert!(overlap.check(3, 3).is_err());
         let mut flipped = square();
         flipped.triangles[0] = [0, 4, 1];
-        assert!(flipped.check(3, 3).unwrap_err().contains("winding"));
+        assert_eq!(flipped.check(3, 3), Err(TinError::Winding { triangle: 0 }));
         let mut past = square();
         past.triangles[0][1] = 9;
-        assert!(past.check(3, 3).unwrap_err().contains("indexes past"));
+        assert!(matches!(
+            past.check(3, 3),
+            Err(TinError::Index { triangle: 0, .. })
+        ));
         let mut nan = square();
         nan.vertices[4][2] = f32::NAN;
-        assert!(nan.check(3, 3).is_err());
+        assert!(matches!(
+            nan.check(3, 3),
+            Err(TinError::Vertex { index: 4, .. })
+        ));
         let mut off = square();
         off.vertices[4][0] = 1.5;
-        assert!(off.check(3, 3).is_err());
+        assert!(matches!(
+            off.check(3, 3),
+            Err(TinError::Vertex { index: 4, .. })
+        ));
         assert!(
             square().check(4, 3).is_err(),
             "a TIN of another field's size"
@@ -266,11 +324,8 @@ mod tests {
         // are right, only the edges are not.
         let mut t_junction = square();
         t_junction.triangles = vec![[0, 1, 2], [0, 4, 3], [4, 2, 3]];
-        assert!(
-            t_junction
-                .check(3, 3)
-                .unwrap_err()
-                .contains("hole or an overlap")
-        );
+        let e = t_junction.check(3, 3).unwrap_err();
+        assert!(matches!(e, TinError::Edge { .. }), "{e}");
+        assert!(e.to_string().contains("hole or an overlap"));
     }
 }

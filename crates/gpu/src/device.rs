@@ -12,7 +12,7 @@ use ash::vk;
 pub enum GpuError {
     /// No Vulkan loader (`libvulkan.so.1`) could be opened.
     #[error("no Vulkan loader: {0} (install libvulkan1 and a driver such as mesa-vulkan-drivers)")]
-    NoLoader(String),
+    NoLoader(ash::LoadingError),
     /// The loader found no physical device.
     #[error("no Vulkan device (install a driver, e.g. mesa-vulkan-drivers for lavapipe)")]
     NoDevice,
@@ -237,7 +237,7 @@ impl Gpu {
     /// Opens the loader, an instance and the chosen device.
     pub fn new(opts: &GpuOptions) -> Result<Gpu, GpuError> {
         // SAFETY: loading the system's Vulkan loader; its functions are used per the spec.
-        let entry = unsafe { ash::Entry::load() }.map_err(|e| GpuError::NoLoader(e.to_string()))?;
+        let entry = unsafe { ash::Entry::load() }.map_err(GpuError::NoLoader)?;
         let layer = c"VK_LAYER_KHRONOS_validation";
         if opts.validation {
             // SAFETY: plain enumeration.

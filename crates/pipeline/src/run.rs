@@ -69,9 +69,12 @@ pub enum PipelineError {
         /// Its error.
         source: StageError,
     },
-    /// The configuration cannot run.
-    #[error("pipeline configuration: {0}")]
-    Config(String),
+    /// Fewer workspaces than stages.
+    #[error("pipeline configuration: at least 3 workspaces are needed (one per stage), got {0}")]
+    TooFewWorkspaces(usize),
+    /// The cast stage's thread did not start.
+    #[error("pipeline configuration: cannot start the cast thread: {0}")]
+    Thread(std::io::Error),
     /// A frame reached the display out of order (a bug, checked on every frame).
     #[error("frame {got} reached the display stage, expected {expected}")]
     OutOfOrder {
@@ -375,10 +378,7 @@ type Done = Result<Box<Workspace>, PipelineError>;
 /// of any stage once every thread has stopped.
 pub fn run_pipelined(cfg: &PipelineConfig, st: Stages<'_>) -> Result<RunSummary, PipelineError> {
     if cfg.workspaces < 3 {
-        return Err(PipelineError::Config(format!(
-            "at least 3 workspaces are needed (one per stage), got {}",
-            cfg.workspaces
-        )));
+        return Err(PipelineError::TooFewWorkspaces(cfg.workspaces));
     }
     let epoch = Instant::now();
     let max_in_cast = cfg.workspaces - 1;
@@ -390,7 +390,7 @@ pub fn run_pipelined(cfg: &PipelineConfig, st: Stages<'_>) -> Result<RunSummary,
         let caster = std::thread::Builder::new()
             .name("cast-stage".into())
             .spawn_scoped(scope, move || cast_loop(cast, &cast_rx, &done_tx, epoch))
-            .map_err(|e| PipelineError::Config(format!("cannot start the cast thread: {e}")))?;
+            .map_err(PipelineError::Thread)?;
         let r = gpu_display_loop(
             cfg.workspaces,
             max_in_cast,

@@ -359,5 +359,5 @@ fn fewer_than_three_workspaces_are_refused() {
             observers: &mut [],
         },
     );
-    assert!(matches!(r, Err(PipelineError::Config(_))));
+    assert!(matches!(r, Err(PipelineError::TooFewWorkspaces(2))));
 }

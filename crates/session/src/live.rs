@@ -409,7 +409,11 @@ mod tests {
             LiveCommandError::LevelRange { level: 7, top: 6 }
         );
         assert_eq!(t.level, Some(6));
-        assert!(run(&mut t, "level auto").unwrap().starts_with("bounding level auto"));
+        assert!(
+            run(&mut t, "level auto")
+                .unwrap()
+                .starts_with("bounding level auto")
+        );
         assert_eq!(t.level, None);
         assert_eq!(run(&mut t, "profile fast").unwrap(), "profile fast");
         assert_eq!(t.profile, 2);

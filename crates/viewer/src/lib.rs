@@ -33,7 +33,7 @@ pub use app::{ViewerError, ViewerOptions, ViewerReport, run};
 pub use controller::{Controller, Ground, Mode, Move};
 pub use input::Key;
 pub use live::{EFFECT_KEYS, LevelChoice, LiveStats};
-pub use overlay::{TextPainter, system_font};
+pub use overlay::{FontError, TextPainter, system_font};
 pub use record::PathRecorder;
 pub use script::{Event, Script, ScriptError};
 pub use socket::{LineCast, SocketError, StatsSocket, command};

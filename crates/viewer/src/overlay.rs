@@ -13,23 +13,23 @@ const FONTS: [&str; 3] = [
     "/usr/share/fonts/TTF/DejaVuSans.ttf",
 ];
 
+/// Why there is no font to draw text with.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum FontError {
+    /// None of the known places holds DejaVu Sans.
+    #[error("no font: none of {} exists (install fonts-dejavu-core; tools/setup.sh does)", FONTS.join(", "))]
+    Missing,
+    /// The file is there but does not parse as a font.
+    #[error("the DejaVu Sans file is not a font: {0}")]
+    NotAFont(String),
+}
+
 /// The bytes of the system's DejaVu Sans, read once per process.
-pub fn system_font() -> Result<&'static [u8], String> {
-    static FONT: std::sync::OnceLock<Result<Vec<u8>, String>> = std::sync::OnceLock::new();
-    FONT.get_or_init(|| {
-        FONTS
-            .iter()
-            .find_map(|p| std::fs::read(p).ok())
-            .ok_or_else(|| {
-                format!(
-                    "no font: none of {} exists (install fonts-dejavu-core; tools/setup.sh does)",
-                    FONTS.join(", ")
-                )
-            })
-    })
-    .as_ref()
-    .map(Vec::as_slice)
-    .map_err(Clone::clone)
+pub fn system_font() -> Result<&'static [u8], FontError> {
+    static FONT: std::sync::OnceLock<Option<Vec<u8>>> = std::sync::OnceLock::new();
+    FONT.get_or_init(|| FONTS.iter().find_map(|p| std::fs::read(p).ok()))
+        .as_deref()
+        .ok_or(FontError::Missing)
 }
 
 /// Draws text into RGBA8 images.
@@ -39,10 +39,10 @@ pub struct TextPainter {
 
 impl TextPainter {
     /// A painter with the system font.
-    pub fn new() -> Result<Self, String> {
+    pub fn new() -> Result<Self, FontError> {
         let bytes = system_font()?;
-        let font = FontRef::try_from_slice(bytes)
-            .map_err(|e| format!("the DejaVu Sans file is not a font: {e}"))?;
+        let font =
+            FontRef::try_from_slice(bytes).map_err(|e| FontError::NotAFont(e.to_string()))?;
         Ok(TextPainter { font })
     }
 

@@ -55,7 +55,58 @@ pub struct ScriptError {
     /// Line number, from 1.
     pub line: usize,
     /// What is wrong.
-    pub why: String,
+    pub why: LineProblem,
+}
+
+/// What is wrong with a script line (or its file).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum LineProblem {
+    /// The file cannot be read (line 0).
+    #[error("cannot read: {0}")]
+    Unreadable(String),
+    /// A word is missing (what, in words).
+    #[error("{0}")]
+    Missing(&'static str),
+    /// A number is missing (which).
+    #[error("missing {0}")]
+    MissingNumber(&'static str),
+    /// A word that should be a finite number.
+    #[error("{what} '{text}' is not a number")]
+    NotNumber {
+        /// Which number.
+        what: &'static str,
+        /// The word.
+        text: String,
+    },
+    /// A time before 0.
+    #[error("time {0} is negative")]
+    Negative(f64),
+    /// A time before the previous event's.
+    #[error("time {t} is before the previous event's {last}")]
+    Earlier {
+        /// This line's.
+        t: f64,
+        /// The previous event's.
+        last: f64,
+    },
+    /// A key event that is not down, up or press.
+    #[error("key: '{0}' is not down, up or press")]
+    KeyAction(String),
+    /// A key of no name the viewer knows (its reason).
+    #[error("{0}")]
+    Key(String),
+    /// A size that is not WIDTHxHEIGHT.
+    #[error("resize: '{0}' is not WIDTHxHEIGHT")]
+    SizeForm(String),
+    /// A side out of range.
+    #[error("resize: '{0}' must be 1..16384 a side")]
+    SizeRange(String),
+    /// An event of no known kind.
+    #[error("unknown event '{0}' (key, look, scroll, resize, screenshot, quit)")]
+    Event(String),
+    /// Words after a complete event.
+    #[error("unexpected '{0}' after the event")]
+    Extra(String),
 }
 
 impl Script {
@@ -69,7 +120,7 @@ impl Script {
                 vec![ScriptError {
                     file: path.to_path_buf(),
                     line: 0,
-                    why: format!("cannot read: {e}"),
+                    why: LineProblem::Unreadable(e.to_string()),
                 }],
             ),
         }
@@ -89,7 +140,7 @@ impl Script {
                 Ok((t, _)) if t < last => errors.push(ScriptError {
                     file: file.to_path_buf(),
                     line: i + 1,
-                    why: format!("time {t} is before the previous event's {last}"),
+                    why: LineProblem::Earlier { t, last },
                 }),
                 Ok((t, e)) => {
                     last = t;
@@ -119,57 +170,57 @@ impl Script {
     }
 }
 
-fn number(s: Option<&str>, what: &str) -> Result<f64, String> {
-    let s = s.ok_or_else(|| format!("missing {what}"))?;
+fn number(s: Option<&str>, what: &'static str) -> Result<f64, LineProblem> {
+    let s = s.ok_or(LineProblem::MissingNumber(what))?;
     s.parse::<f64>()
         .ok()
         .filter(|v| v.is_finite())
-        .ok_or_else(|| format!("{what} '{s}' is not a number"))
+        .ok_or_else(|| LineProblem::NotNumber {
+            what,
+            text: s.to_string(),
+        })
 }
 
-fn parse_line(line: &str) -> Result<(f64, Event), String> {
+fn parse_line(line: &str) -> Result<(f64, Event), LineProblem> {
+    use LineProblem::Missing;
     let mut w = line.split_whitespace();
     let t = number(w.next(), "time")?;
     if t < 0.0 {
-        return Err(format!("time {t} is negative"));
+        return Err(LineProblem::Negative(t));
     }
-    let kind = w.next().ok_or("missing event after the time")?;
+    let kind = w.next().ok_or(Missing("missing event after the time"))?;
     let ev = match kind {
         "key" => {
-            let how = w.next().ok_or("key: missing down, up or press")?;
-            let name = w.next().ok_or("key: missing the key's name")?;
-            let key: Key = name.parse()?;
+            let how = w.next().ok_or(Missing("key: missing down, up or press"))?;
+            let name = w.next().ok_or(Missing("key: missing the key's name"))?;
+            let key: Key = name.parse().map_err(LineProblem::Key)?;
             match how {
                 "down" => Event::Key(key, true),
                 "up" => Event::Key(key, false),
                 "press" => Event::Press(key),
-                other => return Err(format!("key: '{other}' is not down, up or press")),
+                other => return Err(LineProblem::KeyAction(other.to_string())),
             }
         }
         "look" => Event::Look(number(w.next(), "look dx")?, number(w.next(), "look dy")?),
         "scroll" => Event::Scroll(number(w.next(), "scroll notches")?),
         "resize" => {
-            let size = w.next().ok_or("resize: missing WIDTHxHEIGHT")?;
+            let size = w.next().ok_or(Missing("resize: missing WIDTHxHEIGHT"))?;
             let (a, b) = size
                 .split_once(['x', 'X'])
-                .ok_or_else(|| format!("resize: '{size}' is not WIDTHxHEIGHT"))?;
+                .ok_or_else(|| LineProblem::SizeForm(size.to_string()))?;
             match (a.parse::<u32>(), b.parse::<u32>()) {
                 (Ok(x), Ok(y)) if (1..=16384).contains(&x) && (1..=16384).contains(&y) => {
                     Event::Resize(x, y)
                 }
-                _ => return Err(format!("resize: '{size}' must be 1..16384 a side")),
+                _ => return Err(LineProblem::SizeRange(size.to_string())),
             }
         }
         "screenshot" => Event::Screenshot(w.next().map(PathBuf::from)),
         "quit" => Event::Quit,
-        other => {
-            return Err(format!(
-                "unknown event '{other}' (key, look, scroll, resize, screenshot, quit)"
-            ));
-        }
+        other => return Err(LineProblem::Event(other.to_string())),
     };
     if let Some(extra) = w.next() {
-        return Err(format!("unexpected '{extra}' after the event"));
+        return Err(LineProblem::Extra(extra.to_string()));
     }
     Ok((t, ev))
 }
@@ -207,13 +258,13 @@ mod tests {
         assert_eq!(s.events.len(), 2, "{:?}", s.events);
         let lines: Vec<usize> = errors.iter().map(|e| e.line).collect();
         assert_eq!(lines, [2, 3, 4, 5, 6, 7, 9]);
-        assert!(errors[6].why.contains("before"));
+        assert!(matches!(errors[6].why, LineProblem::Earlier { .. }));
         for e in &errors {
             let msg = e.to_string();
             assert!(msg.starts_with(&format!("bad.txt:{}: ", e.line)), "{msg}");
             assert!(!msg.contains('\n'), "one line: {msg}");
         }
-        assert!(errors[3].why.contains("1..16384"));
+        assert_eq!(errors[3].why, LineProblem::SizeRange("0x5".into()));
     }
 
     #[test]

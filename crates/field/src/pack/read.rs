@@ -107,7 +107,7 @@ impl Pack {
             )
             .ok_or_else(|| bad("its length does not fit its counts".into()))?;
             tin.check(self.header.width, self.header.depth)
-                .map_err(bad)?;
+                .map_err(|e| bad(e.to_string()))?;
             if let Some(prev) = tins.last().map(Tin::len).filter(|&p| tin.len() > p) {
                 return Err(bad(format!(
                     "{} triangles after a TIN of {prev}: TINs go finest first",
