@@ -1,7 +1,8 @@
 //! The bundled real DEMs import and pack as their documentation says.
 #![allow(clippy::unwrap_used)] // test code: a failed step should stop the test on the spot
 
-use hc_field::{ImportOptions, Pack, import_heights};
+use hc_dem::{ImportOptions, import_heights};
+use hc_field::Pack;
 use hc_tests::data;
 
 #[test]

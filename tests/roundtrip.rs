@@ -4,7 +4,8 @@
 
 use std::path::Path;
 
-use hc_field::{HeightField, ImportOptions, Pack, RawSpec, SampleKind, import_heights};
+use hc_dem::{ImportOptions, RawSpec, import_heights};
+use hc_field::{HeightField, Pack, SampleKind};
 use hc_tests::{TiffSamples, write_asc, write_hgt, write_png, write_tiff};
 
 /// Imports `path`, writes a pack, reopens it, checks the pack's heights equal the import's
@@ -128,7 +129,7 @@ fn tiff_nodata_tag_is_filled_or_rejected() {
     let filled = f.grid().get(20 % w, 20 / w);
     assert!((100.0..150.0).contains(&filled), "{filled}");
     let reject = ImportOptions {
-        nodata: hc_field::NoDataPolicy::Reject,
+        nodata: hc_dem::NoDataPolicy::Reject,
         ..Default::default()
     };
     let err = import_heights(&p, &reject).unwrap_err().to_string();

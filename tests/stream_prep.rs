@@ -6,7 +6,8 @@
 
 use std::path::{Path, PathBuf};
 
-use hc_field::{ImportOptions, Pack, RawSpec};
+use hc_dem::{ImportOptions, RawSpec};
+use hc_field::Pack;
 use hc_prep::{PrepOptions, prepare, prepare_streamed};
 use hc_tests::{TiffSamples, write_asc, write_png, write_tiff_strips};
 use proptest::prelude::*;
@@ -347,7 +348,7 @@ fn voids_deeper_than_the_halo_are_filled_from_the_nearest_rows() {
 /// packs identical.
 #[test]
 fn mosaics_place_tiles_and_match_in_memory() {
-    use hc_field::MosaicTile;
+    use hc_dem::MosaicTile;
     use hc_prep::{prepare_streamed_tiles, prepare_tiles};
     let dir = tempfile::tempdir().unwrap();
     let (w, d, cs) = (30u32, 20u32, 25.0);
@@ -407,7 +408,7 @@ fn mosaics_place_tiles_and_match_in_memory() {
         text.push_str(&format!("p{k}.png {c0} {r0}\n"));
     }
     std::fs::write(&list, text).unwrap();
-    let tiles = hc_field::read_tile_list(&list).unwrap();
+    let tiles = hc_dem::read_tile_list(&list).unwrap();
     prepare_tiles(&tiles, &a, &opts).unwrap();
     prepare_streamed_tiles(&tiles, &b, &opts, 1 << 30, None).unwrap();
     assert!(std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap());
@@ -422,7 +423,7 @@ fn mosaics_place_tiles_and_match_in_memory() {
         "ncols 4\nnrows 4\nxllcorner 3\nyllcorner 0\ncellsize 25\n",
         &vec![vec![1.0; 4]; 4],
     );
-    let mut bad = hc_field::read_tile_list(&list).unwrap();
+    let mut bad = hc_dem::read_tile_list(&list).unwrap();
     bad.truncate(0);
     bad.push(MosaicTile {
         path: dir.path().join("t00.asc"),

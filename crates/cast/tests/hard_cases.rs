@@ -147,7 +147,7 @@ fn spikes_cliffs_terraces_and_half_dome() {
     // The bundled Half Dome DEM: 500 m walls between neighbouring samples.
     let path =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/half_dome_ned.asc");
-    let (field, _) = hc_field::import_heights(&path, &Default::default()).unwrap();
+    let (field, _) = hc_dem::import_heights(&path, &Default::default()).unwrap();
     let t = from_field(field);
     for (eye, target) in [
         (

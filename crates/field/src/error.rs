@@ -120,14 +120,16 @@ pub enum FieldError {
 }
 
 impl FieldError {
-    pub(crate) fn io(path: impl Into<PathBuf>, what: &'static str, source: std::io::Error) -> Self {
+    /// A [`FieldError::Io`] about `path`: what was being done, and the system's error.
+    pub fn io(path: impl Into<PathBuf>, what: &'static str, source: std::io::Error) -> Self {
         FieldError::Io {
             path: path.into(),
             what,
             cause: source,
         }
     }
-    pub(crate) fn malformed(path: impl Into<PathBuf>, detail: impl Into<String>) -> Self {
+    /// A [`FieldError::Malformed`] about `path`.
+    pub fn malformed(path: impl Into<PathBuf>, detail: impl Into<String>) -> Self {
         FieldError::Malformed {
             path: path.into(),
             detail: detail.into(),

@@ -1,5 +1,6 @@
-//! Height fields for heightcast: sample storage and layout, DEM importers, colour textures,
-//! the max pyramid and cell mipmap types, and the memory-mapped pack file.
+//! Height fields for heightcast: sample storage and layout, colour textures, the max pyramid
+//! and cell mipmap types, and the memory-mapped pack file. What the renderer reads; the DEM
+//! decoders that make fields from files people have live on the offline side (`hc-dem`).
 //!
 //! ```
 //! use hc_field::{Grid, HeightField, Quant, MaxPyramid, CellMipmap, Pack, PackContents, write_pack};
@@ -30,7 +31,6 @@ mod atomic;
 mod error;
 mod field;
 mod grid;
-pub mod import;
 mod layout;
 mod normals;
 pub mod pack;
@@ -44,11 +44,6 @@ pub use atomic::{AtomicFile, write_atomically};
 pub use error::{FieldError, Result};
 pub use field::HeightField;
 pub use grid::{Grid, GridView, Quant, Sample, SampleKind, TypedView, padded_capacity};
-pub use import::{
-    Georef, HIGHEST_SUMMIT, ImportOptions, ImportReport, MosaicTile, NoDataPolicy, RawSpec,
-    RawType, RowBuf, RowOpener, RowReader, RowValues, SourceInfo, Spacing, StoredRows,
-    StreamedImport, import_heights, import_tiles, open_mosaic, read_tile_list,
-};
 pub use layout::{DEFAULT_TILE_SHIFT, MAX_TILE_SHIFT, TileLayout, morton};
 pub use normals::{
     MAX_GRADIENT, NormalMap, decode_gradient, decode_half, encode_gradient, vertex_gradient,

@@ -80,12 +80,12 @@ fn eq1_and_reverse_z_at_far_near_up_to_1e7() {
 #[test]
 fn eq1_and_reverse_z_on_the_puget_sound_dem() {
     let png = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/ps_height_1k.png");
-    let (field, _) = hc_field::import_heights(
+    let (field, _) = hc_dem::import_heights(
         &png,
-        &hc_field::ImportOptions {
+        &hc_dem::ImportOptions {
             cell: Some(160.0),
             z_scale: 0.1,
-            ..hc_field::ImportOptions::default()
+            ..hc_dem::ImportOptions::default()
         },
     )
     .unwrap();

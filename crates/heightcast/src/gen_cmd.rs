@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use hc_field::{ImportOptions, StreamedImport};
+use hc_dem::{ImportOptions, StreamedImport};
 use hc_gen::{
     BAND_ROWS, CELL_METRES, Kind, TerrainRows, Z_SCALE, write_png16_rows, write_raw_f32_rows,
 };
@@ -127,7 +127,7 @@ pub(crate) fn run(a: &GenArgs) -> Result<()> {
             let budget = crate::mem::default_budget();
             let open = |_: &std::path::Path,
                         _: &ImportOptions|
-             -> hc_field::Result<Box<dyn hc_field::RowReader>> {
+             -> hc_field::Result<Box<dyn hc_dem::RowReader>> {
                 Ok(Box::new(terrain.restart()))
             };
             let started = Instant::now();

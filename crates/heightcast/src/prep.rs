@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use anyhow::Result;
 use clap::{Args, ValueEnum};
-use hc_field::{ImportOptions, NoDataPolicy, RawSpec};
+use hc_dem::{ImportOptions, NoDataPolicy, RawSpec};
 use hc_prep::{PrepOptions, TinLimit, prepare_streamed_tiles};
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -158,11 +158,11 @@ pub(crate) fn run(a: &PrepArgs) -> Result<()> {
     };
     let budget = a.memory.unwrap_or_else(crate::mem::default_budget);
     let tiles = match &a.list {
-        Some(list) => hc_field::read_tile_list(list)?,
+        Some(list) => hc_dem::read_tile_list(list)?,
         None => a
             .input
             .iter()
-            .map(|p| hc_field::MosaicTile {
+            .map(|p| hc_dem::MosaicTile {
                 path: p.clone(),
                 at: None,
             })

@@ -401,7 +401,7 @@ pub struct TerrainRows {
     /// Each field with its normalisation, shared by the clones [`TerrainRows::restart`] makes.
     fields: std::sync::Arc<Vec<(FbmRows, (f32, f32))>>,
     next: u32,
-    info: hc_field::SourceInfo,
+    info: hc_dem::SourceInfo,
 }
 
 /// Rows [`TerrainRows`] computes together.
@@ -451,12 +451,12 @@ impl TerrainRows {
             relief: relief_dm(width, depth),
             fields,
             next: 0,
-            info: hc_field::SourceInfo {
+            info: hc_dem::SourceInfo {
                 width,
                 depth,
                 base: Some(0),
                 has_nodata: false,
-                spacing: hc_field::Spacing::Unknown,
+                spacing: hc_dem::Spacing::Unknown,
                 source,
                 georef: None,
             },
@@ -502,12 +502,12 @@ impl TerrainRows {
     }
 }
 
-impl hc_field::RowReader for TerrainRows {
-    fn info(&self) -> &hc_field::SourceInfo {
+impl hc_dem::RowReader for TerrainRows {
+    fn info(&self) -> &hc_dem::SourceInfo {
         &self.info
     }
-    fn read_rows(&mut self, n: u32, out: &mut hc_field::RowBuf) -> hc_field::Result<()> {
-        let hc_field::RowValues::Int(q) = &mut out.values else {
+    fn read_rows(&mut self, n: u32, out: &mut hc_dem::RowBuf) -> hc_field::Result<()> {
+        let hc_dem::RowValues::Int(q) = &mut out.values else {
             unreachable!("a terrain's rows are integers")
         };
         let mut done = 0;

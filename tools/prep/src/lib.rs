@@ -27,9 +27,10 @@ pub mod tin;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+use hc_dem::{ImportOptions, ImportReport, import_heights};
 use hc_field::{
-    CellMipmap, FieldError, HeightField, ImportOptions, ImportReport, MaxPyramid, PackContents,
-    Texture, TextureReport, import_heights, write_pack,
+    CellMipmap, FieldError, HeightField, MaxPyramid, PackContents, Texture, TextureReport,
+    write_pack,
 };
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
@@ -101,15 +102,15 @@ pub fn prepare(input: &Path, output: &Path, opts: &PrepOptions) -> Result<PrepRe
     prepare_field(field, import, t, input, output, opts)
 }
 
-/// [`prepare`] of a mosaic of tiles ([`hc_field::open_mosaic`]), in memory: the twin of
+/// [`prepare`] of a mosaic of tiles ([`hc_dem::open_mosaic`]), in memory: the twin of
 /// [`prepare_streamed_tiles`].
 pub fn prepare_tiles(
-    tiles: &[hc_field::MosaicTile],
+    tiles: &[hc_dem::MosaicTile],
     output: &Path,
     opts: &PrepOptions,
 ) -> Result<PrepReport, FieldError> {
     let t = Instant::now();
-    let (field, import) = hc_field::import_tiles(tiles, &opts.import)?;
+    let (field, import) = hc_dem::import_tiles(tiles, &opts.import)?;
     let input = tiles.first().map_or(Path::new("."), |t| t.path.as_path());
     prepare_field(field, import, t, input, output, opts)
 }
@@ -167,7 +168,7 @@ pub(crate) fn load_texture(
     let max = opts
         .max_texture_side
         .unwrap_or(hc_field::DEFAULT_MAX_TEXTURE_SIDE);
-    let (tex, rep) = Texture::load(p, size, max)?;
+    let (tex, rep) = hc_dem::load_texture(p, size, max)?;
     stages.push(("texture", t.elapsed()));
     Ok((Some(tex), Some(rep)))
 }

@@ -1,5 +1,5 @@
 //! `prep` in memory bounded by a budget, whatever the size of the field: the DEM is read a band
-//! of rows at a time ([`hc_field::StreamedImport`]), the heights written to the pack in tile
+//! of rows at a time ([`hc_dem::StreamedImport`]), the heights written to the pack in tile
 //! rows as they come, then each level of the max pyramid and of the cell mipmap built a band at
 //! a time from the level below it, read back from the pack being written. Every level uses the
 //! in-memory builders' kernels ([`crate::pyramid`], [`crate::mipmap`]) on the same rows, so the
@@ -14,13 +14,14 @@
 use std::path::Path;
 use std::time::Instant;
 
+use hc_dem::{StoredRows, StreamedImport};
 use hc_field::pack::format::{SectionEntry, SectionKind};
 use hc_field::pack::{
     grid_section, normals_section, shadow_section, texture_sections, tin_sections,
 };
 use hc_field::{
-    FieldError, Grid, HeightField, PackMeta, PackWriter, Quant, Sample, SampleKind, StoredRows,
-    StreamedImport, mipmap_sizes, pyramid_sizes,
+    FieldError, Grid, HeightField, PackMeta, PackWriter, Quant, Sample, SampleKind, mipmap_sizes,
+    pyramid_sizes,
 };
 use indicatif::ProgressBar;
 use rayon::prelude::{
@@ -47,7 +48,7 @@ pub fn prepare_streamed(
     budget: u64,
     band: Option<u32>,
 ) -> Result<PrepReport, FieldError> {
-    let tile = hc_field::MosaicTile {
+    let tile = hc_dem::MosaicTile {
         path: input.to_path_buf(),
         at: None,
     };
@@ -55,10 +56,10 @@ pub fn prepare_streamed(
     prepare_streamed_tiles(&[tile], output, opts, budget, band)
 }
 
-/// [`prepare_streamed`] of a mosaic of tiles ([`hc_field::open_mosaic`]; one tile without a
+/// [`prepare_streamed`] of a mosaic of tiles ([`hc_dem::open_mosaic`]; one tile without a
 /// place is that file).
 pub fn prepare_streamed_tiles(
-    tiles: &[hc_field::MosaicTile],
+    tiles: &[hc_dem::MosaicTile],
     output: &Path,
     opts: &PrepOptions,
     budget: u64,
@@ -66,12 +67,12 @@ pub fn prepare_streamed_tiles(
 ) -> Result<PrepReport, FieldError> {
     let t = Instant::now();
     let first = tiles.first().map_or(Path::new("."), |t| t.path.as_path());
-    let open = |_: &Path, o: &hc_field::ImportOptions| hc_field::open_mosaic(tiles, o);
+    let open = |_: &Path, o: &hc_dem::ImportOptions| hc_dem::open_mosaic(tiles, o);
     let import = StreamedImport::open_with(first, &opts.import, budget, &open)?;
     prepare_from(import, t, output, opts, budget, band)
 }
 
-/// [`prepare_streamed`] from an opened import (of any [`hc_field::RowReader`]: a file, a
+/// [`prepare_streamed`] from an opened import (of any [`hc_dem::RowReader`]: a file, a
 /// generator, a mosaic); `t` is when opening it began. `opts.import` must be the options it was
 /// opened with.
 pub fn prepare_from(

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use hc_field::{ImportOptions, RawSpec, RawType};
+use hc_dem::{ImportOptions, RawSpec, RawType};
 use serde::Serialize;
 
 use super::{Plan, Progress};

@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use super::{Georef, RowBuf, RowReader, RowValues, SourceInfo, Spacing, p};
-use crate::error::{FieldError, Result};
+use hc_field::{FieldError, Result};
 
 const VOID: i16 = -32768;
 

@@ -17,7 +17,7 @@ use super::{
     Georef, ImportOptions, RowBuf, RowReader, RowValues, SourceInfo, Spacing, check_dims,
     open_reader,
 };
-use crate::error::{FieldError, Result};
+use hc_field::{FieldError, Result};
 
 /// One tile of a mosaic: its file, and where its sample `(0, 0)` goes (column, row of the
 /// mosaic) when the file does not say.

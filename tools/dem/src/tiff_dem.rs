@@ -10,7 +10,7 @@ use tiff::decoder::{Decoder, DecodingResult, Limits};
 use tiff::tags::Tag;
 
 use super::{Georef, RowBuf, RowReader, RowValues, SourceInfo, Spacing, check_dims, p};
-use crate::error::{FieldError, Result};
+use hc_field::{FieldError, Result};
 
 const GDAL_NODATA: u16 = 42113;
 const MODEL_PIXEL_SCALE: u16 = 33550;

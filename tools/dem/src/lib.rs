@@ -1,4 +1,7 @@
-//! Importers for the DEM formats users have, behind one entry point, [`import_heights`].
+//! The DEM decoders of the offline side (`prep`, `gen`): importers for the formats users have
+//! behind one entry point, [`import_heights`], the streaming row readers and mosaics that
+//! `prep` builds packs from band by band, and the texture decoder ([`load_texture`]). The
+//! renderer's crates never compile them: they read packs (`hc-field`).
 //!
 //! Every importer is a [`RowReader`] (rows top to bottom, a band at a time); read whole, into a
 //! row-major [`Decoded`] grid, the common steps that follow
@@ -13,18 +16,20 @@ mod png16;
 mod raw;
 mod resample;
 mod stream;
+mod texture;
 mod tiff_dem;
 
 use std::path::{Path, PathBuf};
 
-use crate::error::{FieldError, Result};
-use crate::field::HeightField;
-use crate::grid::{Grid, Quant};
-use crate::layout::DEFAULT_TILE_SHIFT;
+use hc_field::DEFAULT_TILE_SHIFT;
+use hc_field::HeightField;
+use hc_field::{FieldError, Result};
+use hc_field::{Grid, Quant};
 
 pub use mosaic::{MosaicTile, open_mosaic, read_tile_list};
 pub use raw::{RawSpec, RawType};
 pub use stream::{RowOpener, StoredRows, StreamedImport};
+pub use texture::load_texture;
 
 /// What to do with samples marked as no-data (voids) in the source.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -50,7 +55,7 @@ pub struct ImportOptions {
     pub cell: Option<f64>,
     /// Multiplier applied to every height (e.g. 0.1 for decimetre units).
     pub z_scale: f64,
-    /// Tile shift of the resulting grid (see [`crate::TileLayout`]).
+    /// Tile shift of the resulting grid (see [`hc_field::TileLayout`]).
     pub tile_shift: u32,
 }
 
@@ -232,7 +237,7 @@ pub(crate) fn open_reader(path: &Path, opts: &ImportOptions) -> Result<Box<dyn R
 /// Every row of `reader`, as one [`Decoded`] grid.
 fn decode_all(mut reader: Box<dyn RowReader>) -> Result<Decoded> {
     let info = reader.info().clone();
-    let mut buf = RowBuf::new(&info, crate::grid::padded_capacity(info.width, info.depth));
+    let mut buf = RowBuf::new(&info, hc_field::padded_capacity(info.width, info.depth));
     reader.read_rows(info.depth, &mut buf)?;
     let values = match (buf.values, info.base) {
         (RowValues::Int(q), Some(base)) => Values::Int { q, base },
@@ -352,8 +357,8 @@ pub(crate) fn units_text(top: f64, slope: f64) -> Option<String> {
 /// (`.png`, `.tif`/`.tiff`, `.hgt`, `.asc`, `.raw`/`.f32`/`.r16` with `--raw`).
 ///
 /// ```no_run
-/// let opts = hc_field::ImportOptions { z_scale: 0.1, cell: Some(160.0), ..Default::default() };
-/// let (field, report) = hc_field::import_heights("data/ps_height_1k.png".as_ref(), &opts)?;
+/// let opts = hc_dem::ImportOptions { z_scale: 0.1, cell: Some(160.0), ..Default::default() };
+/// let (field, report) = hc_dem::import_heights("data/ps_height_1k.png".as_ref(), &opts)?;
 /// assert_eq!((field.width(), field.depth()), (1025, 1025));
 /// println!("{}", report.storage);
 /// # Ok::<(), hc_field::FieldError>(())

@@ -5,7 +5,7 @@ use std::io::BufReader;
 use std::path::Path;
 
 use super::{RowBuf, RowReader, RowValues, SourceInfo, Spacing, check_dims, p};
-use crate::error::{FieldError, Result};
+use hc_field::{FieldError, Result};
 
 /// A greyscale PNG, row by row.
 pub(crate) struct PngRows {

@@ -28,8 +28,8 @@ use super::{
     RowValues, SourceInfo, Values, at, nodata, open_reader, plan_cells, resampled_text,
     u16_storage_text, units_text,
 };
-use crate::error::{FieldError, Result};
-use crate::grid::{Quant, SampleKind};
+use hc_field::{FieldError, Result};
+use hc_field::{Quant, SampleKind};
 
 /// Opens a source's rows from the top (each pass of a streamed import opens them anew).
 pub type RowOpener<'a> = dyn Fn(&Path, &ImportOptions) -> Result<Box<dyn RowReader>> + 'a;
@@ -352,7 +352,7 @@ struct Scan {
     integral: Integral,
 }
 
-/// A DEM read a band of rows at a time, as stored ([`crate::Grid`]'s sample kind and
+/// A DEM read a band of rows at a time, as stored ([`hc_field::Grid`]'s sample kind and
 /// quantization decided as [`super::import_heights`] decides them), in memory bounded by the
 /// budget given to [`StreamedImport::open`]; the report is complete once every row is read.
 pub struct StreamedImport {

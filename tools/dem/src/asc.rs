@@ -7,7 +7,7 @@ use std::io::{BufRead, BufReader};
 use std::path::Path;
 
 use super::{Georef, RowBuf, RowReader, RowValues, SourceInfo, Spacing, check_dims, p};
-use crate::error::{FieldError, Result};
+use hc_field::{FieldError, Result};
 
 /// An ASCII grid, a line (one row) at a time.
 pub(crate) struct AscRows {

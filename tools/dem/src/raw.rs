@@ -4,7 +4,7 @@ use std::path::Path;
 use std::str::FromStr;
 
 use super::{RowBuf, RowReader, RowValues, SourceInfo, Spacing, check_dims, p};
-use crate::error::{FieldError, Result};
+use hc_field::{FieldError, Result};
 
 /// Sample type of a raw file.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
