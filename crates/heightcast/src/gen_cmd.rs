@@ -124,7 +124,7 @@ pub(crate) fn run(a: &GenArgs) -> Result<()> {
                 },
                 ..hc_prep::PrepOptions::default()
             };
-            let budget = crate::mem::default_budget();
+            let budget = hc_bench::mem::default_budget();
             let open = |_: &std::path::Path,
                         _: &ImportOptions|
              -> hc_field::Result<Box<dyn hc_dem::RowReader>> {

@@ -7,7 +7,7 @@ use clap::Args;
 use hc_field::Pack;
 use hc_field::pack::format::SectionKind;
 
-use crate::bytes;
+use hc_bench::mem::bytes;
 
 #[derive(Args)]
 pub(crate) struct InfoArgs {

@@ -4,10 +4,8 @@
 //! `info` (what a pack holds), `render` (headless rendering), `view` (the interactive
 //! viewer), `profile` (the terminal profiler), `bench` (the measurements).
 
-mod bench;
 mod gen_cmd;
 mod info;
-mod mem;
 mod prep;
 mod profile;
 mod render;
@@ -48,7 +46,7 @@ enum Command {
     Profile(Box<profile::ProfileArgs>),
     /// Measure every method, the GPU module, accuracy against time, memory and preprocessing;
     /// writes results.json, CSV tables, PNG plots and report.md.
-    Bench(Box<bench::BenchArgs>),
+    Bench(Box<hc_bench::BenchArgs>),
 }
 
 fn main() -> ExitCode {
@@ -64,7 +62,7 @@ fn main() -> ExitCode {
         Command::Gen(a) => gen_cmd::run(&a),
         Command::Info(a) => info::run(&a),
         Command::Render(a) => render::run(&a),
-        Command::Bench(a) => bench::run(&a),
+        Command::Bench(a) => hc_bench::run(&a),
         Command::View(a) => view::run(&a),
         Command::Profile(a) => profile::run(&a),
     };
@@ -96,18 +94,3 @@ pub(crate) fn check_out_dir(out: &std::path::Path, what: &str) -> anyhow::Result
     Ok(())
 }
 
-/// `1536` -> `"1.5 KiB"`.
-pub(crate) fn bytes(n: u64) -> String {
-    const UNITS: [&str; 5] = ["B", "KiB", "MiB", "GiB", "TiB"];
-    let mut v = n as f64;
-    let mut u = 0;
-    while v >= 1024.0 && u + 1 < UNITS.len() {
-        v /= 1024.0;
-        u += 1;
-    }
-    if u == 0 {
-        format!("{n} B")
-    } else {
-        format!("{v:.1} {}", UNITS[u])
-    }
-}

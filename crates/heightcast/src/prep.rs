@@ -72,7 +72,7 @@ pub(crate) struct PrepArgs {
     /// Memory the preprocessing may use (e.g. 2GiB, 512MiB): the DEM is read, and the pack
     /// built, a band of rows at a time within it, whatever the field's size. Default: half
     /// the machine's RAM.
-    #[arg(long, value_parser = crate::mem::parse_size)]
+    #[arg(long, value_parser = hc_bench::mem::parse_size)]
     memory: Option<u64>,
     /// Read the whole DEM and build everything in memory instead (the streamed path's twin,
     /// writing the same pack; it needs about 1.7 times the field's heights in memory).
@@ -156,7 +156,7 @@ pub(crate) fn run(a: &PrepArgs) -> Result<()> {
             .chain(a.tin_error.iter().map(|&e| TinLimit::Error(e)))
             .collect(),
     };
-    let budget = a.memory.unwrap_or_else(crate::mem::default_budget);
+    let budget = a.memory.unwrap_or_else(hc_bench::mem::default_budget);
     let tiles = match &a.list {
         Some(list) => hc_dem::read_tile_list(list)?,
         None => a
@@ -227,18 +227,18 @@ pub(crate) fn run(a: &PrepArgs) -> Result<()> {
     println!(
         "wrote    {}: {} in {:.2} s ({})",
         a.output.display(),
-        crate::bytes(r.pack_bytes),
+        hc_bench::mem::bytes(r.pack_bytes),
         t.elapsed().as_secs_f64(),
         stages.join(", ")
     );
-    if let Some((_, peak)) = crate::mem::rss() {
+    if let Some((_, peak)) = hc_bench::mem::rss() {
         println!(
             "memory   peak resident {}{}",
-            crate::bytes(peak),
+            hc_bench::mem::bytes(peak),
             if a.in_memory {
                 " (in memory)".to_string()
             } else {
-                format!(" (budget {})", crate::bytes(budget))
+                format!(" (budget {})", hc_bench::mem::bytes(budget))
             }
         );
     }

@@ -283,9 +283,9 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
     if let (Some(first), Some(last)) = (recorder.resident.first(), recorder.resident.last()) {
         println!(
             "pack     {} of {} resident after the first frame's distance stage, {} after the last; opened in {open_ms:.0} ms{}",
-            crate::bytes(*first),
-            crate::bytes(pack.file_len()),
-            crate::bytes(*last),
+            hc_bench::mem::bytes(*first),
+            hc_bench::mem::bytes(pack.file_len()),
+            hc_bench::mem::bytes(*last),
             if a.cold { " (cold)" } else { "" }
         );
     }

@@ -2,7 +2,7 @@
 //! sizes users write (`--memory 2GiB`).
 
 /// Resident memory now and its high-water mark (bytes), from `/proc/self/status`.
-pub(crate) fn rss() -> Option<(u64, u64)> {
+pub fn rss() -> Option<(u64, u64)> {
     let s = std::fs::read_to_string("/proc/self/status").ok()?;
     let kib = |key: &str| -> Option<u64> {
         s.lines()
@@ -19,7 +19,7 @@ pub(crate) fn rss() -> Option<(u64, u64)> {
 /// Resets the high-water mark to the current resident size; false where the kernel cannot.
 /// Freed heap memory is handed back to the kernel first: glibc keeps it resident (its mmap
 /// threshold grows after large frees), and a prep that reused it would look nearly free.
-pub(crate) fn reset_peak() -> bool {
+pub fn reset_peak() -> bool {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     {
         unsafe extern "C" {
@@ -35,7 +35,7 @@ pub(crate) fn reset_peak() -> bool {
 }
 
 /// The machine's RAM in bytes (`MemTotal`), if the kernel says.
-pub(crate) fn total_memory() -> Option<u64> {
+pub fn total_memory() -> Option<u64> {
     std::fs::read_to_string("/proc/meminfo").ok().and_then(|m| {
         m.lines()
             .find_map(|l| l.strip_prefix("MemTotal:"))
@@ -46,12 +46,12 @@ pub(crate) fn total_memory() -> Option<u64> {
 
 /// What `prep` may use when `--memory` is not given: half the machine's RAM (4 GiB where it
 /// cannot be read).
-pub(crate) fn default_budget() -> u64 {
+pub fn default_budget() -> u64 {
     total_memory().map_or(4 << 30, |m| m / 2)
 }
 
 /// `"2GiB"`, `"512M"`, `"1.5G"`, `"4096"` (bytes) -> bytes.
-pub(crate) fn parse_size(s: &str) -> Result<u64, String> {
+pub fn parse_size(s: &str) -> Result<u64, String> {
     let t = s.trim();
     let split = t
         .find(|c: char| !(c.is_ascii_digit() || c == '.'))
@@ -77,6 +77,22 @@ pub(crate) fn parse_size(s: &str) -> Result<u64, String> {
         return Err(format!("bad size '{s}': expected a positive size"));
     }
     Ok(bytes as u64)
+}
+
+/// `1536` -> `"1.5 KiB"`.
+pub fn bytes(n: u64) -> String {
+    const UNITS: [&str; 5] = ["B", "KiB", "MiB", "GiB", "TiB"];
+    let mut v = n as f64;
+    let mut u = 0;
+    while v >= 1024.0 && u + 1 < UNITS.len() {
+        v /= 1024.0;
+        u += 1;
+    }
+    if u == 0 {
+        format!("{n} B")
+    } else {
+        format!("{v:.1} {}", UNITS[u])
+    }
 }
 
 #[cfg(test)]

@@ -59,7 +59,7 @@ impl Machine {
             "{} ({} cores), {} RAM, {}; Vulkan: {} ({}, {})",
             self.cpu,
             self.cores,
-            crate::bytes(self.memory_bytes),
+            crate::mem::bytes(self.memory_bytes),
             self.os,
             self.vulkan_device,
             self.vulkan_kind,

@@ -35,6 +35,7 @@ mod bounds;
 mod frames;
 mod gpu;
 mod machine;
+pub mod mem;
 mod memory;
 mod methods;
 mod plot;
@@ -59,8 +60,9 @@ use hc_session::DistanceArg;
 /// Fields past this many samples are left to the `scale` section (16384^2).
 const SECTIONS_MAX_SAMPLES: u64 = 16384 * 16384;
 
+/// `heightcast bench`'s options.
 #[derive(Args)]
-pub(crate) struct BenchArgs {
+pub struct BenchArgs {
     /// Sides of the generated fBm terrains, comma-separated (default
     /// 1024,2048,4096,8192,16384,32768; with --quick 512,1024). Sides past 16384 are prepared
     /// and rendered cold and warm (sections `prep`, `scale`), not compared method by method.
@@ -239,7 +241,8 @@ impl Progress {
     }
 }
 
-pub(crate) fn run(a: &BenchArgs) -> Result<()> {
+/// Runs the benchmark `a` asks for, writing its outputs as each section ends.
+pub fn run(a: &BenchArgs) -> Result<()> {
     let t0 = Instant::now();
     let quick = a.quick;
     let sizes = a.sizes.clone().unwrap_or_else(|| {

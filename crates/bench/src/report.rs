@@ -10,7 +10,7 @@ use serde::Serialize;
 use super::plot::{self, Point, Series};
 use super::stop::{Section, Sections};
 use super::{Plan, Results};
-use crate::bytes;
+use crate::mem::bytes;
 
 fn write_text(path: &Path, text: &str) -> Result<()> {
     hc_field::write_atomically(path, |f| std::io::Write::write_all(f, text.as_bytes()))
