@@ -17,6 +17,11 @@ use serde::Serialize;
 use super::prep::PackInfo;
 use super::rig::{Dist, Job, Rig, Views};
 use super::{Plan, Progress};
+use std::fmt::Write as _;
+
+use crate::Results;
+use crate::report::{absent, f1, table};
+use crate::stop::Section;
 
 /// One variant against the reference.
 #[derive(Serialize, Clone, Debug)]
@@ -626,4 +631,68 @@ fn textured(
     })();
     let _ = std::fs::remove_file(&tex_pack_path);
     result
+}
+
+/// This section's part of `report.md`: its heading, then its tables and plots (or why it is
+/// absent).
+pub(crate) fn markdown(plan: &Plan, r: &Results) -> String {
+    let (w, h) = plan.image;
+    let mut o = String::new();
+    o += "## Accuracy against time\n\n";
+    if r.accuracy.is_none() {
+        absent(&mut o, r, Section::Accuracy);
+    }
+    if let Some(a) = r.accuracy.as_ref().filter(|a| !a.rows.is_empty()) {
+        let _ = writeln!(
+            o,
+            "{} at {w}x{h}, the path's middle frame; {} of {} pixels hit in the reference ({:.0} ms a frame); the reference at one ray a pixel is {:.1} dB from the supersampled one (the ceiling without anti-aliasing).\n\n![pareto](accuracy_pareto.png)\n",
+            a.terrain, a.reference_hits, a.pixels, a.reference_ms, a.reference_psnr_db
+        );
+        accuracy_table(&mut o, &a.rows);
+        if let Some(t) = &a.texture {
+            let _ = writeln!(
+                o,
+                "### Texture: mip bias and filtering\n\nThe same frame with the terrain draped in a generated {0}^2 colour texture ({1:.1} cells a texel; fine per-texel detail, so that filtering shows), against a textured reference sampled at mip level 0, 2x2 supersampled; the reference at one ray a pixel is {2:.1} dB from it.\n\n![texture](accuracy_texture.png)\n",
+                t.texture_side, t.cells_per_texel, t.reference_psnr_db
+            );
+            accuracy_table(&mut o, &t.rows);
+        }
+    }
+    o
+}
+
+fn accuracy_table(o: &mut String, rows: &[AccuracyRow]) {
+    table(
+        o,
+        &[
+            "variant",
+            "group",
+            "frame ms",
+            "cast ms",
+            "distance ms",
+            "hit/miss wrong",
+            ">1% off",
+            "median rel. error",
+            "max rel. error",
+            "PSNR dB",
+            "PSNR vs 1-ray ref.",
+            "front",
+        ],
+        rows.iter().map(|x| {
+            vec![
+                x.label.clone(),
+                x.group.into(),
+                f1(x.frame_ms),
+                f1(x.cast_ms),
+                f1(x.distance_ms),
+                x.hit_miss_wrong.to_string(),
+                x.far_off.to_string(),
+                format!("{:.2e}", x.median_rel_error),
+                format!("{:.2e}", x.max_rel_error),
+                f1(x.psnr_db),
+                f1(x.psnr_one_db),
+                if x.pareto { "yes" } else { "" }.into(),
+            ]
+        }),
+    );
 }

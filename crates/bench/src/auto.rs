@@ -22,6 +22,11 @@ use serde::Serialize;
 use super::prep::PackInfo;
 use super::rig::{Dist, Job, Rig, Views};
 use super::{Plan, Progress};
+use std::fmt::Write as _;
+
+use crate::Results;
+use crate::report::{absent, f1, f2, table};
+use crate::stop::Section;
 
 /// Frames a run (auto settles within a few dozen; quick runs: [`QUICK_FRAMES`]).
 const FRAMES: u32 = 72;
@@ -277,4 +282,75 @@ pub(crate) fn run(
         verdicts,
         skipped: None,
     })
+}
+
+/// This section's part of `report.md`: its heading, then its tables and plots (or why it is
+/// absent).
+pub(crate) fn markdown(r: &Results) -> String {
+    let mut o = String::new();
+    o += "## `--level auto` and the default configuration (issue 15)\n\n";
+    let no_auto = AutoSection::default();
+    let auto = r.auto.as_ref().unwrap_or(&no_auto);
+    match &auto.skipped {
+        _ if r.auto.is_none() => absent(&mut o, r, Section::Auto),
+        Some(why) => {
+            let _ = writeln!(o, "Not run: {why}.\n");
+        }
+        None => {
+            let _ = writeln!(
+                o,
+                "{}, {}x{}, {} frames a run, pipelined, on the `{}` source; medians over interleaved rounds. Fixed budgets are `hybrid` at each pyramid level and at every other chunk threshold step; the default is `hybrid` over the view-dependent chunks with `--level auto`; the best exact method is the fastest fixed budget or `quadtree` (no distance stage).\n",
+                auto.terrain, auto.image.0, auto.image.1, auto.frames, auto.source
+            );
+            table(
+                &mut o,
+                &[
+                    "path",
+                    "best fixed",
+                    "fps",
+                    "auto / best fixed",
+                    "auto over levels / best level",
+                    "best exact",
+                    "fps",
+                    "default / best exact",
+                ],
+                auto.verdicts.iter().map(|v| {
+                    vec![
+                        v.path.clone(),
+                        v.best_fixed.0.clone(),
+                        f2(v.best_fixed.1),
+                        f2(v.auto_ratio),
+                        f2(v.auto_pyramid_ratio),
+                        v.best_exact.0.clone(),
+                        f2(v.best_exact.1),
+                        f2(v.default_ratio),
+                    ]
+                }),
+            );
+            table(
+                &mut o,
+                &[
+                    "path",
+                    "configuration",
+                    "fps",
+                    "distance ms",
+                    "cast ms",
+                    "cells/ray",
+                    "auto's frames",
+                ],
+                auto.rows.iter().map(|a| {
+                    vec![
+                        a.path.clone(),
+                        a.config.clone(),
+                        f2(a.fps),
+                        f1(a.distance_ms),
+                        f1(a.cast_ms),
+                        f1(a.cells_per_ray),
+                        a.auto.clone().unwrap_or_default(),
+                    ]
+                }),
+            );
+        }
+    }
+    o
 }

@@ -21,6 +21,11 @@ use super::prep::PackInfo;
 use super::rig::{Dist, Job, Rig, Views};
 use super::{Plan, Progress};
 use hc_pipeline::median;
+use std::fmt::Write as _;
+
+use crate::Results;
+use crate::report::{absent, f1, f2, table};
+use crate::stop::Section;
 
 /// Fields larger than this a side are not used (a TIN of one costs minutes to build).
 const MAX_SIDE: u32 = 4097;
@@ -364,4 +369,61 @@ fn mean_gaps(plan: &Plan, pack: &Pack, sels: &[(BoundSel, usize)]) -> Result<Vec
         .iter()
         .map(|&(s, n)| if n > 0 { s / n as f64 } else { 0.0 })
         .collect())
+}
+
+/// This section's part of `report.md`: its heading, then its tables and plots (or why it is
+/// absent).
+pub(crate) fn markdown(r: &Results) -> String {
+    let mut o = String::new();
+    o += "## Bounding volumes at equal triangle budgets (issue 15)\n\n";
+    let no_bounds = BoundsSection::default();
+    let bounds = r.bounds.as_ref().unwrap_or(&no_bounds);
+    match &bounds.skipped {
+        _ if r.bounds.is_none() => absent(&mut o, r, Section::Bounds),
+        Some(why) => {
+            let _ = writeln!(o, "Not run: {why}.\n");
+        }
+        None => {
+            let build: Vec<String> = bounds
+                .tin_build_s
+                .iter()
+                .map(|s| format!("{s:.1}"))
+                .collect();
+            let _ = writeln!(
+                o,
+                "{}, the benchmark path at {}x{}, `raster`: each pyramid level against a conservative TIN built to the same triangle budget (the level's surface) and against view-dependent chunks at the threshold step whose frames draw, on average along the path, nearest that many triangles (the triangles column counts the mesh the device draws, skirts, walls and floor included; for the chunks, the mean over 8 frames of the path). Mean gap: the mean of `t_hit - t_start` over the pixels that hit (the `cpu` source's starts, `quadtree`'s hits, 4 frames at 200x150). Cast and distance ms sequential, frames a second pipelined, on the `{}` source; medians over interleaved rounds. Building the TINs took {} s.\n",
+                bounds.terrain,
+                bounds.image.0,
+                bounds.image.1,
+                bounds.source,
+                build.join(", ")
+            );
+            table(
+                &mut o,
+                &[
+                    "volume",
+                    "budget of level",
+                    "triangles",
+                    "mean gap",
+                    "cells/ray",
+                    "cast ms",
+                    "distance ms",
+                    "pipelined fps",
+                ],
+                bounds.rows.iter().map(|b| {
+                    vec![
+                        format!("{} {}", b.kind, b.level),
+                        b.budget_level.to_string(),
+                        b.triangles.to_string(),
+                        f1(b.mean_gap),
+                        f1(b.cells_per_ray),
+                        f1(b.cast_ms),
+                        f1(b.distance_ms),
+                        f2(b.fps),
+                    ]
+                }),
+            );
+        }
+    }
+    o
 }

@@ -26,6 +26,10 @@ use super::report::{f1, f2, table};
 use super::rig::{Dist, Job, Rig, Views};
 use super::{Plan, Progress};
 
+use crate::Results;
+use crate::report::absent;
+use crate::stop::Section;
+
 /// Frames a run: enough for `--level auto` (and the choice of source) to settle.
 const FRAMES: u32 = 40;
 const QUICK_FRAMES: u32 = 12;
@@ -229,4 +233,16 @@ impl FramesSection {
 pub(super) fn sources_line(counts: &std::collections::BTreeMap<&'static str, u64>) -> String {
     let parts: Vec<String> = counts.iter().map(|(s, n)| format!("{s} x{n}")).collect();
     parts.join(", ")
+}
+
+/// This section's part of `report.md`: its heading, then its tables and plots (or why it is
+/// absent).
+pub(crate) fn markdown(r: &Results) -> String {
+    let mut o = String::new();
+    o += "## Whole frames by distance source (issue 30)\n\n";
+    match &r.frames {
+        None => absent(&mut o, r, Section::Frames),
+        Some(f) => f.markdown(&mut o),
+    }
+    o
 }

@@ -16,6 +16,12 @@ use super::prep::PackInfo;
 use super::rig::{Dist, Job, Rig, Views};
 use super::{Plan, Progress};
 use hc_pipeline::median;
+use std::fmt::Write as _;
+
+use crate::Results;
+use crate::mem::bytes;
+use crate::report::{absent, f1, f2, table};
+use crate::stop::Section;
 
 /// Levels whose mesh has at most this many triangles are measured (finer ones would take
 /// lavapipe over a second a frame and most of a GPU's time for nothing new).
@@ -270,4 +276,99 @@ fn precision(
             })
             .collect(),
     ))
+}
+
+/// This section's part of `report.md`: its heading, then its tables and plots (or why it is
+/// absent).
+pub(crate) fn markdown(plan: &Plan, r: &Results) -> String {
+    let mut o = String::new();
+    o += "## The GPU module (paper Tables 2 and 3)\n\n";
+    if let Some(gpu) = &r.gpu {
+        gpu_markdown(&mut o, plan, r, gpu);
+    } else {
+        absent(&mut o, r, Section::Gpu);
+    }
+    o
+}
+
+fn gpu_markdown(o: &mut String, plan: &Plan, r: &Results, gpu: &GpuSection) {
+    let (w, h) = plan.image;
+    if let Some(why) = &gpu.skipped {
+        let _ = writeln!(o, "Not measured: {why}.\n");
+        return;
+    }
+
+    let _ = writeln!(
+        o,
+        "On {} at {w}x{h} ({}): distance-stage ms per frame by bounding level; the two-pass default's submit-to-fence time and the readback of the mapped buffer (Table 2: the display's download has no window to go to yet); `raster`'s casting after it.\n\n![gpu](gpu_levels.png)\n",
+        gpu.terrain, r.machine.vulkan_device
+    );
+    table(
+        o,
+        &[
+            "level",
+            "triangles",
+            "mesh bytes",
+            "two-pass ms",
+            "pass 2 on device / host ms",
+            "fence ms",
+            "readback ms",
+            "single-pass ms",
+            "cpu source ms",
+            "raster cast ms",
+            "bound by",
+        ],
+        gpu.levels.iter().map(|g| {
+            vec![
+                g.level.to_string(),
+                g.triangles.to_string(),
+                bytes(g.mesh_bytes as u64),
+                f1(g.two_pass_ms),
+                format!(
+                    "{} / {} ({} by default)",
+                    f1(g.pass2_device_ms),
+                    f1(g.pass2_host_ms),
+                    g.pass2_default
+                ),
+                f1(g.fence_ms),
+                f2(g.readback_ms),
+                f1(g.single_pass_ms),
+                f1(g.cpu_ms),
+                f1(g.raster_cast_ms),
+                g.bottleneck.into(),
+            ]
+        }),
+    );
+    let _ = writeln!(
+        o,
+        "The GPU stage stops being the bottleneck at level {}.\n",
+        gpu.stops_bounding_at_level
+            .map_or("(none measured)".to_string(), |l| l.to_string())
+    );
+    let _ = writeln!(
+        o,
+        "### Depth precision\n\n{}, level {}, {} cameras; far = 4 x extent; how far before the exact entry into the bounding volume each starts the ray, and pixels past their true hit:\n",
+        gpu.precision_terrain, gpu.precision_level, gpu.precision_cameras
+    );
+    table(
+        o,
+        &[
+            "far/near",
+            "mode",
+            "pixels",
+            "median early (m)",
+            "max early (m)",
+            "violations",
+        ],
+        gpu.precision.iter().map(|p| {
+            vec![
+                format!("{:.0e}", p.far_over_near),
+                p.mode.into(),
+                p.pixels.to_string(),
+                f2(p.median_early_m),
+                f1(p.max_early_m),
+                p.violations.to_string(),
+            ]
+        }),
+    );
 }

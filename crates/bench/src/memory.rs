@@ -12,6 +12,12 @@ use serde::Serialize;
 
 use super::machine::Machine;
 use super::prep::PackInfo;
+use std::fmt::Write as _;
+
+use crate::Results;
+use crate::mem::bytes;
+use crate::report::{absent, f2, table};
+use crate::stop::Section;
 
 /// One terrain's sections.
 #[derive(Serialize, Clone, Debug)]
@@ -141,4 +147,68 @@ pub(crate) fn run(packs: &[PackInfo], machine: &Machine) -> Result<MemorySection
         rows,
         fits,
     })
+}
+
+/// This section's part of `report.md`: its heading, then its tables and plots (or why it is
+/// absent).
+pub(crate) fn markdown(r: &Results) -> String {
+    let mut o = String::new();
+    o += "## Memory\n\n";
+    if let Some(m) = &r.memory {
+        memory_markdown(&mut o, m);
+    } else {
+        absent(&mut o, r, Section::Memory);
+    }
+    o
+}
+
+fn memory_markdown(o: &mut String, memory: &MemorySection) {
+    *o += "![memory](memory.png)\n\n";
+    table(
+        o,
+        &[
+            "terrain",
+            "heights",
+            "pyramid",
+            "mipmap",
+            "mesh (device)",
+            "naive",
+            "quadtree",
+            "raster",
+            "hybrid",
+            "triangle mesh*",
+            "GPU max-mipmap*",
+        ],
+        memory.rows.iter().map(|m| {
+            vec![
+                format!("{} ({}x{})", m.terrain, m.width, m.depth),
+                bytes(m.heights),
+                bytes(m.pyramid),
+                bytes(m.mipmap),
+                bytes(m.mesh_device),
+                bytes(m.naive),
+                bytes(m.quadtree),
+                bytes(m.raster),
+                bytes(m.hybrid),
+                bytes(m.triangle_mesh),
+                bytes(m.gpu_max_mipmap),
+            ]
+        }),
+    );
+    let _ = writeln!(
+        o,
+        "\\* computed, not run: a triangulated terrain for a CPU ray tracer (12-byte vertices and two 32-bit triangles a sample, before its BVH), and f32 heights with their max mip chain on a GPU.\n\nLargest square field in this machine's {}:\n",
+        bytes(memory.machine_bytes)
+    );
+    table(
+        o,
+        &["method", "bytes/sample", "largest side"],
+        memory.fits.iter().map(|f| {
+            vec![
+                f.method.into(),
+                f2(f.bytes_per_sample),
+                format!("{}", f.largest_side),
+            ]
+        }),
+    );
 }

@@ -15,6 +15,10 @@ use super::rig::{Job, Rig, Views};
 use super::{Plan, Progress, Target};
 use hc_pipeline::median;
 
+use crate::Results;
+use crate::report::{absent, f1, f2, table};
+use crate::stop::Section;
+
 /// The methods compared, in the order they run within a round.
 pub(crate) const METHODS: [Method; 6] = [
     Method::Naive,
@@ -221,4 +225,49 @@ pub(crate) fn targets(plan: &Plan, rows: &[MethodRow]) -> Vec<Target> {
             met: judge(best.cast_ms <= 1.5 * oracle.cast_ms),
         },
     ]
+}
+
+/// This section's part of `report.md`: its heading, then its tables and plots (or why it is
+/// absent).
+pub(crate) fn markdown(r: &Results) -> String {
+    let mut o = String::new();
+    o += "## Methods (paper Figure 12)\n\n";
+    let methods = r.methods.as_deref().unwrap_or_default();
+    if r.methods.is_some() {
+        o += "![casting](methods_cast.png)\n\n![pipelined](methods_pipelined.png)\n\n";
+    } else {
+        absent(&mut o, r, Section::Methods);
+    }
+    table(
+        &mut o,
+        &[
+            "terrain",
+            "method",
+            "level",
+            "source",
+            "cast ms",
+            "cast fps",
+            "distances only, cast ms",
+            "distance ms",
+            "pipelined fps",
+            "cells/ray",
+            "terrain",
+        ],
+        methods.iter().map(|m| {
+            vec![
+                format!("{} ({}x{})", m.terrain, m.width, m.depth),
+                m.method.into(),
+                m.level.to_string(),
+                m.source.into(),
+                f1(m.cast_ms),
+                f2(m.cast_fps),
+                f1(m.distance_only_ms),
+                f1(m.distance_ms),
+                f2(m.pipelined_fps),
+                f1(m.cells_per_ray),
+                format!("{:.0}%", 100.0 * m.terrain_fraction),
+            ]
+        }),
+    );
+    o
 }

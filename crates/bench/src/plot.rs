@@ -18,15 +18,15 @@ use plotters::style::{FontStyle, IntoFont};
 
 /// Registers the plots' font (once per process).
 pub(crate) fn register_font() -> Result<()> {
-    static DONE: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
+    static DONE: std::sync::OnceLock<Result<(), hc_viewer::FontError>> = std::sync::OnceLock::new();
     DONE.get_or_init(|| {
         // The one system-font lookup (the viewer's overlays use it too).
-        let bytes = hc_viewer::system_font().map_err(|e| format!("the plots: {e}"))?;
+        let bytes = hc_viewer::system_font()?;
         plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
-            .map_err(|_| "the DejaVu Sans font file is not a font".to_string())
+            .map_err(|_| hc_viewer::FontError::NotAFont("plotters cannot read it".into()))
     })
     .clone()
-    .map_err(|e| anyhow!(e))
+    .map_err(|e| anyhow!("the plots: {e}"))
 }
 
 /// A named series of (x, y) points.

@@ -13,6 +13,11 @@ use serde::Serialize;
 
 use super::{Plan, Progress};
 
+use crate::Results;
+use crate::mem::bytes;
+use crate::report::{absent, f1, f2, table};
+use crate::stop::Section;
+
 /// A terrain of the run: generated or real.
 #[derive(Clone, Debug)]
 pub(crate) struct TerrainSpec {
@@ -239,4 +244,45 @@ fn write_raw_u16(path: &Path, side: u32) -> Result<()> {
     w.flush()
         .with_context(|| format!("{}: cannot write", path.display()))?;
     Ok(())
+}
+
+/// This section's part of `report.md`: its heading, then its tables and plots (or why it is
+/// absent).
+pub(crate) fn markdown(r: &Results) -> String {
+    let mut o = String::new();
+    o += "## Preprocessing\n\n";
+    if r.prep.is_none() {
+        absent(&mut o, r, Section::Prep);
+    }
+    o += "![prep](prep.png)\n\nImport, pyramid, mipmap and pack of each terrain (generated terrains are first written as raw 16-bit samples, not timed). Peak memory is the process's resident high-water mark during the step above what it held before (freed heap handed back first); below a few MiB it is at the resolution of the kernel's counters.\n\n";
+    table(
+        &mut o,
+        &[
+            "terrain",
+            "samples",
+            "import s",
+            "pyramid s",
+            "mipmap s",
+            "write s",
+            "total s",
+            "Msamples/s",
+            "peak memory",
+            "pack",
+        ],
+        r.prep.as_deref().unwrap_or_default().iter().map(|p| {
+            vec![
+                format!("{} ({}x{})", p.terrain, p.width, p.depth),
+                p.samples.to_string(),
+                f2(p.import_s),
+                f2(p.pyramid_s),
+                f2(p.mipmap_s),
+                f2(p.write_s),
+                f2(p.total_s),
+                f1(p.msamples_per_s),
+                p.peak_bytes.map_or("n/a".into(), bytes),
+                bytes(p.pack_bytes),
+            ]
+        }),
+    );
+    o
 }

@@ -10,7 +10,6 @@ use serde::Serialize;
 use super::plot::{self, Point, Series};
 use super::stop::{Section, Sections};
 use super::{Plan, Results};
-use crate::mem::bytes;
 
 fn write_text(path: &Path, text: &str) -> Result<()> {
     hc_field::write_atomically(path, |f| std::io::Write::write_all(f, text.as_bytes()))
@@ -306,7 +305,7 @@ fn prep_plot(dir: &Path, rows: &[super::prep::PrepRow]) -> Result<()> {
     )
 }
 
-pub(super) fn table(out: &mut String, head: &[&str], rows: impl IntoIterator<Item = Vec<String>>) {
+pub(crate) fn table(out: &mut String, head: &[&str], rows: impl IntoIterator<Item = Vec<String>>) {
     let _ = writeln!(out, "| {} |", head.join(" | "));
     let _ = writeln!(
         out,
@@ -319,48 +318,12 @@ pub(super) fn table(out: &mut String, head: &[&str], rows: impl IntoIterator<Ite
     out.push('\n');
 }
 
-pub(super) fn f1(v: f64) -> String {
+pub(crate) fn f1(v: f64) -> String {
     format!("{v:.1}")
 }
 
-pub(super) fn f2(v: f64) -> String {
+pub(crate) fn f2(v: f64) -> String {
     format!("{v:.2}")
-}
-
-fn accuracy_table(o: &mut String, rows: &[super::accuracy::AccuracyRow]) {
-    table(
-        o,
-        &[
-            "variant",
-            "group",
-            "frame ms",
-            "cast ms",
-            "distance ms",
-            "hit/miss wrong",
-            ">1% off",
-            "median rel. error",
-            "max rel. error",
-            "PSNR dB",
-            "PSNR vs 1-ray ref.",
-            "front",
-        ],
-        rows.iter().map(|x| {
-            vec![
-                x.label.clone(),
-                x.group.into(),
-                f1(x.frame_ms),
-                f1(x.cast_ms),
-                f1(x.distance_ms),
-                x.hit_miss_wrong.to_string(),
-                x.far_off.to_string(),
-                format!("{:.2e}", x.median_rel_error),
-                format!("{:.2e}", x.max_rel_error),
-                f1(x.psnr_db),
-                f1(x.psnr_one_db),
-                if x.pareto { "yes" } else { "" }.into(),
-            ]
-        }),
-    );
 }
 
 fn markdown(plan: &Plan, r: &Results) -> String {
@@ -426,334 +389,21 @@ fn markdown(plan: &Plan, r: &Results) -> String {
         }),
     );
 
-    o += "## Methods (paper Figure 12)\n\n";
-    let methods = r.methods.as_deref().unwrap_or_default();
-    if r.methods.is_some() {
-        o += "![casting](methods_cast.png)\n\n![pipelined](methods_pipelined.png)\n\n";
-    } else {
-        absent(&mut o, r, Section::Methods);
-    }
-    table(
-        &mut o,
-        &[
-            "terrain",
-            "method",
-            "level",
-            "source",
-            "cast ms",
-            "cast fps",
-            "distances only, cast ms",
-            "distance ms",
-            "pipelined fps",
-            "cells/ray",
-            "terrain",
-        ],
-        methods.iter().map(|m| {
-            vec![
-                format!("{} ({}x{})", m.terrain, m.width, m.depth),
-                m.method.into(),
-                m.level.to_string(),
-                m.source.into(),
-                f1(m.cast_ms),
-                f2(m.cast_fps),
-                f1(m.distance_only_ms),
-                f1(m.distance_ms),
-                f2(m.pipelined_fps),
-                f1(m.cells_per_ray),
-                format!("{:.0}%", 100.0 * m.terrain_fraction),
-            ]
-        }),
-    );
-
-    o += "## The GPU module (paper Tables 2 and 3)\n\n";
-    if let Some(gpu) = &r.gpu {
-        gpu_markdown(&mut o, plan, r, gpu);
-    } else {
-        absent(&mut o, r, Section::Gpu);
-    }
-
-    o += "## Accuracy against time\n\n";
-    if r.accuracy.is_none() {
-        absent(&mut o, r, Section::Accuracy);
-    }
-    if let Some(a) = r.accuracy.as_ref().filter(|a| !a.rows.is_empty()) {
-        let _ = writeln!(
-            o,
-            "{} at {w}x{h}, the path's middle frame; {} of {} pixels hit in the reference ({:.0} ms a frame); the reference at one ray a pixel is {:.1} dB from the supersampled one (the ceiling without anti-aliasing).\n\n![pareto](accuracy_pareto.png)\n",
-            a.terrain, a.reference_hits, a.pixels, a.reference_ms, a.reference_psnr_db
-        );
-        accuracy_table(&mut o, &a.rows);
-        if let Some(t) = &a.texture {
-            let _ = writeln!(
-                o,
-                "### Texture: mip bias and filtering\n\nThe same frame with the terrain draped in a generated {0}^2 colour texture ({1:.1} cells a texel; fine per-texel detail, so that filtering shows), against a textured reference sampled at mip level 0, 2x2 supersampled; the reference at one ray a pixel is {2:.1} dB from it.\n\n![texture](accuracy_texture.png)\n",
-                t.texture_side, t.cells_per_texel, t.reference_psnr_db
-            );
-            accuracy_table(&mut o, &t.rows);
-        }
-    }
-
-    o += "## Memory\n\n";
-    if let Some(m) = &r.memory {
-        memory_markdown(&mut o, m);
-    } else {
-        absent(&mut o, r, Section::Memory);
-    }
-
-    o += "## Scenes with objects (issue 14)\n\n";
-    let no_scenes = super::scene::SceneSection::default();
-    let scenes = r.scenes.as_ref().unwrap_or(&no_scenes);
-    match &scenes.skipped {
-        _ if r.scenes.is_none() => absent(&mut o, r, Section::Scenes),
-        Some(why) => {
-            let _ = writeln!(o, "Not run: {why}.\n");
-        }
-        None => {
-            let _ = writeln!(
-                o,
-                "Herds of Spot (5,856 triangles a copy, scale 2500) scattered over {}, seen from `configs/puget_objects.toml`'s camera at {}x{} with normals, sky, fog and traced shadows, `raster` at level {}. Per ray (a primary ray cast into the field, as `render` counts them: the sky pixels whose ray misses the field's bound are not counted, though their BVH work is; those that meet no proxy and skip the BVH are): BVH nodes and triangle tests of the primary rays and the shadow rays' nodes; cast and distance-stage ms sequential, frames a second pipelined; medians over interleaved rounds. `from`: where the BVH search starts (`t-start`: the proxies' start in the distance buffer; `camera`: the eye).\n",
-                scenes.terrain, scenes.image.0, scenes.image.1, scenes.level
-            );
-            table(
-                &mut o,
-                &[
-                    "copies",
-                    "triangles",
-                    "proxies",
-                    "budget (boxes)",
-                    "from",
-                    "object px",
-                    "nodes/ray",
-                    "tests/ray",
-                    "shadow nodes/ray",
-                    "cast ms",
-                    "distance ms",
-                    "pipelined fps",
-                    "source",
-                ],
-                scenes.rows.iter().map(|s| {
-                    vec![
-                        s.copies.to_string(),
-                        s.triangles.to_string(),
-                        s.proxies.into(),
-                        format!("{} ({})", s.budget, s.boxes),
-                        s.from.into(),
-                        s.object_pixels.to_string(),
-                        f2(s.nodes_per_ray),
-                        f2(s.tests_per_ray),
-                        f2(s.shadow_nodes_per_ray),
-                        f1(s.cast_ms),
-                        f1(s.distance_ms),
-                        f2(s.pipelined_fps),
-                        s.source.into(),
-                    ]
-                }),
-            );
-        }
-    }
-
-    o += "## Bounding volumes at equal triangle budgets (issue 15)\n\n";
-    let no_bounds = super::bounds::BoundsSection::default();
-    let bounds = r.bounds.as_ref().unwrap_or(&no_bounds);
-    match &bounds.skipped {
-        _ if r.bounds.is_none() => absent(&mut o, r, Section::Bounds),
-        Some(why) => {
-            let _ = writeln!(o, "Not run: {why}.\n");
-        }
-        None => {
-            let build: Vec<String> = bounds
-                .tin_build_s
-                .iter()
-                .map(|s| format!("{s:.1}"))
-                .collect();
-            let _ = writeln!(
-                o,
-                "{}, the benchmark path at {}x{}, `raster`: each pyramid level against a conservative TIN built to the same triangle budget (the level's surface) and against view-dependent chunks at the threshold step whose frames draw, on average along the path, nearest that many triangles (the triangles column counts the mesh the device draws, skirts, walls and floor included; for the chunks, the mean over 8 frames of the path). Mean gap: the mean of `t_hit - t_start` over the pixels that hit (the `cpu` source's starts, `quadtree`'s hits, 4 frames at 200x150). Cast and distance ms sequential, frames a second pipelined, on the `{}` source; medians over interleaved rounds. Building the TINs took {} s.\n",
-                bounds.terrain,
-                bounds.image.0,
-                bounds.image.1,
-                bounds.source,
-                build.join(", ")
-            );
-            table(
-                &mut o,
-                &[
-                    "volume",
-                    "budget of level",
-                    "triangles",
-                    "mean gap",
-                    "cells/ray",
-                    "cast ms",
-                    "distance ms",
-                    "pipelined fps",
-                ],
-                bounds.rows.iter().map(|b| {
-                    vec![
-                        format!("{} {}", b.kind, b.level),
-                        b.budget_level.to_string(),
-                        b.triangles.to_string(),
-                        f1(b.mean_gap),
-                        f1(b.cells_per_ray),
-                        f1(b.cast_ms),
-                        f1(b.distance_ms),
-                        f2(b.fps),
-                    ]
-                }),
-            );
-        }
-    }
-
-    o += "## `--level auto` and the default configuration (issue 15)\n\n";
-    let no_auto = super::auto::AutoSection::default();
-    let auto = r.auto.as_ref().unwrap_or(&no_auto);
-    match &auto.skipped {
-        _ if r.auto.is_none() => absent(&mut o, r, Section::Auto),
-        Some(why) => {
-            let _ = writeln!(o, "Not run: {why}.\n");
-        }
-        None => {
-            let _ = writeln!(
-                o,
-                "{}, {}x{}, {} frames a run, pipelined, on the `{}` source; medians over interleaved rounds. Fixed budgets are `hybrid` at each pyramid level and at every other chunk threshold step; the default is `hybrid` over the view-dependent chunks with `--level auto`; the best exact method is the fastest fixed budget or `quadtree` (no distance stage).\n",
-                auto.terrain, auto.image.0, auto.image.1, auto.frames, auto.source
-            );
-            table(
-                &mut o,
-                &[
-                    "path",
-                    "best fixed",
-                    "fps",
-                    "auto / best fixed",
-                    "auto over levels / best level",
-                    "best exact",
-                    "fps",
-                    "default / best exact",
-                ],
-                auto.verdicts.iter().map(|v| {
-                    vec![
-                        v.path.clone(),
-                        v.best_fixed.0.clone(),
-                        f2(v.best_fixed.1),
-                        f2(v.auto_ratio),
-                        f2(v.auto_pyramid_ratio),
-                        v.best_exact.0.clone(),
-                        f2(v.best_exact.1),
-                        f2(v.default_ratio),
-                    ]
-                }),
-            );
-            table(
-                &mut o,
-                &[
-                    "path",
-                    "configuration",
-                    "fps",
-                    "distance ms",
-                    "cast ms",
-                    "cells/ray",
-                    "auto's frames",
-                ],
-                auto.rows.iter().map(|a| {
-                    vec![
-                        a.path.clone(),
-                        a.config.clone(),
-                        f2(a.fps),
-                        f1(a.distance_ms),
-                        f1(a.cast_ms),
-                        f1(a.cells_per_ray),
-                        a.auto.clone().unwrap_or_default(),
-                    ]
-                }),
-            );
-        }
-    }
-
-    o += "## Whole frames by distance source (issue 30)\n\n";
-    match &r.frames {
-        None => absent(&mut o, r, Section::Frames),
-        Some(f) => f.markdown(&mut o),
-    }
-
-    o += "## Fields from the mapped pack, cold and warm (issue 16)\n\n";
-    match &r.scale {
-        None => absent(&mut o, r, Section::Scale),
-        Some(rows) => {
-            o += "Each generated terrain along the path, pipelined: cold (the pack dropped from the page cache before `Pack::open`, whose checksum pass over the bounds and the first frames then read it from the disk) and warm (run again at once), each without and with `--prefetch` (the pages the distance buffer's start cells fall in, asked for as soon as it is filled). Resident: the pack's bytes in memory (`mincore`) after the first and the last frame's distance stage. The distance stage is `--distance auto`'s (sources: the frames each served).\n\n";
-            table(
-                &mut o,
-                &[
-                    "terrain",
-                    "pack",
-                    "cache",
-                    "prefetch",
-                    "open ms",
-                    "fps",
-                    "first frame ms",
-                    "frame ms",
-                    "resident first",
-                    "resident last",
-                    "pages asked",
-                    "sources",
-                ],
-                rows.iter().map(|x| {
-                    vec![
-                        x.terrain.clone(),
-                        bytes(x.pack_bytes),
-                        x.cache.to_string(),
-                        if x.prefetch { "on" } else { "off" }.to_string(),
-                        f1(x.open_ms),
-                        f2(x.fps),
-                        f1(x.first_frame_ms),
-                        f1(x.frame_ms),
-                        bytes(x.resident_first),
-                        bytes(x.resident_last),
-                        x.prefetch_pages.to_string(),
-                        x.sources.clone(),
-                    ]
-                }),
-            );
-        }
-    }
-
-    o += "## Preprocessing\n\n";
-    if r.prep.is_none() {
-        absent(&mut o, r, Section::Prep);
-    }
-    o += "![prep](prep.png)\n\nImport, pyramid, mipmap and pack of each terrain (generated terrains are first written as raw 16-bit samples, not timed). Peak memory is the process's resident high-water mark during the step above what it held before (freed heap handed back first); below a few MiB it is at the resolution of the kernel's counters.\n\n";
-    table(
-        &mut o,
-        &[
-            "terrain",
-            "samples",
-            "import s",
-            "pyramid s",
-            "mipmap s",
-            "write s",
-            "total s",
-            "Msamples/s",
-            "peak memory",
-            "pack",
-        ],
-        r.prep.as_deref().unwrap_or_default().iter().map(|p| {
-            vec![
-                format!("{} ({}x{})", p.terrain, p.width, p.depth),
-                p.samples.to_string(),
-                f2(p.import_s),
-                f2(p.pyramid_s),
-                f2(p.mipmap_s),
-                f2(p.write_s),
-                f2(p.total_s),
-                f1(p.msamples_per_s),
-                p.peak_bytes.map_or("n/a".into(), bytes),
-                bytes(p.pack_bytes),
-            ]
-        }),
-    );
+    o += &crate::methods::markdown(r);
+    o += &crate::gpu::markdown(plan, r);
+    o += &crate::accuracy::markdown(plan, r);
+    o += &crate::memory::markdown(r);
+    o += &crate::scene::markdown(r);
+    o += &crate::bounds::markdown(r);
+    o += &crate::auto::markdown(r);
+    o += &crate::frames::markdown(r);
+    o += &crate::scale::markdown(r);
+    o += &crate::prep::markdown(r);
     o
 }
 
 /// The line for a section the report does not have.
-fn absent(o: &mut String, r: &Results, s: Section) {
+pub(crate) fn absent(o: &mut String, r: &Results, s: Section) {
     let _ = if r.sections.not_selected.contains(&s) {
         writeln!(
             o,
@@ -767,139 +417,6 @@ fn absent(o: &mut String, r: &Results, s: Section) {
             s.name()
         )
     };
-}
-
-fn gpu_markdown(o: &mut String, plan: &Plan, r: &Results, gpu: &super::gpu::GpuSection) {
-    let (w, h) = plan.image;
-    if let Some(why) = &gpu.skipped {
-        let _ = writeln!(o, "Not measured: {why}.\n");
-        return;
-    }
-
-    let _ = writeln!(
-        o,
-        "On {} at {w}x{h} ({}): distance-stage ms per frame by bounding level; the two-pass default's submit-to-fence time and the readback of the mapped buffer (Table 2: the display's download has no window to go to yet); `raster`'s casting after it.\n\n![gpu](gpu_levels.png)\n",
-        gpu.terrain, r.machine.vulkan_device
-    );
-    table(
-        o,
-        &[
-            "level",
-            "triangles",
-            "mesh bytes",
-            "two-pass ms",
-            "pass 2 on device / host ms",
-            "fence ms",
-            "readback ms",
-            "single-pass ms",
-            "cpu source ms",
-            "raster cast ms",
-            "bound by",
-        ],
-        gpu.levels.iter().map(|g| {
-            vec![
-                g.level.to_string(),
-                g.triangles.to_string(),
-                bytes(g.mesh_bytes as u64),
-                f1(g.two_pass_ms),
-                format!(
-                    "{} / {} ({} by default)",
-                    f1(g.pass2_device_ms),
-                    f1(g.pass2_host_ms),
-                    g.pass2_default
-                ),
-                f1(g.fence_ms),
-                f2(g.readback_ms),
-                f1(g.single_pass_ms),
-                f1(g.cpu_ms),
-                f1(g.raster_cast_ms),
-                g.bottleneck.into(),
-            ]
-        }),
-    );
-    let _ = writeln!(
-        o,
-        "The GPU stage stops being the bottleneck at level {}.\n",
-        gpu.stops_bounding_at_level
-            .map_or("(none measured)".to_string(), |l| l.to_string())
-    );
-    let _ = writeln!(
-        o,
-        "### Depth precision\n\n{}, level {}, {} cameras; far = 4 x extent; how far before the exact entry into the bounding volume each starts the ray, and pixels past their true hit:\n",
-        gpu.precision_terrain, gpu.precision_level, gpu.precision_cameras
-    );
-    table(
-        o,
-        &[
-            "far/near",
-            "mode",
-            "pixels",
-            "median early (m)",
-            "max early (m)",
-            "violations",
-        ],
-        gpu.precision.iter().map(|p| {
-            vec![
-                format!("{:.0e}", p.far_over_near),
-                p.mode.into(),
-                p.pixels.to_string(),
-                f2(p.median_early_m),
-                f1(p.max_early_m),
-                p.violations.to_string(),
-            ]
-        }),
-    );
-}
-
-fn memory_markdown(o: &mut String, memory: &super::memory::MemorySection) {
-    *o += "![memory](memory.png)\n\n";
-    table(
-        o,
-        &[
-            "terrain",
-            "heights",
-            "pyramid",
-            "mipmap",
-            "mesh (device)",
-            "naive",
-            "quadtree",
-            "raster",
-            "hybrid",
-            "triangle mesh*",
-            "GPU max-mipmap*",
-        ],
-        memory.rows.iter().map(|m| {
-            vec![
-                format!("{} ({}x{})", m.terrain, m.width, m.depth),
-                bytes(m.heights),
-                bytes(m.pyramid),
-                bytes(m.mipmap),
-                bytes(m.mesh_device),
-                bytes(m.naive),
-                bytes(m.quadtree),
-                bytes(m.raster),
-                bytes(m.hybrid),
-                bytes(m.triangle_mesh),
-                bytes(m.gpu_max_mipmap),
-            ]
-        }),
-    );
-    let _ = writeln!(
-        o,
-        "\\* computed, not run: a triangulated terrain for a CPU ray tracer (12-byte vertices and two 32-bit triangles a sample, before its BVH), and f32 heights with their max mip chain on a GPU.\n\nLargest square field in this machine's {}:\n",
-        bytes(memory.machine_bytes)
-    );
-    table(
-        o,
-        &["method", "bytes/sample", "largest side"],
-        memory.fits.iter().map(|f| {
-            vec![
-                f.method.into(),
-                f2(f.bytes_per_sample),
-                format!("{}", f.largest_side),
-            ]
-        }),
-    );
 }
 
 /// The summary printed at the end of a run.

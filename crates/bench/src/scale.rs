@@ -19,6 +19,11 @@ use serde::Serialize;
 use super::prep::PackInfo;
 use super::{Plan, Progress};
 
+use crate::Results;
+use crate::mem::bytes;
+use crate::report::{absent, f1, f2, table};
+use crate::stop::Section;
+
 /// One run of one terrain.
 #[derive(Serialize, Clone, Debug)]
 pub(crate) struct ScaleRow {
@@ -110,4 +115,51 @@ pub(crate) fn run(
         progress.done();
     }
     Ok(rows)
+}
+
+/// This section's part of `report.md`: its heading, then its tables and plots (or why it is
+/// absent).
+pub(crate) fn markdown(r: &Results) -> String {
+    let mut o = String::new();
+    o += "## Fields from the mapped pack, cold and warm (issue 16)\n\n";
+    match &r.scale {
+        None => absent(&mut o, r, Section::Scale),
+        Some(rows) => {
+            o += "Each generated terrain along the path, pipelined: cold (the pack dropped from the page cache before `Pack::open`, whose checksum pass over the bounds and the first frames then read it from the disk) and warm (run again at once), each without and with `--prefetch` (the pages the distance buffer's start cells fall in, asked for as soon as it is filled). Resident: the pack's bytes in memory (`mincore`) after the first and the last frame's distance stage. The distance stage is `--distance auto`'s (sources: the frames each served).\n\n";
+            table(
+                &mut o,
+                &[
+                    "terrain",
+                    "pack",
+                    "cache",
+                    "prefetch",
+                    "open ms",
+                    "fps",
+                    "first frame ms",
+                    "frame ms",
+                    "resident first",
+                    "resident last",
+                    "pages asked",
+                    "sources",
+                ],
+                rows.iter().map(|x| {
+                    vec![
+                        x.terrain.clone(),
+                        bytes(x.pack_bytes),
+                        x.cache.to_string(),
+                        if x.prefetch { "on" } else { "off" }.to_string(),
+                        f1(x.open_ms),
+                        f2(x.fps),
+                        f1(x.first_frame_ms),
+                        f1(x.frame_ms),
+                        bytes(x.resident_first),
+                        bytes(x.resident_last),
+                        x.prefetch_pages.to_string(),
+                        x.sources.clone(),
+                    ]
+                }),
+            );
+        }
+    }
+    o
 }

@@ -19,6 +19,11 @@ use serde::Serialize;
 use super::prep::PackInfo;
 use super::rig::{Job, Rig, Views};
 use super::{Plan, Progress};
+use std::fmt::Write as _;
+
+use crate::Results;
+use crate::report::{absent, f1, f2, table};
+use crate::stop::Section;
 
 /// The camera and lighting of `configs/puget_objects.toml` (eye, target, fov in degrees).
 const EYE: [f64; 3] = [70000.0, 14000.0, 150000.0];
@@ -248,4 +253,62 @@ pub(crate) fn run(
         rows,
         skipped: None,
     })
+}
+
+/// This section's part of `report.md`: its heading, then its tables and plots (or why it is
+/// absent).
+pub(crate) fn markdown(r: &Results) -> String {
+    let mut o = String::new();
+    o += "## Scenes with objects (issue 14)\n\n";
+    let no_scenes = SceneSection::default();
+    let scenes = r.scenes.as_ref().unwrap_or(&no_scenes);
+    match &scenes.skipped {
+        _ if r.scenes.is_none() => absent(&mut o, r, Section::Scenes),
+        Some(why) => {
+            let _ = writeln!(o, "Not run: {why}.\n");
+        }
+        None => {
+            let _ = writeln!(
+                o,
+                "Herds of Spot (5,856 triangles a copy, scale 2500) scattered over {}, seen from `configs/puget_objects.toml`'s camera at {}x{} with normals, sky, fog and traced shadows, `raster` at level {}. Per ray (a primary ray cast into the field, as `render` counts them: the sky pixels whose ray misses the field's bound are not counted, though their BVH work is; those that meet no proxy and skip the BVH are): BVH nodes and triangle tests of the primary rays and the shadow rays' nodes; cast and distance-stage ms sequential, frames a second pipelined; medians over interleaved rounds. `from`: where the BVH search starts (`t-start`: the proxies' start in the distance buffer; `camera`: the eye).\n",
+                scenes.terrain, scenes.image.0, scenes.image.1, scenes.level
+            );
+            table(
+                &mut o,
+                &[
+                    "copies",
+                    "triangles",
+                    "proxies",
+                    "budget (boxes)",
+                    "from",
+                    "object px",
+                    "nodes/ray",
+                    "tests/ray",
+                    "shadow nodes/ray",
+                    "cast ms",
+                    "distance ms",
+                    "pipelined fps",
+                    "source",
+                ],
+                scenes.rows.iter().map(|s| {
+                    vec![
+                        s.copies.to_string(),
+                        s.triangles.to_string(),
+                        s.proxies.into(),
+                        format!("{} ({})", s.budget, s.boxes),
+                        s.from.into(),
+                        s.object_pixels.to_string(),
+                        f2(s.nodes_per_ray),
+                        f2(s.tests_per_ray),
+                        f2(s.shadow_nodes_per_ray),
+                        f1(s.cast_ms),
+                        f1(s.distance_ms),
+                        f2(s.pipelined_fps),
+                        s.source.into(),
+                    ]
+                }),
+            );
+        }
+    }
+    o
 }

@@ -93,4 +93,3 @@ pub(crate) fn check_out_dir(out: &std::path::Path, what: &str) -> anyhow::Result
     }
     Ok(())
 }
-
