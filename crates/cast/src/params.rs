@@ -127,7 +127,7 @@ impl RenderParams {
     /// `levels` pyramid levels: the profile's own when it names one, else the level whose
     /// mesh has about 64 vertices a side (1024 -> level 4, 4096 -> 6, 8192 -> 7, 16384 -> 8),
     /// at least 1 and at most the top. Chosen from the pipelined frame rate with lavapipe on a
-    /// 2-core machine with pass 2 on the host (ARCHITECTURE.md, "Default bounding level"):
+    /// 2-core machine with pass 2 on the host (docs/casting.md, "Default bounding level"):
     /// lavapipe's pass 1 costs about its triangles, the cast in SIMD packets pays little for a
     /// longer walk, and the frame rate is flat from about 128 vertices a side down to 32.
     pub fn level_for(&self, side: u32, levels: usize) -> usize {

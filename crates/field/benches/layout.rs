@@ -6,7 +6,7 @@
 //! same rays run over the same fBm terrain stored in each layout; only the layout differs.
 //!
 //! `cargo bench -p hc-field --bench layout` — the default tile shift in `src/layout.rs` is the
-//! winner of this benchmark on the project's machines (figures in ARCHITECTURE.md).
+//! winner of this benchmark on the project's machines (figures in docs/field.md, "Sample layout").
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use hc_field::{Grid, GridView, Quant, Sample, TypedView};

@@ -8,7 +8,7 @@
 //! compares them on the same code path.
 
 /// Tile shift used for new grids; chosen by `cargo bench -p hc-field --bench layout`
-/// (see ARCHITECTURE.md, "Sample layout", for the figures).
+/// (see docs/field.md, "Sample layout", for the figures).
 pub const DEFAULT_TILE_SHIFT: u32 = 4;
 
 /// Largest tile shift accepted from a pack file (tiles of 32768^2 samples would be absurd).

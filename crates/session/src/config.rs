@@ -162,7 +162,7 @@ pub struct ObjectsConfig {
 }
 
 /// The proxies' default triangle budget: 2400 (200 boxes), where turned boxes start within
-/// about 2 m of a Spot copy's surface at scale 10 (ARCHITECTURE.md, "Scenes").
+/// about 2 m of a Spot copy's surface at scale 10 (docs/scenes.md).
 pub const DEFAULT_PROXY_BUDGET: usize = 2400;
 
 impl Default for ObjectsConfig {

@@ -487,7 +487,7 @@ impl<'p> Session<'p> {
             GpuAccess::Open => open_gpu(cfg, &mut notices)?,
         };
         // `auto` keeps the GPU module for real devices: beside a CPU implementation of Vulkan
-        // the `tiles` source wins (ARCHITECTURE.md, "Auto over sources"), and building the
+        // the `tiles` source wins (docs/sessions.md, "Auto over sources"), and building the
         // module there would only take the casters' cores.
         if cfg.distance == DistanceChoice::Auto
             && let Some(g) = device_gpu.take_if(|g| g.kind() == hc_gpu::DeviceKind::Cpu)
@@ -666,7 +666,7 @@ impl<'p> Session<'p> {
 
     /// The distance source for later runs. `auto` sends frames over pyramid levels to the
     /// `tiles` source unless the GPU module runs on a real device (a CPU implementation of
-    /// Vulkan costs the casters' own cores more: ARCHITECTURE.md's figures); on a real device,
+    /// Vulkan costs the casters' own cores more: docs/sessions.md's figures); on a real device,
     /// with `--level auto`, it measures both ([`AutoChoice`]).
     pub fn set_distance(&mut self, choice: DistanceChoice) {
         let d = &mut self.distance;

@@ -28,7 +28,7 @@ pub fn start_of(v: f32) -> Option<f32> {
 /// goes through the max mipmap: most rays hit within a few cells of their start (the distance
 /// buffer's point), where the DDA is the cheapest walk, but rays that graze the bounding
 /// volume walk tens of cells, where the mipmap skips whole nodes (measured: see
-/// ARCHITECTURE.md, "Kernels").
+/// docs/casting.md, "Kernels").
 pub const CELLS_BEFORE_MIPMAP: u32 = 16;
 
 /// The mipmap level the rest of such a ray's walk begins at: its own cell, climbing a level
