@@ -134,18 +134,23 @@ fn the_stream_names_the_stage_that_bounds_the_frame_rate() {
         for r in &reports[2..] {
             assert_eq!(r.bound, Stage::Cast, "pipelined {pipelined}: {r:?}");
         }
-        if pipelined {
-            // The caster never waits for a slow-cast pipeline; the GPU/display thread does.
-            let idle: f64 = reports[2..].iter().map(|r| r.cast_idle_ms).sum();
-            let gpu_idle: f64 = reports[2..].iter().map(|r| r.gpu_thread_idle_ms).sum();
-            assert!(
-                idle < gpu_idle,
-                "cast idle {idle} ms, gpu thread idle {gpu_idle} ms"
-            );
-            // Frames come one cast time apart, not distance + cast.
-            let iv: Vec<f64> = reports[2..].iter().map(|r| r.interval_ms).collect();
-            let m = hc_pipeline::median(&iv);
-            assert!(m < 40.0, "median interval {m} ms");
+        // Pipelined, frame k+1's distance stage runs while frame k is cast (paper Table 1);
+        // one after the other, it starts only once frame k has been shown. Read from the
+        // recorded spans, not from timings a sequential run could also meet.
+        for w in reports[1..].windows(2) {
+            let (k, next) = (&w[0].spans, &w[1].spans);
+            if pipelined {
+                assert!(
+                    next.distance[0] < k.cast[1],
+                    "frame {}'s distance {:?} does not overlap frame {}'s cast {:?}",
+                    w[1].frame,
+                    next.distance,
+                    w[0].frame,
+                    k.cast
+                );
+            } else {
+                assert!(next.distance[0] >= k.display[1], "{k:?} then {next:?}");
+            }
         }
     }
 }
