@@ -1,6 +1,8 @@
 //! Helpers the binary's test files share (each file is its own crate: not every one uses all).
 #![allow(dead_code)]
 
+pub mod case;
+
 use std::path::Path;
 use std::process::Command;
 
