@@ -209,6 +209,56 @@ pub(crate) struct Present {
     pub swapchain: ash::khr::swapchain::Device,
 }
 
+/// The instance and its debug messenger, destroyed (messenger first) when dropped: a device
+/// that fails half-way through `Gpu::new` leaves nothing behind, and an open one is torn down
+/// by its fields' drops in declaration order (device, then instance, then the loader).
+pub(crate) struct InstanceGuard {
+    instance: ash::Instance,
+    debug: Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT)>,
+}
+
+impl std::ops::Deref for InstanceGuard {
+    type Target = ash::Instance;
+    fn deref(&self) -> &ash::Instance {
+        &self.instance
+    }
+}
+
+impl Drop for InstanceGuard {
+    fn drop(&mut self) {
+        // SAFETY: every object made from the instance (the device) is gone first: the device
+        // guard is declared, and so dropped, before this one.
+        unsafe {
+            if let Some((du, m)) = &self.debug {
+                du.destroy_debug_utils_messenger(*m, None);
+            }
+            self.instance.destroy_instance(None);
+        }
+    }
+}
+
+/// The logical device, destroyed when dropped (after waiting for it to go idle).
+pub(crate) struct DeviceGuard {
+    device: ash::Device,
+}
+
+impl std::ops::Deref for DeviceGuard {
+    type Target = ash::Device;
+    fn deref(&self) -> &ash::Device {
+        &self.device
+    }
+}
+
+impl Drop for DeviceGuard {
+    fn drop(&mut self) {
+        // SAFETY: its users (the distance module, the command pool) are gone first.
+        unsafe {
+            let _ = self.device.device_wait_idle();
+            self.device.destroy_device(None);
+        }
+    }
+}
+
 /// An open Vulkan device and queue.
 pub struct Gpu {
     /// Surface and swapchain functions, when the device was opened for a display that has them.
@@ -216,13 +266,14 @@ pub struct Gpu {
     pub(crate) physical: vk::PhysicalDevice,
     /// The queue family of `queue`.
     pub(crate) family: u32,
-    pub(crate) entry: ash::Entry,
-    pub(crate) instance: ash::Instance,
-    debug: Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT)>,
-    messages: Arc<Messages>,
-    pub(crate) device: ash::Device,
     pub(crate) queue: vk::Queue,
     pub(crate) pool: vk::CommandPool,
+    // Dropped in this order: the device, the instance and its messenger, the loader, then the
+    // messenger's messages.
+    pub(crate) device: DeviceGuard,
+    pub(crate) instance: InstanceGuard,
+    pub(crate) entry: ash::Entry,
+    messages: Arc<Messages>,
     mem: vk::PhysicalDeviceMemoryProperties,
     name: String,
     kind: DeviceKind,
@@ -238,6 +289,52 @@ impl Gpu {
     pub fn new(opts: &GpuOptions) -> Result<Gpu, GpuError> {
         // SAFETY: loading the system's Vulkan loader; its functions are used per the spec.
         let entry = unsafe { ash::Entry::load() }.map_err(GpuError::NoLoader)?;
+        let messages: Arc<Messages> = Arc::new(Mutex::new(Vec::new()));
+        let (instance, presentable) = Self::instance(&entry, opts, &messages)?;
+        let (physical, name, kind, driver, subpixel_bits) = Self::pick(&instance, opts)?;
+        // SAFETY: a plain query on a valid physical device.
+        let mem = unsafe { instance.get_physical_device_memory_properties(physical) };
+        let (device, family, swapchain) =
+            Self::device(&instance, physical, &name, presentable)?;
+        // SAFETY: the family exists and has one queue.
+        let queue = unsafe { device.get_device_queue(family, 0) };
+        let pool_info = vk::CommandPoolCreateInfo::default()
+            .queue_family_index(family)
+            .flags(vk::CommandPoolCreateFlags::RESET_COMMAND_BUFFER);
+        // SAFETY: valid device; the pool is destroyed in Drop (a failure here drops the guards).
+        let pool = unsafe { device.create_command_pool(&pool_info, None) }
+            .map_err(vk_err("vkCreateCommandPool"))?;
+        let present = swapchain.then(|| Present {
+            surface: ash::khr::surface::Instance::new(&entry, &instance),
+            swapchain: ash::khr::swapchain::Device::new(&instance, &device),
+        });
+        Ok(Gpu {
+            present,
+            physical,
+            family,
+            queue,
+            pool,
+            device,
+            instance,
+            entry,
+            messages,
+            mem,
+            name,
+            kind,
+            driver,
+            subpixel_bits,
+            staging_uploads: opts.staging_uploads,
+            staged: std::sync::atomic::AtomicU64::new(0),
+        })
+    }
+
+    /// The instance (with the validation layer and its messenger writing into `messages` when
+    /// asked for), and whether it can present to `opts.display`'s windows.
+    fn instance(
+        entry: &ash::Entry,
+        opts: &GpuOptions,
+        messages: &Arc<Messages>,
+    ) -> Result<(InstanceGuard, bool), GpuError> {
         let layer = c"VK_LAYER_KHRONOS_validation";
         if opts.validation {
             // SAFETY: plain enumeration.
@@ -289,13 +386,15 @@ impl Gpu {
             .application_info(&app)
             .enabled_layer_names(&layers)
             .enabled_extension_names(&exts);
-        // SAFETY: valid create info; the instance is destroyed in Drop.
+        // SAFETY: valid create info; the guard destroys the instance.
         let instance =
             unsafe { entry.create_instance(&info, None) }.map_err(vk_err("vkCreateInstance"))?;
-        let messages: Arc<Messages> = Arc::new(Mutex::new(Vec::new()));
-        let mut gpu_debug = None;
+        let mut guard = InstanceGuard {
+            instance,
+            debug: None,
+        };
         if opts.validation {
-            let du = ash::ext::debug_utils::Instance::new(&entry, &instance);
+            let du = ash::ext::debug_utils::Instance::new(entry, &guard.instance);
             let info = vk::DebugUtilsMessengerCreateInfoEXT::default()
                 .message_severity(
                     vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
@@ -307,71 +406,43 @@ impl Gpu {
                         | vk::DebugUtilsMessageTypeFlagsEXT::PERFORMANCE,
                 )
                 .pfn_user_callback(Some(on_message))
-                .user_data(Arc::as_ptr(&messages) as *mut c_void);
-            // SAFETY: the messages outlive the messenger (both dropped in Drop, messenger first).
-            match unsafe { du.create_debug_utils_messenger(&info, None) } {
-                Ok(m) => gpu_debug = Some((du, m)),
-                Err(code) => {
-                    // SAFETY: nothing else uses the instance yet.
-                    unsafe { instance.destroy_instance(None) };
-                    return Err(GpuError::Vk {
-                        what: "vkCreateDebugUtilsMessengerEXT",
-                        code,
-                    });
-                }
-            }
+                .user_data(Arc::as_ptr(messages) as *mut c_void);
+            // SAFETY: the messages outlive the messenger (the Gpu drops its instance guard,
+            // messenger first, before its messages; a failed `new` drops the guard first too).
+            let m = unsafe { du.create_debug_utils_messenger(&info, None) }
+                .map_err(vk_err("vkCreateDebugUtilsMessengerEXT"))?;
+            guard.debug = Some((du, m));
         }
-        let picked = Self::pick(&instance, opts);
-        let (physical, name, kind, driver, subpixel_bits) = match picked {
-            Ok(p) => p,
-            Err(e) => {
-                // SAFETY: tear down in reverse order; nothing else uses them.
-                unsafe {
-                    if let Some((du, m)) = &gpu_debug {
-                        du.destroy_debug_utils_messenger(*m, None);
-                    }
-                    instance.destroy_instance(None);
-                }
-                return Err(e);
-            }
-        };
-        let fail = |instance: &ash::Instance, e: GpuError| {
-            // SAFETY: as above.
-            unsafe {
-                if let Some((du, m)) = &gpu_debug {
-                    du.destroy_debug_utils_messenger(*m, None);
-                }
-                instance.destroy_instance(None);
-            }
-            e
-        };
+        Ok((guard, presentable))
+    }
+
+    /// The logical device on `physical` (graphics queue, depth clamp, Vulkan 1.3's dynamic
+    /// rendering and synchronization2, the swapchain when `presentable` and the device has
+    /// it): the device, its queue family and whether it can present.
+    fn device(
+        instance: &ash::Instance,
+        physical: vk::PhysicalDevice,
+        name: &str,
+        presentable: bool,
+    ) -> Result<(DeviceGuard, u32, bool), GpuError> {
         // SAFETY: plain queries on a valid physical device.
-        let (families, features, mem) = unsafe {
+        let (families, features) = unsafe {
             (
                 instance.get_physical_device_queue_family_properties(physical),
                 instance.get_physical_device_features(physical),
-                instance.get_physical_device_memory_properties(physical),
             )
         };
-        let Some(family) = families
+        let missing = |what: &'static str| GpuError::Missing {
+            device: name.to_string(),
+            what,
+        };
+        let family = families
             .iter()
             .position(|f| f.queue_flags.contains(vk::QueueFlags::GRAPHICS))
-        else {
-            return Err(fail(
-                &instance,
-                GpuError::Missing {
-                    device: name,
-                    what: "a graphics queue",
-                },
-            ));
-        };
+            .ok_or_else(|| missing("a graphics queue"))?;
         if features.depth_clamp == vk::FALSE {
-            return Err(fail(
-                &instance,
-                GpuError::Missing {
-                    device: name,
-                    what: "depthClamp (geometry nearer than the near plane must not be clipped)",
-                },
+            return Err(missing(
+                "depthClamp (geometry nearer than the near plane must not be clipped)",
             ));
         }
         let prio = [1.0f32];
@@ -399,62 +470,10 @@ impl Gpu {
             .enabled_features(&enabled)
             .enabled_extension_names(&dev_exts)
             .push_next(&mut v13);
-        // SAFETY: valid create info; destroyed in Drop.
-        let device = match unsafe { instance.create_device(physical, &info, None) } {
-            Ok(d) => d,
-            Err(code) => {
-                return Err(fail(
-                    &instance,
-                    GpuError::Vk {
-                        what: "vkCreateDevice",
-                        code,
-                    },
-                ));
-            }
-        };
-        // SAFETY: the family exists and has one queue.
-        let queue = unsafe { device.get_device_queue(family as u32, 0) };
-        let pool_info = vk::CommandPoolCreateInfo::default()
-            .queue_family_index(family as u32)
-            .flags(vk::CommandPoolCreateFlags::RESET_COMMAND_BUFFER);
-        // SAFETY: valid device.
-        let pool = match unsafe { device.create_command_pool(&pool_info, None) } {
-            Ok(p) => p,
-            Err(code) => {
-                // SAFETY: nothing uses the device yet.
-                unsafe { device.destroy_device(None) };
-                return Err(fail(
-                    &instance,
-                    GpuError::Vk {
-                        what: "vkCreateCommandPool",
-                        code,
-                    },
-                ));
-            }
-        };
-        let present = swapchain.then(|| Present {
-            surface: ash::khr::surface::Instance::new(&entry, &instance),
-            swapchain: ash::khr::swapchain::Device::new(&instance, &device),
-        });
-        Ok(Gpu {
-            present,
-            physical,
-            family: family as u32,
-            entry,
-            instance,
-            debug: gpu_debug,
-            messages,
-            device,
-            queue,
-            pool,
-            mem,
-            name,
-            kind,
-            driver,
-            subpixel_bits,
-            staging_uploads: opts.staging_uploads,
-            staged: std::sync::atomic::AtomicU64::new(0),
-        })
+        // SAFETY: valid create info; the guard destroys the device.
+        let device = unsafe { instance.create_device(physical, &info, None) }
+            .map_err(vk_err("vkCreateDevice"))?;
+        Ok((DeviceGuard { device }, family as u32, swapchain))
     }
 
     /// The physical device: the one named, else the preferred kind (discrete, integrated,
@@ -553,7 +572,7 @@ impl Gpu {
 
     /// Whether the validation layer is on.
     pub fn validating(&self) -> bool {
-        self.debug.is_some()
+        self.instance.debug.is_some()
     }
 
     /// The validation layer's warnings and errors so far (empty when it is off).
@@ -731,15 +750,11 @@ impl Gpu {
 impl Drop for Gpu {
     fn drop(&mut self) {
         // SAFETY: owners of device objects (the distance module) are dropped before the Gpu
-        // (they hold it); wait, then destroy in reverse order of creation.
+        // (they hold it); wait, then destroy the pool. The fields' guards then destroy the
+        // device, the messenger and the instance, in that order.
         unsafe {
             let _ = self.device.device_wait_idle();
             self.device.destroy_command_pool(self.pool, None);
-            self.device.destroy_device(None);
-            if let Some((du, m)) = &self.debug {
-                du.destroy_debug_utils_messenger(*m, None);
-            }
-            self.instance.destroy_instance(None);
         }
     }
 }
