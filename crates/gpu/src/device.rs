@@ -294,8 +294,7 @@ impl Gpu {
         let (physical, name, kind, driver, subpixel_bits) = Self::pick(&instance, opts)?;
         // SAFETY: a plain query on a valid physical device.
         let mem = unsafe { instance.get_physical_device_memory_properties(physical) };
-        let (device, family, swapchain) =
-            Self::device(&instance, physical, &name, presentable)?;
+        let (device, family, swapchain) = Self::device(&instance, physical, &name, presentable)?;
         // SAFETY: the family exists and has one queue.
         let queue = unsafe { device.get_device_queue(family, 0) };
         let pool_info = vk::CommandPoolCreateInfo::default()

@@ -36,7 +36,8 @@ pub(super) struct FrameDraw {
     pub size: (u32, u32),
 }
 
-/// Records `f` into `slot`'s command buffer (reset, begun and ended here).
+/// Records `f` into `slot`'s command buffer (reset, begun and ended here): pass 1, pass 2 on
+/// the device when it runs there, then the copies the host reads.
 ///
 /// # Safety
 /// `slot`'s fence has signalled (its command buffer is not in use), and every handle in `f`
@@ -49,15 +50,12 @@ pub(super) unsafe fn record_frame(
 ) -> Result<(), GpuError> {
     let (w, h) = f.size;
     let cb = slot.cb;
-    let colour = vk::ImageAspectFlags::COLOR;
-    let depth = vk::ImageAspectFlags::DEPTH;
-    let extent = vk::Extent2D {
-        width: w,
-        height: h,
-    };
     let area = vk::Rect2D {
         offset: vk::Offset2D::default(),
-        extent,
+        extent: vk::Extent2D {
+            width: w,
+            height: h,
+        },
     };
     let viewport = vk::Viewport {
         x: 0.0,
@@ -67,9 +65,39 @@ pub(super) unsafe fn record_frame(
         min_depth: 0.0,
         max_depth: 1.0,
     };
+    let device_pass2 = !f.single && !f.host_pass2;
     // SAFETY: as the caller promises; barriers order the passes, the copies and the host read.
     unsafe {
         begin_one_time(d, cb)?;
+        pass1(d, cb, slot, pipes, f, area, viewport);
+        if device_pass2 {
+            pass2(d, cb, slot, pipes, f, area, viewport);
+        }
+        readback(d, cb, slot, f, device_pass2);
+        d.end_command_buffer(cb)
+            .map_err(vk_err("vkEndCommandBuffer"))?;
+    }
+    Ok(())
+}
+
+/// Pass 1: the bounding mesh into depth and facing (the single pass: depth and distance, the
+/// distance image cleared to BYPASS).
+///
+/// # Safety
+/// As [`record_frame`]'s, with `cb` begun.
+#[allow(clippy::too_many_arguments)]
+unsafe fn pass1(
+    d: &ash::Device,
+    cb: vk::CommandBuffer,
+    slot: &Slot,
+    pipes: &Pipelines,
+    f: &FrameDraw,
+    area: vk::Rect2D,
+    viewport: vk::Viewport,
+) {
+    let (colour, depth) = (vk::ImageAspectFlags::COLOR, vk::ImageAspectFlags::DEPTH);
+    // SAFETY: as the caller promises.
+    unsafe {
         let before = [
             transition(
                 slot.depth.image,
@@ -145,53 +173,88 @@ pub(super) unsafe fn record_frame(
         d.cmd_bind_index_buffer(cb, ibuf, 0, vk::IndexType::UINT32);
         d.cmd_draw_indexed(cb, count, 1, 0, 0, 0);
         d.cmd_end_rendering(cb);
-        let device_pass2 = !f.single && !f.host_pass2;
-        if device_pass2 {
-            // The depth buffer stays a depth target: pass 2 reads pass 1's copy of it.
-            let mid = [transition(
-                slot.facing.image,
-                colour,
-                ImageUse::COLOUR_TARGET,
-                ImageUse::SAMPLED,
-            )];
-            d.cmd_pipeline_barrier2(
-                cb,
-                &vk::DependencyInfo::default().image_memory_barriers(&mid),
-            );
-            // Pass 2: depth to distance, full screen.
-            let dist_att = [vk::RenderingAttachmentInfo::default()
-                .image_view(slot.dist.view)
-                .image_layout(vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL)
-                .load_op(vk::AttachmentLoadOp::DONT_CARE)
-                .store_op(vk::AttachmentStoreOp::STORE)];
-            d.cmd_begin_rendering(
-                cb,
-                &vk::RenderingInfo::default()
-                    .render_area(area)
-                    .layer_count(1)
-                    .color_attachments(&dist_att),
-            );
-            d.cmd_set_viewport(cb, 0, &[viewport]);
-            d.cmd_set_scissor(cb, 0, &[area]);
-            d.cmd_bind_pipeline(cb, vk::PipelineBindPoint::GRAPHICS, pipes.dist_pipe);
-            d.cmd_bind_descriptor_sets(
-                cb,
-                vk::PipelineBindPoint::GRAPHICS,
-                pipes.dist_layout,
-                0,
-                &[slot.set],
-                &[],
-            );
-            d.cmd_push_constants(
-                cb,
-                pipes.dist_layout,
-                vk::ShaderStageFlags::FRAGMENT,
-                0,
-                &f.push2,
-            );
-            d.cmd_draw(cb, 3, 1, 0, 0);
-            d.cmd_end_rendering(cb);
-        }
+    }
+}
+
+/// Pass 2 on the device: depth to distance, full screen (pass 1's facing image sampled).
+///
+/// # Safety
+/// As [`record_frame`]'s, after [`pass1`].
+#[allow(clippy::too_many_arguments)]
+unsafe fn pass2(
+    d: &ash::Device,
+    cb: vk::CommandBuffer,
+    slot: &Slot,
+    pipes: &Pipelines,
+    f: &FrameDraw,
+    area: vk::Rect2D,
+    viewport: vk::Viewport,
+) {
+    let colour = vk::ImageAspectFlags::COLOR;
+    // SAFETY: as the caller promises.
+    unsafe {
+        // The depth buffer stays a depth target: pass 2 reads pass 1's copy of it.
+        let mid = [transition(
+            slot.facing.image,
+            colour,
+            ImageUse::COLOUR_TARGET,
+            ImageUse::SAMPLED,
+        )];
+        d.cmd_pipeline_barrier2(
+            cb,
+            &vk::DependencyInfo::default().image_memory_barriers(&mid),
+        );
+        // Pass 2: depth to distance, full screen.
+        let dist_att = [vk::RenderingAttachmentInfo::default()
+            .image_view(slot.dist.view)
+            .image_layout(vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL)
+            .load_op(vk::AttachmentLoadOp::DONT_CARE)
+            .store_op(vk::AttachmentStoreOp::STORE)];
+        d.cmd_begin_rendering(
+            cb,
+            &vk::RenderingInfo::default()
+                .render_area(area)
+                .layer_count(1)
+                .color_attachments(&dist_att),
+        );
+        d.cmd_set_viewport(cb, 0, &[viewport]);
+        d.cmd_set_scissor(cb, 0, &[area]);
+        d.cmd_bind_pipeline(cb, vk::PipelineBindPoint::GRAPHICS, pipes.dist_pipe);
+        d.cmd_bind_descriptor_sets(
+            cb,
+            vk::PipelineBindPoint::GRAPHICS,
+            pipes.dist_layout,
+            0,
+            &[slot.set],
+            &[],
+        );
+        d.cmd_push_constants(
+            cb,
+            pipes.dist_layout,
+            vk::ShaderStageFlags::FRAGMENT,
+            0,
+            &f.push2,
+        );
+        d.cmd_draw(cb, 3, 1, 0, 0);
+        d.cmd_end_rendering(cb);
+    }
+}
+
+/// The copies into the host-visible buffers and the barrier before the host reads them.
+///
+/// # Safety
+/// As [`record_frame`]'s, after the passes.
+unsafe fn readback(
+    d: &ash::Device,
+    cb: vk::CommandBuffer,
+    slot: &Slot,
+    f: &FrameDraw,
+    device_pass2: bool,
+) {
+    let (w, h) = f.size;
+    let (colour, depth) = (vk::ImageAspectFlags::COLOR, vk::ImageAspectFlags::DEPTH);
+    // SAFETY: as the caller promises.
+    unsafe {
         // Copies into the host-visible buffers; barriers in a fixed array (no allocation per
         // frame): the distance image unless pass 2 runs on the host, the surface image when
         // it does or when capturing, the depth buffer when capturing (the single pass has no
@@ -299,8 +362,5 @@ pub(super) unsafe fn record_frame(
             .dst_stage_mask(vk::PipelineStageFlags2::HOST)
             .dst_access_mask(vk::AccessFlags2::HOST_READ)];
         d.cmd_pipeline_barrier2(cb, &vk::DependencyInfo::default().memory_barriers(&host));
-        d.end_command_buffer(cb)
-            .map_err(vk_err("vkEndCommandBuffer"))?;
     }
-    Ok(())
 }
