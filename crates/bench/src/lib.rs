@@ -241,9 +241,8 @@ impl Progress {
     }
 }
 
-/// Runs the benchmark `a` asks for, writing its outputs as each section ends.
-pub fn run(a: &BenchArgs) -> Result<()> {
-    let t0 = Instant::now();
+/// The run's plan from the arguments, with its inputs checked and its output directory made.
+fn plan_of(a: &BenchArgs) -> Result<Plan> {
     let quick = a.quick;
     let sizes = a.sizes.clone().unwrap_or_else(|| {
         if quick {
@@ -267,7 +266,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     }
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("{}: cannot create the output directory", a.out.display()))?;
-    let plan = Plan {
+    Ok(Plan {
         quick,
         sizes,
         image: a
@@ -283,9 +282,13 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         out: a.out.clone(),
         data: a.data.clone(),
         notices: Notices::default(),
-    };
-    plot::register_font()?;
-    let gpu = match a.distance {
+    })
+}
+
+/// The Vulkan device the sections share, unless `--distance cpu` (or none opens and the
+/// distance source was not forced).
+fn open_gpu(a: &BenchArgs) -> Result<Option<Arc<hc_gpu::Gpu>>> {
+    Ok(match a.distance {
         DistanceArg::Cpu => None,
         d => {
             let opts = hc_gpu::GpuOptions {
@@ -303,10 +306,12 @@ pub fn run(a: &BenchArgs) -> Result<()> {
                 }
             }
         }
-    };
-    let machine = machine::Machine::probe(gpu.as_deref());
-    let terrains = prep::terrain_specs(&plan);
-    let selected: Vec<stop::Section> = match &a.sections {
+    })
+}
+
+/// The sections to run: those asked for, and `prep`, which writes the packs they render.
+fn selected_sections(a: &BenchArgs) -> Vec<stop::Section> {
+    match &a.sections {
         None => stop::Section::ALL.to_vec(),
         Some(v) => {
             let mut v = v.clone();
@@ -315,7 +320,63 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             v.dedup();
             v
         }
-    };
+    }
+}
+
+/// The progress bar's steps: every selected section's runs.
+fn progress_steps(
+    plan: &Plan,
+    terrains: &[prep::TerrainSpec],
+    selected: &[stop::Section],
+    gpu: bool,
+) -> u64 {
+    let on = |s: stop::Section| selected.contains(&s);
+    let steps_of = |s: stop::Section, n: u64| if on(s) { n } else { 0 };
+    prep::steps(terrains)
+        + steps_of(
+            stop::Section::Methods,
+            methods::steps(
+                plan,
+                terrains
+                    .iter()
+                    .filter(|t| {
+                        t.side
+                            .is_none_or(|s| u64::from(s).pow(2) <= SECTIONS_MAX_SAMPLES)
+                    })
+                    .count(),
+            ),
+        )
+        + steps_of(stop::Section::Gpu, gpu::steps(plan, gpu))
+        + steps_of(stop::Section::Accuracy, accuracy::steps(plan))
+        + steps_of(stop::Section::Memory, 1)
+        + steps_of(stop::Section::Scenes, scene::steps(plan))
+        + steps_of(stop::Section::Bounds, bounds::steps(plan))
+        + steps_of(stop::Section::Auto, auto::steps(plan))
+        + steps_of(
+            stop::Section::Frames,
+            frames::steps(
+                plan,
+                terrains
+                    .iter()
+                    .filter(|t| {
+                        t.side
+                            .is_some_and(|s| u64::from(s).pow(2) <= SECTIONS_MAX_SAMPLES)
+                    })
+                    .count(),
+            ),
+        )
+        + steps_of(stop::Section::Scale, scale::steps(plan.sizes.len()))
+}
+
+/// Runs the benchmark `a` asks for, writing its outputs as each section ends.
+pub fn run(a: &BenchArgs) -> Result<()> {
+    let t0 = Instant::now();
+    let plan = plan_of(a)?;
+    plot::register_font()?;
+    let gpu = open_gpu(a)?;
+    let machine = machine::Machine::probe(gpu.as_deref());
+    let terrains = prep::terrain_specs(&plan);
+    let selected = selected_sections(a);
     let on = |s: stop::Section| selected.contains(&s);
     // Files of an earlier run in DIR would pass for this run's: gone before anything starts.
     report::remove_outputs(&plan.out)?;
@@ -329,46 +390,12 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         },
         t0,
     )?;
-    let steps_of = |s: stop::Section, n: u64| if on(s) { n } else { 0 };
-    let steps = prep::steps(&terrains)
-        + steps_of(
-            stop::Section::Methods,
-            methods::steps(
-                &plan,
-                terrains
-                    .iter()
-                    .filter(|t| {
-                        t.side
-                            .is_none_or(|s| u64::from(s).pow(2) <= SECTIONS_MAX_SAMPLES)
-                    })
-                    .count(),
-            ),
-        )
-        + steps_of(stop::Section::Gpu, gpu::steps(&plan, gpu.is_some()))
-        + steps_of(stop::Section::Accuracy, accuracy::steps(&plan))
-        + steps_of(stop::Section::Memory, 1)
-        + steps_of(stop::Section::Scenes, scene::steps(&plan))
-        + steps_of(stop::Section::Bounds, bounds::steps(&plan))
-        + steps_of(stop::Section::Auto, auto::steps(&plan))
-        + steps_of(
-            stop::Section::Frames,
-            frames::steps(
-                &plan,
-                terrains
-                    .iter()
-                    .filter(|t| {
-                        t.side
-                            .is_some_and(|s| u64::from(s).pow(2) <= SECTIONS_MAX_SAMPLES)
-                    })
-                    .count(),
-            ),
-        )
-        + steps_of(stop::Section::Scale, scale::steps(plan.sizes.len()));
+    let steps = progress_steps(&plan, &terrains, &selected, gpu.is_some());
     let progress = Progress::new(steps);
     let mut results = Results {
         machine,
         config: Config {
-            quick,
+            quick: plan.quick,
             sizes: plan.sizes.clone(),
             image: plan.image,
             threads: plan.threads,
