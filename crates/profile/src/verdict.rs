@@ -77,129 +77,21 @@ impl Verdict {
             String::new()
         };
         let other = if pipelined { d + s } else { d.max(s) };
+        let seen = Seen {
+            last,
+            d,
+            c,
+            s,
+            source,
+            gpu,
+            finer,
+            coarser,
+            other,
+        };
         let (label, headline, advice) = match bound {
-            Stage::Cast => {
-                let label = "cast-bound".to_string();
-                // The `tiles` source's starts are rasterized in the cast jobs: their share of
-                // the casters' busy time.
-                let busy: f64 = last.workers.iter().map(|w| w.busy_ms).sum();
-                let share = if busy > 0.0 {
-                    last.tile_starts_ms / busy
-                } else {
-                    0.0
-                };
-                let headline = if source == "none" {
-                    format!(
-                        "{label}: cast {} ({} has no distance stage), display {}",
-                        ms(c),
-                        last.method,
-                        ms(s)
-                    )
-                } else if source == "tiles" {
-                    format!(
-                        "{label}: cast {}, the tiles source's starts {:.0}% of it (rasterized in the cast jobs), display {}",
-                        ms(c),
-                        100.0 * share,
-                        ms(s)
-                    )
-                } else {
-                    format!(
-                        "{label}: cast {} vs distance {} + display {}",
-                        ms(c),
-                        ms(d),
-                        ms(s)
-                    )
-                };
-                let advice = if source == "none" {
-                    format!(
-                        "{} reads no distance buffer: raster or hybrid would start rays at the bounding mesh",
-                        last.method
-                    )
-                } else if source == "tiles" {
-                    match (finer, coarser) {
-                        (_, Some(l)) if share >= 0.4 => format!(
-                            "the starts take {:.0}% of the casters' time: a coarser bounding level ({l}) rasterizes fewer triangles",
-                            100.0 * share
-                        ),
-                        (Some(l), _) => format!(
-                            "the starts take {:.0}% of the casters' time: a finer bounding level ({l}) shortens the rays",
-                            100.0 * share
-                        ),
-                        _ => "the bounding level is at its end: more casting threads, a cheaper profile or method".to_string(),
-                    }
-                } else {
-                    let room = if other > 0.0 {
-                        c / other
-                    } else {
-                        f64::INFINITY
-                    };
-                    let what = if gpu {
-                        "the GPU module"
-                    } else {
-                        "the distance stage"
-                    };
-                    let tri = if last.triangles > 0 {
-                        format!(" than its {} triangles", count(last.triangles))
-                    } else {
-                        String::new()
-                    };
-                    match finer {
-                        Some(l) => format!(
-                            "{what} could take {}x more work{tri}: a finer bounding level ({l}) shortens the rays",
-                            ratio(room)
-                        ),
-                        None => "already the finest bounding level: more casting threads, a cheaper profile or method".to_string(),
-                    }
-                };
-                (label, headline, advice)
-            }
-            Stage::Distance => {
-                let label = if gpu {
-                    "distance-bound (GPU)".to_string()
-                } else {
-                    format!("distance-bound ({source} source)")
-                };
-                let headline = format!(
-                    "{label}: distance {} vs cast {}{}",
-                    ms(d),
-                    ms(c),
-                    if s > 0.05 {
-                        format!(" (display {})", ms(s))
-                    } else {
-                        String::new()
-                    }
-                );
-                let room = if c > 0.0 { (d + s) / c } else { f64::INFINITY };
-                let tri = if last.triangles > 0 {
-                    format!(" ({} triangles now)", count(last.triangles))
-                } else {
-                    String::new()
-                };
-                let more = if source == "cpu" {
-                    ", or --distance-threads"
-                } else {
-                    ""
-                };
-                let advice = match coarser {
-                    Some(l) => format!(
-                        "the casters could take {}x more work: a coarser bounding level ({l}) gives the distance stage less{tri}{more}",
-                        ratio(room)
-                    ),
-                    None => format!("already the coarsest bounding level{more}"),
-                };
-                (label, headline, advice)
-            }
-            Stage::Display => {
-                let label = "display-bound".to_string();
-                let headline = format!(
-                    "{label}: display {} vs cast {}, distance {}",
-                    ms(s),
-                    ms(c),
-                    ms(d)
-                );
-                let advice = "showing the frame is the limit: vsync, the window's size, or the CPU blit (--cpu-blit)".to_string();
-                (label, headline, advice)
-            }
+            Stage::Cast => seen.cast_bound(),
+            Stage::Distance => seen.distance_bound(),
+            Stage::Display => seen.display_bound(),
         };
         let advice = advice + &cpu_note;
         Some(Verdict {
@@ -211,6 +103,174 @@ impl Verdict {
             medians: [d, c, s, interval],
             frames: frames.len(),
         })
+    }
+}
+
+/// What a verdict reads of its frames: the stages' medians (ms) and the last frame's setting.
+#[derive(Clone, Copy)]
+struct Seen<'a> {
+    last: &'a FrameRecord,
+    d: f64,
+    c: f64,
+    s: f64,
+    source: &'a str,
+    gpu: bool,
+    finer: Option<usize>,
+    coarser: Option<usize>,
+    /// What the other stages take of a frame's time (pipelined: distance and display share a
+    /// thread).
+    other: f64,
+}
+
+impl Seen<'_> {
+    /// Label, headline and advice of a cast-bound stream.
+    fn cast_bound(self) -> (String, String, String) {
+        let Seen {
+            last,
+            d,
+            c,
+            s,
+            source,
+            gpu,
+            finer,
+            coarser,
+            other,
+        } = self;
+        let label = "cast-bound".to_string();
+        // The `tiles` source's starts are rasterized in the cast jobs: their share of
+        // the casters' busy time.
+        let busy: f64 = last.workers.iter().map(|w| w.busy_ms).sum();
+        let share = if busy > 0.0 {
+            last.tile_starts_ms / busy
+        } else {
+            0.0
+        };
+        let headline = if source == "none" {
+            format!(
+                "{label}: cast {} ({} has no distance stage), display {}",
+                ms(c),
+                last.method,
+                ms(s)
+            )
+        } else if source == "tiles" {
+            format!(
+                "{label}: cast {}, the tiles source's starts {:.0}% of it (rasterized in the cast jobs), display {}",
+                ms(c),
+                100.0 * share,
+                ms(s)
+            )
+        } else {
+            format!(
+                "{label}: cast {} vs distance {} + display {}",
+                ms(c),
+                ms(d),
+                ms(s)
+            )
+        };
+        let advice = if source == "none" {
+            format!(
+                "{} reads no distance buffer: raster or hybrid would start rays at the bounding mesh",
+                last.method
+            )
+        } else if source == "tiles" {
+            match (finer, coarser) {
+                (_, Some(l)) if share >= 0.4 => format!(
+                    "the starts take {:.0}% of the casters' time: a coarser bounding level ({l}) rasterizes fewer triangles",
+                    100.0 * share
+                ),
+                (Some(l), _) => format!(
+                    "the starts take {:.0}% of the casters' time: a finer bounding level ({l}) shortens the rays",
+                    100.0 * share
+                ),
+                _ => "the bounding level is at its end: more casting threads, a cheaper profile or method".to_string(),
+            }
+        } else {
+            let room = if other > 0.0 {
+                c / other
+            } else {
+                f64::INFINITY
+            };
+            let what = if gpu {
+                "the GPU module"
+            } else {
+                "the distance stage"
+            };
+            let tri = if last.triangles > 0 {
+                format!(" than its {} triangles", count(last.triangles))
+            } else {
+                String::new()
+            };
+            match finer {
+                Some(l) => format!(
+                    "{what} could take {}x more work{tri}: a finer bounding level ({l}) shortens the rays",
+                    ratio(room)
+                ),
+                None => "already the finest bounding level: more casting threads, a cheaper profile or method".to_string(),
+            }
+        };
+        (label, headline, advice)
+    }
+
+    /// Label, headline and advice of a distance-bound stream.
+    fn distance_bound(self) -> (String, String, String) {
+        let Seen {
+            last,
+            d,
+            c,
+            s,
+            source,
+            gpu,
+            coarser,
+            ..
+        } = self;
+        let label = if gpu {
+            "distance-bound (GPU)".to_string()
+        } else {
+            format!("distance-bound ({source} source)")
+        };
+        let headline = format!(
+            "{label}: distance {} vs cast {}{}",
+            ms(d),
+            ms(c),
+            if s > 0.05 {
+                format!(" (display {})", ms(s))
+            } else {
+                String::new()
+            }
+        );
+        let room = if c > 0.0 { (d + s) / c } else { f64::INFINITY };
+        let tri = if last.triangles > 0 {
+            format!(" ({} triangles now)", count(last.triangles))
+        } else {
+            String::new()
+        };
+        let more = if source == "cpu" {
+            ", or --distance-threads"
+        } else {
+            ""
+        };
+        let advice = match coarser {
+            Some(l) => format!(
+                "the casters could take {}x more work: a coarser bounding level ({l}) gives the distance stage less{tri}{more}",
+                ratio(room)
+            ),
+            None => format!("already the coarsest bounding level{more}"),
+        };
+        (label, headline, advice)
+    }
+
+    /// Label, headline and advice of a display-bound stream.
+    fn display_bound(self) -> (String, String, String) {
+        let Seen { d, c, s, .. } = self;
+        let label = "display-bound".to_string();
+        let headline = format!(
+            "{label}: display {} vs cast {}, distance {}",
+            ms(s),
+            ms(c),
+            ms(d)
+        );
+        let advice = "showing the frame is the limit: vsync, the window's size, or the CPU blit (--cpu-blit)".to_string();
+        (label, headline, advice)
     }
 }
 
