@@ -401,44 +401,7 @@ impl StreamedImport {
         let (w, d) = (info.width, info.depth);
         let scan = scan(&mut *reader, opts.nan_is_nodata, budget)?;
         drop(reader);
-        let n = u64::from(w) * u64::from(d);
-        let at_ = |i: u64| at(i as usize, w);
-        if let Some(i) = scan.first_inf {
-            return Err(FieldError::BadHeights {
-                path: path.to_path_buf(),
-                detail: format!("{} samples are infinite (first at {})", scan.inf, at_(i)),
-            });
-        }
-        if let Some(i) = scan.first_nan
-            && !opts.nan_is_nodata
-        {
-            return Err(FieldError::BadHeights {
-                path: path.to_path_buf(),
-                detail: format!(
-                    "{} samples are NaN (first at {}); pass --nan-is-nodata to treat them as voids",
-                    scan.nan,
-                    at_(i)
-                ),
-            });
-        }
-        if scan.voids == n {
-            return Err(FieldError::BadHeights {
-                path: path.to_path_buf(),
-                detail: format!("all {} samples are no-data", scan.voids),
-            });
-        }
-        if let Some(i) = scan.first_void
-            && opts.nodata == NoDataPolicy::Reject
-        {
-            return Err(FieldError::BadHeights {
-                path: path.to_path_buf(),
-                detail: format!(
-                    "{} no-data samples (first at {}) and --nodata reject was given",
-                    scan.voids,
-                    at_(i)
-                ),
-            });
-        }
+        check_values(path, opts, &scan, (w, d))?;
         let plan = plan_cells(path, opts, info.spacing, (w, d))?;
         // The band fill's window: a third band, two thirds halo.
         let fill = (scan.voids > 0).then(|| {
@@ -678,6 +641,50 @@ impl StreamedImport {
     pub fn report(&self) -> &ImportReport {
         &self.report
     }
+}
+
+/// Refuses what the scan found that no field may hold: infinities, NaN (unless they are
+/// voids), no valid sample at all, voids under `--nodata reject`.
+fn check_values(path: &Path, opts: &ImportOptions, scan: &Scan, (w, d): (u32, u32)) -> Result<()> {
+    let n = u64::from(w) * u64::from(d);
+    let at_ = |i: u64| at(i as usize, w);
+    if let Some(i) = scan.first_inf {
+        return Err(FieldError::BadHeights {
+            path: path.to_path_buf(),
+            detail: format!("{} samples are infinite (first at {})", scan.inf, at_(i)),
+        });
+    }
+    if let Some(i) = scan.first_nan
+        && !opts.nan_is_nodata
+    {
+        return Err(FieldError::BadHeights {
+            path: path.to_path_buf(),
+            detail: format!(
+                "{} samples are NaN (first at {}); pass --nan-is-nodata to treat them as voids",
+                scan.nan,
+                at_(i)
+            ),
+        });
+    }
+    if scan.voids == n {
+        return Err(FieldError::BadHeights {
+            path: path.to_path_buf(),
+            detail: format!("all {} samples are no-data", scan.voids),
+        });
+    }
+    if let Some(i) = scan.first_void
+        && opts.nodata == NoDataPolicy::Reject
+    {
+        return Err(FieldError::BadHeights {
+            path: path.to_path_buf(),
+            detail: format!(
+                "{} no-data samples (first at {}) and --nodata reject was given",
+                scan.voids,
+                at_(i)
+            ),
+        });
+    }
+    Ok(())
 }
 
 /// The first scan, a band of rows at a time.
