@@ -164,47 +164,12 @@ pub fn prepare_from(
 
     // The max pyramid: level 1 from the lifted heights, each next level the 3x3 max.
     let t = Instant::now();
-    let mut prev = heights.clone();
-    for (k, &size) in pyr.iter().enumerate() {
-        prev = if k == 0 {
-            pyramid_level_one(&mut out, &heights, size, &bands, &bar)?
-        } else {
-            reduce(
-                &mut out,
-                &prev,
-                SectionKind::Pyramid,
-                k as u16 + 1,
-                size,
-                &bands,
-                |b, dims, i, j| match b {
-                    BandRef::U16(b) => Cell::U16(max_3x3(&|c, r| b.get(c, r), dims, i, j)),
-                    BandRef::F32(b) => Cell::F32(max_3x3(&|c, r| b.get(c, r), dims, i, j)),
-                },
-                rows_3x3,
-            )?
-        };
-    }
+    write_pyramid(&mut out, &heights, &pyr, &bands, &bar)?;
     stages.push(("pyramid", t.elapsed()));
 
     // The cell mipmap: level 1 from the heights, each next level the 2x2 max.
     let t = Instant::now();
-    let mut prev = heights.clone();
-    for (k, &size) in mip.iter().enumerate() {
-        let first = k == 0;
-        prev = reduce(
-            &mut out,
-            &prev,
-            SectionKind::CellMip,
-            k as u16 + 1,
-            size,
-            &bands,
-            move |b, dims, i, j| match b {
-                BandRef::U16(b) => Cell::U16(mip_cell(&|c, r| b.get(c, r), dims, first, i, j)),
-                BandRef::F32(b) => Cell::F32(mip_cell(&|c, r| b.get(c, r), dims, first, i, j)),
-            },
-            move |dd, j| mip_rows(dd, first, j),
-        )?;
-    }
+    write_mipmap(&mut out, &heights, &mip, &bands)?;
     stages.push(("mipmap", t.elapsed()));
 
     if let Some(tex) = &texture {
@@ -212,38 +177,11 @@ pub fn prepare_from(
             out.section(e, bytes)?;
         }
     }
-    let mut tins_report = Vec::new();
-    if extras > 0 {
-        // The whole field, read back, for the builders that need it all.
-        let field = match kind {
-            SampleKind::U16 => {
-                let v: Vec<u16> = read_section(&out, &heights)?;
-                HeightField::new(Grid::from_tiled_vec(w, d, v, quant, shift), cell)
-            }
-            SampleKind::F32 => {
-                let v: Vec<f32> = read_section(&out, &heights)?;
-                HeightField::new(Grid::from_tiled_vec(w, d, v, Quant::IDENTITY, shift), cell)
-            }
-        };
-        let (shadows, normals, tins) = crate::bake_extras(&field, &bake, &mut stages);
-        if let Some(m) = &shadows {
-            let (e, b) = shadow_section(m);
-            out.section(e, b)?;
-        }
-        if let Some(m) = &normals {
-            let (e, b) = normals_section(m);
-            out.section(e, b)?;
-        }
-        for (e, b) in tin_sections(&tins) {
-            out.section(e, &b)?;
-        }
-        tins_report = bake
-            .tins
-            .iter()
-            .zip(&tins)
-            .map(|(&l, t)| (l, t.len(), t.max_error, t.max_lift))
-            .collect();
-    }
+    let tins_report = if extras > 0 {
+        write_extras(&mut out, &heights, (w, d), cell, &bake, &mut stages)?
+    } else {
+        Vec::new()
+    };
     let t = Instant::now();
     let pack_bytes = out.finish(PackMeta {
         width: w,
@@ -449,6 +387,109 @@ fn kind_of(e: &SectionEntry) -> SampleKind {
     } else {
         SampleKind::F32
     }
+}
+
+/// The sections baked from the whole field (shadow mask, normals, TINs), the field read back
+/// from the pack being written: what each TIN came to (level, triangles, error, lift).
+fn write_extras(
+    out: &mut PackWriter,
+    heights: &SectionEntry,
+    (w, d): (u32, u32),
+    cell: f64,
+    bake: &Bake,
+    stages: &mut Vec<(&'static str, std::time::Duration)>,
+) -> Result<Vec<(crate::TinLimit, usize, f32, f32)>, FieldError> {
+    let (shift, quant) = (u32::from(heights.tile_shift), quant_of(heights));
+    let kind = kind_of(heights);
+    // The whole field, read back, for the builders that need it all.
+    let field = match kind {
+        SampleKind::U16 => {
+            let v: Vec<u16> = read_section(out, heights)?;
+            HeightField::new(Grid::from_tiled_vec(w, d, v, quant, shift), cell)
+        }
+        SampleKind::F32 => {
+            let v: Vec<f32> = read_section(out, heights)?;
+            HeightField::new(Grid::from_tiled_vec(w, d, v, Quant::IDENTITY, shift), cell)
+        }
+    };
+    let (shadows, normals, tins) = crate::bake_extras(&field, bake, stages);
+    if let Some(m) = &shadows {
+        let (e, b) = shadow_section(m);
+        out.section(e, b)?;
+    }
+    if let Some(m) = &normals {
+        let (e, b) = normals_section(m);
+        out.section(e, b)?;
+    }
+    for (e, b) in tin_sections(&tins) {
+        out.section(e, &b)?;
+    }
+    Ok(bake
+        .tins
+        .iter()
+        .zip(&tins)
+        .map(|(&l, t)| (l, t.len(), t.max_error, t.max_lift))
+        .collect())
+}
+
+/// The max pyramid's levels `sizes` into `out`, band by band: level 1 from the lifted
+/// `heights`, each next level the 3x3 max of the one before, read back from the pack.
+fn write_pyramid(
+    out: &mut PackWriter,
+    heights: &SectionEntry,
+    sizes: &[(u32, u32)],
+    bands: &Bands,
+    bar: &ProgressBar,
+) -> Result<(), FieldError> {
+    let mut prev = heights.clone();
+    for (k, &size) in sizes.iter().enumerate() {
+        prev = if k == 0 {
+            pyramid_level_one(out, heights, size, bands, bar)?
+        } else {
+            reduce(
+                out,
+                &prev,
+                SectionKind::Pyramid,
+                k as u16 + 1,
+                size,
+                bands,
+                |b, dims, i, j| match b {
+                    BandRef::U16(b) => Cell::U16(max_3x3(&|c, r| b.get(c, r), dims, i, j)),
+                    BandRef::F32(b) => Cell::F32(max_3x3(&|c, r| b.get(c, r), dims, i, j)),
+                },
+                rows_3x3,
+            )?
+        };
+    }
+    Ok(())
+}
+
+/// The cell mipmap's levels `sizes` into `out`, band by band: level 1 from `heights`, each
+/// next level the 2x2 max of the one before, read back from the pack.
+fn write_mipmap(
+    out: &mut PackWriter,
+    heights: &SectionEntry,
+    sizes: &[(u32, u32)],
+    bands: &Bands,
+) -> Result<(), FieldError> {
+    let mut prev = heights.clone();
+    for (k, &size) in sizes.iter().enumerate() {
+        let first = k == 0;
+        prev = reduce(
+            out,
+            &prev,
+            SectionKind::CellMip,
+            k as u16 + 1,
+            size,
+            bands,
+            move |b, dims, i, j| match b {
+                BandRef::U16(b) => Cell::U16(mip_cell(&|c, r| b.get(c, r), dims, first, i, j)),
+                BandRef::F32(b) => Cell::F32(mip_cell(&|c, r| b.get(c, r), dims, first, i, j)),
+            },
+            move |dd, j| mip_rows(dd, first, j),
+        )?;
+    }
+    Ok(())
 }
 
 /// A level of `size` built from the level `src` below it, a band at a time: `cell(band, dims,
