@@ -108,30 +108,15 @@ pub(crate) fn steps(plan: &Plan) -> u64 {
     2 * u64::from(plan.rounds.min(2))
 }
 
-/// Runs the section.
-pub(crate) fn run(
-    plan: &Plan,
-    packs: &[PackInfo],
-    gpu: Option<&Arc<hc_gpu::Gpu>>,
-    progress: &Progress,
-) -> Result<AutoSection> {
-    let Some(info) = terrain_of(packs) else {
-        return Ok(AutoSection {
-            skipped: Some("no generated terrain".into()),
-            ..AutoSection::default()
-        });
-    };
-    let pack = Pack::open(&info.path)?;
-    let frames = if plan.quick { QUICK_FRAMES } else { FRAMES };
-    let flyover = CameraPath {
-        frames,
-        ..plan.path.clone()
-    };
-    let low = low_path(&pack, frames)?;
-    let mut rig = Rig::new(plan, &pack, gpu)?;
-    let dist = if gpu.is_some() { Dist::GPU } else { Dist::Cpu };
-    let (w, h) = plan.image;
-    let pixels = u64::from(w) * u64::from(h);
+/// One configuration of the section: its name, role, method, volume, level and whether it
+/// runs `--level auto`.
+type Setup = (String, &'static str, Method, BoundKind, usize, bool);
+
+/// The configurations compared: every pyramid level of at most four triangles a pixel, every
+/// other chunk step, `quadtree`, auto over the pyramid's levels, and the default (hybrid over
+/// the chunks, auto from the step nearest the size rule's budget).
+fn configs_for(plan: &Plan, pack: &Pack, default_level: usize) -> Result<Vec<Setup>> {
+    let pixels = u64::from(plan.image.0) * u64::from(plan.image.1);
     let cap = (4 * pixels).max(1 << 20);
     let levels: Vec<usize> = (1..=pack.pyramid().len())
         .filter(|&l| {
@@ -142,9 +127,7 @@ pub(crate) fn run(
         .collect();
     // Every other step from 1.4 px (the finest, 0.7 px, is a frame a second at 16384^2 here).
     let steps: Vec<usize> = (3..=hc_cast::CHUNK_STEPS).step_by(2).collect();
-    let default_level = rig.default_level();
-    // (config, role, method, bound, level, auto)
-    let mut configs: Vec<(String, &'static str, Method, BoundKind, usize, bool)> = Vec::new();
+    let mut configs: Vec<Setup> = Vec::new();
     for &l in &levels {
         configs.push((
             format!("hybrid level {l}"),
@@ -186,8 +169,9 @@ pub(crate) fn run(
         true,
     ));
     // The default: hybrid, the chunks, auto from the step nearest the size rule's budget.
-    let cam0 = super::accuracy::path_camera_at(plan, &pack, default_level, w, h, 0)?;
-    let start = hc_session::chunk_step_for(&pack, &cam0, default_level);
+    let (w, h) = plan.image;
+    let cam0 = super::accuracy::path_camera_at(plan, pack, default_level, w, h, 0)?;
+    let start = hc_session::chunk_step_for(pack, &cam0, default_level);
     configs.push((
         "default (hybrid, chunks, auto)".into(),
         "default",
@@ -196,6 +180,32 @@ pub(crate) fn run(
         start,
         true,
     ));
+    Ok(configs)
+}
+
+/// Runs the section.
+pub(crate) fn run(
+    plan: &Plan,
+    packs: &[PackInfo],
+    gpu: Option<&Arc<hc_gpu::Gpu>>,
+    progress: &Progress,
+) -> Result<AutoSection> {
+    let Some(info) = terrain_of(packs) else {
+        return Ok(AutoSection {
+            skipped: Some("no generated terrain".into()),
+            ..AutoSection::default()
+        });
+    };
+    let pack = Pack::open(&info.path)?;
+    let frames = if plan.quick { QUICK_FRAMES } else { FRAMES };
+    let flyover = CameraPath {
+        frames,
+        ..plan.path.clone()
+    };
+    let low = low_path(&pack, frames)?;
+    let mut rig = Rig::new(plan, &pack, gpu)?;
+    let dist = if gpu.is_some() { Dist::GPU } else { Dist::Cpu };
+    let configs = configs_for(plan, &pack, rig.default_level())?;
     let rounds = plan.rounds.min(2);
     let paths = [("flyover", &flyover), ("low", &low)];
     // got[path][config] = per round (fps, distance, cast, cells), and the auto summary.

@@ -101,6 +101,17 @@ fn kind_name(k: ProxyKind) -> &'static str {
     }
 }
 
+/// The effects every scene run renders: Puget Sound's (normals, sky, fog, traced shadows).
+fn scene_effects() -> Result<Effects> {
+    let list = [
+        Effect::Normals,
+        Effect::Sky,
+        Effect::Fog,
+        Effect::TracedShadows,
+    ];
+    Ok(Effects::from_list(&list, 800_000.0)?)
+}
+
 /// Runs the section.
 pub(crate) fn run(
     plan: &Plan,
@@ -124,15 +135,7 @@ pub(crate) fn run(
     let (w, h) = plan.image;
     let cam = Camera::look_at(EYE.into(), TARGET.into(), FOV, w, h)
         .context("the scene section's camera")?;
-    let effects = Effects::from_list(
-        &[
-            Effect::Normals,
-            Effect::Sky,
-            Effect::Fog,
-            Effect::TracedShadows,
-        ],
-        800_000.0,
-    )?;
+    let effects = scene_effects()?;
     // A rig a herd (the scene and its BVH built once), and the terrain alone.
     let mut rigs = Vec::new();
     for copies in herds(plan) {
