@@ -8,7 +8,6 @@
 mod common;
 
 use hc_cast::{AnyField, BoundLevel};
-use hc_gpu::{DepthMode, VulkanDistance};
 
 /// The comparison on one terrain: no violations anywhere, and Eq. 1 visibly worse than
 /// reverse-Z at 1e7.
@@ -23,15 +22,7 @@ fn compare(name: &str, t: &common::Terrain, level: usize) {
     let cams = hc_gpu::precision_cameras(&t.field, 96, 64);
     assert_eq!(cams.len(), 3);
     let far = hc_gpu::precision_far(&t.field);
-    let mut m = VulkanDistance::new(
-        gpu.clone(),
-        &t.pyramid,
-        t.field.cell(),
-        h_min,
-        DepthMode::ReverseZ { near: far / 1e3 },
-        1.0,
-    )
-    .unwrap();
+    let mut m = common::module(&gpu, &t.pyramid, &t.field, far / 1e3);
     let rows =
         hc_gpu::measure_start_error(&mut m, &any, &bound, level, &cams, far, &[1e3, 1e5, 1e7])
             .unwrap();

@@ -140,16 +140,8 @@ fn t_start_never_passes_the_hit_and_the_twin_matches() {
     }
     // Facing is not inverted: from high above, looking down, no pixel starts INSIDE.
     let t = terrain(hc_gen::Kind::Fbm, 65, 3);
-    let (h_min, h_max) = t.field.height_range();
-    let mut m = VulkanDistance::new(
-        gpu.clone(),
-        &t.pyramid,
-        t.field.cell(),
-        h_min,
-        DepthMode::ReverseZ { near: 1e-3 },
-        1.0,
-    )
-    .unwrap();
+    let (_, h_max) = t.field.height_range();
+    let mut m = common::module(&gpu, &t.pyramid, &t.field, 1e-3);
     let (ex, ez) = t.field.extent_xz();
     let cam = Camera::look_at(
         DVec3::new(ex / 2.0, f64::from(h_max) + ex, ez / 2.0),
@@ -198,15 +190,7 @@ fn random_frames(gpu: &std::sync::Arc<hc_gpu::Gpu>, seed: u64) -> ((u64, u64, u6
         let t = terrain(kind, 65 + 16 * k as u32, seed.wrapping_add(k as u64));
         let (h_min, _) = t.field.height_range();
         // One device for all terrains, a module for each.
-        let mut m = VulkanDistance::new(
-            gpu.clone(),
-            &t.pyramid,
-            t.field.cell(),
-            h_min,
-            DepthMode::ReverseZ { near: 1e-3 },
-            1.0,
-        )
-        .unwrap();
+        let mut m = common::module(gpu, &t.pyramid, &t.field, 1e-3);
         m.set_capture(true);
         let any = AnyField::new(&t.field, &t.mipmap);
         for cam in cameras(&t, 6, seed.wrapping_mul(31).wrapping_add(k as u64)) {
@@ -371,15 +355,7 @@ fn pass_one_shaders_match_their_twins() {
     let (h_min, h_max) = t.field.height_range();
     let (ex, ez) = t.field.extent_xz();
     let level = 2;
-    let mut m = VulkanDistance::new(
-        gpu.clone(),
-        &t.pyramid,
-        t.field.cell(),
-        h_min,
-        DepthMode::ReverseZ { near: 0.05 },
-        1.0,
-    )
-    .unwrap();
+    let mut m = common::module(&gpu, &t.pyramid, &t.field, 0.05);
     m.set_capture(true);
     let b = hc_cast::BoundLevel::new(&t.pyramid, level, t.field.cell() as f32, h_min).unwrap();
     let cam = Camera::look_at(
@@ -485,15 +461,7 @@ fn near_plane_and_skirts_lose_nothing() {
     let (ex, ez) = t.field.extent_xz();
     let level = 2;
     let near = 0.5;
-    let mut m = VulkanDistance::new(
-        gpu.clone(),
-        &t.pyramid,
-        t.field.cell(),
-        h_min,
-        DepthMode::ReverseZ { near },
-        1.0,
-    )
-    .unwrap();
+    let mut m = common::module(&gpu, &t.pyramid, &t.field, near);
     let b = hc_cast::BoundLevel::new(&t.pyramid, level, t.field.cell() as f32, h_min).unwrap();
     let any = AnyField::new(&t.field, &t.mipmap);
     let mut cams = Vec::new();
@@ -816,16 +784,7 @@ fn tin_and_chunk_starts_never_pass_the_hit() {
             .map(|n| hc_prep::build_tin(&t.field, hc_prep::TinLimit::Triangles(n)))
             .collect();
         let (h_min, _) = t.field.height_range();
-        let mut m = VulkanDistance::new(
-            gpu.clone(),
-            &t.pyramid,
-            t.field.cell(),
-            h_min,
-            DepthMode::ReverseZ { near: 1e-3 },
-            1.0,
-        )
-        .unwrap()
-        .with_tins(&tins);
+        let mut m = common::module(&gpu, &t.pyramid, &t.field, 1e-3).with_tins(&tins);
         let any = AnyField::new(&t.field, &t.mipmap);
         let mut bounds = hc_cast::Bounds::new(&t.pyramid, &tins, t.field.cell() as f32, h_min);
         let sels: Vec<hc_cast::BoundSel> = (1..=tins.len())

@@ -1,7 +1,10 @@
 //! Fixtures shared by the Vulkan tests.
 #![allow(dead_code)]
 
+use std::sync::Arc;
+
 use hc_field::{CellMipmap, Grid, HeightField, MaxPyramid, Quant};
+use hc_gpu::{DepthMode, Gpu, VulkanDistance};
 
 /// A generated terrain with its pyramid and cell mipmap.
 pub struct Terrain {
@@ -31,4 +34,24 @@ pub fn from_decimetres(t: &hc_gen::Terrain) -> Terrain {
         pyramid: hc_prep::build_max_pyramid(&field, &bar),
         field,
     }
+}
+
+/// The GPU module over `pyramid` (of `field`), reverse-Z with its near plane at `near`, the
+/// margins unscaled: the set-up the Vulkan tests share.
+pub fn module<'a>(
+    gpu: &Arc<Gpu>,
+    pyramid: &'a MaxPyramid,
+    field: &HeightField,
+    near: f64,
+) -> VulkanDistance<'a> {
+    let (h_min, _) = field.height_range();
+    VulkanDistance::new(
+        gpu.clone(),
+        pyramid,
+        field.cell(),
+        h_min,
+        DepthMode::ReverseZ { near },
+        1.0,
+    )
+    .unwrap()
 }
