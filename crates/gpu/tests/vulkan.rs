@@ -170,6 +170,44 @@ fn t_start_never_passes_the_hit_and_the_twin_matches() {
 /// neighbours' planes put `t_start` 47 m past the hit (fixed: such a centre starts at 0).
 const REGRESSION_SEEDS: [u64; 1] = [1797495439069421730];
 
+/// `bound_distance.frag` (the single pass) against its twin on the same frame: the frontmost
+/// fragment is the two-pass variant's, whose pass 1 captured its facing, depth and the
+/// screen-space gradient of its view depth (the same varying's `dFdx`, `dFdy`); the view depth
+/// itself is not captured, so it is taken back from the depth (reverse-Z: `near / depth`) and
+/// the two agree within a relative 1e-4 rather than bit for bit. Uncovered pixels keep the
+/// single pass's clear (`BYPASS`), back faces write `INSIDE`, clamped depths 0.
+fn single_twin(
+    surface: &[[f32; 4]],
+    single: &DistanceBuffer,
+    pc: &twin::DistancePush,
+    cam: &Camera,
+    seed: u64,
+) {
+    let near = pc.lens[2];
+    for py in 0..cam.height {
+        for px in 0..cam.width {
+            let s = surface[(py * cam.width + px) as usize];
+            let got = single.get(px, py);
+            let want = if s[0] < 0.5 {
+                BYPASS
+            } else {
+                let view_z = if s[3] > 0.0 {
+                    near / s[3]
+                } else {
+                    f32::INFINITY
+                };
+                twin::bound_distance_frag(s[0] < 1.5, s[3], view_z, s[1], s[2], px, py, pc)
+            };
+            let close = got.to_bits() == want.to_bits()
+                || (got - want).abs() <= 1e-4 * want.abs().max(got.abs()) + 1e-6;
+            assert!(
+                close,
+                "seed {seed} single-pass twin: pixel ({px}, {py}) device {got}, twin {want} (surface {s:?})"
+            );
+        }
+    }
+}
+
 /// Random cameras over the four terrain kinds at levels 1-4 for one seed: every check of
 /// [`t_start_never_passes_the_hit_and_the_twin_matches`]; returns (pixels, hits, cameras),
 /// frames with the eye inside, f32-ambiguous results and single-pass pixels past their hit.
@@ -200,6 +238,7 @@ fn random_frames(gpu: &std::sync::Arc<hc_gpu::Gpu>, seed: u64) -> ((u64, u64, u6
                 let mut single = DistanceBuffer::new(cam.width, cam.height);
                 m.set_variant(hc_gpu::Variant::SinglePass);
                 m.fill(&cam, level, &mut single).unwrap();
+                let (single_push, single_drawn) = (m.last_push, m.last.triangles > 0);
                 m.set_variant(hc_gpu::Variant::TwoPass);
                 // Pass 2 on the host (lavapipe's default): the twin's arithmetic bit for bit,
                 // from the surface image the device wrote.
@@ -218,6 +257,9 @@ fn random_frames(gpu: &std::sync::Arc<hc_gpu::Gpu>, seed: u64) -> ((u64, u64, u6
                                 "seed {seed} host pass 2: pixel ({px}, {py}) {got}, twin {want}"
                             );
                         }
+                    }
+                    if single_drawn {
+                        single_twin(facing, &single, &single_push, &cam, seed);
                     }
                 }
                 // Without capturing, pass 2 on the host reads the surface image in place where
