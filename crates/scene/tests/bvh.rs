@@ -102,8 +102,12 @@ proptest! {
             let got = bvh.intersect(eye, d, t_min, t_max, &mut stats);
             hits += usize::from(want.is_some());
             // A distance is as exact as the triangle's plane is in f32, over the sine of the
-            // angle the ray meets it at.
-            let grazing = |r: hc_scene::TriRef| 1.0 / facing(&world, d, r).max(1e-3);
+            // angle the ray meets it at. Not capped near 0 at a thousand: a ray 1.9e-5 rad off
+            // the plane of a 4-unit face of Spot at scale 21, 800 units from the corner, stays
+            // within f32's rounding of the plane across the whole face (4 x 1.9e-5 against an
+            // ulp of 6e-5), so where it "crosses" is rounding alone (found: the exact test hit it
+            // 0.26 inside the face, the BVH missed; the cap had held the slack at 0.1).
+            let grazing = |r: hc_scene::TriRef| 1.0 / facing(&world, d, r).max(1e-6);
             let k = want.map(|w| grazing(w.1)).into_iter().chain(got.map(|g| grazing(g.tri))).fold(1.0, f64::max);
             let size_k = size * k;
             if same(want.map(|w| w.0), got.map(|g| g.t), size_k) {
