@@ -231,13 +231,6 @@ impl LiveTarget for OwnTarget<'_> {
 impl Control for Own {
     fn send(&mut self, cmd: &Command) -> Result<Option<String>, ControlError> {
         let mut c = self.live.lock();
-        if let Some(live) = cmd.live() {
-            let said = live.apply(&mut OwnTarget {
-                c: &mut c,
-                own: self,
-            })?;
-            return Ok(Some(format!("ok: {said}")));
-        }
         let said = match cmd {
             Command::Threads(n) => {
                 if *n == 0 {
@@ -253,8 +246,14 @@ impl Control for Own {
                 c.rewind = true;
                 "rewind".into()
             }
-            // Live commands, above.
-            _ => return Ok(None),
+            // Every other command is a live one: the one `LiveCommand::apply`.
+            live => match live.live() {
+                Some(l) => l.apply(&mut OwnTarget {
+                    c: &mut c,
+                    own: self,
+                })?,
+                None => return Err(ControlError::Unsupported(format!("{live:?}"))),
+            },
         };
         Ok(Some(format!("ok: {said}")))
     }
